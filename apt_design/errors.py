@@ -1,0 +1,75 @@
+"""Exceptions raised by apt-design.
+
+Library code raises these and never prints or exits; the command-line layer
+turns any :class:`AptError` into one line on stderr and a non-zero exit code.
+
+Every error renders as ``<file>: <field>: row <n>: <message>`` with the parts
+that apply, so the user can go straight to the offending place.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = [
+    "AptError",
+    "LogError",
+    "ModelError",
+    "ConfigError",
+    "NotBuiltError",
+]
+
+
+class AptError(Exception):
+    """Base class: a failure the user can act on.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and, where possible, what to do about it.
+    path : str or Path, optional
+        The file concerned.
+    field : str, optional
+        The column, key or option concerned.
+    row : int, optional
+        The 1-based data row (or line) concerned.
+    """
+
+    def __init__(self, message: str, *, path: str | Path | None = None,
+                 field: str | None = None, row: int | None = None):
+        self.message = message
+        self.path = None if path is None else str(path)
+        self.field = field
+        self.row = row
+        super().__init__(self.__str__())
+
+    def __str__(self) -> str:
+        parts = []
+        if self.path is not None:
+            parts.append(self.path)
+        if self.field is not None:
+            parts.append(f"column '{self.field}'" if self._field_is_column else self.field)
+        if self.row is not None:
+            parts.append(f"row {self.row}")
+        parts.append(self.message)
+        return ": ".join(parts)
+
+    _field_is_column = False
+
+
+class LogError(AptError):
+    """A log file is missing, malformed, or unusable for the method asked."""
+
+    _field_is_column = True
+
+
+class ModelError(AptError):
+    """A model or controller file is malformed or inconsistent."""
+
+
+class ConfigError(AptError):
+    """A recipe, weights file or option is invalid."""
+
+
+class NotBuiltError(AptError):
+    """The stage exists in the interface but is not implemented yet."""

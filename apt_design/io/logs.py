@@ -1,0 +1,453 @@
+"""Rig log files (SPEC 7.1): CSV with ``# key: value`` metadata, NPZ and MAT.
+
+One file is one experiment at a fixed sample rate. Columns: ``t`` (uniform),
+inputs ``u`` or ``u1..um`` (or ``u_az``/``u_el`` on a gimbal), outputs ``y`` or
+``y1..yp``, and gimbal signals ``i``, ``omega``, ``theta`` (optionally suffixed
+``_az``/``_el``). Any other column is kept in :attr:`Log.columns`.
+
+Loading converts to the project's units: t in s, u in V, currents in A,
+rates in rad/s, gimbal angles in rad; FSM angles ``y`` in µrad (displacement
+outputs, such as the CubeSpec mirror's µm, stay displacements in µm).
+The units used are recorded in :attr:`Log.units`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from ..errors import LogError
+from .atomic import atomic_path
+
+__all__ = ["Log", "load_log", "save_log", "make_log"]
+
+_INPUT_RE = re.compile(r"^u(\d+|_az|_el)?$")
+_OUTPUT_RE = re.compile(r"^y(\d+)?$")
+_GIMBAL_RE = re.compile(r"^(i|omega|theta)(_az|_el)?$")
+
+# unit name -> (kind, factor to the canonical unit of that kind)
+_UNITS: dict[str, tuple[str, float]] = {
+    "s": ("time", 1.0), "ms": ("time", 1e-3), "us": ("time", 1e-6),
+    "V": ("voltage", 1.0), "mV": ("voltage", 1e-3), "kV": ("voltage", 1e3),
+    "A": ("current", 1.0), "mA": ("current", 1e-3),
+    "rad/s": ("rate", 1.0), "deg/s": ("rate", np.pi / 180), "rpm": ("rate", 2 * np.pi / 60),
+    "urad": ("angle", 1e-6), "mrad": ("angle", 1e-3), "rad": ("angle", 1.0),
+    "deg": ("angle", np.pi / 180), "arcsec": ("angle", np.pi / 180 / 3600),
+    "nm": ("length", 1e-9), "um": ("length", 1e-6), "mm": ("length", 1e-3), "m": ("length", 1.0),
+}
+_ALIASES = {"µrad": "urad", "μrad": "urad", "µm": "um", "μm": "um", "µs": "us", "v": "V", "mv": "mV",
+            "a": "A", "ma": "mA", "sec": "s"}
+# Canonical unit per (signal family, kind).
+_CANON = {
+    ("t", "time"): "s",
+    ("u", "voltage"): "V",
+    ("y", "angle"): "urad", ("y", "length"): "um",
+    ("i", "current"): "A",
+    ("omega", "rate"): "rad/s",
+    ("theta", "angle"): "rad",
+}
+_DEFAULT_UNITS = {"t": "s", "u": "V", "y": "urad", "i": "A", "omega": "rad/s", "theta": "rad"}
+
+
+@dataclass(frozen=True)
+class Log:
+    """One loaded experiment.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Time in seconds, uniform.
+    u : ndarray, shape (n, m)
+        Inputs in V (columns in :attr:`input_names` order).
+    y : ndarray, shape (n, p)
+        Outputs (µrad for angles); ``p`` may be 0 for gimbal logs.
+    meta : dict
+        Metadata from the file (``device``, ``fs``, ``units``, ...).
+    columns : dict of str to ndarray
+        Every column, converted to the project's units.
+    units : dict of str to str
+        Unit of each signal family after conversion (``t``, ``u``, ``y``, ...).
+    path : str or None
+        Where the log came from.
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    meta: dict
+    columns: dict = field(repr=False)
+    units: dict
+    input_names: tuple
+    output_names: tuple
+    path: str | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.t.size)
+
+    @property
+    def dt(self) -> float:
+        """Sample period in s."""
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    @property
+    def fs(self) -> float:
+        """Sample rate in Hz."""
+        return 1.0 / self.dt
+
+    @property
+    def name(self) -> str:
+        """File name without directory, or ``'<memory>'``."""
+        return Path(self.path).name if self.path else "<memory>"
+
+
+def _natural_key(name: str):
+    m = re.match(r"^([a-z_]+?)(\d+)$", name)
+    return (m.group(1), int(m.group(2))) if m else (name, -1)
+
+
+def _family(col: str) -> str:
+    if col == "t":
+        return "t"
+    for fam, rx in (("u", _INPUT_RE), ("y", _OUTPUT_RE)):
+        if rx.match(col):
+            return fam
+    m = _GIMBAL_RE.match(col)
+    return m.group(1) if m else ""
+
+
+def _parse_units(spec, path) -> dict[str, str]:
+    """Parse ``"t=s u=V y=um"`` (or a mapping) into {family-or-column: unit}."""
+    if spec is None or spec == "":
+        return {}
+    if isinstance(spec, Mapping):
+        items = list(spec.items())
+    else:
+        items = []
+        for tok in re.split(r"[,\s]+", str(spec).strip()):
+            if not tok:
+                continue
+            if "=" not in tok:
+                raise LogError(f"cannot parse units entry '{tok}' (expected name=unit, e.g. 'y=urad')",
+                               path=path, field="units")
+            k, v = tok.split("=", 1)
+            items.append((k.strip(), v.strip()))
+    out = {}
+    for k, v in items:
+        v = _ALIASES.get(v, v)
+        if v not in _UNITS:
+            raise LogError(f"unknown unit '{v}' for '{k}' (known: {', '.join(sorted(_UNITS))})",
+                           path=path, field="units")
+        out[k] = v
+    return out
+
+
+def _convert_units(cols: dict, units_spec: dict, path) -> tuple[dict, dict]:
+    out_units: dict[str, str] = {}
+    conv = {}
+    for col, arr in cols.items():
+        fam = _family(col)
+        if not fam:
+            conv[col] = arr
+            continue
+        unit = units_spec.get(col, units_spec.get(fam, _DEFAULT_UNITS[fam]))
+        kind, factor = _UNITS[unit]
+        canon = _CANON.get((fam, kind))
+        if canon is None:
+            raise LogError(f"unit '{unit}' is a {kind}, which does not fit signal '{col}'",
+                           path=path, field="units")
+        conv[col] = arr * (factor / _UNITS[canon][1])
+        out_units.setdefault(fam, canon)
+        if out_units[fam] != canon:
+            raise LogError(f"columns of family '{fam}' mix units ({out_units[fam]} and {canon})",
+                           path=path, field="units")
+    return conv, out_units
+
+
+# --------------------------------------------------------------------------- readers
+
+def _read_csv(path: Path) -> tuple[dict, dict]:
+    meta: dict = {}
+    header = None
+    rows: list[list[float]] = []
+    with open(path, newline="") as fh:
+        for lineno, line in enumerate(fh, start=1):
+            s = line.strip()
+            if not s:
+                continue
+            if s.startswith("#"):
+                if header is None and ":" in s:
+                    k, v = s[1:].split(":", 1)
+                    meta[k.strip()] = v.strip()
+                continue
+            fields = next(csv.reader([s]))
+            if header is None:
+                header = [f.strip() for f in fields]
+                if len(set(header)) != len(header):
+                    dup = next(h for h in header if header.count(h) > 1)
+                    raise LogError(f"duplicate column in header (line {lineno})", path=path, field=dup)
+                continue
+            if len(fields) != len(header):
+                raise LogError(f"has {len(fields)} fields, header has {len(header)} (line {lineno})",
+                               path=path, row=len(rows) + 1)
+            vals = []
+            for name, f in zip(header, fields):
+                try:
+                    vals.append(float(f))
+                except ValueError:
+                    raise LogError(f"not a number: '{f.strip()}' (line {lineno})", path=path,
+                                   field=name, row=len(rows) + 1) from None
+            rows.append(vals)
+    if header is None:
+        raise LogError("no header row (expected e.g. 't,u,y')", path=path)
+    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    return {h: data[:, k] for k, h in enumerate(header)}, meta
+
+
+def _meta_from_value(val, path) -> dict:
+    if isinstance(val, np.ndarray):
+        val = val.item() if val.size == 1 else "".join(map(str, val.ravel()))
+    if isinstance(val, bytes):
+        val = val.decode()
+    if isinstance(val, dict):
+        return dict(val)
+    try:
+        meta = json.loads(str(val))
+    except json.JSONDecodeError as exc:
+        raise LogError(f"'meta' is not valid JSON ({exc.msg})", path=path, field="meta") from None
+    if not isinstance(meta, dict):
+        raise LogError("'meta' must be a JSON object", path=path, field="meta")
+    return meta
+
+
+def _read_npz(path: Path) -> tuple[dict, dict]:
+    try:
+        z = np.load(path, allow_pickle=False)
+    except Exception as exc:  # zipfile / pickle errors vary by numpy version
+        raise LogError(f"not a readable NPZ file ({exc.__class__.__name__})", path=path) from None
+    with z:
+        meta = _meta_from_value(z["meta"], path) if "meta" in z.files else {}
+        cols = {}
+        for k in z.files:
+            if k == "meta":
+                continue
+            a = z[k]
+            if a.ndim != 1 and not (a.ndim == 2 and 1 in a.shape):
+                raise LogError(f"must be one-dimensional, has shape {a.shape}", path=path, field=k)
+            if not np.issubdtype(a.dtype, np.number):
+                raise LogError(f"is not numeric (dtype {a.dtype})", path=path, field=k)
+            cols[k] = np.asarray(a, dtype=float).ravel()
+    return cols, meta
+
+
+def _read_mat(path: Path) -> tuple[dict, dict]:
+    import scipy.io
+
+    try:
+        raw = scipy.io.loadmat(path, squeeze_me=True, chars_as_strings=True)
+    except NotImplementedError:
+        raise LogError("MATLAB v7.3 (HDF5) files are not supported; save with save(..., '-v7')",
+                       path=path) from None
+    except Exception as exc:
+        raise LogError(f"not a readable MAT file ({exc.__class__.__name__}: {exc})", path=path) from None
+    meta: dict = {}
+    cols = {}
+    for k, v in raw.items():
+        if k.startswith("__"):
+            continue
+        if k == "meta":
+            meta = _meta_from_value(v, path)
+            continue
+        a = np.asarray(v)
+        if a.dtype.kind in "US" or a.dtype == object:
+            meta[k] = str(a)  # a string variable is metadata, e.g. device='fsm'
+            continue
+        if a.ndim > 1:
+            raise LogError(f"must be a vector, has shape {a.shape}", path=path, field=k)
+        cols[k] = np.atleast_1d(a.astype(float))
+    return cols, meta
+
+
+_READERS = {".csv": _read_csv, ".txt": _read_csv, ".npz": _read_npz, ".mat": _read_mat}
+
+
+# --------------------------------------------------------------------------- validation
+
+def _validate(cols: dict, meta: dict, path, *, min_samples: int, jitter_tol: float) -> None:
+    if "t" not in cols:
+        raise LogError("missing column (time in s)", path=path, field="t")
+    lengths = {k: v.size for k, v in cols.items()}
+    n = lengths["t"]
+    for k, ln in lengths.items():
+        if ln != n:
+            raise LogError(f"has {ln} samples but 't' has {n}", path=path, field=k)
+    for k, v in cols.items():
+        bad = ~np.isfinite(v)
+        if bad.any():
+            r = int(np.argmax(bad))
+            raise LogError(f"{'NaN' if np.isnan(v[r]) else 'inf'} value", path=path, field=k, row=r + 1)
+    if n < max(2, min_samples):
+        raise LogError(f"only {n} samples; at least {max(2, min_samples)} needed", path=path)
+    t = cols["t"]
+    dtv = np.diff(t)
+    if (dtv <= 0).any():
+        r = int(np.argmax(dtv <= 0))
+        raise LogError(f"time does not increase ({t[r]:.9g} then {t[r + 1]:.9g})",
+                       path=path, field="t", row=r + 2)
+    dt = (t[-1] - t[0]) / (n - 1)
+    dev = np.abs(dtv - dt) / dt
+    if (dev > jitter_tol).any():
+        r = int(np.argmax(dev > jitter_tol))
+        raise LogError(f"sampling not uniform: step {dtv[r]:.6g} s vs mean {dt:.6g} s "
+                       f"(tolerance {jitter_tol:.0%})", path=path, field="t", row=r + 2)
+    if "fs" in meta:
+        try:
+            fs = float(meta["fs"])
+        except (TypeError, ValueError):
+            raise LogError(f"metadata fs='{meta['fs']}' is not a number", path=path, field="fs") from None
+        if abs(fs * dt - 1.0) > max(jitter_tol, 1e-6):
+            raise LogError(f"metadata fs={fs:g} Hz disagrees with t ({1 / dt:g} Hz)", path=path, field="fs")
+    if not any(_INPUT_RE.match(k) for k in cols):
+        raise LogError("missing input column (expected 'u' or 'u1..um')", path=path, field="u")
+    if not any(_OUTPUT_RE.match(k) or _GIMBAL_RE.match(k) for k in cols):
+        raise LogError("missing output column (expected 'y' or 'y1..yp', or gimbal 'i'/'omega'/'theta')",
+                       path=path, field="y")
+
+
+def load_log(path: str | Path, *, min_samples: int = 2, jitter_tol: float = 0.01) -> Log:
+    """Load and validate one log file (CSV, NPZ or MAT; SPEC 7.1).
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file; the format is chosen by its extension.
+    min_samples : int, optional
+        Fewest samples acceptable to the caller's method.
+    jitter_tol : float, optional
+        Largest relative deviation of a time step from the mean step.
+
+    Returns
+    -------
+    Log
+        With ``t`` (n,), ``u`` (n, m), ``y`` (n, p), ``meta`` and all columns.
+
+    Raises
+    ------
+    LogError
+        Naming the file and, where it applies, the column and the 1-based data row.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "x.csv"
+    >>> t = np.arange(5) * 1e-4
+    >>> _ = save_log(p, make_log(t, u=np.sin(t), y=2 * t, meta={"device": "fsm"}))
+    >>> log = load_log(p)
+    >>> log.u.shape, log.y.shape, round(log.fs)
+    ((5, 1), (5, 1), 10000)
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise LogError("file not found", path=path)
+    reader = _READERS.get(path.suffix.lower())
+    if reader is None:
+        raise LogError(f"unknown log format '{path.suffix}' (use .csv, .npz or .mat)", path=path)
+    cols, meta = reader(path)
+    _validate(cols, meta, path, min_samples=min_samples, jitter_tol=jitter_tol)
+    units_spec = _parse_units(meta.get("units"), path)
+    cols, units = _convert_units(cols, units_spec, path)
+    in_names = tuple(sorted((k for k in cols if _INPUT_RE.match(k)), key=_natural_key))
+    out_names = tuple(sorted((k for k in cols if _OUTPUT_RE.match(k)), key=_natural_key))
+    n = cols["t"].size
+    u = np.column_stack([cols[k] for k in in_names]) if in_names else np.zeros((n, 0))
+    y = np.column_stack([cols[k] for k in out_names]) if out_names else np.zeros((n, 0))
+    return Log(t=cols["t"], u=u, y=y, meta=meta, columns=cols, units=units,
+               input_names=in_names, output_names=out_names, path=str(path))
+
+
+def make_log(t, u=None, y=None, *, meta: dict | None = None, extra: Mapping | None = None,
+             units: dict | None = None) -> Log:
+    """Build a :class:`Log` in memory (for writing or for the simulators).
+
+    ``u`` and ``y`` may be 1-D (one channel, named ``u``/``y``) or 2-D (n, k),
+    named ``u1..uk``/``y1..yk``. ``extra`` adds further named columns.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> log = make_log(np.arange(3.0), u=np.zeros((3, 2)), y=np.ones(3))
+    >>> log.input_names, log.output_names
+    (('u1', 'u2'), ('y',))
+    """
+    t = np.asarray(t, dtype=float)
+    cols: dict[str, np.ndarray] = {"t": t}
+
+    def add(prefix, arr):
+        if arr is None:
+            return ()
+        a = np.asarray(arr, dtype=float)
+        if a.ndim == 1:
+            cols[prefix] = a
+            return (prefix,)
+        names = tuple(f"{prefix}{k + 1}" for k in range(a.shape[1])) if a.shape[1] > 1 else (prefix,)
+        for k, nm in enumerate(names):
+            cols[nm] = a[:, k]
+        return names
+
+    in_names = add("u", u)
+    out_names = add("y", y)
+    for k, v in (extra or {}).items():
+        cols[k] = np.asarray(v, dtype=float)
+    in_names = in_names or tuple(k for k in cols if _INPUT_RE.match(k))
+    n = t.size
+    uu = np.column_stack([cols[k] for k in in_names]) if in_names else np.zeros((n, 0))
+    yy = np.column_stack([cols[k] for k in out_names]) if out_names else np.zeros((n, 0))
+    un = dict(units or {})
+    for fam in {_family(k) for k in cols} - {""}:
+        un.setdefault(fam, _DEFAULT_UNITS[fam])
+    return Log(t=t, u=uu, y=yy, meta=dict(meta or {}), columns=cols, units=un,
+               input_names=in_names, output_names=out_names)
+
+
+def _units_string(log: Log) -> str:
+    return " ".join(f"{k}={v}" for k, v in sorted(log.units.items()))
+
+
+def save_log(path: str | Path, log: Log) -> Path:
+    """Write ``log`` to ``path`` (CSV, NPZ or MAT by extension), atomically.
+
+    The ``units`` metadata entry is set from :attr:`Log.units`, so a saved log
+    loads back to the same numbers.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    meta = dict(log.meta)
+    meta["units"] = _units_string(log)
+    if "fs" not in meta and log.n > 1:
+        meta["fs"] = float(np.round(log.fs, 9))
+    names = list(log.columns)
+    if suffix in (".csv", ".txt"):
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+            for k, v in meta.items():
+                fh.write(f"# {k}: {v}\n")
+            fh.write(",".join(names) + "\n")
+            data = np.column_stack([log.columns[k] for k in names])
+            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+    elif suffix == ".npz":
+        with atomic_path(path, suffix=".npz") as tmp:
+            np.savez(tmp, meta=np.array(json.dumps(meta)), **log.columns)
+    elif suffix == ".mat":
+        import scipy.io
+
+        with atomic_path(path, suffix=".mat") as tmp:
+            scipy.io.savemat(tmp, {**log.columns, "meta": json.dumps(meta)}, oned_as="column")
+    else:
+        raise LogError(f"unknown log format '{path.suffix}' (use .csv, .npz or .mat)", path=path)
+    return path

@@ -1,0 +1,188 @@
+"""FSM plant (SPEC 2.1): linear dynamics GL and the full model with hysteresis.
+
+GL(s) = K · ωn²/(s² + 2ξn ωn s + ωn²) · 1/(τ s + 1)
+          · Π_i (ωi²/ω̄i²)(s² + 2ξ̄i ω̄i s + ω̄i²)/(s² + 2ξi ωi s + ωi²)
+
+Each factor has unit DC gain. The state space is built factor by factor and
+then balanced, because the expanded polynomial of the prototype's model has
+coefficients from 1 to 1e20 and loses digits in companion form.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import control
+import numpy as np
+import scipy.linalg
+
+from ..errors import ModelError
+from .hysteresis import PAPER_PROTOTYPE_BOUC_WEN, PAPER_SIM_BOUC_WEN, BoucWen
+
+__all__ = ["Mode", "FSMModel", "fsm_linear", "balance_ss", "paper_sim_fsm", "paper_prototype_fsm",
+           "PAPER_PROTOTYPE_NUM", "PAPER_PROTOTYPE_DEN"]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One mechanical mode: poles (ω, ξ) and optional zeros (ω̄, ξ̄), in rad/s."""
+
+    w: float
+    xi: float
+    wz: float | None = None
+    xiz: float | None = None
+
+
+def _second_order_ss(wn: float, xi: float) -> control.StateSpace:
+    # ωn²/(s²+2ξωn s+ωn²) with states scaled by ωn so entries are O(ωn)
+    A = np.array([[0.0, wn], [-wn, -2 * xi * wn]])
+    return control.ss(A, [[0.0], [wn]], [[1.0, 0.0]], [[0.0]])
+
+
+def _mode_ss(m: Mode) -> control.StateSpace:
+    if m.wz is None:
+        return _second_order_ss(m.w, m.xi)
+    # (w²/wz²)(s²+2ξ̄ w̄ s+w̄²)/(s²+2ξ w s+w²) = w²/wz² + (residual)/(den)
+    k = m.w ** 2 / m.wz ** 2
+    xiz = 0.0 if m.xiz is None else m.xiz
+    # k·num = k·den + k·(num − den): the remainder is first order
+    b1 = k * (2 * xiz * m.wz - 2 * m.xi * m.w)
+    b0 = k * (m.wz ** 2 - m.w ** 2)
+    A = np.array([[0.0, m.w], [-m.w, -2 * m.xi * m.w]])
+    B = np.array([[0.0], [m.w]])
+    # output = (b1 s + b0)/den · u: with x1' = w x2, x2' = -w x1 - 2ξw x2 + w u, X1 = w²/den U
+    C = np.array([[b0 / m.w ** 2, b1 / m.w]])
+    return control.ss(A, B, C, [[k]])
+
+
+def balance_ss(sys: control.StateSpace) -> control.StateSpace:
+    """Diagonal similarity scaling that balances the rows/columns of [A B; C 0].
+
+    The transfer function is unchanged; state magnitudes become comparable,
+    which is what Riccati solvers and FOH discretisation need.
+    """
+    A, B, C, D = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
+    nx = A.shape[0]
+    if nx == 0:
+        return sys
+    M = np.block([[A, B], [C, np.zeros((C.shape[0], B.shape[1]))]])
+    _, (scale, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    # only the state part of the scaling is a similarity; fold the rest out
+    s = scale[:nx]
+    T, Ti = np.diag(s), np.diag(1 / s)
+    return control.ss(Ti @ A @ T, Ti @ B, C @ T, D, sys.dt)
+
+
+def fsm_linear(K: float, wn: float, xi_n: float, tau: float | None,
+               modes: Sequence[Mode] = ()) -> control.StateSpace:
+    """Linear FSM dynamics GL in the factor form of SPEC 2.1, as balanced state space.
+
+    Parameters
+    ----------
+    K : float
+        DC gain (output units per volt of hysteresis output).
+    wn, xi_n : float
+        Amplifier natural frequency (rad/s) and damping; ``wn=None`` drops it.
+    tau : float or None
+        Electrical time constant (s); ``None`` drops the lag.
+    modes : sequence of Mode
+        Mechanical modes.
+
+    Examples
+    --------
+    >>> G = fsm_linear(20, 600 * np.pi, 0.4, 1 / 2996, [Mode(800 * np.pi, 0.2)])
+    >>> G.nstates, round(float(np.real(G(0))), 6)
+    (5, 20.0)
+    """
+    parts = []
+    if wn is not None:
+        parts.append(_second_order_ss(wn, xi_n))
+    if tau is not None:
+        parts.append(control.ss([[-1 / tau]], [[1 / tau]], [[1.0]], [[0.0]]))
+    parts.extend(_mode_ss(m) for m in modes)
+    sys = control.ss([], [], [], [[float(K)]])
+    for p in parts:
+        sys = control.series(sys, p)
+    return balance_ss(sys)
+
+
+PAPER_PROTOTYPE_NUM = [4.1578e20 * c for c in (1.0, 251.1, 4.145e6)]
+PAPER_PROTOTYPE_DEN = list(np.polymul(np.polymul(np.polymul([1, 3594], [1, 1222, 4.536e6]),
+                                                 [1, 14050, 1.664e8]), [1, 24650, 6.768e8]))
+
+
+@dataclass(frozen=True)
+class FSMModel:
+    """An FSM model: linear part GL (continuous state space) and per-input hysteresis.
+
+    ``y = GL · v`` with ``v_j = H_j(u_j)``; ``hysteresis`` is empty for a
+    purely linear model. This is the in-memory form of the model file (SPEC 7.2).
+
+    Examples
+    --------
+    >>> m = paper_sim_fsm()
+    >>> m.ninputs, m.noutputs, m.hysteresis[0].d
+    (1, 1, 1.408)
+    """
+
+    linear: control.StateSpace
+    hysteresis: tuple[BoucWen, ...] = ()
+    inputs: tuple[str, ...] = ("u",)
+    outputs: tuple[str, ...] = ("y",)
+    units: dict = field(default_factory=lambda: {"t": "s", "u": "V", "y": "urad"})
+    normalisation: str = "K is the DC gain of GL; d, alpha are the Bouc-Wen input scaling"
+    fit: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.linear.isdtime(strict=True):
+            raise ModelError("the linear part must be continuous time", field="linear")
+        if len(self.inputs) != self.linear.ninputs or len(self.outputs) != self.linear.noutputs:
+            raise ModelError(f"names ({len(self.inputs)} inputs, {len(self.outputs)} outputs) do not "
+                             f"match the linear part ({self.linear.ninputs}x{self.linear.noutputs})",
+                             field="inputs")
+        if self.hysteresis and len(self.hysteresis) != self.linear.ninputs:
+            raise ModelError(f"{len(self.hysteresis)} hysteresis entries for {self.linear.ninputs} inputs "
+                             "(one per input, or none)", field="hysteresis")
+
+    @property
+    def ninputs(self) -> int:
+        return self.linear.ninputs
+
+    @property
+    def noutputs(self) -> int:
+        return self.linear.noutputs
+
+    @property
+    def nominal_slope(self) -> np.ndarray:
+        """Per-input nominal hysteresis slope d (1 without hysteresis)."""
+        if not self.hysteresis:
+            return np.ones(self.ninputs)
+        return np.array([h.d for h in self.hysteresis])
+
+    def hysteresis_output(self, u: np.ndarray) -> np.ndarray:
+        """v = H(u) per input column; u of shape (n, m)."""
+        u = np.asarray(u, float).reshape(len(u), -1)
+        if not self.hysteresis:
+            return u.copy()
+        return np.column_stack([h.apply(u[:, j]) for j, h in enumerate(self.hysteresis)])
+
+
+def paper_sim_fsm() -> FSMModel:
+    """The paper's simulation FSM (Sec. V-A): GL of SPEC 2.1 with its Bouc-Wen."""
+    G = fsm_linear(20.0, 600 * np.pi, 0.4, 1 / 2996, [Mode(800 * np.pi, 0.2)])
+    return FSMModel(G, (PAPER_SIM_BOUC_WEN,), provenance={"source": "Li et al. 2018, Sec. V-A"})
+
+
+def paper_prototype_fsm(gain_factor: float = 1.0) -> FSMModel:
+    """The prototype's identified FSM (Sec. VI-B) as printed, times ``gain_factor``.
+
+    The printed gain is ambiguous (SPEC 2.1): its DC gain is 0.939, which with
+    the prototype PI gives a crossover inconsistent with the reported rise time;
+    a factor of about 20 restores consistency. The shape is kept as printed.
+    """
+    tf = control.tf(np.array(PAPER_PROTOTYPE_NUM) * gain_factor, PAPER_PROTOTYPE_DEN)
+    G = balance_ss(control.ss(tf))
+    return FSMModel(G, (PAPER_PROTOTYPE_BOUC_WEN,),
+                    provenance={"source": "Li et al. 2018, Sec. VI-B", "gain_factor": gain_factor})

@@ -1,0 +1,177 @@
+"""Model files (SPEC 7.2): JSON in, JSON out, validated with a message naming the key.
+
+FSM models use schema ``apt-design/fsm-model/1``; gimbal models
+``apt-design/gimbal-model/1`` (the same envelope with a ``gimbal`` section).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import control
+import numpy as np
+
+from .. import __version__
+from ..errors import ModelError
+from ..io.atomic import write_json_atomic
+from .fsm import FSMModel
+from .gimbal import GimbalParams
+from .hysteresis import BoucWen
+
+__all__ = ["FSM_SCHEMA", "GIMBAL_SCHEMA", "fsm_model_to_dict", "fsm_model_from_dict",
+           "save_fsm_model", "load_fsm_model", "save_gimbal_model", "load_gimbal_model", "read_json"]
+
+FSM_SCHEMA = "apt-design/fsm-model/1"
+GIMBAL_SCHEMA = "apt-design/gimbal-model/1"
+
+
+def _matrix(a) -> list:
+    return np.asarray(a, dtype=float).tolist()
+
+
+def fsm_model_to_dict(model: FSMModel) -> dict:
+    """The JSON-ready dictionary of SPEC 7.2 for ``model``."""
+    G = model.linear
+    lin = {"A": _matrix(G.A), "B": _matrix(G.B), "C": _matrix(G.C), "D": _matrix(G.D)}
+    if G.ninputs == 1 and G.noutputs == 1:
+        tf = control.tf(G)
+        lin["num"] = np.real(np.atleast_1d(tf.num[0][0])).tolist()
+        lin["den"] = np.real(np.atleast_1d(tf.den[0][0])).tolist()
+    prov = {"tool": f"apt-design {__version__}"}
+    prov.update(model.provenance)
+    return {
+        "schema": FSM_SCHEMA,
+        "inputs": list(model.inputs),
+        "outputs": list(model.outputs),
+        "units": dict(model.units),
+        "linear": lin,
+        "hysteresis": [h.to_dict() for h in model.hysteresis],
+        "normalisation": model.normalisation,
+        "fit": model.fit,
+        "provenance": prov,
+    }
+
+
+def _require(d: dict, key: str, kind, path, where: str = ""):
+    name = f"{where}{key}"
+    if not isinstance(d, dict) or key not in d:
+        raise ModelError("missing required key", path=path, field=name)
+    val = d[key]
+    if kind is not None and not isinstance(val, kind):
+        raise ModelError(f"has the wrong type ({type(val).__name__})", path=path, field=name)
+    return val
+
+
+def _array(val, key: str, path, ndim: int) -> np.ndarray:
+    try:
+        a = np.array(val, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError("is not a numeric array", path=path, field=key) from None
+    if a.size == 0:
+        a = a.reshape((0,) * ndim) if ndim == 1 else a.reshape(0, 0)
+    if a.ndim != ndim:
+        raise ModelError(f"must be {ndim}-D, is {a.ndim}-D", path=path, field=key)
+    if not np.all(np.isfinite(a)):
+        raise ModelError("contains NaN or inf", path=path, field=key)
+    return a
+
+
+def fsm_model_from_dict(d: dict, path=None) -> FSMModel:
+    """Validate a SPEC 7.2 dictionary and build the :class:`FSMModel`."""
+    schema = _require(d, "schema", str, path)
+    if schema != FSM_SCHEMA:
+        raise ModelError(f"schema '{schema}' is not '{FSM_SCHEMA}'", path=path, field="schema")
+    inputs = _require(d, "inputs", list, path)
+    outputs = _require(d, "outputs", list, path)
+    units = _require(d, "units", dict, path)
+    lin = _require(d, "linear", dict, path)
+    mats = {k: _array(_require(lin, k, list, path, "linear."), f"linear.{k}", path, 2) for k in "ABCD"}
+    A, B, C, D = mats["A"], mats["B"], mats["C"], mats["D"]
+    nx = A.shape[0]
+    if D.shape != (len(outputs), len(inputs)):
+        raise ModelError(f"shape {D.shape} does not match {len(outputs)} outputs x {len(inputs)} inputs",
+                         path=path, field="linear.D")
+    if nx:
+        for key, m, shape in (("A", A, (nx, nx)), ("B", B, (nx, len(inputs))), ("C", C, (len(outputs), nx))):
+            if m.shape != shape:
+                raise ModelError(f"shape {m.shape}, expected {shape}", path=path, field=f"linear.{key}")
+    else:
+        A, B, C = np.zeros((0, 0)), np.zeros((0, len(inputs))), np.zeros((len(outputs), 0))
+    hyst_raw = _require(d, "hysteresis", list, path)
+    hyst = []
+    for k, h in enumerate(hyst_raw):
+        where = f"hysteresis[{k}]."
+        model = _require(h, "model", str, path, where)
+        if model != "bouc-wen":
+            raise ModelError(f"unknown hysteresis model '{model}' (supported: bouc-wen)", path=path,
+                             field=f"{where}model")
+        vals = {}
+        for key in ("d", "alpha", "beta", "gamma"):
+            v = _require(h, key, (int, float), path, where)
+            if not math.isfinite(v):
+                raise ModelError("is not finite", path=path, field=f"{where}{key}")
+            vals[key] = float(v)
+        hyst.append(BoucWen(n=float(h.get("n", 1)), **vals))
+    try:
+        sys = control.ss(A, B, C, D)
+        return FSMModel(sys, tuple(hyst), tuple(inputs), tuple(outputs), dict(units),
+                        str(d.get("normalisation", "")), dict(d.get("fit", {})), dict(d.get("provenance", {})))
+    except ModelError as exc:
+        raise ModelError(exc.message, path=path, field=exc.field) from None
+
+
+def read_json(path) -> dict:
+    """Read a JSON artefact, raising :class:`ModelError` with the file and line on failure."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError("file not found", path=path)
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ModelError(f"invalid JSON: {exc.msg}", path=path, row=exc.lineno) from None
+
+
+def save_fsm_model(path, model: FSMModel) -> Path:
+    """Write ``model`` as a SPEC 7.2 model file, atomically."""
+    return write_json_atomic(path, fsm_model_to_dict(model))
+
+
+def load_fsm_model(path) -> FSMModel:
+    """Load and validate a SPEC 7.2 FSM model file.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from apt_design.models import paper_sim_fsm
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "m.json"
+    >>> _ = save_fsm_model(p, paper_sim_fsm())
+    >>> load_fsm_model(p).hysteresis[0].alpha
+    -0.475
+    """
+    return fsm_model_from_dict(read_json(path), path)
+
+
+def save_gimbal_model(path, params: GimbalParams, fit: dict | None = None,
+                      provenance: dict | None = None) -> Path:
+    """Write gimbal parameters (SPEC 3) as a gimbal model file, atomically."""
+    prov = {"tool": f"apt-design {__version__}"}
+    prov.update(provenance or {})
+    return write_json_atomic(path, {"schema": GIMBAL_SCHEMA, "units": "SI",
+                                    "gimbal": params.to_dict(), "fit": fit or {}, "provenance": prov})
+
+
+def load_gimbal_model(path) -> GimbalParams:
+    """Load a gimbal model file written by :func:`save_gimbal_model`."""
+    d = read_json(path)
+    schema = _require(d, "schema", str, path)
+    if schema != GIMBAL_SCHEMA:
+        raise ModelError(f"schema '{schema}' is not '{GIMBAL_SCHEMA}'", path=path, field="schema")
+    g = _require(d, "gimbal", dict, path)
+    try:
+        return GimbalParams.from_dict(g)
+    except KeyError as exc:
+        raise ModelError("missing required key", path=path, field=f"gimbal.{exc.args[0]}") from None
+    except (TypeError, ValueError) as exc:
+        raise ModelError(f"invalid value ({exc})", path=path, field="gimbal") from None
