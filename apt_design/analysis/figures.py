@@ -1,0 +1,69 @@
+"""Figures for reports (matplotlib, Agg backend, PNG written atomically)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..io.atomic import atomic_path
+
+__all__ = ["paper_check_figures"]
+
+
+def _fig():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+    return path
+
+
+def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
+    """Bode of GL, PI step responses and Bouc-Wen loops; returns {title: file name}."""
+    plt = _fig()
+    out_dir = Path(out_dir)
+    out = {}
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    f = pc.bode["w"] / (2 * np.pi)
+    a1.loglog(f, np.abs(pc.bode["G"]))
+    a1.set_ylabel("|GL| (µrad/V)")
+    a2.semilogx(f, np.degrees(np.unwrap(np.angle(pc.bode["G"]))))
+    a2.set_ylabel("phase (deg)")
+    a2.set_xlabel("frequency (Hz)")
+    a1.set_title("Paper simulation FSM, linear part GL")
+    for a in (a1, a2):
+        a.grid(True, which="both", alpha=0.3)
+    out["Bode of GL"] = _save(fig, out_dir / "bode_gl.png").name
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for label, (t, y) in pc.step.items():
+        ax.plot(t * 1e3, y, label=f"L = {label}")
+    ax.set_xlim(0, 15)
+    ax.set_xlabel("time (ms)")
+    ax.set_ylabel("y / r")
+    ax.set_title("Paper PI baseline KPI = 0.0052 + 23/s, linear step")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    out["PI step responses"] = _save(fig, out_dir / "pi_step.png").name
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for amp, (u, v) in pc.loops.items():
+        ax.plot(u, v, label=f"{amp:g} V, 1 Hz")
+    ax.set_xlabel("u (V)")
+    ax.set_ylabel("v = d·u + h (V)")
+    ax.set_title("Bouc-Wen hysteresis (paper simulation)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    out["Bouc-Wen loops"] = _save(fig, out_dir / "bouc_wen_loops.png").name
+    plt.close(fig)
+    return out

@@ -1,0 +1,139 @@
+"""Classical loop figures: gain/phase margins from a dense frequency grid, step metrics.
+
+Crossings are bracketed on a log grid and refined with Brent's method, so the
+figures do not depend on a state-space margin routine (python-control's
+``stability_margins`` is used only as a cross-check in the tests).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from scipy.optimize import brentq
+
+__all__ = ["Margins", "StepMetrics", "loop_margins", "step_metrics", "closed_loop_step", "pi_controller"]
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Smallest gain margin (dB) and phase margin (deg) with their frequencies (rad/s)."""
+
+    gain_margin_db: float
+    phase_margin_deg: float
+    w_phase_crossover: float
+    w_gain_crossover: float
+
+    @property
+    def crossover_hz(self) -> float:
+        return self.w_gain_crossover / (2 * np.pi)
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Rise time (10–90 %, s), overshoot (% of final value), settling time (2 %, s), final value."""
+
+    rise_time_s: float
+    overshoot_pct: float
+    settling_time_s: float
+    final_value: float
+
+
+def pi_controller(kp: float, ki: float) -> control.TransferFunction:
+    """u = kp·e + ki·∫e as a transfer function kp + ki/s."""
+    return control.tf([kp, ki], [1.0, 0.0])
+
+
+def _freq(L, w):
+    return np.asarray(L(1j * np.asarray(w)), complex).reshape(np.shape(w))
+
+
+def loop_margins(L, wmin: float = 1e-2, wmax: float = 1e6, npts: int = 20000) -> Margins:
+    """Gain and phase margins of the SISO loop ``L`` (any python-control LTI).
+
+    Examples
+    --------
+    >>> L = control.tf([1.0], [1.0, 2.0, 1.0, 0.0])  # 1/(s (s+1)^2): GM = 2 (6.02 dB)
+    >>> m = loop_margins(L)
+    >>> round(m.gain_margin_db, 2), round(m.w_phase_crossover, 4)
+    (6.02, 1.0)
+    """
+    w = np.logspace(np.log10(wmin), np.log10(wmax), npts)
+    g = _freq(L, w)
+    mag = np.abs(g)
+    ph = np.unwrap(np.angle(g))
+    # phase crossover: Im(L) changes sign while Re(L) < 0 (phase through -180° mod 360°)
+    gm = np.inf
+    wpc = np.nan
+    shifted = (ph + np.pi) / (2 * np.pi)
+    cross = np.nonzero(np.floor(shifted[:-1]) != np.floor(shifted[1:]))[0]
+    for k in cross:
+        target = np.floor(max(shifted[k], shifted[k + 1])) * 2 * np.pi - np.pi
+
+        def f(lw, target=target):
+            gg = complex(_freq(L, 10 ** lw))
+            # continuous phase near the bracket
+            return np.angle(gg * np.exp(-1j * target))
+
+        a, b = np.log10(w[k]), np.log10(w[k + 1])
+        try:
+            lw = brentq(f, a, b, xtol=1e-12)
+        except ValueError:
+            lw = 0.5 * (a + b)
+        mk = abs(complex(_freq(L, 10 ** lw)))
+        g_db = -20 * np.log10(mk)
+        if abs(g_db) < abs(gm):
+            gm, wpc = g_db, 10 ** lw
+    pm = np.inf
+    wgc = np.nan
+    idx = np.nonzero(np.sign(mag[:-1] - 1) != np.sign(mag[1:] - 1))[0]
+    for k in idx:
+        lw = brentq(lambda x: abs(complex(_freq(L, 10 ** x))) - 1, np.log10(w[k]), np.log10(w[k + 1]),
+                    xtol=1e-12)
+        gg = complex(_freq(L, 10 ** lw))
+        p = np.degrees(np.angle(gg)) % 360 - 180  # distance above -180°
+        if abs(p) < abs(pm):
+            pm, wgc = p, 10 ** lw
+    return Margins(float(gm), float(pm), float(wpc), float(wgc))
+
+
+def step_metrics(t, y, final_value: float | None = None) -> StepMetrics:
+    """Rise time (10–90 %, linearly interpolated), overshoot and 2 % settling of a step response.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 10, 10001)
+    >>> round(step_metrics(t, 1 - np.exp(-t)).rise_time_s, 3)   # ln 9 = 2.197
+    2.197
+    """
+    t = np.asarray(t, float)
+    y = np.asarray(y, float).ravel()
+    yf = float(np.mean(y[-max(1, len(y) // 50):])) if final_value is None else float(final_value)
+    y0 = y[0]
+    span = yf - y0
+    if span == 0:
+        return StepMetrics(np.nan, np.nan, np.nan, yf)
+    z = (y - y0) / span
+
+    def first_cross(level):
+        k = int(np.argmax(z >= level))
+        if z[k] < level:
+            return np.nan
+        if k == 0:
+            return t[0]
+        return t[k - 1] + (level - z[k - 1]) / (z[k] - z[k - 1]) * (t[k] - t[k - 1])
+
+    rise = first_cross(0.9) - first_cross(0.1)
+    over = max(0.0, (np.max(z) - 1.0) * 100.0)
+    outside = np.nonzero(np.abs(z - 1.0) > 0.02)[0]
+    settle = t[outside[-1] + 1] - t[0] if outside.size and outside[-1] + 1 < t.size else (
+        0.0 if not outside.size else np.nan)
+    return StepMetrics(float(rise), float(over), float(settle), yf)
+
+
+def closed_loop_step(L, t) -> tuple[np.ndarray, np.ndarray]:
+    """Unit-feedback step response y of L/(1+L) on the time grid ``t``."""
+    T = control.feedback(L, 1)
+    resp = control.step_response(T, T=np.asarray(t, float))
+    return resp.time, np.asarray(resp.outputs).ravel()

@@ -1,0 +1,47 @@
+"""Shared command-line plumbing: one-line errors, non-zero exits, no tracebacks for user errors."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+import typer
+
+from ..errors import AptError, NotBuiltError
+
+__all__ = ["make_app", "entry_point", "not_built", "echo", "EXIT_USER_ERROR"]
+
+EXIT_USER_ERROR = 2
+
+
+def make_app(help_text: str) -> typer.Typer:
+    """A Typer app with the project's defaults (plain errors, no rich tracebacks)."""
+    return typer.Typer(help=help_text, add_completion=False, pretty_exceptions_enable=False,
+                       no_args_is_help=True)
+
+
+def entry_point(app: typer.Typer) -> Callable[[], None]:
+    """Wrap ``app`` so an :class:`AptError` (or an OS error on a file) becomes one line and exit 2."""
+
+    def main() -> None:
+        try:
+            app()
+        except AptError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            sys.exit(EXIT_USER_ERROR)
+        except OSError as exc:
+            where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+            typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
+            sys.exit(EXIT_USER_ERROR)
+
+    return main
+
+
+def not_built(stage: str, issue: int) -> None:
+    """Raise the plain "not built yet" error for a stage that is still to come."""
+    raise NotBuiltError(f"'{stage}' is not built yet (tracked in issue #{issue}); "
+                        "nothing was written")
+
+
+def echo(msg: str = "") -> None:
+    typer.echo(msg)

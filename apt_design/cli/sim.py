@@ -1,0 +1,115 @@
+"""``apt-sim``: predict a model on a log, generate synthetic logs, check the paper's figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ..errors import ConfigError
+from ..io.atomic import write_text_atomic
+from ..io.logs import load_log, make_log, save_log
+from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
+from ..models.gimbal import PAPER_GIMBAL
+from ..models.modelfile import FSM_SCHEMA, GIMBAL_SCHEMA, load_fsm_model, load_gimbal_model, read_json
+from ..sim.excitation import EXCITATIONS
+from ..sim.generate import GIMBAL_EXCITATIONS, generate_fsm_log, generate_gimbal_log
+from ..sim.predict import predict_log
+from .common import echo, entry_point, make_app
+
+app = make_app("Simulate models: predict logs, generate synthetic rig logs, check the paper's figures.")
+
+BUILTIN_PLANTS = {"paper-fsm": "the paper's simulation FSM (Sec. V-A)",
+                  "prototype-fsm": "the prototype FSM as printed (Sec. VI-B)",
+                  "paper-gimbal": "the paper's simulation gimbal (Sec. V-A)"}
+
+
+@app.command()
+def predict(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
+            log: Path = typer.Argument(..., help="Log whose inputs drive the model."),
+            output: Path = typer.Option(..., "-o", "--output", help="Output NPZ with t and y (or y1..yp)."),
+            oversample: int = typer.Option(1, help="Internal rate multiple for the hysteresis path.")) -> None:
+    """Simulate MODEL from rest on LOG's inputs; write t and the predicted outputs."""
+    m = load_fsm_model(model)
+    lg = load_log(log)
+    pred = predict_log(m, lg, oversample=oversample)
+    y = pred.y if m.noutputs > 1 else pred.y[:, 0]
+    out = make_log(pred.t, y=y, meta={"device": "fsm", "predicted_by": str(model), "inputs_from": str(log)},
+                   units={"t": "s", "y": m.units.get("y", "urad")})
+    save_log(output, out)
+    echo(f"wrote {output} ({lg.n} samples, {m.noutputs} output(s))")
+
+
+def _plant(plant: str):
+    if plant == "paper-fsm":
+        return "fsm", paper_sim_fsm()
+    if plant == "prototype-fsm":
+        return "fsm", paper_prototype_fsm()
+    if plant == "paper-gimbal":
+        return "gimbal", PAPER_GIMBAL
+    p = Path(plant)
+    if p.suffix.lower() == ".json":
+        schema = read_json(p).get("schema")
+        if schema == FSM_SCHEMA:
+            return "fsm", load_fsm_model(p)
+        if schema == GIMBAL_SCHEMA:
+            return "gimbal", load_gimbal_model(p)
+        raise ConfigError(f"schema '{schema}' is neither an FSM nor a gimbal model", path=p, field="schema")
+    raise ConfigError(f"unknown plant '{plant}': give a model file or one of {', '.join(BUILTIN_PLANTS)}",
+                      field="PLANT")
+
+
+@app.command()
+def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | prototype-fsm | paper-gimbal."),
+             excitation: str = typer.Option(..., "--excitation", "-e",
+                                            help=f"FSM: {'|'.join(EXCITATIONS)}; gimbal also step|velocity."),
+             output: Path = typer.Option(..., "-o", "--output", help="Log file to write (.csv, .npz, .mat)."),
+             duration: float = typer.Option(2.0, help="Record length (s)."),
+             fs: float = typer.Option(10_000.0, help="Sample rate (Hz)."),
+             amplitude: float = typer.Option(1.0, help="Input amplitude (V)."),
+             freq: float = typer.Option(1.0, help="Frequency of sine/triangle/square (Hz)."),
+             f0: float = typer.Option(1.0, help="Lower band edge of chirp/multisine (Hz)."),
+             f1: float = typer.Option(500.0, help="Upper band edge of chirp/multisine/random (Hz)."),
+             noise: float = typer.Option(0.0, help="FSM output noise standard deviation (µrad)."),
+             seed: int = typer.Option(0, help="Seed of excitation phases and noise."),
+             axis: str = typer.Option("az", help="Gimbal axis: az or el.")) -> None:
+    """Write a synthetic logged sweep of PLANT with sensor noise (reproducible from --seed)."""
+    kind, obj = _plant(plant)
+    exc_kw = {"freq": freq, "f0": f0, "f1": f1}
+    if kind == "fsm":
+        if excitation not in EXCITATIONS:
+            raise ConfigError(f"unknown FSM excitation '{excitation}' (choose from {', '.join(EXCITATIONS)})",
+                              field="--excitation")
+        log = generate_fsm_log(obj, excitation, duration=duration, fs=fs, amplitude=amplitude, noise=noise,
+                               seed=seed, **exc_kw)
+    else:
+        if excitation not in GIMBAL_EXCITATIONS:
+            raise ConfigError(f"unknown gimbal excitation '{excitation}' "
+                              f"(choose from {', '.join(GIMBAL_EXCITATIONS)})", field="--excitation")
+        log = generate_gimbal_log(obj, excitation, axis=axis, duration=duration, fs=fs, amplitude=amplitude,
+                                  seed=seed, **exc_kw)
+    log.meta["plant"] = plant
+    save_log(output, log)
+    echo(f"wrote {output}: {kind} {excitation}, {log.n} samples at {fs:g} Hz, seed {seed}")
+
+
+@app.command("paper-check")
+def paper_check_cmd(out: Path = typer.Option(Path("out/paper-check"), "--out", help="Report directory."),
+                    data: Optional[Path] = typer.Option(None, help="Directory of shipped logs to predict.")) -> None:
+    """Compute the foundation's figures on the paper's plants and write DIR/report.md."""
+    from ..analysis.figures import paper_check_figures
+    from ..analysis.paper import paper_check, render_markdown
+
+    pc = paper_check(data)
+    figs = paper_check_figures(pc, out)
+    report = write_text_atomic(out / "report.md", render_markdown(pc, figs))
+    width = max(len(c.name) for c in pc.checks + pc.log_checks)
+    echo(f"{'figure':<{width}}  {'apt-design':>11}  {'paper/SPEC':>10}  unit")
+    for c in pc.checks + pc.log_checks:
+        ref = "–" if c.reference is None else f"{c.reference:.4g}"
+        echo(f"{c.name:<{width}}  {c.value:>11.4g}  {ref:>10}  {c.unit}")
+    echo(f"\nreport: {report.resolve()}")
+
+
+main = entry_point(app)

@@ -1,0 +1,152 @@
+"""Synthetic rig logs (``apt-sim generate``): rehearse a campaign before the rig.
+
+The "true" plant is simulated at an internal rate well above the log's
+(``oversample``), then sampled, and Gaussian sensor noise is added with a
+seeded generator, so a log is reproducible from its metadata.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import __version__
+from ..errors import ConfigError
+from ..io.logs import Log, make_log
+from ..models.fsm import FSMModel
+from ..models.gimbal import GimbalParams, GimbalPlant
+from .excitation import excitation
+from .predict import predict
+
+__all__ = ["generate_fsm_log", "generate_gimbal_log", "GIMBAL_EXCITATIONS", "VELOCITY_LEVELS"]
+
+GIMBAL_EXCITATIONS = ("step", "velocity", "chirp", "multisine", "sine", "triangle", "square", "random")
+VELOCITY_LEVELS = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+
+
+def _time(duration: float, fs: float) -> np.ndarray:
+    if duration <= 0 or fs <= 0:
+        raise ConfigError("duration and fs must be positive", field="duration")
+    n = int(round(duration * fs))
+    if n < 16:
+        raise ConfigError(f"{n} samples is too short (duration {duration:g} s at {fs:g} Hz)", field="duration")
+    return np.arange(n) / fs
+
+
+def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: float = 10_000.0,
+                     amplitude: float = 1.0, noise: float = 0.0, seed: int = 0, oversample: int = 8,
+                     **exc_kwargs) -> Log:
+    """A synthetic FSM log: the excitation on every input, the model's output plus noise.
+
+    MIMO models get independent excitations per input (seeds ``seed + j``).
+
+    Parameters
+    ----------
+    model : FSMModel
+        The true plant.
+    kind : str
+        Excitation (see :func:`apt_design.sim.excitation.excitation`).
+    duration, fs : float
+        Record length (s) and sample rate (Hz).
+    amplitude : float
+        Input amplitude (V).
+    noise : float
+        Standard deviation of the output sensor noise (µrad).
+    seed : int
+        Seed of the excitation and the noise.
+    oversample : int
+        Internal rate multiple of the true plant's simulation.
+
+    Examples
+    --------
+    >>> from apt_design.models import paper_sim_fsm
+    >>> log = generate_fsm_log(paper_sim_fsm(), "sine", duration=0.1, amplitude=5, freq=10)
+    >>> log.u.shape, log.meta["excitation"]
+    ((1000, 1), 'sine')
+    """
+    t = _time(duration, fs)
+    u = np.column_stack([excitation(kind, t, amplitude, seed=seed + j, **exc_kwargs)
+                         for j in range(model.ninputs)])
+    y = predict(model, t, u, oversample=oversample).y
+    rng = np.random.default_rng(seed + 10_000)
+    y = y + noise * rng.standard_normal(y.shape)
+    meta = {"device": "fsm", "fs": fs, "excitation": kind, "amplitude_V": amplitude, "noise_urad": noise,
+            "seed": seed, "generator": f"apt-design {__version__}", **{k: v for k, v in exc_kwargs.items()}}
+    meta.update({f"truth_{k}": v for k, v in model.provenance.items() if isinstance(v, (str, int, float))})
+    return make_log(t, u=u if model.ninputs > 1 else u[:, 0], y=y if model.noutputs > 1 else y[:, 0],
+                    meta=meta, units={"t": "s", "u": "V", "y": "urad"})
+
+
+def _velocity_profile(t: np.ndarray, levels) -> np.ndarray:
+    """Constant-velocity runs: each level in both directions, held equally long, rest between."""
+    seq = []
+    for w in levels:
+        seq += [w, 0.0, -w, 0.0]
+    idx = np.minimum((t / (t[-1] + t[1]) * len(seq)).astype(int), len(seq) - 1)
+    return np.asarray(seq)[idx]
+
+
+def generate_gimbal_log(params: GimbalParams, kind: str, *, axis: str = "az", duration: float = 4.0,
+                        fs: float = 10_000.0, amplitude: float = 2.0, noise_i: float = 1e-3,
+                        noise_omega: float = 1e-4, noise_theta: float = 8e-6, seed: int = 0,
+                        levels=VELOCITY_LEVELS, vel_kp: float = 20.0, vel_ki: float = 400.0,
+                        **exc_kwargs) -> Log:
+    """A synthetic gimbal log on one axis (the other held at rest).
+
+    ``kind`` is ``step`` (voltage steps +A, 0, −A, 0 for the motor's R, L, kt, ke
+    and the inertia), ``velocity`` (constant-velocity runs at ``levels`` rad/s in
+    both directions under a velocity PI, for the friction curve), or any open-loop
+    voltage excitation. Columns: ``t``, ``u`` (V), ``i`` (A), ``omega`` (rad/s),
+    ``theta`` (rad); ``velocity`` logs add ``omega_ref``.
+
+    Examples
+    --------
+    >>> from apt_design.models import PAPER_GIMBAL
+    >>> log = generate_gimbal_log(PAPER_GIMBAL, "step", duration=0.2, axis="el")
+    >>> sorted(log.columns)
+    ['i', 'omega', 't', 'theta', 'u']
+    """
+    if axis not in ("az", "el"):
+        raise ConfigError(f"axis '{axis}' is not 'az' or 'el'", field="axis")
+    if kind not in GIMBAL_EXCITATIONS:
+        raise ConfigError(f"unknown gimbal excitation '{kind}' (choose from {', '.join(GIMBAL_EXCITATIONS)})",
+                          field="excitation")
+    t = _time(duration, fs)
+    dt = 1.0 / fs
+    j = 0 if axis == "az" else 1
+    plant = GimbalPlant(params, substeps=8)
+    x = plant.initial_state()
+    n = t.size
+    X = np.empty((n, 8))
+    U = np.zeros(n)
+    extra = {}
+    if kind == "velocity":
+        wref = _velocity_profile(t, levels)
+        integ = 0.0
+        for k in range(n):
+            X[k] = x
+            e = wref[k] - x[1 + 4 * j]
+            U[k] = vel_kp * e + vel_ki * integ
+            integ += e * dt
+            uu = (U[k], 0.0) if j == 0 else (0.0, U[k])
+            x = plant.step(x, uu, dt)
+        extra["omega_ref"] = wref
+    else:
+        if kind == "step":
+            seq = np.array([0.0, 1.0, 0.0, -1.0, 0.0])
+            idx = np.minimum((t / (t[-1] + dt) * seq.size).astype(int), seq.size - 1)
+            U = amplitude * seq[idx]
+        else:
+            U = excitation(kind, t, amplitude, seed=seed, **exc_kwargs)
+        uu = np.zeros((n, 2))
+        uu[:, j] = U
+        X = plant.simulate(t, uu)
+    rng = np.random.default_rng(seed + 10_000)
+    cols = {"i": X[:, 4 * j] + noise_i * rng.standard_normal(n),
+            "omega": X[:, 4 * j + 1] + noise_omega * rng.standard_normal(n),
+            "theta": X[:, 4 * j + 2] + noise_theta * rng.standard_normal(n)}
+    cols.update(extra)
+    meta = {"device": "gimbal", "axis": axis, "fs": fs, "excitation": kind, "amplitude_V": amplitude,
+            "seed": seed, "generator": f"apt-design {__version__}",
+            "noise": f"i={noise_i:g} omega={noise_omega:g} theta={noise_theta:g}"}
+    return make_log(t, u=U, extra=cols, meta=meta,
+                    units={"t": "s", "u": "V", "i": "A", "omega": "rad/s", "theta": "rad"})

@@ -1,0 +1,139 @@
+"""Open-loop prediction of an FSM model on logged inputs (``apt-sim predict``, SPEC 7.3).
+
+The logged inputs are samples of a continuous signal. Between samples the
+input path is taken as a straight line (first-order hold): the hysteresis is
+evaluated exactly along it (it is rate independent), and the linear part is
+discretised with a triangle hold, which is exact for piecewise-linear inputs.
+``oversample`` > 1 evaluates the hysteresis at intermediate points too, which
+matters only when H bends strongly within one sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import LogError
+from ..io.logs import Log
+from ..models.fsm import FSMModel
+
+__all__ = ["Prediction", "predict", "discretize_foh", "simulate_linear", "nrmse"]
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Output of :func:`predict`: ``t`` (n,), ``y`` (n, p) and the hysteresis output ``v`` (n, m)."""
+
+    t: np.ndarray
+    y: np.ndarray
+    v: np.ndarray
+
+
+def discretize_foh(A, B, C, D, dt: float, *, return_gamma2: bool = False):
+    """Triangle-hold (FOH) discretisation, exact for inputs linear between samples.
+
+    Returns ``(Ad, Bd, Cd, Dd)`` of the system ``ξ[k+1] = Ad ξ[k] + Bd u[k]``,
+    ``y[k] = Cd ξ[k] + Dd u[k]`` (Franklin, Powell & Workman, Sec. 6.3.2), whose
+    state is ξ = x − Γ2 u; with ``return_gamma2`` also Γ2, so that a physical
+    state x0 maps to ξ0 = x0 − Γ2 u[0].
+
+    Examples
+    --------
+    >>> Ad, Bd, Cd, Dd = discretize_foh([[-1.0]], [[1.0]], [[1.0]], [[0.0]], 0.1)
+    >>> round(float(Ad[0, 0]), 6)
+    0.904837
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(x, float)) for x in (A, B, C, D))
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + 2 * m, n + 2 * m))
+    M[:n, :n] = A * dt
+    M[:n, n:n + m] = B * dt
+    M[n:n + m, n + m:] = np.eye(m)
+    E = scipy.linalg.expm(M)
+    Phi, G1, G2 = E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
+    # x[k+1] = Φ x[k] + Γ1 u[k] + Γ2 (u[k+1]-u[k]); with ξ = x − Γ2 u this is causal
+    Bd = G1 + Phi @ G2 - G2
+    Cd = C
+    Dd = D + C @ G2
+    return (Phi, Bd, Cd, Dd, G2) if return_gamma2 else (Phi, Bd, Cd, Dd)
+
+
+def simulate_linear(Ad, Bd, Cd, Dd, u: np.ndarray, x0=None) -> np.ndarray:
+    """Run a discrete state space on ``u`` (n, m); returns (n, p). Zero initial state by default."""
+    u = np.asarray(u, float)
+    n = u.shape[0]
+    nx = Ad.shape[0]
+    x = np.zeros(nx) if x0 is None else np.asarray(x0, float)
+    X = np.empty((n, nx))
+    Bu = u @ Bd.T
+    for k in range(n):
+        X[k] = x
+        x = Ad @ x + Bu[k]
+    return X @ Cd.T + u @ Dd.T
+
+
+def _upsample_linear(u: np.ndarray, r: int) -> np.ndarray:
+    n = u.shape[0]
+    tt = np.arange((n - 1) * r + 1) / r
+    return np.column_stack([np.interp(tt, np.arange(n), u[:, j]) for j in range(u.shape[1])])
+
+
+def predict(model: FSMModel, t, u, *, oversample: int = 1) -> Prediction:
+    """Simulate ``model`` from rest on sampled inputs.
+
+    Parameters
+    ----------
+    model : FSMModel
+    t : array (n,)
+        Uniform sample times (s).
+    u : array (n,) or (n, m)
+        Inputs in V, one column per model input.
+    oversample : int, optional
+        Internal rate multiple for the hysteresis path (default 1: FOH only).
+
+    Returns
+    -------
+    Prediction
+
+    Examples
+    --------
+    >>> from apt_design.models import paper_sim_fsm
+    >>> t = np.arange(2000) * 1e-4
+    >>> p = predict(paper_sim_fsm(), t, np.ones(2000))
+    >>> round(float(p.y[-1, 0]), 2)   # DC gain 20 times d = 1.408, plus h
+    18.22
+    """
+    t = np.asarray(t, float)
+    u = np.asarray(u, float).reshape(t.size, -1)
+    if u.shape[1] != model.ninputs:
+        raise LogError(f"log has {u.shape[1]} inputs but the model has {model.ninputs}", field="u")
+    dt = float((t[-1] - t[0]) / (t.size - 1))
+    r = max(1, int(oversample))
+    uu = _upsample_linear(u, r) if r > 1 else u
+    vv = model.hysteresis_output(uu)
+    G = model.linear
+    if G.nstates == 0:
+        y = vv @ np.asarray(G.D, float).T
+    else:
+        Ad, Bd, Cd, Dd, G2 = discretize_foh(G.A, G.B, G.C, G.D, dt / r, return_gamma2=True)
+        y = simulate_linear(Ad, Bd, Cd, Dd, vv, x0=-G2 @ vv[0])  # at rest: x(0) = 0
+    return Prediction(t=t, y=y[::r], v=vv[::r])
+
+
+def predict_log(model: FSMModel, log: Log, *, oversample: int = 1) -> Prediction:
+    """:func:`predict` on a loaded log's inputs, with the log named in any error."""
+    try:
+        return predict(model, log.t, log.u, oversample=oversample)
+    except LogError as exc:
+        raise LogError(exc.message, path=log.path, field=exc.field) from None
+
+
+def nrmse(y_true, y_pred) -> float:
+    """Normalised RMS error, ‖y − ŷ‖₂ / ‖y − mean(y)‖₂, averaged over columns (a fraction)."""
+    y_true = np.asarray(y_true, float).reshape(len(y_true), -1)
+    y_pred = np.asarray(y_pred, float).reshape(len(y_pred), -1)
+    num = np.sqrt(np.mean((y_true - y_pred) ** 2, axis=0))
+    den = np.std(y_true, axis=0)
+    return float(np.mean(num / np.where(den > 0, den, 1.0)))
