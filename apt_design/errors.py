@@ -48,19 +48,28 @@ class AptError(Exception):
         if self.path is not None:
             parts.append(self.path)
         if self.field is not None:
-            parts.append(f"column '{self.field}'" if self._field_is_column else self.field)
+            parts.append(self._field_label(self.field))
         if self.row is not None:
             parts.append(f"row {self.row}")
         parts.append(self.message)
         return ": ".join(parts)
 
-    _field_is_column = False
+    @staticmethod
+    def _field_label(field: str) -> str:
+        return field
 
 
 class LogError(AptError):
-    """A log file is missing, malformed, or unusable for the method asked."""
+    """A log file is missing, malformed, or unusable for the method asked.
 
-    _field_is_column = True
+    ``field`` is a column name, or one of the metadata keys ``units``, ``fs``, ``meta``.
+    """
+
+    _META_KEYS = ("units", "fs", "meta")
+
+    @classmethod
+    def _field_label(cls, field: str) -> str:
+        return f"metadata '{field}'" if field in cls._META_KEYS else f"column '{field}'"
 
 
 class ModelError(AptError):

@@ -161,7 +161,7 @@ def _convert_units(cols: dict, units_spec: dict, path) -> tuple[dict, dict]:
         kind, factor = _UNITS[unit]
         canon = _CANON.get((fam, kind))
         if canon is None:
-            raise LogError(f"unit '{unit}' is a {kind}, which does not fit signal '{col}'",
+            raise LogError(f"unit '{unit}' is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, which does not fit signal '{col}'",
                            path=path, field="units")
         conv[col] = arr * (factor / _UNITS[canon][1])
         out_units.setdefault(fam, canon)
@@ -301,19 +301,19 @@ def _validate(cols: dict, meta: dict, path, *, min_samples: int, jitter_tol: flo
         r = int(np.argmax(dtv <= 0))
         raise LogError(f"time does not increase ({t[r]:.9g} then {t[r + 1]:.9g})",
                        path=path, field="t", row=r + 2)
-    dt = (t[-1] - t[0]) / (n - 1)
+    dt = float(np.median(dtv))  # robust to the one bad step we want to point at
     dev = np.abs(dtv - dt) / dt
     if (dev > jitter_tol).any():
         r = int(np.argmax(dev > jitter_tol))
-        raise LogError(f"sampling not uniform: step {dtv[r]:.6g} s vs mean {dt:.6g} s "
+        raise LogError(f"sampling not uniform: step {dtv[r]:.6g} s vs typical {dt:.6g} s "
                        f"(tolerance {jitter_tol:.0%})", path=path, field="t", row=r + 2)
     if "fs" in meta:
         try:
             fs = float(meta["fs"])
         except (TypeError, ValueError):
-            raise LogError(f"metadata fs='{meta['fs']}' is not a number", path=path, field="fs") from None
+            raise LogError(f"'{meta['fs']}' is not a number", path=path, field="fs") from None
         if abs(fs * dt - 1.0) > max(jitter_tol, 1e-6):
-            raise LogError(f"metadata fs={fs:g} Hz disagrees with t ({1 / dt:g} Hz)", path=path, field="fs")
+            raise LogError(f"{fs:g} Hz disagrees with t ({1 / dt:g} Hz)", path=path, field="fs")
     if not any(_INPUT_RE.match(k) for k in cols):
         raise LogError("missing input column (expected 'u' or 'u1..um')", path=path, field="u")
     if not any(_OUTPUT_RE.match(k) or _GIMBAL_RE.match(k) for k in cols):
