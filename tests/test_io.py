@@ -157,7 +157,7 @@ def test_save_is_atomic_on_failure(tmp_path, siso_log, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(np, "savez", boom)
+    monkeypatch.setattr(np, "savez_compressed", boom)
     with pytest.raises(RuntimeError):
         save_log(target, siso_log)
     assert not target.exists() and list(tmp_path.iterdir()) == []

@@ -14,7 +14,7 @@ from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
 from ..models.gimbal import PAPER_GIMBAL
 from ..models.modelfile import FSM_SCHEMA, GIMBAL_SCHEMA, load_fsm_model, load_gimbal_model, read_json
 from ..sim.excitation import EXCITATIONS
-from ..sim.generate import GIMBAL_EXCITATIONS, generate_fsm_log, generate_gimbal_log
+from ..sim.generate import GIMBAL_EXCITATIONS, VELOCITY_LEVELS, generate_fsm_log, generate_gimbal_log
 from ..sim.predict import predict_log
 from .common import echo, entry_point, make_app
 
@@ -72,11 +72,16 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
              f0: float = typer.Option(1.0, help="Lower band edge of chirp/multisine (Hz)."),
              f1: float = typer.Option(500.0, help="Upper band edge of chirp/multisine/random (Hz)."),
              noise: float = typer.Option(0.0, help="FSM output noise standard deviation (µrad)."),
+             periods: int = typer.Option(1, help="Periods of a multisine in the record."),
              seed: int = typer.Option(0, help="Seed of excitation phases and noise."),
-             axis: str = typer.Option("az", help="Gimbal axis: az or el.")) -> None:
+             axis: str = typer.Option("az", help="Gimbal axis: az or el."),
+             levels: str = typer.Option(",".join(f"{v:g}" for v in VELOCITY_LEVELS),
+                                        help="Gimbal velocity runs: rates (rad/s), comma separated.")) -> None:
     """Write a synthetic logged sweep of PLANT with sensor noise (reproducible from --seed)."""
     kind, obj = _plant(plant)
     exc_kw = {"freq": freq, "f0": f0, "f1": f1}
+    if excitation == "multisine":
+        exc_kw["periods"] = periods
     if kind == "fsm":
         if excitation not in EXCITATIONS:
             raise ConfigError(f"unknown FSM excitation '{excitation}' (choose from {', '.join(EXCITATIONS)})",
@@ -87,8 +92,12 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
         if excitation not in GIMBAL_EXCITATIONS:
             raise ConfigError(f"unknown gimbal excitation '{excitation}' "
                               f"(choose from {', '.join(GIMBAL_EXCITATIONS)})", field="--excitation")
+        try:
+            rates = tuple(float(v) for v in levels.split(",") if v.strip())
+        except ValueError:
+            raise ConfigError(f"'{levels}' is not a comma-separated list of rates", field="--levels") from None
         log = generate_gimbal_log(obj, excitation, axis=axis, duration=duration, fs=fs, amplitude=amplitude,
-                                  seed=seed, **exc_kw)
+                                  seed=seed, levels=rates, **exc_kw)
     log.meta["plant"] = plant
     save_log(output, log)
     echo(f"wrote {output}: {kind} {excitation}, {log.n} samples at {fs:g} Hz, seed {seed}")

@@ -442,7 +442,7 @@ def save_log(path: str | Path, log: Log) -> Path:
             np.savetxt(fh, data, delimiter=",", fmt="%.17g")
     elif suffix == ".npz":
         with atomic_path(path, suffix=".npz") as tmp:
-            np.savez(tmp, meta=np.array(json.dumps(meta)), **log.columns)
+            np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **log.columns)
     elif suffix == ".mat":
         import scipy.io
 

@@ -14,7 +14,7 @@ EXCITATIONS = ("chirp", "multisine", "sine", "triangle", "square", "random", "st
 
 def excitation(kind: str, t, amplitude: float = 1.0, *, freq: float = 1.0, f0: float = 1.0,
                f1: float = 500.0, offset: float = 0.0, t_step: float | None = None,
-               seed: int = 0) -> np.ndarray:
+               periods: int = 1, seed: int = 0) -> np.ndarray:
     """One excitation signal sampled at ``t``.
 
     Parameters
@@ -34,6 +34,8 @@ def excitation(kind: str, t, amplitude: float = 1.0, *, freq: float = 1.0, f0: f
         Added constant.
     t_step : float, optional
         Time of the ``step`` (default: a tenth of the record).
+    periods : int
+        Number of identical periods of a ``multisine`` in the record.
     seed : int
         Seed of ``multisine`` phases and ``random`` noise.
 
@@ -56,11 +58,12 @@ def excitation(kind: str, t, amplitude: float = 1.0, *, freq: float = 1.0, f0: f
         x = scipy.signal.chirp(t, f0=f0, t1=t[-1], f1=f1, method="logarithmic", phi=-90)
     elif kind == "multisine":
         rng = np.random.default_rng(seed)
-        k = np.arange(max(1, int(np.ceil(f0 * T))), int(np.floor(f1 * T)) + 1)
+        P = T / max(1, int(periods))
+        k = np.arange(max(1, int(np.ceil(f0 * P))), int(np.floor(f1 * P)) + 1)
         if k.size == 0:
-            raise ConfigError(f"record of {T:g} s has no harmonic in {f0:g}–{f1:g} Hz", field="duration")
+            raise ConfigError(f"period of {P:g} s has no harmonic in {f0:g}–{f1:g} Hz", field="duration")
         ph = rng.uniform(0, 2 * np.pi, k.size)
-        x = np.cos(2 * np.pi * np.outer(t, k / T) + ph).sum(axis=1)
+        x = np.cos(2 * np.pi * np.outer(t, k / P) + ph).sum(axis=1)
         x /= np.max(np.abs(x))
     elif kind == "sine":
         x = np.sin(2 * np.pi * freq * t)

@@ -102,8 +102,8 @@ def predict(model: FSMModel, t, u, *, oversample: int = 1) -> Prediction:
     >>> from apt_design.models import paper_sim_fsm
     >>> t = np.arange(2000) * 1e-4
     >>> p = predict(paper_sim_fsm(), t, np.ones(2000))
-    >>> round(float(p.y[-1, 0]), 2)   # DC gain 20 times d = 1.408, plus h
-    18.22
+    >>> round(float(p.y[-1, 0]), 2)   # DC gain 20 times d = 1.408 (u never moved, so h = 0)
+    28.16
     """
     t = np.asarray(t, float)
     u = np.asarray(u, float).reshape(t.size, -1)
