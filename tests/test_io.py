@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from apt_design.errors import LogError
 from apt_design.io import load_log, make_log, save_log
 
-CUBESPEC = Path(__file__).resolve().parents[2] / "shared" / "data" / "cubespec-fsm"
+CUBESPEC = Path(__file__).resolve().parents[1] / "data" / "cubespec-fsm"  # CC BY 4.0, see its README
 
 
 @pytest.mark.parametrize("ext", [".csv", ".npz", ".mat"])
