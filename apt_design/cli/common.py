@@ -9,7 +9,7 @@ import typer
 
 from ..errors import AptError, NotBuiltError
 
-__all__ = ["make_app", "entry_point", "not_built", "echo", "EXIT_USER_ERROR"]
+__all__ = ["make_app", "entry_point", "not_built", "echo", "progress_printer", "EXIT_USER_ERROR"]
 
 EXIT_USER_ERROR = 2
 
@@ -45,3 +45,23 @@ def not_built(stage: str, issue: int) -> None:
 
 def echo(msg: str = "") -> None:
     typer.echo(msg)
+
+
+def progress_printer() -> Callable[[str], None]:
+    """Progress to stderr: lines starting with two spaces overwrite each other on a terminal
+    (and are dropped when stderr is not a terminal); other lines are printed as they come."""
+    tty = sys.stderr.isatty()
+    state = {"open": False}
+
+    def say(msg: str) -> None:
+        if msg.startswith("  "):
+            if tty:
+                typer.echo("\r" + msg.strip().ljust(60), err=True, nl=False)
+                state["open"] = True
+            return
+        if state["open"]:
+            typer.echo("", err=True)
+            state["open"] = False
+        typer.echo(msg, err=True)
+
+    return say
