@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 DEMO   := out/demo
 
-.PHONY: demo test clean data
+.PHONY: demo test clean data bench
 
 # (Re)create the venv whenever pyproject.toml changes.
 $(STAMP): pyproject.toml
@@ -26,3 +26,7 @@ data: $(STAMP)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
+
+# Run every benchmark and rewrite BENCHMARKS.md with their output (minutes, not part of make test).
+bench: $(STAMP)
+	sh benchmarks/run_all.sh

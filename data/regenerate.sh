@@ -9,6 +9,7 @@ $G paper-fsm -e chirp     --duration 2 --amplitude 0.5 --f0 1 --f1 1000 --noise 
 $G paper-fsm -e multisine --duration 2 --amplitude 0.5 --f0 1 --f1 1000 --periods 4 --noise 0.02 --seed 2 -o $D/fsm_multisine_small.npz
 $G paper-fsm -e sine      --duration 2 --amplitude 50 --freq 1  --noise 0.02 --seed 3 -o $D/fsm_sine_1hz_50V.npz
 $G paper-fsm -e sine      --duration 1 --amplitude 50 --freq 10 --noise 0.02 --seed 4 -o $D/fsm_sine_10hz_50V.npz
+$G paper-fsm -e am-sine   --duration 5 --amplitude 50 --freq 2  --noise 0.02 --seed 9 -o $D/fsm_amsine_2hz_50V.npz
 # held out for validation
 $G paper-fsm -e triangle  --duration 1 --amplitude 30 --freq 2  --noise 0.02 --seed 5 -o $D/fsm_triangle_2hz_30V_holdout.npz
 $G paper-fsm -e random    --duration 2 --amplitude 30 --f1 10   --noise 0.02 --seed 6 -o $D/fsm_random_10hz_30V_holdout.npz

@@ -159,6 +159,14 @@ class PruneResult:
     stopped_by: str = "keep"
 
 
+def _smallest(de: np.ndarray, index: np.ndarray, r: int) -> np.ndarray:
+    """Positions of the r smallest |Δe|; values equal to 1e-9 relative are ties, broken by lower index."""
+    order = np.argsort(de, kind="stable")
+    tol = 1e-9 * max(float(de.max()), 1e-300)
+    group = np.r_[0, np.cumsum(np.diff(de[order]) > tol)]
+    return order[np.lexsort((index[order], group))][:r]
+
+
 def _round_size(n: int, keep: int, step: float) -> int:
     return min(max(1, int(np.floor(step * n))), n - keep)
 
@@ -218,7 +226,7 @@ def prune_path(X, y, gamma: float, sigma: float, keep: int, step: float = 0.05, 
     n0 = y.size
     _validate_prune(n0, keep, step)
     # P = H⁻¹ in Fortran order, lower triangle only (what potri and syrk maintain)
-    H = np.asfortranarray(rbf_kernel(X, X, sigma))
+    H = rbf_kernel(X, X, sigma).T  # symmetric: the transpose is a Fortran-ordered view, no copy
     H[np.diag_indices_from(H)] += 1.0 / gamma
     c, info = lapack.dpotrf(H, lower=1, overwrite_a=1, clean=0)
     if info != 0:
@@ -264,7 +272,7 @@ def prune_path(X, y, gamma: float, sigma: float, keep: int, step: float = 0.05, 
             break
         r = _round_size(n, keep, step)
         de = np.abs(alpha * (1.0 / gamma - 1.0 / cdiag))
-        drop = act[np.argsort(de, kind="stable")[:r]]
+        drop = act[_smallest(de, orig[act], r)]
         # Schur-complement downdate: P_RR -= P_RS P_SS^-1 P_SR, via V = P_:S L_S^-T and syrk
         rows = np.arange(P.shape[0])
         W = np.where(rows[:, None] >= drop[None, :], P[:, drop], P[drop, :].T)  # full columns from lower
@@ -280,7 +288,7 @@ def prune_path(X, y, gamma: float, sigma: float, keep: int, step: float = 0.05, 
             progress(sizes[-1], n0)
         if alive.sum() < (2 * alive.size) // 3:  # squeeze dead rows out of the buffer
             keep_pos = np.flatnonzero(alive)
-            P = np.asfortranarray(P[np.ix_(keep_pos, keep_pos)])
+            P = P.T[np.ix_(keep_pos, keep_pos)].T  # gather on the C view: the result is Fortran, no 2nd copy
             orig = orig[keep_pos]
             alive = np.ones(keep_pos.size, bool)
     return PruneResult(best, tuple(sizes[:len(sizes) - (stopped == "max_error")]), tuple(errors), stopped)
@@ -303,4 +311,4 @@ def prune_naive(X, y, gamma: float, sigma: float, keep: int, step: float = 0.05)
             return LSSVMModel(alpha, float(b), idx, X[idx], float(gamma), float(sigma))
         de = np.abs(alpha * (1.0 / gamma - 1.0 / np.diag(C)[1:]))
         r = _round_size(n, keep, step)
-        idx = np.sort(np.delete(idx, np.argsort(de, kind="stable")[:r]))
+        idx = np.sort(np.delete(idx, _smallest(de, idx, r)))

@@ -4,7 +4,7 @@ The paper's regressor is x(t) = [h(t), h(t−1), …, h(t−Nh), u(t−1), …, 
 with h the hysteresis output (the input of GL). Taken literally at 10 kHz, the
 "previous" samples are nearly equal to the current ones, so the model learns
 u(t) ≈ u(t−1) and, run as a feedforward on its own outputs, drifts (on the paper's
-plant: residual loop 0.72 of range at 1 Hz, see the closing note of issue #4).
+plant: residual loop 91 % of range at 1 Hz, 40 V; `benchmarks/lssvm_inverse.py`).
 Hysteresis is rate independent, so this module takes the lags along the
 *path* instead of in time (``regressor="path"``, the default): a new memory point
 (h_k, u_k) is recorded each time h has travelled ``delta`` since the last one, and

@@ -9,7 +9,7 @@ from ..errors import ConfigError
 
 __all__ = ["EXCITATIONS", "excitation"]
 
-EXCITATIONS = ("chirp", "multisine", "sine", "triangle", "square", "random", "step")
+EXCITATIONS = ("chirp", "multisine", "sine", "am-sine", "triangle", "square", "random", "step")
 
 
 def excitation(kind: str, t, amplitude: float = 1.0, *, freq: float = 1.0, f0: float = 1.0,
@@ -26,7 +26,9 @@ def excitation(kind: str, t, amplitude: float = 1.0, *, freq: float = 1.0, f0: f
     amplitude : float
         Peak value (for ``multisine`` and ``random``: the largest absolute value).
     freq : float
-        Frequency (Hz) of ``sine``, ``triangle`` and ``square``.
+        Frequency (Hz) of ``sine``, ``am-sine``, ``triangle`` and ``square``. ``am-sine``
+        is a sine whose amplitude grows linearly from a tenth of ``amplitude`` to all of
+        it over the record: reversals at many levels, what hysteresis identification needs.
     f0, f1 : float
         Band (Hz) of ``chirp`` (logarithmic sweep) and ``multisine``;
         ``random`` is low-pass noise up to ``f1``.
@@ -67,6 +69,8 @@ def excitation(kind: str, t, amplitude: float = 1.0, *, freq: float = 1.0, f0: f
         x /= np.max(np.abs(x))
     elif kind == "sine":
         x = np.sin(2 * np.pi * freq * t)
+    elif kind == "am-sine":
+        x = (0.1 + 0.9 * (t - t[0]) / (t[-1] - t[0])) * np.sin(2 * np.pi * freq * t)
     elif kind == "triangle":
         x = scipy.signal.sawtooth(2 * np.pi * freq * t + np.pi / 2, width=0.5)
     elif kind == "square":
