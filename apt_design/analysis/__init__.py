@@ -1,5 +1,7 @@
-"""Analysis of loops and responses: margins, step metrics."""
+"""Analysis of loops and responses: margins, disk margins, bandwidth, step metrics."""
 
-from .margins import Margins, StepMetrics, closed_loop_step, loop_margins, pi_controller, step_metrics
+from .margins import (DiskMargin, Margins, StepMetrics, closed_loop_bandwidth, closed_loop_step, disk_margin,
+                      loop_margins, pi_controller, step_metrics)
 
-__all__ = ["Margins", "StepMetrics", "loop_margins", "step_metrics", "closed_loop_step", "pi_controller"]
+__all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "disk_margin", "closed_loop_bandwidth",
+           "step_metrics", "closed_loop_step", "pi_controller"]

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 
-__all__ = ["paper_check_figures"]
+__all__ = ["paper_check_figures", "loop_figure"]
 
 
 def _fig():
@@ -65,5 +65,42 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     ax.legend()
     ax.grid(alpha=0.3)
     out["Bouc-Wen loops"] = _save(fig, out_dir / "bouc_wen_loops.png").name
+    plt.close(fig)
+    return out
+
+
+def loop_figure(G, K, delay: float, path, title: str = "") -> Path:
+    """Bode of the loop G·K·e^{−sτ} with its margins, and the closed-loop step response."""
+    import control
+
+    from .margins import loop_margins
+
+    plt = _fig()
+    w = np.logspace(0, np.log10(2 * np.pi * 5000), 600)
+    L = np.asarray((control.series(K, G))(1j * w)).ravel() * np.exp(-1j * w * delay)
+    num, den = control.pade(delay, 6) if delay > 0 else ([1.0], [1.0])
+    Lt = control.series(control.ss(K), control.ss(G), control.ss(control.tf(num, den)))
+    m = loop_margins(Lt)
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(7, 8))
+    f = w / (2 * np.pi)
+    a1.semilogx(f, 20 * np.log10(np.abs(L)))
+    a1.axhline(0, color="k", lw=0.5)
+    a1.set_ylabel("|L| (dB)")
+    a1.set_title(title or "loop")
+    a2.semilogx(f, np.degrees(np.unwrap(np.angle(L))))
+    a2.axhline(-180, color="k", lw=0.5)
+    a2.set_ylabel("phase (deg)")
+    a2.set_xlabel("frequency (Hz)")
+    a2.text(0.02, 0.05, f"PM {m.phase_margin_deg:.1f}° at {m.crossover_hz:.1f} Hz, GM {m.gain_margin_db:.2f} dB",
+            transform=a2.transAxes)
+    T = control.feedback(Lt, 1)
+    t = np.linspace(0, 0.02, 2001)
+    r = control.step_response(T, T=t)
+    a3.plot(t * 1e3, np.asarray(r.outputs).ravel())
+    a3.set_xlabel("time (ms)")
+    a3.set_ylabel("y / r (linear)")
+    for a in (a1, a2, a3):
+        a.grid(True, which="both", alpha=0.3)
+    out = _save(fig, Path(path))
     plt.close(fig)
     return out

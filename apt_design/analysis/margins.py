@@ -13,7 +13,8 @@ import control
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["Margins", "StepMetrics", "loop_margins", "step_metrics", "closed_loop_step", "pi_controller"]
+__all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "disk_margin", "closed_loop_bandwidth",
+           "step_metrics", "closed_loop_step", "pi_controller"]
 
 
 @dataclass(frozen=True)
@@ -137,3 +138,51 @@ def closed_loop_step(L, t) -> tuple[np.ndarray, np.ndarray]:
     T = control.feedback(L, 1)
     resp = control.step_response(T, T=np.asarray(t, float))
     return resp.time, np.asarray(resp.outputs).ravel()
+
+
+@dataclass(frozen=True)
+class DiskMargin:
+    """Balanced (σ = 0) disk margin α and the gain/phase variations it guarantees together.
+
+    α = 1 / max_ω |S(jω) − 1/2| (Seiler, Packard & Gahinet, IEEE CSM 2020); the loop
+    tolerates simultaneous gain in [(1 − α/2)/(1 + α/2), (1 + α/2)/(1 − α/2)] and phase
+    within ±2·atan(α/2).
+    """
+
+    alpha: float
+    gain_margin_db: float
+    phase_margin_deg: float
+    w_critical: float
+
+
+def disk_margin(L, wmin: float = 1e-2, wmax: float = 1e6, npts: int = 20000) -> DiskMargin:
+    """Balanced disk margin of the SISO loop ``L`` on a dense log grid.
+
+    Examples
+    --------
+    >>> L = control.tf([1.0], [1.0, 0.0])   # integrator: S − 1/2 = (s − 1)/(2(s + 1)), |·| = 1/2
+    >>> round(disk_margin(L).alpha, 6), round(disk_margin(L).phase_margin_deg, 2)
+    (2.0, 90.0)
+    """
+    w = np.logspace(np.log10(wmin), np.log10(wmax), npts)
+    g = _freq(L, w)
+    dev = np.abs(1.0 / (1.0 + g) - 0.5)
+    k = int(np.argmax(dev))
+    alpha = 1.0 / dev[k]
+    if alpha >= 2.0:
+        gm = np.inf
+    else:
+        gm = 20 * np.log10((1 + alpha / 2) / (1 - alpha / 2))
+    return DiskMargin(float(alpha), float(gm), float(np.degrees(2 * np.arctan(alpha / 2))), float(w[k]))
+
+
+def closed_loop_bandwidth(T, wmin: float = 1e-3, wmax: float = 1e7) -> float:
+    """First frequency (rad/s) where |T(jω)| falls 3 dB below |T(0)|; nan if it never does."""
+    w = np.logspace(np.log10(wmin), np.log10(wmax), 8000)
+    mag = np.abs(_freq(T, w))
+    ref = mag[0] / np.sqrt(2)
+    k = np.flatnonzero((mag[:-1] >= ref) & (mag[1:] < ref))
+    if k.size == 0:
+        return float("nan")
+    return float(10 ** brentq(lambda lw: abs(complex(_freq(T, 10 ** lw))) - ref, np.log10(w[k[0]]),
+                              np.log10(w[k[0] + 1])))

@@ -3,26 +3,85 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
 
-from .common import entry_point, make_app, not_built
+from .common import echo, entry_point, make_app, not_built
 
 app = make_app("Synthesise controllers: PI baselines, gimbal cascade, H-infinity, mu (D-K).")
 
 
 @app.command()
-def pi(model: Path = typer.Argument(..., help="FSM model file."),
-       output: Path = typer.Option(..., "-o", "--output")) -> None:
-    """PI baseline to a phase margin and crossover, or by relay/SIMC rules."""
-    not_built("apt-synth pi", 6)
+def pi(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
+       output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (SPEC 7.4)."),
+       method: str = typer.Option("target", help="target | relay-zn | simc."),
+       phase_margin: float = typer.Option(60.0, "--phase-margin", help="Target phase margin (deg), method target."),
+       crossover_hz: float = typer.Option(80.0, "--crossover-hz", help="Target crossover (Hz), method target."),
+       fs: float = typer.Option(10_000.0, help="Control rate (Hz) of the digital loop."),
+       delay_samples: float = typer.Option(1.5, help="Loop delay in samples: computation (1) + ZOH (0.5)."),
+       relay: float = typer.Option(1.0, help="Relay amplitude (V), method relay-zn."),
+       relay_log: Optional[Path] = typer.Option(None, help="Logged relay test (u = relay, y = output) instead "
+                                                          "of simulating the relay on the model."),
+       tau_c: Optional[float] = typer.Option(None, help="SIMC closed-loop time constant (s); default θ."),
+       input_index: int = typer.Option(0, "--input", help="Model input the PI drives (MIMO models)."),
+       output_index: int = typer.Option(0, "--output-channel", help="Model output the PI measures."),
+       figure: bool = typer.Option(True, help="Write a Bode/step figure beside the controller.")) -> None:
+    """PI on d·GL to a phase margin at a crossover, or by relay Ziegler-Nichols or SIMC; verified."""
+    from ..synth.pi_stage import design_fsm_pi
+
+    res = design_fsm_pi(model, output, method=method, phase_margin=phase_margin, crossover_hz=crossover_hz,
+                        fs=fs, delay_samples=delay_samples, relay=relay, relay_log=relay_log, tau_c=tau_c,
+                        input_index=input_index, output_index=output_index, figure=figure)
+    d = res.design
+    echo(f"wrote {res.path}: PI kp = {d.kp:.6g}, ki = {d.ki:.6g} ({d.method})")
+    echo(f"  loop d·GL·K with {delay_samples:g} samples of delay at {fs:g} Hz: crossover "
+         f"{d.margins.crossover_hz:.2f} Hz, PM {d.margins.phase_margin_deg:.2f} deg, GM "
+         f"{d.margins.gain_margin_db:.2f} dB, disk margin {d.disk_margin.alpha:.3f} "
+         f"(±{d.disk_margin.gain_margin_db:.2f} dB, ±{d.disk_margin.phase_margin_deg:.1f} deg)")
+    echo(f"  closed-loop bandwidth {d.bandwidth_hz:.1f} Hz, stable: {d.stable}")
+    for w in d.details.get("warnings", []):
+        echo(f"  warning: {w}")
+    if res.figure:
+        echo(f"  figure: {res.figure}")
 
 
 @app.command()
-def cascade(model: Path = typer.Argument(..., help="Gimbal model file."),
-            output: Path = typer.Option(..., "-o", "--output")) -> None:
-    """Gimbal current/velocity/position cascade with friction feedforward."""
-    not_built("apt-synth cascade", 6)
+def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-gimbal."),
+            output: Path = typer.Option(..., "-o", "--output", help="Cascade file to write."),
+            current_hz: float = typer.Option(500.0, help="Current-loop crossover (Hz)."),
+            separation: float = typer.Option(5.0, help="Crossover ratio between nested loops (>= 3)."),
+            pm_current: float = typer.Option(70.0, help="Current-loop phase margin (deg)."),
+            pm_velocity: float = typer.Option(60.0, help="Velocity-loop phase margin (deg)."),
+            pm_position: float = typer.Option(60.0, help="Position-loop phase margin (deg)."),
+            fs: float = typer.Option(10_000.0, help="Control rate (Hz)."),
+            delay_samples: float = typer.Option(1.5, help="Digital delay of the current loop (samples)."),
+            theta_el: float = typer.Option(0.0, help="Elevation (rad) for the azimuth inertia."),
+            voltage_limit: float = typer.Option(24.0, help="Motor voltage limit (V)."),
+            current_limit: float = typer.Option(2.0, help="Current command limit (A)."),
+            rate_limit: float = typer.Option(2.0, help="Rate command limit (rad/s)."),
+            friction_ff: bool = typer.Option(True, help="LuGre friction feedforward.")) -> None:
+    """Gimbal current/velocity/position PI cascade with anti-windup, limits and friction feedforward."""
+    from ..models.gimbal import PAPER_GIMBAL
+    from ..models.modelfile import load_gimbal_model
+    from ..synth.cascade import PAPER_CASCADE_SIM, Limits, design_cascade, save_cascade
+
+    params = PAPER_GIMBAL if str(model) == "paper-gimbal" else load_gimbal_model(model)
+    c = design_cascade(params, current_hz=current_hz, separation=separation,
+                       phase_margins=(pm_current, pm_velocity, pm_position), fs=fs, delay_samples=delay_samples,
+                       theta_el=theta_el, limits=Limits(voltage_limit, current_limit, rate_limit),
+                       friction_ff=friction_ff)
+    path = save_cascade(output, c)
+    echo(f"wrote {path}")
+    echo(f"{'axis':<5}{'loop':<10}{'kp':>12}{'ki':>12}{'fc (Hz)':>10}{'PM':>8}{'GM (dB)':>9}{'BW (Hz)':>9}")
+    for name, ax in c.axes.items():
+        for ld in ax.loops:
+            echo(f"{name:<5}{ld.name:<10}{ld.kp:>12.5g}{ld.ki:>12.5g}{ld.crossover_hz:>10.2f}"
+                 f"{ld.phase_margin_deg:>8.1f}{ld.gain_margin_db:>9.2f}{ld.bandwidth_hz:>9.1f}")
+            for w in ld.warnings:
+                echo(f"     warning: {w}")
+    echo("paper (SPEC 4.1, simulation): " + ", ".join(f"{k} kp={v[0]:g} ki={v[1]:.5g}"
+                                                       for k, v in PAPER_CASCADE_SIM.items()))
 
 
 @app.command()

@@ -1,0 +1,318 @@
+"""Gimbal cascade (SPEC 4.1): current, velocity and position PI loops, friction feedforward.
+
+Designed inner loop first, each on the linear plant seen through the loops inside it:
+
+- current loop on i/u = (J s + b) / ((Lm s + Rm)(J s + b) + kt ke) with the digital
+  loop's delay (one computation sample plus the ZOH's half sample);
+- velocity loop on ω/i_ref through the closed current loop;
+- position loop on θ/ω_ref = (closed velocity loop)/s;
+
+each with :func:`apt_design.synth.pi.design_pi_margin` at its crossover, the next
+crossover ``separation`` times lower (default 5, at least 3). J is the axis inertia
+(azimuth: at the given elevation) and b the viscous friction σ2. The simulator runs
+the cascade at the control rate on the nonlinear gimbal (LuGre) with actuator limits,
+back-calculation anti-windup and a LuGre friction feedforward driven by the reference rate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import control
+import numpy as np
+
+from .. import __version__
+from ..analysis.margins import closed_loop_bandwidth
+from ..errors import ConfigError, ModelError
+from ..io.atomic import write_json_atomic
+from ..models.gimbal import GimbalParams, GimbalPlant, LuGre
+from ..models.modelfile import read_json
+from .pi import PIDesign, _delay_tf, design_pi_margin
+
+__all__ = ["Limits", "LoopDesign", "AxisCascade", "CascadeDesign", "design_cascade", "CascadeRun",
+           "simulate_cascade", "save_cascade", "load_cascade", "CASCADE_SCHEMA", "PAPER_CASCADE_SIM",
+           "PAPER_CASCADE_PROTO"]
+
+CASCADE_SCHEMA = "apt-design/cascade/1"
+
+# SPEC 4.1 as (kp, ki) with u = kp e + ki ∫e; the paper writes Kp(1 + Ki/s) for the simulation set
+PAPER_CASCADE_SIM = {"current": (114.59, 114.59 * 4902), "velocity": (53.05, 53.05 * 452.49),
+                     "position": (10.42, 10.42 * 1.68)}
+PAPER_CASCADE_PROTO = {"current": (2.452, 824.01), "velocity": (0.132, 15.0), "position": (22.3, 1.316)}
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Actuator and command limits: voltage (V), current (A), rate (rad/s)."""
+
+    voltage: float = 24.0
+    current: float = 2.0
+    rate: float = 2.0
+
+
+@dataclass(frozen=True)
+class LoopDesign:
+    """One loop: its PI, the crossover and phase margin asked, and what was verified."""
+
+    name: str
+    kp: float
+    ki: float
+    crossover_hz: float
+    phase_margin_deg: float
+    gain_margin_db: float
+    bandwidth_hz: float
+    target_crossover_hz: float
+    target_phase_margin_deg: float
+    warnings: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class AxisCascade:
+    axis: str
+    J: float
+    current: LoopDesign
+    velocity: LoopDesign
+    position: LoopDesign
+
+    @property
+    def loops(self) -> tuple[LoopDesign, LoopDesign, LoopDesign]:
+        return self.current, self.velocity, self.position
+
+
+@dataclass(frozen=True)
+class CascadeDesign:
+    """Both axes' cascades with the settings they were designed for."""
+
+    axes: dict
+    params: GimbalParams
+    limits: Limits
+    fs: float
+    delay_s: float
+    separation: float
+    theta_el: float
+    friction_ff: bool = True
+    provenance: dict = field(default_factory=dict)
+
+
+def _loop(name: str, d: PIDesign, target_hz: float, target_pm: float, T) -> LoopDesign:
+    return LoopDesign(name, d.kp, d.ki, d.margins.crossover_hz, d.margins.phase_margin_deg,
+                      d.margins.gain_margin_db, closed_loop_bandwidth(T) / (2 * math.pi), target_hz, target_pm,
+                      tuple(d.details.get("warnings", ())))
+
+
+def _design_axis(axis: str, params: GimbalParams, theta_el: float, f_current: float, sep: float,
+                 pm: tuple[float, float, float], delay: float) -> AxisCascade:
+    mot = params.motor_az if axis == "az" else params.motor_el
+    fr = params.friction_az if axis == "az" else params.friction_el
+    J = params.J_az(theta_el) if axis == "az" else params.IEx
+    b = fr.sigma2
+    # plant u -> [i, ω] in state space (states i, ω), so no ill-conditioned polynomial algebra
+    P2 = control.ss([[-mot.Rm / mot.Lm, -mot.ke / mot.Lm], [mot.kt / J, -b / J]], [[1 / mot.Lm], [0.0]],
+                    np.eye(2), np.zeros((2, 1)))
+    P_i = P2[0, 0]
+    dl = control.ss(_delay_tf(delay))
+    f = [f_current, f_current / sep, f_current / sep ** 2]
+    d_i = design_pi_margin(P_i, f[0], pm[0], delay=delay)
+    Ci = control.ss(control.tf([d_i.kp, d_i.ki], [1, 0]))
+    CL_i = control.feedback(control.series(Ci, dl, P2), control.ss([], [], [], [[1.0, 0.0]]))  # i_ref -> [i, ω]
+    T_i, T_w_from_iref = CL_i[0, 0], CL_i[1, 0]
+    d_w = design_pi_margin(T_w_from_iref, f[1], pm[1])
+    Cw = control.ss(control.tf([d_w.kp, d_w.ki], [1, 0]))
+    T_w = control.feedback(control.series(Cw, T_w_from_iref), 1)
+    P_th = control.series(T_w, control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]]))
+    d_p = design_pi_margin(P_th, f[2], pm[2])
+    Cp = control.ss(control.tf([d_p.kp, d_p.ki], [1, 0]))
+    T_p = control.feedback(control.series(Cp, P_th), 1)
+    return AxisCascade(axis, J, _loop("current", d_i, f[0], pm[0], T_i), _loop("velocity", d_w, f[1], pm[1], T_w),
+                       _loop("position", d_p, f[2], pm[2], T_p))
+
+
+def design_cascade(params: GimbalParams, *, current_hz: float = 500.0, separation: float = 5.0,
+                   phase_margins=(70.0, 60.0, 60.0), fs: float = 10_000.0, delay_samples: float = 1.5,
+                   theta_el: float = 0.0, limits: Limits = Limits(), friction_ff: bool = True) -> CascadeDesign:
+    """Design the current/velocity/position cascade of both axes.
+
+    Parameters
+    ----------
+    params : GimbalParams
+        Gimbal model (paper's or identified).
+    current_hz : float
+        Current-loop crossover (Hz); the velocity and position crossovers follow at
+        ``separation`` and ``separation²`` below it.
+    separation : float
+        Crossover ratio between nested loops (at least 3, SPEC 4.1).
+    phase_margins : (float, float, float)
+        Targets of the current, velocity and position loops (deg).
+    fs, delay_samples : float
+        Control rate and the digital delay in samples (computation + ZOH half sample).
+    theta_el : float
+        Elevation (rad) at which the azimuth inertia is taken.
+
+    Examples
+    --------
+    >>> from apt_design.models import PAPER_GIMBAL
+    >>> c = design_cascade(PAPER_GIMBAL)
+    >>> [round(l.crossover_hz) for l in c.axes["el"].loops]
+    [500, 100, 20]
+    """
+    if separation < 3:
+        raise ConfigError(f"separation {separation:g} is below 3 (SPEC 4.1: each inner loop at least 3x faster)",
+                          field="--separation")
+    if current_hz <= 0 or current_hz >= fs / 4:
+        raise ConfigError(f"current-loop crossover {current_hz:g} Hz must be positive and below fs/4 "
+                          f"({fs / 4:g} Hz)", field="--current-hz")
+    delay = delay_samples / fs
+    axes = {ax: _design_axis(ax, params, theta_el, current_hz, separation, tuple(phase_margins), delay)
+            for ax in ("az", "el")}
+    return CascadeDesign(axes, params, limits, fs, delay, separation, theta_el, friction_ff)
+
+
+# ----------------------------------------------------------------------------- simulation
+
+@dataclass(frozen=True)
+class CascadeRun:
+    """A closed-loop run of one axis: every signal at the control rate."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+    current: np.ndarray
+    voltage: np.ndarray
+    theta_ref: np.ndarray
+    omega_ref: np.ndarray
+    current_ref: np.ndarray
+
+    def rms_error(self, start: float = 0.0) -> float:
+        m = self.t >= start
+        return float(np.sqrt(np.mean((self.theta_ref[m] - self.theta[m]) ** 2)))
+
+
+class _PI:
+    """Discrete PI with output limits and back-calculation anti-windup (tracking time Tt = kp/ki)."""
+
+    def __init__(self, kp: float, ki: float, limit: float, dt: float, antiwindup: bool):
+        self.kp, self.ki, self.limit, self.dt = kp, ki, limit, dt
+        self.kt = (1.0 / (kp / ki)) if (antiwindup and ki > 0 and kp > 0) else 0.0
+        self.x = 0.0
+
+    def step(self, e: float, ff: float = 0.0) -> float:
+        v = self.kp * e + self.x + ff
+        u = min(max(v, -self.limit), self.limit)
+        self.x += self.dt * (self.ki * e + self.kt * (u - v))
+        return u
+
+
+def _lugre_ff(f: LuGre, kt: float, w_ref: np.ndarray, dt: float) -> np.ndarray:
+    """Current feedforward i_ff = T̂f/kt from the LuGre model driven by the reference rate."""
+    z = 0.0
+    out = np.empty_like(w_ref)
+    for k, w in enumerate(w_ref):
+        g = f.g(w)
+        a = f.sigma0 * abs(w) / g if f.sigma0 else 0.0
+        if a * dt < 1e-9:
+            z_new = z + w * dt
+        else:
+            zss = w / a
+            z_new = zss + (z - zss) * math.exp(-a * dt)
+        zd = (z_new - z) / dt
+        out[k] = (f.sigma0 * z_new + f.sigma1 * zd + f.sigma2 * w) / kt
+        z = z_new
+    return out
+
+
+def simulate_cascade(design: CascadeDesign, t, theta_ref, *, axis: str = "el", friction_ff: bool | None = None,
+                     antiwindup: bool = True, plant_params: GimbalParams | None = None,
+                     torque_dist=None, mode: str = "position", omega_ref=None) -> CascadeRun:
+    """Run one axis's cascade at the control rate on the nonlinear gimbal (the other axis at rest).
+
+    ``mode="velocity"`` closes only the current and velocity loops on ``omega_ref``.
+    Controller outputs computed at sample k are applied at k+1 (computation delay).
+    """
+    t = np.asarray(t, float)
+    n = t.size
+    dt = 1.0 / design.fs
+    if n > 1 and abs((t[1] - t[0]) - dt) > 1e-9 * dt:
+        raise ConfigError(f"time grid step {t[1] - t[0]:g} s is not the design's 1/fs = {dt:g} s", field="t")
+    params = plant_params or design.params
+    plant = GimbalPlant(params, substeps=4)
+    ax = design.axes[axis]
+    j = 0 if axis == "az" else 1
+    mot = params.motor_az if axis == "az" else params.motor_el
+    fr_model = design.params.friction_az if axis == "az" else design.params.friction_el
+    lim = design.limits
+    c_i = _PI(ax.current.kp, ax.current.ki, lim.voltage, dt, antiwindup)
+    c_w = _PI(ax.velocity.kp, ax.velocity.ki, lim.current, dt, antiwindup)
+    c_p = _PI(ax.position.kp, ax.position.ki, lim.rate, dt, antiwindup)
+    theta_ref = np.zeros(n) if theta_ref is None else np.asarray(theta_ref, float)
+    if mode == "velocity":
+        w_ff = np.asarray(omega_ref, float)
+    else:
+        w_ff = np.gradient(theta_ref, dt)
+    use_ff = design.friction_ff if friction_ff is None else friction_ff
+    i_ff = _lugre_ff(fr_model, mot.kt, w_ff, dt) if use_ff else np.zeros(n)
+    td = np.zeros((n, 2)) if torque_dist is None else np.asarray(torque_dist, float).reshape(n, 2)
+    x = plant.initial_state()
+    rec = {k: np.empty(n) for k in ("theta", "omega", "current", "voltage", "omega_ref", "current_ref")}
+    u_apply = 0.0
+    for k in range(n):
+        th, w, i = x[2 + 4 * j], x[1 + 4 * j], x[4 * j]
+        if mode == "velocity":
+            wr = w_ff[k]
+        else:
+            wr = c_p.step(theta_ref[k] - th, ff=w_ff[k])
+        ir = c_w.step(wr - w, ff=i_ff[k])
+        u_next = c_i.step(ir - i)
+        rec["theta"][k], rec["omega"][k], rec["current"][k] = th, w, i
+        rec["voltage"][k], rec["omega_ref"][k], rec["current_ref"][k] = u_apply, wr, ir
+        uu = (u_apply, 0.0) if j == 0 else (0.0, u_apply)
+        x = plant.step(x, uu, dt, td[k])
+        u_apply = u_next
+    return CascadeRun(t, rec["theta"], rec["omega"], rec["current"], rec["voltage"], theta_ref, rec["omega_ref"],
+                      rec["current_ref"])
+
+
+# ----------------------------------------------------------------------------- files
+
+def _loop_dict(ld: LoopDesign) -> dict:
+    d = asdict(ld)
+    d["warnings"] = list(ld.warnings)
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+
+
+def save_cascade(path, c: CascadeDesign) -> Path:
+    """Write the cascade file (``apt-design/cascade/1``) atomically."""
+    axes = {}
+    for name, ax in c.axes.items():
+        mot = c.params.motor_az if name == "az" else c.params.motor_el
+        fr = c.params.friction_az if name == "az" else c.params.friction_el
+        axes[name] = {"inertia": ax.J, **{ld.name: _loop_dict(ld) for ld in ax.loops},
+                      "friction_ff": {"enabled": c.friction_ff, "kt": mot.kt, "lugre": asdict(fr)}}
+    return write_json_atomic(path, {
+        "schema": CASCADE_SCHEMA, "fs": c.fs, "delay_s": c.delay_s, "separation": c.separation,
+        "theta_el": c.theta_el, "limits": asdict(c.limits), "axes": axes,
+        "control_law": "u = kp*e + ki*integral(e), back-calculation anti-windup with Tt = kp/ki, "
+                       "outputs: position->rate ref (rad/s), velocity->current ref (A), current->voltage (V)",
+        "plant": c.params.to_dict(), "provenance": {"tool": f"apt-design {__version__}", **c.provenance}})
+
+
+def load_cascade(path) -> CascadeDesign:
+    """Read a cascade file written by :func:`save_cascade`."""
+    d = read_json(path)
+    if d.get("schema") != CASCADE_SCHEMA:
+        raise ModelError(f"schema '{d.get('schema')}' is not '{CASCADE_SCHEMA}'", path=path, field="schema")
+    try:
+        params = GimbalParams.from_dict(d["plant"])
+        axes = {}
+        for name, a in d["axes"].items():
+            loops = [LoopDesign(**{**a[k], "warnings": tuple(a[k].get("warnings", ())),
+                                   **{f: (float("nan") if a[k][f] is None else a[k][f])
+                                      for f in ("gain_margin_db", "bandwidth_hz")}})
+                     for k in ("current", "velocity", "position")]
+            axes[name] = AxisCascade(name, float(a["inertia"]), *loops)
+        return CascadeDesign(axes, params, Limits(**d["limits"]), float(d["fs"]), float(d["delay_s"]),
+                             float(d["separation"]), float(d["theta_el"]),
+                             bool(d["axes"]["az"]["friction_ff"]["enabled"]), dict(d.get("provenance", {})))
+    except (KeyError, TypeError) as exc:
+        raise ModelError(f"malformed cascade file ({exc})", path=path) from None

@@ -1,0 +1,77 @@
+"""The ``apt-synth pi`` stage: model file in, verified PI controller file (and figure) out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..io.logs import load_log
+from ..models.modelfile import load_fsm_model
+from .controller_file import save_controller
+from .pi import PIDesign, RelayResult, design_pi_margin, design_pi_relay_zn, design_pi_simc
+
+__all__ = ["PIStageResult", "design_fsm_pi", "relay_from_log", "PI_METHODS"]
+
+PI_METHODS = ("target", "relay-zn", "simc")
+
+
+@dataclass(frozen=True)
+class PIStageResult:
+    design: PIDesign
+    path: Path
+    figure: Path | None
+
+
+def relay_from_log(path) -> RelayResult:
+    """Relay amplitude, oscillation amplitude and period from a logged relay test (second half)."""
+    log = load_log(path, min_samples=100)
+    u, y = log.u[:, 0], log.y[:, 0]
+    half = slice(log.n // 2, None)
+    yy = y[half] - np.mean(y[half])
+    zc = np.flatnonzero((yy[:-1] < 0) & (yy[1:] >= 0))
+    if zc.size < 3:
+        raise ConfigError("no sustained oscillation in the second half of the relay log", path=log.path, field="y")
+    return RelayResult(float(np.max(np.abs(u[half]))), float((yy.max() - yy.min()) / 2),
+                       float(np.mean(np.diff(zc))) * log.dt)
+
+
+def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin: float = 60.0,
+                  crossover_hz: float = 80.0, fs: float = 10_000.0, delay_samples: float = 1.5,
+                  relay: float = 1.0, relay_log=None, tau_c: float | None = None, input_index: int = 0,
+                  output_index: int = 0, figure: bool = True) -> PIStageResult:
+    """Design a PI on d·GL of the model file, verify it, and write the controller file."""
+    if method not in PI_METHODS:
+        raise ConfigError(f"unknown method '{method}' (choose from {', '.join(PI_METHODS)})", field="--method")
+    if fs <= 0 or delay_samples < 0:
+        raise ConfigError("fs must be positive and the delay non-negative", field="--fs")
+    m = load_fsm_model(model_path)
+    if not (0 <= input_index < m.ninputs and 0 <= output_index < m.noutputs):
+        raise ConfigError(f"channel ({output_index}, {input_index}) outside the {m.noutputs}x{m.ninputs} model",
+                          path=model_path, field="--input")
+    G = m.nominal_slope[input_index] * m.linear[output_index, input_index]
+    delay = delay_samples / fs
+    if method == "target":
+        d = design_pi_margin(G, crossover_hz, phase_margin, delay=delay)
+    elif method == "relay-zn":
+        d = design_pi_relay_zn(G, relay, delay, relay_from_log(relay_log) if relay_log else None)
+    else:
+        d = design_pi_simc(G, delay, tau_c)
+    figures = {"gain_margin_db": d.margins.gain_margin_db, "phase_margin_deg": d.margins.phase_margin_deg,
+               "crossover_hz": d.margins.crossover_hz, "phase_crossover_hz": d.margins.w_phase_crossover / (2 * np.pi),
+               "disk_margin_alpha": d.disk_margin.alpha, "disk_gain_margin_db": d.disk_margin.gain_margin_db,
+               "disk_phase_margin_deg": d.disk_margin.phase_margin_deg, "bandwidth_hz": d.bandwidth_hz,
+               "closed_loop_stable": d.stable, "fs_hz": fs, "delay_s": delay, "loop": "d*GL*K",
+               "method": d.method, "warnings": d.details.get("warnings", []),
+               **{k: v for k, v in d.details.items() if k not in ("warnings",)}}
+    path = save_controller(out_path, kind="pi", kp=d.kp, ki=d.ki, figures=figures,
+                           provenance={"model": str(model_path), "channel": [output_index, input_index]})
+    fig = None
+    if figure:
+        from ..analysis.figures import loop_figure
+
+        fig = loop_figure(G, d.K, delay, Path(out_path).with_suffix(".png"),
+                          title=f"PI ({d.method}): kp={d.kp:.4g}, ki={d.ki:.4g}")
+    return PIStageResult(d, path, fig)
