@@ -1,25 +1,55 @@
-"""``apt-export``: controller files to discrete JSON and C99 headers (SPEC 7.4)."""
+"""``apt-export``: controller files and LS-SVM artefacts to discrete JSON and C99 headers (SPEC 7.4)."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+from typing import Optional
 
 import typer
 
-from .common import entry_point, make_app, not_built
+from .common import echo, entry_point
 
-app = typer.Typer(help="Export a controller file as a discrete JSON system or a C99 header.",
+app = typer.Typer(help="Export a controller file (or an LS-SVM inverse) as a discrete JSON system or a C99 header.",
                   add_completion=False, pretty_exceptions_enable=False)
 
 
 @app.command()
-def export(controller: Path = typer.Argument(..., help="Controller file (JSON)."),
+def export(artefact: Path = typer.Argument(..., help="Controller file (SPEC 7.4) or LS-SVM inverse artefact."),
            fs: float = typer.Option(..., "--fs", help="Sample rate (Hz)."),
            format: str = typer.Option("c", "--format", help="c or json."),
-           name: str = typer.Option("ctrl", "--name", help="C identifier prefix."),
-           output: Path = typer.Option(..., "-o", "--output")) -> None:
-    """Discretise CONTROLLER at --fs and write it as C or JSON."""
-    not_built("apt-export", 7)
+           name: str = typer.Option("ctrl", "--name", help="C identifier prefix (NAME_step, NAME_state_t)."),
+           output: Path = typer.Option(..., "-o", "--output", help="File to write."),
+           method: str = typer.Option("tustin", help="tustin | zoh | matched."),
+           prewarp_hz: Optional[float] = typer.Option(None, help="Tustin prewarp (default: the crossover)."),
+           precision: str = typer.Option("double", help="float or double."),
+           realization: Optional[str] = typer.Option(None, help="pi | sos | ss (default: pi for PI files, "
+                                                                "sos for SISO, ss for MIMO)."),
+           umin: float = typer.Option(-math.inf, help="PI output lower limit."),
+           umax: float = typer.Option(math.inf, help="PI output upper limit."),
+           antiwindup: bool = typer.Option(True, help="PI back-calculation anti-windup."),
+           model: Optional[Path] = typer.Option(None, help="FSM model: re-check the discrete loop margins."),
+           pole_tol: float = typer.Option(1e-3, help="Largest quantisation pole shift (relative to its distance "
+                                                     "from the unit circle).")) -> None:
+    """Discretise ARTEFACT at --fs and write it as a C99 header or a discrete JSON system."""
+    from ..export.stage import export_artefact
+
+    res = export_artefact(artefact, fs=fs, fmt=format, name=name, out=output, method=method, prewarp_hz=prewarp_hz,
+                          precision=precision, realization=realization, umin=umin, umax=umax,
+                          antiwindup=antiwindup, model=model, pole_tol=pole_tol)
+    ops = res.info.get("ops_per_sample", {})
+    echo(f"wrote {res.path}: {res.kind}, {res.info.get('realization', ops.get('form', ''))}, "
+         f"{res.info.get('precision')} at {fs:g} Hz; {ops.get('mul', '?')} multiplies per sample")
+    fe = res.info.get("frequency_error")
+    if fe:
+        echo(f"  discrete vs continuous: {fe['max_relative']:.3%} max below {fe['below_hz']:g} Hz, "
+             f"{fe['max_relative_below_fs_10']:.3%} below {fs / 10:g} Hz")
+    dm = res.info.get("discrete_loop_margins")
+    if dm:
+        echo(f"  discrete loop (ZOH plant, 1 sample delay): PM {dm['phase_margin_deg']:.2f} deg at "
+             f"{dm['crossover_hz']:.2f} Hz, GM {dm['gain_margin_db']:.2f} dB")
+    for w in res.warnings:
+        echo(f"  warning: {w}")
 
 
 main = entry_point(app)

@@ -1,0 +1,132 @@
+"""C99 header generation from the templates in ``templates/`` (string.Template, no string glue)."""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from importlib import resources
+from pathlib import Path
+from string import Template
+
+import numpy as np
+
+from .. import __version__
+from ..errors import ConfigError
+from .discretize import DiscreteController
+
+__all__ = ["render_sos", "render_ss", "render_pi", "render_lssvm", "c_literal", "check_name", "source_hash"]
+
+_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def check_name(name: str) -> str:
+    """A C identifier prefix, or a ConfigError."""
+    if not _NAME_RE.match(name or ""):
+        raise ConfigError(f"'{name}' is not a C identifier (letters, digits, _; not starting with a digit)",
+                          field="--name")
+    return name
+
+
+def source_hash(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest() if path else "none"
+
+
+def _template(name: str) -> Template:
+    return Template(resources.files("apt_design.export").joinpath("templates", name).read_text())
+
+
+def c_literal(x: float, precision: str) -> str:
+    """A C literal that round-trips at the precision (float literals carry the f suffix)."""
+    x = float(x)
+    if not np.isfinite(x):
+        raise ConfigError(f"non-finite coefficient {x}", field="coefficients")
+    if precision == "float":
+        s = f"{np.float32(x):.9g}"
+        if "e" not in s and "." not in s:
+            s += ".0"
+        return s + "f"
+    s = repr(x)
+    return s if ("e" in s or "." in s) else s + ".0"
+
+
+def _rows(M, precision: str, indent: str = "    ") -> str:
+    M = np.atleast_2d(np.asarray(M, float))
+    return ",\n".join(indent + "{ " + ", ".join(c_literal(v, precision) for v in row) + " }" for row in M)
+
+
+def _vec(v, precision: str) -> str:
+    return ", ".join(c_literal(x, precision) for x in np.ravel(v))
+
+
+def _common(name: str, precision: str, fs: float, source, what: str) -> dict:
+    if precision not in ("float", "double"):
+        raise ConfigError(f"precision '{precision}' is not float or double", field="--precision")
+    file = f"{name}.h"
+    banner = _template("banner.in").substitute(file=file, version=__version__, source=source or "(in memory)",
+                                               sha=source_hash(source), what=what, fs=f"{fs:g}", dt=f"{1 / fs:.9g}",
+                                               ctype=precision)
+    return {"banner": banner.rstrip(), "GUARD": f"{name.upper()}_H_APT_DESIGN", "name": name,
+            "NAME": name.upper(), "ctype": precision, "fs": f"{fs:g}"}
+
+
+def render_sos(name: str, dc: DiscreteController, precision: str, source=None) -> str:
+    """Transposed direct form II biquad cascade (CMSIS order {b0, b1, b2, −a1, −a2})."""
+    check_name(name)
+    sos = np.atleast_2d(dc.sos)
+    coeffs = np.column_stack([sos[:, 0], sos[:, 1], sos[:, 2], -sos[:, 4], -sos[:, 5]])
+    what = f"SISO controller, {sos.shape[0]} second-order sections, {dc.method}" + (
+        f" prewarped at {dc.prewarp_hz:g} Hz" if dc.prewarp_hz else "")
+    v = _common(name, precision, 1 / dc.dt, source, what)
+    return _template("sos.h.in").substitute(v, nsec=sos.shape[0], coeffs=_rows(coeffs, precision))
+
+
+def render_ss(name: str, dc: DiscreteController, precision: str, source=None) -> str:
+    """Dense state space; SISO controllers also get the scalar ``NAME_step``."""
+    check_name(name)
+    A, B, C, D = dc.Ad, dc.Bd, dc.Cd, dc.Dd
+    if A.shape[0] == 0:  # static gain: one dummy state keeps every array non-empty (C forbids size 0)
+        A, B, C = np.zeros((1, 1)), np.zeros((1, D.shape[1])), np.zeros((D.shape[0], 1))
+    nx, nin, nout = A.shape[0], B.shape[1], C.shape[0]
+    what = f"controller state space, {nx} states, {nin} in, {nout} out, {dc.method}"
+    v = _common(name, precision, 1 / dc.dt, source, what)
+    siso = ""
+    if nin == 1 and nout == 1:
+        siso = (f"\n/* SISO convenience form. */\n"
+                f"static inline {name}_real_t {name}_step({name}_state_t *s, {name}_real_t e)\n"
+                f"{{\n    {name}_real_t u;\n    {name}_step_vec(s, &e, &u);\n    return u;\n}}\n")
+    return _template("ss.h.in").substitute(v, nx=nx, nin=nin, nout=nout, A=_rows(A, precision),
+                                           B=_rows(B, precision), C=_rows(C, precision), D=_rows(D, precision),
+                                           siso_step=siso)
+
+
+def render_pi(name: str, kp: float, ki: float, fs: float, precision: str, umin: float, umax: float,
+              antiwindup: bool = True, source=None) -> str:
+    """PI with output limits and back-calculation anti-windup (Tustin integral)."""
+    check_name(name)
+    T = 1.0 / fs
+    kaw = (T * ki / kp) if (antiwindup and kp > 0 and ki > 0) else 0.0
+    what = f"PI kp={kp:.9g} ki={ki:.9g}, limits [{umin:g}, {umax:g}], anti-windup {'on' if kaw else 'off'}"
+    v = _common(name, precision, fs, source, what)
+    big = "HUGE_VAL" if precision == "double" else "HUGE_VALF"
+    lim = lambda x: c_literal(x, precision) if np.isfinite(x) else ("-" if x < 0 else "") + big
+    text = _template("pi.h.in").substitute(v, b0=c_literal(kp + ki * T / 2, precision),
+                                           kit=c_literal(ki * T, precision), kaw=c_literal(kaw, precision),
+                                           umin=lim(umin), umax=lim(umax))
+    if not (np.isfinite(umin) and np.isfinite(umax)):
+        text = text.replace(f"typedef {precision} {name}_real_t;", f"#include <math.h>\n\ntypedef {precision} {name}_real_t;")
+    return text
+
+
+def render_lssvm(name: str, inv, fs: float, precision: str, source=None) -> str:
+    """The LS-SVM inverse-hysteresis feedforward with its own regressor memory."""
+    check_name(name)
+    m = inv.model
+    what = (f"LS-SVM inverse hysteresis, {m.n_support} support vectors, nh={inv.nh}, regressor {inv.mode}, "
+            f"sigma={m.sigma:g}")
+    v = _common(name, precision, fs, source, what)
+    return _template("lssvm.h.in").substitute(
+        v, nsv=m.n_support, nh=inv.nh, time_mode=1 if inv.mode == "time" else 0, lag=int(inv.lag),
+        delta=c_literal(inv.delta, precision), rev=c_literal(inv.rev, precision), b=c_literal(m.b, precision),
+        inv_s2=c_literal(1.0 / m.sigma ** 2, precision), sv=_rows(m.X_support, precision),
+        alpha="    " + _vec(m.alpha, precision), mean=_vec(inv.mean, precision),
+        inv_std=_vec(1.0 / inv.std, precision), exp="exp" if precision == "double" else "expf")

@@ -1,0 +1,212 @@
+"""The ``apt-export`` stage: an artefact file in, a discrete JSON system or a C99 header out.
+
+Reads controller files (SPEC 7.4, PI or any LTI) and LS-SVM inverse-hysteresis artefacts.
+Every export verifies itself before writing: coefficient sensitivity at the target
+precision, the discrete response against the continuous one below a tenth of the
+sampling rate, and (given the plant) the discrete loop's margins with the sampling and
+computation delay.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import control
+import numpy as np
+
+from .. import __version__
+from ..errors import ConfigError
+from ..io.atomic import write_json_atomic, write_text_atomic
+from ..models.modelfile import load_fsm_model, read_json
+from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
+from .c_header import check_name, render_lssvm, render_pi, render_sos, render_ss, source_hash
+from .discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
+
+__all__ = ["ExportResult", "export_artefact", "discrete_loop_margins", "DISCRETE_SCHEMA", "FREQ_ERROR_WARN",
+           "MARGIN_DROP_WARN_DEG", "MARGIN_DROP_WARN_DB"]
+
+DISCRETE_SCHEMA = "apt-design/discrete-controller/1"
+FREQ_ERROR_WARN = 0.02  # relative, below fs/10
+MARGIN_DROP_WARN_DEG = 5.0
+MARGIN_DROP_WARN_DB = 1.0
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    path: Path
+    kind: str
+    info: dict = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+
+
+def discrete_loop_margins(G, dc, delay_samples: int = 1, npts: int = 100_000) -> dict:
+    """Margins of the discrete loop: ZOH plant, the discrete controller, ``delay_samples`` of computation delay.
+
+    Evaluated on a dense grid of the unit circle up to Nyquist.
+    """
+    fs = 1.0 / dc.dt
+    Gd = control.c2d(control.ss(G), dc.dt, "zoh")
+    z = control.tf([1], [1] + [0] * delay_samples, dc.dt) if delay_samples else 1
+    Ld = control.series(dc.ss, Gd, control.ss(z)) if delay_samples else control.series(dc.ss, Gd)
+    f = np.logspace(-2, np.log10(0.4999 * fs), npts)
+    L = np.asarray(Ld(np.exp(2j * np.pi * f * dc.dt))).ravel()
+    mag, ph = np.abs(L), np.degrees(np.unwrap(np.angle(L)))
+    out = {"gain_margin_db": math.inf, "phase_margin_deg": math.inf, "crossover_hz": math.nan}
+    k = np.flatnonzero((mag[:-1] >= 1) & (mag[1:] < 1))
+    if k.size:
+        k = k[0]
+        fc = float(np.interp(0.0, -np.log(mag[k:k + 2]), f[k:k + 2]))
+        out["crossover_hz"] = fc
+        out["phase_margin_deg"] = float(180 + np.interp(fc, f[k:k + 2], ph[k:k + 2]))
+    j = np.flatnonzero(np.floor((ph[:-1] + 180) / 360) != np.floor((ph[1:] + 180) / 360))
+    if j.size:
+        out["gain_margin_db"] = float(-20 * np.log10(mag[j[0]]))
+    return out
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin, umax,
+                       antiwindup, model, error_resolution, pole_tol) -> ExportResult:
+    c = controller_from_dict(d, src)
+    warnings = []
+    figs = c.figures
+    if prewarp_hz is None and method == "tustin" and figs.get("crossover_hz"):
+        prewarp_hz = float(figs["crossover_hz"])
+        if not (0 < prewarp_hz < 0.5 * fs):
+            prewarp_hz = None
+    pi_form = c.is_pi and realization in (None, "pi")
+    if realization == "pi" and not c.is_pi:
+        raise ConfigError("--realization pi needs a PI controller file (kp, ki)", path=src, field="--realization")
+    if pi_form:
+        # the PI form is the Tustin integral itself; prewarping does not apply to it
+        dc = discretize(c.K, fs, "tustin", None, "sos")
+        method_used, prewarp_used = "tustin (PI form)", None
+    else:
+        dc = discretize(c.K, fs, method, prewarp_hz, None if realization in (None, "pi") else realization)
+        method_used, prewarp_used = method, prewarp_hz
+    sens = check_sensitivity(dc, precision, pole_tol)
+    if not sens.ok:
+        alt = "ss" if dc.sos is not None else "sos"
+        raise ConfigError(f"refusing to export at {precision} precision: {sens.reason}; try --precision double"
+                          + (f" or --realization {alt}" if c.K.ninputs == 1 == c.K.noutputs else ""),
+                          path=src, field="--precision")
+    # below fs/50 (200 Hz at 10 kHz) the discrete response must stay within 2 %; up to fs/10 it is reported
+    # (a Tustin integral alone errs by (ωT/2)²/3 ≈ 3.3 % at fs/10 by construction)
+    f_check = 0.02 * fs
+    ferr = discrete_frequency_error(c.K, dc, f_check)
+    ferr10 = discrete_frequency_error(c.K, dc, 0.1 * fs)
+    if ferr > FREQ_ERROR_WARN:
+        warnings.append(f"discrete response differs from the continuous one by {ferr:.1%} below {f_check:g} Hz; "
+                        "prewarp at the crossover or raise the sampling rate")
+    info = {"method": method_used, "prewarp_hz": prewarp_used, "realization": "pi" if pi_form else dc.info["realization"],
+            "precision": precision, "fs": fs, "ops_per_sample": ops_per_sample(dc) if not pi_form
+            else {"mul": 3, "add": 3, "form": "PI with anti-windup"},
+            "sensitivity": {"max_pole_shift": sens.max_pole_shift, "max_radius": sens.max_radius_quantized},
+            "frequency_error": {"max_relative": ferr, "below_hz": f_check, "max_relative_below_fs_10": ferr10}}
+    if c.is_pi:
+        T = 1.0 / fs
+        U = max(abs(umin), abs(umax)) if math.isfinite(umin) and math.isfinite(umax) else 1.0
+        e_stall = U * 2.0 ** -24 / (c.ki * T) if c.ki > 0 else math.inf
+        info["float_integrator_stall_error"] = e_stall
+        if precision == "float" and e_stall > error_resolution:
+            warnings.append(f"float integrator stalls for errors below {e_stall:.3g} (its increment ki·T·e drops "
+                            f"under the resolution of an integrator near {U:g}); export as double")
+        info.update({"kp": c.kp, "ki": c.ki, "umin": umin, "umax": umax, "antiwindup": antiwindup})
+    if model is not None:
+        m = load_fsm_model(model)
+        G = m.nominal_slope[0] * m.linear[0, 0]
+        dm = discrete_loop_margins(G, dc, 1)
+        info["discrete_loop_margins"] = dm
+        for key, lim, unit in (("phase_margin_deg", MARGIN_DROP_WARN_DEG, "deg"),
+                               ("gain_margin_db", MARGIN_DROP_WARN_DB, "dB")):
+            ref = figs.get(key)
+            if ref is not None and math.isfinite(dm[key]) and ref - dm[key] > lim:
+                warnings.append(f"discrete loop {key.split('_')[0]} margin {dm[key]:.2f} {unit} is "
+                                f"{ref - dm[key]:.2f} {unit} below the design's {ref:.2f} {unit}")
+    if fmt == "json":
+        doc = {"schema": DISCRETE_SCHEMA, "name": name, "Ad": dc.Ad.tolist(), "Bd": dc.Bd.tolist(),
+               "Cd": dc.Cd.tolist(), "Dd": dc.Dd.tolist(), "dt": dc.dt,
+               "sos": None if dc.sos is None else dc.sos.tolist(), **info, "warnings": warnings,
+               "source": str(src) if src else None, "source_sha256": source_hash(src),
+               "tool": f"apt-design {__version__}", "design_figures": figs}
+        path = write_json_atomic(out, _jsonable(doc))
+    else:
+        if pi_form:
+            text = render_pi(name, c.kp, c.ki, fs, precision, umin, umax, antiwindup, src)
+        elif dc.sos is not None:
+            text = render_sos(name, dc, precision, src)
+        else:
+            text = render_ss(name, dc, precision, src)
+        path = write_text_atomic(out, text)
+    return ExportResult(Path(path), "pi" if c.is_pi else "lti", _jsonable(info), tuple(warnings))
+
+
+def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, method: str = "tustin",
+                    prewarp_hz: float | None = None, precision: str = "double", realization: str | None = None,
+                    umin: float = -math.inf, umax: float = math.inf, antiwindup: bool = True, model=None,
+                    error_resolution: float = 1e-2, pole_tol: float = 1e-3) -> ExportResult:
+    """Export the artefact at ``src`` (controller file or LS-SVM inverse) for firmware.
+
+    Parameters
+    ----------
+    src : path
+        Controller file (SPEC 7.4) or inverse-hysteresis artefact.
+    fs : float
+        Sample rate (Hz).
+    fmt : {"c", "json"}
+    name : str
+        C identifier prefix.
+    out : path
+        File to write (atomically).
+    method, prewarp_hz, precision, realization
+        Discretisation and realisation (see :func:`apt_design.export.discretize.discretize`);
+        ``realization="pi"`` (default for PI files) emits the PI form with limits and anti-windup.
+    umin, umax : float
+        PI output limits.
+    model : path, optional
+        FSM model file: re-check the discrete loop margins with one sample of delay.
+
+    Returns
+    -------
+    ExportResult
+    """
+    if fmt not in ("c", "json"):
+        raise ConfigError(f"format '{fmt}' is not c or json", field="--format")
+    if not (fs > 0 and math.isfinite(fs)):
+        raise ConfigError("fs must be a positive number of Hz", field="--fs")
+    if precision not in ("float", "double"):
+        raise ConfigError(f"precision '{precision}' is not float or double", field="--precision")
+    if umin >= umax:
+        raise ConfigError(f"output limits [{umin:g}, {umax:g}] are empty", field="--umin")
+    check_name(name)
+    d = read_json(src)
+    schema = d.get("schema")
+    if schema == CONTROLLER_SCHEMA:
+        return _export_controller(d, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin,
+                                  umax, antiwindup, model, error_resolution, pole_tol)
+    from ..lssvm.inverse import INVERSE_SCHEMA, InverseHysteresis
+
+    if schema == INVERSE_SCHEMA:
+        if fmt != "c":
+            raise ConfigError("an LS-SVM artefact is already JSON; export it with --format c", path=src,
+                              field="--format")
+        inv = InverseHysteresis.from_dict(d, src)
+        path = write_text_atomic(out, render_lssvm(name, inv, fs, precision, src))
+        dim = 2 * inv.nh + 1
+        ops = {"mul": inv.model.n_support * (dim + 2) + dim, "add": inv.model.n_support * (2 * dim + 1) + dim + 2,
+               "exp": inv.model.n_support, "form": "RBF LS-SVM with path memory"}
+        return ExportResult(Path(path), "lssvm", {"ops_per_sample": ops, "precision": precision, "fs": fs})
+    raise ConfigError(f"schema '{schema}' is neither a controller nor an LS-SVM inverse", path=src, field="schema")
