@@ -28,7 +28,6 @@ def test_every_command_answers_help(cmd):
 @pytest.mark.parametrize("args", [
     ("apt-identify", "fsm", "x.csv", "-o", "m.json"),
     ("apt-synth", "mu", "m.json", "-o", "k.json"),
-    ("apt-export", "k.json", "--fs", "10000", "-o", "k.h"),
     ("apt-run", "recipe.yaml", "--out", "out"),
 ])
 def test_unbuilt_stages_say_so_plainly(tmp_path, args):
