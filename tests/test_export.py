@@ -244,4 +244,50 @@ def test_export_command_and_errors(tmp_path):
         assert r.returncode == 2 and msg in r.stderr and r.stderr.count("\n") == 1
     assert not (tmp_path / "x.h").exists()
     r = subprocess.run([exe, str(mf), "--fs", "10000", "-o", str(tmp_path / "x.h")], capture_output=True, text=True)
-    assert r.returncode == 2 and "neither a controller nor an LS-SVM inverse" in r.stderr
+    assert r.returncode == 2 and "neither a controller, an LS-SVM inverse nor a cascade" in r.stderr
+
+
+CASCADE_HARNESS = r"""
+#include <stdio.h>
+#include "%(hdr)s"
+int main(void)
+{
+    static %(name)s_state_t s;
+    int n, k;
+    %(name)s_init(&s);
+    if (scanf("%%d", &n) != 1) return 1;
+    for (k = 0; k < n; ++k) {
+        double r, w, th, om, i;
+        if (scanf("%%lf %%lf %%lf %%lf %%lf", &r, &w, &th, &om, &i) != 5) return 2;
+        printf("%%.17g\n", (double)%(name)s_%(ax)s_step(&s, r, w, th, om, i, %(vm)d));
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("axis,velocity_mode", [("az", 0), ("el", 0), ("el", 1)])
+def test_cascade_header_matches_python_controller(tmp_path, axis, velocity_mode):
+    from apt_design.models import PAPER_GIMBAL
+    from apt_design.synth.cascade import CascadeAxisController, design_cascade, save_cascade
+
+    c = design_cascade(PAPER_GIMBAL)
+    src = save_cascade(tmp_path / "cascade.json", c)
+    h = export_artefact(src, fs=FS, fmt="c", name="gim", out=tmp_path / "gim.h")
+    rng = np.random.default_rng(1)
+    n = 3000
+    t = np.arange(n) / FS
+    ins = np.column_stack([0.01 * np.sin(2 * np.pi * 3 * t), 0.05 * np.cos(2 * np.pi * 3 * t),
+                           0.01 * np.sin(2 * np.pi * 3 * t - 0.2) + 1e-4 * rng.standard_normal(n),
+                           0.05 * rng.standard_normal(n), 0.5 * rng.standard_normal(n)])  # saturates at times
+    ctrl = CascadeAxisController(c, axis, velocity_mode=bool(velocity_mode))
+    ref = np.array([ctrl.step(*row) for row in ins])
+    (tmp_path / "h.c").write_text(CASCADE_HARNESS % {"hdr": "gim.h", "name": "gim", "ax": axis, "vm": velocity_mode})
+    r = subprocess.run([CC, *CFLAGS, "-I", str(tmp_path), str(tmp_path / "h.c"), "-o", str(tmp_path / "h"), "-lm"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    data = f"{n}\n" + "\n".join(" ".join(repr(float(v)) for v in row) for row in ins)
+    yc = np.array(subprocess.run([str(tmp_path / "h")], input=data, capture_output=True, text=True,
+                                 check=True).stdout.split(), float)
+    assert np.max(np.abs(ref)) == pytest.approx(24.0)  # the voltage limit was reached
+    assert np.max(np.abs(yc - ref)) <= 1e-9 * np.sqrt(np.mean(ref ** 2))

@@ -14,7 +14,8 @@ from .. import __version__
 from ..errors import ConfigError
 from .discretize import DiscreteController
 
-__all__ = ["render_sos", "render_ss", "render_pi", "render_lssvm", "c_literal", "check_name", "source_hash"]
+__all__ = ["render_sos", "render_ss", "render_pi", "render_lssvm", "render_cascade", "c_literal", "check_name",
+           "source_hash"]
 
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
@@ -130,3 +131,30 @@ def render_lssvm(name: str, inv, fs: float, precision: str, source=None) -> str:
         inv_s2=c_literal(1.0 / m.sigma ** 2, precision), sv=_rows(m.X_support, precision),
         alpha="    " + _vec(m.alpha, precision), mean=_vec(inv.mean, precision),
         inv_std=_vec(1.0 / inv.std, precision), exp="exp" if precision == "double" else "expf")
+
+
+def render_cascade(name: str, c, precision: str, antiwindup: bool = True, source=None) -> str:
+    """Both axes' position/velocity/current PI chains with limits, anti-windup and LuGre feedforward."""
+    check_name(name)
+    lit = lambda x: c_literal(x, precision)
+    T = 1.0 / c.fs
+    blocks = []
+    for ax_name, ax in c.axes.items():
+        mot = c.params.motor_az if ax_name == "az" else c.params.motor_el
+        fr = c.params.friction_az if ax_name == "az" else c.params.friction_el
+        gains = {}
+        for key, ld in (("p", ax.position), ("w", ax.velocity), ("i", ax.current)):
+            gains[f"kp_{key}"] = lit(ld.kp)
+            gains[f"kit_{key}"] = lit(T * ld.ki)
+            gains[f"kaw_{key}"] = lit(T * ld.ki / ld.kp if (antiwindup and ld.kp > 0 and ld.ki > 0) else 0.0)
+        blocks.append(_template("cascade_axis.in").substitute(
+            name=name, ax=ax_name, J=f"{ax.J:.6g}", fcs=" / ".join(f"{ld.crossover_hz:.4g}" for ld in ax.loops),
+            dt=lit(T), sigma0=lit(fr.sigma0), sigma1=lit(fr.sigma1), sigma2=lit(fr.sigma2), Tc=lit(fr.Tc),
+            Ts=lit(fr.Ts), ws=lit(fr.ws), kt=lit(mot.kt), ff_on=1 if c.friction_ff and fr.sigma0 else 0,
+            exp="exp" if precision == "double" else "expf", fabs="fabs" if precision == "double" else "fabsf",
+            lim_rate=lit(c.limits.rate), lim_current=lit(c.limits.current), lim_voltage=lit(c.limits.voltage),
+            **gains))
+    what = (f"gimbal cascade (az, el): limits {c.limits.voltage:g} V, {c.limits.current:g} A, {c.limits.rate:g} rad/s; "
+            f"friction feedforward {'on' if c.friction_ff else 'off'}")
+    v = _common(name, precision, c.fs, source, what)
+    return _template("cascade.h.in").substitute(v, axes="".join(blocks))

@@ -21,7 +21,7 @@ from ..errors import ConfigError
 from ..io.atomic import write_json_atomic, write_text_atomic
 from ..models.modelfile import load_fsm_model, read_json
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
-from .c_header import check_name, render_lssvm, render_pi, render_sos, render_ss, source_hash
+from .c_header import check_name, render_cascade, render_lssvm, render_pi, render_sos, render_ss, source_hash
 from .discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
 
 __all__ = ["ExportResult", "export_artefact", "discrete_loop_margins", "DISCRETE_SCHEMA", "FREQ_ERROR_WARN",
@@ -209,4 +209,18 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
         ops = {"mul": inv.model.n_support * (dim + 2) + dim, "add": inv.model.n_support * (2 * dim + 1) + dim + 2,
                "exp": inv.model.n_support, "form": "RBF LS-SVM with path memory"}
         return ExportResult(Path(path), "lssvm", {"ops_per_sample": ops, "precision": precision, "fs": fs})
-    raise ConfigError(f"schema '{schema}' is neither a controller nor an LS-SVM inverse", path=src, field="schema")
+    from ..synth.cascade import CASCADE_SCHEMA, load_cascade
+
+    if schema == CASCADE_SCHEMA:
+        if fmt != "c":
+            raise ConfigError("a cascade file is already JSON (gains, limits, friction); export it with --format c",
+                              path=src, field="--format")
+        c = load_cascade(src)
+        if abs(c.fs - fs) > 1e-9 * fs:
+            raise ConfigError(f"the cascade was designed for {c.fs:g} Hz, not {fs:g} Hz; redesign it at --fs",
+                              path=src, field="--fs")
+        path = write_text_atomic(out, render_cascade(name, c, precision, antiwindup, src))
+        ops = {"mul": 18, "div": 6, "add": 25, "exp": 2, "form": "per axis: 3 PI loops + LuGre feedforward"}
+        return ExportResult(Path(path), "cascade", {"ops_per_sample": ops, "precision": precision, "fs": fs})
+    raise ConfigError(f"schema '{schema}' is neither a controller, an LS-SVM inverse nor a cascade", path=src,
+                      field="schema")

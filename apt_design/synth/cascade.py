@@ -32,6 +32,7 @@ from ..models.modelfile import read_json
 from .pi import PIDesign, _delay_tf, design_pi_margin
 
 __all__ = ["Limits", "LoopDesign", "AxisCascade", "CascadeDesign", "design_cascade", "CascadeRun",
+           "CascadeAxisController", "LuGreFeedforward",
            "simulate_cascade", "save_cascade", "load_cascade", "CASCADE_SCHEMA", "PAPER_CASCADE_SIM",
            "PAPER_CASCADE_PROTO"]
 
@@ -190,7 +191,10 @@ class CascadeRun:
 
 
 class _PI:
-    """Discrete PI with output limits and back-calculation anti-windup (tracking time Tt = kp/ki)."""
+    """Discrete PI with output limits and back-calculation anti-windup (tracking time Tt = kp/ki).
+
+    v = kp e + x + ff, u = clamp(v), x += T (ki e + (u − v)/Tt): the law the C export implements.
+    """
 
     def __init__(self, kp: float, ki: float, limit: float, dt: float, antiwindup: bool):
         self.kp, self.ki, self.limit, self.dt = kp, ki, limit, dt
@@ -204,22 +208,55 @@ class _PI:
         return u
 
 
-def _lugre_ff(f: LuGre, kt: float, w_ref: np.ndarray, dt: float) -> np.ndarray:
-    """Current feedforward i_ff = T̂f/kt from the LuGre model driven by the reference rate."""
-    z = 0.0
-    out = np.empty_like(w_ref)
-    for k, w in enumerate(w_ref):
-        g = f.g(w)
-        a = f.sigma0 * abs(w) / g if f.sigma0 else 0.0
+class LuGreFeedforward:
+    """Current feedforward i_ff = T̂f/kt from the LuGre model driven by a rate (exact bristle update)."""
+
+    def __init__(self, f: LuGre, kt: float, dt: float):
+        self.f, self.kt, self.dt, self.z = f, kt, dt, 0.0
+
+    def step(self, w: float) -> float:
+        f, dt, z = self.f, self.dt, self.z
+        a = f.sigma0 * abs(w) / f.g(w) if f.sigma0 else 0.0
         if a * dt < 1e-9:
             z_new = z + w * dt
         else:
             zss = w / a
             z_new = zss + (z - zss) * math.exp(-a * dt)
         zd = (z_new - z) / dt
-        out[k] = (f.sigma0 * z_new + f.sigma1 * zd + f.sigma2 * w) / kt
-        z = z_new
-    return out
+        self.z = z_new
+        return (f.sigma0 * z_new + f.sigma1 * zd + f.sigma2 * w) / self.kt
+
+
+class CascadeAxisController:
+    """One axis's controller at the control rate: position → rate → current → voltage.
+
+    ``step`` takes the position reference, the reference rate (feedforward and, with
+    friction feedforward on, the LuGre model's input) and the measured angle, rate and
+    current; it returns the voltage. ``velocity_mode`` skips the position loop and uses
+    ``omega_ff`` as the rate reference. This is the law the C export of a cascade implements.
+    """
+
+    def __init__(self, design: "CascadeDesign", axis: str, *, antiwindup: bool = True,
+                 friction_ff: bool | None = None, velocity_mode: bool = False):
+        ax = design.axes[axis]
+        lim = design.limits
+        dt = 1.0 / design.fs
+        mot = design.params.motor_az if axis == "az" else design.params.motor_el
+        fr = design.params.friction_az if axis == "az" else design.params.friction_el
+        self.p = _PI(ax.position.kp, ax.position.ki, lim.rate, dt, antiwindup)
+        self.w = _PI(ax.velocity.kp, ax.velocity.ki, lim.current, dt, antiwindup)
+        self.i = _PI(ax.current.kp, ax.current.ki, lim.voltage, dt, antiwindup)
+        use_ff = design.friction_ff if friction_ff is None else friction_ff
+        self.ff = LuGreFeedforward(fr, mot.kt, dt) if use_ff else None
+        self.velocity_mode = velocity_mode
+        self.last = (0.0, 0.0)  # rate and current references of the last step
+
+    def step(self, theta_ref: float, omega_ff: float, theta: float, omega: float, current: float) -> float:
+        wr = omega_ff if self.velocity_mode else self.p.step(theta_ref - theta, ff=omega_ff)
+        i_ff = self.ff.step(omega_ff) if self.ff is not None else 0.0
+        ir = self.w.step(wr - omega, ff=i_ff)
+        self.last = (wr, ir)
+        return self.i.step(ir - current)
 
 
 def simulate_cascade(design: CascadeDesign, t, theta_ref, *, axis: str = "el", friction_ff: bool | None = None,
@@ -235,37 +272,24 @@ def simulate_cascade(design: CascadeDesign, t, theta_ref, *, axis: str = "el", f
     dt = 1.0 / design.fs
     if n > 1 and abs((t[1] - t[0]) - dt) > 1e-9 * dt:
         raise ConfigError(f"time grid step {t[1] - t[0]:g} s is not the design's 1/fs = {dt:g} s", field="t")
-    params = plant_params or design.params
-    plant = GimbalPlant(params, substeps=4)
-    ax = design.axes[axis]
+    if mode not in ("position", "velocity"):
+        raise ConfigError(f"mode '{mode}' is not position or velocity", field="mode")
+    plant = GimbalPlant(plant_params or design.params, substeps=4)
     j = 0 if axis == "az" else 1
-    mot = params.motor_az if axis == "az" else params.motor_el
-    fr_model = design.params.friction_az if axis == "az" else design.params.friction_el
-    lim = design.limits
-    c_i = _PI(ax.current.kp, ax.current.ki, lim.voltage, dt, antiwindup)
-    c_w = _PI(ax.velocity.kp, ax.velocity.ki, lim.current, dt, antiwindup)
-    c_p = _PI(ax.position.kp, ax.position.ki, lim.rate, dt, antiwindup)
+    ctrl = CascadeAxisController(design, axis, antiwindup=antiwindup, friction_ff=friction_ff,
+                                 velocity_mode=mode == "velocity")
     theta_ref = np.zeros(n) if theta_ref is None else np.asarray(theta_ref, float)
-    if mode == "velocity":
-        w_ff = np.asarray(omega_ref, float)
-    else:
-        w_ff = np.gradient(theta_ref, dt)
-    use_ff = design.friction_ff if friction_ff is None else friction_ff
-    i_ff = _lugre_ff(fr_model, mot.kt, w_ff, dt) if use_ff else np.zeros(n)
+    w_ff = np.asarray(omega_ref, float) if mode == "velocity" else np.gradient(theta_ref, dt)
     td = np.zeros((n, 2)) if torque_dist is None else np.asarray(torque_dist, float).reshape(n, 2)
     x = plant.initial_state()
     rec = {k: np.empty(n) for k in ("theta", "omega", "current", "voltage", "omega_ref", "current_ref")}
     u_apply = 0.0
     for k in range(n):
         th, w, i = x[2 + 4 * j], x[1 + 4 * j], x[4 * j]
-        if mode == "velocity":
-            wr = w_ff[k]
-        else:
-            wr = c_p.step(theta_ref[k] - th, ff=w_ff[k])
-        ir = c_w.step(wr - w, ff=i_ff[k])
-        u_next = c_i.step(ir - i)
+        u_next = ctrl.step(theta_ref[k], w_ff[k], th, w, i)
         rec["theta"][k], rec["omega"][k], rec["current"][k] = th, w, i
-        rec["voltage"][k], rec["omega_ref"][k], rec["current_ref"][k] = u_apply, wr, ir
+        rec["voltage"][k] = u_apply
+        rec["omega_ref"][k], rec["current_ref"][k] = ctrl.last
         uu = (u_apply, 0.0) if j == 0 else (0.0, u_apply)
         x = plant.step(x, uu, dt, td[k])
         u_apply = u_next
