@@ -8,7 +8,7 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 
-__all__ = ["paper_check_figures", "loop_figure"]
+__all__ = ["paper_check_figures", "loop_figure", "cascade_figure"]
 
 
 def _fig():
@@ -101,6 +101,39 @@ def loop_figure(G, K, delay: float, path, title: str = "") -> Path:
     a3.set_ylabel("y / r (linear)")
     for a in (a1, a2, a3):
         a.grid(True, which="both", alpha=0.3)
+    out = _save(fig, Path(path))
+    plt.close(fig)
+    return out
+
+
+def cascade_figure(design, path, axis: str = "el", step_rad: float = 1e-4, torque_nm: float = 0.02) -> Path:
+    """Closed-loop runs of one axis on the nonlinear gimbal: a small position step and a torque step."""
+    from ..synth.cascade import simulate_cascade
+
+    plt = _fig()
+    fs = design.fs
+    t = np.arange(int(0.25 * fs)) / fs
+    ref = np.where(t >= 0.01, step_rad, 0.0)
+    r_step = simulate_cascade(design, t, ref, axis=axis, friction_ff=False)
+    td = np.zeros((t.size, 2))
+    td[t >= 0.01, 0 if axis == "az" else 1] = torque_nm
+    r_dist = simulate_cascade(design, t, None, axis=axis, torque_dist=td)
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    a1.plot(t * 1e3, r_step.theta * 1e6, label="θ")
+    a1.plot(t * 1e3, ref * 1e6, "k--", lw=0.8, label="reference")
+    a1.set_ylabel("θ (µrad)")
+    a1.set_title(f"{axis} axis cascade: {step_rad * 1e6:g} µrad step (LuGre plant)")
+    a1.legend()
+    a2.plot(t * 1e3, r_step.omega, label="ω")
+    a2.plot(t * 1e3, r_step.omega_ref, "--", lw=0.8, label="rate reference")
+    a2.set_ylabel("rad/s")
+    a2.legend()
+    a3.plot(t * 1e3, r_dist.theta * 1e6)
+    a3.set_ylabel("θ (µrad)")
+    a3.set_xlabel("time (ms)")
+    a3.set_title(f"response to a {torque_nm:g} N·m torque step")
+    for a in (a1, a2, a3):
+        a.grid(alpha=0.3)
     out = _save(fig, Path(path))
     plt.close(fig)
     return out

@@ -60,7 +60,8 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
             voltage_limit: float = typer.Option(24.0, help="Motor voltage limit (V)."),
             current_limit: float = typer.Option(2.0, help="Current command limit (A)."),
             rate_limit: float = typer.Option(2.0, help="Rate command limit (rad/s)."),
-            friction_ff: bool = typer.Option(True, help="LuGre friction feedforward.")) -> None:
+            friction_ff: bool = typer.Option(True, help="LuGre friction feedforward."),
+            figure: bool = typer.Option(True, help="Write step and disturbance responses beside the file.")) -> None:
     """Gimbal current/velocity/position PI cascade with anti-windup, limits and friction feedforward."""
     from ..models.gimbal import PAPER_GIMBAL
     from ..models.modelfile import load_gimbal_model
@@ -82,6 +83,10 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
                 echo(f"     warning: {w}")
     echo("paper (SPEC 4.1, simulation): " + ", ".join(f"{k} kp={v[0]:g} ki={v[1]:.5g}"
                                                        for k, v in PAPER_CASCADE_SIM.items()))
+    if figure:
+        from ..analysis.figures import cascade_figure
+
+        echo(f"figure: {cascade_figure(c, Path(output).with_suffix('.png'))}")
 
 
 @app.command()
