@@ -1,0 +1,162 @@
+"""Nonparametric frequency responses: H1 with Welch averaging and coherence; periodic multisines.
+
+For periodic excitation the spectra are averaged over periods (the first, carrying the
+transient, dropped) and over realizations; the period-to-period scatter gives the noise
+variance, and the scatter over random-phase realizations beyond it the nonlinear
+distortion (best-linear-approximation practice, Pintelon & Schoukens, ch. 4). MIMO
+responses come from several realizations: G = Y U⁺ per frequency.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from ..errors import LogError
+from ..io.logs import Log
+
+__all__ = ["FRF", "frf_h1", "frf_periodic", "excitation_band", "is_broadband"]
+
+
+@dataclass(frozen=True)
+class FRF:
+    """A measured frequency response.
+
+    Attributes
+    ----------
+    f : ndarray (nf,)
+        Frequencies (Hz).
+    G : ndarray (nf, p, m)
+        Response (output units per input unit).
+    weight : ndarray (nf, p, m)
+        Fit weight per point, 1/σ of G up to a constant: from the coherence (H1) or from the
+        period-to-period scatter (periodic).
+    fs : float
+        Sample rate of the data (Hz).
+    coherence : ndarray (nf, p, m) or None
+    noise_std : ndarray (nf, p, m) or None
+        Standard deviation of G from noise (periodic excitation).
+    distortion_std : ndarray (nf, p, m) or None
+        Standard deviation from nonlinear distortion (several realizations).
+    """
+
+    f: np.ndarray
+    G: np.ndarray
+    weight: np.ndarray
+    fs: float
+    coherence: np.ndarray | None = None
+    noise_std: np.ndarray | None = None
+    distortion_std: np.ndarray | None = None
+
+    def select(self, mask) -> "FRF":
+        pick = lambda a: None if a is None else a[mask]
+        return FRF(self.f[mask], self.G[mask], self.weight[mask], self.fs, pick(self.coherence),
+                   pick(self.noise_std), pick(self.distortion_std))
+
+
+def excitation_band(u: np.ndarray, fs: float, level: float = 1e-3) -> tuple[float, float]:
+    """Band (Hz) where the input power spectrum is within ``level`` of its peak."""
+    f, P = scipy.signal.welch(u, fs=fs, nperseg=min(4096, u.size))
+    on = np.flatnonzero(P >= level * P.max())
+    on = on[f[on] > 0]
+    if on.size == 0:
+        return 0.0, 0.0
+    return float(f[on[0]]), float(f[on[-1]])
+
+
+def is_broadband(log: Log) -> bool:
+    """True when every input excites more than a decade (chirp, multisine, noise): a log for the FRF."""
+    for j in range(log.u.shape[1]):
+        lo, hi = excitation_band(log.u[:, j] - log.u[:, j].mean(), log.fs)
+        if not (lo > 0 and hi / lo > 10):
+            return False
+    return True
+
+
+def frf_h1(logs, nperseg: int | None = None, min_coherence: float = 0.5) -> FRF:
+    """H1 estimate G = S_yu / S_uu with Welch averaging over the given SISO logs.
+
+    Points with coherence under ``min_coherence`` keep a small weight (γ²/(1 − γ²)
+    is the usual inverse-variance weight).
+    """
+    logs = list(logs)
+    fs = logs[0].fs
+    for lg in logs:
+        if lg.u.shape[1] != 1:
+            raise LogError("H1 estimation here is SISO; use periodic multisine realizations for MIMO",
+                           path=lg.path, field="u")
+        if abs(lg.fs - fs) > 1e-9 * fs:
+            raise LogError(f"sample rate {lg.fs:g} Hz differs from the first log's {fs:g} Hz", path=lg.path, field="t")
+    n = min(lg.n for lg in logs)
+    nps = nperseg or int(2 ** np.floor(np.log2(max(256, n // 8))))
+    p = logs[0].y.shape[1]
+    Suu = Syu = Syy = 0
+    for lg in logs:
+        u = lg.u[:, 0] - lg.u[:, 0].mean()
+        f, puu = scipy.signal.welch(u, fs=fs, nperseg=nps)
+        Suu = Suu + puu
+        cols_yu, cols_yy = [], []
+        for k in range(p):
+            y = lg.y[:, k] - lg.y[:, k].mean()
+            cols_yu.append(scipy.signal.csd(u, y, fs=fs, nperseg=nps)[1])
+            cols_yy.append(scipy.signal.welch(y, fs=fs, nperseg=nps)[1])
+        Syu = Syu + np.column_stack(cols_yu)
+        Syy = Syy + np.column_stack(cols_yy)
+    keep = f > 0
+    f, Suu, Syu, Syy = f[keep], Suu[keep], Syu[keep], Syy[keep]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        G = Syu / Suu[:, None]
+        coh = np.abs(Syu) ** 2 / (Suu[:, None] * Syy)
+    coh = np.nan_to_num(np.clip(coh, 0, 1))
+    # var(G_H1) ∝ (1 − γ²)/γ² · |G|²: the weight is 1/σ up to a constant
+    w = np.sqrt(coh / np.maximum(1 - coh, 1e-6)) / np.maximum(np.abs(G), 1e-300)
+    w = np.where(coh >= min_coherence, w, 0.01 * w)
+    return FRF(f, G[:, :, None], w[:, :, None], fs, coherence=coh[:, :, None])
+
+
+def frf_periodic(logs, period: int, skip_periods: int = 1) -> FRF:
+    """FRF of periodic (multisine) logs at the excited harmonics, averaged over periods and realizations.
+
+    With m inputs, at least m realizations (logs) are needed: per frequency G = Y U⁺.
+    """
+    logs = list(logs)
+    fs = logs[0].fs
+    m, p = logs[0].u.shape[1], logs[0].y.shape[1]
+    if len(logs) < m:
+        raise LogError(f"{m} inputs need at least {m} realizations, got {len(logs)}", path=logs[0].path, field="u")
+    U_r, Y_r, var_r = [], [], []
+    for lg in logs:
+        nper = lg.n // period
+        if nper - skip_periods < 1:
+            raise LogError(f"{lg.n} samples hold {nper} periods of {period}; need more than {skip_periods}",
+                           path=lg.path, field="t")
+        seg = slice(skip_periods * period, nper * period)
+        U = np.fft.rfft(lg.u[seg].reshape(nper - skip_periods, period, m), axis=1)  # (P, nf, m)
+        Y = np.fft.rfft(lg.y[seg].reshape(nper - skip_periods, period, p), axis=1)
+        U_r.append(U.mean(axis=0))
+        Y_r.append(Y.mean(axis=0))
+        P = U.shape[0]
+        var_r.append(Y.var(axis=0, ddof=1) / P if P > 1 else np.zeros_like(Y[0].real))
+    U_r, Y_r, var_r = np.array(U_r), np.array(Y_r), np.array(var_r)  # (R, nf, m/p)
+    f = np.fft.rfftfreq(period, 1 / fs)
+    power = np.sum(np.abs(U_r) ** 2, axis=(0, 2))
+    exc = np.flatnonzero((power > 1e-6 * power.max()) & (f > 0))
+    G = np.empty((exc.size, p, m), complex)
+    noise = np.empty((exc.size, p, m))
+    dist = np.full((exc.size, p, m), np.nan)
+    for q, k in enumerate(exc):
+        Uk = U_r[:, k, :].T  # (m, R)
+        Yk = Y_r[:, k, :].T  # (p, R)
+        Up = np.linalg.pinv(Uk)  # (R, m)
+        G[q] = Yk @ Up
+        # noise on G: var(Y) propagated through U⁺ (per output), averaged over realizations
+        vy = var_r[:, k, :].T  # (p, R)
+        noise[q] = np.sqrt(vy @ np.abs(Up) ** 2)
+        if m == 1 and len(logs) > 1:
+            Gr = Y_r[:, k, :] / U_r[:, k, :1]  # per-realization (R, p)
+            dist[q] = np.sqrt(np.maximum(Gr.var(axis=0, ddof=1)[:, None] / len(logs) - noise[q] ** 2, 0))
+    sigma = noise if np.all(np.isnan(dist)) else np.sqrt(noise ** 2 + np.nan_to_num(dist) ** 2)
+    w = 1.0 / np.maximum(sigma, 1e-12 * np.abs(G).max())
+    return FRF(f[exc], G, w, fs, noise_std=noise, distortion_std=None if np.all(np.isnan(dist)) else dist)

@@ -1,0 +1,131 @@
+"""Structured SISO fit in the factor form of SPEC 2.1, refined on the FRF.
+
+G(s) = K · Π_lags 1/(τ s + 1) · Π_pairs (ω²/ω̄²)(s² + 2ξ̄ω̄ s + ω̄²)/(s² + 2ξω s + ω²)
+
+(a pair without zeros has the plain ω²/(s² + 2ξω s + ω²)). The parameters are fitted by
+weighted nonlinear least squares to the measured FRF through the same first-order-hold
+discretisation the simulator uses, in log-parameters so that frequencies and damping
+stay positive. Initial values come from the poles and zeros of the vector fit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..models.fsm import Mode, fsm_linear
+from ..sim.predict import discretize_foh
+from .vectfit import frf_of_ss
+
+__all__ = ["Factors", "factors_from_poles_zeros", "factors_to_ss", "fit_factors"]
+
+
+@dataclass(frozen=True)
+class Factors:
+    """Factor-form parameters: gain, lag time constants (s), and pole pairs with optional zero pairs (rad/s)."""
+
+    K: float
+    taus: tuple[float, ...]
+    pairs: tuple[tuple[float, float, float | None, float | None], ...]  # (ω, ξ, ω̄, ξ̄)
+
+    def to_dict(self) -> dict:
+        return {"K": self.K, "lags_tau_s": list(self.taus),
+                "pairs": [{"w": w, "xi": xi, "wz": wz, "xiz": xiz} for w, xi, wz, xiz in self.pairs]}
+
+    @property
+    def n_poles(self) -> int:
+        return len(self.taus) + 2 * len(self.pairs)
+
+    @property
+    def n_zeros(self) -> int:
+        return 2 * sum(1 for p in self.pairs if p[2] is not None)
+
+
+def factors_to_ss(fa: Factors) -> control.StateSpace:
+    """Balanced state space of the factor form (each factor unit DC gain, times K)."""
+    sys = fsm_linear(fa.K, None, 0.0, None, [Mode(w, xi, wz, xiz) for w, xi, wz, xiz in fa.pairs])
+    for tau in fa.taus:
+        sys = control.series(sys, control.ss([[-1 / tau]], [[1 / tau]], [[1.0]], [[0.0]]))
+    from ..models.fsm import balance_ss
+
+    return balance_ss(sys)
+
+
+def factors_from_poles_zeros(poles, zeros, dc_gain: float, f_max_hz: float) -> Factors:
+    """Initial factors from continuous poles/zeros: real poles → lags, pairs → modes; zero pairs go to the
+    nearest pole pair. Zeros beyond 3·f_max (not resolved by the data) and unstable zeros are dropped."""
+    poles = np.asarray(poles, complex)
+    zeros = np.asarray(zeros, complex)
+    taus = tuple(sorted(float(-1 / p.real) for p in poles if abs(p.imag) < 1e-9 * abs(p) and p.real < 0))
+    pp = [p for p in poles if p.imag > 1e-9 * abs(p)]
+    zz = [z for z in zeros if z.imag > 1e-9 * abs(z) and abs(z) < 3 * 2 * np.pi * f_max_hz and z.real < 0]
+    pairs = []
+    used = set()
+    for p in sorted(pp, key=abs):
+        w, xi = abs(p), -p.real / abs(p)
+        best = None
+        for k, z in enumerate(zz):
+            if k not in used and (best is None or abs(np.log(abs(z) / w)) < abs(np.log(abs(zz[best]) / w))):
+                best = k
+        if best is not None and abs(np.log(abs(zz[best]) / w)) < np.log(3):
+            used.add(best)
+            z = zz[best]
+            pairs.append((float(w), float(xi), float(abs(z)), float(-z.real / abs(z))))
+        else:
+            pairs.append((float(w), float(xi), None, None))
+    return Factors(float(dc_gain), taus, tuple(pairs))
+
+
+def _pack(fa: Factors):
+    x = [np.log(abs(fa.K))]
+    x += [np.log(t) for t in fa.taus]
+    for w, xi, wz, xiz in fa.pairs:
+        x += [np.log(w), np.log(max(xi, 1e-4))]
+        if wz is not None:
+            x += [np.log(wz), np.log(max(xiz, 1e-5))]
+    return np.array(x)
+
+
+def _unpack(x, template: Factors) -> Factors:
+    k = 0
+    K = np.sign(template.K) * np.exp(x[k])
+    k += 1
+    taus = []
+    for _ in template.taus:
+        taus.append(float(np.exp(x[k])))
+        k += 1
+    pairs = []
+    for w, xi, wz, xiz in template.pairs:
+        pw, pxi = float(np.exp(x[k])), float(np.exp(x[k + 1]))
+        k += 2
+        if wz is not None:
+            pairs.append((pw, pxi, float(np.exp(x[k])), float(np.exp(x[k + 1]))))
+            k += 2
+        else:
+            pairs.append((pw, pxi, None, None))
+    return Factors(float(K), tuple(taus), tuple(pairs))
+
+
+def fit_factors(f, G, weight, fs: float, init: Factors, max_nfev: int = 200) -> tuple[Factors, float]:
+    """Weighted NLS of the factors to the discrete FRF (FOH model); returns the factors and the relative error."""
+    G = np.asarray(G, complex).reshape(-1)
+    w = np.asarray(weight, float).reshape(-1)
+    dt = 1.0 / fs
+
+    def model_frf(fa):
+        sys = factors_to_ss(fa)
+        Ad, Bd, Cd, Dd = discretize_foh(sys.A, sys.B, sys.C, sys.D, dt)
+        return frf_of_ss(Ad, Bd, Cd, Dd, f, dt)[:, 0, 0]
+
+    def resid(x):
+        r = (model_frf(_unpack(x, init)) - G) * w
+        return np.concatenate([r.real, r.imag])
+
+    x0 = _pack(init)
+    sol = least_squares(resid, x0, method="lm", max_nfev=max_nfev * x0.size, x_scale="jac")
+    fa = _unpack(sol.x, init)
+    err = float(np.linalg.norm(resid(sol.x)) / np.linalg.norm(np.concatenate([(G * w).real, (G * w).imag])))
+    return fa, err
