@@ -8,7 +8,7 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 
-__all__ = ["paper_check_figures", "loop_figure", "cascade_figure"]
+__all__ = ["paper_check_figures", "loop_figure", "cascade_figure", "identification_figures"]
 
 
 def _fig():
@@ -135,5 +135,64 @@ def cascade_figure(design, path, axis: str = "el", step_rad: float = 1e-4, torqu
     for a in (a1, a2, a3):
         a.grid(alpha=0.3)
     out = _save(fig, Path(path))
+    plt.close(fig)
+    return out
+
+
+def identification_figures(ident, logs, stem) -> list[Path]:
+    """Beside the model file: Bode of FRF vs model (with coherence), hysteresis loops, residuals per log."""
+    from ..identify.vectfit import frf_of_ss
+    from ..sim.predict import predict
+
+    plt = _fig()
+    stem = Path(stem)
+    out = []
+    frf, model = ident.frf, ident.model
+    G = model.linear
+    Gm = frf_of_ss(np.asarray(G.A), np.asarray(G.B), np.asarray(G.C), np.asarray(G.D), frf.f)
+    p, m = frf.G.shape[1:]
+    fig, axes = plt.subplots(2 if frf.coherence is None else 3, 1, figsize=(7, 8), sharex=True)
+    for i in range(p):
+        for j in range(m):
+            lab = f"y{i + 1}/u{j + 1}" if p * m > 1 else "measured"
+            axes[0].loglog(frf.f, np.abs(frf.G[:, i, j]), ".", ms=3, label=lab)
+            axes[0].loglog(frf.f, np.abs(Gm[:, i, j]), "-", lw=1)
+            axes[1].semilogx(frf.f, np.degrees(np.unwrap(np.angle(frf.G[:, i, j]))), ".", ms=3)
+            axes[1].semilogx(frf.f, np.degrees(np.unwrap(np.angle(Gm[:, i, j]))), "-", lw=1)
+    axes[0].set_ylabel("|G|")
+    axes[0].set_title(f"FRF (dots) and identified model (lines): {ident.linear_form}, {G.nstates} states")
+    axes[1].set_ylabel("phase (deg)")
+    if frf.coherence is not None:
+        axes[2].semilogx(frf.f, frf.coherence[:, 0, 0])
+        axes[2].set_ylabel("coherence")
+    axes[-1].set_xlabel("frequency (Hz)")
+    for a in axes:
+        a.grid(True, which="both", alpha=0.3)
+    if p * m <= 4:
+        axes[0].legend(fontsize=7)
+    out.append(_save(fig, stem.with_name(stem.name + "_bode.png")))
+    plt.close(fig)
+    if ident.hysteresis_records and model.hysteresis:
+        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+        bw = model.hysteresis[0]
+        for k, (u, v) in enumerate(ident.hysteresis_records):
+            ax.plot(u, v, ".", ms=1, alpha=0.4, label=f"measured (GL⁻¹ y), log {k + 1}")
+            ax.plot(u, bw.apply(u), "-", lw=0.8, label=f"Bouc-Wen, log {k + 1}")
+        ax.set_xlabel("u (V)")
+        ax.set_ylabel("h = d·u + hysteresis (V)")
+        ax.set_title("hysteresis: measured vs identified")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        out.append(_save(fig, stem.with_name(stem.name + "_hysteresis.png")))
+        plt.close(fig)
+    fig, axes = plt.subplots(len(logs), 1, figsize=(7, 2.2 * len(logs)), squeeze=False)
+    for a, lg in zip(axes[:, 0], logs):
+        y = predict(model, lg.t, lg.u).y
+        a.plot(lg.t, lg.y[:, 0] - y[:, 0], lw=0.6)
+        a.set_ylabel("residual")
+        a.set_title(lg.name, fontsize=8)
+        a.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    out.append(_save(fig, stem.with_name(stem.name + "_residuals.png")))
     plt.close(fig)
     return out

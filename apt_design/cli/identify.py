@@ -14,9 +14,44 @@ app = make_app("Identify FSM and gimbal models from rig logs.")
 
 @app.command()
 def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MAT)."),
-        output: Path = typer.Option(..., "-o", "--output", help="Model file to write (JSON).")) -> None:
-    """Identify GL and the Bouc-Wen hysteresis from FSM logs."""
-    not_built("apt-identify fsm", 3)
+        output: Path = typer.Option(..., "-o", "--output", help="Model file to write (JSON)."),
+        poles: Optional[int] = typer.Option(None, "--poles", help="Model order (default: chosen by validation)."),
+        zeros: Optional[int] = typer.Option(None, "--zeros", help="Zeros of the factor form (SISO)."),
+        modes: Optional[int] = typer.Option(None, "--modes", help="Pole pairs of the factor form (SISO)."),
+        max_order: int = typer.Option(12, help="Largest order tried when choosing it."),
+        hysteresis: bool = typer.Option(True, help="Identify Bouc-Wen from the large-amplitude logs."),
+        structured: Optional[bool] = typer.Option(None, help="Force (or forbid) the factor-form fit."),
+        refine: bool = typer.Option(True, help="Refine the hysteresis by output error through GL."),
+        figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model.")) -> None:
+    """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary."""
+    from ..identify.fsm import identify_fsm
+    from ..io.logs import load_log
+    from ..models.modelfile import save_fsm_model
+
+    loaded = [load_log(p, min_samples=256) for p in logs]
+    say = progress_printer()
+    res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
+                       structured=structured, max_order=max_order, refine=refine, progress=say)
+    path = save_fsm_model(output, res.model)
+    m = res.model
+    echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}")
+    if res.factors:
+        fa = res.factors
+        echo(f"  K = {fa['K']:.6g}; lags tau = " + ", ".join(f"{t:.4g} s" for t in fa["lags_tau_s"]))
+        for pr in fa["pairs"]:
+            z = f", zeros {pr['wz'] / (2 * 3.141592653589793):.2f} Hz xi {pr['xiz']:.4f}" if pr["wz"] else ""
+            echo(f"  pole pair {pr['w'] / (2 * 3.141592653589793):.2f} Hz, xi {pr['xi']:.4f}{z}")
+    for h in m.hysteresis:
+        echo(f"  Bouc-Wen: d = {h.d:.5g}, alpha = {h.alpha:.5g}, beta = {h.beta:.5g}, gamma = {h.gamma:.5g}")
+    for row in res.per_log:
+        echo(f"  {row['log']:<40} {row['role']:<10} NRMSE {row['nrmse_pct']:.3f} %")
+    for w in res.warnings:
+        echo(f"  warning: {w}")
+    if figures:
+        from ..analysis.figures import identification_figures
+
+        for f in identification_figures(res, loaded, Path(output).with_suffix("")):
+            echo(f"  figure: {f}")
 
 
 @app.command()

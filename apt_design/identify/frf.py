@@ -133,8 +133,16 @@ def frf_periodic(logs, period: int, skip_periods: int = 1) -> FRF:
             raise LogError(f"{lg.n} samples hold {nper} periods of {period}; need more than {skip_periods}",
                            path=lg.path, field="t")
         seg = slice(skip_periods * period, nper * period)
+        # a slow drift (transients, the hysteresis settling onto its loop) leaks into the lowest
+        # harmonics; remove the ramp through the means of the first and last analysed periods
+        # (zero for a periodic steady state, so exact data stay exact)
+        yseg = lg.y[seg].reshape(nper - skip_periods, period, p)
+        if nper - skip_periods > 1:
+            slope = (yseg[-1].mean(axis=0) - yseg[0].mean(axis=0)) / ((nper - skip_periods - 1) * period)
+            ramp = (np.arange((nper - skip_periods) * period) - (nper - skip_periods) * period / 2)[:, None] * slope
+            yseg = yseg - ramp.reshape(nper - skip_periods, period, p)
         U = np.fft.rfft(lg.u[seg].reshape(nper - skip_periods, period, m), axis=1)  # (P, nf, m)
-        Y = np.fft.rfft(lg.y[seg].reshape(nper - skip_periods, period, p), axis=1)
+        Y = np.fft.rfft(yseg, axis=1)
         U_r.append(U.mean(axis=0))
         Y_r.append(Y.mean(axis=0))
         P = U.shape[0]

@@ -70,16 +70,17 @@ def _period_of(log: Log) -> int | None:
 
 
 def estimate_frf(logs: Sequence[Log]) -> FRF:
-    """FRF of broadband logs: periodic averaging where periods are known, H1 otherwise; points pooled."""
+    """FRF of broadband logs: periodic averaging where periods are known, H1 otherwise; points pooled.
+
+    A single multisine realization cannot separate nonlinear distortion from the linear
+    response (it is periodic, so period averaging keeps it). Where an H1 estimate covers the
+    same band, periodic points that disagree with it by more than 3σ (and at least 2 %) are
+    dropped as distorted, and so are those below the H1 band (where they cannot be checked
+    and where a hysteretic plant distorts most).
+    """
     periodic = [lg for lg in logs if _period_of(lg)]
     rest = [lg for lg in logs if not _period_of(lg)]
-    parts = []
-    if periodic:
-        by_period = {}
-        for lg in periodic:
-            by_period.setdefault(_period_of(lg), []).append(lg)
-        for per, group in by_period.items():
-            parts.append(frf_periodic(group, per))
+    h1 = None
     if rest:
         if rest[0].u.shape[1] > 1:
             raise LogError("MIMO logs need periodic multisine realizations (meta period_samples)",
@@ -87,7 +88,25 @@ def estimate_frf(logs: Sequence[Log]) -> FRF:
         fr = frf_h1(rest)
         lo = min(excitation_band(lg.u[:, 0] - lg.u[:, 0].mean(), lg.fs)[0] for lg in rest)
         hi = max(excitation_band(lg.u[:, 0] - lg.u[:, 0].mean(), lg.fs)[1] for lg in rest)
-        parts.append(fr.select((fr.f >= lo) & (fr.f <= hi)))
+        h1 = fr.select((fr.f >= lo) & (fr.f <= hi))
+    parts = [] if h1 is None else [h1]
+    if periodic:
+        by_period = {}
+        for lg in periodic:
+            by_period.setdefault(_period_of(lg), []).append(lg)
+        for per, group in by_period.items():
+            fr = frf_periodic(group, per)
+            rel = np.max(fr.noise_std / np.maximum(np.abs(fr.G), 1e-300), axis=(1, 2))
+            keep = rel < 0.2  # harmonics drowned in noise or drift carry no information
+            if h1 is not None and fr.distortion_std is None and h1.f.size > 2:
+                inside = (fr.f >= h1.f.min()) & (fr.f <= h1.f.max())
+                lf = np.log(fr.f)
+                ref = (np.interp(lf, np.log(h1.f), h1.G[:, 0, 0].real) +
+                       1j * np.interp(lf, np.log(h1.f), h1.G[:, 0, 0].imag))
+                dis = np.abs(fr.G[:, 0, 0] - ref) / np.maximum(np.abs(ref), 1e-300)
+                below = fr.f < h1.f.min()  # unverifiable, and where distortion is worst: drop
+                keep &= ~below & (~inside | (dis <= np.maximum(3 * rel, 0.02)))
+            parts.append(fr.select(keep))
     fs = logs[0].fs
     f = np.concatenate([p.f for p in parts])
     order = np.argsort(f)
@@ -272,7 +291,8 @@ def _structured_candidates(frf: FRF, n: int, vf_sys, vf_err: float, n_zeros, n_m
         except ConfigError:
             continue
         poles = np.linalg.eigvals(sys_o.A)
-        base = factors_from_poles_zeros(poles, control.zeros(sys_o), K0, fmax)
+        in_band = (np.abs(poles) > 2 * np.pi * fmin / 2) & (np.abs(poles) < 2 * np.pi * fmax * 3)
+        base = factors_from_poles_zeros(poles[in_band], control.zeros(sys_o), K0, fmax)
         pair_sets = [base.pairs, tuple((w, x, None, None) for w, x, _, _ in base.pairs)]
         for pairs in pair_sets:
             for nl, taus in lag_sets.items():

@@ -71,6 +71,8 @@ def fit_bouc_wen(u_list, v_list, init: BoucWen | None = None) -> BWFit:
         return np.concatenate([(bw.apply(u) - v) / scale for u, v in zip(u_list, v_list)])
 
     x0 = np.array([start.d, start.alpha, start.beta, start.gamma])
-    sol = least_squares(resid, x0, x_scale=np.maximum(np.abs(x0), 1e-3), method="trf")
+    lo, hi = np.array([1e-3, -50.0, -1.0, -1.0]), np.array([50.0, 50.0, 1.0, 1.0])  # physical: d > 0
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    sol = least_squares(resid, x0, bounds=(lo, hi), x_scale=np.maximum(np.abs(x0), 1e-3), method="trf")
     bw = BoucWen(*map(float, sol.x))
     return BWFit(bw, float(np.sqrt(np.mean(sol.fun ** 2)) * scale), start)

@@ -109,8 +109,27 @@ def _unpack(x, template: Factors) -> Factors:
     return Factors(float(K), tuple(taus), tuple(pairs))
 
 
-def fit_factors(f, G, weight, fs: float, init: Factors, max_nfev: int = 200) -> tuple[Factors, float]:
-    """Weighted NLS of the factors to the discrete FRF (FOH model); returns the factors and the relative error."""
+def _bounds(template: Factors, f_lo: float, f_hi: float):
+    """Frequencies (rad/s) of every lag, pair and zero pair kept within [f_lo/2, 3 f_hi]; damping in [1e-3, 2]."""
+    wlo, whi = np.log(2 * np.pi * f_lo / 2), np.log(2 * np.pi * f_hi * 3)
+    lo, hi = [-np.inf], [np.inf]
+    for _ in template.taus:
+        lo.append(-whi)
+        hi.append(-wlo)
+    for _, _, wz, _ in template.pairs:
+        lo += [wlo, np.log(1e-3)]
+        hi += [whi, np.log(2.0)]
+        if wz is not None:
+            lo += [wlo, np.log(1e-4)]
+            hi += [whi, np.log(2.0)]
+    return np.array(lo), np.array(hi)
+
+
+def fit_factors(f, G, weight, fs: float, init: Factors, max_nfev: int = 60) -> tuple[Factors, float]:
+    """Weighted NLS of the factors to the discrete FRF (FOH model); returns the factors and the relative error.
+
+    Every corner frequency is bounded to [f_min/2, 3 f_max] of the data: outside it the FRF
+    cannot tell a pole from a gain or a zero, and a free fit wanders there."""
     G = np.asarray(G, complex).reshape(-1)
     w = np.asarray(weight, float).reshape(-1)
     dt = 1.0 / fs
@@ -125,7 +144,9 @@ def fit_factors(f, G, weight, fs: float, init: Factors, max_nfev: int = 200) -> 
         return np.concatenate([r.real, r.imag])
 
     x0 = _pack(init)
-    sol = least_squares(resid, x0, method="lm", max_nfev=max_nfev * x0.size, x_scale="jac")
+    lo, hi = _bounds(init, float(np.min(f)), float(np.max(f)))
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    sol = least_squares(resid, x0, bounds=(lo, hi), method="trf", max_nfev=max_nfev * x0.size, x_scale="jac")
     fa = _unpack(sol.x, init)
     err = float(np.linalg.norm(resid(sol.x)) / np.linalg.norm(np.concatenate([(G * w).real, (G * w).imag])))
     return fa, err

@@ -190,11 +190,11 @@ def frf_of_ss(A, B, C, D, f, dt: float | None = None) -> np.ndarray:
     f = np.asarray(f, float)
     s = 2j * np.pi * f if dt is None else np.exp(2j * np.pi * f * dt)
     n = A.shape[0]
-    out = np.empty((f.size, C.shape[0], B.shape[1]), complex)
-    I = np.eye(n)
-    for k, sk in enumerate(s):
-        out[k] = C @ np.linalg.solve(sk * I - A, B) + D if n else D
-    return out
+    if n == 0:
+        return np.broadcast_to(np.asarray(D, complex), (f.size, *np.shape(D))).copy()
+    M = s[:, None, None] * np.eye(n) - np.asarray(A)[None]  # batched (nf, n, n) solve
+    X = np.linalg.solve(M, np.broadcast_to(np.asarray(B, complex), (f.size, *np.shape(B))))
+    return np.einsum("ij,kjl->kil", np.asarray(C), X) + np.asarray(D)[None]
 
 
 def relative_fit_error(G_model, G_data, weight=None) -> float:
