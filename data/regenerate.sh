@@ -16,5 +16,6 @@ $G paper-fsm -e random    --duration 2 --amplitude 30 --f1 10   --noise 0.02 --s
 # Gimbal, paper simulation plant: voltage steps and constant-velocity runs in both directions.
 for ax in az el; do
   $G paper-gimbal -e step     --axis $ax --duration 0.6 --amplitude 4 --seed 7 -o $D/gimbal_${ax}_steps.npz
-  $G paper-gimbal -e velocity --axis $ax --duration 3 --levels 0.02,0.1,0.5,1 --seed 8 -o $D/gimbal_${ax}_velocity.npz
+  $G paper-gimbal -e velocity --axis $ax --duration 6 --levels 0.01,0.03,0.1,0.5,1 --seed 8 -o $D/gimbal_${ax}_velocity.npz
+  $G paper-gimbal -e sine --axis $ax --duration 1 --amplitude 0.6 --freq 5 --seed 10 -o $D/gimbal_${ax}_presliding.npz
 done

@@ -26,7 +26,7 @@ def test_every_command_answers_help(cmd):
 
 
 @pytest.mark.parametrize("args", [
-    ("apt-identify", "gimbal", "x.csv", "-o", "g.json"),
+    ("apt-synth", "hinf", "m.json", "-o", "k.json"),
     ("apt-synth", "mu", "m.json", "-o", "k.json"),
     ("apt-run", "recipe.yaml", "--out", "out"),
 ])

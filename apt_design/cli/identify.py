@@ -7,7 +7,7 @@ from typing import List, Optional
 
 import typer
 
-from .common import echo, entry_point, make_app, not_built, progress_printer
+from .common import echo, entry_point, make_app, progress_printer
 
 app = make_app("Identify FSM and gimbal models from rig logs.")
 
@@ -55,10 +55,29 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
 
 
 @app.command()
-def gimbal(logs: List[Path] = typer.Argument(..., help="Gimbal log files."),
+def gimbal(logs: List[Path] = typer.Argument(..., help="Gimbal logs: voltage steps, constant-velocity runs "
+                                                       "(omega_ref), pre-sliding drives; per axis."),
            output: Path = typer.Option(..., "-o", "--output", help="Gimbal model file to write.")) -> None:
-    """Identify motor, inertia and LuGre friction from gimbal logs."""
-    not_built("apt-identify gimbal", 3)
+    """Identify motor R, L, ke (= kt), inertia and LuGre friction per axis from gimbal logs."""
+    from ..identify.gimbal import identify_gimbal
+    from ..io.logs import load_log
+    from ..models.modelfile import save_gimbal_model
+
+    loaded = [load_log(p, min_samples=256) for p in logs]
+    res = identify_gimbal(loaded, progress=progress_printer())
+    fit = {ax: {"J": f.J, "motor": vars(f.motor), "friction": vars(f.friction), **f.report}
+           for ax, f in res.axes.items()}
+    fit["assumptions"] = ["kt = ke (SI units)", "IEy = IEz = IEx (azimuth gives J_az at the logged elevation only)"]
+    fit["warnings"] = res.warnings
+    path = save_gimbal_model(output, res.params, fit=fit, provenance={"logs": [str(p) for p in logs]})
+    echo(f"wrote {path}")
+    for ax, f in res.axes.items():
+        echo(f"  {ax}: J {f.J:.5g} kg m^2, Lm {f.motor.Lm:.4g} H, Rm {f.motor.Rm:.4g} ohm, kt = ke {f.motor.ke:.4g}")
+        fr = f.friction
+        echo(f"      LuGre: sigma0 {fr.sigma0:.4g}, sigma1 {fr.sigma1:.4g}, sigma2 {fr.sigma2:.4g}, "
+             f"Tc {fr.Tc:.4g}, Ts {fr.Ts:.4g}, ws {fr.ws:.4g}")
+    for w in res.warnings:
+        echo(f"  warning: {w}")
 
 
 @app.command()

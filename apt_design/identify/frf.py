@@ -162,9 +162,16 @@ def frf_periodic(logs, period: int, skip_periods: int = 1) -> FRF:
         # noise on G: var(Y) propagated through U⁺ (per output), averaged over realizations
         vy = var_r[:, k, :].T  # (p, R)
         noise[q] = np.sqrt(vy @ np.abs(Up) ** 2)
-        if m == 1 and len(logs) > 1:
-            Gr = Y_r[:, k, :] / U_r[:, k, :1]  # per-realization (R, p)
-            dist[q] = np.sqrt(np.maximum(Gr.var(axis=0, ddof=1)[:, None] / len(logs) - noise[q] ** 2, 0))
+        R = Uk.shape[1]
+        if R > m:
+            # more realizations than inputs: the least-squares residual measures noise plus nonlinear
+            # distortion (and any inconsistency between realizations) without needing repeated periods
+            res = Yk - G[q] @ Uk
+            s2 = np.sum(np.abs(res) ** 2, axis=1) / (R - m)  # (p,)
+            cov = np.real(np.diag(np.linalg.pinv(Uk @ Uk.conj().T)))  # (m,)
+            dist[q] = np.sqrt(np.maximum(np.outer(s2, cov) - noise[q] ** 2, 0.0))
+        if m == 1 and R == 1:
+            pass
     sigma = noise if np.all(np.isnan(dist)) else np.sqrt(noise ** 2 + np.nan_to_num(dist) ** 2)
     w = 1.0 / np.maximum(sigma, 1e-12 * np.abs(G).max())
     return FRF(f[exc], G, w, fs, noise_std=noise, distortion_std=None if np.all(np.isnan(dist)) else dist)

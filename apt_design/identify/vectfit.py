@@ -80,8 +80,12 @@ def _sort_pairs(p: np.ndarray) -> np.ndarray:
 
 
 def _stabilise(p: np.ndarray) -> np.ndarray:
+    """Reflect unstable poles into the unit circle; move real poles off the negative axis (no continuous
+    equivalent exists there, so the first-order-hold conversion would fail)."""
     p = np.where(np.abs(p) > 1.0, 1.0 / np.conj(p), p)
-    return np.where(np.abs(p) > 0.9999, 0.9999 * p / np.abs(p), p)
+    p = np.where(np.abs(p) > 0.9999, 0.9999 * p / np.abs(p), p)
+    neg = (np.abs(p.imag) < 1e-10) & (p.real <= 0)
+    return np.where(neg, np.abs(p) * 0.5 + 1e-3, p)
 
 
 def _initial_poles(f: np.ndarray, fs: float, n: int) -> np.ndarray:

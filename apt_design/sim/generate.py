@@ -88,7 +88,7 @@ def _velocity_profile(t: np.ndarray, levels) -> np.ndarray:
 def generate_gimbal_log(params: GimbalParams, kind: str, *, axis: str = "az", duration: float = 4.0,
                         fs: float = 10_000.0, amplitude: float = 2.0, noise_i: float = 1e-3,
                         noise_omega: float = 1e-4, noise_theta: float = 8e-6, seed: int = 0,
-                        levels=VELOCITY_LEVELS, vel_kp: float = 20.0, vel_ki: float = 400.0,
+                        levels=VELOCITY_LEVELS, vel_kp: float | None = None, vel_ki: float | None = None,
                         **exc_kwargs) -> Log:
     """A synthetic gimbal log on one axis (the other held at rest).
 
@@ -120,6 +120,9 @@ def generate_gimbal_log(params: GimbalParams, kind: str, *, axis: str = "az", du
     U = np.zeros(n)
     extra = {}
     if kind == "velocity":
+        J = params.J_az(0.0) if j == 0 else params.IEx
+        vel_kp = 850.0 * J if vel_kp is None else vel_kp  # about a 40 rad/s velocity loop on either axis
+        vel_ki = 100.0 * vel_kp if vel_ki is None else vel_ki  # integral strong enough to break away quickly
         wref = _velocity_profile(t, levels)
         integ = 0.0
         for k in range(n):
