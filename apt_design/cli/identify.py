@@ -22,6 +22,7 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         hysteresis: bool = typer.Option(True, help="Identify Bouc-Wen from the large-amplitude logs."),
         structured: Optional[bool] = typer.Option(None, help="Force (or forbid) the factor-form fit."),
         refine: bool = typer.Option(True, help="Refine the hysteresis by output error through GL."),
+        weighting: str = typer.Option("variance", help="FRF weights: variance (1/sigma) or uniform."),
         figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model.")) -> None:
     """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary."""
     from ..identify.fsm import identify_fsm
@@ -31,7 +32,8 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     loaded = [load_log(p, min_samples=256) for p in logs]
     say = progress_printer()
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
-                       structured=structured, max_order=max_order, refine=refine, progress=say)
+                       structured=structured, max_order=max_order, refine=refine, weighting=weighting,
+                       progress=say)
     path = save_fsm_model(output, res.model)
     m = res.model
     echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}")

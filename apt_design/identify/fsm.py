@@ -69,7 +69,7 @@ def _period_of(log: Log) -> int | None:
     return None
 
 
-def estimate_frf(logs: Sequence[Log]) -> FRF:
+def estimate_frf(logs: Sequence[Log], weighting: str = "variance") -> FRF:
     """FRF of broadband logs: periodic averaging where periods are known, H1 otherwise; points pooled.
 
     A single multisine realization cannot separate nonlinear distortion from the linear
@@ -107,6 +107,11 @@ def estimate_frf(logs: Sequence[Log]) -> FRF:
                 below = fr.f < h1.f.min()  # unverifiable, and where distortion is worst: drop
                 keep &= ~below & (~inside | (dis <= np.maximum(3 * rel, 0.02)))
             parts.append(fr.select(keep))
+    if weighting not in ("variance", "uniform"):
+        raise ConfigError(f"weighting '{weighting}' is not variance or uniform", field="--weighting")
+    if weighting == "uniform":  # absolute error on G: what a time-domain output error weighs
+        parts = [FRF(p.f, p.G, np.ones_like(p.weight), p.fs, p.coherence, p.noise_std, p.distortion_std)
+                 for p in parts]
     fs = logs[0].fs
     f = np.concatenate([p.f for p in parts])
     order = np.argsort(f)
@@ -162,7 +167,7 @@ def _say(progress, msg):
 
 def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: int | None = None,
                  n_modes: int | None = None, hysteresis: bool = True, structured: bool | None = None,
-                 max_order: int = 12, refine: bool = True,
+                 max_order: int = 12, refine: bool = True, weighting: str = "variance",
                  progress: Callable[[str], None] | None = None) -> FSMIdentification:
     """Identify the FSM's linear part and per-input Bouc-Wen hysteresis from logs.
 
@@ -180,6 +185,9 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         Factor-form fit (SISO); default: when it fits within 20 % of the black-box error.
     refine : bool
         Final output-error refinement of the hysteresis through GL.
+    weighting : {"variance", "uniform"}
+        FRF weights: 1/σ from the measured scatter (default), or uniform (absolute error on G,
+        closer to what a time-domain output error weighs when σ is dominated by distortion).
 
     Returns
     -------
@@ -207,7 +215,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
                           "part: " + ", ".join(lg.name for lg in logs), field="LOG")
     warnings = []
     _say(progress, f"linear part from {len(broad)} broadband log(s): " + ", ".join(lg.name for lg in broad))
-    frf = estimate_frf(broad)
+    frf = estimate_frf(broad, weighting)
     if n_poles is None:
         n, table = select_order(frf, max_order)
         _say(progress, f"order chosen by held-out error: {n} poles (" +
