@@ -66,7 +66,10 @@ def balance_ss(sys: control.StateSpace) -> control.StateSpace:
     nx = A.shape[0]
     if nx == 0:
         return sys
-    M = np.block([[A, B], [C, np.zeros((C.shape[0], B.shape[1]))]])
+    m, p = B.shape[1], C.shape[0]
+    N = nx + max(m, p)  # [A B; C 0] padded square (matrix_balance needs a square matrix)
+    M = np.zeros((N, N))
+    M[:nx, :nx], M[:nx, nx:nx + m], M[nx:nx + p, :nx] = A, B, C
     _, (scale, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
     # only the state part of the scaling is a similarity; fold the rest out
     s = scale[:nx]

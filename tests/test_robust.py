@@ -1,0 +1,98 @@
+"""H∞ synthesis (Riccati and LMI, verified) and μ bounds, against closed forms and each other."""
+
+import control
+import numpy as np
+import pytest
+
+from apt_design.analysis.mu import mu_lower, mu_upper
+from apt_design.errors import ConfigError
+from apt_design.models import paper_sim_fsm
+from apt_design.synth.hinf import hinf, hinf_fsm, hinf_norm, lft_lower
+from apt_design.synth.weights import PAPER_WEIGHTS_SIM, FSMWeights, fsm_generalized_plant, makeweight
+
+
+def test_mu_closed_forms():
+    rng = np.random.default_rng(3)
+    # one full block: μ = σ̄(M)
+    M = rng.standard_normal((3, 3)) + 1j * rng.standard_normal((3, 3))
+    assert mu_upper(M, [[3, 3]])[0] == pytest.approx(np.linalg.norm(M, 2), rel=1e-12)
+    # rank one with scalar blocks: μ(a bᴴ) = Σ |a_i b_i| (Packard & Doyle 1993, sec. 3)
+    a = rng.standard_normal(3) + 1j * rng.standard_normal(3)
+    b = rng.standard_normal(3) + 1j * rng.standard_normal(3)
+    R = np.outer(a, b.conj())
+    exact = float(np.sum(np.abs(a * b)))
+    blocks = [[1, 1]] * 3
+    assert mu_upper(R, blocks)[0] == pytest.approx(exact, rel=1e-5)
+    assert mu_lower(R, blocks)[0] == pytest.approx(exact, rel=1e-5)
+
+
+@pytest.mark.parametrize("blocks", [[[1, 1], [1, 1], [1, 1]], [[1, 1], [2, 2]], [[1, 1], [1, 1], [2, 2]]])
+def test_mu_bounds_bracket_and_are_tight(blocks):
+    rng = np.random.default_rng(7)
+    n = sum(b[0] for b in blocks)
+    M = rng.standard_normal((15, n, n)) + 1j * rng.standard_normal((15, n, n))
+    lo, up = mu_lower(M, blocks), mu_upper(M, blocks)
+    rho = np.array([np.max(np.abs(np.linalg.eigvals(x))) for x in M])
+    sv = np.array([np.linalg.norm(x, 2) for x in M])
+    assert np.all(rho <= lo * (1 + 1e-12))  # Q = I is structured: ρ(M) ≤ μ
+    assert np.all(lo <= up * (1 + 1e-9)) and np.all(up <= sv * (1 + 1e-9))
+    assert np.max(up / lo) < 1.02  # ≤ 3 blocks: the D-scaled bound is exact, the lower bound reaches it
+
+
+def test_mu_rejects_wrong_structure():
+    with pytest.raises(ConfigError, match="blocks"):
+        mu_upper(np.eye(3), [[1, 1], [1, 1]])
+
+
+def mimo_problem():
+    """A well-posed 2x2 mixed-sensitivity problem: G = [[1/(s+1), 0.5/(s+2)], [0.2/(s+3), 1/(s+1)]]."""
+    s = control.tf("s")
+    G = control.ss(control.tf([[[1], [0.5]], [[0.2], [1]]], [[[1, 1], [1, 2]], [[1, 3], [1, 1]]]))
+    W1 = control.ss(makeweight(100, 2.0, 0.5))
+    W2 = control.ss(control.tf([0.1], [1]))
+    I2 = np.eye(2)
+    # P: [w; u] -> [W1 (w − G u); W2 u; w − G u]
+    Gm = control.append(G)
+    W1m = control.append(W1, W1)
+    W2m = control.append(W2, W2)
+    P = control.interconnect(
+        [control.ss(Gm.A, Gm.B, Gm.C, Gm.D, inputs=["u[0]", "u[1]"], outputs=["g[0]", "g[1]"], name="G"),
+         control.summing_junction(inputs=["w", "-g"], output="e", dimension=2, name="sum"),
+         control.ss(W1m.A, W1m.B, W1m.C, W1m.D, inputs=["e[0]", "e[1]"], outputs=["z1[0]", "z1[1]"], name="W1"),
+         control.ss(W2m.A, W2m.B, W2m.C, W2m.D, inputs=["u[0]", "u[1]"], outputs=["z2[0]", "z2[1]"], name="W2")],
+        inplist=["w[0]", "w[1]", "u[0]", "u[1]"], outlist=["z1[0]", "z1[1]", "z2[0]", "z2[1]", "e[0]", "e[1]"])
+    del s, I2
+    return control.ss(P.A, P.B, P.C, P.D)
+
+
+def test_hinf_riccati_and_lmi_agree_on_mimo():
+    P = mimo_problem()
+    r = hinf(P, 2, 2, "riccati")
+    l = hinf(P, 2, 2, "lmi")
+    assert r.info["stable"] and l.info["stable"]
+    assert l.info["gamma_lmi"] == pytest.approx(r.gamma_solver, rel=0.005)  # issue #5 target: LMI within 0.5 %
+    # σ̄(CL(jω)) ≤ γ on a grid (the norm is recomputed, not taken from the solver)
+    w = np.logspace(-3, 4, 400)
+    fr = np.asarray(r.closed_loop(1j * w)).reshape(4, 2, -1)
+    assert max(np.linalg.norm(fr[:, :, k], 2) for k in range(w.size)) <= r.gamma * (1 + 1e-6)
+    assert r.gamma == pytest.approx(r.gamma_solver, rel=0.01)
+
+
+def test_paper_fsm_problem_is_verified():
+    fsm = paper_sim_fsm()
+    G = fsm.hysteresis[0].d * control.ss(fsm.linear)
+    with pytest.raises(ConfigError, match="no controller verifies|no verified"):
+        hinf(fsm_generalized_plant(G, PAPER_WEIGHTS_SIM), 1, 1)  # the plain problem: the solver's K is not what it claims
+    res = hinf_fsm(G, PAPER_WEIGHTS_SIM)
+    CL = lft_lower(fsm_generalized_plant(G, PAPER_WEIGHTS_SIM.shifted(res.info["weight_eps"])[0]), res.K, 1, 1)
+    assert np.all(np.real(np.linalg.eigvals(CL.A)) < 0)
+    assert hinf_norm(CL) == pytest.approx(res.gamma, rel=1e-3) and res.gamma < 3.0
+    assert res.info["weight_eps"] > 0 and res.info["gamma_original_weights"] > res.gamma
+
+
+def test_rank_conditions_explained():
+    G = control.tf([1.0], [1.0, 1.0])
+    W = FSMWeights(makeweight(100, 1.0, 0.5), control.tf([0.0], [1.0]), control.tf([1.0], [1.0]),
+                   control.tf([0.0], [1.0]))
+    with pytest.raises(ConfigError, match="D12 has not full column rank"):
+        hinf(fsm_generalized_plant(G, W), 1, 1)
