@@ -96,3 +96,26 @@ def test_rank_conditions_explained():
                    control.tf([0.0], [1.0]))
     with pytest.raises(ConfigError, match="D12 has not full column rank"):
         hinf(fsm_generalized_plant(G, W), 1, 1)
+
+
+def test_dk_iteration_on_skogestad_distillation():
+    # Skogestad & Postlethwaite (2nd ed.) Sec. 8.12.4: mu about 1.02 after 3 D-K iterations
+    from apt_design.synth.dk import closed_loop_frf, dk_iteration
+    from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
+
+    P = distillation_rp_plant()
+    w = np.logspace(-3, 3, 120)
+    res = dk_iteration(P, 2, 2, DISTILLATION_BLOCKS, omega=w)
+    assert res.history[0] == pytest.approx(1.18, abs=0.01)  # the book's H∞ start: μ = 1.1818
+    assert res.mu_peak < 1.04 and res.mu_peak <= min(res.history) + 1e-9
+    assert res.info["stable"]
+    # independent check at the peak: a brute-force grid over the two free D-scales
+    M = closed_loop_frf(P, res.K, 2, 2, w)
+    k = int(np.argmax(res.mu_curve))
+    best = np.inf
+    for a in np.linspace(-4, 4, 81):
+        for b in np.linspace(-4, 4, 81):
+            D = np.diag(np.exp([a, b, 0.0, 0.0]))
+            best = min(best, np.linalg.norm(D @ M[k] @ np.linalg.inv(D), 2))
+    assert res.mu_curve[k] <= best * (1 + 1e-6)  # the optimiser is no worse than the grid
+    assert res.mu_lower_curve[k] >= 0.98 * res.mu_curve[k]  # and the lower bound closes the gap

@@ -172,7 +172,7 @@ def _lmi_gamma(Ps, nmeas, ncon):
 
 
 def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", *, gamma: float | None = None,
-         tol: float = 1e-3, eps: float | None = None) -> HinfResult:
+         tol: float = 1e-3, eps: float | None = None, strict: bool = True) -> HinfResult:
     """H∞ controller for the generalized plant P (last ``nmeas`` outputs measured, last ``ncon`` inputs driven).
 
     Parameters
@@ -187,7 +187,11 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     tol : float
         Relative tolerance on the verification of γ.
     eps : float, optional
-        Shift of jω-axis poles (default 1e-6 of the plant's mean pole magnitude).
+        Also try with the eigenvalues above −ε moved to −ε (rank-one modal shift, reported).
+    strict : bool
+        Refuse when the recomputed γ exceeds the solver's by more than the tolerance (default). With
+        ``strict=False`` the best stabilising controller is returned with its recomputed γ (what the
+        D-K iteration needs: its progress is judged by μ, recomputed anyway).
 
     Returns
     -------
@@ -253,7 +257,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
             best = (g_ach, gam, K, CL, label, shift if n_shift else 0.0, n_shift, w0)
         if g_ach <= gam * (1 + max(tol, 1e-2)):
             break  # verified at the solver's γ: no need to try further conditionings
-    if best is not None and best[0] > best[1] * (1 + max(tol, 1e-2)):
+    if strict and best is not None and best[0] > best[1] * (1 + max(tol, 1e-2)):
         raise ConfigError(f"no controller verifies at the solver's γ (best: verified {best[0]:.6g} against "
                           f"{best[1]:.6g} claimed): " + "; ".join(attempts) + ". Weight poles near the jω axis "
                           "are the usual cause: shift them (hinf_fsm does it with a reported ε)", field="weights")

@@ -1,0 +1,189 @@
+"""μ-synthesis by D-K iteration (SPEC 7.5), with verified μ of the returned controller.
+
+Each iteration: the closed loop F_l(P, K) on a frequency grid → the μ upper bound with its
+D-scales per block → each scale fitted by a stable, minimum-phase rational function of the
+lowest order (0, 1, 2, … up to a cap) that matches it within a tolerance → the K step, an H∞
+design on the scaled plant diag(D, I)·P·diag(D⁻¹, I). The iteration keeps the best controller
+and stops when μ no longer falls by ``rel_tol`` or at ``max_iter``. The returned ``mu_peak`` is
+recomputed with the returned K on the grid (upper bound), not taken from the iteration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import control
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..analysis.mu import block_indices, mu_lower, mu_upper
+from ..errors import ConfigError
+from .hinf import hinf, lft_lower
+
+__all__ = ["DKResult", "dk_iteration", "fit_dscale", "closed_loop_frf", "reduce_controller"]
+
+
+@dataclass(frozen=True)
+class DKResult:
+    """``K``, ``mu_peak`` (upper bound with K), ``history`` (μ peak per iteration) and the details."""
+
+    K: control.StateSpace
+    mu_peak: float
+    history: tuple[float, ...]
+    gammas: tuple[float, ...]
+    d_orders: tuple[tuple[int, ...], ...]
+    omega: np.ndarray
+    mu_curve: np.ndarray
+    mu_lower_curve: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+def closed_loop_frf(P, K, nmeas, ncon, omega, nw=None, nz=None) -> np.ndarray:
+    """F_l(P, K)(jω) as (nω, nz, nw)."""
+    CL = lft_lower(P, K, nmeas, ncon)
+    fr = np.asarray(CL(1j * np.asarray(omega)))
+    return np.moveaxis(fr.reshape(CL.noutputs, CL.ninputs, -1), -1, 0)
+
+
+def _mp_tf(x, order):
+    """Minimum-phase, stable TF from log-parameters: gain, then `order` real zeros and poles (rad/s)."""
+    k = np.exp(x[0])
+    z = -np.exp(x[1:1 + order])
+    p = -np.exp(x[1 + order:1 + 2 * order])
+    num, den = np.poly(z) if order else np.array([1.0]), np.poly(p) if order else np.array([1.0])
+    # normalise so that k is the high-frequency gain ratio-free DC-consistent: k·Π(s − z)/Π(s − p)
+    return control.tf(k * np.real(num), np.real(den))
+
+
+def fit_dscale(omega, d, max_order: int = 3, tol: float = 0.05, weight=None):
+    """Fit |D(jω)| ≈ d(ω) by a stable minimum-phase rational of the lowest order within ``tol``
+    (weighted RMS of the log-magnitude error, natural log). Returns (tf, order, rms).
+
+    ``weight`` (e.g. (μ/μ_peak)⁴) concentrates the fit where μ is high: only there does the scale matter."""
+    omega = np.asarray(omega, float)
+    ld = np.log(np.maximum(np.asarray(d, float), 1e-300))
+    wt = np.ones_like(ld) if weight is None else np.sqrt(np.asarray(weight, float) / np.max(weight))
+    best = None
+    for order in range(max_order + 1):
+        wlo, whi = np.log(omega.min()), np.log(omega.max())
+        x0 = np.r_[np.mean(ld), np.linspace(wlo, whi, order + 2)[1:-1], np.linspace(wlo, whi, order + 2)[1:-1]]
+
+        def resid(x, order=order):
+            g = np.abs(np.asarray(_mp_tf(x, order)(1j * omega)).ravel())
+            return (np.log(g) - ld) * wt
+
+        lo = np.r_[-np.inf, np.full(2 * order, wlo)]
+        hi = np.r_[np.inf, np.full(2 * order, whi)]
+        sol = least_squares(resid, x0, bounds=(lo, hi))
+        rms = float(np.sqrt(np.sum(sol.fun ** 2) / np.sum(wt ** 2)))
+        if best is None or rms < best[2] - 1e-12:
+            best = (_mp_tf(sol.x, order), order, rms)
+        if rms <= tol:
+            break
+    return best
+
+
+def _scaled_plant(P, dtfs, rows, cols, nmeas, ncon):
+    """diag(D, I) P diag(D⁻¹, I) with D_i(s) on block i's output rows and 1/D_i(s) on its input columns."""
+    nz, nw = P.noutputs - nmeas, P.ninputs - ncon
+    left, right = [], []
+    for k, (r, c) in enumerate(zip(rows, cols)):
+        d = dtfs[k] if k < len(dtfs) else control.tf([1.0], [1.0])
+        for _ in r:
+            left.append(control.ss(d))
+        for _ in c:
+            right.append(control.ss(1 / d) if k < len(dtfs) else control.ss(d))
+    left += [control.ss(control.tf([1.0], [1.0]))] * nmeas
+    right += [control.ss(control.tf([1.0], [1.0]))] * ncon
+    L = control.append(*left)
+    R = control.append(*right)
+    del nz, nw
+    return control.series(R, P, L)
+
+
+def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int = 6, rel_tol: float = 0.002,
+                 max_d_order: int = 4, d_tol: float = 0.02, progress: Callable[[str], None] | None = None,
+                 method: str = "riccati") -> DKResult:
+    """μ-synthesis for the generalized plant P with uncertainty/performance ``blocks`` (mussv convention).
+
+    Parameters
+    ----------
+    P : control.StateSpace
+        First inputs/outputs are the blocks' channels in order (performance block last), then the
+        ``ncon`` controls and ``nmeas`` measurements.
+    blocks : list of [rows, cols]
+    omega : array, optional
+        Frequency grid (rad/s); default 200 points over the plant's pole range ± 2 decades.
+    max_iter, rel_tol : stop rules.
+    max_d_order, d_tol : D-scale fit order cap and log-magnitude tolerance.
+
+    Returns
+    -------
+    DKResult
+    """
+    P = control.ss(P)
+    nz, nw = P.noutputs - nmeas, P.ninputs - ncon
+    rows, cols = block_indices(blocks, nz, nw)
+    if omega is None:
+        lam = np.abs(np.linalg.eigvals(P.A)) if P.nstates else np.array([1.0])
+        lam = lam[lam > 0] if np.any(lam > 0) else np.array([1.0])
+        omega = np.logspace(np.log10(lam.min()) - 2, np.log10(lam.max()) + 2, 200)
+    omega = np.asarray(omega, float)
+    say = progress or (lambda m: None)
+    res0 = hinf(P, nmeas, ncon, method)
+    K = res0.K
+    history, gammas, orders = [], [res0.gamma], [()]
+    best = None
+    dtfs: list = []
+    for it in range(max_iter + 1):
+        M = closed_loop_frf(P, K, nmeas, ncon, omega)
+        mu, d = mu_upper(M, blocks, return_scales=True)
+        peak = float(mu.max())
+        history.append(peak)
+        say(f"iteration {it}: mu peak {peak:.4f} (gamma {gammas[-1]:.4f}, D orders {orders[-1]})")
+        if best is None or peak < best[0]:
+            best = (peak, K, mu)
+        if it == max_iter or (len(history) > 1 and history[-2] - peak < rel_tol * history[-2]):
+            break
+        # fit each block's scale (the last block's is 1); D-scales are relative, so multiply by the
+        # previous ones: the new plant is scaled from the original P each time
+        dtfs = []
+        ords = []
+        for k in range(d.shape[1]):
+            tf, order, _ = fit_dscale(omega, d[:, k], max_d_order, d_tol, weight=(mu / mu.max()) ** 4)
+            dtfs.append(tf)
+            ords.append(order)
+        orders.append(tuple(ords))
+        PD = _scaled_plant(P, dtfs, rows, cols, nmeas, ncon)
+        try:
+            r = hinf(control.ss(PD), nmeas, ncon, method, strict=False)
+        except ConfigError as exc:
+            say(f"K step failed ({exc.message}); keeping the best controller")
+            break
+        K = r.K
+        gammas.append(r.gamma)
+    peak, K, mu = best
+    # verify: μ with the returned K, recomputed
+    M = closed_loop_frf(P, K, nmeas, ncon, omega)
+    mu_chk = mu_upper(M, blocks)
+    lo = mu_lower(M, blocks)
+    CL = lft_lower(P, K, nmeas, ncon)
+    stable = bool(np.all(np.real(np.linalg.eigvals(CL.A)) < 0))
+    if not stable:
+        raise ConfigError("the D-K controller does not stabilise the plant", field="weights")
+    info = {"stable": stable, "mu_lower_peak": float(lo.max()), "controller_states": K.nstates}
+    return DKResult(K, float(mu_chk.max()), tuple(history), tuple(gammas), tuple(orders), omega, mu_chk, lo, info)
+
+
+def reduce_controller(K, order: int):
+    """Balanced truncation of the stable part of K to ``order`` states (unstable/integrator modes kept)."""
+    K = control.ss(K)
+    if order >= K.nstates:
+        return K
+    lam = np.linalg.eigvals(K.A)
+    n_unstable = int(np.sum(np.real(lam) >= -1e-9))
+    if order < n_unstable:
+        raise ConfigError(f"K has {n_unstable} unstable or integrating modes; cannot reduce below that",
+                          field="--order")
+    return control.balred(K, order, method="truncate")
