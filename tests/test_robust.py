@@ -119,3 +119,24 @@ def test_dk_iteration_on_skogestad_distillation():
             best = min(best, np.linalg.norm(D @ M[k] @ np.linalg.inv(D), 2))
     assert res.mu_curve[k] <= best * (1 + 1e-6)  # the optimiser is no worse than the grid
     assert res.mu_lower_curve[k] >= 0.98 * res.mu_curve[k]  # and the lower bound closes the gap
+
+
+def test_synth_hinf_command(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from apt_design.models import save_fsm_model
+    from apt_design.synth.controller_file import load_controller
+
+    mf = save_fsm_model(tmp_path / "fsm.json", paper_sim_fsm())
+    exe = str(Path(sys.executable).parent / "apt-synth")
+    r = subprocess.run([exe, "hinf", str(mf), "-o", str(tmp_path / "k.json")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    c = load_controller(tmp_path / "k.json")
+    assert c.kind == "hinf" and c.figures["closed_loop_stable"] and c.figures["weight_eps"] > 0
+    bad = tmp_path / "w.yaml"
+    bad.write_text("w1: 1.0\nw9: 2.0\n")
+    r = subprocess.run([exe, "hinf", str(mf), "--weights", str(bad), "-o", str(tmp_path / "x.json")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "w.yaml: w9: unknown weight keys" in r.stderr

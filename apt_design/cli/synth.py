@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from .common import echo, entry_point, make_app, not_built
+from .common import echo, entry_point, make_app, progress_printer
 
 app = make_app("Synthesise controllers: PI baselines, gimbal cascade, H-infinity, mu (D-K).")
 
@@ -89,18 +89,42 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
         echo(f"figure: {cascade_figure(c, Path(output).with_suffix('.png'))}")
 
 
-@app.command()
-def hinf(model: Path = typer.Argument(..., help="FSM model file."),
-         output: Path = typer.Option(..., "-o", "--output")) -> None:
-    """Weighted H-infinity synthesis."""
-    not_built("apt-synth hinf", 5)
+def _robust(model, output, weights, method, eps, mu, max_iter):
+    from ..synth.robust_stage import design_fsm_robust
+
+    res = design_fsm_robust(model, output, weights=weights, mu=mu, method=method, eps=eps, max_iter=max_iter,
+                            progress=progress_printer())
+    f = res.figures
+    echo(f"wrote {res.path}: {'mu (D-K)' if mu else 'H-infinity'} controller, verified gamma {f['gamma']:.5g} "
+         f"(weights' near-axis poles moved to -{f['weight_eps']:g} rad/s; gamma with the original weights "
+         f"{f['gamma_original_weights']:.4g})")
+    if mu:
+        echo(f"  mu peak {f['mu_peak']:.4f} (lower bound {f['mu_lower_peak']:.4f}); history "
+             + ", ".join(f"{h:.4f}" for h in f["mu_history"]))
+    echo(f"  loop d*GL*K: GM {f['gain_margin_db']:.2f} dB, PM {f['phase_margin_deg']:.2f} deg at "
+         f"{f['crossover_hz']:.1f} Hz, bandwidth {f['bandwidth_hz']:.1f} Hz, stable {f['closed_loop_stable']}")
+    if res.figure:
+        echo(f"  figure: {res.figure}")
 
 
 @app.command()
-def mu(model: Path = typer.Argument(..., help="FSM model file."),
-       output: Path = typer.Option(..., "-o", "--output")) -> None:
-    """mu-synthesis by D-K iteration."""
-    not_built("apt-synth mu", 5)
+def hinf(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
+         output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (SPEC 7.4)."),
+         weights: str = typer.Option("paper-sim", help="paper-sim | paper-prototype | weights file (YAML/JSON)."),
+         method: str = typer.Option("riccati", help="riccati | lmi."),
+         eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic).")) -> None:
+    """Weighted H-infinity synthesis (SPEC 4.3) on d*GL, verified on the closed loop."""
+    _robust(model, output, weights, method, eps, False, 0)
+
+
+@app.command()
+def mu(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
+       output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (SPEC 7.4)."),
+       weights: str = typer.Option("paper-sim", help="paper-sim | paper-prototype | weights file (YAML/JSON)."),
+       eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic)."),
+       max_iter: int = typer.Option(6, help="D-K iteration cap.")) -> None:
+    """mu-synthesis by D-K iteration over diag(Delta_u, Delta_perf); mu recomputed with the returned K."""
+    _robust(model, output, weights, "riccati", eps, True, max_iter)
 
 
 main = entry_point(app)

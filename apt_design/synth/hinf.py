@@ -165,7 +165,11 @@ def _lmi_gamma(Ps, nmeas, ncon):
     cons = [T1.T @ M1 @ T1 << -1e-9 * np.eye(T1.shape[1]), T2.T @ M2 @ T2 << -1e-9 * np.eye(T2.shape[1]),
             cp.bmat([[R, np.eye(n)], [np.eye(n), S]]) >> 0]
     prob = cp.Problem(cp.Minimize(g), cons)
-    prob.solve(solver=cp.CLARABEL)
+    import warnings
+
+    with warnings.catch_warnings():  # "inaccurate" is reported through the status below
+        warnings.simplefilter("ignore", UserWarning)
+        prob.solve(solver=cp.CLARABEL)
     if prob.status not in ("optimal", "optimal_inaccurate"):
         raise ConfigError(f"the H-infinity LMIs are {prob.status}; check the weights", field="weights")
     return float(g.value)
