@@ -26,8 +26,6 @@ def test_every_command_answers_help(cmd):
 
 
 @pytest.mark.parametrize("args", [
-    ("apt-synth", "hinf", "m.json", "-o", "k.json"),
-    ("apt-synth", "mu", "m.json", "-o", "k.json"),
     ("apt-run", "recipe.yaml", "--out", "out"),
 ])
 def test_unbuilt_stages_say_so_plainly(tmp_path, args):
