@@ -297,7 +297,7 @@ def hinf_fsm(G, weights, method: str = "riccati", *, eps: float | None = None, t
         try:
             res = hinf(fsm_generalized_plant(G, W), 1, 1, method, tol=tol)
         except ConfigError as exc:
-            errors.append(f"ε = {e:g}: {exc.message.split(':')[0]}")
+            errors.append(f"ε = {e:g}: {exc.message[:120]}")
             continue
         CL0 = lft_lower(P0, res.K, 1, 1)
         info = dict(res.info, weight_eps=e, weight_poles_moved=moved, gamma_original_weights=hinf_norm(CL0))
