@@ -95,7 +95,6 @@ def test_pi_header_matches_json_system(tmp_path, stimulus, precision, tol):
     js = export_artefact(src, fs=FS, fmt="json", name="pi", out=tmp_path / "pi_d.json", precision=precision)
     d = json.loads(js.path.read_text())
     Ad, Bd, Cd, Dd = (np.array(d[k]) for k in ("Ad", "Bd", "Cd", "Dd"))
-    ref = np.array([0.0])
     x = np.zeros(Ad.shape[0])
     y = []
     for e in stimulus:
@@ -106,7 +105,6 @@ def test_pi_header_matches_json_system(tmp_path, stimulus, precision, tol):
     h = export_artefact(src, fs=FS, fmt="c", name="pi", out=tmp_path / "pi.h", precision=precision)
     yc = run_header(tmp_path, h.path, "pi", stimulus)[:, 0]
     assert np.max(np.abs(yc - y)) <= tol * np.sqrt(np.mean(y ** 2))
-    del ref
 
 
 def test_pi_header_limits_and_antiwindup(tmp_path):

@@ -46,11 +46,9 @@ def test_mu_rejects_wrong_structure():
 
 def mimo_problem():
     """A well-posed 2x2 mixed-sensitivity problem: G = [[1/(s+1), 0.5/(s+2)], [0.2/(s+3), 1/(s+1)]]."""
-    s = control.tf("s")
     G = control.ss(control.tf([[[1], [0.5]], [[0.2], [1]]], [[[1, 1], [1, 2]], [[1, 3], [1, 1]]]))
     W1 = control.ss(makeweight(100, 2.0, 0.5))
     W2 = control.ss(control.tf([0.1], [1]))
-    I2 = np.eye(2)
     # P: [w; u] -> [W1 (w − G u); W2 u; w − G u]
     Gm = control.append(G)
     W1m = control.append(W1, W1)
@@ -61,7 +59,6 @@ def mimo_problem():
          control.ss(W1m.A, W1m.B, W1m.C, W1m.D, inputs=["e[0]", "e[1]"], outputs=["z1[0]", "z1[1]"], name="W1"),
          control.ss(W2m.A, W2m.B, W2m.C, W2m.D, inputs=["u[0]", "u[1]"], outputs=["z2[0]", "z2[1]"], name="W2")],
         inplist=["w[0]", "w[1]", "u[0]", "u[1]"], outlist=["z1[0]", "z1[1]", "z2[0]", "z2[1]", "e[0]", "e[1]"])
-    del s, I2
     return control.ss(P.A, P.B, P.C, P.D)
 
 

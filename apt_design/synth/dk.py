@@ -52,8 +52,7 @@ def _mp_tf(x, order):
     z = -np.exp(x[1:1 + order])
     p = -np.exp(x[1 + order:1 + 2 * order])
     num, den = np.poly(z) if order else np.array([1.0]), np.poly(p) if order else np.array([1.0])
-    # normalise so that k is the high-frequency gain ratio-free DC-consistent: k·Π(s − z)/Π(s − p)
-    return control.tf(k * np.real(num), np.real(den))
+    return control.tf(k * np.real(num), np.real(den))  # k·Π(s − z)/Π(s − p)
 
 
 def fit_dscale(omega, d, max_order: int = 3, tol: float = 0.05, weight=None):
@@ -86,7 +85,6 @@ def fit_dscale(omega, d, max_order: int = 3, tol: float = 0.05, weight=None):
 
 def _scaled_plant(P, dtfs, rows, cols, nmeas, ncon):
     """diag(D, I) P diag(D⁻¹, I) with D_i(s) on block i's output rows and 1/D_i(s) on its input columns."""
-    nz, nw = P.noutputs - nmeas, P.ninputs - ncon
     left, right = [], []
     for k, (r, c) in enumerate(zip(rows, cols)):
         d = dtfs[k] if k < len(dtfs) else control.tf([1.0], [1.0])
@@ -98,7 +96,6 @@ def _scaled_plant(P, dtfs, rows, cols, nmeas, ncon):
     right += [control.ss(control.tf([1.0], [1.0]))] * ncon
     L = control.append(*left)
     R = control.append(*right)
-    del nz, nw
     return control.series(R, P, L)
 
 

@@ -1,12 +1,12 @@
 """H∞ synthesis (SPEC 7.5): Riccati (SLICOT via python-control) and LMI (cvxpy + Clarabel), verified.
 
-Before either solver the problem is conditioned: weight poles on (or within ε of) the
-jω axis are shifted left by a reported ε, the time scale is normalised to the geometric
-mean of the plant's pole magnitudes (the paper's FSM problem spans 1e-4 to 1e4 rad/s), and
-the states are balanced. D12 must have full column rank and D21 full row rank (else the
-problem is singular: add control or sensor-noise weighting). After synthesis the controller
-is mapped back, the closed loop is checked for stability and its H∞ norm recomputed on the
-original, unscaled plant; an unverified K is never returned.
+D12 must have full column rank and D21 full row rank (else the problem is singular: the
+message says which weight to add). The solver is tried on the balanced plant, then with the
+time scale normalised to the mean pole magnitude (and, given ε, with the poles above −ε moved
+to −ε); every controller is mapped back, the closed loop checked for stability on the original
+plant and its H∞ norm recomputed, and the best verified one returned. :func:`hinf_fsm` adds an
+ε continuation on the weights of the paper's problem, whose near-integrator w1 = 1000/(s + 1e-4)
+makes SLICOT claim γ = 2.5 for a controller whose closed loop has a norm in the thousands.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..models.fsm import balance_ss
 
-__all__ = ["HinfResult", "hinf", "hinf_fsm", "hinf_norm", "lft_lower", "condition_plant"]
+__all__ = ["HinfResult", "hinf", "hinf_fsm", "hinf_norm", "lft_lower"]
 
 
 @dataclass(frozen=True)
@@ -74,23 +74,6 @@ def hinf_norm(sys: control.StateSpace, n_grid: int = 2000) -> float:
     return max(n1, n2, float(np.linalg.norm(np.asarray(sys.D, float), 2)))
 
 
-def condition_plant(P: control.StateSpace, eps: float | None = None):
-    """Shift jω-axis poles by ε, normalise time to ω0 and balance. Returns (P_scaled, ω0, ε_used, shifted)."""
-    P = control.ss(P)
-    A = np.asarray(P.A, float).copy()
-    lam = np.linalg.eigvals(A)
-    mags = np.abs(lam[np.abs(lam) > 0])
-    w0 = float(np.exp(np.mean(np.log(mags)))) if mags.size else 1.0
-    eps_used = 0.0
-    shifted = int(np.sum(np.real(lam) > -1e-9 * max(w0, 1.0)))
-    if shifted:
-        eps_used = (1e-6 * w0) if eps is None else float(eps)
-        A = A - eps_used * np.eye(A.shape[0]) if shifted else A
-    # time scaling s = w0·ŝ: A/w0, B/w0 (C, D unchanged) keeps the frequency response at ω = w0·ω̂
-    Ps = balance_ss(control.ss(A / w0, np.asarray(P.B, float) / w0, P.C, P.D))
-    return Ps, w0, eps_used, shifted
-
-
 def _shift_slow_poles(A: np.ndarray, eps: float) -> tuple[np.ndarray, int]:
     """Move every eigenvalue with real part above −ε to real part −ε, leaving the others unchanged.
 
@@ -131,14 +114,11 @@ def _unscale_K(Ks: control.StateSpace, w0: float) -> control.StateSpace:
     return balance_ss(control.ss(A * w0, B * w0, C, D)) if A.size else control.ss([], [], [], D)
 
 
-def _riccati(Ps, nmeas, ncon, gamma_target, tol):
-    if gamma_target is not None:
-        # suboptimal controller at a stated γ: slycot's sb10ad reaches down from there
-        K, CL, gam, rcond = control.hinfsyn(Ps, nmeas, ncon)
-        if gam > gamma_target:
-            raise ConfigError(f"γ = {gamma_target:g} is not achievable: the optimum is {gam:.6g}", field="--gamma")
-        return K, float(gam)
-    K, CL, gam, rcond = control.hinfsyn(Ps, nmeas, ncon)
+def _riccati(Ps, nmeas, ncon, gamma_target):
+    """SLICOT sb10ad (γ iteration) through python-control; a target γ is checked against the optimum."""
+    K, _, gam, _ = control.hinfsyn(Ps, nmeas, ncon)
+    if gamma_target is not None and gam > gamma_target:
+        raise ConfigError(f"γ = {gamma_target:g} is not achievable: the optimum is {gam:.6g}", field="--gamma")
     return K, float(gam)
 
 
@@ -240,7 +220,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         try:
             if method == "lmi" and gamma_lmi is None:
                 gamma_lmi = _lmi_gamma(Ps, nmeas, ncon)
-            Ks, gam = _riccati(Ps, nmeas, ncon, gamma, tol)
+            Ks, gam = _riccati(Ps, nmeas, ncon, gamma)
         except ConfigError as exc:
             if "not achievable" in str(exc):
                 raise
