@@ -25,16 +25,6 @@ def test_every_command_answers_help(cmd):
     assert r.returncode == 0 and "Usage" in r.stdout
 
 
-@pytest.mark.parametrize("args", [
-    ("apt-run", "recipe.yaml", "--out", "out"),
-])
-def test_unbuilt_stages_say_so_plainly(tmp_path, args):
-    r = run(*args, cwd=tmp_path)
-    assert r.returncode == 2
-    assert r.stderr.count("\n") == 1 and "is not built yet" in r.stderr and "Traceback" not in r.stderr
-    assert list(tmp_path.iterdir()) == []
-
-
 @pytest.fixture
 def model_file(tmp_path):
     return save_fsm_model(tmp_path / "fsm.json", paper_sim_fsm())

@@ -7,9 +7,9 @@ from typing import Callable
 
 import typer
 
-from ..errors import AptError, NotBuiltError
+from ..errors import AptError
 
-__all__ = ["make_app", "entry_point", "not_built", "echo", "progress_printer", "EXIT_USER_ERROR"]
+__all__ = ["make_app", "entry_point", "echo", "progress_printer", "EXIT_USER_ERROR"]
 
 EXIT_USER_ERROR = 2
 
@@ -35,12 +35,6 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
             sys.exit(EXIT_USER_ERROR)
 
     return main
-
-
-def not_built(stage: str, issue: int) -> None:
-    """Raise the plain "not built yet" error for a stage that is still to come."""
-    raise NotBuiltError(f"'{stage}' is not built yet (tracked in issue #{issue}); "
-                        "nothing was written")
 
 
 def echo(msg: str = "") -> None:

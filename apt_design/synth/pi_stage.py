@@ -11,11 +11,11 @@ from ..errors import ConfigError
 from ..io.logs import load_log
 from ..models.modelfile import load_fsm_model
 from .controller_file import save_controller
-from .pi import PIDesign, RelayResult, design_pi_margin, design_pi_relay_zn, design_pi_simc
+from .pi import PIDesign, RelayResult, design_pi_margin, design_pi_relay_zn, design_pi_simc, verify_pi
 
 __all__ = ["PIStageResult", "design_fsm_pi", "relay_from_log", "PI_METHODS"]
 
-PI_METHODS = ("target", "relay-zn", "simc")
+PI_METHODS = ("target", "relay-zn", "simc", "given")
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,8 @@ def relay_from_log(path) -> RelayResult:
 def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin: float = 60.0,
                   crossover_hz: float = 80.0, fs: float = 10_000.0, delay_samples: float = 1.5,
                   relay: float = 1.0, relay_log=None, tau_c: float | None = None, input_index: int = 0,
-                  output_index: int = 0, figure: bool = True) -> PIStageResult:
+                  output_index: int = 0, figure: bool = True, kp: float | None = None,
+                  ki: float | None = None) -> PIStageResult:
     """Design a PI on d·GL of the model file, verify it, and write the controller file."""
     if method not in PI_METHODS:
         raise ConfigError(f"unknown method '{method}' (choose from {', '.join(PI_METHODS)})", field="--method")
@@ -55,6 +56,10 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
     delay = delay_samples / fs
     if method == "target":
         d = design_pi_margin(G, crossover_hz, phase_margin, delay=delay)
+    elif method == "given":
+        if kp is None or ki is None:
+            raise ConfigError("method given needs kp and ki", field="kp")
+        d = verify_pi(G, float(kp), float(ki), delay, "given")
     elif method == "relay-zn":
         d = design_pi_relay_zn(G, relay, delay, relay_from_log(relay_log) if relay_log else None)
     else:

@@ -1,0 +1,206 @@
+"""YAML recipes (``apt-run RECIPE.yaml --out DIR``): every stage from logs to headers, cached.
+
+A recipe has ``name``, ``fs`` and ``stages``, an ordered mapping of stage name → stage. Each stage
+has a ``kind`` and the inputs of that kind: log files (paths relative to the recipe), artefacts of
+earlier stages (by stage name) and ``options``. Before anything runs the recipe is validated:
+unknown keys, wrong types, missing files and references to unknown or later stages (so no cycles)
+are reported with the file, line and key. A stage is skipped when the hash of its kind, options and
+inputs matches the last run and its artefacts are intact; artefacts are written atomically, so an
+interrupted run resumes without redoing finished stages. ``DIR/manifest.json`` lists every artefact
+with its SHA-256; a ``report`` stage writes ``report.md`` and ``results.json``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import yaml
+
+from .. import __version__
+from ..errors import AptError, ConfigError
+from ..io.atomic import write_json_atomic
+from ..synth.controller_file import _clean
+
+__all__ = ["Stage", "Recipe", "load_recipe", "run_recipe", "KINDS"]
+
+# kind -> (required keys, optional keys); "options" is always optional
+KINDS = {
+    "identify-fsm": ({"logs"}, set()),
+    "identify-gimbal": ({"logs"}, set()),
+    "inverse": ({"model", "logs"}, set()),
+    "synth-pi": ({"model"}, set()),
+    "synth-hinf": ({"model"}, {"weights"}),
+    "synth-cascade": ({"model"}, set()),
+    "export": ({"artefact"}, {"model"}),
+    "simulate": ({"model", "controller"}, {"feedforward"}),
+    "report": (set(), {"data", "simulations", "controllers"}),
+}
+REFERENCE_KEYS = {"model", "artefact", "controller", "feedforward", "simulations", "controllers"}
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    kind: str
+    spec: dict
+    line: int
+
+
+@dataclass(frozen=True)
+class Recipe:
+    path: Path
+    name: str
+    fs: float
+    stages: tuple[Stage, ...]
+
+    def resolve(self, p: str) -> Path:
+        q = Path(p)
+        return q if q.is_absolute() else (self.path.parent / q)
+
+
+def _line_map(text: str, path) -> dict:
+    """Line (1-based) of every stage key and of every key inside each stage, from the YAML node marks."""
+    try:
+        root = yaml.compose(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise ConfigError(f"invalid YAML: {getattr(exc, 'problem', exc)}", path=path,
+                          row=None if mark is None else mark.line + 1) from None
+    lines = {}
+    if root is None or not isinstance(root, yaml.MappingNode):
+        return lines
+    for k, v in root.value:
+        lines[(k.value,)] = k.start_mark.line + 1
+        if k.value == "stages" and isinstance(v, yaml.MappingNode):
+            for sk, sv in v.value:
+                lines[("stages", sk.value)] = sk.start_mark.line + 1
+                if isinstance(sv, yaml.MappingNode):
+                    for kk, _ in sv.value:
+                        lines[("stages", sk.value, kk.value)] = kk.start_mark.line + 1
+    return lines
+
+
+def load_recipe(path) -> Recipe:
+    """Parse and validate a recipe; every problem names the file, the line and the key."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("recipe file not found", path=path)
+    text = path.read_text()
+    lines = _line_map(text, path)
+    d = yaml.safe_load(text)
+    if not isinstance(d, dict):
+        raise ConfigError("a recipe is a mapping with name, fs and stages", path=path)
+    for k in d:
+        if k not in ("name", "fs", "stages", "description"):
+            raise ConfigError(f"unknown key '{k}' (allowed: name, fs, stages, description)", path=path,
+                              field=k, row=lines.get((k,)))
+    fs = d.get("fs", 10_000.0)
+    if not isinstance(fs, (int, float)) or fs <= 0:
+        raise ConfigError("fs must be a positive number (Hz)", path=path, field="fs", row=lines.get(("fs",)))
+    stages_d = d.get("stages")
+    if not isinstance(stages_d, dict) or not stages_d:
+        raise ConfigError("stages must be a non-empty mapping", path=path, field="stages", row=lines.get(("stages",)))
+    stages = []
+    seen = set()
+    for name, spec in stages_d.items():
+        row = lines.get(("stages", name))
+        if not isinstance(spec, dict) or "kind" not in spec:
+            raise ConfigError("a stage is a mapping with a kind", path=path, field=f"stages.{name}", row=row)
+        kind = spec["kind"]
+        if kind not in KINDS:
+            raise ConfigError(f"unknown kind '{kind}' (known: {', '.join(KINDS)})", path=path,
+                              field=f"stages.{name}.kind", row=lines.get(("stages", name, "kind"), row))
+        req, opt = KINDS[kind]
+        for k in spec:
+            if k not in req | opt | {"kind", "options"}:
+                raise ConfigError(f"unknown key '{k}' for a {kind} stage (allowed: "
+                                  f"{', '.join(sorted(req | opt | {'kind', 'options'}))})", path=path,
+                                  field=f"stages.{name}.{k}", row=lines.get(("stages", name, k), row))
+        for k in req:
+            if k not in spec:
+                raise ConfigError(f"a {kind} stage needs '{k}'", path=path, field=f"stages.{name}", row=row)
+        if "options" in spec and not isinstance(spec["options"], dict):
+            raise ConfigError("options must be a mapping", path=path, field=f"stages.{name}.options",
+                              row=lines.get(("stages", name, "options"), row))
+        if "logs" in spec:
+            logs = spec["logs"]
+            if not isinstance(logs, list) or not all(isinstance(x, str) for x in logs):
+                raise ConfigError("logs must be a list of file paths", path=path, field=f"stages.{name}.logs",
+                                  row=lines.get(("stages", name, "logs"), row))
+            for lg in logs:
+                p = Path(lg) if Path(lg).is_absolute() else path.parent / lg
+                if not p.is_file():
+                    raise ConfigError(f"log file not found: {lg}", path=path, field=f"stages.{name}.logs",
+                                      row=lines.get(("stages", name, "logs"), row))
+        for k in REFERENCE_KEYS & set(spec):
+            refs = spec[k] if isinstance(spec[k], list) else [spec[k]]
+            for ref in refs:
+                if not isinstance(ref, str) or ref not in seen:
+                    raise ConfigError(f"'{ref}' is not an earlier stage (stages run in order; no cycles)",
+                                      path=path, field=f"stages.{name}.{k}", row=lines.get(("stages", name, k), row))
+        seen.add(name)
+        stages.append(Stage(name, kind, spec, row or 0))
+    return Recipe(path, str(d.get("name", path.stem)), float(fs), tuple(stages))
+
+
+def _sha(p: Path) -> str:
+    return hashlib.sha256(Path(p).read_bytes()).hexdigest()
+
+
+def _stage_hash(recipe: Recipe, st: Stage, done: dict) -> str:
+    h = hashlib.sha256()
+    h.update(json.dumps({"kind": st.kind, "options": st.spec.get("options", {}), "fs": recipe.fs,
+                         "tool": __version__}, sort_keys=True).encode())
+    for lg in st.spec.get("logs", []):
+        h.update(_sha(recipe.resolve(lg)).encode())
+    for k in sorted(REFERENCE_KEYS & set(st.spec)):
+        refs = st.spec[k] if isinstance(st.spec[k], list) else [st.spec[k]]
+        for ref in refs:
+            h.update(done[ref]["hash"].encode())
+    if st.kind == "report" and "data" in st.spec:
+        for p in sorted(recipe.resolve(st.spec["data"]).glob("fsm_*.npz")):
+            h.update(_sha(p).encode())
+    return h.hexdigest()
+
+
+def run_recipe(path, out, *, progress: Callable[[str], None] | None = None, force: bool = False) -> dict:
+    """Run (or resume) a recipe into ``out``; returns the manifest."""
+    from .stages import run_stage
+
+    say = progress or (lambda m: None)
+    recipe = load_recipe(path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cache_p = out / ".apt-cache.json"
+    cache = json.loads(cache_p.read_text()) if cache_p.is_file() and not force else {}
+    done: dict = {}
+    for i, st in enumerate(recipe.stages, 1):
+        h = _stage_hash(recipe, st, done)
+        prev = cache.get(st.name)
+        intact = prev and prev.get("hash") == h and all(
+            (out / a).is_file() and _sha(out / a) == s for a, s in prev.get("artefacts", {}).items())
+        if intact:
+            say(f"[{i}/{len(recipe.stages)}] {st.name} ({st.kind}): unchanged, cached")
+            done[st.name] = prev
+            continue
+        say(f"[{i}/{len(recipe.stages)}] {st.name} ({st.kind}) ...")
+        t0 = time.perf_counter()
+        try:
+            arts, summary = run_stage(recipe, st, done, out, say)
+        except AptError as exc:
+            raise type(exc)(f"stage '{st.name}' (line {st.line}): {exc}", path=recipe.path) from None
+        rec = _clean({"hash": h, "kind": st.kind, "artefacts": {a: _sha(out / a) for a in arts},
+                      "main": arts[0] if arts else None, "summary": summary, "seconds": time.perf_counter() - t0})
+        done[st.name] = rec
+        cache[st.name] = rec
+        write_json_atomic(cache_p, cache)  # after each stage: an interrupted run resumes here
+        say(f"      done in {rec['seconds']:.1f} s: {', '.join(arts)}")
+    manifest = {"recipe": str(recipe.path), "recipe_sha256": _sha(recipe.path), "name": recipe.name,
+                "tool": f"apt-design {__version__}", "stages": done}
+    write_json_atomic(out / "manifest.json", manifest)
+    return manifest

@@ -1,0 +1,201 @@
+"""What each recipe stage kind does: thin calls into the library, artefacts named after the stage."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import control
+import numpy as np
+
+from ..errors import ConfigError
+from ..io.atomic import write_json_atomic, write_text_atomic
+from ..synth.controller_file import _clean
+
+__all__ = ["run_stage", "PAPER_FIGURES"]
+
+PAPER_FIGURES = {"pi": {"gain_margin_db": 1.9, "phase_margin_deg": 52.0, "rise_time_s": 1.3e-3,
+                        "scanning_rms_urad": 1.75, "pointing_rms_urad": 1.53},
+                 "composite": {"gain_margin_db": 4.4, "phase_margin_deg": 50.0, "rise_time_s": 0.9e-3,
+                               "scanning_rms_urad": 0.29, "pointing_rms_urad": 0.37}}
+TABLE2 = (("sine 5 Hz", "sine", dict(freq=5.0)), ("square 2 Hz", "square", dict(freq=2.0)),
+          ("triangle 2 Hz", "triangle", dict(freq=2.0)), ("random 0-10 Hz", "random", dict(f1=10.0)))
+
+
+def _opts(st, allowed):
+    o = dict(st.spec.get("options", {}))
+    bad = set(o) - set(allowed)
+    if bad:
+        raise ConfigError(f"unknown option(s) {sorted(bad)} for {st.kind} (allowed: {', '.join(sorted(allowed))})",
+                          field=f"stages.{st.name}.options")
+    return o
+
+
+def _main(done, ref, out):
+    return out / done[ref]["main"]
+
+
+def run_stage(recipe, st, done, out: Path, say):
+    from ..io.logs import load_log
+
+    kind = st.kind
+    logs = [load_log(recipe.resolve(p), min_samples=256) for p in st.spec.get("logs", [])]
+    if kind == "identify-fsm":
+        from ..analysis.figures import identification_figures
+        from ..identify.fsm import identify_fsm
+        from ..models.modelfile import save_fsm_model
+
+        o = _opts(st, {"n_poles", "n_zeros", "n_modes", "hysteresis", "structured", "max_order", "refine",
+                       "weighting"})
+        res = identify_fsm(logs, progress=say, **o)
+        p = save_fsm_model(out / f"{st.name}.json", res.model)
+        figs = identification_figures(res, logs, out / st.name)
+        return [p.name, *(f.name for f in figs)], {"form": res.linear_form, "per_log": res.per_log}
+    if kind == "identify-gimbal":
+        from ..identify.gimbal import identify_gimbal
+        from ..models.modelfile import save_gimbal_model
+
+        _opts(st, set())
+        res = identify_gimbal(logs, progress=say)
+        p = save_gimbal_model(out / f"{st.name}.json", res.params, fit={"warnings": res.warnings})
+        return [p.name], {"axes": {a: {"J": f.J} for a, f in res.axes.items()}}
+    if kind == "inverse":
+        from ..lssvm.inverse import compensation_check, save_inverse, train_inverse
+        from ..models.modelfile import load_fsm_model
+
+        o = _opts(st, {"nh", "delta", "mode", "lag", "gamma", "sigma", "n_train", "keep", "step", "max_error",
+                       "seed", "cutoff_hz"})
+        m = load_fsm_model(_main(done, st.spec["model"], out))
+        res = train_inverse(m, logs, progress=say, **o)
+        p = save_inverse(out / f"{st.name}.json", res.inverse)
+        comp = [vars(c) for c in compensation_check(res.inverse, m.hysteresis[0])] if m.hysteresis else []
+        return [p.name], {"loo_rmse_V": res.loo_rmse, "compensation": comp}
+    if kind == "synth-pi":
+        from ..synth.pi_stage import design_fsm_pi
+
+        o = _opts(st, {"method", "phase_margin", "crossover_hz", "delay_samples", "relay", "tau_c", "kp", "ki"})
+        r = design_fsm_pi(_main(done, st.spec["model"], out), out / f"{st.name}.json", fs=recipe.fs, **o)
+        return [r.path.name] + ([r.figure.name] if r.figure else []), {"kp": r.design.kp, "ki": r.design.ki,
+                                                                         "kind": "pi"}
+    if kind == "synth-hinf":
+        from ..synth.robust_stage import design_fsm_robust
+
+        o = _opts(st, {"method", "eps", "mu", "max_iter"})
+        r = design_fsm_robust(_main(done, st.spec["model"], out), out / f"{st.name}.json",
+                              weights=st.spec.get("weights", "paper-sim"), progress=say, **o)
+        return [r.path.name], {"gamma": r.figures["gamma"], "kind": "hinf"}
+    if kind == "synth-cascade":
+        from ..models.modelfile import load_gimbal_model
+        from ..synth.cascade import Limits, design_cascade, save_cascade
+
+        o = _opts(st, {"current_hz", "separation", "phase_margins", "delay_samples", "theta_el", "limits"})
+        lim = Limits(**o.pop("limits")) if "limits" in o else Limits()
+        c = design_cascade(load_gimbal_model(_main(done, st.spec["model"], out)), fs=recipe.fs, limits=lim, **o)
+        p = save_cascade(out / f"{st.name}.json", c)
+        return [p.name], {"crossovers_hz": [ld.crossover_hz for ld in c.axes["el"].loops]}
+    if kind == "export":
+        from ..export.stage import export_artefact
+
+        o = _opts(st, {"format", "name", "method", "prewarp_hz", "precision", "realization", "umin", "umax"})
+        fmt = o.pop("format", "c")
+        out_p = out / f"{st.name}.{'h' if fmt == 'c' else 'json'}"
+        model = _main(done, st.spec["model"], out) if "model" in st.spec else None
+        r = export_artefact(_main(done, st.spec["artefact"], out), fs=recipe.fs, fmt=fmt,
+                            name=o.pop("name", st.name), out=out_p, model=model, **o)
+        return [r.path.name], {"warnings": list(r.warnings), "ops_per_sample": r.info.get("ops_per_sample")}
+    if kind == "simulate":
+        return _simulate(recipe, st, done, out)
+    if kind == "report":
+        return _report(recipe, st, done, out)
+    raise ConfigError(f"unknown kind '{kind}'", field=f"stages.{st.name}.kind")
+
+
+def _simulate(recipe, st, done, out):
+    from ..analysis.margins import loop_margins, step_metrics
+    from ..export.discretize import discretize
+    from ..lssvm.inverse import load_inverse
+    from ..models.fsm import paper_sim_fsm
+    from ..models.modelfile import load_fsm_model
+    from ..sim.closed_loop import simulate_fsm_loop
+    from ..sim.excitation import excitation
+    from ..synth.controller_file import load_controller
+
+    o = _opts(st, {"plant", "label", "duration", "description"})
+    model = load_fsm_model(_main(done, st.spec["model"], out))
+    plant = paper_sim_fsm() if o.get("plant", "paper-fsm") == "paper-fsm" else model
+    ctrl = load_controller(_main(done, st.spec["controller"], out))
+    dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+    inv = load_inverse(_main(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
+    k_dc = float(np.real(complex(model.linear(0))))
+    fs = recipe.fs
+    T = float(o.get("duration", 2.0))
+    t = np.arange(int(T * fs)) / fs
+
+    def run(r):
+        ff = inv.run(r / k_dc) if inv is not None else None  # desired hysteresis output for the reference
+        return simulate_fsm_loop(plant, dc, t, r, u_ff=ff)
+
+    step = run(np.where(t >= 0.01, 100.0, 0.0))
+    m = t >= 0.01
+    sm = step_metrics(t[m] - 0.01, step.y[m], final_value=100.0)
+    L = control.series(control.ss(ctrl.K), model.nominal_slope[0] * control.ss(model.linear),
+                       control.ss(control.tf(*control.pade(1.5 / fs, 6))))
+    mg = loop_margins(L)
+    scan = run(excitation("triangle", t, 200.0, freq=1.0))
+    point = run(excitation("sine", t, 300.0, freq=0.5))
+    table2 = {name: run(excitation(kind, t, 100.0, seed=3, **kw)).rms_error(0.5) for name, kind, kw in TABLE2}
+    res = {"label": o.get("label", st.name), "description": o.get("description", ""),
+           "controller": ctrl.kind, "feedforward": inv is not None,
+           "plant": o.get("plant", "paper-fsm"), "gain_margin_db": mg.gain_margin_db,
+           "phase_margin_deg": mg.phase_margin_deg, "rise_time_s": sm.rise_time_s, "overshoot_pct": sm.overshoot_pct,
+           "scanning_rms_urad": scan.rms_error(0.5), "pointing_rms_urad": point.rms_error(0.5),
+           "table2_rms_urad": table2}
+    res = _clean(res)  # non-finite figures (an infinite margin, a rise time never reached) become null
+    p = write_json_atomic(out / f"{st.name}.json", res)
+    return [p.name], res
+
+
+def _report(recipe, st, done, out):
+    o = _opts(st, set())
+    del o
+    results = {}
+    sims = st.spec.get("simulations", [])
+    for s in (sims if isinstance(sims, list) else [sims]):
+        r = done[s]["summary"]
+        key = r.get("label", s)
+        results[key] = {k: r[k] for k in ("gain_margin_db", "phase_margin_deg", "rise_time_s", "scanning_rms_urad",
+                                           "pointing_rms_urad")}
+        results[key]["table2_rms_urad"] = r["table2_rms_urad"]
+        results[key]["controller"] = r["controller"] + (" + LS-SVM feedforward" if r["feedforward"] else "")
+        if r.get("description"):
+            results[key]["description"] = r["description"]
+        if key in PAPER_FIGURES:
+            results[key]["paper"] = PAPER_FIGURES[key]
+    write_json_atomic(out / "results.json", results)
+    lines = [f"# {recipe.name}: apt-design report", "", f"Recipe `{recipe.path.name}`; every artefact with its "
+             "SHA-256 is in `manifest.json`.", ""]
+    if results:
+        lines += ["## Controllers compared (closed loop at the control rate, nonlinear FSM)", "",
+                  "| figure | " + " | ".join(f"{k} (apt-design) | {k} (paper)" for k in results) + " |",
+                  "|---|" + "---|---|" * len(results)]
+        for f, unit, scale in (("gain_margin_db", "dB", 1), ("phase_margin_deg", "deg", 1), ("rise_time_s", "ms", 1e3),
+                               ("scanning_rms_urad", "µrad", 1), ("pointing_rms_urad", "µrad", 1)):
+            row = [f"{f} ({unit})"]
+            for k, r in results.items():
+                pv = r.get("paper", {}).get(f)
+                row += ["–" if r[f] is None else f"{r[f] * scale:.4g}", "–" if pv is None else f"{pv * scale:.4g}"]
+            lines.append("| " + " | ".join(row) + " |")
+        lines += [""] + [f"- **{k}**: {r['controller']}. {r.get('description', '')}" for k, r in results.items()]
+        lines += ["", "Table II signals (100 µrad), RMS error (µrad):", "", "| signal | " + " | ".join(results) + " |",
+                  "|---|" + "---|" * len(results)]
+        for name, _, _ in TABLE2:
+            vals = [r["table2_rms_urad"][name] for r in results.values()]
+            lines.append(f"| {name} | " + " | ".join("–" if v is None else f"{v:.4g}" for v in vals) + " |")
+    arts = []
+    lines += ["", "## Stages", ""]
+    for name, rec in done.items():
+        lines.append(f"- **{name}** ({rec['kind']}): " + ", ".join(f"`{a}`" for a in rec["artefacts"]))
+        arts += [a for a in rec["artefacts"] if a.endswith(".png")]
+    for a in arts:
+        lines += ["", f"![{a}]({a})"]
+    write_text_atomic(out / "report.md", "\n".join(lines) + "\n")
+    return ["report.md", "results.json"], {"controllers": list(results)}

@@ -1,0 +1,76 @@
+"""Closed-loop simulation of one FSM axis at the control rate with a discrete controller.
+
+The controller's output is held by the DAC (zero-order hold) and applied one sample after the
+measurement it was computed from (computation delay). Through the hold the plant is exact in
+discrete time: the Bouc-Wen state moves only at the sample instants, and GL is discretised by
+ZOH. An optional feedforward adds to the controller's output.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from ..models.fsm import FSMModel
+
+__all__ = ["ClosedLoopRun", "simulate_fsm_loop"]
+
+
+@dataclass(frozen=True)
+class ClosedLoopRun:
+    t: np.ndarray
+    r: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+
+    def rms_error(self, start: float = 0.0) -> float:
+        m = self.t >= start
+        return float(np.sqrt(np.mean((self.r[m] - self.y[m]) ** 2)))
+
+
+def simulate_fsm_loop(plant: FSMModel, dc, t, r, *, u_ff=None) -> ClosedLoopRun:
+    """Run ``dc`` (a :class:`apt_design.export.DiscreteController`) around ``plant`` on reference ``r``.
+
+    Examples
+    --------
+    >>> from apt_design.models import paper_sim_fsm
+    >>> from apt_design.export import discretize
+    >>> dc = discretize(control.ss(control.tf([0.0052, 23.0], [1, 0])), 10_000.0)
+    >>> t = np.arange(2000) * 1e-4
+    >>> run = simulate_fsm_loop(paper_sim_fsm(), dc, t, np.where(t > 0.01, 100.0, 0.0))
+    >>> bool(abs(run.y[-1] - 100.0) < 5.0)
+    True
+    """
+    t = np.asarray(t, float)
+    r = np.asarray(r, float)
+    n = t.size
+    G = plant.linear
+    Gd = control.c2d(control.ss(G), dc.dt, "zoh")
+    A, B, C, D = (np.asarray(x, float) for x in (Gd.A, Gd.B, Gd.C, Gd.D))
+    Ak, Bk, Ck, Dk = dc.Ad, dc.Bd[:, 0], dc.Cd[0], float(dc.Dd[0, 0])
+    bw = plant.hysteresis[0] if plant.hysteresis else None
+    ff = np.zeros(n) if u_ff is None else np.asarray(u_ff, float)
+    x = np.zeros(A.shape[0])
+    xk = np.zeros(Ak.shape[0])
+    h = 0.0
+    u_prev = 0.0
+    u_apply = 0.0
+    y = np.empty(n)
+    u = np.empty(n)
+    for k in range(n):
+        if bw is not None:
+            h = bw.step(h, u_prev, u_apply)
+            v = bw.d * u_apply + h
+        else:
+            v = u_apply
+        u_prev = u_apply
+        y[k] = float(C[0] @ x + D[0, 0] * v)
+        e = r[k] - y[k]
+        u_new = float(Ck @ xk + Dk * e) + ff[k]
+        xk = Ak @ xk + Bk * e
+        u[k] = u_apply
+        x = A @ x + B[:, 0] * v
+        u_apply = u_new
+    return ClosedLoopRun(t, r, y, u)

@@ -1,0 +1,95 @@
+"""apt-run: validation with file/line/key, caching by hash, resume, manifest, report and results.json."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from apt_design.errors import ConfigError
+from apt_design.recipe import load_recipe, run_recipe
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL = f"""
+name: small
+fs: 10000
+stages:
+  model:
+    kind: identify-fsm
+    logs: [{ROOT}/data/fsm_chirp_small.npz, {ROOT}/data/fsm_sine_1hz_50V.npz]
+    options: {{structured: false}}
+  pi:
+    kind: synth-pi
+    model: model
+    options: {{method: given, kp: 0.0052, ki: 23.0}}
+  header:
+    kind: export
+    artefact: pi
+    options: {{name: fsm_pi}}
+  sim:
+    kind: simulate
+    model: model
+    controller: pi
+    options: {{label: pi, duration: 0.6}}
+  report:
+    kind: report
+    simulations: [sim]
+"""
+
+
+def write(tmp_path, text, name="r.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text,msg", [
+    ("name: x\nstages:\n  a:\n    kind: identify-fsm\n    logz: [x]\n", r"r.yaml: stages.a.logz: row 5: unknown key 'logz'"),
+    ("name: x\ncolour: red\nstages: {}\n", r"r.yaml: colour: row 2: unknown key 'colour'"),
+    ("name: x\nstages:\n  a:\n    kind: fly\n", r"stages.a.kind: row 4: unknown kind 'fly'"),
+    ("name: x\nstages:\n  a:\n    kind: identify-fsm\n    logs: [nope.npz]\n", r"row 5: log file not found: nope.npz"),
+    ("name: x\nstages:\n  a:\n    kind: synth-pi\n    model: b\n  b:\n    kind: identify-fsm\n    logs: []\n",
+     r"stages.a.model: row 5: 'b' is not an earlier stage"),
+    ("name: x\nfs: -1\nstages: {}\n", r"fs: row 2: fs must be a positive number"),
+    ("name: [x\n", r"r.yaml: row 2: invalid YAML"),
+])
+def test_validation_names_file_line_and_key(tmp_path, text, msg):
+    with pytest.raises(ConfigError, match=msg):
+        load_recipe(write(tmp_path, text))
+
+
+def test_run_cache_resume_and_outputs(tmp_path):
+    recipe = write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    man = run_recipe(recipe, out)
+    assert set(man["stages"]) == {"model", "pi", "header", "sim", "report"}
+    res = json.loads((out / "results.json").read_text())
+    assert res["pi"]["paper"]["pointing_rms_urad"] == 1.53
+    assert {"gain_margin_db", "phase_margin_deg", "rise_time_s", "scanning_rms_urad", "pointing_rms_urad"} <= set(res["pi"])
+    assert (out / "header.h").read_text().count("fsm_pi_step") >= 1 and (out / "report.md").is_file()
+    msgs = []
+    run_recipe(recipe, out, progress=msgs.append)
+    assert sum("unchanged, cached" in m for m in msgs) == 5  # nothing changed: nothing reruns
+    (out / "header.h").unlink()  # a lost artefact: only its stage (and what hashes the same) reruns
+    msgs = []
+    run_recipe(recipe, out, progress=msgs.append)
+    assert [m for m in msgs if m.endswith("...")] == ["[3/5] header (export) ..."]
+    write(tmp_path, SMALL.replace("duration: 0.6", "duration: 0.5"))
+    msgs = []
+    run_recipe(recipe, out, progress=msgs.append)
+    assert [m.split("]")[1].split("(")[0].strip() for m in msgs if m.endswith("...")] == ["sim", "report"]
+
+
+def test_apt_run_command_errors_are_one_line(tmp_path):
+    recipe = write(tmp_path, "name: x\nstages:\n  a:\n    kind: identify-fsm\n    logs: [missing.npz]\n")
+    r = subprocess.run([str(Path(sys.executable).parent / "apt-run"), str(recipe), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "log file not found" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_shipped_recipes_validate():
+    for p in (ROOT / "recipes").glob("*.yaml"):
+        assert load_recipe(p).stages
