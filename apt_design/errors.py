@@ -16,7 +16,6 @@ __all__ = [
     "LogError",
     "ModelError",
     "ConfigError",
-    "NotBuiltError",
 ]
 
 
@@ -78,7 +77,3 @@ class ModelError(AptError):
 
 class ConfigError(AptError):
     """A recipe, weights file or option is invalid."""
-
-
-class NotBuiltError(AptError):
-    """The stage exists in the interface but is not implemented yet."""
