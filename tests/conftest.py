@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from apt_design.io import make_log, save_log
+from apt_design.io import make_log
 
 
 @pytest.fixture

@@ -22,8 +22,7 @@ from apt_design.synth.controller_file import save_controller
 FS = 10_000.0
 CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
 ROOT = Path(__file__).resolve().parents[1]
-CC = shutil.which("cc") or shutil.which("gcc")
-pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler on this machine (cc/gcc) to build the headers")
+CC = shutil.which("cc") or shutil.which("gcc") or "cc"  # no compiler: the tests fail, as they should
 
 HARNESS = r"""
 #include <stdio.h>
@@ -271,7 +270,7 @@ def test_cascade_header_matches_python_controller(tmp_path, axis, velocity_mode)
 
     c = design_cascade(PAPER_GIMBAL)
     src = save_cascade(tmp_path / "cascade.json", c)
-    h = export_artefact(src, fs=FS, fmt="c", name="gim", out=tmp_path / "gim.h")
+    export_artefact(src, fs=FS, fmt="c", name="gim", out=tmp_path / "gim.h")
     rng = np.random.default_rng(1)
     n = 3000
     t = np.arange(n) / FS

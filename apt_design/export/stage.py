@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import ConfigError
-from ..io.atomic import write_json_atomic, write_text_atomic
+from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
 from ..models.modelfile import load_fsm_model, read_json
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
 from .c_header import check_name, render_cascade, render_lssvm, render_pi, render_sos, render_ss, source_hash
@@ -64,18 +64,6 @@ def discrete_loop_margins(G, dc, delay_samples: int = 1, npts: int = 100_000) ->
     if j.size:
         out["gain_margin_db"] = float(-20 * np.log10(mag[j[0]]))
     return out
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
 
 
 def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin, umax,
@@ -142,7 +130,7 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
                "sos": None if dc.sos is None else dc.sos.tolist(), **info, "warnings": warnings,
                "source": str(src) if src else None, "source_sha256": source_hash(src),
                "tool": f"apt-design {__version__}", "design_figures": figs}
-        path = write_json_atomic(out, _jsonable(doc))
+        path = write_json_atomic(out, json_safe(doc))
     else:
         if pi_form:
             text = render_pi(name, c.kp, c.ki, fs, precision, umin, umax, antiwindup, src)
@@ -151,7 +139,7 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
         else:
             text = render_ss(name, dc, precision, src)
         path = write_text_atomic(out, text)
-    return ExportResult(Path(path), "pi" if c.is_pi else "lti", _jsonable(info), tuple(warnings))
+    return ExportResult(Path(path), "pi" if c.is_pi else "lti", json_safe(info), tuple(warnings))
 
 
 def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, method: str = "tustin",

@@ -16,7 +16,6 @@ assumed (the paper's IEz differs; identify at two elevations to separate them).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 

@@ -36,7 +36,7 @@ from ..io.atomic import write_json_atomic
 from ..io.logs import Log
 from ..models.fsm import FSMModel
 from ..models.hysteresis import BoucWen
-from .core import LSSVMModel, prune_path, rbf_kernel
+from .core import LSSVMModel, prune_path
 from .hyper import loo_grid
 
 __all__ = ["PathMemory", "InverseHysteresis", "InverseFit", "hysteresis_output_from_angle", "training_set",

@@ -15,7 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -23,8 +23,7 @@ import yaml
 
 from .. import __version__
 from ..errors import AptError, ConfigError
-from ..io.atomic import write_json_atomic
-from ..synth.controller_file import _clean
+from ..io.atomic import json_safe, write_json_atomic
 
 __all__ = ["Stage", "Recipe", "load_recipe", "run_recipe", "KINDS"]
 
@@ -194,7 +193,7 @@ def run_recipe(path, out, *, progress: Callable[[str], None] | None = None, forc
             arts, summary = run_stage(recipe, st, done, out, say)
         except AptError as exc:
             raise type(exc)(f"stage '{st.name}' (line {st.line}): {exc}", path=recipe.path) from None
-        rec = _clean({"hash": h, "kind": st.kind, "artefacts": {a: _sha(out / a) for a in arts},
+        rec = json_safe({"hash": h, "kind": st.kind, "artefacts": {a: _sha(out / a) for a in arts},
                       "main": arts[0] if arts else None, "summary": summary, "seconds": time.perf_counter() - t0})
         done[st.name] = rec
         cache[st.name] = rec

@@ -8,8 +8,7 @@ import control
 import numpy as np
 
 from ..errors import ConfigError
-from ..io.atomic import write_json_atomic, write_text_atomic
-from ..synth.controller_file import _clean
+from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
 
 __all__ = ["run_stage", "PAPER_FIGURES"]
 
@@ -149,14 +148,13 @@ def _simulate(recipe, st, done, out):
            "phase_margin_deg": mg.phase_margin_deg, "rise_time_s": sm.rise_time_s, "overshoot_pct": sm.overshoot_pct,
            "scanning_rms_urad": scan.rms_error(0.5), "pointing_rms_urad": point.rms_error(0.5),
            "table2_rms_urad": table2}
-    res = _clean(res)  # non-finite figures (an infinite margin, a rise time never reached) become null
+    res = json_safe(res)  # non-finite figures (an infinite margin, a rise time never reached) become null
     p = write_json_atomic(out / f"{st.name}.json", res)
     return [p.name], res
 
 
 def _report(recipe, st, done, out):
-    o = _opts(st, set())
-    del o
+    _opts(st, set())
     results = {}
     sims = st.spec.get("simulations", [])
     for s in (sims if isinstance(sims, list) else [sims]):

@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import ModelError
-from ..io.atomic import write_json_atomic
+from ..io.atomic import json_safe, write_json_atomic
 from ..models.modelfile import read_json
 
 __all__ = ["CONTROLLER_SCHEMA", "ControllerFile", "pi_state_space", "save_controller", "load_controller",
@@ -48,21 +48,6 @@ class ControllerFile:
         return self.kp is not None and self.ki is not None
 
 
-def _clean(obj):
-    """JSON-safe copy: numpy scalars to float, non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    return obj
-
-
 def save_controller(path, K: control.StateSpace | None = None, *, kind: str, kp: float | None = None,
                     ki: float | None = None, figures: dict | None = None,
                     provenance: dict | None = None) -> Path:
@@ -78,8 +63,8 @@ def save_controller(path, K: control.StateSpace | None = None, *, kind: str, kp:
          "inputs": K.ninputs, "outputs": K.noutputs}
     if kp is not None:
         d["kp"], d["ki"] = float(kp), float(ki)
-    d["figures"] = _clean(figures or {})
-    d["provenance"] = {"tool": f"apt-design {__version__}", **_clean(provenance or {})}
+    d["figures"] = json_safe(figures or {})
+    d["provenance"] = {"tool": f"apt-design {__version__}", **json_safe(provenance or {})}
     return write_json_atomic(path, d)
 
 
