@@ -4,7 +4,10 @@ import control
 import numpy as np
 import pytest
 
-from apt_design.analysis.mu import mu_lower, mu_upper
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from apt_design.analysis.mu import mu_lower, mu_upper, mu_upper_sequential
 from apt_design.errors import ConfigError
 from apt_design.models import paper_sim_fsm
 from apt_design.synth.hinf import hinf, hinf_fsm, hinf_norm, lft_lower
@@ -37,6 +40,53 @@ def test_mu_bounds_bracket_and_are_tight(blocks):
     assert np.all(rho <= lo * (1 + 1e-12))  # Q = I is structured: ρ(M) ≤ μ
     assert np.all(lo <= up * (1 + 1e-9)) and np.all(up <= sv * (1 + 1e-9))
     assert np.max(up / lo) < 1.02  # ≤ 3 blocks: the D-scaled bound is exact, the lower bound reaches it
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), skew=st.floats(0.0, 4.0),
+       blocks=st.sampled_from([[[1, 1], [1, 1]], [[1, 1], [1, 2]], [[1, 1], [1, 1], [2, 2]], [[2, 2], [1, 1], [1, 0]]]))
+def test_batched_mu_upper_equals_sequential_reference(seed, skew, blocks):
+    # the fast path (all frequencies in one batched BFGS) against one scipy BFGS per frequency
+    from apt_design.analysis.mu import block_indices
+
+    rng = np.random.default_rng(seed)
+    nr = sum(b[1] if b[1] else b[0] for b in blocks)
+    nc = sum(b[0] for b in blocks)
+    block_indices(blocks, nr, nc)
+    M = rng.standard_normal((12, nr, nc)) + 1j * rng.standard_normal((12, nr, nc))
+    M *= np.exp(skew * rng.standard_normal((12, nr, 1)))  # badly scaled rows: the D-scales matter
+    fast, ref = mu_upper(M, blocks), mu_upper_sequential(M, blocks)
+    assert np.all(fast <= ref * (1 + 1e-6))  # never a worse (larger) bound than the reference
+    assert np.all(fast >= ref * (1 - 1e-6))  # both find the convex problem's minimum
+
+
+def test_residualise_fast_keeps_low_frequency_response():
+    from apt_design.synth.dk import residualise_fast
+
+    K = control.ss(control.tf([1.0, 3.0], [1.0, 1.0, 10.0]) * control.tf([1e10], [1.0, 1e10])
+                   * control.tf([2e8, 1e16], [1.0, 3e8, 1e16]))
+    Kr = residualise_fast(K, 1e5)
+    assert Kr.nstates == 2
+    w = np.logspace(-2, 3, 50)
+    assert np.max(np.abs(K(1j * w) - Kr(1j * w)) / np.abs(K(1j * w))) < 1e-5
+
+
+def test_mu_synthesis_on_the_paper_fsm_problem():
+    # SPEC 4.3 weights with the design in units where they give the paper's loop (design_scale 2e-4):
+    # μ falls below its H∞ start, is recomputed with the returned K, and the reduced K keeps it.
+    from apt_design.synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
+    from apt_design.synth.robust_stage import FSM_BLOCKS
+
+    fsm = paper_sim_fsm()
+    G = 2e-4 * fsm.hysteresis[0].d * control.ss(fsm.linear)
+    P = fsm_generalized_plant(G, PAPER_WEIGHTS_SIM)
+    w = np.logspace(-5, 5, 120)
+    res = dk_iteration(P, 1, 1, FSM_BLOCKS, omega=w, max_iter=3)
+    assert res.info["stable"] and res.mu_peak < 0.75 * res.history[0]
+    assert res.mu_peak == pytest.approx(np.max(mu_upper(closed_loop_frf(P, res.K, 1, 1, w), FSM_BLOCKS)), rel=1e-9)
+    red = reduce_with_mu(P, res.K, 1, 1, FSM_BLOCKS, w, mu_full=res.mu_peak)
+    assert red.order < red.order_full and red.mu_peak <= 1.02 * res.mu_peak
+    assert np.all(np.real(np.linalg.eigvals(lft_lower(P, red.K, 1, 1).A)) < 0)
 
 
 def test_mu_rejects_wrong_structure():
@@ -78,13 +128,18 @@ def test_hinf_riccati_and_lmi_agree_on_mimo():
 def test_paper_fsm_problem_is_verified():
     fsm = paper_sim_fsm()
     G = fsm.hysteresis[0].d * control.ss(fsm.linear)
-    with pytest.raises(ConfigError, match="no controller verifies|no verified"):
-        hinf(fsm_generalized_plant(G, PAPER_WEIGHTS_SIM), 1, 1)  # the plain problem: the solver's K is not what it claims
-    res = hinf_fsm(G, PAPER_WEIGHTS_SIM)
-    CL = lft_lower(fsm_generalized_plant(G, PAPER_WEIGHTS_SIM.shifted(res.info["weight_eps"])[0]), res.K, 1, 1)
+    P = fsm_generalized_plant(G, PAPER_WEIGHTS_SIM)
+    res = hinf(P, 1, 1)
+    # SLICOT's controller at the optimum claims gamma 2.517 but its closed loop has a norm in the
+    # thousands; the central controller 1 % above the optimum is well-conditioned and verifies.
+    assert "verified γ = 8" in res.info["attempts"][0] or "does not stabilise" in res.info["attempts"][0]
+    assert res.info["gamma_backoff"] > 0
+    CL = lft_lower(P, res.K, 1, 1)
     assert np.all(np.real(np.linalg.eigvals(CL.A)) < 0)
-    assert hinf_norm(CL) == pytest.approx(res.gamma, rel=1e-3) and res.gamma < 3.0
-    assert res.info["weight_eps"] > 0 and res.info["gamma_original_weights"] > res.gamma
+    assert hinf_norm(CL) == pytest.approx(res.gamma, rel=1e-3)
+    assert res.gamma <= res.info["gamma_level"] * 1.01 and res.gamma < 1.05 * res.gamma_solver < 3.0
+    fsm_res = hinf_fsm(G, PAPER_WEIGHTS_SIM)  # no weight shift needed any more
+    assert fsm_res.info["weight_eps"] == 0 and fsm_res.gamma == pytest.approx(res.gamma, rel=1e-6)
 
 
 def test_rank_conditions_explained():
@@ -131,7 +186,7 @@ def test_synth_hinf_command(tmp_path):
     r = subprocess.run([exe, "hinf", str(mf), "-o", str(tmp_path / "k.json")], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     c = load_controller(tmp_path / "k.json")
-    assert c.kind == "hinf" and c.figures["closed_loop_stable"] and c.figures["weight_eps"] > 0
+    assert c.kind == "hinf" and c.figures["closed_loop_stable"] and c.figures["weight_eps"] == 0
     bad = tmp_path / "w.yaml"
     bad.write_text("w1: 1.0\nw9: 2.0\n")
     r = subprocess.run([exe, "hinf", str(mf), "--weights", str(bad), "-o", str(tmp_path / "x.json")],

@@ -3,8 +3,9 @@
 Upper bound: μ(M) ≤ min_D σ̄(D M D⁻¹) over D commuting with the structure (a positive scalar per
 block, times identities of the block's sizes; the last block's scale fixed to 1). log σ̄(e^X M e^{−X})
 is convex in the log-scales (Sezginer & Overton 1990), so a quasi-Newton descent with the analytic
-gradient from the top singular vectors finds it; each frequency starts from the previous one's
-scales (warm start), after an Osborne-style balancing at the first.
+gradient from the top singular vectors finds it. All frequencies are optimised at once (batched
+SVDs and a batched BFGS from an Osborne-style balancing); :func:`mu_upper_sequential`, one scipy
+BFGS per frequency warm-started from the previous one, is the reference it is tested against.
 
 Lower bound: μ(M) ≥ ρ(Q M) for any structured Q with σ̄(Q) ≤ 1; a power iteration (Packard &
 Doyle 1993) on the alignment of the singular vectors improves Q from the upper bound's solution.
@@ -20,7 +21,7 @@ from scipy.optimize import minimize
 
 from ..errors import ConfigError
 
-__all__ = ["mu_upper", "mu_lower", "mu_bounds", "block_indices"]
+__all__ = ["mu_upper", "mu_upper_sequential", "mu_lower", "mu_bounds", "block_indices"]
 
 
 def block_indices(blocks, n_rows: int, n_cols: int):
@@ -84,8 +85,93 @@ def _balance_start(M, rows, cols, iters: int = 20):
     return x
 
 
+def _selectors(rows, cols, n, m):
+    """0/1 matrices picking each free block's rows (n × k) and columns (m × k); the last block is fixed."""
+    k = len(rows) - 1
+    Er, Ec = np.zeros((n, k)), np.zeros((m, k))
+    for j in range(k):
+        Er[rows[j], j] = 1.0
+        Ec[cols[j], j] = 1.0
+    return Er, Ec
+
+
+def _balance_batch(A, Er, Ec, iters: int = 20):
+    """Osborne-style start for every frequency at once: equalise block row and column norms of |M|."""
+    X = np.zeros((A.shape[0], Er.shape[1]))
+    A2 = np.abs(A) ** 2
+    for _ in range(iters):
+        dl, dr = np.exp(X @ Er.T), np.exp(-X @ Ec.T)
+        S2 = A2 * (dl ** 2)[:, :, None] * (dr ** 2)[:, None, :]
+        rn = S2.sum(axis=2) @ Er
+        cn = S2.sum(axis=1) @ Ec
+        ok = (rn > 0) & (cn > 0)
+        X = X - np.where(ok, 0.25 * np.log(np.where(ok, rn, 1.0) / np.where(ok, cn, 1.0)), 0.0)
+    return X
+
+
+def _f_and_grad(M, X, Er, Ec):
+    """log σ̄(D M D⁻¹) and its gradient in the log-scales, for a stack of frequencies."""
+    dl, dr = np.exp(X @ Er.T), np.exp(-X @ Ec.T)
+    S = dl[:, :, None] * M * dr[:, None, :]
+    U, sv, Vh = np.linalg.svd(S)
+    u, v = U[:, :, 0], Vh[:, 0, :]
+    # d log σ̄ / dx_k = |u on block k's rows|² − |v on block k's columns|²
+    return np.log(sv[:, 0]), (np.abs(u) ** 2) @ Er - (np.abs(v) ** 2) @ Ec
+
+
+def _upper_batch(M, Er, Ec, X0, gtol: float = 1e-7, max_iter: int = 200):
+    """Batched BFGS with Armijo backtracking, all frequencies at once (converged ones drop out)."""
+    nw, k = X0.shape
+    X = X0.copy()
+    f, g = _f_and_grad(M, X, Er, Ec)
+    H = np.broadcast_to(np.eye(k), (nw, k, k)).copy()
+    active = np.arange(nw)
+    for _ in range(max_iter):
+        gn = np.max(np.abs(g[active]), axis=1)
+        active = active[gn > gtol]
+        if not active.size:
+            break
+        Ma, Xa, fa, ga, Ha = M[active], X[active], f[active], g[active], H[active]
+        p = -np.einsum("wij,wj->wi", Ha, ga)
+        slope = np.einsum("wi,wi->w", p, ga)
+        bad = slope >= 0  # not a descent direction: restart from the gradient
+        if bad.any():
+            Ha[bad] = np.eye(k)
+            p[bad] = -ga[bad]
+            slope[bad] = -np.einsum("wi,wi->w", ga[bad], ga[bad])
+        t = np.ones(active.size)
+        fn, gnw = _f_and_grad(Ma, Xa + t[:, None] * p, Er, Ec)
+        for _ in range(30):
+            fail = fn > fa + 1e-4 * t * slope
+            if not fail.any():
+                break
+            t[fail] *= 0.5
+            fn_f, g_f = _f_and_grad(Ma[fail], Xa[fail] + t[fail, None] * p[fail], Er, Ec)
+            fn[fail], gnw[fail] = fn_f, g_f
+        stuck = fn > fa + 1e-4 * t * slope  # no decrease found: at the (non-smooth) minimum
+        step = t[:, None] * p
+        yv = gnw - ga
+        sy = np.einsum("wi,wi->w", step, yv)
+        upd = (sy > 1e-12) & ~stuck
+        if upd.any():
+            rho = 1.0 / sy[upd]
+            I = np.eye(k)
+            V = I - rho[:, None, None] * np.einsum("wi,wj->wij", step[upd], yv[upd])
+            Ha[upd] = V @ Ha[upd] @ np.transpose(V, (0, 2, 1)) + rho[:, None, None] * np.einsum(
+                "wi,wj->wij", step[upd], step[upd])
+        tiny = (fa - fn) < 1e-11  # log σ̄ no longer moves: converged to 1e-11 relative
+        keep = ~stuck
+        Xa[keep] += step[keep]
+        fa[keep], ga[keep] = fn[keep], gnw[keep]
+        X[active], f[active], g[active], H[active] = Xa, fa, ga, Ha
+        active = active[keep & ~tiny]
+    return np.exp(f), X
+
+
 def mu_upper(M, blocks, return_scales: bool = False):
     """Upper bound of μ at each frequency: M of shape (nω, n, m) (or (n, m) for one frequency).
+
+    All frequencies are optimised together (batched SVDs, batched BFGS from an Osborne start).
 
     Examples
     --------
@@ -97,13 +183,25 @@ def mu_upper(M, blocks, return_scales: bool = False):
     if M.ndim == 2:
         M = M[None]
     rows, cols = block_indices(blocks, M.shape[1], M.shape[2])
+    if len(rows) == 1:
+        out = np.linalg.norm(M, 2, axis=(1, 2))
+        return (out, np.ones((M.shape[0], 0))) if return_scales else out
+    Er, Ec = _selectors(rows, cols, M.shape[1], M.shape[2])
+    out, X = _upper_batch(M, Er, Ec, _balance_batch(M, Er, Ec))
+    return (out, np.exp(X)) if return_scales else out
+
+
+def mu_upper_sequential(M, blocks):
+    """The reference: one BFGS per frequency, warm-started from the previous one (slower; for tests)."""
+    M = np.asarray(M, complex)
+    if M.ndim == 2:
+        M = M[None]
+    rows, cols = block_indices(blocks, M.shape[1], M.shape[2])
     out = np.empty(M.shape[0])
-    scales = np.empty((M.shape[0], len(rows) - 1))
     x = _balance_start(M[0], rows, cols)
     for k in range(M.shape[0]):
         out[k], x = _upper_one(M[k], rows, cols, x)
-        scales[k] = x
-    return (out, np.exp(scales)) if return_scales else out
+    return out
 
 
 def _q_from(x, y, rows, cols, m, n):
@@ -129,11 +227,10 @@ def mu_lower(M, blocks, iters: int = 60):
     n, m = M.shape[1], M.shape[2]
     rows, cols = block_indices(blocks, n, m)
     out = np.empty(M.shape[0])
-    x_scales = _balance_start(M[0], rows, cols)
+    _, dsc = mu_upper(M, blocks, return_scales=True)
     for k in range(M.shape[0]):
         Mk = M[k]
-        _, x_scales = _upper_one(Mk, rows, cols, x_scales)
-        S = _scaled(Mk, x_scales, rows, cols)
+        S = _scaled(Mk, np.log(dsc[k]), rows, cols)
         x = np.linalg.svd(S)[2][0].conj()
         best = float(np.max(np.abs(np.linalg.eigvals(Mk)))) if n == m else 0.0  # Q = I is structured
         for _ in range(iters):

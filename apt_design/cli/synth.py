@@ -89,20 +89,27 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
         echo(f"figure: {cascade_figure(c, Path(output).with_suffix('.png'))}")
 
 
-def _robust(model, output, weights, method, eps, mu, max_iter):
+def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=10_000.0):
     from ..synth.robust_stage import design_fsm_robust
 
     res = design_fsm_robust(model, output, weights=weights, mu=mu, method=method, eps=eps, max_iter=max_iter,
-                            progress=progress_printer())
+                            design_scale=design_scale, reduce=reduce, fs=fs, progress=progress_printer())
     f = res.figures
+    shift = (f"; weights' near-axis poles moved to -{f['weight_eps']:g} rad/s, gamma with the original weights "
+             f"{f['gamma_original_weights']:.4g}") if f["weight_eps"] else ""
     echo(f"wrote {res.path}: {'mu (D-K)' if mu else 'H-infinity'} controller, verified gamma {f['gamma']:.5g} "
-         f"(weights' near-axis poles moved to -{f['weight_eps']:g} rad/s; gamma with the original weights "
-         f"{f['gamma_original_weights']:.4g})")
+         f"(optimum {f['gamma_solver']:.5g}, central controller at +{100 * f['gamma_backoff']:.3g} %{shift})")
     if mu:
         echo(f"  mu peak {f['mu_peak']:.4f} (lower bound {f['mu_lower_peak']:.4f}); history "
              + ", ".join(f"{h:.4f}" for h in f["mu_history"]))
+        if "order_reduced" in f:
+            echo(f"  order {f['order_full']} -> {f['order_reduced']} by balanced truncation, mu re-checked "
+                 f"{f['mu_peak_reduced']:.4f}")
     echo(f"  loop d*GL*K: GM {f['gain_margin_db']:.2f} dB, PM {f['phase_margin_deg']:.2f} deg at "
          f"{f['crossover_hz']:.1f} Hz, bandwidth {f['bandwidth_hz']:.1f} Hz, stable {f['closed_loop_stable']}")
+    if "gain_margin_db_with_delay" in f:
+        echo(f"  with the {f['delay_fs_hz']:g} Hz sampling delay (1.5 samples): GM "
+             f"{f['gain_margin_db_with_delay']:.2f} dB, PM {f['phase_margin_deg_with_delay']:.2f} deg")
     if res.figure:
         echo(f"  figure: {res.figure}")
 
@@ -112,9 +119,12 @@ def hinf(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
          output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (SPEC 7.4)."),
          weights: str = typer.Option("paper-sim", help="paper-sim | paper-prototype | weights file (YAML/JSON)."),
          method: str = typer.Option("riccati", help="riccati | lmi."),
-         eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic).")) -> None:
+         eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic)."),
+         design_scale: float = typer.Option(1.0, help="Design on scale*d*GL (the weights' output unit: 1 = urad, "
+                                                      "1e-3 = mrad); K is mapped back."),
+         fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay.")) -> None:
     """Weighted H-infinity synthesis (SPEC 4.3) on d*GL, verified on the closed loop."""
-    _robust(model, output, weights, method, eps, False, 0)
+    _robust(model, output, weights, method, eps, False, 0, design_scale, False, fs)
 
 
 @app.command()
@@ -122,9 +132,13 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
        output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (SPEC 7.4)."),
        weights: str = typer.Option("paper-sim", help="paper-sim | paper-prototype | weights file (YAML/JSON)."),
        eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic)."),
-       max_iter: int = typer.Option(6, help="D-K iteration cap.")) -> None:
+       max_iter: int = typer.Option(6, help="D-K iteration cap."),
+       design_scale: float = typer.Option(1.0, help="Design on scale*d*GL (the weights' output unit: 1 = urad, "
+                                                    "1e-3 = mrad); K is mapped back."),
+       reduce: bool = typer.Option(True, help="Balanced truncation to the lowest order keeping mu within 2 %."),
+       fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay.")) -> None:
     """mu-synthesis by D-K iteration over diag(Delta_u, Delta_perf); mu recomputed with the returned K."""
-    _robust(model, output, weights, "riccati", eps, True, max_iter)
+    _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs)
 
 
 main = entry_point(app)

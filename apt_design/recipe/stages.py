@@ -78,10 +78,13 @@ def run_stage(recipe, st, done, out: Path, say):
     if kind == "synth-hinf":
         from ..synth.robust_stage import design_fsm_robust
 
-        o = _opts(st, {"method", "eps", "mu", "max_iter"})
+        o = _opts(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce"})
         r = design_fsm_robust(_main(done, st.spec["model"], out), out / f"{st.name}.json",
-                              weights=st.spec.get("weights", "paper-sim"), progress=say, **o)
-        return [r.path.name], {"gamma": r.figures["gamma"], "kind": "hinf"}
+                              weights=st.spec.get("weights", "paper-sim"), progress=say, fs=recipe.fs, **o)
+        arts = [r.path.name] + ([r.figure.name] if r.figure else [])
+        keep = ("gamma", "mu_peak", "mu_history", "order_full", "order_reduced", "mu_peak_reduced", "gain_margin_db",
+                "phase_margin_deg", "gain_margin_db_with_delay", "phase_margin_deg_with_delay", "design_scale")
+        return arts, json_safe({k: r.figures[k] for k in keep if k in r.figures} | {"kind": "mu" if o.get("mu") else "hinf"})
     if kind == "synth-cascade":
         from ..models.modelfile import load_gimbal_model
         from ..synth.cascade import Limits, design_cascade, save_cascade

@@ -1,6 +1,6 @@
 """Controller synthesis: PI baselines, relay/SIMC rules, the gimbal cascade, H∞ and μ (D-K)."""
 
-from .dk import DKResult, dk_iteration, reduce_controller
+from .dk import DKResult, ReductionResult, dk_iteration, reduce_controller, reduce_with_mu
 from .hinf import HinfResult, hinf, hinf_fsm, hinf_norm, lft_lower
 from .pi import (PIDesign, design_pi_margin, design_pi_relay_zn, design_pi_simc, fopdt_fit, relay_experiment,
                  verify_pi)
@@ -8,4 +8,4 @@ from .weights import FSMWeights, fsm_generalized_plant, makeweight
 
 __all__ = ["PIDesign", "design_pi_margin", "design_pi_relay_zn", "design_pi_simc", "fopdt_fit",
            "relay_experiment", "verify_pi", "HinfResult", "hinf", "hinf_fsm", "hinf_norm", "lft_lower",
-           "DKResult", "dk_iteration", "reduce_controller", "FSMWeights", "fsm_generalized_plant", "makeweight"]
+           "DKResult", "ReductionResult", "dk_iteration", "reduce_controller", "reduce_with_mu", "FSMWeights", "fsm_generalized_plant", "makeweight"]

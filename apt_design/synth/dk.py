@@ -21,7 +21,8 @@ from ..analysis.mu import block_indices, mu_lower, mu_upper
 from ..errors import ConfigError
 from .hinf import hinf, lft_lower
 
-__all__ = ["DKResult", "dk_iteration", "fit_dscale", "closed_loop_frf", "reduce_controller"]
+__all__ = ["DKResult", "ReductionResult", "dk_iteration", "fit_dscale", "closed_loop_frf", "reduce_controller",
+           "reduce_with_mu", "residualise_fast"]
 
 
 @dataclass(frozen=True)
@@ -68,13 +69,25 @@ def fit_dscale(omega, d, max_order: int = 3, tol: float = 0.05, weight=None):
         wlo, whi = np.log(omega.min()), np.log(omega.max())
         x0 = np.r_[np.mean(ld), np.linspace(wlo, whi, order + 2)[1:-1], np.linspace(wlo, whi, order + 2)[1:-1]]
 
+        w2 = omega ** 2
+
+        # log|D(jω)| = log k + ½Σ log(ω² + z_i²) − ½Σ log(ω² + p_i²), z_i = e^{a_i}, p_i = e^{b_i}
         def resid(x, order=order):
-            g = np.abs(np.asarray(_mp_tf(x, order)(1j * omega)).ravel())
-            return (np.log(g) - ld) * wt
+            zz, pp = np.exp(2 * x[1:1 + order]), np.exp(2 * x[1 + order:])
+            lg = x[0] + 0.5 * (np.log(w2[:, None] + zz).sum(axis=1) - np.log(w2[:, None] + pp).sum(axis=1))
+            return (lg - ld) * wt
+
+        def jac(x, order=order):
+            zz, pp = np.exp(2 * x[1:1 + order]), np.exp(2 * x[1 + order:])
+            J = np.empty((omega.size, 1 + 2 * order))
+            J[:, 0] = 1.0
+            J[:, 1:1 + order] = zz / (w2[:, None] + zz)
+            J[:, 1 + order:] = -pp / (w2[:, None] + pp)
+            return J * wt[:, None]
 
         lo = np.r_[-np.inf, np.full(2 * order, wlo)]
         hi = np.r_[np.inf, np.full(2 * order, whi)]
-        sol = least_squares(resid, x0, bounds=(lo, hi))
+        sol = least_squares(resid, x0, jac=jac, bounds=(lo, hi))
         rms = float(np.sqrt(np.sum(sol.fun ** 2) / np.sum(wt ** 2)))
         if best is None or rms < best[2] - 1e-12:
             best = (_mp_tf(sol.x, order), order, rms)
@@ -144,22 +157,42 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         if it == max_iter or (len(history) > 1 and history[-2] - peak < rel_tol * history[-2]):
             break
         # fit each block's scale (the last block's is 1); D-scales are relative, so multiply by the
-        # previous ones: the new plant is scaled from the original P each time
-        dtfs = []
-        ords = []
-        for k in range(d.shape[1]):
-            tf, order, _ = fit_dscale(omega, d[:, k], max_d_order, d_tol, weight=(mu / mu.max()) ** 4)
-            dtfs.append(tf)
-            ords.append(order)
-        orders.append(tuple(ords))
-        PD = _scaled_plant(P, dtfs, rows, cols, nmeas, ncon)
-        try:
-            r = hinf(control.ss(PD), nmeas, ncon, method, strict=False)
-        except ConfigError as exc:
-            say(f"K step failed ({exc.message}); keeping the best controller")
+        # previous ones: the new plant is scaled from the original P each time. Two fits per step, one
+        # weighted to the μ peak and one uniform: where μ is flat over decades (a near-integrator
+        # performance weight) the peak-weighted fit neglects the resonances; the K giving the lower
+        # μ on the original plant is kept.
+        cands = []
+        for expo in (4.0, 0.0):
+            dtfs, ords = [], []
+            for k in range(d.shape[1]):
+                tf, order, _ = fit_dscale(omega, d[:, k], max_d_order, d_tol, weight=(mu / mu.max()) ** expo)
+                dtfs.append(tf)
+                ords.append(order)
+            PD = _scaled_plant(P, dtfs, rows, cols, nmeas, ncon)
+            try:
+                r = hinf(control.ss(PD), nmeas, ncon, method, strict=False, gamma0=10 * peak)
+            except ConfigError as exc:
+                say(f"K step failed ({exc.message[:160]})")
+                continue
+            # the scaled plant's γ is not the criterion (the D fits are loose outside the μ peak): every
+            # stabilising controller the K step produced is judged by μ on the original plant
+            # (as returned, and with modes beyond 10³·ω_max residualised: those at 10⁸–10¹² rad/s wreck
+            # every later frequency evaluation, those at 10⁶–10⁷ sometimes carry the performance)
+            for _, K0, g_c in r.info.get("candidates", [(None, r.K, r.gamma)]):
+                Kr = residualise_fast(K0, 1e3 * omega.max())
+                for Kc in ((K0, Kr) if Kr.nstates < K0.nstates else (K0,)):
+                    if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
+                        continue
+                    m_c = float(np.max(mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks)))
+                    cands.append((m_c, Kc, g_c, tuple(ords)))
+            if cands and min(c[0] for c in cands) < peak * (1 - rel_tol):
+                break  # the peak-weighted fit already improves μ: no second K step needed
+        if not cands:
+            say("no K step improved on the current controller; keeping the best")
             break
-        K = r.K
-        gammas.append(r.gamma)
+        _, K, g_k, ords = min(cands, key=lambda c: c[0])
+        orders.append(ords)
+        gammas.append(g_k)
     peak, K, mu = best
     # verify: μ with the returned K, recomputed
     M = closed_loop_frf(P, K, nmeas, ncon, omega)
@@ -173,6 +206,36 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     return DKResult(K, float(mu_chk.max()), tuple(history), tuple(gammas), tuple(orders), omega, mu_chk, lo, info)
 
 
+def residualise_fast(K, w_max: float) -> control.StateSpace:
+    """K with its modes faster than ``w_max`` rad/s replaced by their static gain (singular perturbation).
+
+    H∞ controllers of D-scaled plants often carry a mode at 10⁸–10¹² rad/s, far above any frequency
+    of interest, which makes every later frequency evaluation lose all its digits.
+
+    Examples
+    --------
+    >>> K = control.ss(control.tf([1.0], [1.0, 1.0]) * control.tf([1e9], [1.0, 1e9]))
+    >>> Kr = residualise_fast(K, 1e6)
+    >>> Kr.nstates, round(float(np.real(complex(Kr(1j)))), 6)
+    (1, 0.5)
+    """
+    import scipy.linalg
+
+    K = control.ss(K)
+    if not K.nstates:
+        return K
+    A, B, C, D = (np.asarray(x, float) for x in (K.A, K.B, K.C, K.D))
+    T, Z, k = scipy.linalg.schur(A, output="real", sort=lambda re, im: np.hypot(re, im) <= w_max)
+    if k == A.shape[0]:
+        return K
+    Bt, Ct = Z.T @ B, C @ Z
+    As, A12, Af = T[:k, :k], T[:k, k:], T[k:, k:]
+    X = scipy.linalg.solve_sylvester(As, -Af, A12)  # decouple: z_s = x_s + X x_f (As X − X Af = A12)
+    Bs, Bf = Bt[:k] + X @ Bt[k:], Bt[k:]
+    Cs, Cf = Ct[:, :k], Ct[:, k:] - Ct[:, :k] @ X
+    return control.ss(As, Bs, Cs, D - Cf @ np.linalg.solve(Af, Bf))
+
+
 def reduce_controller(K, order: int):
     """Balanced truncation of the stable part of K to ``order`` states (unstable/integrator modes kept)."""
     K = control.ss(K)
@@ -184,3 +247,56 @@ def reduce_controller(K, order: int):
         raise ConfigError(f"K has {n_unstable} unstable or integrating modes; cannot reduce below that",
                           field="--order")
     return control.balred(K, order, method="truncate")
+
+
+@dataclass(frozen=True)
+class ReductionResult:
+    """The reduced controller, its order, and μ re-checked with it on the same grid."""
+
+    K: control.StateSpace
+    order: int
+    order_full: int
+    mu_peak: float
+    mu_peak_full: float
+    tried: tuple = ()
+
+
+def reduce_with_mu(P, K, nmeas: int, ncon: int, blocks, omega, *, mu_full: float | None = None,
+                   tol: float = 0.02, min_order: int = 1) -> ReductionResult:
+    """The lowest-order balanced truncation of K that keeps the closed loop stable and μ within ``tol``.
+
+    μ (upper bound) is recomputed with every candidate on ``omega``; orders are tried from the lowest
+    up, and the full-order K is returned when no truncation qualifies.
+
+    Examples
+    --------
+    >>> from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
+    >>> from apt_design.synth.hinf import hinf
+    >>> P = distillation_rp_plant()
+    >>> K = hinf(P, 2, 2).K
+    >>> r = reduce_with_mu(P, K, 2, 2, DISTILLATION_BLOCKS, np.logspace(-3, 3, 60), tol=0.1)
+    >>> bool(r.order < r.order_full and r.mu_peak <= 1.1 * r.mu_peak_full)
+    True
+    """
+    K = control.ss(K)
+    omega = np.asarray(omega, float)
+
+    def mu_of(Kc):
+        if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
+            return np.inf
+        return float(np.max(mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks)))
+
+    mu0 = mu_of(K) if mu_full is None else float(mu_full)
+    n_unstable = int(np.sum(np.real(np.linalg.eigvals(K.A)) >= -1e-9)) if K.nstates else 0
+    tried = []
+    for order in range(max(min_order, n_unstable, 1), K.nstates):
+        try:
+            Kr = reduce_controller(K, order)
+        except Exception:  # balred refuses some orders (e.g. splitting a complex pair)
+            continue
+        m = mu_of(Kr)
+        tried.append((order, m))
+        if m <= mu0 * (1 + tol):
+            return ReductionResult(Kr, order, K.nstates, m, mu0, tuple(tried))
+    return ReductionResult(K, K.nstates, K.nstates, mu0, mu0, tuple(tried))
+

@@ -3,7 +3,8 @@
 D12 must have full column rank and D21 full row rank (else the problem is singular: the
 message says which weight to add). The solver is tried on the balanced plant, then with the
 time scale normalised to the mean pole magnitude (and, given ε, with the poles above −ε moved
-to −ε); every controller is mapped back, the closed loop checked for stability on the original
+to −ε); at each, the central controller at the optimal γ and, if it fails, at γ backed off by a few
+per cent (the optimum's controller is ill-conditioned); every controller is mapped back, the closed loop checked for stability on the original
 plant and its H∞ norm recomputed, and the best verified one returned. :func:`hinf_fsm` adds an
 ε continuation on the weights of the paper's problem, whose near-integrator w1 = 1000/(s + 1e-4)
 makes SLICOT claim γ = 2.5 for a controller whose closed loop has a norm in the thousands.
@@ -70,7 +71,7 @@ def hinf_norm(sys: control.StateSpace, n_grid: int = 2000) -> float:
     poles = poles[poles > 0] if np.any(poles > 0) else np.array([1.0])
     w = np.logspace(np.log10(poles.min()) - 2, np.log10(poles.max()) + 2, n_grid)
     fr = np.asarray(sys(1j * w)).reshape(sys.noutputs, sys.ninputs, -1)
-    n2 = max(float(np.linalg.norm(fr[:, :, k], 2)) for k in range(w.size))
+    n2 = float(np.max(np.linalg.svd(np.moveaxis(fr, -1, 0), compute_uv=False)[:, 0]))
     return max(n1, n2, float(np.linalg.norm(np.asarray(sys.D, float), 2)))
 
 
@@ -114,12 +115,44 @@ def _unscale_K(Ks: control.StateSpace, w0: float) -> control.StateSpace:
     return balance_ss(control.ss(A * w0, B * w0, C, D)) if A.size else control.ss([], [], [], D)
 
 
-def _riccati(Ps, nmeas, ncon, gamma_target):
-    """SLICOT sb10ad (γ iteration) through python-control; a target γ is checked against the optimum."""
-    K, _, gam, _ = control.hinfsyn(Ps, nmeas, ncon)
+BACKOFFS = (0.0, 0.01, 0.05, 0.2)
+"""Relative γ back-offs tried in turn: the central controller at the optimal γ is ill-conditioned
+(a near-singular I − γ⁻²XY), one a few per cent above it is well-conditioned and verifies."""
+
+
+def _riccati(Ps, nmeas, ncon, gamma_target, gamma0=None):
+    """Optimal γ and its controller from SLICOT sb10ad (γ iteration: bisection, then scanning).
+
+    The iteration starts from 10¹⁰⁰ as python-control's does, or first from ``gamma0`` when given
+    (ten times faster; on ill-conditioned problems its scanning may stop a few per cent above the
+    optimum, which the D-K iteration, judging by μ, does not mind).
+    """
+    import slycot
+
+    A, B, C, D = (np.asarray(x, float) for x in (Ps.A, Ps.B, Ps.C, Ps.D))
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    err = None
+    for g0 in ((gamma0, 1e100) if gamma0 else (1e100,)):
+        try:
+            out = slycot.sb10ad(n, m, p, ncon, nmeas, g0, A, B, C, D)
+            break
+        except Exception as exc:  # γ0 not admissible (or a genuine failure, re-raised below)
+            err = exc
+    else:
+        raise err
+    gam = float(out[0])
     if gamma_target is not None and gam > gamma_target:
         raise ConfigError(f"γ = {gamma_target:g} is not achievable: the optimum is {gam:.6g}", field="--gamma")
-    return K, float(gam)
+    return control.ss(out[1], out[2], out[3], out[4]), gam
+
+
+def _central(Ps, nmeas, ncon, gam):
+    """The central (sub)optimal controller at a given γ, SLICOT sb10fd (Glover–Doyle formulas)."""
+    import slycot
+
+    A, B, C, D = (np.asarray(x, float) for x in (Ps.A, Ps.B, Ps.C, Ps.D))
+    Ak, Bk, Ck, Dk, _ = slycot.sb10fd(A.shape[0], B.shape[1], C.shape[0], ncon, nmeas, gam, A, B, C, D)
+    return control.ss(Ak, Bk, Ck, Dk)
 
 
 def _lmi_gamma(Ps, nmeas, ncon):
@@ -156,7 +189,7 @@ def _lmi_gamma(Ps, nmeas, ncon):
 
 
 def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", *, gamma: float | None = None,
-         tol: float = 1e-3, eps: float | None = None, strict: bool = True) -> HinfResult:
+         tol: float = 1e-3, eps: float | None = None, strict: bool = True, gamma0: float | None = None) -> HinfResult:
     """H∞ controller for the generalized plant P (last ``nmeas`` outputs measured, last ``ncon`` inputs driven).
 
     Parameters
@@ -165,9 +198,12 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     nmeas, ncon : int
     method : {"riccati", "lmi"}
         ``riccati``: SLICOT sb10ad (γ iteration) through python-control; ``lmi``: the optimal γ
-        from the Gahinet–Apkarian LMIs (Clarabel), then the Riccati controller at that γ.
+        from the Gahinet–Apkarian LMIs (Clarabel), then the central controller at that γ (sb10fd).
+        When the controller at the optimum does not verify (ill-conditioned near γ_opt), the central
+        controller is recomputed at γ backed off by 1, 5 and 20 % (``info["gamma_backoff"]``).
     gamma : float, optional
-        Target γ for a suboptimal controller; refused with the optimum when not achievable.
+        Target γ for a suboptimal controller (the central controller at that γ); refused with the
+        optimum when not achievable.
     tol : float
         Relative tolerance on the verification of γ.
     eps : float, optional
@@ -176,6 +212,8 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         Refuse when the recomputed γ exceeds the solver's by more than the tolerance (default). With
         ``strict=False`` the best stabilising controller is returned with its recomputed γ (what the
         D-K iteration needs: its progress is judged by μ, recomputed anyway).
+    gamma0 : float, optional
+        Start of SLICOT's γ iteration (default 10¹⁰⁰); a start near the optimum is ten times faster.
 
     Returns
     -------
@@ -208,39 +246,74 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     plan = [("balanced", False, 0.0), ("time-normalised", True, 0.0)]
     if eps is not None:
         plan.append((f"slow poles moved to -ε, ε = {eps:.3g}", False, float(eps)))
-    for label, scale_time, shift in plan:
-        A = np.asarray(P.A, float)
-        n_shift = 0
-        if shift:
-            A, n_shift = _shift_slow_poles(A, shift)
-            if not n_shift:
+    candidates = []  # every stabilising controller tried, with its recomputed γ (D-K judges them by μ)
+    solved = {}  # conditioning label -> (Ps, Pv, Ks at the optimum, γ_opt, w0, shift, n_shift), solved once
+
+    def solve(label, scale_time, shift):
+        nonlocal gamma_lmi
+        if label not in solved:
+            A = np.asarray(P.A, float)
+            n_shift = 0
+            if shift:
+                A, n_shift = _shift_slow_poles(A, shift)
+                if not n_shift:
+                    solved[label] = None
+                    return None
+            w0 = w_mean if scale_time else 1.0
+            Ps = balance_ss(control.ss(A / w0, np.asarray(P.B, float) / w0, P.C, P.D))
+            try:
+                if method == "lmi" and gamma_lmi is None:
+                    gamma_lmi = _lmi_gamma(Ps, nmeas, ncon)
+                Ks0, gam = _riccati(Ps, nmeas, ncon, gamma, gamma0)
+            except ConfigError as exc:
+                if "not achievable" in str(exc):
+                    raise
+                attempts.append(f"{label}: {exc.message}")
+                solved[label] = None
+                return None
+            except Exception as exc:
+                attempts.append(f"{label}: {exc.__class__.__name__}: {exc}")
+                solved[label] = None
+                return None
+            # Pv: the problem the solver was given (shifted when ε > 0)
+            solved[label] = (Ps, control.ss(A, P.B, P.C, P.D), Ks0, gam, w0, shift, n_shift)
+        return solved[label]
+
+    def verified(rec):
+        return rec is not None and rec[0] <= rec[1] * (1 + max(tol, 1e-2))
+
+    # First every conditioning at the optimum, then the back-offs: a back-off costs optimality.
+    for b in BACKOFFS:
+        for label, scale_time, shift in plan:
+            sol = solve(label, scale_time, shift)
+            if sol is None:
                 continue
-        w0 = w_mean if scale_time else 1.0
-        Ps = balance_ss(control.ss(A / w0, np.asarray(P.B, float) / w0, P.C, P.D))
-        try:
-            if method == "lmi" and gamma_lmi is None:
-                gamma_lmi = _lmi_gamma(Ps, nmeas, ncon)
-            Ks, gam = _riccati(Ps, nmeas, ncon, gamma)
-        except ConfigError as exc:
-            if "not achievable" in str(exc):
-                raise
-            attempts.append(f"{label}: {exc.message}")
-            continue
-        except Exception as exc:
-            attempts.append(f"{label}: {exc.__class__.__name__}: {exc}")
-            continue
-        K = _unscale_K(control.ss(Ks), w0)
-        CL = lft_lower(P, K, nmeas, ncon)  # stability with the original plant and weights
-        if not np.all(np.real(np.linalg.eigvals(CL.A)) < 0):
-            attempts.append(f"{label}: solver's K does not stabilise the closed loop (γ claimed {gam:.4g})")
-            continue
-        Pv = control.ss(A, P.B, P.C, P.D)  # the problem the solver was given (shifted when ε > 0)
-        g_ach = hinf_norm(lft_lower(Pv, K, nmeas, ncon)) if shift else hinf_norm(CL)
-        attempts.append(f"{label}: verified γ = {g_ach:.6g} (solver {gam:.6g})")
-        if best is None or g_ach < best[0]:
-            best = (g_ach, gam, K, CL, label, shift if n_shift else 0.0, n_shift, w0)
-        if g_ach <= gam * (1 + max(tol, 1e-2)):
-            break  # verified at the solver's γ: no need to try further conditionings
+            Ps, Pv, Ks0, gam, w0, shift_used, n_shift = sol
+            g_ref = gamma if gamma is not None else (gamma_lmi if method == "lmi" else gam)
+            g_try = g_ref * (1 + b)
+            tag = f"{label}, γ = {g_try:.6g}" + (f" (+{100 * b:g} %)" if b else "")
+            if b == 0.0 and gamma is None and method == "riccati":
+                Ks = control.ss(Ks0)
+            else:
+                try:
+                    Ks = _central(Ps, nmeas, ncon, g_try)
+                except Exception as exc:
+                    attempts.append(f"{tag}: {exc.__class__.__name__}: {str(exc)[:80]}")
+                    continue
+            K = _unscale_K(Ks, w0)
+            CL = lft_lower(P, K, nmeas, ncon)  # stability with the original plant and weights
+            if not np.all(np.real(np.linalg.eigvals(CL.A)) < 0):
+                attempts.append(f"{tag}: the solver's K does not stabilise the closed loop")
+                continue
+            g_ach = hinf_norm(lft_lower(Pv, K, nmeas, ncon)) if shift_used else hinf_norm(CL)
+            attempts.append(f"{tag}: verified γ = {g_ach:.6g}")
+            candidates.append((tag, K, g_ach))
+            if best is None or g_ach < best[0]:
+                best = (g_ach, g_try, K, CL, label, shift_used if n_shift else 0.0, n_shift, w0, gam)
+            if verified(best):
+                break
+        if verified(best):
+            break
     if strict and best is not None and best[0] > best[1] * (1 + max(tol, 1e-2)):
         raise ConfigError(f"no controller verifies at the solver's γ (best: verified {best[0]:.6g} against "
                           f"{best[1]:.6g} claimed): " + "; ".join(attempts) + ". Weight poles near the jω axis "
@@ -249,11 +322,13 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         raise ConfigError("no verified H-infinity controller: " + "; ".join(attempts) +
                           ". Rescale the weights (their poles near 0 or far above the plant's) or give eps",
                           field="weights")
-    g_achieved, gam, K, CL, label, eps_used, n_shift, w0 = best
+    g_achieved, g_level, K, CL, label, eps_used, n_shift, w0, gam = best
     if gamma is not None and g_achieved > gamma * (1 + max(tol, 1e-2)):
         raise ConfigError(f"verified γ {g_achieved:.6g} misses the target {gamma:g}", field="--gamma")
     info = {"stable": True, "conditioning": label, "time_scale_rad_s": w0, "eps_shift": eps_used,
-            "shifted_poles": n_shift, "gamma_lmi": gamma_lmi, "controller_states": K.nstates, "attempts": attempts,
+            "shifted_poles": n_shift, "gamma_lmi": gamma_lmi, "gamma_level": g_level,
+            "gamma_backoff": g_level / (gamma if gamma is not None else (gamma_lmi if method == "lmi" else gam)) - 1, "controller_states": K.nstates, "attempts": attempts,
+            "candidates": candidates,
             "gamma_original_weights": hinf_norm(CL) if eps_used else g_achieved}
     return HinfResult(K, g_achieved, gam, method, CL, info)
 

@@ -12,7 +12,8 @@ from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_margins
 from ..errors import ConfigError
 from ..models.modelfile import load_fsm_model, read_json
 from .controller_file import save_controller
-from .dk import dk_iteration
+from ..analysis.mu import mu_upper
+from .dk import closed_loop_frf, dk_iteration, reduce_with_mu
 from .hinf import hinf_fsm
 from .weights import PAPER_WEIGHTS_PROTO, PAPER_WEIGHTS_SIM, FSMWeights, fsm_generalized_plant, tf_from_spec
 
@@ -64,39 +65,73 @@ def load_weights(spec) -> FSMWeights:
     raise ConfigError("weights must be paper-sim, paper-prototype, a file or a mapping", field="--weights")
 
 
-def _loop_figures(G, K) -> dict:
+def _loop_figures(G, K, fs: float | None = None) -> dict:
     L = control.series(control.ss(K), control.ss(G))
     m = loop_margins(L)
     T = control.feedback(L, 1)
-    return {"gain_margin_db": m.gain_margin_db, "phase_margin_deg": m.phase_margin_deg,
+    extra = {}
+    if fs:  # the loop as it runs: hold plus one sample of computation, 1.5 samples of delay (Padé 6)
+        md = loop_margins(control.series(L, control.ss(control.tf(*control.pade(1.5 / fs, 6)))))
+        extra = {"gain_margin_db_with_delay": md.gain_margin_db, "phase_margin_deg_with_delay": md.phase_margin_deg,
+                 "delay_fs_hz": fs}
+    return extra | {"gain_margin_db": m.gain_margin_db, "phase_margin_deg": m.phase_margin_deg,
             "crossover_hz": m.crossover_hz, "disk_margin_alpha": disk_margin(L).alpha,
             "bandwidth_hz": closed_loop_bandwidth(T) / (2 * np.pi),
             "closed_loop_stable": bool(np.all(np.real(control.poles(T)) < 0))}
 
 
 def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = False, method: str = "riccati",
-                      eps: float | None = None, max_iter: int = 6, figure: bool = True, progress=None) -> RobustStageResult:
-    """H∞ (or, with ``mu``, D-K μ-synthesis) on the paper's weighted problem for d·GL of the model file."""
+                      eps: float | None = None, max_iter: int = 6, design_scale: float = 1.0, reduce: bool = True,
+                      fs: float | None = 10_000.0, figure: bool = True, progress=None) -> RobustStageResult:
+    """H∞ (or, with ``mu``, D-K μ-synthesis) on the paper's weighted problem for d·GL of the model file.
+
+    Parameters
+    ----------
+    design_scale : float
+        The design is done on ``design_scale``·d·GL and the controller mapped back (K·design_scale):
+        the weights are unit-dependent (w2 weighs the voltage against the error in the plant's output
+        unit), and the paper does not state its unit. 1 designs in µrad/V, 1e-3 in mrad/V.
+    reduce : bool
+        After D-K, truncate the controller (balanced) to the lowest order whose μ, recomputed on the
+        grid, stays within 2 % of the full order's.
+    fs : float, optional
+        Control rate: the margins are also reported with its 1.5-sample delay.
+    """
     m = load_fsm_model(model_path)
     if m.ninputs != 1 or m.noutputs != 1:
         raise ConfigError("the paper's weighted structure is per axis (SISO model)", path=model_path, field="inputs")
+    if not (np.isfinite(design_scale) and design_scale > 0):
+        raise ConfigError(f"design_scale must be a positive number, got {design_scale!r}", field="design_scale")
     G = m.nominal_slope[0] * control.ss(m.linear)
     W = load_weights(weights)
-    res = hinf_fsm(G, W, method, eps=eps)
+    Gs = design_scale * G
+    res = hinf_fsm(Gs, W, method, eps=eps)
     K = res.K
-    figs = {"gamma": res.gamma, "gamma_solver": res.gamma_solver,
+    figs = {"gamma": res.gamma, "gamma_solver": res.gamma_solver, "gamma_backoff": res.info.get("gamma_backoff", 0.0),
             "gamma_original_weights": res.info["gamma_original_weights"], "weight_eps": res.info["weight_eps"],
-            "conditioning": res.info["conditioning"], "method": method, "loop": "d*GL*K"}
+            "conditioning": res.info["conditioning"], "method": method, "loop": "d*GL*K",
+            "design_scale": design_scale}
     fig = None
     if mu:
         Ws = W.shifted(res.info["weight_eps"])[0] if res.info["weight_eps"] else W
-        P = fsm_generalized_plant(G, Ws)
+        P = fsm_generalized_plant(Gs, Ws)
         lam = np.abs(np.linalg.eigvals(P.A))
         omega = np.logspace(np.log10(max(lam.min(), 1e-6)) - 1, np.log10(lam.max()) + 1, 160)
         dk = dk_iteration(P, 1, 1, FSM_BLOCKS, omega=omega, max_iter=max_iter, progress=progress)
         K = dk.K
         figs.update({"mu_peak": dk.mu_peak, "mu_history": list(dk.history), "mu_lower_peak": dk.info["mu_lower_peak"],
-                     "d_orders": [list(o) for o in dk.d_orders], "gamma_history": list(dk.gammas)})
+                     "d_orders": [list(o) for o in dk.d_orders], "gamma_history": list(dk.gammas),
+                     "order_full": K.nstates})
+        mu_curve_red = None
+        if reduce:
+            if progress:
+                progress(f"balanced truncation of the {K.nstates}-state controller, μ re-checked per order")
+            red = reduce_with_mu(P, K, 1, 1, FSM_BLOCKS, omega, mu_full=dk.mu_peak)
+            K = red.K
+            figs.update({"order_reduced": red.order, "mu_peak_reduced": red.mu_peak,
+                         "reduction_tried": [list(t) for t in red.tried]})
+            if red.order < red.order_full:
+                mu_curve_red = mu_upper(closed_loop_frf(P, K, 1, 1, omega), FSM_BLOCKS)
         if figure:
             from ..analysis.figures import _fig, _save
 
@@ -104,15 +139,19 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
             f, ax = plt.subplots(figsize=(7, 4))
             ax.semilogx(dk.omega / (2 * np.pi), dk.mu_curve, label=f"upper bound (peak {dk.mu_peak:.3f})")
             ax.semilogx(dk.omega / (2 * np.pi), dk.mu_lower_curve, "--", label="lower bound")
+            if mu_curve_red is not None:
+                ax.semilogx(omega / (2 * np.pi), mu_curve_red, ":",
+                            label=f"reduced to {figs['order_reduced']} states (peak {figs['mu_peak_reduced']:.3f})")
             ax.set_xlabel("frequency (Hz)")
             ax.set_ylabel("μ")
             ax.set_title("robust performance μ of the returned controller; history " +
-                         ", ".join(f"{h:.3f}" for h in dk.history))
+                         ", ".join(f"{h:.3f}" for h in dk.history), fontsize=9)
             ax.legend()
             ax.grid(True, which="both", alpha=0.3)
             fig = _save(f, Path(out_path).with_suffix(".png"))
             plt.close(f)
-    figs.update(_loop_figures(G, K))
+    K = design_scale * control.ss(K)
+    figs.update(_loop_figures(G, K, fs))
     path = save_controller(out_path, K, kind="mu" if mu else "hinf", figures=figs,
                            provenance={"model": str(model_path), "weights": str(weights)})
     return RobustStageResult(path, figs, fig)
