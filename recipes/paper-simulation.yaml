@@ -18,6 +18,19 @@ stages:
     kind: synth-pi
     model: fsm_model
     options: {method: target, phase_margin: 60, crossover_hz: 80}
+  mu:
+    kind: synth-hinf
+    model: fsm_model
+    weights: paper-sim
+    # SPEC 4.3 weights; they are unit-dependent (w2 weighs volts against the error) and the paper does not
+    # state its unit: designing on 2e-4 * d*GL reproduces its composite margins (benchmarks/robust_synth.py
+    # prints the sweep). D-K mu-synthesis, then balanced truncation with mu re-checked.
+    options: {mu: true, design_scale: 2.0e-4, max_iter: 6}
+  mu_header:
+    kind: export
+    artefact: mu
+    model: fsm_model
+    options: {name: fsm_mu, precision: double}
   pi_header:
     kind: export
     artefact: pi
@@ -48,8 +61,36 @@ stages:
     model: fsm_model
     controller: pi
     feedforward: inverse
+    options: {label: pi+ff, plant: paper-fsm, description: "the PI with the LS-SVM inverse-hysteresis feedforward"}
+  sim_mu:
+    kind: simulate
+    model: fsm_model
+    controller: mu
+    options: {label: mu, plant: paper-fsm, description: "the mu-synthesis feedback alone"}
+  sim_composite:
+    kind: simulate
+    model: fsm_model
+    controller: mu
+    feedforward: inverse
     options: {label: composite, plant: paper-fsm,
-              description: "the paper's composite scheme with the PI as its feedback half (the H-infinity half is pending, issue 5)"}
+              description: "the paper's composite controller: mu-synthesis feedback plus the LS-SVM feedforward"}
+  terminal_composite:
+    kind: simulate-terminal
+    model: fsm_model
+    controller: mu
+    feedforward: inverse
+    cascade: cascade
+    # the gimbal carrying 1, 2, 3 FSMs on a moving, vibrating base; the coupling between the mirrors is
+    # calibrated so that two targets lose the paper's 0.77 % (Table III), then used for both controllers
+    options: {label: composite, n_fsm: [1, 2, 3], coupling: calibrate}
+  terminal_pi:
+    kind: simulate-terminal
+    model: fsm_model
+    controller: pi
+    cascade: cascade
+    coupling_from: terminal_composite
+    options: {label: pi, n_fsm: [1, 2, 3]}
   report:
     kind: report
-    simulations: [sim_pi, sim_pi_ff]
+    simulations: [sim_pi, sim_pi_ff, sim_mu, sim_composite]
+    terminal: [terminal_pi, terminal_composite]

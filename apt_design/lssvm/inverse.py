@@ -118,9 +118,20 @@ class InverseHysteresis:
     def memory(self) -> PathMemory:
         return PathMemory(self.nh, self.delta, self.rev, self.mode, self.lag)
 
-    def run(self, h_desired) -> np.ndarray:
-        """Feedforward voltages u(t) for the desired hysteresis output h_desired(t), from rest."""
+    def run(self, h_desired, fast: bool = True) -> np.ndarray:
+        """Feedforward voltages u(t) for the desired hysteresis output h_desired(t), from rest.
+
+        ``fast`` runs the compiled twin (:func:`apt_design.sim.kernels.inverse_run`) of the loop below.
+        """
         h_desired = np.asarray(h_desired, float).ravel()
+        if fast:
+            from ..sim.kernels import inverse_run
+
+            s = self.model.sigma
+            return inverse_run(np.ascontiguousarray(h_desired), np.ascontiguousarray(self.model.X_support, dtype=float),
+                               np.ascontiguousarray(self.model.alpha, dtype=float), float(self.model.b), 1.0 / (s * s),
+                               np.ascontiguousarray(self.mean, dtype=float), np.ascontiguousarray(self.std, dtype=float),
+                               int(self.nh), float(self.delta), float(self.rev), self.mode == "time", int(self.lag))
         u = np.empty_like(h_desired)
         mem = self.memory()
         Xs, a, b, s = self.model.X_support, self.model.alpha, self.model.b, self.model.sigma

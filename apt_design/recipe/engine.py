@@ -37,9 +37,11 @@ KINDS = {
     "synth-cascade": ({"model"}, set()),
     "export": ({"artefact"}, {"model"}),
     "simulate": ({"model", "controller"}, {"feedforward"}),
-    "report": (set(), {"data", "simulations", "controllers"}),
+    "simulate-terminal": ({"model", "controller", "cascade"}, {"feedforward", "coupling_from"}),
+    "report": (set(), {"data", "simulations", "controllers", "terminal"}),
 }
-REFERENCE_KEYS = {"model", "artefact", "controller", "feedforward", "simulations", "controllers"}
+REFERENCE_KEYS = {"model", "artefact", "controller", "feedforward", "simulations", "controllers", "cascade",
+                  "terminal", "coupling_from"}
 
 
 @dataclass(frozen=True)
@@ -153,8 +155,11 @@ def _sha(p: Path) -> str:
 
 def _stage_hash(recipe: Recipe, st: Stage, done: dict) -> str:
     h = hashlib.sha256()
-    h.update(json.dumps({"kind": st.kind, "options": st.spec.get("options", {}), "fs": recipe.fs,
-                         "tool": __version__}, sort_keys=True).encode())
+    plain = {k: v for k, v in st.spec.items() if k not in REFERENCE_KEYS and k != "logs"}  # options, weights, …
+    h.update(json.dumps({"spec": plain, "fs": recipe.fs, "tool": __version__}, sort_keys=True, default=str).encode())
+    w = st.spec.get("weights")
+    if isinstance(w, str) and recipe.resolve(w).is_file():  # a weights file: its content counts
+        h.update(_sha(recipe.resolve(w)).encode())
     for lg in st.spec.get("logs", []):
         h.update(_sha(recipe.resolve(lg)).encode())
     for k in sorted(REFERENCE_KEYS & set(st.spec)):

@@ -8,14 +8,10 @@ import control
 import numpy as np
 
 from ..errors import ConfigError
-from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
+from ..io.atomic import json_safe, write_json_atomic
 
-__all__ = ["run_stage", "PAPER_FIGURES"]
+__all__ = ["run_stage"]
 
-PAPER_FIGURES = {"pi": {"gain_margin_db": 1.9, "phase_margin_deg": 52.0, "rise_time_s": 1.3e-3,
-                        "scanning_rms_urad": 1.75, "pointing_rms_urad": 1.53},
-                 "composite": {"gain_margin_db": 4.4, "phase_margin_deg": 50.0, "rise_time_s": 0.9e-3,
-                               "scanning_rms_urad": 0.29, "pointing_rms_urad": 0.37}}
 TABLE2 = (("sine 5 Hz", "sine", dict(freq=5.0)), ("square 2 Hz", "square", dict(freq=2.0)),
           ("triangle 2 Hz", "triangle", dict(freq=2.0)), ("random 0-10 Hz", "random", dict(f1=10.0)))
 
@@ -79,8 +75,11 @@ def run_stage(recipe, st, done, out: Path, say):
         from ..synth.robust_stage import design_fsm_robust
 
         o = _opts(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce"})
+        w = st.spec.get("weights", "paper-sim")
+        if isinstance(w, str) and w not in ("paper-sim", "paper-prototype"):
+            w = recipe.resolve(w)  # a weights file, relative to the recipe
         r = design_fsm_robust(_main(done, st.spec["model"], out), out / f"{st.name}.json",
-                              weights=st.spec.get("weights", "paper-sim"), progress=say, fs=recipe.fs, **o)
+                              weights=w, progress=say, fs=recipe.fs, **o)
         arts = [r.path.name] + ([r.figure.name] if r.figure else [])
         keep = ("gamma", "mu_peak", "mu_history", "order_full", "order_reduced", "mu_peak_reduced", "gain_margin_db",
                 "phase_margin_deg", "gain_margin_db_with_delay", "phase_margin_deg_with_delay", "design_scale")
@@ -106,8 +105,15 @@ def run_stage(recipe, st, done, out: Path, say):
         return [r.path.name], {"warnings": list(r.warnings), "ops_per_sample": r.info.get("ops_per_sample")}
     if kind == "simulate":
         return _simulate(recipe, st, done, out)
+    if kind == "simulate-terminal":
+        from .terminal_stage import simulate_terminal_stage
+
+        return simulate_terminal_stage(recipe, st, done, out, say, _opts, _main)
     if kind == "report":
-        return _report(recipe, st, done, out)
+        from .report import write_report
+
+        _opts(st, set())
+        return write_report(recipe, st, done, out)
     raise ConfigError(f"unknown kind '{kind}'", field=f"stages.{st.name}.kind")
 
 
@@ -153,50 +159,18 @@ def _simulate(recipe, st, done, out):
            "table2_rms_urad": table2}
     res = json_safe(res)  # non-finite figures (an infinite margin, a rise time never reached) become null
     p = write_json_atomic(out / f"{st.name}.json", res)
-    return [p.name], res
+    from ..analysis.figures import loop_figure
+    from ..io.atomic import atomic_path
 
+    with atomic_path(out / f"{st.name}_runs.npz", suffix=".npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, t=t, step_y=step.y, scan_e=scan.r - scan.y, point_e=point.r - point.y)
+    arts = [p.name, f"{st.name}_runs.npz"]
+    lf = loop_figure(model.nominal_slope[0] * control.ss(model.linear), control.ss(ctrl.K), 1.5 / fs,
+                     out / f"{st.name}_loop.png", title=f"{res['label']}: loop d·GL·K with the 1.5-sample delay")
+    arts.append(lf.name)
+    if inv is not None and plant.hysteresis:
+        from ..analysis.report_figures import compensation_figure
 
-def _report(recipe, st, done, out):
-    _opts(st, set())
-    results = {}
-    sims = st.spec.get("simulations", [])
-    for s in (sims if isinstance(sims, list) else [sims]):
-        r = done[s]["summary"]
-        key = r.get("label", s)
-        results[key] = {k: r[k] for k in ("gain_margin_db", "phase_margin_deg", "rise_time_s", "scanning_rms_urad",
-                                           "pointing_rms_urad")}
-        results[key]["table2_rms_urad"] = r["table2_rms_urad"]
-        results[key]["controller"] = r["controller"] + (" + LS-SVM feedforward" if r["feedforward"] else "")
-        if r.get("description"):
-            results[key]["description"] = r["description"]
-        if key in PAPER_FIGURES:
-            results[key]["paper"] = PAPER_FIGURES[key]
-    write_json_atomic(out / "results.json", results)
-    lines = [f"# {recipe.name}: apt-design report", "", f"Recipe `{recipe.path.name}`; every artefact with its "
-             "SHA-256 is in `manifest.json`.", ""]
-    if results:
-        lines += ["## Controllers compared (closed loop at the control rate, nonlinear FSM)", "",
-                  "| figure | " + " | ".join(f"{k} (apt-design) | {k} (paper)" for k in results) + " |",
-                  "|---|" + "---|---|" * len(results)]
-        for f, unit, scale in (("gain_margin_db", "dB", 1), ("phase_margin_deg", "deg", 1), ("rise_time_s", "ms", 1e3),
-                               ("scanning_rms_urad", "µrad", 1), ("pointing_rms_urad", "µrad", 1)):
-            row = [f"{f} ({unit})"]
-            for k, r in results.items():
-                pv = r.get("paper", {}).get(f)
-                row += ["–" if r[f] is None else f"{r[f] * scale:.4g}", "–" if pv is None else f"{pv * scale:.4g}"]
-            lines.append("| " + " | ".join(row) + " |")
-        lines += [""] + [f"- **{k}**: {r['controller']}. {r.get('description', '')}" for k, r in results.items()]
-        lines += ["", "Table II signals (100 µrad), RMS error (µrad):", "", "| signal | " + " | ".join(results) + " |",
-                  "|---|" + "---|" * len(results)]
-        for name, _, _ in TABLE2:
-            vals = [r["table2_rms_urad"][name] for r in results.values()]
-            lines.append(f"| {name} | " + " | ".join("–" if v is None else f"{v:.4g}" for v in vals) + " |")
-    arts = []
-    lines += ["", "## Stages", ""]
-    for name, rec in done.items():
-        lines.append(f"- **{name}** ({rec['kind']}): " + ", ".join(f"`{a}`" for a in rec["artefacts"]))
-        arts += [a for a in rec["artefacts"] if a.endswith(".png")]
-    for a in arts:
-        lines += ["", f"![{a}]({a})"]
-    write_text_atomic(out / "report.md", "\n".join(lines) + "\n")
-    return ["report.md", "results.json"], {"controllers": list(results)}
+        arts.append(compensation_figure(inv, plant.hysteresis[0], out / f"{st.name}_compensation.png").name)
+    return arts, res

@@ -30,8 +30,11 @@ class ClosedLoopRun:
         return float(np.sqrt(np.mean((self.r[m] - self.y[m]) ** 2)))
 
 
-def simulate_fsm_loop(plant: FSMModel, dc, t, r, *, u_ff=None) -> ClosedLoopRun:
+def simulate_fsm_loop(plant: FSMModel, dc, t, r, *, u_ff=None, fast: bool = True) -> ClosedLoopRun:
     """Run ``dc`` (a :class:`apt_design.export.DiscreteController`) around ``plant`` on reference ``r``.
+
+    ``fast`` runs the compiled kernel (:func:`apt_design.sim.kernels.fsm_loop`, the same arithmetic)
+    when the hysteresis is Bouc-Wen with n = 1 or absent; ``fast=False`` runs this Python loop.
 
     Examples
     --------
@@ -52,6 +55,14 @@ def simulate_fsm_loop(plant: FSMModel, dc, t, r, *, u_ff=None) -> ClosedLoopRun:
     Ak, Bk, Ck, Dk = dc.Ad, dc.Bd[:, 0], dc.Cd[0], float(dc.Dd[0, 0])
     bw = plant.hysteresis[0] if plant.hysteresis else None
     ff = np.zeros(n) if u_ff is None else np.asarray(u_ff, float)
+    if fast and (bw is None or bw.n == 1):
+        from .kernels import fsm_loop
+
+        bwa = np.array([0.0, 1.0, 0.0, 0.0, 0.0] if bw is None else [1.0, bw.d, bw.alpha, bw.beta, bw.gamma])
+        y, u = fsm_loop(np.ascontiguousarray(A), np.ascontiguousarray(B[:, 0]), np.ascontiguousarray(C[0]),
+                        float(D[0, 0]), np.ascontiguousarray(Ak, dtype=float), np.ascontiguousarray(Bk, dtype=float),
+                        np.ascontiguousarray(Ck, dtype=float), Dk, bwa, np.ascontiguousarray(r), np.ascontiguousarray(ff))
+        return ClosedLoopRun(t, r, y, u)
     x = np.zeros(A.shape[0])
     xk = np.zeros(Ak.shape[0])
     h = 0.0

@@ -143,7 +143,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     say = progress or (lambda m: None)
     res0 = hinf(P, nmeas, ncon, method)
     K = res0.K
-    history, gammas, orders = [], [res0.gamma], [()]
+    history, gammas, orders, curves = [], [res0.gamma], [()], []
     best = None
     dtfs: list = []
     for it in range(max_iter + 1):
@@ -151,6 +151,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         mu, d = mu_upper(M, blocks, return_scales=True)
         peak = float(mu.max())
         history.append(peak)
+        curves.append(mu)
         say(f"iteration {it}: mu peak {peak:.4f} (gamma {gammas[-1]:.4f}, D orders {orders[-1]})")
         if best is None or peak < best[0]:
             best = (peak, K, mu)
@@ -202,7 +203,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     stable = bool(np.all(np.real(np.linalg.eigvals(CL.A)) < 0))
     if not stable:
         raise ConfigError("the D-K controller does not stabilise the plant", field="weights")
-    info = {"stable": stable, "mu_lower_peak": float(lo.max()), "controller_states": K.nstates}
+    info = {"stable": stable, "mu_lower_peak": float(lo.max()), "controller_states": K.nstates, "mu_curves": curves}
     return DKResult(K, float(mu_chk.max()), tuple(history), tuple(gammas), tuple(orders), omega, mu_chk, lo, info)
 
 

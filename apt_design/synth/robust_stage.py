@@ -133,23 +133,10 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
             if red.order < red.order_full:
                 mu_curve_red = mu_upper(closed_loop_frf(P, K, 1, 1, omega), FSM_BLOCKS)
         if figure:
-            from ..analysis.figures import _fig, _save
+            from ..analysis.report_figures import mu_iterations_figure
 
-            plt = _fig()
-            f, ax = plt.subplots(figsize=(7, 4))
-            ax.semilogx(dk.omega / (2 * np.pi), dk.mu_curve, label=f"upper bound (peak {dk.mu_peak:.3f})")
-            ax.semilogx(dk.omega / (2 * np.pi), dk.mu_lower_curve, "--", label="lower bound")
-            if mu_curve_red is not None:
-                ax.semilogx(omega / (2 * np.pi), mu_curve_red, ":",
-                            label=f"reduced to {figs['order_reduced']} states (peak {figs['mu_peak_reduced']:.3f})")
-            ax.set_xlabel("frequency (Hz)")
-            ax.set_ylabel("μ")
-            ax.set_title("robust performance μ of the returned controller; history " +
-                         ", ".join(f"{h:.3f}" for h in dk.history), fontsize=9)
-            ax.legend()
-            ax.grid(True, which="both", alpha=0.3)
-            fig = _save(f, Path(out_path).with_suffix(".png"))
-            plt.close(f)
+            fig = mu_iterations_figure(dk.omega, dk.info["mu_curves"], Path(out_path).with_suffix(".png"),
+                                       mu_curve_red, figs.get("order_reduced"))
     K = design_scale * control.ss(K)
     figs.update(_loop_figures(G, K, fs))
     path = save_controller(out_path, K, kind="mu" if mu else "hinf", figures=figs,

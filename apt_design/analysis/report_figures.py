@@ -1,0 +1,141 @@
+"""Figures of the recipe report: controllers compared, hysteresis compensation, the whole terminal."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .figures import _fig, _save
+
+__all__ = ["comparison_figure", "compensation_figure", "terminal_figures", "mu_iterations_figure"]
+
+
+def comparison_figure(runs: dict, path) -> Path:
+    """Step response, scanning error and pointing error of every controller compared.
+
+    ``runs`` maps a label to a mapping with ``t`` and ``step_y``, ``scan_e``, ``point_e`` arrays
+    (µrad), as the simulate stage stores them.
+    """
+    plt = _fig()
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(8, 9))
+    for label, r in runs.items():
+        t = np.asarray(r["t"])
+        m = (t >= 0.009) & (t <= 0.016)
+        a1.plot((t[m] - 0.01) * 1e3, np.asarray(r["step_y"])[m], label=label)
+        a2.plot(t, np.asarray(r["scan_e"]), lw=0.7, label=label)
+        a3.plot(t, np.asarray(r["point_e"]), lw=0.7, label=label)
+    a1.axhline(100.0, color="k", lw=0.5)
+    a1.set_xlabel("time after the 100 µrad step (ms)")
+    a1.set_ylabel("angle (µrad)")
+    a1.set_title("step response on the nonlinear FSM (10 kHz, 1-sample delay)")
+    a2.set_ylabel("scanning error (µrad)")
+    a2.set_title("scanning, ±200 µrad triangle at 1 Hz")
+    a3.set_ylabel("pointing error (µrad)")
+    a3.set_xlabel("time (s)")
+    a3.set_title("pointing, target moving 300 µrad at 0.5 Hz")
+    for a in (a2, a3):
+        a.set_ylim(*np.percentile(np.concatenate([np.asarray(r[k])[np.asarray(r["t"]) > 0.3] for r in runs.values()
+                                                  for k in (("scan_e",) if a is a2 else ("point_e",))]),
+                                  [0.1, 99.9]) * 1.3)
+    for a in (a1, a2, a3):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    out = _save(fig, Path(path))
+    plt.close(fig)
+    return out
+
+
+def compensation_figure(inv, true_hysteresis, path, amplitude_V: float = 40.0, freq: float = 1.0,
+                        fs: float = 10_000.0) -> Path:
+    """Hysteresis output against the desired one, without and with the LS-SVM inverse (open loop)."""
+    from ..sim.excitation import excitation
+
+    plt = _fig()
+    t = np.arange(int(round(3.0 / freq * fs))) / fs
+    h_des = inv.d_nominal * excitation("sine", t, amplitude_V, freq=freq)
+    last = t >= 1.0 / freq
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4.2))
+    for a, (u, title) in zip(ax, ((h_des / inv.d_nominal, "before: u = h_desired / d"),
+                                  (inv.run(h_des), "after: u from the LS-SVM inverse"))):
+        v = true_hysteresis.apply(u)
+        a.plot(h_des[last], v[last], lw=1.0)
+        a.plot(h_des[last], h_des[last], "k--", lw=0.6)
+        width = true_hysteresis.loop_width(h_des[last], v[last]) / np.ptp(v[last]) * 100
+        a.set_title(f"{title}\nloop width {width:.2f} % of range")
+        a.set_xlabel("desired hysteresis output (V)")
+        a.set_ylabel("actual (V)")
+        a.grid(True, alpha=0.3)
+    fig.suptitle(f"hysteresis compensation on the true Bouc-Wen plant, {freq:g} Hz sine")
+    fig.tight_layout()
+    out = _save(fig, Path(path))
+    plt.close(fig)
+    return out
+
+
+def terminal_figures(study, stem) -> list[Path]:
+    """Line-of-sight errors of every target (most targets run) and their spots on the CCD."""
+    from ..models.terminal import CCD_PIXEL_M, LENS_FOCAL_M
+
+    plt = _fig()
+    stem = Path(stem)
+    out = []
+    n = max(study.n_fsm)
+    scen = [s for s in ("scanning", "pointing") if (s, n) in study.runs]
+    if not scen:
+        return out
+    fig, axes = plt.subplots(len(scen), 1, figsize=(8, 3.2 * len(scen)), squeeze=False)
+    for a, s in zip(axes[:, 0], scen):
+        run = study.runs[(s, n)]
+        m = run.t >= study.info["settle_s"]
+        for k in range(n):
+            e = run.los_error_urad[:, k, :]
+            a.plot(run.t[m], e[m, 0], lw=0.6, label=f"target {k + 1} az (RMS {study.rms_urad[s][n][k]:.3f} µrad)")
+        a.set_title(f"{s}: {n} targets, coupling {study.coupling:.3g}; line-of-sight error (azimuth)")
+        a.set_ylabel("µrad")
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    out.append(_save(fig, stem.with_name(stem.name + "_los.png")))
+    plt.close(fig)
+    fig, axes = plt.subplots(1, len(scen), figsize=(5 * len(scen), 4.6), squeeze=False)
+    for a, s in zip(axes[0], scen):
+        run = study.runs[(s, n)]
+        m = run.t >= study.info["settle_s"]
+        px = run.spot_px()[m]
+        for k in range(n):
+            a.plot(px[::10, k, 0], px[::10, k, 1], ".", ms=1.5, alpha=0.5,
+                   label=f"target {k + 1} (RMS {study.spot_rms_px[s][n][k]:.3f} px)")
+        a.set_aspect("equal")
+        a.set_xlabel("spot x (pixels)")
+        a.set_ylabel("spot y (pixels)")
+        a.set_title(f"{s}: spot displacement on the CCD\nε = 2χϑ/σ, χ = {LENS_FOCAL_M} m, σ = {CCD_PIXEL_M * 1e6} µm",
+                    fontsize=9)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7, markerscale=6)
+    fig.tight_layout()
+    out.append(_save(fig, stem.with_name(stem.name + "_spots.png")))
+    plt.close(fig)
+    return out
+
+
+def mu_iterations_figure(omega, curves, path, reduced=None, order_reduced=None) -> Path:
+    """μ upper bound per frequency after every D-K iteration (and with the reduced controller)."""
+    plt = _fig()
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    f = np.asarray(omega) / (2 * np.pi)
+    for i, c in enumerate(curves):
+        ax.semilogx(f, c, lw=1.0, label=f"iteration {i}: peak {np.max(c):.3f}")
+    if reduced is not None:
+        ax.semilogx(f, reduced, "k:", lw=1.5, label=f"reduced to {order_reduced} states: peak {np.max(reduced):.3f}")
+    ax.axhline(1.0, color="k", lw=0.5)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("μ (upper bound)")
+    ax.set_title("robust performance μ per D-K iteration")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    out = _save(fig, Path(path))
+    plt.close(fig)
+    return out

@@ -1,0 +1,172 @@
+"""The ``report`` stage: ``report.md`` with the figures beside the paper's, and ``results.json`` (SPEC 7.5)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..io.atomic import write_json_atomic, write_text_atomic
+
+__all__ = ["write_report", "PAPER_FIGURES", "TABLE2_PAPER"]
+
+PAPER_FIGURES = {"pi": {"gain_margin_db": 1.9, "phase_margin_deg": 52.0, "rise_time_s": 1.3e-3,
+                        "scanning_rms_urad": 1.75, "pointing_rms_urad": 1.53},
+                 "composite": {"gain_margin_db": 4.4, "phase_margin_deg": 50.0, "rise_time_s": 0.9e-3,
+                               "scanning_rms_urad": 0.29, "pointing_rms_urad": 0.37}}
+"""SPEC 5, simulation (Sec. V)."""
+TABLE2_PAPER = {"pi": {"sine 5 Hz": 6.68, "square 2 Hz": 17.69, "triangle 2 Hz": 2.40, "random 0-10 Hz": 6.62},
+                "composite": {"sine 5 Hz": 1.70, "square 2 Hz": 11.87, "triangle 2 Hz": 0.52,
+                              "random 0-10 Hz": 2.21}}
+"""SPEC 5, Table II: measured on the prototype (here: simulated on the simulation plant, for shape only)."""
+FIELDS = (("gain_margin_db", "gain margin", "dB", 1.0), ("phase_margin_deg", "phase margin", "°", 1.0),
+          ("rise_time_s", "step rise time", "ms", 1e3), ("scanning_rms_urad", "scanning error RMS", "µrad", 1.0),
+          ("pointing_rms_urad", "pointing error RMS", "µrad", 1.0))
+
+
+def _fmt(v, scale=1.0):
+    return "–" if v is None else f"{v * scale:.4g}"
+
+
+def _img(lines, name, caption=""):
+    lines += ([] if lines and lines[-1] == "" else [""]) + [f"![{caption or name}]({name})", ""]
+
+
+def write_report(recipe, st, done, out):
+    """Collect the simulate, simulate-terminal and synthesis stages' results into the report."""
+    from ..analysis.report_figures import comparison_figure
+
+    sims = st.spec.get("simulations", [])
+    sims = sims if isinstance(sims, list) else [sims]
+    terms = st.spec.get("terminal", [])
+    terms = terms if isinstance(terms, list) else [terms]
+    results = {}
+    for s in sims:
+        r = done[s]["summary"]
+        key = r.get("label", s)
+        results[key] = {k: r[k] for k, *_ in FIELDS}
+        results[key]["table2_rms_urad"] = r["table2_rms_urad"]
+        results[key]["controller"] = r["controller"] + (" + LS-SVM feedforward" if r["feedforward"] else "")
+        if r.get("description"):
+            results[key]["description"] = r["description"]
+        if key in PAPER_FIGURES:
+            results[key]["paper"] = PAPER_FIGURES[key]
+    term_res = {}
+    for s in terms:
+        r = done[s]["summary"]
+        key = r.get("label", s)
+        term_res[key] = {k: r[k] for k in ("n_fsm", "coupling", "rms_urad", "spot_rms_px", "coupling_loss",
+                                           "disturbances", "feedforward", "controller")}
+        if key in results:
+            results[key]["terminal"] = term_res[key]
+    write_json_atomic(out / "results.json", results)
+
+    arts = ["report.md", "results.json"]
+    L = [f"# {recipe.name}: apt-design report", "",
+         f"Recipe `{recipe.path.name}` at {recipe.fs:g} Hz; every artefact with its SHA-256 is in `manifest.json`. "
+         "Rerun with `apt-run " + recipe.path.name + " --out DIR` (finished stages are reused).", ""]
+    if results:
+        labels = list(results)
+        L += ["## Controllers compared", "",
+              "Closed loop at the control rate on the true nonlinear FSM (Bouc-Wen), the controllers discretised "
+              "(Tustin), zero-order hold and one sample of computation delay; margins of d·GL·K with that 1.5-sample "
+              "delay. Paper: SPEC 5 (simulation, Sec. V).", ""]
+        head = ["figure"]
+        for k in labels:
+            head += [k] + ([f"{k} (paper)"] if k in PAPER_FIGURES else [])
+        L += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for f, name, unit, scale in FIELDS:
+            row = [f"{name} ({unit})"]
+            for k in labels:
+                row.append(_fmt(results[k][f], scale))
+                if k in PAPER_FIGURES:
+                    row.append(_fmt(PAPER_FIGURES[k][f], scale))
+            L.append("| " + " | ".join(row) + " |")
+        L += [""] + [f"- **{k}**: {r['controller']}. {r.get('description', '')}".rstrip() for k, r in results.items()]
+        L += ["", "Table II signals (100 µrad), RMS error (µrad); the paper's were measured on the prototype:", "",
+              "| signal | " + " | ".join(labels) + " | pi (paper, prototype) | composite (paper, prototype) |",
+              "|---|" + "---|" * (len(labels) + 2)]
+        for sig in next(iter(results.values()))["table2_rms_urad"]:
+            vals = [_fmt(results[k]["table2_rms_urad"][sig]) for k in labels]
+            L.append(f"| {sig} | " + " | ".join(vals) + f" | {TABLE2_PAPER['pi'][sig]} | "
+                     f"{TABLE2_PAPER['composite'][sig]} |")
+        runs = {}
+        for s in sims:
+            p = out / f"{s}_runs.npz"
+            if p.is_file():
+                with np.load(p) as z:
+                    runs[done[s]["summary"].get("label", s)] = {k: z[k] for k in z.files}
+        if runs:
+            arts.append(comparison_figure(runs, out / "report_compare.png").name)
+            _img(L, "report_compare.png", "step and tracking errors")
+        loops = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_loop.png")]
+        if loops:
+            L += ["### Loops: Bode and margins", ""]
+            for a in loops:
+                _img(L, a)
+        comp = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_compensation.png")]
+        if comp:
+            L += ["### Hysteresis before and after the LS-SVM compensation", ""]
+            _img(L, comp[0])
+    robust = [(n, d) for n, d in done.items() if d["kind"] == "synth-hinf"]
+    if robust:
+        L += ["## Robust synthesis", ""]
+        for n, d in robust:
+            s = d["summary"]
+            txt = f"- **{n}** ({s.get('kind')}): verified γ {_fmt(s.get('gamma'))}"
+            if "mu_history" in s:
+                txt += (f"; μ per D-K iteration " + ", ".join(f"{h:.4f}" for h in s["mu_history"])
+                        + f"; controller order {s.get('order_full')} → {s.get('order_reduced')} (μ re-checked "
+                        f"{_fmt(s.get('mu_peak_reduced'))})")
+            txt += (f"; margins GM {_fmt(s.get('gain_margin_db'))} dB, PM {_fmt(s.get('phase_margin_deg'))}° "
+                    f"(with the sampling delay {_fmt(s.get('gain_margin_db_with_delay'))} dB, "
+                    f"{_fmt(s.get('phase_margin_deg_with_delay'))}°); design scale {s.get('design_scale')}")
+            L.append(txt)
+            for a in d["artefacts"]:
+                if a.endswith(".png"):
+                    _img(L, a, "μ per iteration")
+    if term_res:
+        L += ["## Whole terminal: gimbal + FSMs, base motion, coupling", "",
+              "The gimbal (LuGre, coupled axes, its cascade) holds the cluster while the base moves; each FSM "
+              "tracks its target's residual from its fine sensor; line-of-sight error RMS per target over the "
+              "settled part, both axes (µrad), and its spot on the CCD (pixels, ε = 2χϑ/σ).", ""]
+        first = next(iter(term_res.values()))
+        d = first["disturbances"]
+        L += [f"Disturbances (ours; the paper gives none): attitude {d['attitude_urad']} µrad at {d['attitude_hz']} Hz, "
+              f"vibration {d['vibration_rms_urad']} µrad RMS in {d['vibration_band_hz']} Hz, IMU noise "
+              f"{d['imu_noise_urad']} µrad, fine-sensor noise {d['ccd_noise_urad']} µrad.", ""]
+        L += ["| controller | scenario | targets | LOS error RMS per target (µrad) | spot RMS (px) |",
+              "|---|---|---|---|---|"]
+        for k, r in term_res.items():
+            for scen, per_n in r["rms_urad"].items():
+                for n, v in per_n.items():
+                    px = r["spot_rms_px"][scen][n]
+                    L.append(f"| {k} | {scen} | {n} | " + ", ".join(f"{x:.3f}" for x in v) + " | "
+                             + ", ".join(f"{x:.3f}" for x in px) + " |")
+        L += ["", "| controller | coupling c | coupling loss (scanning, against the same run without coupling) |",
+              "|---|---|---|"]
+        for k, r in term_res.items():
+            L.append(f"| {k} | {r['coupling']:.4g} | " + ", ".join(f"{n} targets: {100 * v:+.2f} %"
+                                                                      for n, v in r["coupling_loss"].items())
+                     + " |")
+        L += ["", "Paper (Table III, prototype): two-target scanning 7.82 µrad against 7.76 µrad for one, "
+              "+0.77 %; the coupling c is calibrated to that figure.", ""]
+        for s in terms:
+            for a in done[s]["artefacts"]:
+                if a.endswith(".png"):
+                    _img(L, a)
+    idents = [a for n, d in done.items() if d["kind"] in ("identify-fsm",) for a in d["artefacts"] if a.endswith(".png")]
+    if idents:
+        L += ["## Identification", ""]
+        for a in idents:
+            _img(L, a)
+    others = [a for n, d in done.items() if d["kind"] in ("synth-pi", "synth-cascade")
+              for a in d["artefacts"] if a.endswith(".png")]
+    if others:
+        L += ["## Other designs", ""]
+        for a in others:
+            _img(L, a)
+    L += ["## Stages", ""]
+    for name, rec in done.items():
+        L.append(f"- **{name}** ({rec['kind']}, {rec.get('seconds', 0):.1f} s): "
+                 + ", ".join(f"`{a}`" for a in rec["artefacts"]))
+    write_text_atomic(out / "report.md", "\n".join(L) + "\n")
+    return arts, {"controllers": list(results), "terminal": list(term_res)}

@@ -1,0 +1,74 @@
+"""The ``simulate-terminal`` recipe stage: the whole terminal, 1…N targets, the coupling loss, the spots."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..io.atomic import json_safe, write_json_atomic
+
+__all__ = ["simulate_terminal_stage"]
+
+PLANTS = ("paper", "prototype")
+
+
+def simulate_terminal_stage(recipe, st, done, out, say, opts, main):
+    """Run :func:`apt_design.sim.studies.terminal_study` with the recipe's controller, feedforward and cascade."""
+    from ..analysis.report_figures import terminal_figures
+    from ..export.discretize import discretize
+    from ..lssvm.inverse import load_inverse
+    from ..models.modelfile import load_fsm_model
+    from ..sim.studies import (PAPER_COUPLING_LOSS, calibrate_coupling, paper_terminal, prototype_terminal,
+                               terminal_study, with_disturbances)
+    from ..sim.terminal import Disturbances
+    from ..synth.cascade import load_cascade
+    from ..synth.controller_file import load_controller
+
+    o = opts(st, {"label", "plant", "n_fsm", "coupling", "target_loss", "duration", "settle", "disturbances",
+                  "description"})
+    plant = o.get("plant", "paper")
+    if plant not in PLANTS:
+        raise ConfigError(f"plant '{plant}' is not one of {', '.join(PLANTS)}", field=f"stages.{st.name}.options.plant")
+    make = paper_terminal if plant == "paper" else prototype_terminal
+    n_fsm = o.get("n_fsm", [1, 2, 3])
+    if not (isinstance(n_fsm, list) and n_fsm and all(isinstance(n, int) and 1 <= n <= 8 for n in n_fsm)):
+        raise ConfigError("n_fsm must be a list of target counts between 1 and 8",
+                          field=f"stages.{st.name}.options.n_fsm")
+    dist = with_disturbances(Disturbances(), o.get("disturbances"))
+    model = load_fsm_model(main(done, st.spec["model"], out))
+    k_dc = float(np.real(complex(model.linear(0))))
+    ctrl = load_controller(main(done, st.spec["controller"], out))
+    dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+    cascade = load_cascade(main(done, st.spec["cascade"], out))
+    if abs(cascade.fs - recipe.fs) > 1e-9 * recipe.fs:
+        raise ConfigError(f"the cascade was designed for {cascade.fs:g} Hz, the recipe runs at {recipe.fs:g} Hz",
+                          field=f"stages.{st.name}.cascade")
+    inv = load_inverse(main(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
+    duration, settle = float(o.get("duration", 2.5)), float(o.get("settle", 0.5))
+    c = o.get("coupling", "calibrate")
+    cal = None
+    if "coupling_from" in st.spec:  # the same mount: reuse the coupling another terminal stage calibrated
+        if "coupling" in o:
+            raise ConfigError("give either coupling or coupling_from", field=f"stages.{st.name}.coupling_from")
+        src = done[st.spec["coupling_from"]]
+        if src["kind"] != "simulate-terminal":
+            raise ConfigError(f"'{st.spec['coupling_from']}' is not a simulate-terminal stage",
+                              field=f"stages.{st.name}.coupling_from")
+        c = float(src["summary"]["coupling"])
+    elif c == "calibrate":
+        target = float(o.get("target_loss", PAPER_COUPLING_LOSS))
+        say(f"calibrating the coupling to a two-target loss of {100 * target:.2f} %")
+        cal = calibrate_coupling(make, cascade, dc, target_loss=target, duration=duration, settle=settle,
+                                 disturbances=dist, inverse=inv, k_dc=k_dc)
+        c = cal["coupling"]
+    elif not isinstance(c, (int, float)) or c < 0:
+        raise ConfigError("coupling must be a non-negative number or 'calibrate'",
+                          field=f"stages.{st.name}.options.coupling")
+    study = terminal_study(make, cascade, dc, n_fsm=tuple(n_fsm), coupling=float(c), duration=duration,
+                           settle=settle, disturbances=dist, inverse=inv, k_dc=k_dc, progress=say)
+    res = {"label": o.get("label", st.name), "description": o.get("description", ""), "plant": plant,
+           "controller": ctrl.kind, "feedforward": inv is not None, **study.summary(),
+           "coupling_calibration": cal, "paper_coupling_loss": PAPER_COUPLING_LOSS}
+    p = write_json_atomic(out / f"{st.name}.json", json_safe(res))
+    figs = terminal_figures(study, out / st.name)
+    return [p.name, *(f.name for f in figs)], json_safe(res)
