@@ -12,10 +12,12 @@ import control
 import numpy as np
 
 from apt_design.models import paper_sim_fsm
-from apt_design.synth.dk import dk_iteration
+from apt_design.analysis.margins import loop_margins
+from apt_design.synth.dk import dk_iteration, reduce_with_mu
 from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
-from apt_design.synth.hinf import hinf, hinf_fsm
-from apt_design.synth.weights import PAPER_WEIGHTS_SIM
+from apt_design.synth.hinf import hinf, hinf_norm, lft_lower
+from apt_design.synth.robust_stage import FSM_BLOCKS
+from apt_design.synth.weights import PAPER_WEIGHTS_SIM, fsm_generalized_plant
 
 
 def timed(fn, reps=3):
@@ -48,11 +50,49 @@ def main() -> None:
           f"{t_dk / t_ref:.0f} |")
     fsm = paper_sim_fsm()
     G = fsm.hysteresis[0].d * control.ss(fsm.linear)
-    t_f, f = timed(lambda: hinf_fsm(G, PAPER_WEIGHTS_SIM), 1)
+    P0 = fsm_generalized_plant(G, PAPER_WEIGHTS_SIM)
+    t_ref0, (_, _, g_plain, _) = timed(lambda: control.hinfsyn(P0, 1, 1))
+    t_f, f = timed(lambda: hinf(P0, 1, 1, "riccati"))
+    t_fl, fl = timed(lambda: hinf(P0, 1, 1, "lmi"), 1)
     print("\n## The paper's FSM problem (weights of SPEC 4.3 as printed, 8 states, 1e-4 to 1e4 rad/s)")
-    print("\n".join(f"- {a}" for a in f.info["attempts"]))
-    print(f"- returned: γ {f.gamma:.5f} verified, weight poles moved to −{f.info['weight_eps']:g} rad/s, "
-          f"γ with the original weights {f.info['gamma_original_weights']:.4g}; {t_f:.2f} s")
+    K0 = control.hinfsyn(P0, 1, 1)[0]
+    print(f"- plain python-control hinfsyn: claims γ {g_plain:.5f}; its controller's true closed-loop norm "
+          f"{hinf_norm(lft_lower(P0, K0, 1, 1)):.4g}")
+    print(f"- hinf riccati: verified γ {f.gamma:.5f} (optimum {f.gamma_solver:.5f}, central controller at "
+          f"+{100 * f.info['gamma_backoff']:.0f} %), {t_f * 1e3:.0f} ms = {t_f / t_ref0:.1f} plain solves; attempts: "
+          + "; ".join(f.info["attempts"]))
+    print(f"- hinf lmi: γ_LMI {fl.info['gamma_lmi']:.5f} ({100 * (fl.info['gamma_lmi'] / f.gamma_solver - 1):+.2f} % "
+          f"vs Riccati), verified γ {fl.gamma:.5f}; {t_fl:.2f} s = {t_fl / t_ref0:.0f} plain solves")
+    dly = control.ss(control.tf(*control.pade(1.5 / 1e4, 6)))
+    print("\nThe weights are unit-dependent (w2 weighs volts against the error in the plant's output unit); "
+          "H-infinity loop of d*GL*K per design scale (the design is done on scale*d*GL):")
+    print("| design scale | γ | GM (dB) | PM (°) | crossover (Hz) | GM, PM with the 1.5-sample delay |")
+    print("|---|---|---|---|---|---|")
+    for sc in (1.0, 1e-3, 5e-4, 2e-4, 1e-4):
+        r = hinf(fsm_generalized_plant(sc * G, PAPER_WEIGHTS_SIM), 1, 1)
+        K = sc * r.K
+        m = loop_margins(control.series(K, G))
+        md = loop_margins(control.series(K, G, dly))
+        print(f"| {sc:g} | {r.gamma:.4f} | {m.gain_margin_db:.2f} | {m.phase_margin_deg:.1f} | {m.crossover_hz:.1f} | "
+              f"{md.gain_margin_db:.2f} dB, {md.phase_margin_deg:.1f}° |")
+    sc = 2e-4
+    P = fsm_generalized_plant(sc * G, PAPER_WEIGHTS_SIM)
+    lam = np.abs(np.linalg.eigvals(P.A))
+    om = np.logspace(np.log10(lam.min()) - 1, np.log10(lam.max()) + 1, 160)
+    t_d, d = timed(lambda: dk_iteration(P, 1, 1, FSM_BLOCKS, omega=om, max_iter=6), 1)
+    t_red, red = timed(lambda: reduce_with_mu(P, d.K, 1, 1, FSM_BLOCKS, om, mu_full=d.mu_peak), 1)
+    K = sc * red.K
+    m = loop_margins(control.series(K, G))
+    md = loop_margins(control.series(K, G, dly))
+    print(f"\nD-K at design scale {sc:g} (the recipe's): μ per iteration "
+          f"{', '.join(f'{h:.4f}' for h in d.history)}; returned K μ {d.mu_peak:.4f} (lower bound "
+          f"{d.info['mu_lower_peak']:.4f}); {t_d:.2f} s = {t_d / t_ref0:.0f} plain solves")
+    print(f"balanced truncation with μ re-checked: order {red.order_full} -> {red.order}, μ {red.mu_peak:.4f} "
+          f"({t_red:.2f} s)")
+    print(f"loop d*GL*K of the reduced controller: GM {m.gain_margin_db:.2f} dB, PM {m.phase_margin_deg:.1f}° at "
+          f"{m.crossover_hz:.1f} Hz; with the delay GM {md.gain_margin_db:.2f} dB, PM {md.phase_margin_deg:.1f}° "
+          "(paper composite 4.4 dB, 50°; PI baseline 1.9 dB, 52°)")
+    print("closed-loop rise times on the nonlinear FSM: see the recipe's results.json (make demo)")
 
 
 if __name__ == "__main__":

@@ -19,3 +19,11 @@ for ax in az el; do
   $G paper-gimbal -e velocity --axis $ax --duration 6 --levels 0.01,0.03,0.1,0.5,1 --seed 8 -o $D/gimbal_${ax}_velocity.npz
   $G paper-gimbal -e sine --axis $ax --duration 1 --amplitude 0.6 --freq 5 --seed 10 -o $D/gimbal_${ax}_presliding.npz
 done
+# FSM, the prototype's parameters as printed (Sec. VI-B), for recipes/prototype.yaml. Its printed GL has a DC
+# gain of 1.12 urad/V, so its references need ~200 V: the large-amplitude logs are at 200 V.
+mkdir -p $D/prototype
+$G prototype-fsm -e chirp     --duration 2 --amplitude 0.5 --f0 1 --f1 1000 --noise 0.02 --seed 11 -o $D/prototype/fsm_chirp_small.npz
+$G prototype-fsm -e multisine --duration 2 --amplitude 0.5 --f0 1 --f1 1000 --periods 4 --noise 0.02 --seed 12 -o $D/prototype/fsm_multisine_small.npz
+$G prototype-fsm -e sine      --duration 2 --amplitude 200 --freq 1  --noise 0.02 --seed 13 -o $D/prototype/fsm_sine_1hz_200V.npz
+$G prototype-fsm -e sine      --duration 1 --amplitude 200 --freq 10 --noise 0.02 --seed 14 -o $D/prototype/fsm_sine_10hz_200V.npz
+$G prototype-fsm -e am-sine   --duration 5 --amplitude 200 --freq 2  --noise 0.02 --seed 19 -o $D/prototype/fsm_amsine_2hz_200V.npz

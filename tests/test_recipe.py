@@ -93,3 +93,76 @@ def test_apt_run_command_errors_are_one_line(tmp_path):
 def test_shipped_recipes_validate():
     for p in (ROOT / "recipes").glob("*.yaml"):
         assert load_recipe(p).stages
+
+
+TERMINAL = f"""
+name: terminal
+fs: 10000
+stages:
+  model:
+    kind: identify-fsm
+    logs: [{ROOT}/data/fsm_chirp_small.npz, {ROOT}/data/fsm_sine_1hz_50V.npz]
+    options: {{structured: false}}
+  pi:
+    kind: synth-pi
+    model: model
+    options: {{method: given, kp: 0.0052, ki: 23.0}}
+  gimbal:
+    kind: identify-gimbal
+    logs: [{ROOT}/data/gimbal_az_steps.npz, {ROOT}/data/gimbal_az_velocity.npz, {ROOT}/data/gimbal_az_presliding.npz,
+           {ROOT}/data/gimbal_el_steps.npz, {ROOT}/data/gimbal_el_velocity.npz, {ROOT}/data/gimbal_el_presliding.npz]
+  cascade:
+    kind: synth-cascade
+    model: gimbal
+  term_a:
+    kind: simulate-terminal
+    model: model
+    controller: pi
+    cascade: cascade
+    options: {{label: pi, n_fsm: [1, 2], coupling: 0.002, duration: 0.8, settle: 0.3,
+              disturbances: {{vibration_rms_urad: 0.5}}}}
+  term_b:
+    kind: simulate-terminal
+    model: model
+    controller: pi
+    cascade: cascade
+    coupling_from: term_a
+    options: {{label: other, n_fsm: [2], duration: 0.8, settle: 0.3}}
+  report:
+    kind: report
+    terminal: [term_a, term_b]
+"""
+
+
+@pytest.fixture(scope="module")
+def terminal_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("terminal")
+    run_recipe(write(d, TERMINAL), d / "out")
+    return d / "out"
+
+
+def test_terminal_stage_runs_and_reuses_coupling(terminal_run):
+    out = terminal_run
+    a = json.loads((out / "term_a.json").read_text())
+    b = json.loads((out / "term_b.json").read_text())
+    assert a["coupling"] == 0.002 and b["coupling"] == 0.002
+    assert a["disturbances"]["vibration_rms_urad"] == 0.5
+    assert set(a["rms_urad"]["scanning"]) == {"1", "2"} and len(a["rms_urad"]["pointing"]["2"]) == 2
+    assert a["coupling_loss"]["2"] > 0
+    report = (out / "report.md").read_text()
+    assert "Whole terminal" in report and "term_a_spots.png" in report and (out / "term_a_spots.png").is_file()
+
+
+@pytest.mark.parametrize("opts,msg", [
+    ("{n_fsm: [0]}", "n_fsm must be a list"), ("{plant: moon}", "plant 'moon'"),
+    ("{disturbances: {wind: 1}}", "unknown disturbance keys"), ("{coupling: -1}", "coupling must be")])
+def test_terminal_stage_option_errors(terminal_run, tmp_path, opts, msg):
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(terminal_run, out)  # finished stages are reused from the cache: only term_b reruns
+    text = TERMINAL.replace("options: {label: other, n_fsm: [2], duration: 0.8, settle: 0.3}", f"options: {opts}")
+    text = text.replace("    coupling_from: term_a\n", "")
+    with pytest.raises(ConfigError, match=msg):
+        run_recipe(write(tmp_path, text), out)
+    assert json.loads((out / "term_b.json").read_text())["label"] == "other"  # the old artefact is untouched

@@ -30,6 +30,7 @@ __all__ = ["Stage", "Recipe", "load_recipe", "run_recipe", "KINDS"]
 # kind -> (required keys, optional keys); "options" is always optional
 KINDS = {
     "identify-fsm": ({"logs"}, set()),
+    "fsm-model": ({"source"}, set()),
     "identify-gimbal": ({"logs"}, set()),
     "inverse": ({"model", "logs"}, set()),
     "synth-pi": ({"model"}, set()),
@@ -157,9 +158,10 @@ def _stage_hash(recipe: Recipe, st: Stage, done: dict) -> str:
     h = hashlib.sha256()
     plain = {k: v for k, v in st.spec.items() if k not in REFERENCE_KEYS and k != "logs"}  # options, weights, …
     h.update(json.dumps({"spec": plain, "fs": recipe.fs, "tool": __version__}, sort_keys=True, default=str).encode())
-    w = st.spec.get("weights")
-    if isinstance(w, str) and recipe.resolve(w).is_file():  # a weights file: its content counts
-        h.update(_sha(recipe.resolve(w)).encode())
+    for key in ("weights", "source"):
+        w = st.spec.get(key)
+        if isinstance(w, str) and recipe.resolve(w).is_file():  # a weights or model file: its content counts
+            h.update(_sha(recipe.resolve(w)).encode())
     for lg in st.spec.get("logs", []):
         h.update(_sha(recipe.resolve(lg)).encode())
     for k in sorted(REFERENCE_KEYS & set(st.spec)):

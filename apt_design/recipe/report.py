@@ -13,6 +13,11 @@ PAPER_FIGURES = {"pi": {"gain_margin_db": 1.9, "phase_margin_deg": 52.0, "rise_t
                  "composite": {"gain_margin_db": 4.4, "phase_margin_deg": 50.0, "rise_time_s": 0.9e-3,
                                "scanning_rms_urad": 0.29, "pointing_rms_urad": 0.37}}
 """SPEC 5, simulation (Sec. V)."""
+PAPER_FIGURES_PROTOTYPE = {"pi": {"gain_margin_db": None, "phase_margin_deg": None, "rise_time_s": 4.6e-3,
+                                  "scanning_rms_urad": None, "pointing_rms_urad": None},
+                           "composite": {"gain_margin_db": None, "phase_margin_deg": None, "rise_time_s": 1.5e-3,
+                                         "scanning_rms_urad": None, "pointing_rms_urad": None}}
+"""SPEC 5, prototype: only the square-wave rise times are given for the FSM alone (Table II is below)."""
 TABLE2_PAPER = {"pi": {"sine 5 Hz": 6.68, "square 2 Hz": 17.69, "triangle 2 Hz": 2.40, "random 0-10 Hz": 6.62},
                 "composite": {"sine 5 Hz": 1.70, "square 2 Hz": 11.87, "triangle 2 Hz": 0.52,
                               "random 0-10 Hz": 2.21}}
@@ -30,9 +35,17 @@ def _img(lines, name, caption=""):
     lines += ([] if lines and lines[-1] == "" else [""]) + [f"![{caption or name}]({name})", ""]
 
 
-def write_report(recipe, st, done, out):
-    """Collect the simulate, simulate-terminal and synthesis stages' results into the report."""
+def write_report(recipe, st, done, out, paper: str = "simulation"):
+    """Collect the simulate, simulate-terminal and synthesis stages' results into the report.
+
+    ``paper`` picks the figures compared against: ``simulation`` (Sec. V) or ``prototype`` (Sec. VI).
+    """
     from ..analysis.report_figures import comparison_figure
+    from ..errors import ConfigError
+
+    if paper not in ("simulation", "prototype"):
+        raise ConfigError(f"paper '{paper}' is not simulation or prototype", field=f"stages.{st.name}.options.paper")
+    PAPER = PAPER_FIGURES if paper == "simulation" else PAPER_FIGURES_PROTOTYPE
 
     sims = st.spec.get("simulations", [])
     sims = sims if isinstance(sims, list) else [sims]
@@ -47,8 +60,8 @@ def write_report(recipe, st, done, out):
         results[key]["controller"] = r["controller"] + (" + LS-SVM feedforward" if r["feedforward"] else "")
         if r.get("description"):
             results[key]["description"] = r["description"]
-        if key in PAPER_FIGURES:
-            results[key]["paper"] = PAPER_FIGURES[key]
+        if key in PAPER:
+            results[key]["paper"] = PAPER[key]
     term_res = {}
     for s in terms:
         r = done[s]["summary"]
@@ -68,17 +81,17 @@ def write_report(recipe, st, done, out):
         L += ["## Controllers compared", "",
               "Closed loop at the control rate on the true nonlinear FSM (Bouc-Wen), the controllers discretised "
               "(Tustin), zero-order hold and one sample of computation delay; margins of d·GL·K with that 1.5-sample "
-              "delay. Paper: SPEC 5 (simulation, Sec. V).", ""]
+              f"delay. Paper: SPEC 5 ({paper}, Sec. {'V' if paper == 'simulation' else 'VI'}).", ""]
         head = ["figure"]
         for k in labels:
-            head += [k] + ([f"{k} (paper)"] if k in PAPER_FIGURES else [])
+            head += [k] + ([f"{k} (paper)"] if k in PAPER else [])
         L += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for f, name, unit, scale in FIELDS:
             row = [f"{name} ({unit})"]
             for k in labels:
                 row.append(_fmt(results[k][f], scale))
-                if k in PAPER_FIGURES:
-                    row.append(_fmt(PAPER_FIGURES[k][f], scale))
+                if k in PAPER:
+                    row.append(_fmt(PAPER[k][f], scale))
             L.append("| " + " | ".join(row) + " |")
         L += [""] + [f"- **{k}**: {r['controller']}. {r.get('description', '')}".rstrip() for k, r in results.items()]
         L += ["", "Table II signals (100 µrad), RMS error (µrad); the paper's were measured on the prototype:", "",
@@ -147,8 +160,8 @@ def write_report(recipe, st, done, out):
             L.append(f"| {k} | {r['coupling']:.4g} | " + ", ".join(f"{n} targets: {100 * v:+.2f} %"
                                                                       for n, v in r["coupling_loss"].items())
                      + " |")
-        L += ["", "Paper (Table III, prototype): two-target scanning 7.82 µrad against 7.76 µrad for one, "
-              "+0.77 %; the coupling c is calibrated to that figure.", ""]
+        L += ["", "Paper (Table III, prototype, whole system): scanning 7.76 µrad, pointing 10.71 µrad, two-target "
+              "scanning 7.82 µrad (+0.77 % against one target); the coupling c is calibrated to that loss.", ""]
         for s in terms:
             for a in done[s]["artefacts"]:
                 if a.endswith(".png"):

@@ -45,6 +45,18 @@ def run_stage(recipe, st, done, out: Path, say):
         p = save_fsm_model(out / f"{st.name}.json", res.model)
         figs = identification_figures(res, logs, out / st.name)
         return [p.name, *(f.name for f in figs)], {"form": res.linear_form, "per_log": res.per_log}
+    if kind == "fsm-model":  # a given model: a built-in plant of the paper or a model file
+        from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
+        from ..models.modelfile import load_fsm_model, save_fsm_model
+
+        _opts(st, set())
+        src = st.spec["source"]
+        builtin = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm}
+        if not isinstance(src, str):
+            raise ConfigError("source must be paper-fsm, prototype-fsm or a model file", field=f"stages.{st.name}.source")
+        m = builtin[src]() if src in builtin else load_fsm_model(recipe.resolve(src))
+        p = save_fsm_model(out / f"{st.name}.json", m)
+        return [p.name], {"source": src}
     if kind == "identify-gimbal":
         from ..identify.gimbal import identify_gimbal
         from ..models.modelfile import save_gimbal_model
@@ -74,7 +86,7 @@ def run_stage(recipe, st, done, out: Path, say):
     if kind == "synth-hinf":
         from ..synth.robust_stage import design_fsm_robust
 
-        o = _opts(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce"})
+        o = _opts(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce", "design_delay"})
         w = st.spec.get("weights", "paper-sim")
         if isinstance(w, str) and w not in ("paper-sim", "paper-prototype"):
             w = recipe.resolve(w)  # a weights file, relative to the recipe
@@ -112,8 +124,8 @@ def run_stage(recipe, st, done, out: Path, say):
     if kind == "report":
         from .report import write_report
 
-        _opts(st, set())
-        return write_report(recipe, st, done, out)
+        o = _opts(st, {"paper"})
+        return write_report(recipe, st, done, out, paper=o.get("paper", "simulation"))
     raise ConfigError(f"unknown kind '{kind}'", field=f"stages.{st.name}.kind")
 
 
@@ -121,7 +133,7 @@ def _simulate(recipe, st, done, out):
     from ..analysis.margins import loop_margins, step_metrics
     from ..export.discretize import discretize
     from ..lssvm.inverse import load_inverse
-    from ..models.fsm import paper_sim_fsm
+    from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
     from ..models.modelfile import load_fsm_model
     from ..sim.closed_loop import simulate_fsm_loop
     from ..sim.excitation import excitation
@@ -129,7 +141,11 @@ def _simulate(recipe, st, done, out):
 
     o = _opts(st, {"plant", "label", "duration", "description"})
     model = load_fsm_model(_main(done, st.spec["model"], out))
-    plant = paper_sim_fsm() if o.get("plant", "paper-fsm") == "paper-fsm" else model
+    which = o.get("plant", "paper-fsm")
+    plants = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm, "model": lambda: model}
+    if which not in plants:
+        raise ConfigError(f"plant '{which}' is not one of {', '.join(plants)}", field=f"stages.{st.name}.options.plant")
+    plant = plants[which]()
     ctrl = load_controller(_main(done, st.spec["controller"], out))
     dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
     inv = load_inverse(_main(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None

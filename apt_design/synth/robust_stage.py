@@ -82,7 +82,8 @@ def _loop_figures(G, K, fs: float | None = None) -> dict:
 
 def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = False, method: str = "riccati",
                       eps: float | None = None, max_iter: int = 6, design_scale: float = 1.0, reduce: bool = True,
-                      fs: float | None = 10_000.0, figure: bool = True, progress=None) -> RobustStageResult:
+                      fs: float | None = 10_000.0, design_delay: bool = False, figure: bool = True,
+                      progress=None) -> RobustStageResult:
     """H∞ (or, with ``mu``, D-K μ-synthesis) on the paper's weighted problem for d·GL of the model file.
 
     Parameters
@@ -96,6 +97,10 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         grid, stays within 2 % of the full order's.
     fs : float, optional
         Control rate: the margins are also reported with its 1.5-sample delay.
+    design_delay : bool
+        Design on d·GL with that delay (second-order Padé) in series, so the controller is robust to
+        the loop as it will run (the paper designs on d·GL alone, the default). The controller is
+        returned for d·GL; its margins are reported with and without the delay.
     """
     m = load_fsm_model(model_path)
     if m.ninputs != 1 or m.noutputs != 1:
@@ -105,12 +110,16 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
     G = m.nominal_slope[0] * control.ss(m.linear)
     W = load_weights(weights)
     Gs = design_scale * G
+    if design_delay:
+        if not fs:
+            raise ConfigError("design_delay needs the control rate fs", field="fs")
+        Gs = control.series(control.ss(control.tf(*control.pade(1.5 / fs, 2))), Gs)
     res = hinf_fsm(Gs, W, method, eps=eps)
     K = res.K
     figs = {"gamma": res.gamma, "gamma_solver": res.gamma_solver, "gamma_backoff": res.info.get("gamma_backoff", 0.0),
             "gamma_original_weights": res.info["gamma_original_weights"], "weight_eps": res.info["weight_eps"],
             "conditioning": res.info["conditioning"], "method": method, "loop": "d*GL*K",
-            "design_scale": design_scale}
+            "design_scale": design_scale, "design_delay": bool(design_delay)}
     fig = None
     if mu:
         Ws = W.shifted(res.info["weight_eps"])[0] if res.info["weight_eps"] else W
