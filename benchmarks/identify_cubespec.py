@@ -1,10 +1,15 @@
 """Identification on real measured data: the CubeSpec FSM (3 inputs, 3 outputs, CC BY 4.0).
 
 Data: ../shared/data/cubespec-fsm (M. Floren, KU Leuven; Floren et al., ISMA-USD 2024).
-One linear model is fitted on realizations 1-5 of all three amplitudes (MIMO FRF from the
-15 realizations, z-domain vector fitting with common poles), then simulated with apt-sim
-predict on realization 6 of each amplitude; NRMSE over the second period, averaged over
-outputs. The published baselines are on the benchmark's separate test split.
+Two kinds of one-model-for-all-amplitudes fits on realizations 1-5 of all three amplitudes:
+- linear: MIMO FRF from the 15 realizations, z-domain vector fitting with common poles,
+  simulated with apt-sim predict;
+- level-scheduled (apt_design.identify.scheduled): shared mode shapes, each mode's pole moving
+  linearly with the input RMS (equivalent linearisation of the softening hysteretic stiffness);
+  its order chosen by the simulation error on realization 5 with realizations 1-4 fitted, then
+  refitted on 1-5.
+Each is simulated on realization 6 of each amplitude; NRMSE over the second period, averaged
+over outputs. The published baselines are on the benchmark's separate test split.
 Run: .venv/bin/python benchmarks/identify_cubespec.py [--orders 28,52]
 """
 
@@ -12,9 +17,12 @@ from __future__ import annotations
 
 import sys
 import time
+
+import numpy as np
 from pathlib import Path
 
 from apt_design.identify.fsm import _continuous_from_vf, estimate_frf
+from apt_design.identify.scheduled import fit_level_scheduled, select_level_scheduled
 from apt_design.io import load_log
 from apt_design.models import FSMModel
 from apt_design.sim import nrmse, predict
@@ -53,10 +61,30 @@ def main() -> None:
                 row.append(100 * nrmse(lg.y[8192:], y[8192:]))
             print(f"| apt-design linear, {n} common poles, {weighting} weights | {sys_.nstates} | {t_fit:.1f} s | "
                   + " | ".join(f"{v:.2f} %" for v in row) + " |")
+    t0 = time.perf_counter()
+    fit_part = [load_log(DATA / f"train_{a}mV_r{k}.npz") for a in AMPS for k in range(1, 5)]
+    val = [load_log(DATA / f"train_{a}mV_r5.npz") for a in AMPS]
+    (n_best, e_val, _), table = select_level_scheduled(fit_part, val)
+    t_sel = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    mdl = fit_level_scheduled(train, n_best)
+    t_fit = time.perf_counter() - t0
+    row = [100 * nrmse(test[a].y[8192:], mdl.simulate(test[a])[8192:]) for a in AMPS]
+    print(f"| apt-design level-scheduled modal, {n_best} poles ({mdl.info['modes']} modes, "
+          f"{mdl.info['moving_modes']} moving with the level) | {mdl.at(mdl.levels[0]).nstates} | {t_fit:.1f} s "
+          f"(+ {t_sel:.0f} s order selection) | " + " | ".join(f"{v:.2f} %" for v in row) + " |")
     for name, b in (("published: one linear 28-state model, all amplitudes", BASELINE_ONE_LINEAR),
                     ("published: linear 28-state model per amplitude", BASELINE_PER_AMPLITUDE),
                     ("published: nonlinear LFR (neural network), all amplitudes", BASELINE_NN_LFR)):
         print(f"| {name} | 28 | – | " + " | ".join(f"{b[a]:.2f} %" for a in AMPS) + " |")
+    print("\norder selection (fit on realizations 1-4, simulate realization 5): "
+          + ", ".join(f"{n} poles {100 * e:.2f} %" for n, e, _ in table))
+    print("beats the one-linear baseline at every amplitude: "
+          + str(all(v < BASELINE_ONE_LINEAR[a] for v, a in zip(row, AMPS))))
+    k = np.argsort(-np.abs(mdl.c))[:4]
+    print("largest pole shifts (level-scheduled): " + "; ".join(
+        f"{mdl.s0[i].imag / (2 * np.pi):.0f} Hz: {mdl.c[i].imag / (2 * np.pi) * 0.1:+.2f} Hz per 100 mV RMS"
+        for i in k))
 
 
 if __name__ == "__main__":

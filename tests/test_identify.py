@@ -142,3 +142,42 @@ def test_identify_command_on_shipped_data(tmp_path):
     r = subprocess.run([str(exe / "apt-identify"), "fsm", str(held), "-o", str(tmp_path / "x.json")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "no broadband log" in r.stderr and not (tmp_path / "x.json").exists()
+
+
+def test_level_scheduled_model_recovers_a_softening_mode():
+    # a 2-input, 1-output plant whose 400 Hz mode softens 2 % per unit input RMS, probed by periodic
+    # multisines at three levels; the scheduled fit must find the shift and follow it on held-out records
+    import control
+
+    from apt_design.identify.scheduled import fit_level_scheduled, input_level
+    from apt_design.io import make_log
+    from apt_design.sim import excitation, nrmse
+
+    fs, per = 4000.0, 2048
+    t = np.arange(2 * per) / fs
+
+    def plant(level):
+        wn = 2 * np.pi * 400.0 * (1 - 0.02 * level)
+        G1 = control.tf([wn ** 2], [1, 2 * 0.02 * wn, wn ** 2])
+        G2 = control.tf([0.5 * (2 * np.pi * 900) ** 2], [1, 2 * 0.03 * 2 * np.pi * 900, (2 * np.pi * 900) ** 2])
+        return control.c2d(control.ss(control.tf([[G1.num[0][0], G2.num[0][0]]], [[G1.den[0][0], G2.den[0][0]]])),
+                           1 / fs, "zoh")
+
+    logs = {}
+    for lv in (0.5, 1.0, 1.5):
+        logs[lv] = []
+        for seed in range(4):
+            u = np.stack([excitation("multisine", t, 1.0, f0=20, f1=1500, periods=2, seed=10 * seed + k)
+                          for k in range(2)], axis=1)
+            u *= lv / np.sqrt(np.mean(u ** 2))
+            y = np.asarray(control.forced_response(plant(lv), U=u.T).outputs).ravel()
+            logs[lv].append(make_log(t, u, y, meta={"fs": fs, "period_samples": per}))
+    train = [lg for lv in logs for lg in logs[lv][:3]]
+    m = fit_level_scheduled(train, 6)
+    assert input_level(logs[1.0][3]) == pytest.approx(1.0, rel=1e-9)
+    k = int(np.argmin(np.abs(m.s0.imag / (2 * np.pi) - 400.0)))
+    # d(wn)/d(level) = −0.02·wn: the fitted shift of the mode's frequency within 10 %
+    assert m.c[k].imag / (2 * np.pi) == pytest.approx(-0.02 * 400.0, rel=0.1)
+    for lv in (0.5, 1.5):  # held-out realization at each end level: the scheduled model tracks the shift
+        lg = logs[lv][3]
+        assert nrmse(lg.y[per:], m.simulate(lg)[per:]) < 0.02
