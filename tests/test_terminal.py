@@ -129,3 +129,17 @@ def test_terminal_input_errors(cascade):
         simulate_terminal(Terminal.paper(1, 0.0), cascade, slow, np.zeros((100, 1, 2)), t=t)
     with pytest.raises(ConfigError, match="duration"):
         terminal_study(paper_terminal, cascade, PI, duration=0.2, settle=0.5)
+
+
+def test_prediction_kernels_equal_python_loops():
+    from apt_design.models.hysteresis import PAPER_SIM_BOUC_WEN as bw
+    from apt_design.sim.predict import discretize_foh, simulate_linear
+
+    t = np.arange(20000) / FS
+    u = excitation("am-sine", t, 50.0, freq=3.0) + excitation("random", t, 5.0, f1=500.0, seed=4)
+    assert np.array_equal(bw.h_path(u), bw.h_path(u, fast=False))  # same operations, same order
+    G = paper_sim_fsm().linear
+    Ad, Bd, Cd, Dd = discretize_foh(G.A, G.B, G.C, G.D, 1 / FS)
+    v = bw.apply(u)[:, None]
+    a, b = simulate_linear(Ad, Bd, Cd, Dd, v), simulate_linear(Ad, Bd, Cd, Dd, v, fast=False)
+    assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b))

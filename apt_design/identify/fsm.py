@@ -226,6 +226,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     vf_err = vf.rms_rel_error
     form = "vector-fit"
     factors = None
+    fa_obj = None
     if structured is None:
         structured = m == 1 and p == 1
     if structured and m == 1 and p == 1:
@@ -233,7 +234,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         if best is not None:
             fa, s_err, bic_s, bic_vf = best
             if bic_s <= bic_vf:
-                sys, form, factors = factors_to_ss(fa), "factor form (SPEC 2.1)", fa.to_dict()
+                sys, form, factors, fa_obj = factors_to_ss(fa), "factor form (SPEC 2.1)", fa.to_dict(), fa
             else:
                 warnings.append(f"factor form fits worse (error {s_err:.2e} vs {vf_err:.2e}, BIC {bic_s:.1f} vs "
                                 f"{bic_vf:.1f}); kept the vector fit")
@@ -243,6 +244,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     linear = FSMModel(sys, (), inputs, outputs, units)
     hyst: tuple[BoucWen, ...] = ()
     records = []
+    joint = None
     if hysteresis and other:
         if m != 1 or p != 1:
             warnings.append("hysteresis identification is SISO here; the MIMO model is linear")
@@ -259,6 +261,15 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
             records = list(zip(us, vs))
             if refine:
                 bw = _refine_through_gl(linear, bw, other)
+                if fa_obj is not None:
+                    _say(progress, "joint output-error refinement of the factors and Bouc-Wen on all logs")
+                    fa_new, bw_new, joint = _refine_joint(fa_obj, bw, logs, frf)
+                    if fa_new is not None:
+                        fa_obj, bw = fa_new, bw_new
+                        sys, factors = factors_to_ss(fa_obj), fa_obj.to_dict()
+                        linear = FSMModel(sys, (), inputs, outputs, units)
+                    else:
+                        warnings.append("joint refinement did not lower the output error; kept the separate fits")
             hyst = (bw,)
             _say(progress, f"Bouc-Wen: d={bw.d:.5g} alpha={bw.alpha:.5g} beta={bw.beta:.5g} gamma={bw.gamma:.5g} "
                            f"(d + alpha = {bw.d + bw.alpha:.4f})")
@@ -271,6 +282,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         per_log.append({"log": lg.name, "role": "linear" if b else "hysteresis",
                         "nrmse_pct": 100 * nrmse(lg.y, pred)})
     fit = {"method": form, "n_poles": int(sys.nstates), "vf_order": n, "frf_rel_error": vf_err,
+           "joint_refinement": joint,
            "order_table": [{"n": k, "fit": a, "validation": b} for k, a, b in table],
            "factors": factors, "per_log": per_log, "warnings": warnings}
     model = FSMModel(sys, hyst, inputs, outputs, units, model.normalisation, fit,
@@ -340,3 +352,42 @@ def _refine_through_gl(linear: FSMModel, bw: BoucWen, logs: Sequence[Log]) -> Bo
     x0 = np.array([bw.d, bw.alpha, bw.beta, bw.gamma])
     sol = least_squares(resid, x0, x_scale=np.maximum(np.abs(x0), 1e-3), method="trf", max_nfev=60)
     return BoucWen(*map(float, sol.x))
+
+
+def _refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF):
+    """Output error of the whole model (factors + Bouc-Wen) on every log, each log weighted equally.
+
+    The separate fits are biased by each other's leftovers (the chirp's small-signal FRF still carries
+    a little hysteresis; the hysteresis fit sees GL's errors). The small-signal gain normalisation is
+    kept: d + α stays at its value. Returns (factors, Bouc-Wen, report), or (None, None, report)
+    when the output error does not fall.
+    """
+    from .structured import _bounds, _pack, _unpack, factors_to_ss
+
+    s_slope = bw.d + bw.alpha
+    nf = _pack(fa).size
+    weights = [1.0 / (max(float(np.std(lg.y[:, 0])), 1e-12) * np.sqrt(lg.n)) for lg in logs]
+
+    def model_of(x):
+        a, b, g = x[nf:]
+        return FSMModel(factors_to_ss(_unpack(x[:nf], fa)), (BoucWen(s_slope - a, a, b, g),), ("u",), ("y",),
+                        {"t": "s", "u": "V", "y": "urad"})
+
+    def resid(x):
+        m = model_of(x)
+        return np.concatenate([(predict(m, lg.t, lg.u).y[:, 0] - lg.y[:, 0]) * w for lg, w in zip(logs, weights)])
+
+    x0 = np.r_[_pack(fa), bw.alpha, bw.beta, bw.gamma]
+    lo, hi = _bounds(fa, float(frf.f.min()), float(frf.f.max()))
+    lo = np.r_[lo, -np.inf, -np.inf, -np.inf]
+    hi = np.r_[hi, np.inf, np.inf, np.inf]
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    c0 = float(np.sum(resid(x0) ** 2))
+    sol = least_squares(resid, x0, bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=40 * x0.size)
+    c1 = float(np.sum(sol.fun ** 2))
+    report = {"cost_before": c0, "cost_after": c1, "evaluations": int(sol.nfev)}
+    if not c1 < c0:
+        return None, None, report
+    a, b, g = map(float, sol.x[nf:])
+    return _unpack(sol.x[:nf], fa), BoucWen(s_slope - a, a, b, g), report
+

@@ -55,9 +55,16 @@ class BoucWen:
         return {"model": "bouc-wen", "d": self.d, "alpha": self.alpha, "beta": self.beta,
                 "gamma": self.gamma, "n": self.n}
 
-    def h_path(self, u, h0: float = 0.0) -> np.ndarray:
-        """Hysteresis state h at each sample of ``u`` (path linear between samples)."""
+    def h_path(self, u, h0: float = 0.0, fast: bool = True) -> np.ndarray:
+        """Hysteresis state h at each sample of ``u`` (path linear between samples).
+
+        ``fast`` (n = 1) runs the compiled twin of this loop (:func:`apt_design.sim.kernels.bw_path`).
+        """
         u = np.asarray(u, dtype=float).ravel()
+        if fast and self.n == 1 and u.size:
+            from ..sim.kernels import bw_path
+
+            return bw_path(np.ascontiguousarray(u), float(h0), float(self.alpha), float(self.beta), float(self.gamma))
         h = np.empty_like(u)
         if u.size == 0:
             return h

@@ -35,7 +35,7 @@ except ImportError:  # pragma: no cover
             return args[0]
         return lambda f: f
 
-__all__ = ["COMPILED", "bw_step", "fsm_loop", "inverse_run", "inverse_run_direct", "gimbal_cascade", "gimbal_param_array",
+__all__ = ["COMPILED", "bw_step", "bw_path", "ss_states", "fsm_loop", "inverse_run", "inverse_run_direct", "gimbal_cascade", "gimbal_param_array",
            "cascade_gain_array"]
 
 
@@ -73,6 +73,40 @@ def bw_step(h, u0, u1, alpha, beta, gamma):
         w -= w_cross
         h = 0.0
     return h_end
+
+
+@njit(cache=True)
+def bw_path(u, h0, alpha, beta, gamma):
+    """Bouc-Wen (n = 1) state at every sample of ``u`` (as BoucWen.h_path)."""
+    n = u.size
+    h = np.empty(n)
+    if n == 0:
+        return h
+    hk = h0
+    h[0] = hk
+    for k in range(1, n):
+        hk = bw_step(hk, u[k - 1], u[k], alpha, beta, gamma)
+        h[k] = hk
+    return h
+
+
+@njit(cache=True)
+def ss_states(Ad, Bu, x0):
+    """States x_k of x_{k+1} = Ad x_k + Bu_k from x_0 (as predict.simulate_linear's loop)."""
+    n, nx = Bu.shape[0], Ad.shape[0]
+    X = np.empty((n, nx))
+    x = x0.copy()
+    xn = np.empty(nx)
+    for k in range(n):
+        for i in range(nx):
+            X[k, i] = x[i]
+        for i in range(nx):
+            acc = Bu[k, i]
+            for j in range(nx):
+                acc += Ad[i, j] * x[j]
+            xn[i] = acc
+        x, xn = xn, x
+    return X
 
 
 @njit(cache=True)

@@ -60,14 +60,21 @@ def discretize_foh(A, B, C, D, dt: float, *, return_gamma2: bool = False):
     return (Phi, Bd, Cd, Dd, G2) if return_gamma2 else (Phi, Bd, Cd, Dd)
 
 
-def simulate_linear(Ad, Bd, Cd, Dd, u: np.ndarray, x0=None) -> np.ndarray:
-    """Run a discrete state space on ``u`` (n, m); returns (n, p). Zero initial state by default."""
+def simulate_linear(Ad, Bd, Cd, Dd, u: np.ndarray, x0=None, fast: bool = True) -> np.ndarray:
+    """Run a discrete state space on ``u`` (n, m); returns (n, p). Zero initial state by default.
+
+    ``fast`` runs the state recursion compiled (:func:`apt_design.sim.kernels.ss_states`)."""
     u = np.asarray(u, float)
     n = u.shape[0]
     nx = Ad.shape[0]
     x = np.zeros(nx) if x0 is None else np.asarray(x0, float)
-    X = np.empty((n, nx))
     Bu = u @ Bd.T
+    if fast:
+        from .kernels import ss_states
+
+        X = ss_states(np.ascontiguousarray(Ad, dtype=float), np.ascontiguousarray(Bu), np.ascontiguousarray(x))
+        return X @ Cd.T + u @ Dd.T
+    X = np.empty((n, nx))
     for k in range(n):
         X[k] = x
         x = Ad @ x + Bu[k]
