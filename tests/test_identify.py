@@ -144,14 +144,13 @@ def test_identify_command_on_shipped_data(tmp_path):
     assert r.returncode == 2 and "no broadband log" in r.stderr and not (tmp_path / "x.json").exists()
 
 
-def test_level_scheduled_model_recovers_a_softening_mode():
-    # a 2-input, 1-output plant whose 400 Hz mode softens 2 % per unit input RMS, probed by periodic
-    # multisines at three levels; the scheduled fit must find the shift and follow it on held-out records
+def _softening_logs():
+    """A 2-input, 1-output plant whose 400 Hz mode softens 2 % per unit input RMS, probed by periodic
+    multisines (2 periods of 2048 samples at 4 kHz, 4 realizations) at the levels 0.5, 1, 1.5."""
     import control
 
-    from apt_design.identify.scheduled import fit_level_scheduled, input_level
     from apt_design.io import make_log
-    from apt_design.sim import excitation, nrmse
+    from apt_design.sim import excitation
 
     fs, per = 4000.0, 2048
     t = np.arange(2 * per) / fs
@@ -172,12 +171,51 @@ def test_level_scheduled_model_recovers_a_softening_mode():
             u *= lv / np.sqrt(np.mean(u ** 2))
             y = np.asarray(control.forced_response(plant(lv), U=u.T).outputs).ravel()
             logs[lv].append(make_log(t, u, y, meta={"fs": fs, "period_samples": per}))
+    return logs, per
+
+
+def test_level_scheduled_model_recovers_a_softening_mode():
+    # the scheduled fit must find the mode's shift and follow it on held-out records
+    from apt_design.identify.scheduled import fit_level_scheduled, input_level
+    from apt_design.sim import nrmse
+
+    logs, per = _softening_logs()
     train = [lg for lv in logs for lg in logs[lv][:3]]
     m = fit_level_scheduled(train, 6)
     assert input_level(logs[1.0][3]) == pytest.approx(1.0, rel=1e-9)
     k = int(np.argmin(np.abs(m.s0.imag / (2 * np.pi) - 400.0)))
     # d(wn)/d(level) = −0.02·wn: the fitted shift of the mode's frequency within 10 %
     assert m.c[k].imag / (2 * np.pi) == pytest.approx(-0.02 * 400.0, rel=0.1)
-    for lv in (0.5, 1.5):  # held-out realization at each end level: the scheduled model tracks the shift
+    for lv in (0.5, 1.5):  # held-out realization at each end level
         lg = logs[lv][3]
         assert nrmse(lg.y[per:], m.simulate(lg)[per:]) < 0.02
+
+
+def test_scheduled_commands_round_trip(tmp_path):
+    import subprocess
+    import sys
+
+    from apt_design.identify.scheduled import load_scheduled_model
+    from apt_design.io import save_log
+
+    logs, per = _softening_logs()
+    paths = []
+    for lv, group in logs.items():
+        for k, lg in enumerate(group):
+            paths.append(save_log(tmp_path / f"l{lv}_{k}.npz", lg))
+    exe = Path(sys.executable).parent
+    r = subprocess.run([str(exe / "apt-identify"), "scheduled", *map(str, paths), "-o", str(tmp_path / "m.json"),
+                        "--candidates", "4,6"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "order" in r.stdout and "moving with the level" in r.stdout
+    m, d = load_scheduled_model(tmp_path / "m.json")
+    assert d["schema"] == "apt-design/level-scheduled-model/1" and len(m.levels) == 3
+    r = subprocess.run([str(exe / "apt-sim"), "predict", str(tmp_path / "m.json"), str(paths[-1]), "-o",
+                        str(tmp_path / "p.npz")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    with np.load(tmp_path / "p.npz") as z:
+        assert np.allclose(z["y"], m.simulate(logs[1.5][3])[:, 0])
+    one = [str(p) for p in paths if "l1.0_" in p.name]
+    r = subprocess.run([str(exe / "apt-identify"), "scheduled", *one, "-o", str(tmp_path / "x.json"), "--poles", "6"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "two or more excitation levels" in r.stderr and not (tmp_path / "x.json").exists()

@@ -57,6 +57,53 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
 
 
 @app.command()
+def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine logs at two or more excitation levels "
+                                                         "(MIMO allowed), e.g. CubeSpec's train_*mV_r*.npz."),
+              output: Path = typer.Option(..., "-o", "--output", help="Model file to write (JSON)."),
+              poles: Optional[int] = typer.Option(None, "--poles", help="Common poles (default: chosen by the "
+                                                                      "simulation error on held-out logs)."),
+              candidates: str = typer.Option("40,50,60,80", help="Orders tried when choosing."),
+              validation: Optional[List[Path]] = typer.Option(None, "--validation",
+                                                              help="Held-out logs for the order choice (default: "
+                                                                   "the last realization at each level).")) -> None:
+    """One model for all excitation levels: shared mode shapes, poles moving with the input RMS."""
+    from ..identify.scheduled import (_period_of, fit_level_scheduled, input_level, save_scheduled_model,
+                                      select_level_scheduled)
+    from ..io.logs import load_log
+    from ..sim.predict import nrmse
+
+    loaded = [load_log(p, min_samples=256) for p in logs]
+    say = progress_printer()
+    if poles is None:
+        if validation:
+            val, fit_set = [load_log(p, min_samples=256) for p in validation], loaded
+        else:  # hold out the last log of each level for the order choice
+            by = {}
+            for lg in loaded:
+                by.setdefault(round(input_level(lg), 4), []).append(lg)
+            val = [g[-1] for g in by.values() if len(g) > 1]
+            fit_set = [lg for g in by.values() for lg in (g[:-1] if len(g) > 1 else g)]
+        try:
+            cands = tuple(int(x) for x in candidates.split(","))
+        except ValueError:
+            from ..errors import ConfigError
+
+            raise ConfigError(f"'{candidates}' is not a comma-separated list of orders", field="--candidates") from None
+        (poles, e, _), table = select_level_scheduled(fit_set, val, cands, progress=say)
+        echo(f"order {poles} chosen: validation NRMSE " + ", ".join(f"{n}: {100 * v:.2f} %" for n, v, _ in table))
+    model = fit_level_scheduled(loaded, poles, progress=say)
+    lg0 = loaded[0]
+    path = save_scheduled_model(output, model, lg0.input_names, lg0.output_names,
+                                {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")},
+                                {"logs": [str(p) for p in logs]})
+    echo(f"wrote {path}: {model.n_modes} modes ({model.info['moving_modes']} moving with the level), levels "
+         + ", ".join(f"{lv:.4g}" for lv in model.levels))
+    for lg in loaded:
+        per = _period_of(lg) or 0
+        echo(f"  {lg.name:<32} level {input_level(lg):.4g}  NRMSE {100 * nrmse(lg.y[per:], model.simulate(lg)[per:]):.2f} %")
+
+
+@app.command()
 def gimbal(logs: List[Path] = typer.Argument(..., help="Gimbal logs: voltage steps, constant-velocity runs "
                                                        "(omega_ref), pre-sliding drives; per axis."),
            output: Path = typer.Option(..., "-o", "--output", help="Gimbal model file to write.")) -> None:

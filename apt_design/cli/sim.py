@@ -31,6 +31,20 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2).")
             output: Path = typer.Option(..., "-o", "--output", help="Output NPZ with t and y (or y1..yp)."),
             oversample: int = typer.Option(1, help="Internal rate multiple for the hysteresis path.")) -> None:
     """Simulate MODEL from rest on LOG's inputs; write t and the predicted outputs."""
+    from ..identify.scheduled import SCHEDULED_SCHEMA, load_scheduled_model
+
+    if read_json(model).get("schema") == SCHEDULED_SCHEMA:  # a level-scheduled model (apt-identify scheduled)
+        sm, d = load_scheduled_model(model)
+        lg = load_log(log)
+        if lg.u.shape[1] != sm.D.shape[1]:
+            raise ConfigError(f"log has {lg.u.shape[1]} inputs but the model has {sm.D.shape[1]}", path=log, field="u")
+        y = sm.simulate(lg)
+        out = make_log(lg.t, y=y if y.shape[1] > 1 else y[:, 0],
+                       meta={"device": "fsm", "predicted_by": str(model), "inputs_from": str(log)},
+                       units={"t": "s", "y": d.get("units", {}).get("y", "urad")})
+        save_log(output, out)
+        echo(f"wrote {output} ({lg.n} samples, {y.shape[1]} output(s))")
+        return
     m = load_fsm_model(model)
     lg = load_log(log)
     pred = predict_log(m, lg, oversample=oversample)

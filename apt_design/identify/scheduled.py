@@ -30,7 +30,10 @@ from ..io.logs import Log
 from .fsm import _period_of, _rel_weight, estimate_frf
 from .vectfit import _basis, _real_block, vector_fit
 
-__all__ = ["LevelScheduledModel", "fit_level_scheduled", "input_level", "select_level_scheduled"]
+__all__ = ["LevelScheduledModel", "fit_level_scheduled", "input_level", "select_level_scheduled",
+           "save_scheduled_model", "load_scheduled_model", "SCHEDULED_SCHEMA"]
+
+SCHEDULED_SCHEMA = "apt-design/level-scheduled-model/1"
 
 
 def input_level(log: Log) -> float:
@@ -192,3 +195,43 @@ def select_level_scheduled(logs: Sequence[Log], validation: Sequence[Log], candi
     if best is None:
         raise ConfigError("no candidate order could be fitted", field="--poles")
     return best, table
+
+
+def _cplx(a) -> list:
+    return [[float(x.real), float(x.imag)] for x in np.asarray(a, complex).ravel()]
+
+
+def save_scheduled_model(path, model: LevelScheduledModel, inputs=(), outputs=(), units=None, provenance=None):
+    """Write the model as JSON (``apt-design/level-scheduled-model/1``), atomically."""
+    from ..io.atomic import json_safe, write_json_atomic
+
+    p, m = model.D.shape
+    d = {"schema": SCHEDULED_SCHEMA, "inputs": list(inputs) or [f"u{j + 1}" for j in range(m)],
+         "outputs": list(outputs) or [f"y{i + 1}" for i in range(p)], "units": units or {"t": "s", "u": "V"},
+         "fs": model.fs, "level": "RMS of all inputs over the first period (whole record if aperiodic), mean removed",
+         "poles_at_zero_level_rad_s": _cplx(model.s0), "pole_sensitivity_rad_s_per_unit": _cplx(model.c),
+         "residues": np.asarray(model.C).tolist(), "D": np.asarray(model.D).tolist(),
+         "form": "G(z; l) = D + sum_k partial fractions of exp(s_k(l)/fs), s_k(l) = s_k0 + c_k l",
+         "levels": list(model.levels), "fit": model.info, "provenance": provenance or {}}
+    return write_json_atomic(path, json_safe(d))
+
+
+def load_scheduled_model(path) -> tuple[LevelScheduledModel, dict]:
+    """Read a model written by :func:`save_scheduled_model`; returns (model, the JSON mapping)."""
+    from ..errors import ModelError
+    from ..models.modelfile import read_json
+
+    d = read_json(path)
+    if d.get("schema") != SCHEDULED_SCHEMA:
+        raise ModelError(f"schema '{d.get('schema')}' is not '{SCHEDULED_SCHEMA}'", path=path, field="schema")
+    try:
+        s0 = np.array([complex(a, b) for a, b in d["poles_at_zero_level_rad_s"]])
+        c = np.array([complex(a, b) for a, b in d["pole_sensitivity_rad_s_per_unit"]])
+        C, D = np.asarray(d["residues"], float), np.asarray(d["D"], float)
+        fs = float(d["fs"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelError(f"malformed level-scheduled model ({exc.__class__.__name__}: {exc})", path=path) from None
+    if s0.shape != c.shape or C.ndim != 3 or C.shape[:2] != D.shape:
+        raise ModelError("inconsistent shapes of poles, residues and D", path=path, field="residues")
+    return LevelScheduledModel(s0, c, C, D, fs, tuple(d.get("levels", ())), dict(d.get("fit", {}))), d
+
