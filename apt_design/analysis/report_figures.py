@@ -8,7 +8,8 @@ import numpy as np
 
 from .figures import _fig, _save
 
-__all__ = ["comparison_figure", "compensation_figure", "terminal_figures", "mu_iterations_figure"]
+__all__ = ["comparison_figure", "compensation_figure", "terminal_figures", "mu_iterations_figure", "dscale_figure",
+           "weighted_loop_figure"]
 
 
 def comparison_figure(runs: dict, path) -> Path:
@@ -139,3 +140,52 @@ def mu_iterations_figure(omega, curves, path, reduced=None, order_reduced=None) 
     out = _save(fig, Path(path))
     plt.close(fig)
     return out
+
+
+def dscale_figure(omega, d_scales, path) -> Path:
+    """The optimal D-scales of each D-K iteration (points) and the rational fits used (lines)."""
+    plt = _fig()
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    f = np.asarray(omega) / (2 * np.pi)
+    for i, (d, tfs) in enumerate(d_scales):
+        for k, tf in enumerate(tfs):
+            line = ax.loglog(f, np.asarray(d)[:, k], ".", ms=2.5)[0]
+            fit = np.abs(np.asarray(tf(1j * np.asarray(omega))).ravel())
+            ax.loglog(f, fit, "-", color=line.get_color(), lw=1.0,
+                      label=f"iteration {i + 1}, block {k + 1}: order {len(np.atleast_1d(tf.den[0][0])) - 1}")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("|D(jω)| (relative to the performance block)")
+    ax.set_title("D-scales: optimal (points) and fitted stable minimum-phase (lines)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    out = _save(fig, Path(path))
+    plt.close(fig)
+    return out
+
+
+def weighted_loop_figure(G, K, weights, gamma, path) -> Path:
+    """|S|, |KS| and |T| of the loop against the bounds γ/|w1|, γ/|w2| and 1/|wu| the weights set."""
+    import control
+
+    plt = _fig()
+    w = np.logspace(-1, np.log10(2 * np.pi * 5000), 600)
+    L = np.asarray(control.series(control.ss(K), control.ss(G))(1j * w)).ravel()
+    k = np.asarray(control.ss(K)(1j * w)).ravel()
+    S = 1 / (1 + L)
+    ev = {n: np.abs(np.asarray(control.tf(getattr(weights, n))(1j * w)).ravel()) for n in ("w1", "w2", "wu")}
+    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    f = w / (2 * np.pi)
+    ax.loglog(f, np.abs(S), label="|S|")
+    ax.loglog(f, gamma / ev["w1"], "--", label="γ/|w1|")
+    ax.loglog(f, np.abs(k * S), label="|KS|")
+    ax.loglog(f, gamma / ev["w2"], "--", label="γ/|w2|")
+    ax.loglog(f, np.abs(L * S), label="|T|")
+    ax.loglog(f, 1 / ev["wu"], "--", label="1/|wu| (robust stability)")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_title(f"closed loop against the weights (γ = {gamma:.3g})")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    out = _save(fig, Path(path))
+    plt.close(fig)
+    return out
+

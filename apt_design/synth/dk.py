@@ -143,7 +143,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     say = progress or (lambda m: None)
     res0 = hinf(P, nmeas, ncon, method)
     K = res0.K
-    history, gammas, orders, curves = [], [res0.gamma], [()], []
+    history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []
     best = None
     dtfs: list = []
     for it in range(max_iter + 1):
@@ -185,15 +185,16 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
                     if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
                         continue
                     m_c = float(np.max(mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks)))
-                    cands.append((m_c, Kc, g_c, tuple(ords)))
+                    cands.append((m_c, Kc, g_c, tuple(ords), (d, dtfs)))
             if cands and min(c[0] for c in cands) < peak * (1 - rel_tol):
                 break  # the peak-weighted fit already improves μ: no second K step needed
         if not cands:
             say("no K step improved on the current controller; keeping the best")
             break
-        _, K, g_k, ords = min(cands, key=lambda c: c[0])
+        _, K, g_k, ords, dfit = min(cands, key=lambda c: c[0])
         orders.append(ords)
         gammas.append(g_k)
+        dscales.append(dfit)
     peak, K, mu = best
     # verify: μ with the returned K, recomputed
     M = closed_loop_frf(P, K, nmeas, ncon, omega)
@@ -203,7 +204,8 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     stable = bool(np.all(np.real(np.linalg.eigvals(CL.A)) < 0))
     if not stable:
         raise ConfigError("the D-K controller does not stabilise the plant", field="weights")
-    info = {"stable": stable, "mu_lower_peak": float(lo.max()), "controller_states": K.nstates, "mu_curves": curves}
+    info = {"stable": stable, "mu_lower_peak": float(lo.max()), "controller_states": K.nstates, "mu_curves": curves,
+            "d_scales": dscales}
     return DKResult(K, float(mu_chk.max()), tuple(history), tuple(gammas), tuple(orders), omega, mu_chk, lo, info)
 
 

@@ -28,6 +28,7 @@ class RobustStageResult:
     path: Path
     figures: dict
     figure: Path | None
+    extra_figures: tuple = ()
 
 
 def load_weights(spec) -> FSMWeights:
@@ -121,6 +122,7 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
             "conditioning": res.info["conditioning"], "method": method, "loop": "d*GL*K",
             "design_scale": design_scale, "design_delay": bool(design_delay)}
     fig = None
+    extra_figs = []
     if mu:
         Ws = W.shifted(res.info["weight_eps"])[0] if res.info["weight_eps"] else W
         P = fsm_generalized_plant(Gs, Ws)
@@ -146,8 +148,23 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
 
             fig = mu_iterations_figure(dk.omega, dk.info["mu_curves"], Path(out_path).with_suffix(".png"),
                                        mu_curve_red, figs.get("order_reduced"))
+            if dk.info.get("d_scales"):
+                from ..analysis.report_figures import dscale_figure
+
+                extra_figs.append(dscale_figure(dk.omega, dk.info["d_scales"],
+                                                Path(out_path).with_name(Path(out_path).stem + "_dscales.png")))
     K = design_scale * control.ss(K)
+    if figure:
+        from ..analysis.report_figures import weighted_loop_figure
+
+        from .hinf import hinf_norm, lft_lower
+
+        Kd = control.ss(K) / design_scale
+        g_cl = hinf_norm(lft_lower(fsm_generalized_plant(Gs, W), Kd, 1, 1))  # with the returned K
+        figs["gamma_closed_loop"] = g_cl
+        extra_figs.append(weighted_loop_figure(Gs, Kd, W, g_cl,
+                                               Path(out_path).with_name(Path(out_path).stem + "_weighted.png")))
     figs.update(_loop_figures(G, K, fs))
     path = save_controller(out_path, K, kind="mu" if mu else "hinf", figures=figs,
                            provenance={"model": str(model_path), "weights": str(weights)})
-    return RobustStageResult(path, figs, fig)
+    return RobustStageResult(path, figs, fig, tuple(extra_figs))
