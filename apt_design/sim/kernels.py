@@ -163,16 +163,46 @@ def fsm_loop(A, B, C, D, Ak, Bk, Ck, Dk, bw, r, ff):
 
 
 @njit(cache=True)
+def _memory_update(hk, uk, hs, us, mem, delta, rev, time_mode, lag):
+    """PathMemory.update(hk, uk) in place on (hs, us, mem); True when a memory point was pushed."""
+    push = False
+    ph = 0.0
+    pu = 0.0
+    direction, ext_h, ext_u = mem[0], mem[1], mem[2]
+    if time_mode:
+        mem[3] += 1
+        if mem[3] >= lag:
+            mem[3] = 0
+            push, ph, pu = True, hk, uk
+    else:
+        if direction == 0 or (hk - ext_h) * direction > 0:
+            ext_h, ext_u = hk, uk
+        if direction != 0 and (ext_h - hk) * direction >= rev:
+            push, ph, pu = True, ext_h, ext_u
+            direction = -direction
+            ext_h, ext_u = hk, uk
+        elif abs(hk - hs[0]) >= delta:
+            direction = 1.0 if hk > hs[0] else -1.0
+            push, ph, pu = True, hk, uk
+            ext_h, ext_u = hk, uk
+    mem[0], mem[1], mem[2] = direction, ext_h, ext_u
+    if push:
+        for i in range(hs.size - 1, 0, -1):
+            hs[i] = hs[i - 1]
+            us[i] = us[i - 1]
+        hs[0] = ph
+        us[0] = pu
+    return push
+
+
+@njit(cache=True)
 def inverse_run_direct(h_des, Xs, alpha, b, inv_s2, mean, std, nh, delta, rev, time_mode, lag):
     """The LS-SVM inverse from rest (as InverseHysteresis.run): every kernel evaluated at every sample."""
     n = h_des.size
     nf = 1 + 2 * nh
     hs = np.zeros(nh)
     us = np.zeros(nh)
-    direction = 0
-    ext_h = 0.0
-    ext_u = 0.0
-    count = 0
+    mem = np.zeros(4)  # direction, extreme h, u at the extreme, samples since the last push
     u = np.empty(n)
     x = np.empty(nf)
     for k in range(n):
@@ -190,32 +220,7 @@ def inverse_run_direct(h_des, Xs, alpha, b, inv_s2, mean, std, nh, delta, rev, t
             acc += math.exp(-d2 * inv_s2) * alpha[s]
         uk = us[0] + acc + b
         u[k] = uk
-        # PathMemory.update(hk, uk)
-        push = False
-        ph = 0.0
-        pu = 0.0
-        if time_mode:
-            count += 1
-            if count >= lag:
-                count = 0
-                push, ph, pu = True, hk, uk
-        else:
-            if direction == 0 or (hk - ext_h) * direction > 0:
-                ext_h, ext_u = hk, uk
-            if direction != 0 and (ext_h - hk) * direction >= rev:
-                push, ph, pu = True, ext_h, ext_u
-                direction = -direction
-                ext_h, ext_u = hk, uk
-            elif abs(hk - hs[0]) >= delta:
-                direction = 1 if hk > hs[0] else -1
-                push, ph, pu = True, hk, uk
-                ext_h, ext_u = hk, uk
-        if push:
-            for i in range(nh - 1, 0, -1):
-                hs[i] = hs[i - 1]
-                us[i] = us[i - 1]
-            hs[0] = ph
-            us[0] = pu
+        _memory_update(hk, uk, hs, us, mem, delta, rev, time_mode, lag)
     return u
 
 
@@ -242,10 +247,7 @@ def inverse_run(h_des, Xs, alpha, b, inv_s2, mean, std, nh, delta, rev, time_mod
     ns = Xs.shape[0]
     hs = np.zeros(nh)
     us = np.zeros(nh)
-    direction = 0
-    ext_h = 0.0
-    ext_u = 0.0
-    count = 0
+    mem = np.zeros(4)  # direction, extreme h, u at the extreme, samples since the last push
     u = np.empty(n)
     xf = np.empty(nf)
     cfz = np.empty(ns)
@@ -297,31 +299,7 @@ def inverse_run(h_des, Xs, alpha, b, inv_s2, mean, std, nh, delta, rev, time_mod
                 acc += math.exp(-(cfz[s] + t * t) * inv_s2) * alpha[s]
         uk = us[0] + acc + b
         u[k] = uk
-        push = False
-        ph = 0.0
-        pu = 0.0
-        if time_mode:
-            count += 1
-            if count >= lag:
-                count = 0
-                push, ph, pu = True, hk, uk
-        else:
-            if direction == 0 or (hk - ext_h) * direction > 0:
-                ext_h, ext_u = hk, uk
-            if direction != 0 and (ext_h - hk) * direction >= rev:
-                push, ph, pu = True, ext_h, ext_u
-                direction = -direction
-                ext_h, ext_u = hk, uk
-            elif abs(hk - hs[0]) >= delta:
-                direction = 1 if hk > hs[0] else -1
-                push, ph, pu = True, hk, uk
-                ext_h, ext_u = hk, uk
-        if push:
-            for i in range(nh - 1, 0, -1):
-                hs[i] = hs[i - 1]
-                us[i] = us[i - 1]
-            hs[0] = ph
-            us[0] = pu
+        if _memory_update(hk, uk, hs, us, mem, delta, rev, time_mode, lag):
             refresh = True
     return u
 
