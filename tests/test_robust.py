@@ -138,6 +138,9 @@ def test_paper_fsm_problem_is_verified():
     assert np.all(np.real(np.linalg.eigvals(CL.A)) < 0)
     assert hinf_norm(CL) == pytest.approx(res.gamma, rel=1e-3)
     assert res.gamma <= res.info["gamma_level"] * 1.01 and res.gamma < 1.05 * res.gamma_solver < 3.0
+    lmi = hinf(P, 1, 1, "lmi")  # ill-scaled: the state rescaling between LMI solves makes it accurate
+    assert lmi.info["gamma_lmi"] == pytest.approx(res.gamma_solver, rel=0.005)  # issue #5 target: within 0.5 %
+    assert lmi.gamma <= lmi.info["gamma_level"] * 1.01
     fsm_res = hinf_fsm(G, PAPER_WEIGHTS_SIM)  # no weight shift needed any more
     assert fsm_res.info["weight_eps"] == 0 and fsm_res.gamma == pytest.approx(res.gamma, rel=1e-6)
 

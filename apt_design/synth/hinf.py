@@ -115,7 +115,7 @@ def _unscale_K(Ks: control.StateSpace, w0: float) -> control.StateSpace:
     return balance_ss(control.ss(A * w0, B * w0, C, D)) if A.size else control.ss([], [], [], D)
 
 
-BACKOFFS = (0.0, 0.01, 0.05, 0.2)
+BACKOFFS = (0.0, 0.002, 0.01, 0.05, 0.2)
 """Relative γ back-offs tried in turn: the central controller at the optimal γ is ill-conditioned
 (a near-singular I − γ⁻²XY), one a few per cent above it is well-conditioned and verifies."""
 
@@ -155,8 +155,10 @@ def _central(Ps, nmeas, ncon, gam):
     return control.ss(Ak, Bk, Ck, Dk)
 
 
-def _lmi_gamma(Ps, nmeas, ncon):
-    """Optimal γ from the Gahinet–Apkarian LMIs (projection lemma), solved by Clarabel."""
+def _lmi_solve(Ps, nmeas, ncon):
+    """One solve of the Gahinet–Apkarian LMIs (projection lemma) by Clarabel: (γ, R, S, status)."""
+    import warnings
+
     import cvxpy as cp
     import scipy.linalg
 
@@ -178,14 +180,38 @@ def _lmi_gamma(Ps, nmeas, ncon):
     cons = [T1.T @ M1 @ T1 << -1e-9 * np.eye(T1.shape[1]), T2.T @ M2 @ T2 << -1e-9 * np.eye(T2.shape[1]),
             cp.bmat([[R, np.eye(n)], [np.eye(n), S]]) >> 0]
     prob = cp.Problem(cp.Minimize(g), cons)
-    import warnings
-
-    with warnings.catch_warnings():  # "inaccurate" is reported through the status below
+    with warnings.catch_warnings():  # "inaccurate" is reported through the status
         warnings.simplefilter("ignore", UserWarning)
         prob.solve(solver=cp.CLARABEL)
     if prob.status not in ("optimal", "optimal_inaccurate"):
         raise ConfigError(f"the H-infinity LMIs are {prob.status}; check the weights", field="weights")
-    return float(g.value)
+    return float(g.value), np.asarray(R.value), np.asarray(S.value), prob.status
+
+
+def _lmi_gamma(Ps, nmeas, ncon, passes: int = 3):
+    """Optimal γ from the LMIs, with the states rescaled between solves.
+
+    On badly scaled problems (the paper's FSM: R's and S's diagonals span 10¹–10⁶) the interior-point
+    solve ends "inaccurate" 15 % above the optimum. The coordinates x̃ = T x with T = diag((S_ii/R_ii)^¼)
+    of the previous solution balance the two matrices (γ is invariant), and the next solve is accurate;
+    the smallest γ of a solve that ended "optimal" is returned (else the smallest of all).
+    """
+    best_ok, best_any = None, None
+    Pc = Ps
+    for _ in range(passes):
+        g, R, S, status = _lmi_solve(Pc, nmeas, ncon)
+        best_any = g if best_any is None else min(best_any, g)
+        if status == "optimal":
+            if best_ok is not None and g >= best_ok * (1 - 1e-6):
+                break
+            best_ok = g if best_ok is None else min(best_ok, g)
+        r, s_ = np.abs(np.diag(R)), np.abs(np.diag(S))
+        if not (np.all(r > 0) and np.all(s_ > 0)):
+            break
+        t = (s_ / r) ** 0.25
+        Pc = control.ss(t[:, None] * np.asarray(Pc.A) / t[None, :], t[:, None] * np.asarray(Pc.B),
+                        np.asarray(Pc.C) / t[None, :], Pc.D)
+    return best_ok if best_ok is not None else best_any
 
 
 def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", *, gamma: float | None = None,
@@ -200,7 +226,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         ``riccati``: SLICOT sb10ad (γ iteration) through python-control; ``lmi``: the optimal γ
         from the Gahinet–Apkarian LMIs (Clarabel), then the central controller at that γ (sb10fd).
         When the controller at the optimum does not verify (ill-conditioned near γ_opt), the central
-        controller is recomputed at γ backed off by 1, 5 and 20 % (``info["gamma_backoff"]``).
+        controller is recomputed at γ backed off by 0.2, 1, 5 and 20 % (``info["gamma_backoff"]``).
     gamma : float, optional
         Target γ for a suboptimal controller (the central controller at that γ); refused with the
         optimum when not achievable.
