@@ -47,6 +47,10 @@ def closed_loop_frf(P, K, nmeas, ncon, omega, nw=None, nz=None) -> np.ndarray:
     return np.moveaxis(fr.reshape(CL.noutputs, CL.ninputs, -1), -1, 0)
 
 
+DFIT_EXPONENTS = (4.0, 0.0)
+"""D-scale fit weights (μ/μ_peak)^e tried per K step: peak-weighted first, then uniform."""
+
+
 def _mp_tf(x, order):
     """Minimum-phase, stable TF from log-parameters: gain, then `order` real zeros and poles (rad/s)."""
     k = np.exp(x[0])
@@ -163,7 +167,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         # performance weight) the peak-weighted fit neglects the resonances; the K giving the lower
         # μ on the original plant is kept.
         cands = []
-        for expo in (4.0, 0.0):
+        for expo in DFIT_EXPONENTS:
             dtfs, ords = [], []
             for k in range(d.shape[1]):
                 tf, order, _ = fit_dscale(omega, d[:, k], max_d_order, d_tol, weight=(mu / mu.max()) ** expo)
