@@ -10,6 +10,7 @@ from ..io.atomic import json_safe, write_json_atomic
 __all__ = ["simulate_terminal_stage"]
 
 PLANTS = ("paper", "prototype")
+ALIASES = {"paper-fsm": "paper", "prototype-fsm": "prototype"}  # the simulate stage's spelling
 
 
 def simulate_terminal_stage(recipe, st, done, out, say, opts, main):
@@ -26,7 +27,7 @@ def simulate_terminal_stage(recipe, st, done, out, say, opts, main):
 
     o = opts(st, {"label", "plant", "n_fsm", "coupling", "target_loss", "duration", "settle", "disturbances",
                   "description"})
-    plant = o.get("plant", "paper")
+    plant = ALIASES.get(o.get("plant", "paper"), o.get("plant", "paper"))
     if plant not in PLANTS:
         raise ConfigError(f"plant '{plant}' is not one of {', '.join(PLANTS)}", field=f"stages.{st.name}.options.plant")
     make = paper_terminal if plant == "paper" else prototype_terminal
