@@ -59,7 +59,7 @@ def main() -> None:
     print(f"- plain python-control hinfsyn: claims γ {g_plain:.5f}; its controller's true closed-loop norm "
           f"{hinf_norm(lft_lower(P0, K0, 1, 1)):.4g}")
     print(f"- hinf riccati: verified γ {f.gamma:.5f} (optimum {f.gamma_solver:.5f}, central controller at "
-          f"+{100 * f.info['gamma_backoff']:.0f} %), {t_f * 1e3:.0f} ms = {t_f / t_ref0:.1f} plain solves; attempts: "
+          f"+{100 * f.info['gamma_backoff']:.3g} %), {t_f * 1e3:.0f} ms = {t_f / t_ref0:.1f} plain solves; attempts: "
           + "; ".join(f.info["attempts"]))
     print(f"- hinf lmi: γ_LMI {fl.info['gamma_lmi']:.5f} ({100 * (fl.info['gamma_lmi'] / f.gamma_solver - 1):+.2f} % "
           f"vs Riccati), verified γ {fl.gamma:.5f}; {t_fl:.2f} s = {t_fl / t_ref0:.0f} plain solves")
