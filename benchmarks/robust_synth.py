@@ -13,7 +13,8 @@ import numpy as np
 
 from apt_design.models import paper_sim_fsm
 from apt_design.analysis.margins import loop_margins
-from apt_design.synth.dk import dk_iteration, reduce_with_mu
+from apt_design.analysis.mu import mu_upper, mu_upper_sequential
+from apt_design.synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
 from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
 from apt_design.synth.hinf import hinf, hinf_norm, lft_lower
 from apt_design.synth.robust_stage import FSM_BLOCKS
@@ -48,6 +49,12 @@ def main() -> None:
     print(f"| D-K iteration | μ per iteration {', '.join(f'{h:.4f}' for h in dk.history)}; returned K: μ "
           f"{dk.mu_peak:.4f} (lower bound {dk.info['mu_lower_peak']:.4f}); book: 1.02 after 3 | {t_dk:.2f} s | "
           f"{t_dk / t_ref:.0f} |")
+    M = closed_loop_frf(P, dk.K, 2, 2, w)
+    t_b, mb = timed(lambda: mu_upper(M, DISTILLATION_BLOCKS))
+    t_s, ms = timed(lambda: mu_upper_sequential(M, DISTILLATION_BLOCKS), 1)
+    print(f"\nμ upper bound of the D-K closed loop, {w.size} frequencies: batched {t_b * 1e3:.1f} ms, one scipy BFGS "
+          f"per frequency {t_s * 1e3:.0f} ms ({t_s / t_b:.0f}x); largest relative difference "
+          f"{np.max(np.abs(mb / ms - 1)):.1e}")
     fsm = paper_sim_fsm()
     G = fsm.hysteresis[0].d * control.ss(fsm.linear)
     P0 = fsm_generalized_plant(G, PAPER_WEIGHTS_SIM)
