@@ -12,10 +12,7 @@ from apt_design.recipe import load_recipe, run_recipe
 
 ROOT = Path(__file__).resolve().parents[1]
 
-SMALL = f"""
-name: small
-fs: 10000
-stages:
+MODEL_AND_PI = f"""
   model:
     kind: identify-fsm
     logs: [{ROOT}/data/fsm_chirp_small.npz, {ROOT}/data/fsm_sine_1hz_50V.npz]
@@ -24,7 +21,12 @@ stages:
     kind: synth-pi
     model: model
     options: {{method: given, kp: 0.0052, ki: 23.0}}
-  header:
+"""
+
+SMALL = """
+name: small
+fs: 10000
+stages:""" + MODEL_AND_PI + f"""  header:
     kind: export
     artefact: pi
     options: {{name: fsm_pi}}
@@ -95,19 +97,10 @@ def test_shipped_recipes_validate():
         assert load_recipe(p).stages
 
 
-TERMINAL = f"""
+TERMINAL = """
 name: terminal
 fs: 10000
-stages:
-  model:
-    kind: identify-fsm
-    logs: [{ROOT}/data/fsm_chirp_small.npz, {ROOT}/data/fsm_sine_1hz_50V.npz]
-    options: {{structured: false}}
-  pi:
-    kind: synth-pi
-    model: model
-    options: {{method: given, kp: 0.0052, ki: 23.0}}
-  gimbal:
+stages:""" + MODEL_AND_PI + f"""  gimbal:
     kind: identify-gimbal
     logs: [{ROOT}/data/gimbal_az_steps.npz, {ROOT}/data/gimbal_az_velocity.npz, {ROOT}/data/gimbal_az_presliding.npz,
            {ROOT}/data/gimbal_el_steps.npz, {ROOT}/data/gimbal_el_velocity.npz, {ROOT}/data/gimbal_el_presliding.npz]
