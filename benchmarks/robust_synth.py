@@ -99,6 +99,18 @@ def main() -> None:
     print(f"loop d*GL*K of the reduced controller: GM {m.gain_margin_db:.2f} dB, PM {m.phase_margin_deg:.1f}° at "
           f"{m.crossover_hz:.1f} Hz; with the delay GM {md.gain_margin_db:.2f} dB, PM {md.phase_margin_deg:.1f}° "
           "(paper composite 4.4 dB, 50°; PI baseline 1.9 dB, 52°)")
+    # the recipe's design: the 1.5-sample delay of the 10 kHz loop in the design plant (second-order Padé)
+    Gdl = control.series(control.ss(control.tf(*control.pade(1.5 / 1e4, 2))), sc * G)
+    Pd = fsm_generalized_plant(Gdl, PAPER_WEIGHTS_SIM)
+    lam = np.abs(np.linalg.eigvals(Pd.A))
+    omd = np.logspace(np.log10(lam.min()) - 1, np.log10(lam.max()) + 1, 160)
+    t_dd, dd = timed(lambda: dk_iteration(Pd, 1, 1, FSM_BLOCKS, omega=omd, max_iter=6), 1)
+    redd = reduce_with_mu(Pd, dd.K, 1, 1, FSM_BLOCKS, omd, mu_full=dd.mu_peak)
+    md = loop_margins(control.series(sc * redd.K, G, dly))
+    print(f"\nD-K with the sampling delay in the design plant (the recipe's design_delay): μ per iteration "
+          f"{', '.join(f'{h:.4f}' for h in dd.history)}; {t_dd:.2f} s; order {redd.order_full} -> {redd.order} "
+          f"(μ {redd.mu_peak:.4f}); loop with the delay GM {md.gain_margin_db:.2f} dB, PM {md.phase_margin_deg:.1f}° "
+          f"at {md.crossover_hz:.1f} Hz")
     print("closed-loop rise times on the nonlinear FSM: see the recipe's results.json (make demo)")
 
 

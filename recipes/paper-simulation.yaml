@@ -23,9 +23,10 @@ stages:
     model: fsm_model
     weights: paper-sim
     # SPEC 4.3 weights; they are unit-dependent (w2 weighs volts against the error) and the paper does not
-    # state its unit: designing on 2e-4 * d*GL reproduces its composite margins (benchmarks/robust_synth.py
-    # prints the sweep). D-K mu-synthesis, then balanced truncation with mu re-checked.
-    options: {mu: true, design_scale: 2.0e-4, max_iter: 6}
+    # state its unit: designing on 2e-4 * d*GL gives its composite margins (benchmarks/robust_synth.py prints
+    # the sweep). The design includes the 1.5-sample delay of the 10 kHz loop (design_delay): without it, mu
+    # rewards controllers whose margins the delay then eats. D-K mu-synthesis, then balanced truncation.
+    options: {mu: true, design_scale: 2.0e-4, design_delay: true, max_iter: 6}
   mu_header:
     kind: export
     artefact: mu

@@ -89,11 +89,13 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
         echo(f"figure: {cascade_figure(c, Path(output).with_suffix('.png'))}")
 
 
-def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=10_000.0):
+def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=10_000.0,
+            design_delay=False):
     from ..synth.robust_stage import design_fsm_robust
 
     res = design_fsm_robust(model, output, weights=weights, mu=mu, method=method, eps=eps, max_iter=max_iter,
-                            design_scale=design_scale, reduce=reduce, fs=fs, progress=progress_printer())
+                            design_scale=design_scale, reduce=reduce, fs=fs, design_delay=design_delay,
+                            progress=progress_printer())
     f = res.figures
     shift = (f"; weights' near-axis poles moved to -{f['weight_eps']:g} rad/s, gamma with the original weights "
              f"{f['gamma_original_weights']:.4g}") if f["weight_eps"] else ""
@@ -109,7 +111,8 @@ def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0,
          f"{f['crossover_hz']:.1f} Hz, bandwidth {f['bandwidth_hz']:.1f} Hz, stable {f['closed_loop_stable']}")
     if "gain_margin_db_with_delay" in f:
         echo(f"  with the {f['delay_fs_hz']:g} Hz sampling delay (1.5 samples): GM "
-             f"{f['gain_margin_db_with_delay']:.2f} dB, PM {f['phase_margin_deg_with_delay']:.2f} deg")
+             f"{f['gain_margin_db_with_delay']:.2f} dB, PM {f['phase_margin_deg_with_delay']:.2f} deg"
+             + (" (the loop this design is for)" if f.get("design_delay") else ""))
     for fig in ([res.figure] if res.figure else []) + list(res.extra_figures):
         echo(f"  figure: {fig}")
 
@@ -122,9 +125,10 @@ def hinf(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
          eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic)."),
          design_scale: float = typer.Option(1.0, help="Design on scale*d*GL (the weights' output unit: 1 = urad, "
                                                       "1e-3 = mrad); K is mapped back."),
-         fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay.")) -> None:
+         fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay."),
+         design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant.")) -> None:
     """Weighted H-infinity synthesis (SPEC 4.3) on d*GL, verified on the closed loop."""
-    _robust(model, output, weights, method, eps, False, 0, design_scale, False, fs)
+    _robust(model, output, weights, method, eps, False, 0, design_scale, False, fs, design_delay)
 
 
 @app.command()
@@ -136,9 +140,10 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
        design_scale: float = typer.Option(1.0, help="Design on scale*d*GL (the weights' output unit: 1 = urad, "
                                                     "1e-3 = mrad); K is mapped back."),
        reduce: bool = typer.Option(True, help="Balanced truncation to the lowest order keeping mu within 2 %."),
-       fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay.")) -> None:
+       fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay."),
+       design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant.")) -> None:
     """mu-synthesis by D-K iteration over diag(Delta_u, Delta_perf); mu recomputed with the returned K."""
-    _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs)
+    _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs, design_delay)
 
 
 main = entry_point(app)

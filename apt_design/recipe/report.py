@@ -129,13 +129,20 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
                 txt += (f"; μ per D-K iteration " + ", ".join(f"{h:.4f}" for h in s["mu_history"])
                         + f"; controller order {s.get('order_full')} → {s.get('order_reduced')} (μ re-checked "
                         f"{_fmt(s.get('mu_peak_reduced'))})")
-            txt += (f"; margins GM {_fmt(s.get('gain_margin_db'))} dB, PM {_fmt(s.get('phase_margin_deg'))}° "
-                    f"(with the sampling delay {_fmt(s.get('gain_margin_db_with_delay'))} dB, "
-                    f"{_fmt(s.get('phase_margin_deg_with_delay'))}°); design scale {s.get('design_scale')}")
+            with_d = (f"GM {_fmt(s.get('gain_margin_db_with_delay'))} dB, "
+                      f"PM {_fmt(s.get('phase_margin_deg_with_delay'))}° with the 1.5-sample delay")
+            without = f"GM {_fmt(s.get('gain_margin_db'))} dB, PM {_fmt(s.get('phase_margin_deg'))}° without it"
+            if s.get("design_delay"):
+                txt += f"; designed with the sampling delay: {with_d} ({without}, which this design never runs)"
+            else:
+                txt += f"; {without} (the design's loop), {with_d}"
+            txt += f"; design scale {s.get('design_scale')}"
             L.append(txt)
             for a in d["artefacts"]:
                 if a.endswith(".png"):
-                    _img(L, a, "μ per iteration")
+                    cap = ("D-scales and their fits" if a.endswith("_dscales.png") else
+                           "closed loop against the weights" if a.endswith("_weighted.png") else "μ per iteration")
+                    _img(L, a, cap)
     if term_res:
         L += ["## Whole terminal: gimbal + FSMs, base motion, coupling", "",
               "The gimbal (LuGre, coupled axes, its cascade) holds the cluster while the base moves; each FSM "

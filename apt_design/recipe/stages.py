@@ -94,7 +94,8 @@ def run_stage(recipe, st, done, out: Path, say):
                               weights=w, progress=say, fs=recipe.fs, **o)
         arts = [r.path.name] + ([r.figure.name] if r.figure else []) + [f.name for f in r.extra_figures]
         keep = ("gamma", "mu_peak", "mu_history", "order_full", "order_reduced", "mu_peak_reduced", "gain_margin_db",
-                "phase_margin_deg", "gain_margin_db_with_delay", "phase_margin_deg_with_delay", "design_scale")
+                "phase_margin_deg", "gain_margin_db_with_delay", "phase_margin_deg_with_delay", "design_scale",
+                "design_delay")
         return arts, json_safe({k: r.figures[k] for k in keep if k in r.figures} | {"kind": "mu" if o.get("mu") else "hinf"})
     if kind == "synth-cascade":
         from ..models.modelfile import load_gimbal_model
