@@ -125,6 +125,7 @@ def _upper_batch(M, Er, Ec, X0, gtol: float = 1e-7, max_iter: int = 200):
     X = X0.copy()
     f, g = _f_and_grad(M, X, Er, Ec)
     H = np.broadcast_to(np.eye(k), (nw, k, k)).copy()
+    fresh = np.zeros(nw, bool)  # H was just reset
     active = np.arange(nw)
     for _ in range(max_iter):
         gn = np.max(np.abs(g[active]), axis=1)
@@ -163,8 +164,14 @@ def _upper_batch(M, Er, Ec, X0, gtol: float = 1e-7, max_iter: int = 200):
         keep = ~stuck
         Xa[keep] += step[keep]
         fa[keep], ga[keep] = fn[keep], gnw[keep]
+        # a frequency that stalls gets one restart from the gradient (a stale quasi-Newton matrix can
+        # stall short of the minimum); it drops out when it stalls again right after
+        stall = stuck | tiny
+        fr = fresh[active]
+        Ha[stall & ~fr] = np.eye(k)
+        fresh[active] = stall & ~fr
         X[active], f[active], g[active], H[active] = Xa, fa, ga, Ha
-        active = active[keep & ~tiny]
+        active = active[~(stall & fr)]
     return np.exp(f), X
 
 
@@ -188,6 +195,13 @@ def mu_upper(M, blocks, return_scales: bool = False):
         return (out, np.ones((M.shape[0], 0))) if return_scales else out
     Er, Ec = _selectors(rows, cols, M.shape[1], M.shape[2])
     out, X = _upper_batch(M, Er, Ec, _balance_batch(M, Er, Ec))
+    # frequencies left clearly short of a smooth minimum (badly scaled M): polish them with the
+    # one-frequency optimiser, started from the batched scales
+    _, g = _f_and_grad(M, X, Er, Ec)
+    for i in np.flatnonzero(np.max(np.abs(g), axis=1) > 1e-5):
+        v, x = _upper_one(M[i], rows, cols, X[i])
+        if v < out[i]:
+            out[i], X[i] = v, x
     return (out, np.exp(X)) if return_scales else out
 
 

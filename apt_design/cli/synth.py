@@ -42,7 +42,7 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
     echo(f"  closed-loop bandwidth {d.bandwidth_hz:.1f} Hz, stable: {d.stable}")
     for w in d.details.get("warnings", []):
         echo(f"  warning: {w}")
-    for fig in ([res.figure] if res.figure else []) + list(res.extra_figures):
+    for fig in ([res.figure] if res.figure else []) + list(getattr(res, "extra_figures", ())):
         echo(f"  figure: {fig}")
 
 
@@ -113,7 +113,7 @@ def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0,
         echo(f"  with the {f['delay_fs_hz']:g} Hz sampling delay (1.5 samples): GM "
              f"{f['gain_margin_db_with_delay']:.2f} dB, PM {f['phase_margin_deg_with_delay']:.2f} deg"
              + (" (the loop this design is for)" if f.get("design_delay") else ""))
-    for fig in ([res.figure] if res.figure else []) + list(res.extra_figures):
+    for fig in ([res.figure] if res.figure else []) + list(getattr(res, "extra_figures", ())):
         echo(f"  figure: {fig}")
 
 
