@@ -6,7 +6,7 @@ import numpy as np
 
 from ..io.atomic import write_json_atomic, write_text_atomic
 
-__all__ = ["write_report", "PAPER_FIGURES", "TABLE2_PAPER"]
+__all__ = ["write_report", "markdown_to_html", "PAPER_FIGURES", "TABLE2_PAPER"]
 
 PAPER_FIGURES = {"pi": {"gain_margin_db": 1.9, "phase_margin_deg": 52.0, "rise_time_s": 1.3e-3,
                         "scanning_rms_urad": 1.75, "pointing_rms_urad": 1.53},
@@ -189,4 +189,62 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
         L.append(f"- **{name}** ({rec['kind']}, {rec.get('seconds', 0):.1f} s): "
                  + ", ".join(f"`{a}`" for a in rec["artefacts"]))
     write_text_atomic(out / "report.md", "\n".join(L) + "\n")
+    write_text_atomic(out / "report.html", markdown_to_html(L, f"{recipe.name}: apt-design report"))
+    arts.append("report.html")
     return arts, {"controllers": list(results), "terminal": list(term_res)}
+
+
+def markdown_to_html(lines, title: str) -> str:
+    """The report's own small Markdown (headings, paragraphs, lists, pipe tables, images) as one HTML page.
+
+    Examples
+    --------
+    >>> html = markdown_to_html(["# T", "", "| a | b |", "|---|---|", "| 1 | 2 |", "", "![f](f.png)"], "T")
+    >>> "<table>" in html and "<td>1</td>" in html and '<img src="f.png"' in html
+    True
+    """
+    import html as h
+    import re
+
+    def inline(t):
+        t = h.escape(t, quote=False)
+        t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
+        return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
+
+    body, i = [], 0
+    while i < len(lines):
+        ln = lines[i]
+        if ln.startswith("#"):
+            n = len(ln) - len(ln.lstrip("#"))
+            body.append(f"<h{n}>{inline(ln[n:].strip())}</h{n}>")
+        elif ln.startswith("|"):
+            rows = []
+            while i < len(lines) and lines[i].startswith("|"):
+                if not re.fullmatch(r"\|(\s*-+\s*\|)+", lines[i].replace(":", "")):
+                    rows.append([c.strip() for c in lines[i].strip().strip("|").split("|")])
+                i += 1
+            head, rest = rows[0], rows[1:]
+            body.append("<table><tr>" + "".join(f"<th>{inline(c)}</th>" for c in head) + "</tr>"
+                        + "".join("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in rest)
+                        + "</table>")
+            continue
+        elif ln.startswith("!["):
+            m = re.match(r"!\[(.*?)\]\((.*?)\)", ln)
+            if m:
+                body.append(f'<figure><img src="{h.escape(m.group(2))}" alt="{h.escape(m.group(1))}">'
+                            f"<figcaption>{inline(m.group(1))}</figcaption></figure>")
+        elif ln.startswith("- "):
+            items = []
+            while i < len(lines) and lines[i].startswith("- "):
+                items.append(f"<li>{inline(lines[i][2:])}</li>")
+                i += 1
+            body.append("<ul>" + "".join(items) + "</ul>")
+            continue
+        elif ln.strip():
+            body.append(f"<p>{inline(ln)}</p>")
+        i += 1
+    style = ("body{font-family:sans-serif;max-width:72em;margin:2em auto;line-height:1.4}"
+             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:.2em .5em}"
+             "th{background:#eee}img{max-width:100%}code{background:#f4f4f4}")
+    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{h.escape(title)}</title>"
+            f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
