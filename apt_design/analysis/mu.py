@@ -196,9 +196,15 @@ def mu_upper(M, blocks, return_scales: bool = False):
     Er, Ec = _selectors(rows, cols, M.shape[1], M.shape[2])
     out, X = _upper_batch(M, Er, Ec, _balance_batch(M, Er, Ec))
     # frequencies left clearly short of a smooth minimum (badly scaled M): polish them with the
-    # one-frequency optimiser, started from the batched scales
+    # one-frequency optimiser, started from the batched scales. Where the top singular value is
+    # repeated the minimum is non-smooth and a non-zero gradient is expected: those are left alone.
     _, g = _f_and_grad(M, X, Er, Ec)
-    for i in np.flatnonzero(np.max(np.abs(g), axis=1) > 1e-5):
+    cand = np.flatnonzero(np.max(np.abs(g), axis=1) > 1e-5)
+    if cand.size:
+        S = np.exp(X[cand] @ Er.T)[:, :, None] * M[cand] * np.exp(-X[cand] @ Ec.T)[:, None, :]
+        sv = np.linalg.svd(S, compute_uv=False)
+        cand = cand[(sv[:, 0] - sv[:, 1]) > 1e-3 * sv[:, 0]] if sv.shape[1] > 1 else cand
+    for i in cand:
         v, x = _upper_one(M[i], rows, cols, X[i])
         if v < out[i]:
             out[i], X[i] = v, x
