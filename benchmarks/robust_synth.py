@@ -69,7 +69,8 @@ def main() -> None:
           f"+{100 * f.info['gamma_backoff']:.3g} %), {t_f * 1e3:.0f} ms = {t_f / t_ref0:.1f} plain solves; attempts: "
           + "; ".join(f.info["attempts"]))
     print(f"- hinf lmi: γ_LMI {fl.info['gamma_lmi']:.5f} ({100 * (fl.info['gamma_lmi'] / f.gamma_solver - 1):+.2f} % "
-          f"vs Riccati), verified γ {fl.gamma:.5f}; {t_fl:.2f} s = {t_fl / t_ref0:.0f} plain solves")
+          f"vs Riccati), verified γ {fl.gamma:.5f}; {t_fl:.2f} s = {t_fl / t_ref0:.0f} plain solves; LMI solves "
+          "(states rescaled between them): " + ", ".join(f"{g:.5f} ({st})" for g, st in fl.info["lmi_passes"]))
     dly = control.ss(control.tf(*control.pade(1.5 / 1e4, 6)))
     print("\nThe weights are unit-dependent (w2 weighs volts against the error in the plant's output unit); "
           "H-infinity loop of d*GL*K per design scale (the design is done on scale*d*GL):")

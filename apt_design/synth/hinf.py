@@ -188,7 +188,7 @@ def _lmi_solve(Ps, nmeas, ncon):
     return float(g.value), np.asarray(R.value), np.asarray(S.value), prob.status
 
 
-def _lmi_gamma(Ps, nmeas, ncon, passes: int = 3):
+def _lmi_gamma(Ps, nmeas, ncon, passes: int = 3, log=None):
     """Optimal γ from the LMIs, with the states rescaled between solves.
 
     On badly scaled problems (the paper's FSM: R's and S's diagonals span 10¹–10⁶) the interior-point
@@ -200,6 +200,8 @@ def _lmi_gamma(Ps, nmeas, ncon, passes: int = 3):
     Pc = Ps
     for _ in range(passes):
         g, R, S, status = _lmi_solve(Pc, nmeas, ncon)
+        if log is not None:
+            log.append((g, status))
         best_any = g if best_any is None else min(best_any, g)
         if status == "optimal":
             if best_ok is not None and g >= best_ok * (1 - 1e-6):
@@ -272,6 +274,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     plan = [("balanced", False, 0.0), ("time-normalised", True, 0.0)]
     if eps is not None:
         plan.append((f"slow poles moved to -ε, ε = {eps:.3g}", False, float(eps)))
+    lmi_passes = []  # (γ, solver status) of each LMI solve
     candidates = []  # every stabilising controller tried, with its recomputed γ (D-K judges them by μ)
     solved = {}  # conditioning label -> (Ps, Pv, Ks at the optimum, γ_opt, w0, shift, n_shift), solved once
 
@@ -289,7 +292,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
             Ps = balance_ss(control.ss(A / w0, np.asarray(P.B, float) / w0, P.C, P.D))
             try:
                 if method == "lmi" and gamma_lmi is None:
-                    gamma_lmi = _lmi_gamma(Ps, nmeas, ncon)
+                    gamma_lmi = _lmi_gamma(Ps, nmeas, ncon, log=lmi_passes)
                 Ks0, gam = _riccati(Ps, nmeas, ncon, gamma, gamma0)
             except ConfigError as exc:
                 if "not achievable" in str(exc):
@@ -352,7 +355,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     if gamma is not None and g_achieved > gamma * (1 + max(tol, 1e-2)):
         raise ConfigError(f"verified γ {g_achieved:.6g} misses the target {gamma:g}", field="--gamma")
     info = {"stable": True, "conditioning": label, "time_scale_rad_s": w0, "eps_shift": eps_used,
-            "shifted_poles": n_shift, "gamma_lmi": gamma_lmi, "gamma_level": g_level,
+            "shifted_poles": n_shift, "gamma_lmi": gamma_lmi, "lmi_passes": lmi_passes, "gamma_level": g_level,
             "gamma_backoff": g_level / (gamma if gamma is not None else (gamma_lmi if method == "lmi" else gam)) - 1, "controller_states": K.nstates, "attempts": attempts,
             "candidates": candidates,
             "gamma_original_weights": hinf_norm(CL) if eps_used else g_achieved}
