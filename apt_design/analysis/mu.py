@@ -234,12 +234,13 @@ def _q_from(x, y, rows, cols, m, n):
     return Q
 
 
-def mu_lower(M, blocks, iters: int = 60):
+def mu_lower(M, blocks, iters: int = 60, scales=None):
     """Lower bound of μ at each frequency: the best ρ(Q M) over a power iteration of structured alignments.
 
     Every Q used has rank-one blocks of unit norm, so each ρ(Q M) is a valid lower bound; the iteration
     starts from the upper bound's scaled top singular vectors and aligns each block of the eigenvector
-    of Q M with M's response to it.
+    of Q M with M's response to it. ``scales``: the upper bound's D-scales when already computed
+    (``mu_upper(..., return_scales=True)``).
     """
     M = np.asarray(M, complex)
     if M.ndim == 2:
@@ -247,7 +248,7 @@ def mu_lower(M, blocks, iters: int = 60):
     n, m = M.shape[1], M.shape[2]
     rows, cols = block_indices(blocks, n, m)
     out = np.empty(M.shape[0])
-    _, dsc = mu_upper(M, blocks, return_scales=True)
+    dsc = mu_upper(M, blocks, return_scales=True)[1] if scales is None else np.asarray(scales, float)
     for k in range(M.shape[0]):
         Mk = M[k]
         S = _scaled(Mk, np.log(dsc[k]), rows, cols)
@@ -269,4 +270,5 @@ def mu_lower(M, blocks, iters: int = 60):
 
 def mu_bounds(M, blocks):
     """(lower, upper) bounds of μ at each frequency."""
-    return mu_lower(M, blocks), mu_upper(M, blocks)
+    up, dsc = mu_upper(M, blocks, return_scales=True)
+    return mu_lower(M, blocks, scales=dsc), up

@@ -202,8 +202,8 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     peak, K, mu = best
     # verify: μ with the returned K, recomputed
     M = closed_loop_frf(P, K, nmeas, ncon, omega)
-    mu_chk = mu_upper(M, blocks)
-    lo = mu_lower(M, blocks)
+    mu_chk, dsc = mu_upper(M, blocks, return_scales=True)
+    lo = mu_lower(M, blocks, scales=dsc)
     CL = lft_lower(P, K, nmeas, ncon)
     stable = bool(np.all(np.real(np.linalg.eigvals(CL.A)) < 0))
     if not stable:
