@@ -49,8 +49,11 @@ def comparison_figure(runs: dict, path) -> Path:
 
 
 def compensation_figure(inv, true_hysteresis, path, amplitude_V: float = 40.0, freq: float = 1.0,
-                        fs: float = 10_000.0) -> Path:
-    """Hysteresis output against the desired one, without and with the LS-SVM inverse (open loop)."""
+                        fs: float = 10_000.0, gain_ratio: float = 1.0) -> Path:
+    """Hysteresis output against the desired one, without and with the LS-SVM inverse (open loop).
+
+    ``gain_ratio`` (true plant's DC gain / the model's) puts the true output in the model's
+    normalisation, in which the inverse was trained (they differ by a constant, SPEC 7.2)."""
     from ..sim.excitation import excitation
 
     plt = _fig()
@@ -60,13 +63,13 @@ def compensation_figure(inv, true_hysteresis, path, amplitude_V: float = 40.0, f
     fig, ax = plt.subplots(1, 2, figsize=(10, 4.2))
     for a, (u, title) in zip(ax, ((h_des / inv.d_nominal, "before: u = h_desired / d"),
                                   (inv.run(h_des), "after: u from the LS-SVM inverse"))):
-        v = true_hysteresis.apply(u)
+        v = gain_ratio * true_hysteresis.apply(u)
         a.plot(h_des[last], v[last], lw=1.0)
         a.plot(h_des[last], h_des[last], "k--", lw=0.6)
         width = true_hysteresis.loop_width(h_des[last], v[last]) / np.ptp(v[last]) * 100
         a.set_title(f"{title}\nloop width {width:.2f} % of range")
         a.set_xlabel("desired hysteresis output (V)")
-        a.set_ylabel("actual (V)")
+        a.set_ylabel("actual (V, the model's normalisation)")
         a.grid(True, alpha=0.3)
     fig.suptitle(f"hysteresis compensation on the true Bouc-Wen plant, {freq:g} Hz sine")
     fig.tight_layout()

@@ -189,5 +189,7 @@ def _simulate(recipe, st, done, out):
     if inv is not None and plant.hysteresis:
         from ..analysis.report_figures import compensation_figure
 
-        arts.append(compensation_figure(inv, plant.hysteresis[0], out / f"{st.name}_compensation.png").name)
+        ratio = float(np.real(complex(plant.linear(0)))) / k_dc  # the true plant's normalisation vs the model's
+        arts.append(compensation_figure(inv, plant.hysteresis[0], out / f"{st.name}_compensation.png",
+                                        gain_ratio=ratio).name)
     return arts, res
