@@ -3,11 +3,13 @@
 D12 must have full column rank and D21 full row rank (else the problem is singular: the
 message says which weight to add). The solver is tried on the balanced plant, then with the
 time scale normalised to the mean pole magnitude (and, given ε, with the poles above −ε moved
-to −ε); at each, the central controller at the optimal γ and, if it fails, at γ backed off by a few
-per cent (the optimum's controller is ill-conditioned); every controller is mapped back, the closed loop checked for stability on the original
-plant and its H∞ norm recomputed, and the best verified one returned. :func:`hinf_fsm` adds an
-ε continuation on the weights of the paper's problem, whose near-integrator w1 = 1000/(s + 1e-4)
-makes SLICOT claim γ = 2.5 for a controller whose closed loop has a norm in the thousands.
+to −ε); at each, the central controller at the optimal γ and, when it fails, at γ backed off by
+0.2–20 % (the optimum's controller is ill-conditioned). Every controller is mapped back, the
+closed loop checked for stability on the original plant and its H∞ norm recomputed, and the best
+verified one returned. On the paper's problem, whose near-integrator w1 = 1000/(s + 1e-4) makes
+SLICOT claim γ = 2.517 for a controller whose closed loop has a norm in the thousands, the
+back-off verifies at γ = 2.532; :func:`hinf_fsm` keeps an ε continuation on the weights as the
+fallback for weights where no back-off verifies.
 """
 
 from __future__ import annotations
@@ -365,10 +367,10 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
 def hinf_fsm(G, weights, method: str = "riccati", *, eps: float | None = None, tol: float = 1e-3) -> HinfResult:
     """H∞ design on the paper's weighted FSM problem (SPEC 4.3), with ε continuation on the weights.
 
-    Near-integrator weights (w1 = 1000/(s + 1e-4)) make the Riccati solution lose accuracy: the
-    solver reports γ ≈ 2.5 while its controller's closed loop has a norm of 10³–10⁴ (or is
-    unstable). Their poles are moved to −ε for ε = 0 (as given), 1e-3, 1e-2, … rad/s until the
-    controller verifies; ε and the γ recomputed with the original weights are in ``info``.
+    Near-integrator weights (w1 = 1000/(s + 1e-4)) make the Riccati solution lose accuracy. The
+    weights as given (ε = 0) are tried first (:func:`hinf` backs γ off until its controller
+    verifies); if none verifies, the weights' poles are moved to −ε for ε = 1e-3, 1e-2, … rad/s
+    until one does; ε and the γ recomputed with the original weights are in ``info``.
     """
     from .weights import fsm_generalized_plant
 
