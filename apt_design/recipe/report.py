@@ -167,8 +167,22 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
             L.append(f"| {k} | {r['coupling']:.4g} | " + ", ".join(f"{n} targets: {100 * v:+.2f} %"
                                                                       for n, v in r["coupling_loss"].items())
                      + " |")
-        L += ["", "Paper (Table III, prototype, whole system): scanning 7.76 µrad, pointing 10.71 µrad, two-target "
-              "scanning 7.82 µrad (+0.77 % against one target); the coupling c is calibrated to that loss.", ""]
+        L += ["", "Beside Table III (the paper's whole system, measured on the prototype; ours simulated, with our "
+              "disturbances; the coupling c is calibrated to the paper's loss):", "",
+              "| figure | " + " | ".join(term_res) + " | paper (Table III) |", "|---|" + "---|" * (len(term_res) + 1)]
+
+        def _mean(r, scen, n):
+            v = r["rms_urad"].get(scen, {}).get(str(n)) or r["rms_urad"].get(scen, {}).get(n)
+            return "–" if not v else f"{float(np.mean(v)):.3f}"
+
+        for name, scen, n, paper_v in (("scanning, one target (µrad)", "scanning", 1, "7.76"),
+                                       ("pointing, one target (µrad)", "pointing", 1, "10.71"),
+                                       ("scanning, two targets, mean (µrad)", "scanning", 2, "7.82")):
+            L.append(f"| {name} | " + " | ".join(_mean(r, scen, n) for r in term_res.values()) + f" | {paper_v} |")
+        L.append("| two-target coupling loss | " + " | ".join(
+            (f"{100 * float(r['coupling_loss'].get('2', r['coupling_loss'].get(2, 0.0))):+.2f} %"
+             if r["coupling_loss"] else "–") for r in term_res.values()) + " | +0.77 % |")
+        L.append("")
         for s in terms:
             for a in done[s]["artefacts"]:
                 if a.endswith(".png"):
