@@ -21,7 +21,6 @@ from apt_design.models import paper_sim_fsm
 from apt_design.models.gimbal import PAPER_GIMBAL
 from apt_design.sim import kernels
 from apt_design.sim.closed_loop import simulate_fsm_loop
-from apt_design.sim.excitation import excitation
 from apt_design.sim.studies import paper_terminal
 from apt_design.sim.terminal import pointing_references, simulate_gimbal_python, simulate_terminal
 from apt_design.synth.cascade import design_cascade
@@ -61,7 +60,7 @@ def main() -> None:
           f"({t.size * 8} loop-samples):")
     print(f"  wall {wall:.3f} s  ->  {T / wall:.1f}x real time (target >= 20x); "
           f"{wall / t.size * 1e6:.2f} us per 100 us sample")
-    print(f"  LOS error RMS per target: " + ", ".join(f"{v:.3f}" for v in res.rms(0.5)) + " urad")
+    print("  LOS error RMS per target: " + ", ".join(f"{v:.3f}" for v in res.rms(0.5)) + " urad")
 
     # kernels against their Python twins, same signals, 1 s
     n = int(FS)

@@ -26,15 +26,15 @@ MODEL_AND_PI = f"""
 SMALL = """
 name: small
 fs: 10000
-stages:""" + MODEL_AND_PI + f"""  header:
+stages:""" + MODEL_AND_PI + """  header:
     kind: export
     artefact: pi
-    options: {{name: fsm_pi}}
+    options: {name: fsm_pi}
   sim:
     kind: simulate
     model: model
     controller: pi
-    options: {{label: pi, duration: 0.6}}
+    options: {label: pi, duration: 0.6}
   report:
     kind: report
     simulations: [sim]

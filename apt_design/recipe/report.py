@@ -126,7 +126,7 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
             s = d["summary"]
             txt = f"- **{n}** ({s.get('kind')}): verified γ {_fmt(s.get('gamma'))}"
             if "mu_history" in s:
-                txt += (f"; μ per D-K iteration " + ", ".join(f"{h:.4f}" for h in s["mu_history"])
+                txt += ("; μ per D-K iteration " + ", ".join(f"{h:.4f}" for h in s["mu_history"])
                         + f"; controller order {s.get('order_full')} → {s.get('order_reduced')} (μ re-checked "
                         f"{_fmt(s.get('mu_peak_reduced'))})")
             with_d = (f"GM {_fmt(s.get('gain_margin_db_with_delay'))} dB, "

@@ -124,7 +124,7 @@ def calibrate_coupling(make_terminal, cascade, dc, *, target_loss: float = PAPER
                             keep_runs=False)
         return st.coupling_loss[2]
 
-    lo, hi = 0.0, c_max
+    hi = c_max
     lhi = loss_at(hi)
     if lhi < target_loss:
         raise ConfigError(f"coupling {c_max:g} gives only {100 * lhi:.3g} % loss (target {100 * target_loss:.3g} %)",
@@ -132,7 +132,6 @@ def calibrate_coupling(make_terminal, cascade, dc, *, target_loss: float = PAPER
     lo = hi / 1024
     while loss_at(lo) > target_loss and lo > 1e-9:
         lo /= 16
-    llo = loss_at(lo)
     it = 0
     mid, lm = hi, lhi
     while it < 40:
@@ -144,9 +143,9 @@ def calibrate_coupling(make_terminal, cascade, dc, *, target_loss: float = PAPER
         if abs(lm - target_loss) <= tol * abs(target_loss):
             break
         if lm < target_loss:
-            lo, llo = mid, lm
+            lo = mid
         else:
-            hi, lhi = mid, lm
+            hi = mid
         if hi / lo < 1.001:
             break
     return {"coupling": mid, "loss": lm, "target_loss": target_loss, "iterations": it}
