@@ -15,7 +15,7 @@ import numpy as np
 
 from ..models.fsm import FSMModel
 
-__all__ = ["ClosedLoopRun", "simulate_fsm_loop"]
+__all__ = ["ClosedLoopRun", "simulate_fsm_loop", "plant_kernel_arrays", "controller_kernel_arrays"]
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,22 @@ class ClosedLoopRun:
     def rms_error(self, start: float = 0.0) -> float:
         m = self.t >= start
         return float(np.sqrt(np.mean((self.r[m] - self.y[m]) ** 2)))
+
+
+def plant_kernel_arrays(plant: FSMModel, dt: float):
+    """GL discretised by ZOH as (A, B (n,), C (n,), D) and the Bouc-Wen row [has, d, α, β, γ], contiguous."""
+    Gd = control.c2d(control.ss(plant.linear), dt, "zoh")
+    A, B, C, D = (np.asarray(x, float) for x in (Gd.A, Gd.B, Gd.C, Gd.D))
+    bw = plant.hysteresis[0] if plant.hysteresis else None
+    bwa = np.array([0.0, 1.0, 0.0, 0.0, 0.0] if bw is None else [1.0, bw.d, bw.alpha, bw.beta, bw.gamma])
+    return (np.ascontiguousarray(A), np.ascontiguousarray(B[:, 0]), np.ascontiguousarray(C[0]), float(D[0, 0]),
+            bwa)
+
+
+def controller_kernel_arrays(dc):
+    """A SISO discrete controller as (Ak, Bk (n,), Ck (n,), Dk), contiguous."""
+    return (np.ascontiguousarray(dc.Ad, dtype=float), np.ascontiguousarray(dc.Bd[:, 0], dtype=float),
+            np.ascontiguousarray(dc.Cd[0], dtype=float), float(dc.Dd[0, 0]))
 
 
 def simulate_fsm_loop(plant: FSMModel, dc, t, r, *, u_ff=None, fast: bool = True) -> ClosedLoopRun:
@@ -49,19 +65,14 @@ def simulate_fsm_loop(plant: FSMModel, dc, t, r, *, u_ff=None, fast: bool = True
     t = np.asarray(t, float)
     r = np.asarray(r, float)
     n = t.size
-    G = plant.linear
-    Gd = control.c2d(control.ss(G), dc.dt, "zoh")
-    A, B, C, D = (np.asarray(x, float) for x in (Gd.A, Gd.B, Gd.C, Gd.D))
-    Ak, Bk, Ck, Dk = dc.Ad, dc.Bd[:, 0], dc.Cd[0], float(dc.Dd[0, 0])
+    A, B, C, D, bwa = plant_kernel_arrays(plant, dc.dt)
+    Ak, Bk, Ck, Dk = controller_kernel_arrays(dc)
     bw = plant.hysteresis[0] if plant.hysteresis else None
     ff = np.zeros(n) if u_ff is None else np.asarray(u_ff, float)
     if fast and (bw is None or bw.n == 1):
         from .kernels import fsm_loop
 
-        bwa = np.array([0.0, 1.0, 0.0, 0.0, 0.0] if bw is None else [1.0, bw.d, bw.alpha, bw.beta, bw.gamma])
-        y, u = fsm_loop(np.ascontiguousarray(A), np.ascontiguousarray(B[:, 0]), np.ascontiguousarray(C[0]),
-                        float(D[0, 0]), np.ascontiguousarray(Ak, dtype=float), np.ascontiguousarray(Bk, dtype=float),
-                        np.ascontiguousarray(Ck, dtype=float), Dk, bwa, np.ascontiguousarray(r), np.ascontiguousarray(ff))
+        y, u = fsm_loop(A, B, C, D, Ak, Bk, Ck, Dk, bwa, np.ascontiguousarray(r), np.ascontiguousarray(ff))
         return ClosedLoopRun(t, r, y, u)
     x = np.zeros(A.shape[0])
     xk = np.zeros(Ak.shape[0])
@@ -77,11 +88,11 @@ def simulate_fsm_loop(plant: FSMModel, dc, t, r, *, u_ff=None, fast: bool = True
         else:
             v = u_apply
         u_prev = u_apply
-        y[k] = float(C[0] @ x + D[0, 0] * v)
+        y[k] = float(C @ x + D * v)
         e = r[k] - y[k]
         u_new = float(Ck @ xk + Dk * e) + ff[k]
         xk = Ak @ xk + Bk * e
         u[k] = u_apply
-        x = A @ x + B[:, 0] * v
+        x = A @ x + B * v
         u_apply = u_new
     return ClosedLoopRun(t, r, y, u)

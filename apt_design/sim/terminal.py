@@ -23,14 +23,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 from scipy.signal import butter, lfilter, sosfiltfilt
 
 from ..errors import ConfigError
-from ..models.fsm import FSMModel
 from ..models.terminal import Terminal, spot_pixels
 from .excitation import excitation
+from .closed_loop import controller_kernel_arrays, plant_kernel_arrays
 from .kernels import cascade_gain_array, fsm_loop, gimbal_cascade, gimbal_param_array
 
 __all__ = ["Disturbances", "TerminalRun", "simulate_terminal", "scan_references", "pointing_references",
@@ -125,16 +124,6 @@ def pointing_references(t, n_fsm: int, amplitude: float = 300.0, freq: float = 0
     return out
 
 
-def _fsm_arrays(plant: FSMModel, dt: float):
-    Gd = control.c2d(control.ss(plant.linear), dt, "zoh")
-    A, B, C, D = (np.ascontiguousarray(np.asarray(x, float)) for x in (Gd.A, Gd.B, Gd.C, Gd.D))
-    bw = plant.hysteresis[0] if plant.hysteresis else None
-    if bw is not None and bw.n != 1:
-        raise ConfigError("the terminal kernels integrate Bouc-Wen with n = 1 only", field="hysteresis.n")
-    bwa = np.array([0.0, 1.0, 0.0, 0.0, 0.0] if bw is None else [1.0, bw.d, bw.alpha, bw.beta, bw.gamma])
-    return A, np.ascontiguousarray(B[:, 0]), np.ascontiguousarray(C[0]), float(D[0, 0]), bwa
-
-
 def simulate_gimbal_python(design, plant_params, theta_ref, w_ff, td=None, antiwindup: bool = True):
     """Both axes under their cascades, in Python (the reference the compiled kernel is tested against)."""
     from ..models.gimbal import GimbalPlant
@@ -188,6 +177,7 @@ def simulate_terminal(terminal: Terminal, cascade, fsm_controller, targets_urad,
 
     Examples
     --------
+    >>> import control
     >>> from apt_design.export import discretize
     >>> from apt_design.synth.cascade import design_cascade
     >>> term = Terminal.paper(n_fsm=2, coupling=0.001)
@@ -231,12 +221,16 @@ def simulate_terminal(terminal: Terminal, cascade, fsm_controller, targets_urad,
     pointing_urad = base + 1e6 * gimbal
     refs = targets - pointing_urad[:, None, :] + dist.ccd_noise_urad * rng.standard_normal(targets.shape)
     y = np.empty_like(refs)
+    plants = {}  # identical axis models are discretised once
     for k in range(terminal.n_fsm):
-        c = ctrls[k]
-        Ak, Bk, Ck = (np.ascontiguousarray(m, dtype=float) for m in (c.Ad, c.Bd[:, 0], c.Cd[0]))
-        Dk = float(c.Dd[0, 0])
+        Ak, Bk, Ck, Dk = controller_kernel_arrays(ctrls[k])
         for ax in (0, 1):
-            A, B, C, D, bwa = _fsm_arrays(terminal.fsm_axes[k][ax], dt)
+            model = terminal.fsm_axes[k][ax]
+            if id(model) not in plants:
+                if model.hysteresis and model.hysteresis[0].n != 1:
+                    raise ConfigError("the terminal kernels integrate Bouc-Wen with n = 1 only", field="hysteresis.n")
+                plants[id(model)] = plant_kernel_arrays(model, dt)
+            A, B, C, D, bwa = plants[id(model)]
             r = np.ascontiguousarray(refs[:, k, ax])
             ff = inverse.run(r / k_dc) if inverse is not None else np.zeros(n)
             y[:, k, ax], _ = fsm_loop(A, B, C, D, Ak, Bk, Ck, Dk, bwa, r, np.ascontiguousarray(ff))
