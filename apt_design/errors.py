@@ -16,11 +16,13 @@ __all__ = [
     "LogError",
     "ModelError",
     "ConfigError",
+    "GammaNotAchievable",
+    "SynthesisError",
 ]
 
 
 class AptError(Exception):
-    """Base class: a failure the user can act on.
+    """Base class: a failure the user can act on (``exit_code`` is the command's exit status).
 
     Parameters
     ----------
@@ -33,6 +35,8 @@ class AptError(Exception):
     row : int, optional
         The 1-based data row (or line) concerned.
     """
+
+    exit_code = 2
 
     def __init__(self, message: str, *, path: str | Path | None = None,
                  field: str | None = None, row: int | None = None):
@@ -77,3 +81,24 @@ class ModelError(AptError):
 
 class ConfigError(AptError):
     """A recipe, weights file or option is invalid."""
+
+
+class GammaNotAchievable(ConfigError):
+    """A requested performance level γ is below the optimum of the H∞ problem.
+
+    ``optimum`` holds the optimal γ found.
+    """
+
+    def __init__(self, message: str, *, optimum: float, **kw):
+        self.optimum = optimum
+        super().__init__(message, **kw)
+
+
+class SynthesisError(AptError):
+    """A numerical failure of a synthesis: no controller could be computed or verified.
+
+    Not the user's input at fault (the command exits 1, not 2); the message says what was tried
+    and what may help.
+    """
+
+    exit_code = 1

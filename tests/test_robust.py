@@ -126,23 +126,21 @@ def test_hinf_riccati_and_lmi_agree_on_mimo():
     assert r.gamma == pytest.approx(r.gamma_solver, rel=0.01)
 
 
-def test_paper_fsm_problem_is_verified():
+def test_paper_fsm_problem_is_verified_at_the_optimum():
     fsm = paper_sim_fsm()
     G = fsm.hysteresis[0].d * control.ss(fsm.linear)
     P = fsm_generalized_plant(G, PAPER_WEIGHTS_SIM)
     res = hinf(P, 1, 1)
-    # SLICOT's controller at the optimum claims gamma 2.517 but its closed loop has a norm in the
-    # thousands; the central controller 1 % above the optimum is well-conditioned and verifies.
-    assert "verified γ = 8" in res.info["attempts"][0] or "does not stabilise" in res.info["attempts"][0]
-    assert res.info["gamma_backoff"] > 0
+    # SLICOT's controller at the optimum verifies once the closed-loop norm is evaluated accurately:
+    # its closed loop has the norm 2.51683 (40-digit evaluation, issue report), not thousands
+    assert res.info["gamma_backoff"] == 0 and res.gamma == pytest.approx(2.51683, rel=2e-5)
     CL = lft_lower(P, res.K, 1, 1)
     assert np.all(np.real(np.linalg.eigvals(CL.A)) < 0)
-    assert hinf_norm(CL) == pytest.approx(res.gamma, rel=1e-3)
-    assert res.gamma <= res.info["gamma_level"] * 1.01 and res.gamma < 1.05 * res.gamma_solver < 3.0
-    lmi = hinf(P, 1, 1, "lmi")  # ill-scaled: the state rescaling between LMI solves makes it accurate
-    assert lmi.info["gamma_lmi"] == pytest.approx(res.gamma_solver, rel=0.005)  # issue #5 target: within 0.5 %
-    assert lmi.gamma <= lmi.info["gamma_level"] * 1.01
-    fsm_res = hinf_fsm(G, PAPER_WEIGHTS_SIM)  # no weight shift needed any more
+    assert hinf_norm(CL) == pytest.approx(res.gamma, rel=1e-9)
+    lmi = hinf(P, 1, 1, "lmi")
+    assert lmi.info["gamma_lmi"] == pytest.approx(res.gamma_solver, rel=0.005)
+    assert lmi.gamma <= lmi.info["gamma_level"] * 1.001 and lmi.gamma <= res.gamma * 1.005
+    fsm_res = hinf_fsm(G, PAPER_WEIGHTS_SIM)  # no weight shift needed
     assert fsm_res.info["weight_eps"] == 0 and fsm_res.gamma == pytest.approx(res.gamma, rel=1e-6)
 
 

@@ -21,14 +21,15 @@ def make_app(help_text: str) -> typer.Typer:
 
 
 def entry_point(app: typer.Typer) -> Callable[[], None]:
-    """Wrap ``app`` so an :class:`AptError` (or an OS error on a file) becomes one line and exit 2."""
+    """Wrap ``app`` so an :class:`AptError` (or an OS error on a file) becomes one line and a non-zero exit
+    (2 for the user's input, 1 for a numerical failure, :class:`~apt_design.errors.SynthesisError`)."""
 
     def main() -> None:
         try:
             app()
         except AptError as exc:
             typer.echo(f"error: {exc}", err=True)
-            sys.exit(EXIT_USER_ERROR)
+            sys.exit(getattr(exc, "exit_code", EXIT_USER_ERROR))
         except OSError as exc:
             where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
             typer.echo(f"error: {where}{exc.strerror or exc}", err=True)

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..analysis.mu import block_indices, mu_lower, mu_upper
-from ..errors import ConfigError
+from ..errors import ConfigError, SynthesisError
 from .hinf import hinf, lft_lower
 
 __all__ = ["DKResult", "ReductionResult", "dk_iteration", "fit_dscale", "closed_loop_frf", "reduce_controller",
@@ -176,7 +176,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
             PD = _scaled_plant(P, dtfs, rows, cols, nmeas, ncon)
             try:
                 r = hinf(control.ss(PD), nmeas, ncon, method, strict=False, gamma0=10 * peak)
-            except ConfigError as exc:
+            except (ConfigError, SynthesisError) as exc:
                 say(f"K step failed ({exc.message[:160]})")
                 continue
             # the scaled plant's γ is not the criterion (the D fits are loose outside the μ peak): every

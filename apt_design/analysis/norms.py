@@ -1,0 +1,241 @@
+"""Accurate frequency responses and the H∞ norm of stable continuous-time systems.
+
+G(jω) is evaluated on the diagonally balanced realization by LU solves with one step of iterative
+refinement (componentwise backward stable). On ill-conditioned closed loops (a near-singular
+controller beside a near-integrator weight) evaluations through an orthogonal reduction (Schur,
+Hessenberg: python-control's path) lose the slow dynamics' digits; tested against 40-digit
+evaluation.
+
+The norm is the largest σ̄ found by (1) candidate frequencies: a log grid over the poles' range,
+every pole's modulus and damped frequency, and SLICOT ab13dd's peak frequency; (2) bounded
+refinement of the largest local maxima; (3) a Bruinsma–Steinbuch level-set iteration on the
+Hamiltonian used as a *detector* of frequencies where σ̄ may exceed the current level. Every value
+returned is σ̄ evaluated at a frequency, never a solver's claim, so it cannot overstate the norm; the
+Hamiltonian and the grid keep it from missing a peak.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+import scipy.linalg
+from scipy.optimize import minimize_scalar
+
+from ..errors import ConfigError
+
+__all__ = ["NormResult", "ResponseEvaluator", "freq_response", "hinf_norm", "hinf_norm_peak"]
+
+
+@dataclass(frozen=True)
+class NormResult:
+    """The H∞ norm ``value`` and the frequency ``omega_peak`` (rad/s; ``inf`` when the peak is D)."""
+
+    value: float
+    omega_peak: float
+
+
+class ResponseEvaluator:
+    """G(jω) and σ̄ of a continuous system: LU solves on the balanced realization, refined once.
+
+    The realization is first diagonally balanced (exact powers of two); each solve of
+    (jωI − A) X = B by LU with partial pivoting is followed by one step of iterative refinement,
+    which makes it componentwise backward stable (Skeel 1980): accurate on graded, ill-conditioned
+    closed loops where a Schur or Hessenberg reduction (orthogonal, normwise stable only) loses the
+    slow dynamics' digits.
+
+    Examples
+    --------
+    >>> ev = ResponseEvaluator(control.ss(control.tf([1.0], [1.0, 0.2, 1.0])))
+    >>> round(ev.sigma_max(1.0), 6)
+    5.0
+    """
+
+    def __init__(self, sys, extended: int = 2):
+        self.extended = int(extended)
+        sys = control.ss(sys)
+        if not sys.isctime():
+            raise ConfigError("the system is discrete-time; this evaluation is for continuous-time systems "
+                              "(convert it with control.d2c, or evaluate on the unit circle)", field="dt")
+        A, B, C, D = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
+        if not all(np.all(np.isfinite(x)) for x in (A, B, C, D)):
+            raise ConfigError("the system's matrices hold NaN or inf", field="system")
+        self.n, self.D = A.shape[0], D
+        if self.n:
+            _, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+            A, B, C = A * (1 / s)[:, None] * s[None, :], B / s[:, None], C * s[None, :]
+            self.poles = scipy.linalg.eigvals(A)
+        else:
+            self.poles = np.array([], complex)
+        self.A_bal, self.B_bal, self.C_bal = A, B, C
+
+    def responses(self, omega) -> np.ndarray:
+        """G(jω) on ``omega``: an (nω, p, m) complex array."""
+        omega = np.atleast_1d(np.asarray(omega, float))
+        if not self.n:
+            return np.broadcast_to(self.D.astype(complex), (omega.size,) + self.D.shape).copy()
+        M = 1j * omega[:, None, None] * np.eye(self.n)[None] - self.A_bal[None]
+        Bc = np.broadcast_to(self.B_bal.astype(complex), (omega.size,) + self.B_bal.shape)
+        X = np.linalg.solve(M, Bc)
+        if not self.extended:
+            X = X + np.linalg.solve(M, Bc - M @ X)  # one refinement step
+            return self.C_bal[None] @ X + self.D[None]
+        # refinement with residuals in extended precision: forward error ~ cond·ε_ext instead of cond·ε
+        ld = np.clongdouble
+        Ml = 1j * omega.astype(np.longdouble)[:, None, None] * np.eye(self.n, dtype=ld)[None] - self.A_bal.astype(ld)[None]
+        Xl, Bl = X.astype(ld), Bc.astype(ld)
+        for _ in range(self.extended):
+            R = Bl - Ml @ Xl
+            Xl = Xl + np.linalg.solve(M, R.astype(complex)).astype(ld)
+        return (self.C_bal.astype(ld)[None] @ Xl + self.D.astype(ld)[None]).astype(complex)
+
+    def response(self, w: float) -> np.ndarray:
+        """G(jω), a (p, m) complex matrix."""
+        return self.responses([w])[0]
+
+    def sigmas(self, omega) -> np.ndarray:
+        """σ̄(G(jω)) on ``omega``."""
+        G = self.responses(omega)
+        if G.shape[1] == 0 or G.shape[2] == 0:
+            return np.zeros(G.shape[0])
+        return np.linalg.svd(G, compute_uv=False)[:, 0]
+
+    def sigma_max(self, w: float) -> float:
+        """σ̄(G(jω))."""
+        return float(self.sigmas([w])[0])
+
+
+def freq_response(sys, omega) -> np.ndarray:
+    """G(jω) on ``omega`` as an (nω, p, m) array, accurate on ill-conditioned loops (see :class:`ResponseEvaluator`).
+
+    Examples
+    --------
+    >>> G = freq_response(control.ss(control.tf([2.0], [1.0, 1.0])), [0.0, 1.0])
+    >>> np.round(G[:, 0, 0], 6)
+    array([2.+0.j, 1.-1.j])
+    """
+    return ResponseEvaluator(sys).responses(np.asarray(omega, float).ravel())
+
+
+def _ab13dd_peak(ev: ResponseEvaluator) -> float | None:
+    """SLICOT's peak frequency on the balanced realization, or None when it fails (only a candidate)."""
+    try:
+        import slycot
+        n, m, p = ev.n, ev.B_bal.shape[1], ev.C_bal.shape[0]
+        _, fpeak = slycot.ab13dd("C", "I", "S", "D", n, m, p, ev.A_bal, np.eye(n), ev.B_bal, ev.C_bal, ev.D)
+        return float(fpeak) if np.isfinite(fpeak) else None
+    except Exception:  # slycot refuses some ill-conditioned systems; the other candidates remain
+        return None
+
+
+def _candidates(ev: ResponseEvaluator, n_grid: int) -> np.ndarray:
+    mags = np.abs(ev.poles)
+    mags = mags[mags > 0]
+    lo, hi = (mags.min(), mags.max()) if mags.size else (1.0, 1.0)
+    w = [np.logspace(math.log10(lo) - 3, math.log10(hi) + 3, n_grid), mags, np.abs(ev.poles.imag), [0.0]]
+    # around each lightly damped pole: its resonance is |Re λ| wide
+    for lam in ev.poles:
+        if abs(lam.imag) > 0:
+            w.append(abs(lam.imag) + abs(lam.real) * np.array([-2.0, -1.0, -0.5, 0.5, 1.0, 2.0]))
+    fpk = _ab13dd_peak(ev)
+    if fpk is not None:
+        w.append([fpk])
+    w = np.unique(np.concatenate([np.ravel(x) for x in w]))
+    return w[np.isfinite(w) & (w >= 0)]
+
+
+def _refine(ev: ResponseEvaluator, w: np.ndarray, s: np.ndarray, n_peaks: int) -> tuple[float, float]:
+    """Refine the ``n_peaks`` largest local maxima of σ̄ on the sorted grid ``w`` (bounded Brent on ω)."""
+    best_s, best_w = float(s.max()), float(w[int(np.argmax(s))])
+    interior = [i for i in range(len(w)) if (i == 0 or s[i] >= s[i - 1]) and (i == len(w) - 1 or s[i] >= s[i + 1])]
+    for i in sorted(interior, key=lambda i: -s[i])[:n_peaks]:
+        a, b = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
+        if b <= a:
+            continue
+        r = minimize_scalar(lambda x: -ev.sigma_max(x), bounds=(a, b), method="bounded",
+                            options={"xatol": 1e-12 * max(b, 1e-300), "maxiter": 200})
+        if -r.fun > best_s:
+            best_s, best_w = float(-r.fun), float(r.x)
+    return best_s, best_w
+
+
+def _hamiltonian_crossings(ev: ResponseEvaluator, gamma: float) -> np.ndarray:
+    """Frequencies ω ≥ 0 where γ may be a singular value of G(jω) (imaginary eigenvalues of the Hamiltonian)."""
+    A, B, C, D = ev.A_bal, ev.B_bal, ev.C_bal, ev.D
+    m, p = B.shape[1], C.shape[0]
+    R = gamma ** 2 * np.eye(m) - D.T @ D
+    S = gamma ** 2 * np.eye(p) - D @ D.T
+    try:
+        Ri = np.linalg.inv(R)
+        Si = np.linalg.inv(S)
+    except np.linalg.LinAlgError:
+        return np.array([])
+    Ah = A + B @ Ri @ D.T @ C
+    H = np.block([[Ah, B @ Ri @ B.T], [-C.T @ Si @ C, -Ah.T]])
+    lam = scipy.linalg.eigvals(H)
+    scale = max(1.0, float(np.max(np.abs(lam)))) if lam.size else 1.0
+    near = np.abs(lam.real) <= 1e-6 * scale + 1e-4 * np.abs(lam)
+    return np.unique(np.abs(lam[near].imag))
+
+
+def hinf_norm_peak(sys, *, tol: float = 1e-10, n_grid: int = 400, n_peaks: int = 8) -> NormResult:
+    """H∞ norm of a continuous-time system and the frequency of its peak.
+
+    Returns ``inf`` for a system with a pole in the closed right half-plane.
+
+    Parameters
+    ----------
+    sys : control.StateSpace or TransferFunction
+    tol : float
+        Relative level increment of the Hamiltonian iteration.
+    n_grid, n_peaks : int
+        Size of the starting log grid and number of local maxima refined.
+
+    Examples
+    --------
+    >>> r = hinf_norm_peak(control.tf([1.0], [1.0, 0.2, 1.0]))
+    >>> round(r.value, 6), round(r.omega_peak, 6)
+    (5.025189, 0.989949)
+    """
+    ev = ResponseEvaluator(sys)
+    d_norm = float(np.linalg.norm(ev.D, 2)) if ev.D.size else 0.0
+    if ev.n and np.any(ev.poles.real >= 0):
+        return NormResult(math.inf, float(np.abs(ev.poles[np.argmax(ev.poles.real)].imag)))
+    if not ev.n:
+        return NormResult(d_norm, math.inf)
+    w = _candidates(ev, n_grid)
+    s = ev.sigmas(w)
+    best_s, best_w = _refine(ev, w, s, n_peaks)
+    for _ in range(30):  # Bruinsma–Steinbuch: does σ̄ exceed the level anywhere else?
+        level = best_s * (1 + 2 * tol) if best_s > 0 else 1e-300
+        if level <= d_norm:
+            break
+        cross = _hamiltonian_crossings(ev, level)
+        if cross.size == 0:
+            break
+        pts = np.unique(np.r_[cross, 0.5 * (cross[1:] + cross[:-1])] if cross.size > 1 else cross)
+        sv = ev.sigmas(pts)
+        if sv.max() <= best_s * (1 + tol):
+            break
+        grid = np.unique(np.r_[w, pts])
+        s2 = ev.sigmas(grid)
+        new_s, new_w = _refine(ev, grid, s2, n_peaks)
+        if new_s <= best_s * (1 + tol):
+            break
+        best_s, best_w, w = new_s, new_w, grid
+    if d_norm > best_s:
+        return NormResult(d_norm, math.inf)
+    return NormResult(best_s, best_w)
+
+
+def hinf_norm(sys, **kw) -> float:
+    """H∞ norm of a continuous-time system (``inf`` when unstable); see :func:`hinf_norm_peak`.
+
+    Examples
+    --------
+    >>> round(hinf_norm(control.tf([10.0], [1.0, 1.0])), 9)
+    10.0
+    """
+    return hinf_norm_peak(sys, **kw).value

@@ -1,0 +1,119 @@
+"""What a synthesis solver should see: a minimal, balanced, time-normalised realization of the plant.
+
+H∞ solvers (Riccati and LMI alike) depend on the realization although the problem does not.
+A realization built from transfer functions (``control.ss(control.tf(P))``) is typically
+non-minimal, and its cancelling pole pairs are perturbed off their place: a near-integrator
+weight's pole at −10⁻⁴ comes back as a cluster at ±6·10⁻⁵, hidden unstable modes no controller
+can move. The staircase reduction (SLICOT tb01pd) removes the uncontrollable and unobservable
+parts; the reduction is accepted only when its frequency response equals the given one. Then
+the states are diagonally balanced and, as a second attempt, the time scale normalised to the
+mean pole magnitude.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterator
+
+import control
+import numpy as np
+
+from ..analysis.norms import freq_response
+from ..models.fsm import balance_ss
+
+__all__ = ["Conditioning", "MinimalRealization", "conditionings", "minimal_realization", "unscale_controller"]
+
+MINIMAL_TOL = 1e-10
+"""Rank tolerance of the staircase reduction (relative, on the equilibrated system)."""
+
+MINIMAL_MATCH = 1e-4
+"""Largest relative frequency-response difference for which a reduced realization is accepted."""
+
+
+@dataclass(frozen=True)
+class MinimalRealization:
+    """The plant as used (``P``), the number of states given and kept, and the frequency-response
+    difference between the two relative to the largest gain (``mismatch``)."""
+
+    P: control.StateSpace
+    n_given: int
+    n_kept: int
+    mismatch: float
+
+
+@dataclass(frozen=True)
+class Conditioning:
+    """The plant the solver sees (``Ps``) and the time scale ``w0`` (rad/s) to map K back."""
+
+    label: str
+    Ps: control.StateSpace
+    w0: float
+
+
+def _grid(P, n: int = 300) -> np.ndarray:
+    lam = np.linalg.eigvals(np.asarray(P.A, float)) if P.nstates else np.array([1.0])
+    mags = np.abs(lam[np.abs(lam) > 0]) if np.any(np.abs(lam) > 0) else np.array([1.0])
+    return np.logspace(math.log10(mags.min()) - 3, math.log10(mags.max()) + 3, n)
+
+
+def _response_unsafe(P, w):
+    """Frequency response that tolerates poles on or right of the axis (no norm is taken from it)."""
+    A, B, C, D = (np.asarray(x, float) for x in (P.A, P.B, P.C, P.D))
+    n = A.shape[0]
+    M = 1j * w[:, None, None] * np.eye(n)[None] - A[None]
+    return C[None] @ np.linalg.solve(M, np.broadcast_to(B.astype(complex), (w.size,) + B.shape)) + D[None]
+
+
+def minimal_realization(P, tol: float = MINIMAL_TOL) -> MinimalRealization:
+    """P with its uncontrollable and unobservable states removed, when that leaves its response unchanged.
+
+    Examples
+    --------
+    >>> P = control.ss([[-1.0, 0.0], [0.0, -2.0]], [[1.0], [1.0]], [[1.0, 0.0]], [[0.0]])
+    >>> minimal_realization(P).n_kept
+    1
+    """
+    import slycot
+
+    P = control.ss(P)
+    A, B, C, D = (np.asarray(x, float) for x in (P.A, P.B, P.C, P.D))
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    if n == 0:
+        return MinimalRealization(P, 0, 0, 0.0)
+    mp = max(m, p)
+    Bp, Cp = np.zeros((n, mp)), np.zeros((mp, n))
+    Bp[:, :m], Cp[:p] = B, C
+    try:
+        out = slycot.tb01pd(n, m, p, A.copy(), Bp, Cp, job="M", equil="S", tol=tol)
+    except Exception:  # the reduction is an improvement only: keep the plant as given
+        return MinimalRealization(P, n, n, 0.0)
+    nr = int(out[-1])
+    if nr >= n:
+        return MinimalRealization(P, n, n, 0.0)
+    Pm = control.ss(out[0][:nr, :nr], out[1][:nr, :m], out[2][:p, :nr], D)
+    w = _grid(Pm)
+    F0 = _response_unsafe(P, w)
+    F1 = freq_response(Pm, w) if nr else np.broadcast_to(D, F0.shape)
+    scale = max(float(np.max(np.abs(F0))), 1e-300)
+    mismatch = float(np.max(np.abs(F1 - F0))) / scale
+    if not math.isfinite(mismatch) or mismatch > MINIMAL_MATCH:
+        return MinimalRealization(P, n, n, 0.0)
+    return MinimalRealization(Pm, n, nr, mismatch)
+
+
+def conditionings(P) -> Iterator[Conditioning]:
+    """The plant as the solver should see it: balanced, then also time-normalised."""
+    yield Conditioning("balanced", balance_ss(P), 1.0)
+    lam = np.linalg.eigvals(np.asarray(P.A, float)) if P.nstates else np.array([])
+    mags = np.abs(lam[np.abs(lam) > 0])
+    w0 = float(np.exp(np.mean(np.log(mags)))) if mags.size else 1.0
+    if not 0.5 < w0 < 2.0:
+        A, B = np.asarray(P.A, float), np.asarray(P.B, float)
+        yield Conditioning("time-normalised", balance_ss(control.ss(A / w0, B / w0, P.C, P.D)), w0)
+
+
+def unscale_controller(Ks, w0: float) -> control.StateSpace:
+    """K(s) = Ks(s/w0), balanced."""
+    A, B, C, D = (np.asarray(x, float) for x in (Ks.A, Ks.B, Ks.C, Ks.D))
+    return balance_ss(control.ss(A * w0, B * w0, C, D)) if A.size else control.ss([], [], [], D)

@@ -1,0 +1,242 @@
+"""The H∞ LMI route (Gahinet & Apkarian 1994): optimal γ and a controller reconstructed from R, S.
+
+Both steps are semidefinite programs solved by Clarabel through cvxpy, on a plant that the caller
+has balanced and time-normalised (the LMIs are not invariant to the realization's scaling, the
+problem is). The optimal γ comes from the projection-lemma LMIs in R, S; with the states rescaled
+between solves by the previous solution's diagonals (x̃ = diag((S_ii/R_ii)^¼) x) the interior-point
+method stays accurate on badly scaled problems. A controller at a level γ̄ above the optimum is
+then built from a strictly feasible (R, S) at γ̄: X_cl = [[S, S − R⁻¹], [S − R⁻¹, S − R⁻¹]] (whose
+inverse has R as its (1,1) block), and the bounded-real LMI, affine in the controller matrices Θ
+once X_cl is fixed, solved for Θ. D22 is removed by the loop shift ỹ = y − D22 u beforehand.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import control
+import numpy as np
+import scipy.linalg
+
+from ..errors import SynthesisError
+
+__all__ = ["LMIOptimum", "LMISolve", "lmi_gamma", "lmi_controller"]
+
+
+@dataclass(frozen=True)
+class LMISolve:
+    """One solve of the γ-minimising LMIs: ``gamma``, the solver's ``status``, and ``feasible``
+    (the LMIs re-checked by eigenvalues at the returned R, S and γ, independently of the solver)."""
+
+    gamma: float
+    status: str
+    feasible: bool
+
+
+def _parts(P, nmeas, ncon):
+    A, B, C, D = (np.asarray(x, float) for x in (P.A, P.B, P.C, P.D))
+    nw, nz = P.ninputs - ncon, P.noutputs - nmeas
+    return (A, B[:, :nw], B[:, nw:], C[:nz], C[nz:], D[:nz, :nw], D[:nz, nw:], D[nz:, :nw], D[nz:, nw:], nw, nz)
+
+
+def _rs_blocks(P, nmeas, ncon, R, S, g, cp):
+    """The two projected LMIs and the coupling as expressions (cvxpy when R, S, g are variables)."""
+    A, B1, B2, C1, C2, D11, D12, D21, _, nw, nz = _parts(P, nmeas, ncon)
+    n = A.shape[0]
+    NR = scipy.linalg.null_space(np.hstack([B2.T, D12.T]))
+    NS = scipy.linalg.null_space(np.hstack([C2, D21]))
+    bmat = cp.bmat if cp is not None else np.block
+    I_w, I_z = np.eye(nw), np.eye(nz)
+    M1 = bmat([[A @ R + R @ A.T, R @ C1.T, B1], [C1 @ R, -g * I_z, D11], [B1.T, D11.T, -g * I_w]])
+    M2 = bmat([[A.T @ S + S @ A, S @ B1, C1.T], [B1.T @ S, -g * I_w, D11.T], [C1, D11, -g * I_z]])
+    T1 = scipy.linalg.block_diag(NR, I_w)
+    T2 = scipy.linalg.block_diag(NS, I_z)
+    return T1.T @ M1 @ T1, T2.T @ M2 @ T2, bmat([[R, np.eye(n)], [np.eye(n), S]])
+
+
+def _solve(prob, cp):
+    with warnings.catch_warnings():  # "inaccurate" is reported through the status
+        warnings.simplefilter("ignore", UserWarning)
+        try:
+            prob.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError as exc:
+            raise SynthesisError(f"the LMI solver failed: {exc}") from exc
+    return prob.status
+
+
+def _feasible(P, nmeas, ncon, R, S, g, rel: float = 1e-7) -> bool:
+    """The γ LMIs at (R, S, γ) re-checked by eigenvalues (a margin relative to the blocks' size)."""
+    L1, L2, Cpl = _rs_blocks(P, nmeas, ncon, R, S, g, None)
+    ok = True
+    for Mx, sign in ((L1, -1), (L2, -1), (Cpl, 1)):
+        Mx = 0.5 * (Mx + Mx.T)
+        ev = np.linalg.eigvalsh(Mx)
+        tol = rel * max(1.0, float(np.max(np.abs(ev))))
+        ok &= bool(np.all(sign * ev >= -tol))
+    return ok
+
+
+def _rescale(P, R, S):
+    """The plant with its states rescaled so that the previous solution's R and S have equal diagonals.
+
+    x̃ = T x with T = diag((S_ii/R_ii)^¼); γ is invariant. None when a diagonal is not positive.
+    """
+    r, s_ = np.abs(np.diag(R)), np.abs(np.diag(S))
+    if not (np.all(r > 0) and np.all(s_ > 0) and np.all(np.isfinite(r)) and np.all(np.isfinite(s_))):
+        return None
+    t = (s_ / r) ** 0.25
+    return control.ss(t[:, None] * np.asarray(P.A) / t[None, :], t[:, None] * np.asarray(P.B),
+                      np.asarray(P.C) / t[None, :], P.D)
+
+
+@dataclass(frozen=True)
+class LMIOptimum:
+    """The LMI optimum: ``gamma``, every solve, and the coordinates of the best one (``P``: the plant
+    with its states rescaled, ``scale``: the largest eigenvalue of its R and S) for the reconstruction."""
+
+    gamma: float
+    solves: tuple[LMISolve, ...]
+    P: control.StateSpace
+    scale: float
+
+
+def lmi_gamma(P, nmeas: int, ncon: int, passes: int = 12) -> LMIOptimum:
+    """The optimal γ from the LMIs, states rescaled between solves; the smallest re-checked feasible γ.
+
+    A solve counts when its R, S pass :func:`_feasible` at its γ (a solver's "optimal" at a far too
+    large γ, or an "inaccurate" at the right one, are judged by the same check); when none passes,
+    the smallest γ any solve returned.
+    """
+    import cvxpy as cp
+
+    n = P.nstates
+    solves, Pc, best = [], control.ss(P), None
+    for _ in range(passes):
+        R = cp.Variable((n, n), symmetric=True)
+        S = cp.Variable((n, n), symmetric=True)
+        g = cp.Variable()
+        L1, L2, Cpl = _rs_blocks(Pc, nmeas, ncon, R, S, g, cp)
+        cons = [L1 << -1e-9 * np.eye(L1.shape[0]), L2 << -1e-9 * np.eye(L2.shape[0]), Cpl >> 0]
+        try:
+            status = _solve(cp.Problem(cp.Minimize(g), cons), cp)
+        except SynthesisError:
+            status = "solver_error"
+        if status not in ("optimal", "optimal_inaccurate") or g.value is None:
+            solves.append(LMISolve(np.inf, status, False))
+            break
+        Rv, Sv, gv = np.asarray(R.value), np.asarray(S.value), float(g.value)
+        s = LMISolve(gv, status, _feasible(Pc, nmeas, ncon, Rv, Sv, gv * (1 + 1e-6)))
+        solves.append(s)
+        scale = float(max(np.max(np.linalg.eigvalsh(Rv)), np.max(np.linalg.eigvalsh(Sv))))
+        if best is None or (s.feasible, -s.gamma) > (best[0].feasible, -best[0].gamma):
+            best = (s, Pc, scale)
+        nxt = _rescale(Pc, Rv, Sv)
+        if nxt is None:
+            break
+        if len(solves) > 1 and solves[-1].feasible and solves[-2].feasible and \
+                abs(solves[-1].gamma - solves[-2].gamma) <= 1e-5 * solves[-2].gamma:
+            break
+        Pc = nxt
+    if best is None:
+        raise SynthesisError(f"the H-infinity LMIs are {solves[-1].status if solves else 'unsolved'}; "
+                             "check the weights and the rank conditions")
+    return LMIOptimum(best[0].gamma, tuple(solves), best[1], best[2])
+
+
+def _strict_rs(P, nmeas, ncon, gamma, cp, scale: float = 1.0):
+    """A strictly feasible (R, S) at γ, as far from the coupling's singularity as a bound on R, S allows.
+
+    The bound κ (R, S ⪯ κI) is tried from tight to loose: a loose one lets the interior-point
+    method wander where it fails numerically, a tight one can exclude the solutions near γ_opt.
+    """
+    n = P.nstates
+    for kappa in (scale * k for k in RS_BOUNDS):
+        R = cp.Variable((n, n), symmetric=True)
+        S = cp.Variable((n, n), symmetric=True)
+        t = cp.Variable()
+        L1, L2, Cpl = _rs_blocks(P, nmeas, ncon, R, S, gamma, cp)
+        cons = [L1 << -t * np.eye(L1.shape[0]), L2 << -t * np.eye(L2.shape[0]), Cpl >> t * np.eye(2 * n),
+                R << kappa * np.eye(n), S << kappa * np.eye(n), t <= 1.0]
+        try:
+            status = _solve(cp.Problem(cp.Maximize(t), cons), cp)
+        except SynthesisError:
+            continue
+        if status in ("optimal", "optimal_inaccurate") and t.value is not None and t.value > 0:
+            return np.asarray(R.value), np.asarray(S.value)
+    return None
+
+
+RS_BOUNDS = (3.0, 30.0, 1e3)
+"""Bounds κ on R and S, relative to the optimum's largest eigenvalue, tried in turn by :func:`_strict_rs`."""
+
+
+def _theta(P, nmeas, ncon, X, gamma, cp):
+    """Controller matrices Θ = [[Ak, Bk], [Ck, Dk]] (n states) from the bounded-real LMI at fixed X.
+
+    Solved in the closed-loop coordinates x̃ = X^½ x, where X becomes I: the LMI is then scaled
+    like the problem, not like X (whose condition number grows without bound near the optimum).
+    """
+    A, B1, B2, C1, C2, D11, D12, D21, _, nw, nz = _parts(P, nmeas, ncon)
+    n = A.shape[0]
+    Z = np.zeros
+    Ab = np.block([[A, Z((n, n))], [Z((n, n)), Z((n, n))]])
+    Bb = np.block([[Z((n, n)), B2], [np.eye(n), Z((n, ncon))]])
+    Cb = np.block([[Z((n, n)), np.eye(n)], [C2, Z((nmeas, n))]])
+    B1b, D21b = np.vstack([B1, Z((n, nw))]), np.vstack([Z((n, nw)), D21])
+    C1b, D12b = np.hstack([C1, Z((nz, n))]), np.hstack([Z((nz, n)), D12])
+    e, V = np.linalg.eigh(X)
+    H, Hi = (V * np.sqrt(e)) @ V.T, (V / np.sqrt(e)) @ V.T  # X^½, X^-½
+    Ab, Bb, B1b, Cb, C1b = H @ Ab @ Hi, H @ Bb, H @ B1b, Cb @ Hi, C1b @ Hi
+    Th = cp.Variable((n + ncon, n + nmeas))
+    s = cp.Variable()
+    Acl, Bcl = Ab + Bb @ Th @ Cb, B1b + Bb @ Th @ D21b
+    Ccl, Dcl = C1b + D12b @ Th @ Cb, D11 + D12b @ Th @ D21b
+    L = cp.bmat([[Acl + Acl.T, Bcl, Ccl.T], [Bcl.T, -gamma * np.eye(nw), Dcl.T], [Ccl, Dcl, -gamma * np.eye(nz)]])
+    scale = max(1.0, float(np.linalg.norm(Ab, 2)), float(np.linalg.norm(Bb, 2)), float(np.linalg.norm(Cb, 2)))
+    cons = [0.5 * (L + L.T) << s * np.eye(L.shape[0]), cp.norm(Th, "fro") <= 1e6 * scale, s >= -gamma]
+    status = _solve(cp.Problem(cp.Minimize(s), cons), cp)
+    # s slightly above 0 is the solver's accuracy near the optimum: the caller verifies the norm anyway
+    if status not in ("optimal", "optimal_inaccurate") or Th.value is None or s.value > 1e-3 * gamma:
+        return None
+    T = np.asarray(Th.value)
+    return control.ss(T[:n, :n], T[:n, n:], T[n:, :n], T[n:, n:])
+
+
+def lmi_controller(P, nmeas: int, ncon: int, gamma: float, scale: float = 1.0) -> control.StateSpace | None:
+    """A full-order controller with closed-loop norm below ``gamma`` from the LMIs, or None.
+
+    Examples
+    --------
+    >>> P = control.ss([[-1.0]], [[1.0, 1.0]], [[1.0], [0.0], [1.0]], [[0, 0], [0, 1.0], [1.0, 0]])
+    >>> opt = lmi_gamma(P, 1, 1)
+    >>> K = lmi_controller(opt.P, 1, 1, 1.01 * opt.gamma, opt.scale)
+    >>> K is not None and K.nstates == 1
+    True
+    """
+    import cvxpy as cp
+
+    D22 = np.asarray(P.D, float)[P.noutputs - nmeas:, P.ninputs - ncon:]
+    P0 = P
+    if np.any(D22):
+        D = np.asarray(P.D, float).copy()
+        D[P.noutputs - nmeas:, P.ninputs - ncon:] = 0.0
+        P0 = control.ss(P.A, P.B, P.C, D)
+    rs = _strict_rs(P0, nmeas, ncon, gamma, cp, scale)
+    if rs is None:
+        return None
+    R, S = rs
+    try:
+        N = S - np.linalg.inv(R)
+        X = np.block([[S, N], [N, N]])
+        X = 0.5 * (X + X.T)
+        if np.min(np.linalg.eigvalsh(X)) <= 0:
+            return None
+    except np.linalg.LinAlgError:
+        return None
+    K = _theta(P0, nmeas, ncon, X, gamma, cp)
+    if K is None:
+        return None
+    if np.any(D22):  # u = K̃ (y − D22 u)
+        K = control.feedback(K, control.ss([], [], [], D22), sign=-1)
+    return K
