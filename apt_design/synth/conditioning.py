@@ -18,17 +18,22 @@ from typing import Iterator
 
 import control
 import numpy as np
+import scipy.linalg
 
 from ..analysis.norms import freq_response
 from ..models.fsm import balance_ss
 
-__all__ = ["Conditioning", "MinimalRealization", "conditionings", "minimal_realization", "unscale_controller"]
+__all__ = ["Conditioning", "MinimalRealization", "conditionings", "gramian_balanced", "minimal_realization",
+           "slow_poles_shifted", "unscale_controller"]
 
 MINIMAL_TOL = 1e-10
 """Rank tolerance of the staircase reduction (relative, on the equilibrated system)."""
 
 MINIMAL_MATCH = 1e-4
 """Largest relative frequency-response difference for which a reduced realization is accepted."""
+
+SLOW_POLE_REL = 1e-5
+"""Poles slower than this fraction of the fastest are moved there for the LMI γ estimate only."""
 
 
 @dataclass(frozen=True)
@@ -102,15 +107,84 @@ def minimal_realization(P, tol: float = MINIMAL_TOL) -> MinimalRealization:
     return MinimalRealization(Pm, n, nr, mismatch)
 
 
+def gramian_balanced(P) -> control.StateSpace:
+    """P in (square-root) balanced coordinates: equal, diagonal Gramians.
+
+    Unique up to signs for a minimal realization, so solvers given it see the same problem
+    whatever realization the user built. A plant with poles at or right of −10⁻³·(mean |λ|) is
+    balanced on its shifted image A − σI (same eigenvectors, the transformation only). Falls
+    back to P when the Gramians are singular.
+    """
+    A, B, C, D = (np.asarray(x, float) for x in (P.A, P.B, P.C, P.D))
+    n = A.shape[0]
+    if not n:
+        return P
+    lam = np.linalg.eigvals(A)
+    mags = np.abs(lam[np.abs(lam) > 0])
+    w = float(np.exp(np.mean(np.log(mags)))) if mags.size else 1.0
+    shift = max(0.0, float(np.max(lam.real))) + 1e-3 * w if np.max(lam.real) > -1e-3 * w else 0.0
+    As = A - shift * np.eye(n)
+    try:
+        Wc = scipy.linalg.solve_continuous_lyapunov(As, -B @ B.T)
+        Wo = scipy.linalg.solve_continuous_lyapunov(As.T, -C.T @ C)
+        ec, Vc = np.linalg.eigh(0.5 * (Wc + Wc.T))
+        eo, Vo = np.linalg.eigh(0.5 * (Wo + Wo.T))
+    except (np.linalg.LinAlgError, ValueError):
+        return P
+    if ec.max() <= 0 or eo.max() <= 0:
+        return P
+    Lc = Vc * np.sqrt(np.maximum(ec, 1e-14 * ec.max()))
+    Lo = Vo * np.sqrt(np.maximum(eo, 1e-14 * eo.max()))
+    U, sv, Vt = np.linalg.svd(Lo.T @ Lc)
+    if not np.all(np.isfinite(sv)) or sv[-1] <= 1e-13 * sv[0]:
+        return P
+    T = Lc @ Vt.T / np.sqrt(sv)  # x = T x_b
+    Ti = (U / np.sqrt(sv)).T @ Lo.T
+    return control.ss(Ti @ A @ T, Ti @ B, C @ T, D)
+
+
 def conditionings(P) -> Iterator[Conditioning]:
-    """The plant as the solver should see it: balanced, then also time-normalised."""
-    yield Conditioning("balanced", balance_ss(P), 1.0)
-    lam = np.linalg.eigvals(np.asarray(P.A, float)) if P.nstates else np.array([])
+    """The plant as the solver should see it, in the order tried.
+
+    Diagonally balanced; time-normalised (scaled to the mean pole magnitude) and balanced;
+    Gramian-balanced, without and with diagonal balancing; time-normalised and Gramian-balanced. Near-integrator
+    weights make every Riccati and LMI solver depend on the coordinates; each controller is verified
+    on the plant itself, so trying more coordinates costs time, never correctness.
+    """
+    A, B = np.asarray(P.A, float), np.asarray(P.B, float)
+    lam = np.linalg.eigvals(A) if P.nstates else np.array([])
     mags = np.abs(lam[np.abs(lam) > 0])
     w0 = float(np.exp(np.mean(np.log(mags)))) if mags.size else 1.0
+    yield Conditioning("balanced", balance_ss(P), 1.0)
+    Pt = control.ss(A / w0, B / w0, P.C, P.D)
     if not 0.5 < w0 < 2.0:
-        A, B = np.asarray(P.A, float), np.asarray(P.B, float)
-        yield Conditioning("time-normalised", balance_ss(control.ss(A / w0, B / w0, P.C, P.D)), w0)
+        yield Conditioning("time-normalised", balance_ss(Pt), w0)
+    if P.nstates > 1:
+        Pg = gramian_balanced(P)
+        yield Conditioning("gramian-balanced", Pg, 1.0)
+        yield Conditioning("gramian- and diagonally balanced", balance_ss(Pg), 1.0)
+        yield Conditioning("time-normalised, gramian-balanced", gramian_balanced(Pt), w0)
+
+
+def slow_poles_shifted(P, rel: float = SLOW_POLE_REL) -> tuple[control.StateSpace, int]:
+    """P with every pole slower than ``rel``·max|λ| moved to −``rel``·max|λ| (same imaginary part).
+
+    A rank-one modal update per pole, A + (λ' − λ) v wᴴ. Used only to *estimate* the LMI optimum
+    of problems whose pole spread the interior-point solver cannot take (a near-integrator weight
+    seven decades below the plant); controllers are never built on it. Returns the plant and how
+    many poles moved.
+    """
+    A = np.asarray(P.A, float)
+    lam, V = np.linalg.eig(A)
+    if not lam.size:
+        return P, 0
+    eps = rel * float(np.max(np.abs(lam)))
+    move = np.abs(lam) < eps
+    if not np.any(move) or np.linalg.cond(V) > 1e10:
+        return P, 0
+    W = np.linalg.inv(V)
+    lam2 = np.where(move, -eps + 1j * lam.imag, lam)
+    return control.ss(np.real(V @ np.diag(lam2) @ W), P.B, P.C, P.D), int(np.sum(move))
 
 
 def unscale_controller(Ks, w0: float) -> control.StateSpace:

@@ -35,7 +35,7 @@ import numpy as np
 from ..analysis.bilinear import to_continuous, to_discrete
 from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, GammaNotAchievable, SynthesisError
-from .conditioning import conditionings, minimal_realization, unscale_controller
+from .conditioning import conditionings, minimal_realization, slow_poles_shifted, unscale_controller
 from .hinf_lmi import lmi_controller, lmi_gamma
 
 __all__ = ["Attempt", "HinfResult", "hinf", "hinf_fsm", "hinf_norm", "lft_lower", "BACKOFF_LADDER"]
@@ -78,7 +78,7 @@ class Attempt:
         return f"{self.label}, γ = {self.gamma_level:.6g}: {what}"
 
 
-BACKOFF_LADDER = (1e-4, 4e-4, 1.5e-3, 5e-3, 0.02, 0.08, 0.3)
+BACKOFF_LADDER = (1e-4, 2e-4, 4e-4, 8e-4, 1.5e-3, 3e-3, 5e-3, 0.01, 0.02, 0.05, 0.1, 0.3)
 """Relative γ increments tried in turn when the controller at the optimum does not verify."""
 
 BISECTION_STEPS = 4
@@ -187,66 +187,139 @@ def _level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, a
             lo = mid
 
 
-def _riccati_route(P, cond, nmeas, ncon, gamma, tol, gamma0, attempts) -> float:
-    """Controllers from one conditioning by the Riccati route into ``attempts``; returns the solver's γ."""
-    Ks, g_opt = _sb10ad(cond.Ps, nmeas, ncon, gamma0)
-    if gamma is not None and gamma < g_opt * (1 - 1e-9):
-        raise GammaNotAchievable(f"γ = {gamma:g} is not achievable: the optimum is {g_opt:.6g}",
-                                 optimum=g_opt, field="--gamma")
+POLE_SPREAD_EASY = 1e5
+"""Pole magnitude spread below which a problem verified at the first conditioning's optimum is done."""
 
-    def build(level):
-        label = f"riccati, {cond.label}"
+
+def _easy(P) -> bool:
+    lam = np.abs(np.linalg.eigvals(np.asarray(P.A, float))) if P.nstates else np.array([1.0])
+    lam = lam[lam > 0]
+    return bool(lam.size == 0 or lam.max() / lam.min() < POLE_SPREAD_EASY)
+
+
+def _riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors) -> float | None:
+    """The Riccati route over every conditioning; controllers into ``attempts``, returns the best claimed γ.
+
+    First SLICOT's optimum and its controller in each conditioning (a badly conditioned solve
+    overstates the optimum: on the paper's problem built from transfer functions one claims 2.78,
+    another 2.5168); then, when none verifies at the lowest claim, the back-off search from that
+    claim in each conditioning until one verifies within 0.2 % of it.
+    """
+    solved = []
+    for k, cond in enumerate(conds):
+        if k == 1 and gamma is None and _easy(P) and any(a.verified(tol) for a in attempts):
+            break  # well-conditioned and verified at the optimum: the other coordinates cannot improve on it
+        g0 = gamma0 or (1.01 * min(g for _, g in solved) if solved else None)
         try:
-            Kc = _central(cond.Ps, nmeas, ncon, level)
-        except Exception as exc:  # sb10fd refuses levels it finds infeasible in floating point
-            return Attempt(label, level, math.inf, None, f"{exc.__class__.__name__}: {str(exc)[:80]}")
-        return _verify(P, unscale_controller(Kc, cond.w0), nmeas, ncon, label, level)
+            Ks, g_opt = _sb10ad(cond.Ps, nmeas, ncon, g0)
+        except SynthesisError as exc:
+            errors.append(f"riccati, {cond.label}: {exc.message}")
+            continue
+        solved.append((cond, g_opt))
+        if gamma is None:
+            attempts.append(_verify(P, unscale_controller(Ks, cond.w0), nmeas, ncon, f"riccati, {cond.label}", g_opt))
+    if not solved:
+        return None
+    base = min(g for _, g in solved)
+    if gamma is not None and gamma < base * (1 - 1e-9):
+        raise GammaNotAchievable(f"γ = {gamma:g} is not achievable: the optimum is {base:.6g}",
+                                 optimum=base, field="--gamma")
 
-    if gamma is not None:
-        attempts.append(build(gamma))
-        return g_opt
-    first = _verify(P, unscale_controller(Ks, cond.w0), nmeas, ncon, f"riccati, {cond.label}", g_opt)
-    attempts.append(first)
-    if not first.verified(tol):
-        _level_search(build, g_opt, tol, attempts)
-    return g_opt
+    def good(limit):
+        return any(a.verified(tol) and a.gamma_level <= limit for a in attempts)
+
+    for cond, _ in sorted(solved, key=lambda cg: cg[1]):
+        def build(level, cond=cond):
+            label = f"riccati, {cond.label}"
+            try:
+                Kc = _central(cond.Ps, nmeas, ncon, level)
+            except Exception as exc:  # sb10fd refuses levels it finds infeasible in floating point
+                return Attempt(label, level, math.inf, None, f"{exc.__class__.__name__}: {str(exc)[:80]}")
+            return _verify(P, unscale_controller(Kc, cond.w0), nmeas, ncon, label, level)
+
+        if gamma is not None:
+            attempts.append(build(gamma))
+            if good(gamma):
+                break
+            continue
+        if good(base * (1 + 2e-4)):
+            break
+        _level_search(build, base, tol, attempts)
+        if good(base * (1 + 2e-3)):
+            break
+    return base
 
 
-def _lmi_route(P, cond, nmeas, ncon, gamma, tol, attempts):
-    """Controllers reconstructed from the LMIs into ``attempts``; returns the LMI optimum.
+def _lmi_routes(P, conds, nmeas, ncon, gamma, tol, attempts, errors):
+    """The LMI route: γ from the LMIs in every conditioning (the smallest re-checked one counts), then
+    controllers reconstructed from the LMI solution at levels above it; returns (γ_lmi, its solves).
 
     Where no reconstruction verifies at a level (the LMIs' conditioning near the optimum), the
     central controller at the same level is tried, labelled as such.
     """
-    opt = lmi_gamma(cond.Ps, nmeas, ncon)
-    if gamma is not None and gamma < opt.gamma * (1 - 1e-6):
-        raise GammaNotAchievable(f"γ = {gamma:g} is not achievable: the LMI optimum is {opt.gamma:.6g}",
-                                 optimum=opt.gamma, field="--gamma")
-
-    def build(level):
-        label = f"lmi, {cond.label}"
+    opts = []
+    for k, cond in enumerate(conds):
+        if k and _easy(P) and opts and any(s.feasible for s in opts[0][1].solves):
+            break  # well-conditioned: the first coordinates' LMI γ is accurate
         try:
-            Kc = lmi_controller(opt.P, nmeas, ncon, level, opt.scale)
+            opts.append((cond, lmi_gamma(cond.Ps, nmeas, ncon)))
         except SynthesisError as exc:
-            Kc, note = None, exc.message[:80]
-        else:
-            note = "no strictly feasible LMI solution at this level"
-        a = Attempt(label, level, math.inf, None, note) if Kc is None else \
-            _verify(P, unscale_controller(Kc, cond.w0), nmeas, ncon, label, level)
-        if a.verified(tol):
-            return a
-        try:
-            Kc = _central(cond.Ps, nmeas, ncon, level)
-        except Exception:  # sb10fd refuses levels it finds infeasible in floating point
-            return a
-        b = _verify(P, unscale_controller(Kc, cond.w0), nmeas, ncon, f"lmi level, central controller, {cond.label}", level)
-        return b if b.verified(tol) or not a.stable else a
+            errors.append(f"lmi, {cond.label}: {exc.message}")
+    estimate = None if _easy(P) else _shifted_estimate(P, nmeas, ncon, errors)
+    if not opts and estimate is None:
+        return None, ()
+    opts.sort(key=lambda co: (not any(s.feasible for s in co[1].solves), co[1].gamma))
+    base = min([o.gamma for _, o in opts] + ([estimate.gamma] if estimate else []))
+    if not opts:
+        opts = [(c, None) for c in conds]
+    if gamma is not None and gamma < base * (1 - 1e-6):
+        raise GammaNotAchievable(f"γ = {gamma:g} is not achievable: the LMI optimum is {base:.6g}",
+                                 optimum=base, field="--gamma")
+    for cond, opt in opts:
+        def build(level, cond=cond, opt=opt):
+            label = f"lmi, {cond.label}"
+            try:
+                Kc = lmi_controller(opt.P, nmeas, ncon, level, opt.scale) if opt is not None else None
+            except SynthesisError as exc:
+                Kc, note = None, exc.message[:80]
+            else:
+                note = "no strictly feasible LMI solution at this level"
+            a = Attempt(label, level, math.inf, None, note) if Kc is None else \
+                _verify(P, unscale_controller(Kc, cond.w0), nmeas, ncon, label, level)
+            if a.verified(tol):
+                return a
+            try:
+                Kc = _central(cond.Ps, nmeas, ncon, level)
+            except Exception:  # sb10fd refuses levels it finds infeasible in floating point
+                return a
+            b = _verify(P, unscale_controller(Kc, cond.w0), nmeas, ncon,
+                        f"lmi level, central controller, {cond.label}", level)
+            return b if b.verified(tol) or not a.stable else a
 
-    if gamma is not None:
-        attempts.append(build(gamma))
-    else:
-        _level_search(build, opt.gamma, tol, attempts)
-    return opt
+        if gamma is not None:
+            attempts.append(build(gamma))
+        else:
+            _level_search(build, base, tol, attempts)
+        if any(a.verified(tol) and a.gamma_level <= (gamma or base) * (1 + 2e-3) for a in attempts):
+            break
+    return base, (estimate.solves if estimate is not None and base == estimate.gamma else opts[0][1].solves)
+
+
+def _shifted_estimate(P, nmeas, ncon, errors):
+    """The LMI optimum of P with its slowest poles moved up (an estimate; see slow_poles_shifted)."""
+    Ps, moved = slow_poles_shifted(P)
+    if not moved:
+        return None
+    best = None
+    for cond in conditionings(Ps):
+        try:
+            o = lmi_gamma(cond.Ps, nmeas, ncon)
+        except SynthesisError as exc:
+            errors.append(f"lmi, slow poles shifted, {cond.label}: {exc.message}")
+            continue
+        if any(s.feasible for s in o.solves) and (best is None or o.gamma < best.gamma):
+            best = o
+    return best
 
 
 def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", *, gamma: float | None = None,
@@ -302,21 +375,12 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     errors = []
     mr = minimal_realization(P)
     Pu = mr.P  # the plant used: the given one, or its minimal realization when that one is non-minimal
-    for cond in conditionings(Pu):
-        try:
-            if method == "riccati":
-                g = _riccati_route(Pu, cond, nmeas, ncon, gamma, tol, gamma0, attempts)
-            else:
-                opt = _lmi_route(Pu, cond, nmeas, ncon, gamma, tol, attempts)
-                g = opt.gamma
-                lmi_info = {"gamma_lmi": g, "lmi_passes": [(s.gamma, s.status) for s in opt.solves]}
-        except SynthesisError as exc:
-            errors.append(f"{cond.label}: {exc.message}")
-            continue
-        g_solver = g if g_solver is None else min(g_solver, g)
-        ok = [a for a in attempts if a.verified(tol)]
-        if ok and min(a.gamma_level for a in ok) <= g_solver * (1 + 2e-4):
-            break  # verified at the optimum: no other conditioning can do better
+    conds = list(conditionings(Pu))
+    if method == "riccati":
+        g_solver = _riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors)
+    else:
+        g_solver, solves = _lmi_routes(Pu, conds, nmeas, ncon, gamma, tol, attempts, errors)
+        lmi_info = {"gamma_lmi": g_solver, "lmi_passes": [(x.gamma, x.status) for x in solves]}
     lmi_info["realization"] = {"states_given": mr.n_given, "states_used": mr.n_kept, "mismatch": mr.mismatch}
     return _result(Pu, nmeas, ncon, method, attempts, g_solver, gamma, tol, strict, errors, lmi_info)
 
