@@ -84,7 +84,9 @@ def test_mu_synthesis_on_the_paper_fsm_problem():
     w = np.logspace(-5, 5, 120)
     res = dk_iteration(P, 1, 1, FSM_BLOCKS, omega=w, max_iter=3)
     assert res.info["stable"] and res.mu_peak < 0.75 * res.history[0]
-    assert res.mu_peak == pytest.approx(np.max(mu_upper(closed_loop_frf(P, res.K, 1, 1, w), FSM_BLOCKS)), rel=1e-9)
+    # the reported μ is the larger of the (peak-refined) iteration grid's and a 4x denser grid's
+    assert res.mu_peak >= np.max(mu_upper(closed_loop_frf(P, res.K, 1, 1, w), FSM_BLOCKS)) * (1 - 1e-9)
+    assert res.mu_peak == max(res.info["mu_peak_grid"], res.info["mu_peak_dense"])
     red = reduce_with_mu(P, res.K, 1, 1, FSM_BLOCKS, w, mu_full=res.mu_peak)
     assert red.order < red.order_full and red.mu_peak <= 1.02 * res.mu_peak
     assert np.all(np.real(np.linalg.eigvals(lft_lower(P, red.K, 1, 1).A)) < 0)
@@ -158,10 +160,10 @@ def test_dk_iteration_on_skogestad_distillation():
     from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
 
     P = distillation_rp_plant()
-    w = np.logspace(-3, 3, 120)
-    res = dk_iteration(P, 2, 2, DISTILLATION_BLOCKS, omega=w)
+    res = dk_iteration(P, 2, 2, DISTILLATION_BLOCKS)  # default options: the grid is found from the problem
     assert res.history[0] == pytest.approx(1.18, abs=0.01)  # the book's H∞ start: μ = 1.1818
-    assert res.mu_peak < 1.04 and res.mu_peak <= min(res.history) + 1e-9
+    assert res.mu_peak <= 1.02 and res.mu_peak <= min(res.history) * (1 + 1e-6)
+    w = res.omega
     assert res.info["stable"]
     # independent check at the peak: a brute-force grid over the two free D-scales
     M = closed_loop_frf(P, res.K, 2, 2, w)

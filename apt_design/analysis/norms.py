@@ -146,9 +146,10 @@ def _candidates(ev: ResponseEvaluator, n_grid: int) -> np.ndarray:
     return w[np.isfinite(w) & (w >= 0)]
 
 
-def _refine(ev: ResponseEvaluator, w: np.ndarray, s: np.ndarray, n_peaks: int) -> tuple[float, float]:
-    """Refine the ``n_peaks`` largest local maxima of σ̄ on the sorted grid ``w`` (bounded Brent on ω)."""
-    best_s, best_w = float(s.max()), float(w[int(np.argmax(s))])
+def _refine(ev: ResponseEvaluator, w: np.ndarray, s: np.ndarray, n_peaks: int) -> list[tuple[float, float]]:
+    """The ``n_peaks`` largest local maxima of σ̄ on the sorted grid ``w``, each refined by bounded Brent
+    on ω: a list of (σ̄, ω), the grid's best point included."""
+    found = [(float(s.max()), float(w[int(np.argmax(s))]))]
     interior = [i for i in range(len(w)) if (i == 0 or s[i] >= s[i - 1]) and (i == len(w) - 1 or s[i] >= s[i + 1])]
     for i in sorted(interior, key=lambda i: -s[i])[:n_peaks]:
         a, b = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
@@ -156,9 +157,8 @@ def _refine(ev: ResponseEvaluator, w: np.ndarray, s: np.ndarray, n_peaks: int) -
             continue
         r = minimize_scalar(lambda x: -ev.sigma_max(x), bounds=(a, b), method="bounded",
                             options={"xatol": 1e-12 * max(b, 1e-300), "maxiter": 200})
-        if -r.fun > best_s:
-            best_s, best_w = float(-r.fun), float(r.x)
-    return best_s, best_w
+        found.append((float(-r.fun), float(r.x)))
+    return found
 
 
 def _hamiltonian_crossings(ev: ResponseEvaluator, gamma: float) -> np.ndarray:
@@ -206,8 +206,10 @@ def hinf_norm_peak(sys, *, tol: float = 1e-10, n_grid: int = 400, n_peaks: int =
     if not ev.n:
         return NormResult(d_norm, math.inf)
     w = _candidates(ev, n_grid)
+    extended, ev.extended = ev.extended, 0  # search in double precision, the peaks' values in extended
     s = ev.sigmas(w)
-    best_s, best_w = _refine(ev, w, s, n_peaks)
+    peaks = _refine(ev, w, s, n_peaks)
+    best_s, best_w = max(peaks)
     for _ in range(30):  # Bruinsma–Steinbuch: does σ̄ exceed the level anywhere else?
         level = best_s * (1 + 2 * tol) if best_s > 0 else 1e-300
         if level <= d_norm:
@@ -221,10 +223,17 @@ def hinf_norm_peak(sys, *, tol: float = 1e-10, n_grid: int = 400, n_peaks: int =
             break
         grid = np.unique(np.r_[w, pts])
         s2 = ev.sigmas(grid)
-        new_s, new_w = _refine(ev, grid, s2, n_peaks)
+        found = _refine(ev, grid, s2, n_peaks)
+        peaks += found
+        new_s, new_w = max(found)
         if new_s <= best_s * (1 + tol):
             break
         best_s, best_w, w = new_s, new_w, grid
+    ev.extended = extended
+    top = sorted(peaks, reverse=True)[:n_peaks]
+    vals = ev.sigmas(np.array([x[1] for x in top]))
+    k = int(np.argmax(vals))
+    best_s, best_w = float(vals[k]), top[k][1]
     if d_norm > best_s:
         return NormResult(d_norm, math.inf)
     return NormResult(best_s, best_w)

@@ -15,10 +15,12 @@ from typing import Callable
 
 import control
 import numpy as np
-from scipy.optimize import least_squares
 
 from ..analysis.mu import block_indices, mu_lower, mu_upper
+from ..analysis.norms import freq_response
 from ..errors import ConfigError, SynthesisError
+from .dscale import fit_dscale
+from .dk_grid import dense_mu_peak, mu_band_grid, refine_peaks
 from .hinf import hinf, lft_lower
 
 __all__ = ["DKResult", "ReductionResult", "dk_iteration", "fit_dscale", "closed_loop_frf", "reduce_controller",
@@ -41,63 +43,12 @@ class DKResult:
 
 
 def closed_loop_frf(P, K, nmeas, ncon, omega, nw=None, nz=None) -> np.ndarray:
-    """F_l(P, K)(jω) as (nω, nz, nw)."""
-    CL = lft_lower(P, K, nmeas, ncon)
-    fr = np.asarray(CL(1j * np.asarray(omega)))
-    return np.moveaxis(fr.reshape(CL.noutputs, CL.ninputs, -1), -1, 0)
+    """F_l(P, K)(jω) as (nω, nz, nw), evaluated accurately (:func:`apt_design.analysis.norms.freq_response`)."""
+    return freq_response(lft_lower(P, K, nmeas, ncon), np.asarray(omega, float))
 
 
 DFIT_EXPONENTS = (4.0, 0.0)
 """D-scale fit weights (μ/μ_peak)^e tried per K step: peak-weighted first, then uniform."""
-
-
-def _mp_tf(x, order):
-    """Minimum-phase, stable TF from log-parameters: gain, then `order` real zeros and poles (rad/s)."""
-    k = np.exp(x[0])
-    z = -np.exp(x[1:1 + order])
-    p = -np.exp(x[1 + order:1 + 2 * order])
-    num, den = np.poly(z) if order else np.array([1.0]), np.poly(p) if order else np.array([1.0])
-    return control.tf(k * np.real(num), np.real(den))  # k·Π(s − z)/Π(s − p)
-
-
-def fit_dscale(omega, d, max_order: int = 3, tol: float = 0.05, weight=None):
-    """Fit |D(jω)| ≈ d(ω) by a stable minimum-phase rational of the lowest order within ``tol``
-    (weighted RMS of the log-magnitude error, natural log). Returns (tf, order, rms).
-
-    ``weight`` (e.g. (μ/μ_peak)⁴) concentrates the fit where μ is high: only there does the scale matter."""
-    omega = np.asarray(omega, float)
-    ld = np.log(np.maximum(np.asarray(d, float), 1e-300))
-    wt = np.ones_like(ld) if weight is None else np.sqrt(np.asarray(weight, float) / np.max(weight))
-    best = None
-    for order in range(max_order + 1):
-        wlo, whi = np.log(omega.min()), np.log(omega.max())
-        x0 = np.r_[np.mean(ld), np.linspace(wlo, whi, order + 2)[1:-1], np.linspace(wlo, whi, order + 2)[1:-1]]
-
-        w2 = omega ** 2
-
-        # log|D(jω)| = log k + ½Σ log(ω² + z_i²) − ½Σ log(ω² + p_i²), z_i = e^{a_i}, p_i = e^{b_i}
-        def resid(x, order=order):
-            zz, pp = np.exp(2 * x[1:1 + order]), np.exp(2 * x[1 + order:])
-            lg = x[0] + 0.5 * (np.log(w2[:, None] + zz).sum(axis=1) - np.log(w2[:, None] + pp).sum(axis=1))
-            return (lg - ld) * wt
-
-        def jac(x, order=order):
-            zz, pp = np.exp(2 * x[1:1 + order]), np.exp(2 * x[1 + order:])
-            J = np.empty((omega.size, 1 + 2 * order))
-            J[:, 0] = 1.0
-            J[:, 1:1 + order] = zz / (w2[:, None] + zz)
-            J[:, 1 + order:] = -pp / (w2[:, None] + pp)
-            return J * wt[:, None]
-
-        lo = np.r_[-np.inf, np.full(2 * order, wlo)]
-        hi = np.r_[np.inf, np.full(2 * order, whi)]
-        sol = least_squares(resid, x0, jac=jac, bounds=(lo, hi))
-        rms = float(np.sqrt(np.sum(sol.fun ** 2) / np.sum(wt ** 2)))
-        if best is None or rms < best[2] - 1e-12:
-            best = (_mp_tf(sol.x, order), order, rms)
-        if rms <= tol:
-            break
-    return best
 
 
 def _scaled_plant(P, dtfs, rows, cols, nmeas, ncon):
@@ -116,9 +67,43 @@ def _scaled_plant(P, dtfs, rows, cols, nmeas, ncon):
     return control.series(R, P, L)
 
 
-def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int = 6, rel_tol: float = 0.002,
-                 max_d_order: int = 4, d_tol: float = 0.02, progress: Callable[[str], None] | None = None,
-                 method: str = "riccati") -> DKResult:
+def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
+    """Candidate controllers from the D-scales ``d``: (μ on the original plant, K, γ, orders, (d, fits)).
+
+    Two fits per step, one weighted to the μ peak and one uniform: where μ is flat over decades the
+    peak-weighted fit neglects the resonances. The scaled plant's γ is not the criterion (the fits
+    are loose away from the peak): every stabilising controller the K step produced is judged by μ
+    on the original plant, as returned and with modes beyond 10³·ω_max residualised.
+    """
+    max_d_order, d_tol, method, rel_tol = opts
+    cands = []
+    for expo in DFIT_EXPONENTS:
+        dtfs, ords = [], []
+        for k in range(d.shape[1]):
+            tf, order, _ = fit_dscale(omega, d[:, k], max_d_order, d_tol, weight=(mu / mu.max()) ** expo)
+            dtfs.append(tf)
+            ords.append(order)
+        PD = _scaled_plant(P, dtfs, rows, cols, nmeas, ncon)
+        try:
+            r = hinf(control.ss(PD), nmeas, ncon, method, strict=False, gamma0=10 * peak, thorough=False)
+        except (ConfigError, SynthesisError) as exc:
+            say(f"K step failed ({exc.message[:160]})")
+            continue
+        for _, K0, g_c in r.info.get("candidates", [(None, r.K, r.gamma)]):
+            Kr = residualise_fast(K0, 1e3 * omega.max())
+            for Kc in ((K0, Kr) if Kr.nstates < K0.nstates else (K0,)):
+                if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
+                    continue
+                m_c = float(np.max(mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks)))
+                cands.append((m_c, Kc, g_c, tuple(ords), (d, dtfs)))
+        if cands and min(c[0] for c in cands) < peak * (1 - rel_tol):
+            break  # the peak-weighted fit already improves μ: no second K step needed
+    return cands
+
+
+def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int = 8, rel_tol: float = 0.002,
+                 patience: int = 2, max_d_order: int = 4, d_tol: float = 0.02,
+                 progress: Callable[[str], None] | None = None, method: str = "riccati") -> DKResult:
     """μ-synthesis for the generalized plant P with uncertainty/performance ``blocks`` (mussv convention).
 
     Parameters
@@ -128,70 +113,49 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         ``ncon`` controls and ``nmeas`` measurements.
     blocks : list of [rows, cols]
     omega : array, optional
-        Frequency grid (rad/s); default 200 points over the plant's pole range ± 2 decades.
-    max_iter, rel_tol : stop rules.
-    max_d_order, d_tol : D-scale fit order cap and log-magnitude tolerance.
+        Frequency grid (rad/s). Default: the band where μ with the initial H∞ controller varies
+        and exceeds 20 % of its peak, 25 points a decade (:func:`~apt_design.synth.dk_grid.mu_band_grid`);
+        either way points are added around μ's peaks at every iteration.
+    max_iter, rel_tol, patience : stop after ``max_iter`` K steps, or when the best μ has not fallen
+        by ``rel_tol`` (relative) for ``patience`` iterations in a row; the best controller is kept.
+    max_d_order, d_tol : D-scale fit order cap and log-magnitude tolerance (lowest order within it).
 
     Returns
     -------
     DKResult
+        ``mu_peak`` is recomputed with the returned K on a grid four times denser than the last
+        one, each peak refined (``info["mu_peak_grid"]`` is the value on the iteration's grid).
     """
     P = control.ss(P)
     nz, nw = P.noutputs - nmeas, P.ninputs - ncon
     rows, cols = block_indices(blocks, nz, nw)
-    if omega is None:
-        lam = np.abs(np.linalg.eigvals(P.A)) if P.nstates else np.array([1.0])
-        lam = lam[lam > 0] if np.any(lam > 0) else np.array([1.0])
-        omega = np.logspace(np.log10(lam.min()) - 2, np.log10(lam.max()) + 2, 200)
-    omega = np.asarray(omega, float)
     say = progress or (lambda m: None)
     res0 = hinf(P, nmeas, ncon, method)
     K = res0.K
+    omega = mu_band_grid(P, K, nmeas, ncon, blocks) if omega is None else np.asarray(omega, float)
     history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []
-    best = None
-    dtfs: list = []
+    best, stale = None, 0
+    opts = (max_d_order, d_tol, method, rel_tol)
     for it in range(max_iter + 1):
-        M = closed_loop_frf(P, K, nmeas, ncon, omega)
-        mu, d = mu_upper(M, blocks, return_scales=True)
+        mu, d = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
+        omega2 = refine_peaks(omega, mu)
+        if omega2.size > omega.size:  # the peaks on a finer grid: the D-fit sees them
+            omega = omega2
+            mu, d = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
         peak = float(mu.max())
         history.append(peak)
-        curves.append(mu)
-        say(f"iteration {it}: mu peak {peak:.4f} (gamma {gammas[-1]:.4f}, D orders {orders[-1]})")
+        curves.append((omega.copy(), mu))
+        say(f"iteration {it}: mu peak {peak:.4f} (gamma {gammas[-1]:.4f}, D orders {orders[-1]}, "
+            f"{omega.size} frequencies)")
+        if best is None or peak < best[0] * (1 - rel_tol):
+            stale = 0
+        else:
+            stale += 1
         if best is None or peak < best[0]:
-            best = (peak, K, mu)
-        if it == max_iter or (len(history) > 1 and history[-2] - peak < rel_tol * history[-2]):
+            best = (peak, K)
+        if it == max_iter or stale >= patience:
             break
-        # fit each block's scale (the last block's is 1); D-scales are relative, so multiply by the
-        # previous ones: the new plant is scaled from the original P each time. Two fits per step, one
-        # weighted to the μ peak and one uniform: where μ is flat over decades (a near-integrator
-        # performance weight) the peak-weighted fit neglects the resonances; the K giving the lower
-        # μ on the original plant is kept.
-        cands = []
-        for expo in DFIT_EXPONENTS:
-            dtfs, ords = [], []
-            for k in range(d.shape[1]):
-                tf, order, _ = fit_dscale(omega, d[:, k], max_d_order, d_tol, weight=(mu / mu.max()) ** expo)
-                dtfs.append(tf)
-                ords.append(order)
-            PD = _scaled_plant(P, dtfs, rows, cols, nmeas, ncon)
-            try:
-                r = hinf(control.ss(PD), nmeas, ncon, method, strict=False, gamma0=10 * peak)
-            except (ConfigError, SynthesisError) as exc:
-                say(f"K step failed ({exc.message[:160]})")
-                continue
-            # the scaled plant's γ is not the criterion (the D fits are loose outside the μ peak): every
-            # stabilising controller the K step produced is judged by μ on the original plant
-            # (as returned, and with modes beyond 10³·ω_max residualised: those at 10⁸–10¹² rad/s wreck
-            # every later frequency evaluation, those at 10⁶–10⁷ sometimes carry the performance)
-            for _, K0, g_c in r.info.get("candidates", [(None, r.K, r.gamma)]):
-                Kr = residualise_fast(K0, 1e3 * omega.max())
-                for Kc in ((K0, Kr) if Kr.nstates < K0.nstates else (K0,)):
-                    if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
-                        continue
-                    m_c = float(np.max(mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks)))
-                    cands.append((m_c, Kc, g_c, tuple(ords), (d, dtfs)))
-            if cands and min(c[0] for c in cands) < peak * (1 - rel_tol):
-                break  # the peak-weighted fit already improves μ: no second K step needed
+        cands = _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say)
         if not cands:
             say("no K step improved on the current controller; keeping the best")
             break
@@ -199,18 +163,24 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         orders.append(ords)
         gammas.append(g_k)
         dscales.append(dfit)
-    peak, K, mu = best
-    # verify: μ with the returned K, recomputed
+    return _dk_result(P, nmeas, ncon, blocks, omega, best, history, gammas, orders, curves, dscales)
+
+
+def _dk_result(P, nmeas, ncon, blocks, omega, best, history, gammas, orders, curves, dscales) -> DKResult:
+    """Verify the best controller: stability, μ on the grid and on a denser grid, the lower bound."""
+    peak, K = best
+    CL = lft_lower(P, K, nmeas, ncon)
+    if not np.all(np.real(np.linalg.eigvals(CL.A)) < 0):
+        raise SynthesisError("the D-K controller does not stabilise the plant")
     M = closed_loop_frf(P, K, nmeas, ncon, omega)
     mu_chk, dsc = mu_upper(M, blocks, return_scales=True)
     lo = mu_lower(M, blocks, scales=dsc)
-    CL = lft_lower(P, K, nmeas, ncon)
-    stable = bool(np.all(np.real(np.linalg.eigvals(CL.A)) < 0))
-    if not stable:
-        raise ConfigError("the D-K controller does not stabilise the plant", field="weights")
-    info = {"stable": stable, "mu_lower_peak": float(lo.max()), "controller_states": K.nstates, "mu_curves": curves,
-            "d_scales": dscales}
-    return DKResult(K, float(mu_chk.max()), tuple(history), tuple(gammas), tuple(orders), omega, mu_chk, lo, info)
+    dense, w_dense = dense_mu_peak(P, K, nmeas, ncon, blocks, omega)
+    info = {"stable": True, "mu_lower_peak": float(lo.max()), "controller_states": K.nstates,
+            "mu_curves": [c[1] for c in curves], "mu_curve_grids": [c[0] for c in curves], "d_scales": dscales,
+            "mu_peak_grid": float(mu_chk.max()), "mu_peak_dense": dense, "omega_peak": w_dense}
+    return DKResult(K, max(float(mu_chk.max()), dense), tuple(history), tuple(gammas), tuple(orders), omega, mu_chk,
+                    lo, info)
 
 
 def residualise_fast(K, w_max: float) -> control.StateSpace:

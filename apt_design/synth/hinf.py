@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Callable, Iterator
+from typing import Callable
 
 import control
 import numpy as np
@@ -197,7 +197,7 @@ def _easy(P) -> bool:
     return bool(lam.size == 0 or lam.max() / lam.min() < POLE_SPREAD_EASY)
 
 
-def _riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors) -> float | None:
+def _riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough=True) -> float | None:
     """The Riccati route over every conditioning; controllers into ``attempts``, returns the best claimed γ.
 
     First SLICOT's optimum and its controller in each conditioning (a badly conditioned solve
@@ -207,7 +207,7 @@ def _riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors)
     """
     solved = []
     for k, cond in enumerate(conds):
-        if k == 1 and gamma is None and _easy(P) and any(a.verified(tol) for a in attempts):
+        if k == 1 and gamma is None and (_easy(P) or not thorough) and any(a.verified(tol) for a in attempts):
             break  # well-conditioned and verified at the optimum: the other coordinates cannot improve on it
         g0 = gamma0 or (1.01 * min(g for _, g in solved) if solved else None)
         try:
@@ -323,7 +323,7 @@ def _shifted_estimate(P, nmeas, ncon, errors):
 
 
 def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", *, gamma: float | None = None,
-         tol: float = 1e-3, strict: bool = True, gamma0: float | None = None) -> HinfResult:
+         tol: float = 1e-3, strict: bool = True, gamma0: float | None = None, thorough: bool = True) -> HinfResult:
     """H∞ controller for the generalized plant P (last ``nmeas`` outputs measured, last ``ncon`` inputs driven).
 
     Parameters
@@ -344,6 +344,10 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         controller is returned (the D-K iteration judges by μ, recomputed anyway).
     gamma0 : float, optional
         Start of SLICOT's γ iteration (default 10¹⁰⁰); a start near the optimum is faster.
+    thorough : bool
+        Claim the optimum in every conditioning even when the first verifies at its own (default on
+        problems with a pole spread over 10⁵, where a first claim can overstate the optimum by
+        percents). ``False`` stops at the first verified optimum (the D-K iteration's K steps).
 
     Returns
     -------
@@ -368,7 +372,8 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         raise ConfigError(f"tol must be a positive number, got {tol!r}", field="tol")
     P = control.ss(P)
     if P.isdtime(strict=True):
-        return _hinf_discrete(P, nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict, gamma0=gamma0)
+        return _hinf_discrete(P, nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict, gamma0=gamma0,
+                              thorough=thorough)
     _check(P, nmeas, ncon)
     attempts: list[Attempt] = []
     g_solver, lmi_info = None, {}
@@ -377,7 +382,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     Pu = mr.P  # the plant used: the given one, or its minimal realization when that one is non-minimal
     conds = list(conditionings(Pu))
     if method == "riccati":
-        g_solver = _riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors)
+        g_solver = _riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough)
     else:
         g_solver, solves = _lmi_routes(Pu, conds, nmeas, ncon, gamma, tol, attempts, errors)
         lmi_info = {"gamma_lmi": g_solver, "lmi_passes": [(x.gamma, x.status) for x in solves]}
