@@ -25,11 +25,23 @@ __all__ = ["mu_upper", "mu_upper_sequential", "mu_lower", "mu_bounds", "block_in
 
 
 def block_indices(blocks, n_rows: int, n_cols: int):
-    """Row and column index ranges of each block of M (rows: Δ outputs in; M maps Δ outputs → Δ inputs)."""
+    """Row and column index ranges of each block of M (rows: Δ outputs in; M maps Δ outputs → Δ inputs).
+
+    ``blocks`` in MATLAB's mussv convention: ``[-k, 0]`` real repeated scalar (``[-1, 0]`` a real
+    scalar), ``[k, 0]`` complex repeated scalar, ``[r, c]`` r×c full complex block (r, c ≥ 1).
+    """
     rows, cols = [], []
     r0 = c0 = 0
-    for b in blocks:
-        r, c = int(b[0]), int(b[1])
+    for i, b in enumerate(blocks):
+        try:
+            r, c = (int(x) for x in b)
+            ok = len(b) == 2 and all(float(x) == int(x) for x in b)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok or r == 0 or c < 0 or (r < 0 and c != 0):
+            raise ConfigError(f"block {i + 1} is {b!r}: give [-k, 0] (real repeated scalar), [k, 0] (complex "
+                              "repeated scalar) or [r, c] (r×c full complex block), k, r, c ≥ 1", field="blocks")
+        r = abs(r)
         if c == 0:  # repeated scalar δ I_r
             c = r
         # Δ_i is r×c: takes c components of M's output (rows of M) and returns r inputs (columns of M)
@@ -38,7 +50,7 @@ def block_indices(blocks, n_rows: int, n_cols: int):
         r0 += c
         c0 += r
     if r0 != n_rows or c0 != n_cols:
-        raise ConfigError(f"blocks {list(map(list, blocks))} need M of size {r0}x{c0}, got {n_rows}x{n_cols}",
+        raise ConfigError(f"blocks {[list(b) for b in blocks]} need M of size {r0}x{c0}, got {n_rows}x{n_cols}",
                           field="blocks")
     return rows, cols
 
