@@ -174,7 +174,8 @@ def _lower_one(Mk, rows, cols, kinds, rng, starts):
 
     def lam_of(x):
         lam = np.linalg.eigvals(Mk @ _delta(x, kinds, rows, cols, n_cols, n_rows, dirs))
-        return lam[int(np.argmax(lam.real - np.abs(lam.imag)))]
+        lam = lam[np.abs(lam) >= 1e-9 * max(float(np.max(np.abs(lam))), 1e-300)]  # not the structural zeros
+        return lam[int(np.argmax(lam.real - np.abs(lam.imag)))] if lam.size else 0j
 
     best = 0.0
     x0s = [np.where(real, rng.uniform(-1, 1, len(kinds)), rng.uniform(-np.pi, np.pi, len(kinds)))

@@ -206,7 +206,7 @@ def hinf_norm_peak(sys, *, tol: float = 1e-10, n_grid: int = 400, n_peaks: int =
     if not ev.n:
         return NormResult(d_norm, math.inf)
     w = _candidates(ev, n_grid)
-    extended, ev.extended = ev.extended, 0  # search in double precision, the peaks' values in extended
+    extended, ev.extended = ev.extended, min(ev.extended, 1)  # search with one extended refinement, values with all
     s = ev.sigmas(w)
     peaks = _refine(ev, w, s, n_peaks)
     best_s, best_w = max(peaks)

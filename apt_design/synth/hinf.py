@@ -81,8 +81,8 @@ class Attempt:
 BACKOFF_LADDER = (1e-4, 2e-4, 4e-4, 8e-4, 1.5e-3, 3e-3, 5e-3, 0.01, 0.02, 0.05, 0.1, 0.3)
 """Relative γ increments tried in turn when the controller at the optimum does not verify."""
 
-BISECTION_STEPS = 4
-"""Bisections between the last failing and the first verified back-off."""
+BISECTION_STEPS = 10
+"""At most this many bisections between the last failing and the first verified level (to 0.02 %)."""
 
 
 def lft_lower(P: control.StateSpace, K: control.StateSpace, nmeas: int, ncon: int) -> control.StateSpace:
@@ -137,8 +137,13 @@ def _verify(P, K, nmeas, ncon, label, level) -> Attempt:
     return Attempt(label, level, hinf_norm(CL), K)
 
 
+SB10AD_JOB = 1
+"""SLICOT sb10ad's γ iteration by bisection only: its default adds a scan towards 0 in absolute steps that
+takes seconds at large γ (8 s for one 6-state plant at γ ≈ 4300) and changed no optimum on the peer suite."""
+
+
 def _sb10ad(Ps, nmeas, ncon, gamma0):
-    """Optimal γ and its controller from SLICOT sb10ad (γ iteration), started at ``gamma0`` when given."""
+    """Optimal γ and its controller from SLICOT sb10ad (γ bisection), started at ``gamma0`` when given."""
     import slycot
 
     A, B, C, D = (np.asarray(x, float) for x in (Ps.A, Ps.B, Ps.C, Ps.D))
@@ -146,7 +151,7 @@ def _sb10ad(Ps, nmeas, ncon, gamma0):
     err = None
     for g0 in ((gamma0, 1e100) if gamma0 else (1e100,)):
         try:
-            out = slycot.sb10ad(n, m, p, ncon, nmeas, g0, A, B, C, D)
+            out = slycot.sb10ad(n, m, p, ncon, nmeas, g0, A, B, C, D, job=SB10AD_JOB)
             return control.ss(out[1], out[2], out[3], out[4]), float(out[0])
         except Exception as exc:  # γ0 not admissible, or a genuine failure reported below
             err = exc
@@ -163,22 +168,35 @@ def _central(Ps, nmeas, ncon, gam):
 
 
 def _level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, attempts: list) -> None:
-    """Back-off ladder from ``g_ref`` to the first verified level, then bisection towards the failing one."""
-    lo = 0.0
-    hi = None
-    for b in BACKOFF_LADDER:
+    """Back-off ladder from ``g_ref`` to the first verified level, then bisection towards the failing one.
+
+    Past the ladder the level keeps rising (×1.3) up to the best stabilising controller's norm: a
+    solver that claims an optimum far below the truth (problems outside its assumptions) is caught
+    here, and the level that verifies is found all the same.
+    """
+    lo, hi = 0.0, None
+    ladder = list(BACKOFF_LADDER)
+    k = 0
+    while k < len(ladder):
+        b = ladder[k]
         a = build(g_ref * (1 + b))
         attempts.append(a)
         if a.verified(tol):
             hi = b
             break
         lo = b
+        if k == len(ladder) - 1:
+            stable = [x.gamma_verified for x in attempts if x.stable]
+            nxt = (1 + b) * 1.3 - 1
+            if stable and g_ref * (1 + nxt) <= min(stable) * 1.3 and len(ladder) < 40:
+                ladder.append(nxt)
+        k += 1
     if hi is None:
         return
     for _ in range(BISECTION_STEPS):
-        mid = math.sqrt(max(lo, 1e-6) * hi)
-        if hi - lo < 2e-4 or mid >= hi:
+        if hi - lo <= 2e-4 * (1 + hi):
             break
+        mid = math.sqrt(max(lo, 1e-6) * hi) if lo < 0.1 * hi else 0.5 * (lo + hi)
         a = build(g_ref * (1 + mid))
         attempts.append(a)
         if a.verified(tol):
@@ -203,7 +221,7 @@ def _riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors,
     First SLICOT's optimum and its controller in each conditioning (a badly conditioned solve
     overstates the optimum: on the paper's problem built from transfer functions one claims 2.78,
     another 2.5168); then, when none verifies at the lowest claim, the back-off search from that
-    claim in each conditioning until one verifies within 0.2 % of it.
+    claim in each conditioning until one verifies within 0.05 % of it.
     """
     solved = []
     for k, cond in enumerate(conds):
@@ -245,7 +263,7 @@ def _riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors,
         if good(base * (1 + 2e-4)):
             break
         _level_search(build, base, tol, attempts)
-        if good(base * (1 + 2e-3)):
+        if good(base * (1 + 5e-4)):
             break
     return base
 

@@ -1,0 +1,251 @@
+"""Robust synthesis on problems the project did not write: python-control's and dkpy's examples,
+seeded random plants in badly scaled realizations, the paper's problem in other realizations, and
+the closed-loop norm checked against 40-digit arithmetic."""
+
+import json
+import signal
+from pathlib import Path
+
+import control
+import mpmath as mp
+import numpy as np
+import pytest
+
+from apt_design.analysis.mu_mixed import mu
+from apt_design.analysis.norms import freq_response, hinf_norm_peak
+from apt_design.errors import ConfigError, GammaNotAchievable
+from apt_design.models import paper_sim_fsm
+from apt_design.synth.dk import dk_iteration
+from apt_design.synth.hinf import hinf, lft_lower
+from apt_design.synth.weights import PAPER_WEIGHTS_SIM, fsm_generalized_plant
+
+PEER = Path(__file__).parent / "peer"
+SUITE = json.loads((PEER / "hinf_suite.json").read_text())["problems"]
+
+
+def _plant(p):
+    return control.ss(*(np.array(p[k], float) for k in "ABCD"))
+
+
+def _mp_sigma(A, B, C, D, w):
+    """σ̄(C (jωI − A)⁻¹ B + D) in 40-digit arithmetic (mpmath LU and SVD)."""
+    with mp.workdps(40):
+        n = A.shape[0]
+        Mx = mp.mpc(0, w) * mp.eye(n) - mp.matrix(A.tolist())
+        X = mp.matrix(n, B.shape[1])
+        for j in range(B.shape[1]):
+            col = mp.lu_solve(Mx, mp.matrix(B[:, j].tolist()))
+            for i in range(n):
+                X[i, j] = col[i]
+        G = mp.matrix(C.tolist()) * X + mp.matrix(D.tolist())
+        return max(abs(x) for x in mp.svd_c(G, compute_uv=False))
+
+
+def _mp_peak(sys, w0, rel=1e-3, iters=14):
+    """max σ̄ near ω0 by golden section in 40 digits."""
+    A, B, C, D = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
+    with mp.workdps(40):
+        a, b = mp.mpf(w0) * (1 - rel), mp.mpf(w0) * (1 + rel)
+        g = (mp.sqrt(5) - 1) / 2
+        c, d = b - g * (b - a), a + g * (b - a)
+        fc, fd = _mp_sigma(A, B, C, D, c), _mp_sigma(A, B, C, D, d)
+        for _ in range(iters):
+            if fc > fd:
+                b, d, fd = d, c, fc
+                c = b - g * (b - a)
+                fc = _mp_sigma(A, B, C, D, c)
+            else:
+                a, c, fc = c, d, fd
+                d = a + g * (b - a)
+                fd = _mp_sigma(A, B, C, D, d)
+        return float(max(fc, fd, _mp_sigma(A, B, C, D, mp.mpf(w0))))
+
+
+@pytest.mark.parametrize("p", SUITE, ids=[p["name"] for p in SUITE])
+def test_riccati_reaches_the_best_verified_norm(p):
+    # reference: the smallest 40-digit closed-loop norm any tool's stabilising controller reached
+    P = _plant(p)
+    ref = p["reference"]["best_verified_norm_40_digits"]
+    r = hinf(P, p["nmeas"], p["ncon"])
+    CL = lft_lower(P, r.K, p["nmeas"], p["ncon"])
+    assert np.all(np.linalg.eigvals(CL.A).real < 0)
+    assert r.gamma <= max(ref * 1.005, 1e-8)
+    # the verified norm itself, against 40 digits at its peak and at points of a coarse grid
+    if r.gamma > 1e-8:
+        pk = hinf_norm_peak(CL)
+        assert pk.value == pytest.approx(r.gamma, rel=1e-12)
+        if np.isfinite(pk.omega_peak):
+            assert pk.value == pytest.approx(_mp_peak(CL, pk.omega_peak), rel=1e-6)
+        A, B, C, D = (np.asarray(x, float) for x in (CL.A, CL.B, CL.C, CL.D))
+        for w in (1e-3, 0.1, 10.0):
+            ours = np.linalg.norm(freq_response(CL, [w])[0], 2)
+            assert ours == pytest.approx(float(_mp_sigma(A, B, C, D, w)), rel=1e-6, abs=1e-12 * ref)
+
+
+LMI_KNOWN = {"robust_siso d2": "slow double weight pole: the LMI optimum needs R, S the interior-point "
+                               "solver cannot reach (γ_lmi stalls near 10)"}
+
+
+@pytest.mark.parametrize("p", [pytest.param(p, marks=pytest.mark.xfail(strict=True, reason=LMI_KNOWN[p["name"]]))
+                               if p["name"] in LMI_KNOWN else p for p in SUITE], ids=[p["name"] for p in SUITE])
+def test_lmi_reaches_the_best_verified_norm(p):
+    P = _plant(p)
+    ref = p["reference"]["best_verified_norm_40_digits"]
+    r = hinf(P, p["nmeas"], p["ncon"], "lmi")
+    assert r.info["stable"] and r.gamma <= max(ref * 1.005, 1e-8)
+
+
+def _paper_problem():
+    fsm = paper_sim_fsm()
+    return fsm_generalized_plant(fsm.hysteresis[0].d * control.ss(fsm.linear), PAPER_WEIGHTS_SIM)
+
+
+def _scaled(P, decades, seed):
+    s = 10.0 ** np.random.default_rng(seed).uniform(-decades, decades, P.nstates)
+    return control.ss(np.diag(s) @ P.A @ np.diag(1 / s), np.diag(s) @ P.B, P.C @ np.diag(1 / s), P.D)
+
+
+# the paper's optimum: 2.51683 (closed-loop norm of SLICOT's controller, 40 digits)
+PAPER_OPT = 2.51683
+
+
+@pytest.mark.parametrize("realization", ["as built", "tf-built", "scaled 1e±6"])
+def test_paper_problem_in_any_realization_riccati(realization):
+    P = _paper_problem()
+    P = {"as built": P, "tf-built": control.ss(control.tf(P)), "scaled 1e±6": _scaled(P, 6, 0)}[realization]
+    r = hinf(P, 1, 1)
+    assert r.gamma <= PAPER_OPT * 1.0005
+
+
+@pytest.mark.parametrize("realization", [
+    "as built", "scaled 1e±6",
+    pytest.param("tf-built", marks=pytest.mark.xfail(strict=True, reason="the LMIs of the 32-state tf-built "
+                                                                         "realization fail in Clarabel"))])
+def test_paper_problem_in_any_realization_lmi(realization):
+    P = _paper_problem()
+    P = {"as built": P, "tf-built": control.ss(control.tf(P)), "scaled 1e±6": _scaled(P, 6, 0)}[realization]
+    r = hinf(P, 1, 1, "lmi")
+    assert r.gamma <= PAPER_OPT * 1.005
+
+
+def _random_problem(seed):
+    rng = np.random.default_rng(seed)
+    n, nw, nz, nu, ny = rng.integers(2, 7), rng.integers(1, 3), rng.integers(1, 3), rng.integers(1, 3), \
+        rng.integers(1, 3)
+    A = rng.standard_normal((n, n)) - 1.5 * np.eye(n) * rng.uniform(0.0, 1.5)
+    B = rng.standard_normal((n, nw + nu))
+    C = rng.standard_normal((nz + ny, n))
+    D = np.zeros((nz + ny, nw + nu))
+    D[:nz, :nw] = 0.1 * rng.standard_normal((nz, nw))
+    D[:nz, nw:] = rng.standard_normal((nz, nu)) if nz >= nu else 0.0
+    D[nz:, :nw] = rng.standard_normal((ny, nw)) if nw >= ny else 0.0
+    if nz < nu or nw < ny:  # add the weights that make the problem regular
+        C = np.vstack([C[:nz], np.zeros((nu, n)), C[nz:]])
+        D = np.vstack([D[:nz], np.hstack([np.zeros((nu, nw)), 0.3 * np.eye(nu)]), D[nz:]])
+        nz += nu
+        B = np.hstack([B[:, :nw], np.zeros((n, ny)), B[:, nw:]])
+        D = np.hstack([D[:, :nw], np.vstack([np.zeros((nz, ny)), 0.1 * np.eye(ny)]), D[:, nw:]])
+    # one performance output that no controller can change (0.5·w₁): γ ≥ 0.5, never trivially 0
+    C = np.vstack([np.zeros((1, n)), C])
+    D = np.vstack([np.r_[0.5, np.zeros(D.shape[1] - 1)][None], D])
+    return control.ss(A, B, C, D), int(ny), int(nu)
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_random_problems_are_realization_independent(seed):
+    P, ny, nu = _random_problem(seed)
+    r0 = hinf(P, ny, nu)
+    r1 = hinf(_scaled(P, 6, seed), ny, nu)  # states scaled over 1e±6: the same problem
+    assert r0.gamma >= 0.5 * (1 - 1e-9) and r1.gamma == pytest.approx(r0.gamma, rel=1e-3)
+    # σ̄ ≤ γ on a grid, evaluated independently of the norm routine's own grid
+    w = np.logspace(-3, 3, 200)
+    sv = np.linalg.svd(freq_response(r0.closed_loop, w), compute_uv=False)[:, 0]
+    assert sv.max() <= r0.gamma * (1 + 1e-6)  # the norm's stated accuracy (40-digit tests above)
+
+
+def test_discrete_time_plant_is_solved_not_hung():
+    P = _plant(SUITE[0])
+    Pd = control.c2d(P, 1e-3)
+
+    def _timeout(*_):
+        raise TimeoutError("hinf on a discrete-time plant did not return within 60 s")
+
+    old = signal.signal(signal.SIGALRM, _timeout)
+    signal.alarm(60)
+    try:
+        r = hinf(Pd, 1, 1)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    assert r.K.dt == pytest.approx(1e-3) and r.info["bilinear_map"]
+    assert np.all(np.abs(np.linalg.eigvals(r.closed_loop.A)) < 1)
+    # the bilinear map preserves the norm: the discrete closed loop on the unit circle
+    w = np.linspace(1e-3, np.pi / 1e-3 * 0.999, 4000)
+    z = np.exp(1j * w * 1e-3)
+    fr = np.asarray(r.closed_loop(z)).reshape(r.closed_loop.noutputs, r.closed_loop.ninputs, -1)
+    assert np.max(np.linalg.svd(np.moveaxis(fr, -1, 0), compute_uv=False)) <= r.gamma * (1 + 1e-4)
+
+
+def test_tolerance_is_honoured_and_gamma_target_refused_with_the_optimum():
+    P = _plant(SUITE[2])
+    r = hinf(P, 2, 2, tol=1e-6)
+    assert r.gamma <= r.info["gamma_level"] * (1 + 1e-6)
+    with pytest.raises(GammaNotAchievable, match="not achievable") as e:
+        hinf(P, 2, 2, gamma=0.5 * r.gamma)
+    assert e.value.optimum == pytest.approx(r.gamma_solver, rel=1e-9)
+    with pytest.raises(ConfigError, match="tol"):
+        hinf(P, 2, 2, tol=float("nan"))
+
+
+@pytest.mark.parametrize("name,target", [("dk_ex1", 1.03), ("dk_ex6", 0.98)])
+def test_dk_defaults_on_dkpy_examples(name, target):
+    d = json.loads((PEER / f"{name}.json").read_text())
+    P = control.ss(*(np.array(d[k], float) for k in "ABCD"))
+    r = dk_iteration(P, d["nmeas"], d["ncon"], d["blocks"])  # default options: own grid, own stop rule
+    assert r.info["stable"] and r.mu_peak <= target
+    # independent check on the example's own grid, 4x denser (as dkpy's figure is measured)
+    om = np.array(d["omega"])
+    w = np.logspace(np.log10(om.min()), np.log10(om.max()), 4 * len(om))
+    M = freq_response(lft_lower(P, r.K, d["nmeas"], d["ncon"]), w)
+    assert mu(M, blocks=d["blocks"]).peak <= r.mu_peak * (1 + 1e-6)
+
+
+def _rank_one_real_mu(a, b, kinds):
+    # Young (1994): for M = a bᴴ, μ = min over x of Σ_real |Re c + x Im c| + √(1 + x²) Σ_complex |c|, c = b̄ a;
+    # the function is convex in x: its minimum is at a kink or found by a bounded scalar search
+    from scipy.optimize import minimize_scalar
+
+    c = np.conj(b) * a
+
+    def g(x):
+        return sum(abs(ci.real + x * ci.imag) if k == "r" else abs(ci) * np.sqrt(1 + x * x) for ci, k in zip(c, kinds))
+
+    kinks = [-ci.real / ci.imag for ci, k in zip(c, kinds) if k == "r" and ci.imag != 0]
+    r = minimize_scalar(g, bounds=(-1e6, 1e6), method="bounded", options={"xatol": 1e-12})
+    return float(min([g(x) for x in kinks] + [r.fun]))
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("kinds", [("r", "r", "r"), ("r", "c", "r"), ("r", "c")])
+def test_mixed_mu_rank_one_closed_form(seed, kinds):
+    rng = np.random.default_rng(seed)
+    n = len(kinds)
+    a = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    b = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    exact = _rank_one_real_mu(a, b, kinds)
+    res = mu(np.outer(a, b.conj()), blocks=[[-1, 0] if k == "r" else [1, 1] for k in kinds])
+    assert res.upper[0] == pytest.approx(exact, rel=0.01) and res.lower[0] == pytest.approx(exact, rel=0.01)
+    assert res.lower[0] <= res.upper[0] * (1 + 1e-6)
+
+
+def test_mu_accepts_systems_frds_and_both_layouts():
+    G = control.ss(control.tf([[[1.0], [0.5]], [[0.2], [1.0]]], [[[1, 1], [1, 2]], [[1, 3], [1, 1]]]))
+    w = np.logspace(-2, 2, 7)
+    blocks = [[1, 1], [1, 1]]
+    r_sys = mu(G, w, blocks)
+    r_frd = mu(control.frd(G, w), blocks=blocks)
+    fr = np.asarray(G(1j * w))  # python-control's (n, m, nω)
+    r_arr = mu(fr, w, blocks)
+    assert np.allclose(r_sys.upper, r_frd.upper, rtol=1e-8) and np.allclose(r_sys.upper, r_arr.upper, rtol=1e-8)
+    with pytest.raises(ConfigError, match=r"block 1 is \[-1, 1\]"):
+        mu(np.eye(2), blocks=[[-1, 1], [1, 1]])
