@@ -187,8 +187,15 @@ def test_synth_hinf_command(tmp_path):
 
     mf = save_fsm_model(tmp_path / "fsm.json", paper_sim_fsm())
     exe = str(Path(sys.executable).parent / "apt-synth")
+    # the paper's weights as printed give a loop that the 10 kHz sampling delay destabilises: refused,
+    # with the numbers, exit 1 (a numerical outcome, not a usage error) and nothing written
     r = subprocess.run([exe, "hinf", str(mf), "-o", str(tmp_path / "k.json")], capture_output=True, text=True)
+    assert r.returncode == 1 and "is unstable (GM -20" in r.stderr and "--allow-unstable-digital" in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fsm.json"]
+    r = subprocess.run([exe, "hinf", str(mf), "-o", str(tmp_path / "k.json"), "--allow-unstable-digital"],
+                       capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+    assert r.stderr.startswith("warning: the controller's loop at 10000 Hz") and "warning" not in r.stdout
     c = load_controller(tmp_path / "k.json")
     assert c.kind == "hinf" and c.figures["closed_loop_stable"] and c.figures["weight_eps"] == 0
     bad = tmp_path / "w.yaml"

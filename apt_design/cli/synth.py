@@ -90,13 +90,15 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
 
 
 def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=10_000.0,
-            design_delay=False):
+            design_delay=False, allow_unstable_digital=False):
     from ..synth.robust_stage import design_fsm_robust
 
     res = design_fsm_robust(model, output, weights=weights, mu=mu, method=method, eps=eps, max_iter=max_iter,
                             design_scale=design_scale, reduce=reduce, fs=fs, design_delay=design_delay,
-                            progress=progress_printer())
+                            progress=progress_printer(), allow_unstable_digital=allow_unstable_digital)
     f = res.figures
+    for w in f.get("warnings", []):
+        typer.echo(f"warning: {w}", err=True)
     shift = (f"; weights' near-axis poles moved to -{f['weight_eps']:g} rad/s, gamma with the original weights "
              f"{f['gamma_original_weights']:.4g}") if f["weight_eps"] else ""
     echo(f"wrote {res.path}: {'mu (D-K)' if mu else 'H-infinity'} controller, verified gamma {f['gamma']:.5g} "
@@ -126,9 +128,12 @@ def hinf(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
          design_scale: float = typer.Option(1.0, help="Design on scale*d*GL (the weights' output unit: 1 = urad, "
                                                       "1e-3 = mrad); K is mapped back."),
          fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay."),
-         design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant.")) -> None:
-    """Weighted H-infinity synthesis (SPEC 4.3) on d*GL, verified on the closed loop."""
-    _robust(model, output, weights, method, eps, False, 0, design_scale, False, fs, design_delay)
+         design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
+         allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
+                                                                  "is unstable or below 3 dB / 30 deg (warned).")) -> None:
+    """Weighted H-infinity synthesis (SPEC 4.3) on d*GL, verified on the closed loop and in its digital loop."""
+    _robust(model, output, weights, method, eps, False, 0, design_scale, False, fs, design_delay,
+            allow_unstable_digital)
 
 
 @app.command()
@@ -141,9 +146,12 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
                                                     "1e-3 = mrad); K is mapped back."),
        reduce: bool = typer.Option(True, help="Balanced truncation to the lowest order keeping mu within 2 %."),
        fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay."),
-       design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant.")) -> None:
+       design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
+       allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
+                                                                "is unstable or below 3 dB / 30 deg (warned).")) -> None:
     """mu-synthesis by D-K iteration over diag(Delta_u, Delta_perf); mu recomputed with the returned K."""
-    _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs, design_delay)
+    _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs, design_delay,
+            allow_unstable_digital)
 
 
 main = entry_point(app)

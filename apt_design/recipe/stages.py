@@ -86,7 +86,8 @@ def run_stage(recipe, st, done, out: Path, say):
     if kind == "synth-hinf":
         from ..synth.robust_stage import design_fsm_robust
 
-        o = _opts(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce", "design_delay"})
+        o = _opts(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce", "design_delay",
+                       "allow_unstable_digital"})
         w = st.spec.get("weights", "paper-sim")
         if isinstance(w, str) and w not in ("paper-sim", "paper-prototype"):
             w = recipe.resolve(w)  # a weights file, relative to the recipe

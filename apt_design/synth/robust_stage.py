@@ -9,7 +9,7 @@ import control
 import numpy as np
 
 from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_margins
-from ..errors import ConfigError
+from ..errors import ConfigError, SynthesisError
 from ..models.modelfile import load_fsm_model, read_json
 from .controller_file import save_controller
 from ..analysis.mu import mu_upper
@@ -72,19 +72,43 @@ def _loop_figures(G, K, fs: float | None = None) -> dict:
     T = control.feedback(L, 1)
     extra = {}
     if fs:  # the loop as it runs: hold plus one sample of computation, 1.5 samples of delay (Padé 6)
-        md = loop_margins(control.series(L, control.ss(control.tf(*control.pade(1.5 / fs, 6)))))
+        Ld = control.series(L, control.ss(control.tf(*control.pade(1.5 / fs, 6))))
+        md = loop_margins(Ld)
         extra = {"gain_margin_db_with_delay": md.gain_margin_db, "phase_margin_deg_with_delay": md.phase_margin_deg,
-                 "delay_fs_hz": fs}
+                 "delay_fs_hz": fs,
+                 "closed_loop_stable_with_delay": bool(np.all(np.real(control.poles(control.feedback(Ld, 1))) < 0))}
     return extra | {"gain_margin_db": m.gain_margin_db, "phase_margin_deg": m.phase_margin_deg,
             "crossover_hz": m.crossover_hz, "disk_margin_alpha": disk_margin(L).alpha,
             "bandwidth_hz": closed_loop_bandwidth(T) / (2 * np.pi),
             "closed_loop_stable": bool(np.all(np.real(control.poles(T)) < 0))}
 
 
+DIGITAL_MIN_GM_DB = 3.0
+DIGITAL_MIN_PM_DEG = 30.0
+"""Margins below which a controller is refused for its digital loop (with the 1.5-sample delay)."""
+
+
+def digital_loop_problem(figs: dict) -> str | None:
+    """Why the loop at the control rate is unacceptable (unstable, or margins below 3 dB / 30°), or None."""
+    if "delay_fs_hz" not in figs:
+        return None
+    gm, pm = figs["gain_margin_db_with_delay"], figs["phase_margin_deg_with_delay"]
+    what = None
+    if not figs["closed_loop_stable_with_delay"]:
+        what = f"unstable (GM {gm:.2f} dB, PM {pm:.1f} deg)"
+    elif gm < DIGITAL_MIN_GM_DB or pm < DIGITAL_MIN_PM_DEG:
+        what = f"stable with GM {gm:.2f} dB, PM {pm:.1f} deg, below {DIGITAL_MIN_GM_DB:g} dB / {DIGITAL_MIN_PM_DEG:g} deg"
+    if what is None:
+        return None
+    return (f"the controller's loop at {figs['delay_fs_hz']:g} Hz (hold and one sample of computation, 1.5 samples "
+            f"of delay) is {what}: design with the delay (design_delay / --design-delay), lower the bandwidth the "
+            "weights ask for, or accept it explicitly (allow_unstable_digital / --allow-unstable-digital)")
+
+
 def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = False, method: str = "riccati",
                       eps: float | None = None, max_iter: int = 6, design_scale: float = 1.0, reduce: bool = True,
                       fs: float | None = 10_000.0, design_delay: bool = False, figure: bool = True,
-                      progress=None) -> RobustStageResult:
+                      progress=None, allow_unstable_digital: bool = False) -> RobustStageResult:
     """H∞ (or, with ``mu``, D-K μ-synthesis) on the paper's weighted problem for d·GL of the model file.
 
     Parameters
@@ -98,6 +122,10 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         grid, stays within 2 % of the full order's.
     fs : float, optional
         Control rate: the margins are also reported with its 1.5-sample delay.
+    allow_unstable_digital : bool
+        Write the controller even when its loop at ``fs`` (1.5 samples of delay) is unstable or has
+        less than 3 dB / 30° of margin (recorded in ``figures["warnings"]``); refused by default
+        with :class:`~apt_design.errors.SynthesisError`.
     design_delay : bool
         Design on d·GL with that delay (second-order Padé) in series, so the controller is robust to
         the loop as it will run (the paper designs on d·GL alone, the default). The controller is
@@ -154,6 +182,14 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
                 extra_figs.append(dscale_figure(dk.omega, dk.info["d_scales"],
                                                 Path(out_path).with_name(Path(out_path).stem + "_dscales.png")))
     K = design_scale * control.ss(K)
+    figs.update(_loop_figures(G, K, fs))
+    problem = digital_loop_problem(figs)
+    if problem and not allow_unstable_digital:
+        for f in [fig, *extra_figs]:  # nothing half-written: the μ figures already drawn go too
+            if f is not None:
+                Path(f).unlink(missing_ok=True)
+        raise SynthesisError(problem)
+    figs["warnings"] = [problem] if problem else []
     if figure:
         from ..analysis.report_figures import weighted_loop_figure
 
@@ -164,7 +200,6 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         figs["gamma_closed_loop"] = g_cl
         extra_figs.append(weighted_loop_figure(Gs, Kd, W, g_cl,
                                                Path(out_path).with_name(Path(out_path).stem + "_weighted.png")))
-    figs.update(_loop_figures(G, K, fs))
     path = save_controller(out_path, K, kind="mu" if mu else "hinf", figures=figs,
                            provenance={"model": str(model_path), "weights": str(weights)})
     return RobustStageResult(path, figs, fig, tuple(extra_figs))
