@@ -107,8 +107,9 @@ class ResponseEvaluator:
         return float(self.sigmas([w])[0])
 
 
-def freq_response(sys, omega) -> np.ndarray:
-    """G(jω) on ``omega`` as an (nω, p, m) array, accurate on ill-conditioned loops (see :class:`ResponseEvaluator`).
+def freq_response(sys, omega, extended: int = 2) -> np.ndarray:
+    """G(jω) on ``omega`` as an (nω, p, m) array, accurate on ill-conditioned loops (see :class:`ResponseEvaluator`;
+    ``extended`` refinement steps with extended-precision residuals, 1 is plenty for μ on a grid).
 
     Examples
     --------
@@ -116,7 +117,7 @@ def freq_response(sys, omega) -> np.ndarray:
     >>> np.round(G[:, 0, 0], 6)
     array([2.+0.j, 1.-1.j])
     """
-    return ResponseEvaluator(sys).responses(np.asarray(omega, float).ravel())
+    return ResponseEvaluator(sys, extended).responses(np.asarray(omega, float).ravel())
 
 
 def _ab13dd_peak(ev: ResponseEvaluator) -> float | None:

@@ -44,7 +44,7 @@ class DKResult:
 
 def closed_loop_frf(P, K, nmeas, ncon, omega, nw=None, nz=None) -> np.ndarray:
     """F_l(P, K)(jω) as (nω, nz, nw), evaluated accurately (:func:`apt_design.analysis.norms.freq_response`)."""
-    return freq_response(lft_lower(P, K, nmeas, ncon), np.asarray(omega, float))
+    return freq_response(lft_lower(P, K, nmeas, ncon), np.asarray(omega, float), extended=1)
 
 
 DFIT_EXPONENTS = (4.0, 0.0)

@@ -188,21 +188,36 @@ def _level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, a
         if k == len(ladder) - 1:
             stable = [x.gamma_verified for x in attempts if x.stable]
             nxt = (1 + b) * 1.3 - 1
-            if stable and g_ref * (1 + nxt) <= min(stable) * 1.3 and len(ladder) < 40:
+            ceiling = min(stable) * 1.3 if stable else 10 * g_ref  # a low estimate: climb until one stabilises
+            if g_ref * (1 + nxt) <= ceiling and len(ladder) < 40:
                 ladder.append(nxt)
         k += 1
     if hi is None:
         return
+    if k == 0:  # verified at once: the claim may overstate the optimum, so probe below it
+        for d in DOWNWARD_PROBES:
+            a = build(g_ref * (1 - d))
+            attempts.append(a)
+            if not a.verified(tol):
+                lo = -d
+                break
+            hi = -d
+        else:
+            return
     for _ in range(BISECTION_STEPS):
         if hi - lo <= 2e-4 * (1 + hi):
             break
-        mid = math.sqrt(max(lo, 1e-6) * hi) if lo < 0.1 * hi else 0.5 * (lo + hi)
+        mid = math.sqrt(max(lo, 1e-6) * hi) if 0 <= lo < 0.1 * hi else 0.5 * (lo + hi)
         a = build(g_ref * (1 + mid))
         attempts.append(a)
         if a.verified(tol):
             hi = mid
         else:
             lo = mid
+
+
+DOWNWARD_PROBES = (1e-3, 3e-3, 0.01, 0.03, 0.1)
+"""Relative steps below a claimed optimum tried when its first back-off verifies at once."""
 
 
 POLE_SPREAD_EASY = 1e5
@@ -283,7 +298,8 @@ def _lmi_routes(P, conds, nmeas, ncon, gamma, tol, attempts, errors):
             opts.append((cond, lmi_gamma(cond.Ps, nmeas, ncon)))
         except SynthesisError as exc:
             errors.append(f"lmi, {cond.label}: {exc.message}")
-    estimate = None if _easy(P) else _shifted_estimate(P, nmeas, ncon, errors)
+    settled = opts and all(_converged(o) for _, o in opts[:1])
+    estimate = None if _easy(P) and settled else _shifted_estimate(P, nmeas, ncon, errors)
     if not opts and estimate is None:
         return None, ()
     opts.sort(key=lambda co: (not any(s.feasible for s in co[1].solves), co[1].gamma))
@@ -323,20 +339,34 @@ def _lmi_routes(P, conds, nmeas, ncon, gamma, tol, attempts, errors):
     return base, (estimate.solves if estimate is not None and base == estimate.gamma else opts[0][1].solves)
 
 
+def _converged(opt) -> bool:
+    """The state-rescaled LMI solves settled: the last two re-checked feasible and within 10⁻⁴."""
+    ok = [x.gamma for x in opt.solves if x.feasible]
+    return len(ok) >= 2 and abs(ok[-1] - ok[-2]) <= 1e-4 * ok[-2]
+
+
+SHIFT_LEVELS = (1e-5, 1e-4, 1e-3)
+"""Slow-pole thresholds (fractions of the fastest pole) tried in turn for the LMI estimate."""
+
+
 def _shifted_estimate(P, nmeas, ncon, errors):
-    """The LMI optimum of P with its slowest poles moved up (an estimate; see slow_poles_shifted)."""
-    Ps, moved = slow_poles_shifted(P)
-    if not moved:
-        return None
+    """The LMI optimum of P with its slowest poles moved up: an estimate (moving a weight pole off the axis
+    lowers the weight's gain, so it is typically below the optimum; the level search climbs from it)."""
     best = None
-    for cond in conditionings(Ps):
-        try:
-            o = lmi_gamma(cond.Ps, nmeas, ncon)
-        except SynthesisError as exc:
-            errors.append(f"lmi, slow poles shifted, {cond.label}: {exc.message}")
+    for rel in SHIFT_LEVELS:
+        Ps, moved = slow_poles_shifted(P, rel)
+        if not moved:
             continue
-        if any(s.feasible for s in o.solves) and (best is None or o.gamma < best.gamma):
-            best = o
+        for cond in conditionings(Ps):
+            try:
+                o = lmi_gamma(cond.Ps, nmeas, ncon)
+            except SynthesisError as exc:
+                errors.append(f"lmi, slow poles shifted ({rel:g}), {cond.label}: {exc.message}")
+                continue
+            if any(x.feasible for x in o.solves) and (best is None or o.gamma < best.gamma):
+                best = o
+        if best is not None and _converged(best):
+            break
     return best
 
 
