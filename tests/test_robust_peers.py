@@ -82,8 +82,7 @@ def test_riccati_reaches_the_best_verified_norm(p):
             assert ours == pytest.approx(float(_mp_sigma(A, B, C, D, w)), rel=1e-6, abs=1e-12 * ref)
 
 
-LMI_KNOWN = {"robust_siso d2": "slow double weight pole: the LMI optimum needs R, S the interior-point "
-                               "solver cannot reach (γ_lmi stalls near 10)"}
+LMI_KNOWN: dict[str, str] = {}  # problem name -> why the LMI route misses it (none on this suite)
 
 
 @pytest.mark.parametrize("p", [pytest.param(p, marks=pytest.mark.xfail(strict=True, reason=LMI_KNOWN[p["name"]]))

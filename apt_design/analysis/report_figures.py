@@ -125,14 +125,24 @@ def terminal_figures(study, stem) -> list[Path]:
     return out
 
 
-def mu_iterations_figure(omega, curves, path, reduced=None, order_reduced=None) -> Path:
-    """μ upper bound per frequency after every D-K iteration (and with the reduced controller)."""
+def _grids(omega, n):
+    """One frequency grid per curve: ``omega`` is one grid for all, or a list of them (D-K refines its grid)."""
+    if isinstance(omega, (list, tuple)):
+        return [np.asarray(w) for w in omega]
+    return [np.asarray(omega)] * n
+
+
+def mu_iterations_figure(omega, curves, path, reduced=None, order_reduced=None, omega_reduced=None) -> Path:
+    """μ upper bound per frequency after every D-K iteration (and with the reduced controller).
+
+    ``omega`` is the grid of every curve, or a list with each curve's grid."""
     plt = _fig()
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    f = np.asarray(omega) / (2 * np.pi)
-    for i, c in enumerate(curves):
-        ax.semilogx(f, c, lw=1.0, label=f"iteration {i}: peak {np.max(c):.3f}")
+    grids = _grids(omega, len(curves))
+    for i, (w, c) in enumerate(zip(grids, curves)):
+        ax.semilogx(w / (2 * np.pi), c, lw=1.0, label=f"iteration {i}: peak {np.max(c):.3f}")
     if reduced is not None:
+        f = np.asarray(omega_reduced if omega_reduced is not None else grids[-1]) / (2 * np.pi)
         ax.semilogx(f, reduced, "k:", lw=1.5, label=f"reduced to {order_reduced} states: peak {np.max(reduced):.3f}")
     ax.axhline(1.0, color="k", lw=0.5)
     ax.set_xlabel("frequency (Hz)")
@@ -146,14 +156,18 @@ def mu_iterations_figure(omega, curves, path, reduced=None, order_reduced=None) 
 
 
 def dscale_figure(omega, d_scales, path) -> Path:
-    """The optimal D-scales of each D-K iteration (points) and the rational fits used (lines)."""
+    """The optimal D-scales of each D-K iteration (points) and the rational fits used (lines).
+
+    ``omega`` is the grid of every iteration, or a list with each iteration's grid."""
     plt = _fig()
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    f = np.asarray(omega) / (2 * np.pi)
+    grids = _grids(omega, len(d_scales))
     for i, (d, tfs) in enumerate(d_scales):
+        omega_i = grids[i]
+        f = omega_i / (2 * np.pi)
         for k, tf in enumerate(tfs):
             line = ax.loglog(f, np.asarray(d)[:, k], ".", ms=2.5)[0]
-            fit = np.abs(np.asarray(tf(1j * np.asarray(omega))).ravel())
+            fit = np.abs(np.asarray(tf(1j * omega_i)).ravel())
             ax.loglog(f, fit, "-", color=line.get_color(), lw=1.0,
                       label=f"iteration {i + 1}, block {k + 1}: order {len(np.atleast_1d(tf.den[0][0])) - 1}")
     ax.set_xlabel("frequency (Hz)")

@@ -203,6 +203,7 @@ def _level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, a
                 break
             hi = -d
         else:
+            _search_below_verified(build, g_ref * (1 + hi), tol, attempts)
             return
     for _ in range(BISECTION_STEPS):
         if hi - lo <= 2e-4 * (1 + hi):
@@ -214,6 +215,39 @@ def _level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, a
             hi = mid
         else:
             lo = mid
+    _search_below_verified(build, g_ref * (1 + hi), tol, attempts)
+
+
+def _search_below_verified(build, level, tol, attempts, rounds: int = 3) -> None:
+    """A verified norm far below the level it was built for bounds the optimum: search below that norm.
+
+    (The LMI γ of a badly conditioned problem can overstate the optimum several times over.)"""
+    for _ in range(rounds):
+        best = min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)
+        if not best < level * (1 - 1e-3):
+            return
+        level, lo = best, None
+        for d in (1e-3, 3e-3, 0.01, 0.03, 0.1, 0.2, 0.3, 0.5):
+            a = build(best * (1 - d))
+            attempts.append(a)
+            if not a.verified(tol):
+                lo = best * (1 - d)
+                break
+            level = best * (1 - d)
+        if lo is None:
+            continue
+        hi = level
+        for _ in range(BISECTION_STEPS):
+            if hi - lo <= 2e-4 * hi:
+                break
+            mid = 0.5 * (lo + hi)
+            a = build(mid)
+            attempts.append(a)
+            if a.verified(tol):
+                hi = mid
+            else:
+                lo = mid
+        level = hi
 
 
 DOWNWARD_PROBES = (1e-3, 3e-3, 0.01, 0.03, 0.1)

@@ -174,12 +174,12 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         if figure:
             from ..analysis.report_figures import mu_iterations_figure
 
-            fig = mu_iterations_figure(dk.omega, dk.info["mu_curves"], Path(out_path).with_suffix(".png"),
-                                       mu_curve_red, figs.get("order_reduced"))
+            fig = mu_iterations_figure(dk.info["mu_curve_grids"], dk.info["mu_curves"], Path(out_path).with_suffix(".png"),
+                                       mu_curve_red, figs.get("order_reduced"), omega_reduced=omega)
             if dk.info.get("d_scales"):
                 from ..analysis.report_figures import dscale_figure
 
-                extra_figs.append(dscale_figure(dk.omega, dk.info["d_scales"],
+                extra_figs.append(dscale_figure(dk.info["mu_curve_grids"][:len(dk.info["d_scales"])], dk.info["d_scales"],
                                                 Path(out_path).with_name(Path(out_path).stem + "_dscales.png")))
     K = design_scale * control.ss(K)
     figs.update(_loop_figures(G, K, fs))
