@@ -42,9 +42,10 @@ class DKResult:
     info: dict = field(default_factory=dict)
 
 
-def closed_loop_frf(P, K, nmeas, ncon, omega, nw=None, nz=None) -> np.ndarray:
-    """F_l(P, K)(jω) as (nω, nz, nw), evaluated accurately (:func:`apt_design.analysis.norms.freq_response`)."""
-    return freq_response(lft_lower(P, K, nmeas, ncon), np.asarray(omega, float), extended=1)
+def closed_loop_frf(P, K, nmeas, ncon, omega, nw=None, nz=None, extended: int = 1) -> np.ndarray:
+    """F_l(P, K)(jω) as (nω, nz, nw), evaluated accurately (:func:`apt_design.analysis.norms.freq_response`;
+    ``extended=0`` refines in double precision only, enough to rank candidate controllers)."""
+    return freq_response(lft_lower(P, K, nmeas, ncon), np.asarray(omega, float), extended=extended)
 
 
 DFIT_EXPONENTS = (4.0, 0.0)
@@ -94,7 +95,7 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
             for Kc in ((K0, Kr) if Kr.nstates < K0.nstates else (K0,)):
                 if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
                     continue
-                m_c = float(np.max(mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks)))
+                m_c = float(np.max(mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega, extended=0), blocks)))
                 cands.append((m_c, Kc, g_c, tuple(ords), (d, dtfs)))
         if cands and min(c[0] for c in cands) < peak * (1 - rel_tol):
             break  # the peak-weighted fit already improves μ: no second K step needed
