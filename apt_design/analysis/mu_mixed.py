@@ -71,7 +71,6 @@ def _dg_problem(n_rows, n_cols, rows, cols, kinds):
 
     Mp = cp.Parameter((n_rows, n_cols), complex=True)
     b2 = cp.Parameter(nonneg=True)
-    Dr = [None] * len(kinds)
     cons = []
     DL = 0  # row-space scaling (Σc × Σc) and column-space scaling (Σr × Σr), built block by block
     DR = 0
@@ -94,7 +93,6 @@ def _dg_problem(n_rows, n_cols, rows, cols, kinds):
             DL = DL + dk * (er @ er.T)
             DR = DR + dk * (ec @ ec.T)
             cons.append(dk >= 1.0)
-        Dr[k] = None
     GM = G @ Mp if not isinstance(G, int) else 0
     L = Mp.H @ DL @ Mp - b2 * DR
     if not isinstance(GM, int):
