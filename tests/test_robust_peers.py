@@ -82,11 +82,7 @@ def test_riccati_reaches_the_best_verified_norm(p):
             assert ours == pytest.approx(float(_mp_sigma(A, B, C, D, w)), rel=1e-6, abs=1e-12 * ref)
 
 
-LMI_KNOWN: dict[str, str] = {}  # problem name -> why the LMI route misses it (none on this suite)
-
-
-@pytest.mark.parametrize("p", [pytest.param(p, marks=pytest.mark.xfail(strict=True, reason=LMI_KNOWN[p["name"]]))
-                               if p["name"] in LMI_KNOWN else p for p in SUITE], ids=[p["name"] for p in SUITE])
+@pytest.mark.parametrize("p", SUITE, ids=[p["name"] for p in SUITE])
 def test_lmi_reaches_the_best_verified_norm(p):
     P = _plant(p)
     ref = p["reference"]["best_verified_norm_40_digits"]
@@ -118,8 +114,10 @@ def test_paper_problem_in_any_realization_riccati(realization):
 
 @pytest.mark.parametrize("realization", [
     "as built", "scaled 1e±6",
-    pytest.param("tf-built", marks=pytest.mark.xfail(strict=True, reason="the LMIs of the 32-state tf-built "
-                                                                         "realization fail in Clarabel"))])
+    pytest.param("tf-built", marks=pytest.mark.xfail(
+        strict=True, reason="known limitation of the LMI route: Clarabel cannot solve the LMIs of the 32-state "
+                            "realization control.ss(control.tf(P)) in any coordinates tried, so it reaches 2.5623 "
+                            "(+1.8 %); use method='riccati' there (2.51733, tested above)"))])
 def test_paper_problem_in_any_realization_lmi(realization):
     P = _paper_problem()
     P = {"as built": P, "tf-built": control.ss(control.tf(P)), "scaled 1e±6": _scaled(P, 6, 0)}[realization]
