@@ -21,7 +21,8 @@ import time
 import numpy as np
 from pathlib import Path
 
-from apt_design.identify.fsm import _continuous_from_vf, estimate_frf
+from apt_design.identify.frf import estimate_frf
+from apt_design.identify.order import continuous_from_vf
 from apt_design.identify.scheduled import fit_level_scheduled, select_level_scheduled
 from apt_design.io import load_log
 from apt_design.models import FSMModel
@@ -51,7 +52,7 @@ def main() -> None:
         t_frf = time.perf_counter() - t0
         for n in orders:
             t0 = time.perf_counter()
-            sys_, _ = _continuous_from_vf(frf, n)
+            sys_, _ = continuous_from_vf(frf, n)
             t_fit = t_frf + time.perf_counter() - t0
             m = FSMModel(sys_, (), ("u1", "u2", "u3"), ("y1", "y2", "y3"), {"t": "s", "u": "V", "y": "um"})
             row = []

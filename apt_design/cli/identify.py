@@ -67,7 +67,8 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
                                                               help="Held-out logs for the order choice (default: "
                                                                    "the last realization at each level).")) -> None:
     """One model for all excitation levels: shared mode shapes, poles moving with the input RMS."""
-    from ..identify.scheduled import (_period_of, fit_level_scheduled, input_level, save_scheduled_model,
+    from ..identify.frf import period_of
+    from ..identify.scheduled import (fit_level_scheduled, input_level, save_scheduled_model,
                                       select_level_scheduled)
     from ..io.logs import load_log
     from ..sim.predict import nrmse
@@ -99,7 +100,7 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
     echo(f"wrote {path}: {model.n_modes} modes ({model.info['moving_modes']} moving with the level), levels "
          + ", ".join(f"{lv:.4g}" for lv in model.levels))
     for lg in loaded:
-        per = _period_of(lg) or 0
+        per = period_of(lg) or 0
         echo(f"  {lg.name:<32} level {input_level(lg):.4g}  NRMSE {100 * nrmse(lg.y[per:], model.simulate(lg)[per:]):.2f} %")
 
 

@@ -10,14 +10,15 @@ responses come from several realizations: G = Y U⁺ per frequency.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import scipy.signal
 
-from ..errors import LogError
+from ..errors import ConfigError, LogError
 from ..io.logs import Log
 
-__all__ = ["FRF", "frf_h1", "frf_periodic", "excitation_band", "is_broadband"]
+__all__ = ["FRF", "frf_h1", "frf_periodic", "excitation_band", "is_broadband", "period_of", "estimate_frf"]
 
 
 @dataclass(frozen=True)
@@ -175,3 +176,66 @@ def frf_periodic(logs, period: int, skip_periods: int = 1) -> FRF:
     sigma = noise if np.all(np.isnan(dist)) else np.sqrt(noise ** 2 + np.nan_to_num(dist) ** 2)
     w = 1.0 / np.maximum(sigma, 1e-12 * np.abs(G).max())
     return FRF(f[exc], G, w, fs, noise_std=noise, distortion_std=None if np.all(np.isnan(dist)) else dist)
+
+
+def period_of(log: Log) -> int | None:
+    """Samples per period of a periodic (multisine) log, from its metadata; None otherwise."""
+    m = log.meta
+    if "period_samples" in m:
+        return int(float(m["period_samples"]))
+    if str(m.get("excitation", "")).startswith("multisine") and float(m.get("periods", 1)) > 1:
+        return int(round(log.n / float(m["periods"])))
+    return None
+
+
+def estimate_frf(logs: Sequence[Log], weighting: str = "variance") -> FRF:
+    """FRF of broadband logs: periodic averaging where periods are known, H1 otherwise; points pooled.
+
+    A single multisine realization cannot separate nonlinear distortion from the linear
+    response (it is periodic, so period averaging keeps it). Where an H1 estimate covers the
+    same band, periodic points that disagree with it by more than 3σ (and at least 2 %) are
+    dropped as distorted, and so are those below the H1 band (where they cannot be checked
+    and where a hysteretic plant distorts most).
+    """
+    periodic = [lg for lg in logs if period_of(lg)]
+    rest = [lg for lg in logs if not period_of(lg)]
+    h1 = None
+    if rest:
+        if rest[0].u.shape[1] > 1:
+            raise LogError("MIMO logs need periodic multisine realizations (meta period_samples)",
+                           path=rest[0].path, field="meta")
+        fr = frf_h1(rest)
+        lo = min(excitation_band(lg.u[:, 0] - lg.u[:, 0].mean(), lg.fs)[0] for lg in rest)
+        hi = max(excitation_band(lg.u[:, 0] - lg.u[:, 0].mean(), lg.fs)[1] for lg in rest)
+        h1 = fr.select((fr.f >= lo) & (fr.f <= hi))
+    parts = [] if h1 is None else [h1]
+    if periodic:
+        by_period = {}
+        for lg in periodic:
+            by_period.setdefault(period_of(lg), []).append(lg)
+        for per, group in by_period.items():
+            fr = frf_periodic(group, per)
+            rel = np.max(fr.noise_std / np.maximum(np.abs(fr.G), 1e-300), axis=(1, 2))
+            keep = rel < 0.2  # harmonics drowned in noise or drift carry no information
+            if h1 is not None and fr.distortion_std is None and h1.f.size > 2:
+                inside = (fr.f >= h1.f.min()) & (fr.f <= h1.f.max())
+                lf = np.log(fr.f)
+                ref = (np.interp(lf, np.log(h1.f), h1.G[:, 0, 0].real) +
+                       1j * np.interp(lf, np.log(h1.f), h1.G[:, 0, 0].imag))
+                dis = np.abs(fr.G[:, 0, 0] - ref) / np.maximum(np.abs(ref), 1e-300)
+                below = fr.f < h1.f.min()  # unverifiable, and where distortion is worst: drop
+                keep &= ~below & (~inside | (dis <= np.maximum(3 * rel, 0.02)))
+            parts.append(fr.select(keep))
+    if weighting not in ("variance", "uniform"):
+        raise ConfigError(f"weighting '{weighting}' is not variance or uniform", field="--weighting")
+    if weighting == "uniform":  # absolute error on G: what a time-domain output error weighs
+        parts = [FRF(p.f, p.G, np.ones_like(p.weight), p.fs, p.coherence, p.noise_std, p.distortion_std)
+                 for p in parts]
+    fs = logs[0].fs
+    f = np.concatenate([p.f for p in parts])
+    order = np.argsort(f)
+    G = np.concatenate([p.G for p in parts])[order]
+    W = np.concatenate([p.weight / np.median(p.weight) for p in parts])[order]
+    keep = (f[order] > 0) & (f[order] < 0.45 * fs)
+    coh = parts[0].coherence if len(parts) == 1 else None
+    return FRF(f[order][keep], G[keep], W[keep], fs, coherence=None if coh is None else coh[order][keep])

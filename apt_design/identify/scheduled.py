@@ -27,7 +27,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..errors import ConfigError
 from ..io.logs import Log
-from .fsm import _period_of, _rel_weight, estimate_frf
+from .frf import estimate_frf, period_of
 from .vectfit import _basis, _real_block, vector_fit
 
 __all__ = ["LevelScheduledModel", "fit_level_scheduled", "input_level", "select_level_scheduled",
@@ -38,7 +38,7 @@ SCHEDULED_SCHEMA = "apt-design/level-scheduled-model/1"
 
 def input_level(log: Log) -> float:
     """RMS of all inputs over the first period (whole record if aperiodic), mean removed."""
-    per = _period_of(log) or log.n
+    per = period_of(log) or log.n
     u = log.u[:per] - log.u[:per].mean(axis=0)
     return float(np.sqrt(np.mean(u ** 2)))
 
@@ -122,13 +122,13 @@ def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, m
     frfs = {lv: estimate_frf(groups[lv], "uniform") for lv in levels}
     ref = levels[len(levels) // 2]
     say(f"levels {', '.join(f'{lv:.4g}' for lv in levels)}; vector fitting {n_poles} poles at {ref:.4g}")
-    r0 = vector_fit(frfs[ref].f, frfs[ref].G, fs, n_poles, _rel_weight(frfs[ref]))
+    r0 = vector_fit(frfs[ref].f, frfs[ref].G, fs, n_poles, frfs[ref].weight)
     R0 = _reps(r0.poles)
     S = {ref: fs * np.log(R0.astype(complex))}
     for lv in levels:
         if lv == ref:
             continue
-        ra = vector_fit(frfs[lv].f, frfs[lv].G, fs, n_poles, _rel_weight(frfs[lv]), init_poles=r0.poles, n_iter=n_iter)
+        ra = vector_fit(frfs[lv].f, frfs[lv].G, fs, n_poles, frfs[lv].weight, init_poles=r0.poles, n_iter=n_iter)
         Ra = _reps(ra.poles)
         i, j = linear_sum_assignment(np.abs(R0[:, None] - Ra[None, :]))
         z = R0.copy()
@@ -153,7 +153,7 @@ def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, m
             rows, rhs = [], []
             for lv in levels:
                 g = frfs[lv].G[:, i_, j_]
-                w = np.broadcast_to(_rel_weight(frfs[lv]), frfs[lv].G.shape)[:, i_, j_]
+                w = np.broadcast_to(frfs[lv].weight, frfs[lv].G.shape)[:, i_, j_]
                 Ael = np.column_stack([Phis[lv], np.ones(g.size)]) * w[:, None]
                 rows += [Ael.real, Ael.imag]
                 rhs += [(g * w).real, (g * w).imag]
@@ -184,7 +184,7 @@ def select_level_scheduled(logs: Sequence[Log], validation: Sequence[Log], candi
             continue
         errs = []
         for lg in validation:
-            per = _period_of(lg) or 0
+            per = period_of(lg) or 0
             errs.append(nrmse(lg.y[per:], mdl.simulate(lg)[per:]))
         e = float(np.mean(errs)) if np.all(np.isfinite(errs)) else float("inf")
         table.append((n, e, ""))

@@ -16,11 +16,11 @@ import control
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..models.fsm import Mode, fsm_linear
+from ..models.fsm import Mode, balance_ss, fsm_linear
 from ..sim.predict import discretize_foh
 from .vectfit import frf_of_ss
 
-__all__ = ["Factors", "factors_from_poles_zeros", "factors_to_ss", "fit_factors"]
+__all__ = ["Factors", "factors_from_poles_zeros", "factors_to_ss", "fit_factors", "pack", "unpack", "bounds"]
 
 
 @dataclass(frozen=True)
@@ -49,8 +49,6 @@ def factors_to_ss(fa: Factors) -> control.StateSpace:
     sys = fsm_linear(fa.K, None, 0.0, None, [Mode(w, xi, wz, xiz) for w, xi, wz, xiz in fa.pairs])
     for tau in fa.taus:
         sys = control.series(sys, control.ss([[-1 / tau]], [[1 / tau]], [[1.0]], [[0.0]]))
-    from ..models.fsm import balance_ss
-
     return balance_ss(sys)
 
 
@@ -79,7 +77,8 @@ def factors_from_poles_zeros(poles, zeros, dc_gain: float, f_max_hz: float) -> F
     return Factors(float(dc_gain), taus, tuple(pairs))
 
 
-def _pack(fa: Factors):
+def pack(fa: Factors):
+    """Search vector of the factors: log K, log τ, log ω, log ξ (and the zero pairs')."""
     x = [np.log(abs(fa.K))]
     x += [np.log(t) for t in fa.taus]
     for w, xi, wz, xiz in fa.pairs:
@@ -89,7 +88,8 @@ def _pack(fa: Factors):
     return np.array(x)
 
 
-def _unpack(x, template: Factors) -> Factors:
+def unpack(x, template: Factors) -> Factors:
+    """Factors of the structure of ``template`` from a search vector of :func:`pack`."""
     k = 0
     K = np.sign(template.K) * np.exp(x[k])
     k += 1
@@ -109,7 +109,7 @@ def _unpack(x, template: Factors) -> Factors:
     return Factors(float(K), tuple(taus), tuple(pairs))
 
 
-def _bounds(template: Factors, f_lo: float, f_hi: float):
+def bounds(template: Factors, f_lo: float, f_hi: float):
     """Frequencies (rad/s) of every lag, pair and zero pair kept within [f_lo/2, 3 f_hi]; damping in [1e-3, 2]."""
     wlo, whi = np.log(2 * np.pi * f_lo / 2), np.log(2 * np.pi * f_hi * 3)
     lo, hi = [-np.inf], [np.inf]
@@ -140,13 +140,13 @@ def fit_factors(f, G, weight, fs: float, init: Factors, max_nfev: int = 60) -> t
         return frf_of_ss(Ad, Bd, Cd, Dd, f, dt)[:, 0, 0]
 
     def resid(x):
-        r = (model_frf(_unpack(x, init)) - G) * w
+        r = (model_frf(unpack(x, init)) - G) * w
         return np.concatenate([r.real, r.imag])
 
-    x0 = _pack(init)
-    lo, hi = _bounds(init, float(np.min(f)), float(np.max(f)))
+    x0 = pack(init)
+    lo, hi = bounds(init, float(np.min(f)), float(np.max(f)))
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
     sol = least_squares(resid, x0, bounds=(lo, hi), method="trf", max_nfev=max_nfev * x0.size, x_scale="jac")
-    fa = _unpack(sol.x, init)
+    fa = unpack(sol.x, init)
     err = float(np.linalg.norm(resid(sol.x)) / np.linalg.norm(np.concatenate([(G * w).real, (G * w).imag])))
     return fa, err

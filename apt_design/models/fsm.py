@@ -77,7 +77,7 @@ def balance_ss(sys: control.StateSpace) -> control.StateSpace:
     return control.ss(Ti @ A @ T, Ti @ B, C @ T, D, sys.dt)
 
 
-def fsm_linear(K: float, wn: float, xi_n: float, tau: float | None,
+def fsm_linear(K: float, wn: float | None, xi_n: float, tau: float | Sequence[float] | None,
                modes: Sequence[Mode] = ()) -> control.StateSpace:
     """Linear FSM dynamics GL in the factor form of SPEC 2.1, as balanced state space.
 
@@ -87,8 +87,8 @@ def fsm_linear(K: float, wn: float, xi_n: float, tau: float | None,
         DC gain (output units per volt of hysteresis output).
     wn, xi_n : float
         Amplifier natural frequency (rad/s) and damping; ``wn=None`` drops it.
-    tau : float or None
-        Electrical time constant (s); ``None`` drops the lag.
+    tau : float, sequence of float, or None
+        Electrical time constant(s) (s), one first-order lag each; ``None`` drops the lag.
     modes : sequence of Mode
         Mechanical modes.
 
@@ -101,8 +101,9 @@ def fsm_linear(K: float, wn: float, xi_n: float, tau: float | None,
     parts = []
     if wn is not None:
         parts.append(_second_order_ss(wn, xi_n))
-    if tau is not None:
-        parts.append(control.ss([[-1 / tau]], [[1 / tau]], [[1.0]], [[0.0]]))
+    taus = () if tau is None else (tau,) if np.isscalar(tau) else tuple(tau)
+    for ti in taus:
+        parts.append(control.ss([[-1 / ti]], [[1 / ti]], [[1.0]], [[0.0]]))
     parts.extend(_mode_ss(m) for m in modes)
     sys = control.ss([], [], [], [[float(K)]])
     for p in parts:

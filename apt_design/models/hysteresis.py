@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..laws.bouc_wen import RK4_MAX_SUBSTEPS, RK4_STEP, bw_path, bw_path_n
+
 __all__ = ["BoucWen", "PAPER_SIM_BOUC_WEN", "PAPER_PROTOTYPE_BOUC_WEN"]
 
 
@@ -58,13 +60,16 @@ class BoucWen:
     def h_path(self, u, h0: float = 0.0, fast: bool = True) -> np.ndarray:
         """Hysteresis state h at each sample of ``u`` (path linear between samples).
 
-        ``fast`` (n = 1) runs the compiled twin of this loop (:func:`apt_design.sim.kernels.bw_path`).
+        ``fast`` runs the compiled twin of this loop (:mod:`apt_design.laws.bouc_wen`). For n ≠ 1 the
+        path is NaN from the first input step across which h would relax more than 3.2 times over
+        (:data:`~apt_design.laws.bouc_wen.RK4_MAX_SUBSTEPS`): sample faster or check the parameters.
         """
         u = np.asarray(u, dtype=float).ravel()
-        if fast and self.n == 1 and u.size:
-            from ..sim.kernels import bw_path
-
-            return bw_path(np.ascontiguousarray(u), float(h0), float(self.alpha), float(self.beta), float(self.gamma))
+        if fast and u.size:
+            uc = np.ascontiguousarray(u)
+            if self.n == 1:
+                return bw_path(uc, float(h0), float(self.alpha), float(self.beta), float(self.gamma))
+            return bw_path_n(uc, float(h0), float(self.alpha), float(self.beta), float(self.gamma), float(self.n))
         h = np.empty_like(u)
         if u.size == 0:
             return h
@@ -73,6 +78,9 @@ class BoucWen:
         h[0] = hk
         for k in range(1, u.size):
             hk = step(hk, u[k - 1], u[k])
+            if not math.isfinite(hk):
+                h[k:] = math.nan
+                break
             h[k] = hk
         return h
 
@@ -126,7 +134,9 @@ class BoucWen:
         s = 1.0 if du > 0 else -1.0
         # sub-steps small against the branch's relaxation length 1/(β·|h|^(n-1))
         scale = (self.beta + abs(self.gamma)) * max(abs(h), 1.0) ** max(self.n - 1, 0.0)
-        m = max(1, int(math.ceil(abs(du) * scale / 0.05)))
+        m = max(1, int(math.ceil(min(abs(du) * scale / RK4_STEP, 1e9))))
+        if m > RK4_MAX_SUBSTEPS:  # h would relax within a fraction of the input step
+            return math.nan
         hstep = du / m
         for _ in range(m):
             k1 = self._rate(h, s)

@@ -23,71 +23,11 @@ import math
 
 import numpy as np
 
-try:  # pragma: no cover - exercised by whichever environment runs the tests
-    from numba import njit
-
-    COMPILED = True
-except ImportError:  # pragma: no cover
-    COMPILED = False
-
-    def njit(*args, **kwargs):
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
+from ..laws.bouc_wen import bw_path, bw_step
+from ..laws.jit import COMPILED, njit
 
 __all__ = ["COMPILED", "bw_step", "bw_path", "ss_states", "fsm_loop", "inverse_run", "inverse_run_direct", "gimbal_cascade", "gimbal_param_array",
            "cascade_gain_array"]
-
-
-@njit(cache=True)
-def bw_step(h, u0, u1, alpha, beta, gamma):
-    """Bouc-Wen (n = 1) state after the straight input path u0 → u1 (exact; as BoucWen._step_exact)."""
-    du = u1 - u0
-    if du == 0.0:
-        return h
-    s = 1.0 if du > 0 else -1.0
-    w = abs(du)
-    a = s * alpha
-    h_end = h
-    for _ in range(4):
-        if h > 0:
-            sig = 1.0
-        elif h < 0:
-            sig = -1.0
-        else:
-            sig = 1.0 if a >= 0 else -1.0
-        c = beta + gamma * s * sig
-        w_cross = math.inf
-        if abs(c) * w < 1e-12:
-            h_end = h + (a - c * h) * w
-        else:
-            hs = a / c
-            e = math.exp(-c * w)
-            h_end = hs + (h - hs) * e
-            if h != 0.0 and h_end * h < 0:
-                ratio = -hs / (h - hs)
-                if ratio > 0:
-                    w_cross = -math.log(ratio) / c
-        if not (0.0 < w_cross < w):
-            return h_end
-        w -= w_cross
-        h = 0.0
-    return h_end
-
-
-@njit(cache=True)
-def bw_path(u, h0, alpha, beta, gamma):
-    """Bouc-Wen (n = 1) state at every sample of ``u`` (as BoucWen.h_path)."""
-    n = u.size
-    h = np.empty(n)
-    if n == 0:
-        return h
-    hk = h0
-    h[0] = hk
-    for k in range(1, n):
-        hk = bw_step(hk, u[k - 1], u[k], alpha, beta, gamma)
-        h[k] = hk
-    return h
 
 
 @njit(cache=True)

@@ -1,0 +1,132 @@
+"""The factor form of SPEC 2.1 fitted to the FRF and refined with Bouc-Wen by output error (SISO).
+
+Used when the factor form is asked for (``structured=True``, ``--zeros``/``--modes``): candidate
+structures start from the vector fits' poles and zeros and are compared by BIC on the FRF; the
+chosen one is refined jointly with the hysteresis on the logs in the time domain.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import control
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..errors import ConfigError
+from ..io.logs import Log
+from ..models.fsm import FSMModel
+from ..models.hysteresis import BoucWen
+from ..sim.predict import predict
+from .frf import FRF
+from .order import continuous_from_vf
+from .structured import bounds, factors_from_poles_zeros, factors_to_ss, fit_factors, pack, unpack
+
+__all__ = ["structured_candidates", "refine_through_gl", "refine_joint", "bic"]
+
+
+def bic(ssr: float, n_points: int, n_params: int) -> float:
+    N = 2 * n_points  # real and imaginary parts
+    return N * np.log(max(ssr, 1e-300) / N) + n_params * np.log(N)
+
+
+def structured_candidates(frf: FRF, n: int, vf_sys, vf_err: float, n_zeros, n_modes, progress):
+    """Factor-form fits started from the vector fits of order n and n + 1, with and without their zeros;
+    the best by BIC, with the vector fit's BIC for comparison (both on the same weighted residuals)."""
+    W = frf.weight
+    scale2 = float(np.sum(np.abs(frf.G * W) ** 2))
+    fmin, fmax = float(frf.f.min()), float(frf.f.max())
+    cands = []
+    g0 = complex(frf.G[0, 0, 0])
+    K0 = abs(g0) * (1.0 if g0.real >= 0 else -1.0)  # the lowest measured frequency stands in for DC
+    lag_sets = {0: (), 1: (1 / (2 * np.pi * fmax / 2),), 2: (1 / (2 * np.pi * fmax / 4), 1 / (2 * np.pi * fmax))}
+    for order in (n, n + 1):
+        try:
+            sys_o = vf_sys if order == n else continuous_from_vf(frf, order)[0]
+        except ConfigError:
+            continue
+        poles = np.linalg.eigvals(sys_o.A)
+        in_band = (np.abs(poles) > 2 * np.pi * fmin / 2) & (np.abs(poles) < 2 * np.pi * fmax * 3)
+        base = factors_from_poles_zeros(poles[in_band], control.zeros(sys_o), K0, fmax)
+        pair_sets = [base.pairs, tuple((w, x, None, None) for w, x, _, _ in base.pairs)]
+        for pairs in pair_sets:
+            for nl, taus in lag_sets.items():
+                init = type(base)(K0, taus, pairs)
+                if n_zeros is not None and init.n_zeros != int(n_zeros):
+                    continue
+                if n_modes is not None and len(init.pairs) != int(n_modes):
+                    continue
+                try:
+                    with np.errstate(over="ignore", invalid="ignore"):
+                        fa, err = fit_factors(frf.f, frf.G, W, frf.fs, init)
+                except (np.linalg.LinAlgError, ValueError):
+                    continue
+                if not np.isfinite(err):
+                    continue
+                k = 1 + len(fa.taus) + 2 * len(fa.pairs) + fa.n_zeros
+                cands.append((fa, err, bic(err ** 2 * scale2, frf.f.size, k)))
+    if not cands:
+        if n_zeros is not None or n_modes is not None:
+            raise ConfigError("no factor form with the requested --zeros/--modes fits; change --poles", field="--modes")
+        return None
+    fa, err, bic_s = min(cands, key=lambda c: c[2])
+    bic_vf = bic(vf_err ** 2 * scale2, frf.f.size, 2 * n + 1)
+    _say(progress, f"structured factor form: {len(fa.taus)} lag(s), {len(fa.pairs)} pole pair(s), {fa.n_zeros} "
+                   f"zeros; FRF error {err:.2e} (vector fit {vf_err:.2e}); BIC {bic_s:.1f} (vector fit {bic_vf:.1f})")
+    return fa, err, bic_s, bic_vf
+
+
+def refine_through_gl(linear: FSMModel, bw: BoucWen, logs: Sequence[Log]) -> BoucWen:
+    """Output error on the measured angle: y − GL·H(u), over the hysteresis logs."""
+    scale = max(float(np.std(np.concatenate([lg.y[:, 0] for lg in logs]))), 1e-12)
+
+    def resid(x):
+        mdl = FSMModel(linear.linear, (BoucWen(*x),), linear.inputs, linear.outputs, linear.units)
+        return np.concatenate([(predict(mdl, lg.t, lg.u).y[:, 0] - lg.y[:, 0]) / scale for lg in logs])
+
+    x0 = np.array([bw.d, bw.alpha, bw.beta, bw.gamma])
+    sol = least_squares(resid, x0, x_scale=np.maximum(np.abs(x0), 1e-3), method="trf", max_nfev=60)
+    return BoucWen(*map(float, sol.x))
+
+
+def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1e-8):
+    """Output error of the whole model (factors + Bouc-Wen) on every log, each log weighted equally.
+
+    The separate fits are biased by each other's leftovers (the chirp's small-signal FRF still carries
+    a little hysteresis; the hysteresis fit sees GL's errors). The small-signal gain normalisation is
+    kept: d + α stays at its value, and so does the exponent n. Returns (factors, Bouc-Wen, report),
+    or (None, None, report) when the output error does not fall; the report's costs are the
+    weighted sums of squares of :func:`apt_design.identify.output_error.fit_output_error`.
+    """
+    s_slope = bw.d + bw.alpha
+    nf = pack(fa).size
+    weights = [1.0 / (max(float(np.std(lg.y[:, 0])), 1e-12) * np.sqrt(lg.n)) for lg in logs]
+
+    def model_of(x):
+        a, b, g = x[nf:]
+        return FSMModel(factors_to_ss(unpack(x[:nf], fa)), (BoucWen(s_slope - a, a, b, g, bw.n),), ("u",), ("y",),
+                        {"t": "s", "u": "V", "y": "urad"})
+
+    def resid(x):
+        m = model_of(x)
+        return np.concatenate([(predict(m, lg.t, lg.u).y[:, 0] - lg.y[:, 0]) * w for lg, w in zip(logs, weights)])
+
+    x0 = np.r_[pack(fa), bw.alpha, bw.beta, bw.gamma]
+    lo, hi = bounds(fa, float(frf.f.min()), float(frf.f.max()))
+    lo = np.r_[lo, -np.inf, -np.inf, -np.inf]
+    hi = np.r_[hi, np.inf, np.inf, np.inf]
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    c0 = float(np.sum(resid(x0) ** 2))
+    sol = least_squares(resid, x0, bounds=(lo, hi), method="trf", x_scale="jac", ftol=ftol,
+                        max_nfev=40 * x0.size)
+    c1 = float(np.sum(sol.fun ** 2))
+    report = {"cost_before": c0, "cost_after": c1, "evaluations": int(sol.nfev)}
+    if not c1 < c0:
+        return None, None, report
+    a, b, g = map(float, sol.x[nf:])
+    return unpack(sol.x[:nf], fa), BoucWen(s_slope - a, a, b, g, bw.n), report
+
+
+def _say(progress, msg):
+    if progress is not None:
+        progress(msg)

@@ -1,0 +1,289 @@
+"""Joint output-error fit of the linear part and the Bouc-Wen hysteresis on every log at once.
+
+The FRF of a small-amplitude log is not the linear part: the hysteresis still opens a little and
+biases it by about β·Δu (a few percent), and the large-amplitude logs see the linear part only
+through the hysteresis. Only a fit of the whole chain u → H → GL → y on all logs at once removes
+both biases. It is done here by variable projection:
+
+- GL in modal form, a sum of first-order terms a/(s + a) and second-order terms
+  ω²/(s² + 2ζω s + ω²) and their derivatives, each with unit DC gain, times free output weights:
+  every stable SISO GL with distinct poles is one of these;
+- for given poles and Bouc-Wen parameters, the output is linear in the weights (and the direct
+  term), so they are solved by linear least squares inside the residual; only the poles
+  (log ω, log ζ) and the Bouc-Wen parameters are searched by Gauss-Newton;
+- every model is simulated as the simulator does: first-order hold in u, from rest.
+
+The Bouc-Wen scale ambiguity is fixed by the small-signal normalisation d + α = 1; β and γ are
+searched at a reference level h_ref of the hysteresis state (β = β_r · h_ref^(1 − n)), so that the
+exponent n moves without rescaling them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import control
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..io.logs import Log
+from ..laws.jit import njit
+from ..models.fsm import balance_ss
+from ..models.hysteresis import BoucWen
+from ..sim.predict import discretize_foh
+
+__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "fit_output_error"]
+
+
+@dataclass(frozen=True)
+class Modal:
+    """Poles of a modal form: real poles at −a (rad/s) and pairs (ω rad/s, ζ)."""
+
+    reals: tuple
+    pairs: tuple
+
+    @property
+    def n_states(self) -> int:
+        return len(self.reals) + 2 * len(self.pairs)
+
+
+def modal_from_poles(poles) -> Modal:
+    """Modal form of a set of stable continuous poles (conjugates counted once)."""
+    poles = np.asarray(poles, complex)
+    reals = tuple(sorted(float(-p.real) for p in poles if abs(p.imag) <= 1e-9 * abs(p)))
+    pairs = tuple(sorted((float(abs(p)), float(-p.real / abs(p))) for p in poles if p.imag > 1e-9 * abs(p)))
+    return Modal(reals, pairs)
+
+
+def _blocks(m: Modal):
+    n = m.n_states
+    A, B = np.zeros((n, n)), np.zeros((n, 1))
+    k = 0
+    for a in m.reals:
+        A[k, k], B[k, 0] = -a, a
+        k += 1
+    for w, z in m.pairs:
+        A[k:k + 2, k:k + 2] = [[0.0, w], [-w, -2 * z * w]]
+        B[k + 1, 0] = w
+        k += 2
+    return A, B
+
+
+def modal_ss(m: Modal, c, d: float) -> control.StateSpace:
+    """State space of the modal form with output weights ``c`` and direct term ``d``, balanced."""
+    A, B = _blocks(m)
+    return balance_ss(control.ss(A, B, np.reshape(c, (1, -1)), [[float(d)]]))
+
+
+@njit(cache=True)
+def _block_states(Ad, bd, v, x0, starts, sizes):
+    """States of a block-diagonal x_{k+1} = Ad x_k + bd v_k (blocks of size 1 or 2), from x0."""
+    n, nx = v.size, x0.size
+    X = np.empty((n, nx))
+    for b in range(starts.size):
+        i = starts[b]
+        if sizes[b] == 1:
+            a, g, x = Ad[i, i], bd[i], x0[i]
+            for k in range(n):
+                X[k, i] = x
+                x = a * x + g * v[k]
+        else:
+            a11, a12, a21, a22 = Ad[i, i], Ad[i, i + 1], Ad[i + 1, i], Ad[i + 1, i + 1]
+            g1, g2, x1, x2 = bd[i], bd[i + 1], x0[i], x0[i + 1]
+            for k in range(n):
+                X[k, i] = x1
+                X[k, i + 1] = x2
+                y1 = a11 * x1 + a12 * x2 + g1 * v[k]
+                x2 = a21 * x1 + a22 * x2 + g2 * v[k]
+                x1 = y1
+    return X
+
+
+@dataclass(frozen=True)
+class OEFit:
+    """Result of :func:`fit_output_error`: the linear part, the hysteresis and the fit's figures."""
+
+    linear: control.StateSpace
+    hysteresis: BoucWen | None
+    modal: Modal
+    cost: float
+    cost_start: float
+    rms_rel: tuple
+    evaluations: int
+    stopped_by_budget: bool
+
+
+class _Budget(Exception):
+    pass
+
+
+class _Problem:
+    """The residual of one output-error fit, with the best point seen (for the time budget)."""
+
+    def __init__(self, logs, modal0: Modal, bw0: BoucWen | None, fit_n: bool):
+        self.logs = list(logs)
+        self.nr, self.np_ = len(modal0.reals), len(modal0.pairs)
+        self.hyst = bw0 is not None
+        self.fit_n = fit_n and self.hyst
+        self.dt = 1.0 / self.logs[0].fs
+        self.w = [1.0 / (max(float(np.std(lg.y[:, 0])), 1e-12) * np.sqrt(lg.n)) for lg in self.logs]
+        self.ys = np.concatenate([lg.y[:, 0] * w for lg, w in zip(self.logs, self.w)])
+        self.u = [np.ascontiguousarray(lg.u[:, 0]) for lg in self.logs]
+        sizes = [1] * self.nr + [2] * self.np_
+        self.sizes = np.array(sizes, np.int64)
+        self.starts = np.cumsum([0] + sizes[:-1]).astype(np.int64)
+        self.h_ref = 1.0
+        if self.hyst:
+            s = bw0.d + bw0.alpha  # rescale v so that d + α = 1
+            bw0 = BoucWen(bw0.d / s, bw0.alpha / s, bw0.beta * s ** (bw0.n - 1), bw0.gamma * s ** (bw0.n - 1), bw0.n)
+            self.h_ref = max(float(np.median([np.max(np.abs(bw0.h_path(u))) for u in self.u])), 1e-6)
+        self.bw0 = bw0
+        self.best = (np.inf, None)
+        self._v_cache = (None, None)
+        self._d_cache = (None, None)
+
+    def pack(self, m: Modal) -> np.ndarray:
+        x = [np.log(a) for a in m.reals]
+        for w, z in m.pairs:
+            x += [np.log(w), np.log(max(z, 1e-5))]
+        if self.hyst:
+            b, n = self.bw0, self.bw0.n
+            x += [b.alpha, b.beta * self.h_ref ** (n - 1), b.gamma * self.h_ref ** (n - 1)]
+            if self.fit_n:
+                x.append(n)
+        return np.array(x)
+
+    def unpack(self, x):
+        k = self.nr + 2 * self.np_
+        reals = tuple(np.exp(x[:self.nr]))
+        pairs = tuple((float(np.exp(x[self.nr + 2 * i])), float(np.exp(x[self.nr + 2 * i + 1])))
+                      for i in range(self.np_))
+        bw = None
+        if self.hyst:
+            n = float(x[k + 3]) if self.fit_n else self.bw0.n
+            sc = self.h_ref ** (1 - n)
+            bw = BoucWen(float(1 - x[k]), float(x[k]), float(x[k + 1] * sc), float(x[k + 2] * sc), n)
+        return Modal(tuple(map(float, reals)), pairs), bw
+
+    def bounds(self, f_lo: float):
+        wlo, whi = np.log(2 * np.pi * f_lo / 3), np.log(2 * np.pi * 2 / self.dt)
+        lo = [wlo] * self.nr + [wlo, np.log(1e-4)] * self.np_
+        hi = [whi] * self.nr + [whi, np.log(5.0)] * self.np_
+        if self.hyst:
+            lo += [-5.0, -np.inf, -np.inf] + ([0.3] if self.fit_n else [])
+            hi += [0.95, np.inf, np.inf] + ([4.0] if self.fit_n else [])
+        return np.array(lo), np.array(hi)
+
+    def _hysteresis_outputs(self, bw: BoucWen | None):
+        # a finite-difference Jacobian moves one parameter at a time: keep the last paths
+        key = None if bw is None else (bw.alpha, bw.beta, bw.gamma, bw.n)
+        if self._v_cache[0] != key or self._v_cache[1] is None:
+            with np.errstate(over="ignore", invalid="ignore"):
+                vs = [bw.apply(u) if bw is not None else u for u in self.u]
+            self._v_cache = (key, vs)
+        return self._v_cache[1]
+
+    def _discrete(self, m: Modal):
+        if self._d_cache[0] != m:
+            A, B = _blocks(m)
+            Ad, Bd, _, _, G2 = discretize_foh(A, B, np.zeros((1, A.shape[0])), [[0.0]], self.dt, return_gamma2=True)
+            self._d_cache = (m, (Ad, np.ascontiguousarray(Bd[:, 0]), G2[:, 0].copy()))
+        return self._d_cache[1]
+
+    def regressors(self, m: Modal, bw: BoucWen | None) -> np.ndarray:
+        Ad, bd, g2 = self._discrete(m)
+        rows = []
+        for v, w in zip(self._hysteresis_outputs(bw), self.w):
+            X = _block_states(Ad, bd, v, -g2 * v[0], self.starts, self.sizes)
+            X += np.outer(v, g2)  # the physical state x = ξ + Γ2 v
+            rows.append(np.column_stack([X, v]) * w)
+        return np.vstack(rows)
+
+    def solve(self, x):
+        m, bw = self.unpack(x)
+        with np.errstate(over="ignore", invalid="ignore"):
+            Phi = self.regressors(m, bw)
+            ok = np.all(np.isfinite(Phi))
+        if not ok:  # a diverging hysteresis: as bad as predicting nothing, tenfold
+            return m, bw, np.zeros(Phi.shape[1]), -10.0 * self.ys
+        # normal equations on unit-norm columns (a handful of columns, ~1e5 rows)
+        sc = np.maximum(np.sqrt(np.einsum("ij,ij->j", Phi, Phi)), 1e-300)
+        Ps = Phi / sc
+        c = np.linalg.lstsq(Ps.T @ Ps, Ps.T @ self.ys, rcond=1e-13)[0] / sc
+        return m, bw, c, Phi @ c - self.ys
+
+
+def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *, fit_n: bool = True,
+                     f_lo: float = 1.0, max_nfev: int | None = None, ftol: float = 1e-6, time_budget: float = 60.0,
+                     progress: Callable[[str], None] | None = None) -> OEFit:
+    """Output-error fit of GL (modal form, starting at ``poles0``) and Bouc-Wen (from ``bw0``) on SISO logs.
+
+    Parameters
+    ----------
+    logs : sequence of Log
+        SISO logs from rest, one sample rate; each weighs equally (residual / (std(y)·√n)).
+    poles0 : array of complex
+        Starting continuous poles of GL (stable).
+    bw0 : BoucWen, optional
+        Starting hysteresis; ``None`` fits a linear model.
+    fit_n : bool
+        Search the Bouc-Wen exponent n too.
+    f_lo : float
+        Lowest frequency (Hz) a pole may move to, a third of it.
+    max_nfev, ftol : int, float
+        Gauss-Newton stops (scipy's ``least_squares``); a relative cost change of 1e-6 moves the
+        BIC of 1e5 samples by 0.1, far below any choice it makes.
+    time_budget : float
+        Seconds of wall time after which the best point so far is returned (``stopped_by_budget``).
+
+    Returns
+    -------
+    OEFit
+
+    Examples
+    --------
+    >>> from apt_design.models import paper_sim_fsm
+    >>> from apt_design.sim import generate_fsm_log
+    >>> m = paper_sim_fsm()
+    >>> logs = [generate_fsm_log(m, "chirp", duration=0.5, amplitude=0.5, f0=5, f1=1000),
+    ...         generate_fsm_log(m, "sine", duration=0.5, amplitude=50, freq=4)]
+    >>> fit = fit_output_error(logs, np.linalg.eigvals(m.linear.A), m.hysteresis[0], fit_n=False)
+    >>> fit.cost < 1e-10
+    True
+    """
+    prob = _Problem(logs, modal_from_poles(poles0), bw0, fit_n)
+    lo, hi = prob.bounds(f_lo)
+    x0 = np.clip(prob.pack(modal_from_poles(poles0)), lo + 1e-9, hi - 1e-9)
+    t0 = last = time.monotonic()
+    count = [0]
+
+    def resid(x):
+        nonlocal last
+        if time.monotonic() - t0 > time_budget:
+            raise _Budget
+        r = prob.solve(x)[3]
+        cost = float(r @ r)
+        count[0] += 1
+        if cost < prob.best[0]:
+            prob.best = (cost, np.array(x))
+        if progress is not None and time.monotonic() - last > 5.0:
+            last = time.monotonic()
+            progress(f"output error: {count[0]} evaluations, cost {prob.best[0]:.3e}")
+        return r
+
+    r0 = resid(x0)
+    c0 = float(r0 @ r0)
+    budget = False
+    try:
+        least_squares(resid, x0, bounds=(lo, hi), method="trf", x_scale="jac", ftol=ftol, xtol=1e-8,
+                      max_nfev=max_nfev or 30 * x0.size)
+    except _Budget:
+        budget = True
+    m, bw, c, r = prob.solve(prob.best[1])
+    rms, k = [], 0
+    for lg, w in zip(prob.logs, prob.w):
+        rms.append(float(np.sqrt(np.mean((r[k:k + lg.n] / w) ** 2)) / max(np.std(lg.y[:, 0]), 1e-300)))
+        k += lg.n
+    return OEFit(modal_ss(m, c[:-1], c[-1]), bw, m, float(r @ r), c0, tuple(rms), count[0], budget)

@@ -1,0 +1,117 @@
+"""Bouc-Wen hysteresis kernels (SPEC 2.2), integrated in the input u along a path linear between samples.
+
+- :func:`bw_step` / :func:`bw_path`: n = 1, exact per-branch exponential (twin of
+  :meth:`apt_design.models.BoucWen._step_exact`);
+- :func:`bw_step_n` / :func:`bw_path_n`: any n > 0, RK4 sub-steps in u small against the branch's
+  relaxation length (twin of :meth:`apt_design.models.BoucWen._step_rk4`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import njit
+
+__all__ = ["bw_step", "bw_path", "bw_step_n", "bw_path_n", "RK4_STEP", "RK4_MAX_SUBSTEPS"]
+
+RK4_STEP = 0.1  # sub-step length in units of the branch's relaxation length (local error ~1e-7)
+RK4_MAX_SUBSTEPS = 32  # more means h relaxes within 1/3 of an input step: NaN (not a piezo at this rate)
+
+
+@njit(cache=True)
+def bw_step(h, u0, u1, alpha, beta, gamma):
+    """Bouc-Wen (n = 1) state after the straight input path u0 → u1 (exact; as BoucWen._step_exact)."""
+    du = u1 - u0
+    if du == 0.0:
+        return h
+    s = 1.0 if du > 0 else -1.0
+    w = abs(du)
+    a = s * alpha
+    h_end = h
+    for _ in range(4):
+        if h > 0:
+            sig = 1.0
+        elif h < 0:
+            sig = -1.0
+        else:
+            sig = 1.0 if a >= 0 else -1.0
+        c = beta + gamma * s * sig
+        w_cross = math.inf
+        if abs(c) * w < 1e-12:
+            h_end = h + (a - c * h) * w
+        else:
+            hs = a / c
+            e = math.exp(-c * w)
+            h_end = hs + (h - hs) * e
+            if h != 0.0 and h_end * h < 0:
+                ratio = -hs / (h - hs)
+                if ratio > 0:
+                    w_cross = -math.log(ratio) / c
+        if not (0.0 < w_cross < w):
+            return h_end
+        w -= w_cross
+        h = 0.0
+    return h_end
+
+
+@njit(cache=True)
+def bw_path(u, h0, alpha, beta, gamma):
+    """Bouc-Wen (n = 1) state at every sample of ``u`` (as BoucWen.h_path)."""
+    n = u.size
+    h = np.empty(n)
+    if n == 0:
+        return h
+    hk = h0
+    h[0] = hk
+    for k in range(1, n):
+        hk = bw_step(hk, u[k - 1], u[k], alpha, beta, gamma)
+        h[k] = hk
+    return h
+
+
+@njit(cache=True)
+def _rate_n(h, s, alpha, beta, gamma, n):
+    ah = abs(h)
+    p = ah ** (n - 1.0) if ah > 0.0 else (1.0 if n == 1.0 else 0.0)
+    return alpha - beta * s * p * h - gamma * p * ah
+
+
+@njit(cache=True)
+def bw_step_n(h, u0, u1, alpha, beta, gamma, n):
+    """Bouc-Wen state after the straight input path u0 → u1 for any n (RK4 in u)."""
+    du = u1 - u0
+    if du == 0.0:
+        return h
+    s = 1.0 if du > 0 else -1.0
+    scale = (beta + abs(gamma)) * max(abs(h), 1.0) ** max(n - 1.0, 0.0)
+    m = max(1, int(math.ceil(min(abs(du) * scale / RK4_STEP, 1e9))))
+    if m > RK4_MAX_SUBSTEPS:
+        return math.nan
+    hs = du / m
+    for _ in range(m):
+        k1 = _rate_n(h, s, alpha, beta, gamma, n)
+        k2 = _rate_n(h + 0.5 * hs * k1, s, alpha, beta, gamma, n)
+        k3 = _rate_n(h + 0.5 * hs * k2, s, alpha, beta, gamma, n)
+        k4 = _rate_n(h + hs * k3, s, alpha, beta, gamma, n)
+        h += hs * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+    return h
+
+
+@njit(cache=True)
+def bw_path_n(u, h0, alpha, beta, gamma, n):
+    """Bouc-Wen state at every sample of ``u`` for any n (as BoucWen.h_path)."""
+    N = u.size
+    h = np.empty(N)
+    if N == 0:
+        return h
+    hk = h0
+    h[0] = hk
+    for k in range(1, N):
+        hk = bw_step_n(hk, u[k - 1], u[k], alpha, beta, gamma, n)
+        if not math.isfinite(hk):
+            h[k:] = math.nan
+            break
+        h[k] = hk
+    return h
