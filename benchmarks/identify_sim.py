@@ -3,7 +3,8 @@
 Run: .venv/bin/python benchmarks/identify_sim.py
 Parameters are compared under the identified model's normalisation: the truth is rescaled
 by c = K_id/K_true (K·c, (d, α)/c; β, γ unchanged, SPEC 2.2), so the comparison is of the
-same input-output behaviour. Fit time is given as a ratio to one prediction of all logs.
+same input-output behaviour. CPU time is given as a ratio to the previous default measured in the
+same run: the factor form fitted on the FRF, then refined jointly with Bouc-Wen (``structured=True``).
 """
 
 from __future__ import annotations
@@ -26,20 +27,20 @@ HELD = ("fsm_triangle_2hz_30V_holdout.npz", "fsm_random_10hz_30V_holdout.npz", "
 def main() -> None:
     truth = paper_sim_fsm()
     logs = [load_log(DATA / f) for f in TRAIN]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     res = identify_fsm(logs)
-    t_fit = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    for lg in logs:
-        predict(res.model, lg.t, lg.u)
-    t_pred = time.perf_counter() - t0
+    t_fit = time.process_time() - t0
+    t0 = time.process_time()
+    prev = identify_fsm(logs, structured=True)
+    t_prev = time.process_time() - t0
     fa = res.factors
     bw = res.model.hysteresis[0]
     c = fa["K"] / 20.0
     tb = truth.hysteresis[0]
     print("## Identified vs true parameters (paper simulation FSM, shipped logs)")
-    print(f"form: {res.linear_form}, {res.model.linear.nstates} states (order chosen automatically: {res.n_poles} "
-          f"by validation, then the factor form by BIC)\n")
+    orders = ", ".join(str(o["n"]) for o in res.model.fit["joint_refinement"]["orders"])
+    print(f"form: {res.linear_form}, {res.model.linear.nstates} states (output-error fits of orders {orders}; "
+          f"the order, the Bouc-Wen exponent and the form chosen by BIC on the simulation error)\n")
     print("| parameter | true (same normalisation) | identified | relative error |")
     print("|---|---|---|---|")
     pairs = sorted(fa["pairs"], key=lambda p: p["w"])
@@ -60,7 +61,10 @@ def main() -> None:
     noise = 0.02
     print(f"\n(sensor noise 0.02 µrad RMS: the floor of each NRMSE is 0.02/std(y); "
           f"e.g. {100 * noise / np.std(load_log(DATA / HELD[0]).y):.4f} % for the triangle)")
-    print(f"fit time {t_fit:.1f} s = {t_fit / t_pred:.0f} x one prediction of the training logs ({t_pred:.2f} s)")
+    held = [load_log(DATA / f) for f in HELD]
+    worst = lambda r: max(nrmse(lg.y, predict(r.model, lg.t, lg.u).y) for lg in held)  # noqa: E731
+    print(f"CPU time {t_fit:.1f} s = {t_fit / t_prev:.2f} x the previous default's {t_prev:.1f} s in this run "
+          f"(its worst held-out NRMSE {100 * worst(prev):.4f} %, this one's {100 * worst(res):.4f} %)")
 
 
 if __name__ == "__main__":

@@ -8,6 +8,12 @@ stages:
   fsm_model:
     kind: fsm-model
     source: prototype-fsm
+  # the prototype identified as a user would, from its logs, compared with the printed model in the report
+  fsm_identified:
+    kind: identify-fsm
+    logs: [../data/prototype/fsm_chirp_small.npz, ../data/prototype/fsm_multisine_small.npz,
+           ../data/prototype/fsm_sine_1hz_200V.npz, ../data/prototype/fsm_sine_10hz_200V.npz]
+    options: {compare_with: prototype-fsm}
   inverse:
     kind: inverse
     model: fsm_model

@@ -162,9 +162,17 @@ def identification_figures(ident, logs, stem) -> list[Path]:
     axes[0].set_ylabel("|G|")
     axes[0].set_title(f"FRF (dots) and identified model (lines): {ident.linear_form}, {G.nstates} states")
     axes[1].set_ylabel("phase (deg)")
+    band = getattr(ident, "band", None)
+    if band is not None and p * m == 1:
+        mag = np.abs(Gm[:, 0, 0])
+        rel = np.interp(np.log(frf.f), np.log(band.f), band.rel)
+        axes[0].fill_between(frf.f, mag * np.maximum(1 - 3 * rel, 1e-3), mag * (1 + 3 * rel), alpha=0.25,
+                             label="model ±3σ (output-error covariance)")
     if frf.coherence is not None:
-        axes[2].semilogx(frf.f, frf.coherence[:, 0, 0])
-        axes[2].set_ylabel("coherence")
+        ok = np.isfinite(frf.coherence[:, 0, 0])
+        axes[2].semilogx(frf.f[ok], frf.coherence[ok, 0, 0], ".", ms=3)
+        axes[2].axhline(0.99, color="k", lw=0.6, ls="--")
+        axes[2].set_ylabel("coherence (H1)")
     axes[-1].set_xlabel("frequency (Hz)")
     for a in axes:
         a.grid(True, which="both", alpha=0.3)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import List, Optional
 
+import numpy as np
 import typer
 
 from .common import echo, entry_point, make_app, progress_printer
@@ -47,6 +48,10 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         echo(f"  Bouc-Wen: d = {h.d:.5g}, alpha = {h.alpha:.5g}, beta = {h.beta:.5g}, gamma = {h.gamma:.5g}")
     for row in res.per_log:
         echo(f"  {row['log']:<40} {row['role']:<10} NRMSE {row['nrmse_pct']:.3f} %")
+    if res.band is not None:
+        rel, k = 100 * res.band.rel, int(res.band.rel.argmax())
+        echo(f"  1-sigma uncertainty of K*d*GL over the FRF's {res.band.f[0]:.3g}-{res.band.f[-1]:.4g} Hz: median "
+             f"{np.median(rel):.3f} %, largest {rel[k]:.3f} % at {res.band.f[k]:.4g} Hz")
     for w in res.warnings:
         echo(f"  warning: {w}")
     if figures:

@@ -15,17 +15,49 @@ from ..errors import ConfigError
 from .discretize import DiscreteController
 
 __all__ = ["render_sos", "render_ss", "render_pi", "render_lssvm", "render_cascade", "c_literal", "check_name",
+           "comment_text",
            "source_hash"]
 
-_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+NAME_MAX = 40  # the longest derived symbol (NAME_step_vec, NAME_H_APT_DESIGN) stays under C99's 63
+C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if inline int long "
+    "register restrict return short signed sizeof static struct switch typedef union unsigned void volatile while "
+    "_Bool _Complex _Imaginary".split())
 
 
 def check_name(name: str) -> str:
-    """A C identifier prefix, or a ConfigError."""
-    if not _NAME_RE.match(name or ""):
-        raise ConfigError(f"'{name}' is not a C identifier (letters, digits, _; not starting with a digit)",
+    """A C identifier prefix (ASCII letters, digits, _; not a keyword; at most NAME_MAX long), or a ConfigError.
+
+    Examples
+    --------
+    >>> check_name("fsm_mu")
+    'fsm_mu'
+    """
+    if not isinstance(name, str) or not _NAME_RE.fullmatch(name):
+        raise ConfigError(f"{name!r} is not a C identifier (ASCII letters, digits, _; not starting with a digit)",
                           field="--name")
+    if name in C_KEYWORDS or name.startswith("__"):
+        raise ConfigError(f"{name!r} is reserved in C (a keyword or a leading double underscore)", field="--name")
+    if len(name) > NAME_MAX:
+        raise ConfigError(f"name of {len(name)} characters; at most {NAME_MAX}", field="--name")
     return name
+
+
+def comment_text(text) -> str:
+    """Any text made safe inside a C block comment: printable ASCII only, no comment delimiters, no line
+    splices or trigraphs (what reaches a header from a path or an artefact is data, never code).
+
+    Examples
+    --------
+    >>> comment_text("x*/int f(void){return 7;}/*.json")
+    'x* /int f(void){return 7;}/ *.json'
+    """
+    out = "".join(ch if " " <= ch <= "~" else "_" for ch in str(text))
+    out = re.sub(r"\?(?=\?)", "?_", out.replace("\\", "/"))
+    while "*/" in out or "/*" in out:
+        out = out.replace("*/", "* /").replace("/*", "/ *")
+    return out
 
 
 def source_hash(path) -> str:
@@ -63,9 +95,12 @@ def _common(name: str, precision: str, fs: float, source, what: str) -> dict:
     if precision not in ("float", "double"):
         raise ConfigError(f"precision '{precision}' is not float or double", field="--precision")
     file = f"{name}.h"
-    banner = _template("banner.in").substitute(file=file, version=__version__, source=source or "(in memory)",
-                                               sha=source_hash(source), what=what, fs=f"{fs:g}", dt=f"{1 / fs:.9g}",
-                                               ctype=precision)
+    if not (np.isfinite(fs) and fs > 0):
+        raise ConfigError(f"sample rate {fs!r} is not a positive number", field="fs")
+    banner = _template("banner.in").substitute(file=file, version=__version__,
+                                               source=comment_text(source or "(in memory)"),
+                                               sha=source_hash(source), what=comment_text(what), fs=f"{fs:g}",
+                                               dt=f"{1 / fs:.9g}", ctype=precision)
     return {"banner": banner.rstrip(), "GUARD": f"{name.upper()}_H_APT_DESIGN", "name": name,
             "NAME": name.upper(), "ctype": precision, "fs": f"{fs:g}"}
 
@@ -104,6 +139,8 @@ def render_pi(name: str, kp: float, ki: float, fs: float, precision: str, umin: 
               antiwindup: bool = True, source=None) -> str:
     """PI with output limits and back-calculation anti-windup (Tustin integral)."""
     check_name(name)
+    if np.isnan(umin) or np.isnan(umax) or not umin < umax:
+        raise ConfigError(f"output limits [{umin!r}, {umax!r}] are not an ordered pair of numbers", field="--umin")
     T = 1.0 / fs
     kaw = (T * ki / kp) if (antiwindup and kp > 0 and ki > 0) else 0.0
     what = f"PI kp={kp:.9g} ki={ki:.9g}, limits [{umin:g}, {umax:g}], anti-windup {'on' if kaw else 'off'}"

@@ -177,8 +177,12 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
         raise ConfigError("fs must be a positive number of Hz", field="--fs")
     if precision not in ("float", "double"):
         raise ConfigError(f"precision '{precision}' is not float or double", field="--precision")
-    if umin >= umax:
-        raise ConfigError(f"output limits [{umin:g}, {umax:g}] are empty", field="--umin")
+    if math.isnan(umin) or math.isnan(umax) or umin >= umax:
+        raise ConfigError(f"output limits [{umin!r}, {umax!r}] are not an ordered pair of numbers", field="--umin")
+    if not (math.isfinite(pole_tol) and pole_tol > 0):
+        raise ConfigError(f"pole tolerance {pole_tol!r} is not a positive number", field="--pole-tol")
+    if not (math.isfinite(error_resolution) and error_resolution > 0):
+        raise ConfigError(f"error resolution {error_resolution!r} is not a positive number", field="--error-resolution")
     check_name(name)
     d = read_json(src)
     schema = d.get("schema")

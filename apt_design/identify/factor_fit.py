@@ -89,7 +89,7 @@ def refine_through_gl(linear: FSMModel, bw: BoucWen, logs: Sequence[Log]) -> Bou
     return BoucWen(*map(float, sol.x))
 
 
-def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1e-8):
+def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1e-8, max_steps: int | None = None):
     """Output error of the whole model (factors + Bouc-Wen) on every log, each log weighted equally.
 
     The separate fits are biased by each other's leftovers (the chirp's small-signal FRF still carries
@@ -118,7 +118,7 @@ def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
     c0 = float(np.sum(resid(x0) ** 2))
     sol = least_squares(resid, x0, bounds=(lo, hi), method="trf", x_scale="jac", ftol=ftol,
-                        max_nfev=40 * x0.size)
+                        max_nfev=max_steps or 40 * x0.size)
     c1 = float(np.sum(sol.fun ** 2))
     report = {"cost_before": c0, "cost_after": c1, "evaluations": int(sol.nfev)}
     if not c1 < c0:

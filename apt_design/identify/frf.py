@@ -237,5 +237,8 @@ def estimate_frf(logs: Sequence[Log], weighting: str = "variance") -> FRF:
     G = np.concatenate([p.G for p in parts])[order]
     W = np.concatenate([p.weight / np.median(p.weight) for p in parts])[order]
     keep = (f[order] > 0) & (f[order] < 0.45 * fs)
-    coh = parts[0].coherence if len(parts) == 1 else None
-    return FRF(f[order][keep], G[keep], W[keep], fs, coherence=None if coh is None else coh[order][keep])
+    # coherence where H1 measured it; NaN at periodic points (their scatter is in noise_std)
+    coh = np.concatenate([p.coherence if p.coherence is not None else np.full(p.G.shape, np.nan) for p in parts])
+    if np.all(np.isnan(coh)):
+        return FRF(f[order][keep], G[keep], W[keep], fs)
+    return FRF(f[order][keep], G[keep], W[keep], fs, coherence=coh[order][keep])

@@ -42,6 +42,7 @@ from .factor_fit import refine_joint, refine_through_gl, structured_candidates
 from .frf import FRF, estimate_frf, is_broadband
 from .hysteresis import fit_bouc_wen
 from .order import continuous_from_vf, select_order
+from .oe_uncertainty import ResponseBand, response_band
 from .output_error import OEFit, fit_output_error
 from .structured import factors_from_poles_zeros, factors_to_ss
 
@@ -54,7 +55,10 @@ NORMALISATION = ("small-signal: K is the DC gain seen by small-amplitude excitat
 
 @dataclass(frozen=True)
 class FSMIdentification:
-    """Everything ``identify_fsm`` found, for the model file, the summary and the figures."""
+    """Everything ``identify_fsm`` found, for the model file, the summary and the figures.
+
+    ``band`` is the 1σ uncertainty of K·d·GL from the output-error fit (SISO), on the FRF's frequencies.
+    """
 
     model: FSMModel
     frf: FRF
@@ -65,6 +69,7 @@ class FSMIdentification:
     per_log: list
     hysteresis_records: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    band: ResponseBand | None = None
 
 
 def _say(progress, msg):
@@ -124,26 +129,34 @@ def _oe_params(fit: OEFit, fit_n: bool) -> int:
     return k + (0 if fit.hysteresis is None else 3 + int(fit_n))
 
 
+SCREEN_STEPS = 20   # Gauss-Newton steps of each candidate order's fit
+POLISH_STEPS = 60   # and of the chosen one's, with the Bouc-Wen exponent free
+
+
 def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order: int, bw0: BoucWen | None,
                           time_budget: float, progress):
-    """Output-error fits for the vector-fit orders around ``n0`` (n = 1 in Bouc-Wen), the best by BIC on the
-    simulation error of every log; then the Bouc-Wen exponent freed, kept when BIC says so."""
+    """Output-error fits for the vector-fit orders around ``n0`` (Bouc-Wen exponent held at bw0's), the best
+    by BIC on the simulation error of every log; then that one polished with the exponent free, kept when
+    BIC says so."""
     N = sum(lg.n for lg in logs)
     f_lo = float(frf.f.min())
     t_end = time.monotonic() + time_budget
     fits: dict = {}
 
+    def left():
+        return max(t_end - time.monotonic(), 1.0)
+
     def run(order):
         if order in fits or order < 1 or time.monotonic() > t_end:
             return fits.get(order)
         try:
-            sys_o, _ = continuous_from_vf(frf, order)
+            p0 = _vf_poles(frf, order)
         except ConfigError:
             fits[order] = None
             return None
-        fit = fit_output_error(logs, np.linalg.eigvals(sys_o.A), bw0, fit_n=bw0 is not None and bw0.n != 1, f_lo=f_lo,
-                               time_budget=max(t_end - time.monotonic(), 1.0), progress=progress)
-        fits[order] = (fit, _oe_bic(fit, N, _oe_params(fit, bw0 is not None and bw0.n != 1)))
+        fit = fit_output_error(logs, p0, bw0, fit_n=False, f_lo=f_lo, max_nfev=SCREEN_STEPS, time_budget=left(),
+                               progress=progress)
+        fits[order] = (fit, _oe_bic(fit, N, _oe_params(fit, False)))
         _say(progress, f"output error, {fit.modal.n_states} poles: residual " +
              ", ".join(f"{100 * r:.3f}" for r in fit.rms_rel) + f" % of each log; BIC {fits[order][1]:.1f}")
         return fits[order]
@@ -152,6 +165,16 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
         r = fits.get(order)
         return np.inf if r is None else r[1]
 
+    if bw0 is not None:  # the exponent from GL⁻¹·y is noisy: choose it by the simulation error at order n0
+        starts = []
+        for n_exp in sorted({1.0, bw0.n}):
+            bw_try = bw0 if n_exp == bw0.n else BoucWen(bw0.d, bw0.alpha, bw0.beta * abs(bw0.alpha) ** (bw0.n - 1),
+                                                         bw0.gamma * abs(bw0.alpha) ** (bw0.n - 1), 1.0)
+            starts.append((bw_try, fit_output_error(logs, _vf_poles(frf, n0), bw_try, fit_n=False, f_lo=f_lo,
+                                                    max_nfev=SCREEN_STEPS, time_budget=left())))
+        bw0, fit0 = min(starts, key=lambda s: s[1].cost)
+        _say(progress, f"Bouc-Wen exponent {bw0.n:g} (simulation error " +
+             ", ".join(f"n = {b.n:g}: {f.cost:.3e}" for b, f in starts) + ")")
     run(n0)
     if not orders_fixed:
         for step in (1, -1):
@@ -162,17 +185,26 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
                 misses = 0 if bic(k) < min(bic(j) for j in fits if j != k) else misses + 1
     best = min(fits, key=bic)
     if fits[best] is None:
-        return None, []
+        return None, [], None
     fit, b = fits[best]
     table = [{"n": k, "bic": v[1], "rms_rel": list(v[0].rms_rel)} for k, v in sorted(fits.items()) if v]
-    if fit.hysteresis is not None and fit.hysteresis.n == 1 and time.monotonic() < t_end:
-        fit_n = fit_output_error(logs, _modal_poles(fit), fit.hysteresis, fit_n=True, f_lo=f_lo,
-                                 time_budget=max(t_end - time.monotonic(), 1.0), progress=progress)
-        b_n = _oe_bic(fit_n, N, _oe_params(fit_n, True))
-        _say(progress, f"Bouc-Wen exponent free: n = {fit_n.hysteresis.n:.3f}, BIC {b_n:.1f} (n = 1: {b:.1f})")
-        if b_n < b:
-            fit = fit_n
-    return fit, table
+    others = [k for k in fits if k != best and fits[k] is not None]
+    runner_up = fits[min(others, key=bic)][0] if others else None
+    if time.monotonic() < t_end:
+        free = fit.hysteresis is not None
+        pol = fit_output_error(logs, _modal_poles(fit), fit.hysteresis, fit_n=free, f_lo=f_lo, max_nfev=POLISH_STEPS,
+                               time_budget=left(), progress=progress)
+        b_p = _oe_bic(pol, N, _oe_params(pol, free))
+        if free:
+            _say(progress, f"Bouc-Wen exponent free: n = {pol.hysteresis.n:.3f}, BIC {b_p:.1f} "
+                           f"(n = {fit.hysteresis.n:g}: {b:.1f})")
+        if b_p < b:
+            fit = pol
+    return fit, table, runner_up
+
+
+def _vf_poles(frf: FRF, order: int) -> np.ndarray:
+    return np.linalg.eigvals(continuous_from_vf(frf, order)[0].A)
 
 
 def _modal_poles(fit: OEFit) -> np.ndarray:
@@ -244,7 +276,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         n, table = int(n_poles), []
     sys, vf = continuous_from_vf(frf, n)
     vf_err = vf.rms_rel_error
-    form, factors, fa_obj, joint, oe_table = "vector-fit", None, None, None, []
+    form, factors, fa_obj, joint, oe_table, band = "vector-fit", None, None, None, [], None
     siso = m == 1 and p == 1
     io_names = (tuple(logs[0].input_names), tuple(logs[0].output_names))
     units = {"t": "s", "u": "V", "y": logs[0].units.get("y", "urad")}
@@ -276,7 +308,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
             warnings.append("joint refinement did not lower the output error; kept the separate fits")
     elif siso and refine:
         _say(progress, "output error of the whole chain on every log")
-        oe, oe_table = _choose_by_simulation(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress)
+        oe, oe_table, runner_up = _choose_by_simulation(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress)
         if oe is not None:
             sys, bw, form = oe.linear, oe.hysteresis, "modal output error"
             joint = {"cost_before": oe.cost_start, "cost_after": oe.cost, "evaluations": oe.evaluations,
@@ -284,11 +316,16 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
             if oe.stopped_by_budget:
                 warnings.append(f"the output-error fit stopped at the time budget ({time_budget:g} s); the model is "
                                 "the best found so far")
+            try:
+                band = response_band(oe, frf.f, runner_up)
+                joint["band_rel_max_pct"] = float(100 * band.rel.max())
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                warnings.append(f"no uncertainty band: {exc}")
             fa = factors_from_poles_zeros(np.linalg.eigvals(sys.A), control.zeros(sys), float(np.real(sys(0))),
                                           float(frf.f.max()))
             factors = fa.to_dict()
             if bw is not None:
-                fa_new, bw_new, rep = refine_joint(fa, bw, logs, frf, ftol=1e-6)
+                fa_new, bw_new, rep = refine_joint(fa, bw, logs, frf, ftol=1e-6, max_steps=SCREEN_STEPS)
                 n_samples = sum(lg.n for lg in logs)
                 k_fa = 1 + len(fa.taus) + 2 * len(fa.pairs) + fa.n_zeros + 3
                 k_oe = 2 * sys.nstates + 1 + 3
@@ -311,4 +348,4 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
            "factors": factors, "per_log": per_log, "warnings": warnings}
     model = FSMModel(sys, hyst, *io_names, units, model.normalisation, fit,
                      {"logs": [lg.path or lg.name for lg in logs]})
-    return FSMIdentification(model, frf, table, n, form, factors, per_log, records, warnings)
+    return FSMIdentification(model, frf, table, n, form, factors, per_log, records, warnings, band)

@@ -21,7 +21,7 @@ exponent n moves without rescaling them.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import control
@@ -34,7 +34,7 @@ from ..models.fsm import balance_ss
 from ..models.hysteresis import BoucWen
 from ..sim.predict import discretize_foh
 
-__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "fit_output_error"]
+__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error"]
 
 
 @dataclass(frozen=True)
@@ -113,13 +113,16 @@ class OEFit:
     rms_rel: tuple
     evaluations: int
     stopped_by_budget: bool
+    x: np.ndarray = field(repr=False, default=None)
+    c: np.ndarray = field(repr=False, default=None)
+    problem: "OEProblem" = field(repr=False, default=None, compare=False)
 
 
 class _Budget(Exception):
     pass
 
 
-class _Problem:
+class OEProblem:
     """The residual of one output-error fit, with the best point seen (for the time budget)."""
 
     def __init__(self, logs, modal0: Modal, bw0: BoucWen | None, fit_n: bool):
@@ -162,9 +165,10 @@ class _Problem:
                       for i in range(self.np_))
         bw = None
         if self.hyst:
-            n = float(x[k + 3]) if self.fit_n else self.bw0.n
+            n = float(np.clip(x[k + 3], 0.3, 4.0)) if self.fit_n else self.bw0.n
             sc = self.h_ref ** (1 - n)
-            bw = BoucWen(float(1 - x[k]), float(x[k]), float(x[k + 1] * sc), float(x[k + 2] * sc), n)
+            a = float(min(x[k], 0.95))  # d = 1 - α stays positive
+            bw = BoucWen(1 - a, a, float(x[k + 1] * sc), float(x[k + 2] * sc), n)
         return Modal(tuple(map(float, reals)), pairs), bw
 
     def bounds(self, f_lo: float):
@@ -253,7 +257,7 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     >>> fit.cost < 1e-10
     True
     """
-    prob = _Problem(logs, modal_from_poles(poles0), bw0, fit_n)
+    prob = OEProblem(logs, modal_from_poles(poles0), bw0, fit_n)
     lo, hi = prob.bounds(f_lo)
     x0 = np.clip(prob.pack(modal_from_poles(poles0)), lo + 1e-9, hi - 1e-9)
     t0 = last = time.monotonic()
@@ -286,4 +290,5 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     for lg, w in zip(prob.logs, prob.w):
         rms.append(float(np.sqrt(np.mean((r[k:k + lg.n] / w) ** 2)) / max(np.std(lg.y[:, 0]), 1e-300)))
         k += lg.n
-    return OEFit(modal_ss(m, c[:-1], c[-1]), bw, m, float(r @ r), c0, tuple(rms), count[0], budget)
+    return OEFit(modal_ss(m, c[:-1], c[-1]), bw, m, float(r @ r), c0, tuple(rms), count[0], budget,
+                 np.array(prob.best[1]), c, prob)

@@ -172,6 +172,12 @@ class InverseHysteresis:
             raise ModelError("missing required key", path=path, field=str(exc.args[0])) from None
         except (TypeError, ValueError) as exc:
             raise ModelError(f"invalid value ({exc})", path=path) from None
+        if inv.mode not in ("path", "time"):
+            raise ModelError(f"regressor {inv.mode!r} is not path or time", path=path, field="regressor")
+        nums = [model.alpha, model.X_support, inv.mean, inv.std, [model.b, model.sigma, inv.delta, inv.rev]]
+        if not all(np.all(np.isfinite(np.asarray(v, float))) for v in nums) or inv.nh < 1 or (inv.mode == "time" and inv.lag < 1):
+            raise ModelError("non-finite or out-of-range number (alpha, support vectors, scaling, nh, lag)",
+                             path=path, field="alpha")
         if sv.ndim != 2 or sv.shape[0] != model.alpha.size or sv.shape[1] != 2 * inv.nh + 1:
             raise ModelError(f"support_vectors shape {sv.shape} does not fit {model.alpha.size} alphas "
                              f"and nh={inv.nh}", path=path, field="support_vectors")

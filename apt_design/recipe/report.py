@@ -190,6 +190,19 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     idents = [a for n, d in done.items() if d["kind"] in ("identify-fsm",) for a in d["artefacts"] if a.endswith(".png")]
     if idents:
         L += ["## Identification", ""]
+        comps = {n: d["summary"]["comparison"] for n, d in done.items()
+                 if d["kind"] == "identify-fsm" and d.get("summary", {}).get("comparison")}
+        if comps:
+            L += ["The identified model against the reference model, K·d·GL (the product the Bouc-Wen scale "
+                  "leaves invariant) over the FRF's band:", "",
+                  "| stage | reference | band (Hz) | median error | largest error | in the fit's 1σ |",
+                  "|---|---|---|---|---|---|"]
+            for n, c in comps.items():
+                sig = f"{c['max_err_in_sigma']:.2f}" if "max_err_in_sigma" in c else "–"
+                L.append(f"| {n} | {c['reference']} ({c['reference_states']} states) | {c['f_lo_hz']:.3g}–"
+                         f"{c['f_hi_hz']:.4g} | {100 * c['kdgl_median_err']:.3f} % | {100 * c['kdgl_max_err']:.3f} % "
+                         f"at {c['kdgl_max_err_f_hz']:.4g} Hz | {sig} |")
+            L.append("")
         for a in idents:
             _img(L, a)
     others = [a for n, d in done.items() if d["kind"] in ("synth-pi", "synth-cascade")

@@ -29,6 +29,29 @@ def _main(done, ref, out):
     return out / done[ref]["main"]
 
 
+def _compare_models(recipe, st, res, ref: str) -> dict:
+    """The identified K·d·GL against a reference model's over the FRF's band, with the fit's own 1σ."""
+    from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
+    from ..models.modelfile import load_fsm_model
+    from ..sim.fsm_class import kdgl
+
+    builtin = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm}
+    if not isinstance(ref, str):
+        raise ConfigError("compare_with must be paper-fsm, prototype-fsm or a model file",
+                          field=f"stages.{st.name}.options.compare_with")
+    m = builtin[ref]() if ref in builtin else load_fsm_model(recipe.resolve(ref))
+    f = res.frf.f
+    err = np.abs(kdgl(res.model, f) / kdgl(m, f) - 1)
+    k = int(np.argmax(err))
+    out = {"reference": ref, "f_lo_hz": float(f[0]), "f_hi_hz": float(f[-1]), "kdgl_max_err": float(err[k]),
+           "kdgl_max_err_f_hz": float(f[k]), "kdgl_median_err": float(np.median(err)),
+           "reference_states": int(m.linear.nstates)}
+    if res.band is not None:
+        rel = np.interp(np.log(f), np.log(res.band.f), res.band.rel)
+        out["max_err_in_sigma"] = float(np.max(err / rel))
+    return out
+
+
 def run_stage(recipe, st, done, out: Path, say):
     from ..io.logs import load_log
 
@@ -40,11 +63,15 @@ def run_stage(recipe, st, done, out: Path, say):
         from ..models.modelfile import save_fsm_model
 
         o = _opts(st, {"n_poles", "n_zeros", "n_modes", "hysteresis", "structured", "max_order", "refine",
-                       "weighting"})
+                       "weighting", "time_budget", "compare_with"})
+        ref = o.pop("compare_with", None)
         res = identify_fsm(logs, progress=say, **o)
         p = save_fsm_model(out / f"{st.name}.json", res.model)
         figs = identification_figures(res, logs, out / st.name)
-        return [p.name, *(f.name for f in figs)], {"form": res.linear_form, "per_log": res.per_log}
+        summary = {"form": res.linear_form, "per_log": res.per_log, "n_states": res.model.linear.nstates}
+        if ref is not None:
+            summary["comparison"] = _compare_models(recipe, st, res, ref)
+        return [p.name, *(f.name for f in figs)], summary
     if kind == "fsm-model":  # a given model: a built-in plant of the paper or a model file
         from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
         from ..models.modelfile import load_fsm_model, save_fsm_model

@@ -25,7 +25,7 @@ from ..models.hysteresis import BoucWen
 from .generate import generate_fsm_log
 from .predict import nrmse, predict
 
-__all__ = ["FSMDraw", "draw_fsm", "fsm_class", "ClassLogs", "standard_logs", "shape_error", "held_out_scores"]
+__all__ = ["FSMDraw", "draw_fsm", "fsm_class", "ClassLogs", "standard_logs", "shape_error", "held_out_scores", "kdgl"]
 
 LARGE_V = 50.0   # the large sines' amplitude: half a 0-100 V piezo amplifier's swing
 SMALL_V = 0.5    # the broadband logs' amplitude: small signal, hysteresis barely opens
@@ -139,7 +139,9 @@ def standard_logs(draw: FSMDraw, *, fs: float = 10_000.0, oversample: int = 10, 
     return ClassLogs(train, held, clean)
 
 
-def _kdgl(model: FSMModel, f: np.ndarray) -> np.ndarray:
+def kdgl(model: FSMModel, f) -> np.ndarray:
+    """K·d·GL(j2πf) of a model (d = 1 without hysteresis): the product the Bouc-Wen scale leaves invariant."""
+    f = np.asarray(f, float)
     d = model.hysteresis[0].d if model.hysteresis else 1.0
     G = model.linear
     s = 2j * np.pi * f
@@ -162,8 +164,8 @@ def shape_error(identified: FSMModel, truth: FSMModel, chirp: Log, *, min_cohere
         return float("nan"), (float("nan"), float("nan"))
     f = np.logspace(np.log10(fc[ok].min()), np.log10(fc[ok].max()), n_points)
     f = f[np.interp(f, fc, coh) >= min_coherence]
-    ref = _kdgl(truth, f)
-    err = np.abs(_kdgl(identified, f) - ref) / np.abs(ref)
+    ref = kdgl(truth, f)
+    err = np.abs(kdgl(identified, f) - ref) / np.abs(ref)
     return float(err.max()), (float(f.min()), float(f.max()))
 
 

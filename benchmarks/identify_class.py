@@ -1,0 +1,75 @@
+"""apt-identify fsm across the FSM class: seeded generated FSMs, each identified from its own logs.
+
+Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0]
+
+Each draw (:func:`apt_design.sim.fsm_class.draw_fsm`: 1-2 lags, 1-4 modes 100 Hz-4.5 kHz with
+ζ 0.01-0.6, up to two zero pairs, Bouc-Wen with n = 1 or not, noise 0.01-0.2 µrad) is simulated
+at 100 kHz and sampled at 10 kHz: a 1-2000 Hz chirp and multisine at 0.5 V, sines at 1 and 10 Hz
+at 50 V for identification; a 2 Hz triangle and 0-10 Hz random log at 30 V held out. Printed:
+the distribution (median, 95th percentile, worst) of the held-out NRMSE, of its ratio to the
+noise floor (the NRMSE of the noise-free truth), of the K·d·GL shape error over the band where
+the chirp's coherence exceeds 0.99, of that error in units of the model's own 1σ band, and of
+the CPU time per plant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from apt_design.identify.fsm import identify_fsm
+from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
+
+
+def one(seed: int) -> dict:
+    d = draw_fsm(seed)
+    logs = standard_logs(d)
+    t0 = time.process_time()
+    res = identify_fsm(logs.train)
+    cpu = time.process_time() - t0
+    se, (f_lo, f_hi) = shape_error(res.model, d.model, logs.train[0])
+    f = np.logspace(np.log10(f_lo), np.log10(f_hi), 100)
+    err = np.abs(kdgl(res.model, f) / kdgl(d.model, f) - 1)
+    rel = np.interp(np.log(f), np.log(res.band.f), res.band.rel)
+    sc = held_out_scores(res.model, logs)
+    return {"seed": seed, "held": max(a for a, _ in sc), "ratio": max(a / b for a, b in sc), "shape": se,
+            "z": float(np.max(err / rel)), "ok_shape": bool(np.all(err <= np.maximum(0.01, 3 * rel))), "cpu": cpu, "zeros": d.n_zero_pairs > 0,
+            "n1": d.model.hysteresis[0].n == 1, "form": res.linear_form}
+
+
+def _row(name, x, fmt):
+    x = np.asarray(x, float)
+    return f"| {name} | {fmt(np.median(x))} | {fmt(np.percentile(x, 95))} | {fmt(x.max())} |"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    rows = []
+    for s in range(a.seed, a.seed + a.n):
+        rows.append(one(s))
+        r = rows[-1]
+        print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
+              f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}", flush=True)
+    pct = lambda v: f"{100 * v:.3f} %"  # noqa: E731
+    print(f"\n## Identification across the FSM class ({a.n} generated FSMs, seeds {a.seed}-{a.seed + a.n - 1}; "
+          f"{sum(r['zeros'] for r in rows)} with zero pairs, {sum(not r['n1'] for r in rows)} with n != 1)\n")
+    print("| figure | median | 95th percentile | worst |")
+    print("|---|---|---|---|")
+    print(_row("held-out NRMSE (worse of the two logs)", [r["held"] for r in rows], pct))
+    print(_row("held-out NRMSE / noise floor", [r["ratio"] for r in rows], lambda v: f"{v:.2f}"))
+    print(_row("K·d·GL shape error (coherence > 0.99)", [r["shape"] for r in rows], pct))
+    print(_row("shape error / model's 1σ band", [r["z"] for r in rows], lambda v: f"{v:.2f}"))
+    print(_row("CPU time per plant (s)", [r["cpu"] for r in rows], lambda v: f"{v:.1f}"))
+    ok_held = sum(r["held"] <= max(0.002, 2 * r["held"] / r["ratio"]) for r in rows)
+    print(f"\nheld-out NRMSE within max(0.2 %, 2x floor): {ok_held}/{a.n}; shape error <= 1 %: "
+          f"{sum(r['shape'] <= 0.01 for r in rows)}/{a.n}; within max(1 %, 3 sigma): "
+          f"{sum(r['ok_shape'] for r in rows)}/{a.n} (at every frequency)")
+
+
+if __name__ == "__main__":
+    main()
