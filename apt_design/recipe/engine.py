@@ -14,7 +14,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
+import os
+import re
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -24,8 +28,13 @@ import yaml
 from .. import __version__
 from ..errors import AptError, ConfigError
 from ..io.atomic import json_safe, write_json_atomic
+from ..io.yaml_safe import load_yaml
 
-__all__ = ["Stage", "Recipe", "load_recipe", "run_recipe", "KINDS"]
+__all__ = ["Stage", "Recipe", "load_recipe", "run_recipe", "check_out_dir", "out_dir_lock", "KINDS",
+           "STAGE_NAME_RE", "RESERVED_STAGE_NAMES"]
+
+STAGE_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,63}")
+RESERVED_STAGE_NAMES = frozenset({"manifest"})  # and "report" for any kind but report
 
 # kind -> (required keys, optional keys); "options" is always optional
 KINDS = {
@@ -92,9 +101,12 @@ def load_recipe(path) -> Recipe:
     path = Path(path)
     if not path.is_file():
         raise ConfigError("recipe file not found", path=path)
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+    d = load_yaml(text, path)  # refuses duplicate keys and alias bombs before anything walks the tree
     lines = _line_map(text, path)
-    d = yaml.safe_load(text)
     if not isinstance(d, dict):
         raise ConfigError("a recipe is a mapping with name, fs and stages", path=path)
     for k in d:
@@ -102,7 +114,7 @@ def load_recipe(path) -> Recipe:
             raise ConfigError(f"unknown key '{k}' (allowed: name, fs, stages, description)", path=path,
                               field=k, row=lines.get((k,)))
     fs = d.get("fs", 10_000.0)
-    if not isinstance(fs, (int, float)) or fs <= 0:
+    if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not math.isfinite(fs) or fs <= 0:
         raise ConfigError("fs must be a positive number (Hz)", path=path, field="fs", row=lines.get(("fs",)))
     stages_d = d.get("stages")
     if not isinstance(stages_d, dict) or not stages_d:
@@ -111,6 +123,12 @@ def load_recipe(path) -> Recipe:
     seen = set()
     for name, spec in stages_d.items():
         row = lines.get(("stages", name))
+        if not isinstance(name, str) or not STAGE_NAME_RE.fullmatch(name):
+            raise ConfigError(f"stage name {name!r} is not an identifier (letters, digits, _ and -, starting with a "
+                              "letter or _): its artefacts are named after it", path=path, field="stages", row=row)
+        if name in RESERVED_STAGE_NAMES or (name == "report" and isinstance(spec, dict) and spec.get("kind") != "report"):
+            raise ConfigError(f"stage name '{name}' is reserved (the tool's own {name} file)", path=path,
+                              field=f"stages.{name}", row=row)
         if not isinstance(spec, dict) or "kind" not in spec:
             raise ConfigError("a stage is a mapping with a kind", path=path, field=f"stages.{name}", row=row)
         kind = spec["kind"]
@@ -176,12 +194,69 @@ def _stage_hash(recipe: Recipe, st: Stage, done: dict) -> str:
 
 def run_recipe(path, out, *, progress: Callable[[str], None] | None = None, force: bool = False) -> dict:
     """Run (or resume) a recipe into ``out``; returns the manifest."""
-    from .stages import run_stage
 
     say = progress or (lambda m: None)
     recipe = load_recipe(path)
-    out = Path(out)
+    out = check_out_dir(out)
     out.mkdir(parents=True, exist_ok=True)
+    with out_dir_lock(out):
+        return _run_locked(recipe, out, say, force)
+
+
+def check_out_dir(out) -> Path:
+    """The output folder, refused when it is empty, the file-system root or the home folder."""
+    if out is None or not str(out).strip():
+        raise ConfigError("the output folder is empty", field="--out")
+    p = Path(out).expanduser()
+    r = p.resolve()
+    if r == Path(r.anchor) or r == Path.home().resolve():
+        raise ConfigError(f"refusing to write a run into {r} (the root or the home folder): give a folder of its own",
+                          path=p, field="--out")
+    if r.exists() and not r.is_dir():
+        raise ConfigError("the output path exists and is not a folder", path=p, field="--out")
+    return p
+
+
+@contextmanager
+def out_dir_lock(out: Path):
+    """Hold ``out/.apt-lock`` for a run: a second run on the same folder is refused, not interleaved.
+    A lock left by a process that no longer exists is taken over."""
+    lock = out / ".apt-lock"
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or 0)
+            except (OSError, ValueError):
+                pid = 0
+            if pid and _alive(pid):
+                raise ConfigError(f"another apt-run (pid {pid}) is writing this folder; wait for it or use another "
+                                  "--out", path=out, field="--out") from None
+            lock.unlink(missing_ok=True)
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(str(os.getpid()))
+        break
+    try:
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _run_locked(recipe, out: Path, say, force: bool) -> dict:
+    from .stages import run_stage
+
     cache_p = out / ".apt-cache.json"
     cache = json.loads(cache_p.read_text()) if cache_p.is_file() and not force else {}
     done: dict = {}

@@ -1,0 +1,90 @@
+"""Recipes and output folders as untrusted input: refused with one line, nothing written outside --out."""
+
+import os
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from apt_design.errors import ConfigError
+from apt_design.io.atomic import write_text_atomic
+from apt_design.recipe.engine import check_out_dir, load_recipe, out_dir_lock
+
+ROOT = Path(__file__).resolve().parents[1]
+EXE = Path(sys.executable).parent
+GOOD_STAGE = "  m:\n    kind: fsm-model\n    source: paper-fsm\n"
+
+
+def _recipe(tmp_path, text: str) -> Path:
+    p = tmp_path / "r.yaml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text,msg", [
+    ("name: a\nname: b\nstages:\n" + GOOD_STAGE, "key 'name' given twice"),
+    ("name: a\nstages:\n" + GOOD_STAGE + GOOD_STAGE, "key 'm' given twice"),
+    ("name: a\nstages:\n  ../x:\n    kind: fsm-model\n    source: paper-fsm\n", "not an identifier"),
+    ("name: a\nstages:\n  /abs/x:\n    kind: fsm-model\n    source: paper-fsm\n", "not an identifier"),
+    ("name: a\nstages:\n  .apt-cache:\n    kind: fsm-model\n    source: paper-fsm\n", "not an identifier"),
+    ("name: a\nstages:\n  manifest:\n    kind: fsm-model\n    source: paper-fsm\n", "reserved"),
+    ("name: a\nstages:\n  report:\n    kind: fsm-model\n    source: paper-fsm\n", "reserved"),
+    ("name: a\nfs: yes\nstages:\n" + GOOD_STAGE, "fs must be a positive number"),
+    ("name: a\nfs: .nan\nstages:\n" + GOOD_STAGE, "fs must be a positive number"),
+])
+def test_bad_recipes_are_refused(tmp_path, text, msg):
+    with pytest.raises(ConfigError, match=msg):
+        load_recipe(_recipe(tmp_path, text))
+
+
+def test_an_alias_bomb_is_refused_at_once(tmp_path):
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
+    for i in range(1, 9):
+        lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]")
+    text = "\n".join(lines) + "\nname: bomb\nstages:\n" + GOOD_STAGE
+    with pytest.raises(ConfigError, match="aliases"):
+        load_recipe(_recipe(tmp_path, text))
+
+
+def test_non_utf8_recipe_is_one_line(tmp_path):
+    p = tmp_path / "r.yaml"
+    p.write_bytes(b"name: \xff\xfe\nstages: {}\n")
+    with pytest.raises(ConfigError, match="not UTF-8"):
+        load_recipe(p)
+
+
+@pytest.mark.parametrize("out", ["", "   ", "/", "~"])
+def test_out_folder_root_home_and_empty_are_refused(out):
+    with pytest.raises(ConfigError):
+        check_out_dir(out)
+
+
+def test_a_second_run_on_a_locked_folder_is_refused(tmp_path):
+    with out_dir_lock(tmp_path):
+        with pytest.raises(ConfigError, match="another apt-run"):
+            with out_dir_lock(tmp_path):
+                pass
+    assert not (tmp_path / ".apt-lock").exists()
+
+
+def test_a_stale_lock_is_taken_over(tmp_path):
+    (tmp_path / ".apt-lock").write_text("999999999")
+    with out_dir_lock(tmp_path):
+        assert (tmp_path / ".apt-lock").read_text() == str(os.getpid())
+
+
+def test_artefacts_get_the_umask_permissions(tmp_path):
+    p = write_text_atomic(tmp_path / "x.txt", "x")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~mask
+
+
+def test_apt_run_refuses_a_hostile_recipe_with_one_line(tmp_path):
+    p = _recipe(tmp_path, "name: a\nstages:\n  ../../escape:\n    kind: fsm-model\n    source: paper-fsm\n")
+    r = subprocess.run([str(EXE / "apt-run"), str(p), "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (tmp_path.parent / "escape.json").exists()
