@@ -1,6 +1,6 @@
 """apt-identify fsm across the FSM class: seeded generated FSMs, each identified from its own logs.
 
-Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0]
+Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0] [--jobs CORES]
 
 Each draw (:func:`apt_design.sim.fsm_class.draw_fsm`: 1-2 lags, 1-4 modes 100 Hz-4.5 kHz with
 ζ 0.01-0.6, up to two zero pairs, Bouc-Wen with n = 1 or not, noise 0.01-0.2 µrad) is simulated
@@ -15,7 +15,10 @@ the CPU time per plant.
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -48,11 +51,15 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     a = ap.parse_args()
     rows = []
-    for s in range(a.seed, a.seed + a.n):
-        rows.append(one(s))
-        r = rows[-1]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=a.jobs, mp_context=mp.get_context("fork")) as ex:
+        results = list(ex.map(one, range(a.seed, a.seed + a.n)))
+    wall = time.perf_counter() - t0
+    for s, r in zip(range(a.seed, a.seed + a.n), results):
+        rows.append(r)
         print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
               f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}", flush=True)
     pct = lambda v: f"{100 * v:.3f} %"  # noqa: E731
@@ -69,6 +76,7 @@ def main() -> None:
     print(f"\nheld-out NRMSE within max(0.2 %, 2x floor): {ok_held}/{a.n}; shape error <= 1 %: "
           f"{sum(r['shape'] <= 0.01 for r in rows)}/{a.n}; within max(1 %, 3 sigma): "
           f"{sum(r['ok_shape'] for r in rows)}/{a.n} (at every frequency)")
+    print(f"{a.n} plants in {wall:.0f} s wall on {a.jobs} process(es)")
 
 
 if __name__ == "__main__":

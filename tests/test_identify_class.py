@@ -4,23 +4,40 @@ The seeds here (100-119) are not the benchmark's (0-99, benchmarks/identify_clas
 from the same class (apt_design.sim.fsm_class), so a fresh seed must give the same figures.
 """
 
+import multiprocessing as mp
+import os
+from concurrent.futures import ProcessPoolExecutor
+from types import SimpleNamespace
+
+import control
 import numpy as np
 import pytest
 
 from apt_design.identify.fsm import identify_fsm
+from apt_design.models import FSMModel
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
 
 SEEDS = range(100, 120)
 
 
+def _one(seed):
+    d = draw_fsm(seed)
+    logs = standard_logs(d)
+    res = identify_fsm(logs.train)
+    G = res.model.linear  # a python-control StateSpace does not pickle: send its matrices
+    return seed, [np.asarray(x) for x in (G.A, G.B, G.C, G.D)], res.model.hysteresis, res.band
+
+
 @pytest.fixture(scope="module")
 def sweep():
+    # one plant per process: the sweep is embarrassingly parallel and CI has two cores
+    with ProcessPoolExecutor(max_workers=min(4, os.cpu_count() or 1), mp_context=mp.get_context("fork")) as ex:
+        done = {s: (abcd, h, b) for s, abcd, h, b in ex.map(_one, SEEDS)}
     out = []
     for s in SEEDS:
         d = draw_fsm(s)
-        logs = standard_logs(d)
-        res = identify_fsm(logs.train)
-        out.append((d, logs, res))
+        abcd, hyst, band = done[s]
+        out.append((d, standard_logs(d), SimpleNamespace(model=FSMModel(control.ss(*abcd), hyst), band=band)))
     return out
 
 

@@ -129,8 +129,8 @@ def _oe_params(fit: OEFit, fit_n: bool) -> int:
     return k + (0 if fit.hysteresis is None else 3 + int(fit_n))
 
 
-SCREEN_STEPS = 20   # Gauss-Newton steps of each candidate order's fit
-POLISH_STEPS = 60   # and of the chosen one's, with the Bouc-Wen exponent free
+SCREEN_STEPS = 40   # Gauss-Newton steps of each candidate order's fit
+POLISH_STEPS = 150   # and of the chosen one's, with the Bouc-Wen exponent free
 
 
 def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order: int, bw0: BoucWen | None,
@@ -146,16 +146,30 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
     def left():
         return max(t_end - time.monotonic(), 1.0)
 
+    w_top = 2 * np.pi * float(frf.f.max())
+
+    def start_points(order):
+        # the vector fit of this order; and the fit two orders below with a lightly damped pair added near the
+        # top of the band, where the FRF cannot place a mode but the logs still see it (nested: cost can only fall)
+        out = []
+        try:
+            out.append(_vf_poles(frf, order))
+        except ConfigError:
+            pass
+        below = fits.get(order - 2)
+        if below is not None:
+            out.append(np.r_[_modal_poles(below[0]), np.roots([1.0, 2 * 0.05 * 0.7 * w_top, (0.7 * w_top) ** 2])])
+        return out
+
     def run(order):
         if order in fits or order < 1 or time.monotonic() > t_end:
             return fits.get(order)
-        try:
-            p0 = _vf_poles(frf, order)
-        except ConfigError:
+        cands = [fit_output_error(logs, p0, bw0, fit_n=False, f_lo=f_lo, max_nfev=SCREEN_STEPS, time_budget=left(),
+                                  progress=progress) for p0 in start_points(order)]
+        if not cands:
             fits[order] = None
             return None
-        fit = fit_output_error(logs, p0, bw0, fit_n=False, f_lo=f_lo, max_nfev=SCREEN_STEPS, time_budget=left(),
-                               progress=progress)
+        fit = min(cands, key=lambda c: c.cost)
         fits[order] = (fit, _oe_bic(fit, N, _oe_params(fit, False)))
         _say(progress, f"output error, {fit.modal.n_states} poles: residual " +
              ", ".join(f"{100 * r:.3f}" for r in fit.rms_rel) + f" % of each log; BIC {fits[order][1]:.1f}")
