@@ -17,7 +17,7 @@ from apt_design.analysis.mu import mu_upper, mu_upper_sequential
 from apt_design.synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
 from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
 from apt_design.synth.hinf import hinf, hinf_norm, lft_lower
-from apt_design.synth.robust_stage import FSM_BLOCKS
+from apt_design.stages.robust import FSM_BLOCKS
 from apt_design.synth.weights import PAPER_WEIGHTS_SIM, fsm_generalized_plant
 
 

@@ -22,7 +22,8 @@ from apt_design.models.gimbal import PAPER_GIMBAL
 from apt_design.sim import kernels
 from apt_design.sim.closed_loop import simulate_fsm_loop
 from apt_design.sim.studies import paper_terminal
-from apt_design.sim.terminal import pointing_references, simulate_gimbal_python, simulate_terminal
+from apt_design.synth.cascade import simulate_gimbal_python
+from apt_design.sim.terminal import pointing_references, simulate_terminal
 from apt_design.synth.cascade import design_cascade
 
 FS = 10_000.0

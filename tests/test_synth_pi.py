@@ -15,7 +15,7 @@ from apt_design.models import PAPER_GIMBAL, paper_sim_fsm, save_fsm_model
 from apt_design.synth import design_pi_margin, design_pi_relay_zn, design_pi_simc, fopdt_fit, relay_experiment
 from apt_design.synth.cascade import design_cascade, load_cascade, save_cascade, simulate_cascade
 from apt_design.synth.controller_file import controller_from_dict, load_controller, save_controller
-from apt_design.synth.pi_stage import relay_from_log
+from apt_design.stages.pi import relay_from_log
 
 FS = 10_000.0
 DELAY = 1.5 / FS

@@ -15,7 +15,8 @@ from apt_design.sim import kernels
 from apt_design.sim.closed_loop import simulate_fsm_loop
 from apt_design.sim.excitation import excitation
 from apt_design.sim.studies import calibrate_coupling, paper_terminal, terminal_study
-from apt_design.sim.terminal import (Disturbances, scan_references, simulate_gimbal_python,
+from apt_design.synth.cascade import simulate_gimbal_python
+from apt_design.sim.terminal import (Disturbances, scan_references,
                                      simulate_terminal)
 from apt_design.synth.cascade import design_cascade
 

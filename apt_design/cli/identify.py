@@ -55,7 +55,7 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     for w in res.warnings:
         echo(f"  warning: {w}")
     if figures:
-        from ..analysis.figures import identification_figures
+        from ..report.figures import identification_figures
 
         for f in identification_figures(res, loaded, Path(output).with_suffix("")):
             echo(f"  figure: {f}")

@@ -121,7 +121,7 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
 def paper_check_cmd(out: Path = typer.Option(Path("out/paper-check"), "--out", help="Report directory."),
                     data: Optional[Path] = typer.Option(None, help="Directory of shipped logs to predict.")) -> None:
     """Compute the foundation's figures on the paper's plants and write DIR/report.md."""
-    from ..analysis.figures import paper_check_figures
+    from ..report.figures import paper_check_figures
     from ..analysis.paper import paper_check, render_markdown
 
     pc = paper_check(data)

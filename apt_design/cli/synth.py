@@ -28,7 +28,7 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
        output_index: int = typer.Option(0, "--output-channel", help="Model output the PI measures."),
        figure: bool = typer.Option(True, help="Write a Bode/step figure beside the controller.")) -> None:
     """PI on d·GL to a phase margin at a crossover, or by relay Ziegler-Nichols or SIMC; verified."""
-    from ..synth.pi_stage import design_fsm_pi
+    from ..stages.pi import design_fsm_pi
 
     res = design_fsm_pi(model, output, method=method, phase_margin=phase_margin, crossover_hz=crossover_hz,
                         fs=fs, delay_samples=delay_samples, relay=relay, relay_log=relay_log, tau_c=tau_c,
@@ -84,14 +84,14 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
     echo("paper (SPEC 4.1, simulation): " + ", ".join(f"{k} kp={v[0]:g} ki={v[1]:.5g}"
                                                        for k, v in PAPER_CASCADE_SIM.items()))
     if figure:
-        from ..analysis.figures import cascade_figure
+        from ..report.figures import cascade_figure
 
         echo(f"figure: {cascade_figure(c, Path(output).with_suffix('.png'))}")
 
 
 def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=10_000.0,
             design_delay=False, allow_unstable_digital=False):
-    from ..synth.robust_stage import design_fsm_robust
+    from ..stages.robust import design_fsm_robust
 
     res = design_fsm_robust(model, output, weights=weights, mu=mu, method=method, eps=eps, max_iter=max_iter,
                             design_scale=design_scale, reduce=reduce, fs=fs, design_delay=design_delay,

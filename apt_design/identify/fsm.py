@@ -133,6 +133,20 @@ SCREEN_STEPS = 40   # Gauss-Newton steps of each candidate order's fit
 POLISH_STEPS = 150   # and of the chosen one's, with the Bouc-Wen exponent free
 
 
+def _choose_exponent(logs, frf: FRF, n0: int, bw0: BoucWen, f_lo: float, budget: float, progress) -> BoucWen:
+    """The exponent from GL⁻¹·y is noisy: choose between it and n = 1 by the simulation error at order n0."""
+    starts = []
+    for n_exp in sorted({1.0, bw0.n}):
+        bw_try = bw0 if n_exp == bw0.n else BoucWen(bw0.d, bw0.alpha, bw0.beta * abs(bw0.alpha) ** (bw0.n - 1),
+                                                     bw0.gamma * abs(bw0.alpha) ** (bw0.n - 1), 1.0)
+        starts.append((bw_try, fit_output_error(logs, _vf_poles(frf, n0), bw_try, fit_n=False, f_lo=f_lo,
+                                                max_nfev=SCREEN_STEPS, time_budget=budget)))
+    best, _ = min(starts, key=lambda s: s[1].cost)
+    _say(progress, f"Bouc-Wen exponent {best.n:g} (simulation error " +
+         ", ".join(f"n = {b.n:g}: {f.cost:.3e}" for b, f in starts) + ")")
+    return best
+
+
 def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order: int, bw0: BoucWen | None,
                           time_budget: float, progress):
     """Output-error fits for the vector-fit orders around ``n0`` (Bouc-Wen exponent held at bw0's), the best
@@ -179,16 +193,8 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
         r = fits.get(order)
         return np.inf if r is None else r[1]
 
-    if bw0 is not None:  # the exponent from GL⁻¹·y is noisy: choose it by the simulation error at order n0
-        starts = []
-        for n_exp in sorted({1.0, bw0.n}):
-            bw_try = bw0 if n_exp == bw0.n else BoucWen(bw0.d, bw0.alpha, bw0.beta * abs(bw0.alpha) ** (bw0.n - 1),
-                                                         bw0.gamma * abs(bw0.alpha) ** (bw0.n - 1), 1.0)
-            starts.append((bw_try, fit_output_error(logs, _vf_poles(frf, n0), bw_try, fit_n=False, f_lo=f_lo,
-                                                    max_nfev=SCREEN_STEPS, time_budget=left())))
-        bw0, fit0 = min(starts, key=lambda s: s[1].cost)
-        _say(progress, f"Bouc-Wen exponent {bw0.n:g} (simulation error " +
-             ", ".join(f"n = {b.n:g}: {f.cost:.3e}" for b, f in starts) + ")")
+    if bw0 is not None:
+        bw0 = _choose_exponent(logs, frf, n0, bw0, f_lo, left(), progress)
     run(n0)
     if not orders_fixed:
         for step in (1, -1):
@@ -226,6 +232,87 @@ def _modal_poles(fit: OEFit) -> np.ndarray:
     for w, z in fit.modal.pairs:
         p += list(np.roots([1.0, 2 * z * w, w * w]))
     return np.array(p, complex)
+
+
+def _output_error_route(logs, frf: FRF, n: int, orders_fixed: bool, max_order: int, bw: BoucWen | None,
+                        time_budget: float, progress, warnings: list):
+    """The modal output-error fit with its order choice and band; the factor form from its poles replaces it
+    when BIC prefers it. Returns (GL, Bouc-Wen, form, factors, report, band) or None."""
+    oe, oe_table, runner_up = _choose_by_simulation(logs, frf, n, orders_fixed, max_order, bw, time_budget, progress)
+    if oe is None:
+        return None
+    sys, bw, form, band = oe.linear, oe.hysteresis, "modal output error", None
+    joint = {"cost_before": oe.cost_start, "cost_after": oe.cost, "evaluations": oe.evaluations,
+             "stopped_by_budget": oe.stopped_by_budget, "orders": oe_table}
+    if oe.stopped_by_budget:
+        warnings.append(f"the output-error fit stopped at the time budget ({time_budget:g} s); the model is "
+                        "the best found so far")
+    try:
+        band = response_band(oe, frf.f, runner_up)
+        joint["band_rel_max_pct"] = float(100 * band.rel.max())
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        warnings.append(f"no uncertainty band: {exc}")
+    fa = factors_from_poles_zeros(np.linalg.eigvals(sys.A), control.zeros(sys), float(np.real(sys(0))),
+                                  float(frf.f.max()))
+    factors = fa.to_dict()
+    if bw is not None:
+        fa_new, bw_new, rep = refine_joint(fa, bw, logs, frf, ftol=1e-6, max_steps=SCREEN_STEPS)
+        n_samples = sum(lg.n for lg in logs)
+        k_fa = 1 + len(fa.taus) + 2 * len(fa.pairs) + fa.n_zeros + 3
+        k_oe = 2 * sys.nstates + 1 + 3
+        b_fa = n_samples * np.log(max(rep["cost_after"], 1e-300)) + k_fa * np.log(n_samples)
+        b_oe = n_samples * np.log(max(oe.cost, 1e-300)) + k_oe * np.log(n_samples)
+        _say(progress, f"factor form from these poles: BIC {b_fa:.1f} (modal {b_oe:.1f})")
+        if fa_new is not None and b_fa < b_oe:
+            sys, bw, form = factors_to_ss(fa_new), bw_new, "factor form (SPEC 2.1), output error"
+            factors = fa_new.to_dict()
+    return sys, bw, form, factors, joint, band
+
+
+def _frf_and_order(logs, is_bb, n_poles, max_order: int, weighting: str, progress):
+    broad = [lg for lg, b in zip(logs, is_bb) if b]
+    if not broad:
+        raise ConfigError("no broadband log (chirp, multisine or noise over more than a decade) for the linear "
+                          "part: " + ", ".join(lg.name for lg in logs), field="LOG")
+    _say(progress, f"linear part from {len(broad)} broadband log(s): " + ", ".join(lg.name for lg in broad))
+    frf = estimate_frf(broad, weighting)
+    if n_poles is not None:
+        return frf, int(n_poles), []
+    n, table = select_order(frf, max_order)
+    _say(progress, f"vector-fit order by held-out FRF points: {n} poles (" +
+         ", ".join(f"{k}: {e:.2e}" for k, _, e in table[:max(n + 3, 4)]) + ")")
+    return frf, n, table
+
+
+def _hysteresis_start(linear: FSMModel, other, hysteresis: bool, siso: bool, m: int, progress, warnings: list):
+    if hysteresis and other and not siso:
+        warnings.append("hysteresis identification is SISO here; the MIMO model is linear")
+    elif hysteresis and other:
+        _say(progress, f"hysteresis from {len(other)} log(s): " + ", ".join(lg.name for lg in other))
+        return _initial_bouc_wen(linear, other)
+    elif hysteresis and m == 1:
+        warnings.append("no large-amplitude log (sine, triangle) given: the model has no hysteresis")
+    return None, []
+
+
+def _finish(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records, warnings,
+            band, progress) -> FSMIdentification:
+    """The model with its fit record (per-log NRMSE, orders, factors), as the model file stores it."""
+    hyst: tuple[BoucWen, ...] = ()
+    if bw is not None:
+        hyst = (bw,)
+        _say(progress, f"Bouc-Wen: d={bw.d:.5g} alpha={bw.alpha:.5g} beta={bw.beta:.5g} gamma={bw.gamma:.5g} "
+                       f"n={bw.n:.4g} (d + alpha = {bw.d + bw.alpha:.4f})")
+    model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only")
+    per_log = [{"log": lg.name, "role": "linear" if b else "hysteresis",
+                "nrmse_pct": 100 * nrmse(lg.y, predict(model, lg.t, lg.u).y)} for lg, b in zip(logs, is_bb)]
+    fit = {"method": form, "n_poles": int(sys.nstates), "vf_order": n, "frf_rel_error": vf_err,
+           "joint_refinement": joint,
+           "order_table": [{"n": k, "fit": a, "validation": b} for k, a, b in table],
+           "factors": factors, "per_log": per_log, "warnings": warnings}
+    model = FSMModel(sys, hyst, *io_names, units, model.normalisation, fit,
+                     {"logs": [lg.path or lg.name for lg in logs]})
+    return FSMIdentification(model, frf, table, n, form, factors, per_log, records, warnings, band)
 
 
 def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: int | None = None,
@@ -274,23 +361,12 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     logs = list(logs)
     m, p, fs = _check_logs(logs)
     is_bb = [is_broadband(lg) for lg in logs]
-    broad = [lg for lg, b in zip(logs, is_bb) if b]
     other = [lg for lg, b in zip(logs, is_bb) if not b]
-    if not broad:
-        raise ConfigError("no broadband log (chirp, multisine or noise over more than a decade) for the linear "
-                          "part: " + ", ".join(lg.name for lg in logs), field="LOG")
     warnings = []
-    _say(progress, f"linear part from {len(broad)} broadband log(s): " + ", ".join(lg.name for lg in broad))
-    frf = estimate_frf(broad, weighting)
-    if n_poles is None:
-        n, table = select_order(frf, max_order)
-        _say(progress, f"vector-fit order by held-out FRF points: {n} poles (" +
-             ", ".join(f"{k}: {e:.2e}" for k, _, e in table[:max(n + 3, 4)]) + ")")
-    else:
-        n, table = int(n_poles), []
+    frf, n, table = _frf_and_order(logs, is_bb, n_poles, max_order, weighting, progress)
     sys, vf = continuous_from_vf(frf, n)
     vf_err = vf.rms_rel_error
-    form, factors, fa_obj, joint, oe_table, band = "vector-fit", None, None, None, [], None
+    form, factors, fa_obj, joint, band = "vector-fit", None, None, None, None
     siso = m == 1 and p == 1
     io_names = (tuple(logs[0].input_names), tuple(logs[0].output_names))
     units = {"t": "s", "u": "V", "y": logs[0].units.get("y", "urad")}
@@ -301,65 +377,19 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
             fa_obj = best[0]
             sys, form, factors = factors_to_ss(fa_obj), "factor form (SPEC 2.1)", fa_obj.to_dict()
     linear = FSMModel(sys, (), *io_names, units)
-    hyst: tuple[BoucWen, ...] = ()
-    records = []
-    bw = None
-    if hysteresis and other and not siso:
-        warnings.append("hysteresis identification is SISO here; the MIMO model is linear")
-    elif hysteresis and other:
-        _say(progress, f"hysteresis from {len(other)} log(s): " + ", ".join(lg.name for lg in other))
-        bw, records = _initial_bouc_wen(linear, other)
-    elif hysteresis and m == 1:
-        warnings.append("no large-amplitude log (sine, triangle) given: the model has no hysteresis")
+    bw, records = _hysteresis_start(linear, other, hysteresis, siso, m, progress, warnings)
     if siso and refine and fa_obj is not None and bw is not None:
         bw = refine_through_gl(linear, bw, other)
         _say(progress, "joint output-error refinement of the factors and Bouc-Wen on all logs")
         fa_new, bw_new, joint = refine_joint(fa_obj, bw, logs, frf)
         if fa_new is not None:
-            fa_obj, bw = fa_new, bw_new
-            sys, factors = factors_to_ss(fa_obj), fa_obj.to_dict()
+            bw, sys, factors = bw_new, factors_to_ss(fa_new), fa_new.to_dict()
         else:
             warnings.append("joint refinement did not lower the output error; kept the separate fits")
     elif siso and refine:
         _say(progress, "output error of the whole chain on every log")
-        oe, oe_table, runner_up = _choose_by_simulation(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress)
-        if oe is not None:
-            sys, bw, form = oe.linear, oe.hysteresis, "modal output error"
-            joint = {"cost_before": oe.cost_start, "cost_after": oe.cost, "evaluations": oe.evaluations,
-                     "stopped_by_budget": oe.stopped_by_budget, "orders": oe_table}
-            if oe.stopped_by_budget:
-                warnings.append(f"the output-error fit stopped at the time budget ({time_budget:g} s); the model is "
-                                "the best found so far")
-            try:
-                band = response_band(oe, frf.f, runner_up)
-                joint["band_rel_max_pct"] = float(100 * band.rel.max())
-            except (ValueError, np.linalg.LinAlgError) as exc:
-                warnings.append(f"no uncertainty band: {exc}")
-            fa = factors_from_poles_zeros(np.linalg.eigvals(sys.A), control.zeros(sys), float(np.real(sys(0))),
-                                          float(frf.f.max()))
-            factors = fa.to_dict()
-            if bw is not None:
-                fa_new, bw_new, rep = refine_joint(fa, bw, logs, frf, ftol=1e-6, max_steps=SCREEN_STEPS)
-                n_samples = sum(lg.n for lg in logs)
-                k_fa = 1 + len(fa.taus) + 2 * len(fa.pairs) + fa.n_zeros + 3
-                k_oe = 2 * sys.nstates + 1 + 3
-                b_fa = n_samples * np.log(max(rep["cost_after"], 1e-300)) + k_fa * np.log(n_samples)
-                b_oe = n_samples * np.log(max(oe.cost, 1e-300)) + k_oe * np.log(n_samples)
-                _say(progress, f"factor form from these poles: BIC {b_fa:.1f} (modal {b_oe:.1f})")
-                if fa_new is not None and b_fa < b_oe:
-                    sys, bw, form = factors_to_ss(fa_new), bw_new, "factor form (SPEC 2.1), output error"
-                    factors = fa_new.to_dict()
-    if bw is not None:
-        hyst = (bw,)
-        _say(progress, f"Bouc-Wen: d={bw.d:.5g} alpha={bw.alpha:.5g} beta={bw.beta:.5g} gamma={bw.gamma:.5g} "
-                       f"n={bw.n:.4g} (d + alpha = {bw.d + bw.alpha:.4f})")
-    model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only")
-    per_log = [{"log": lg.name, "role": "linear" if b else "hysteresis",
-                "nrmse_pct": 100 * nrmse(lg.y, predict(model, lg.t, lg.u).y)} for lg, b in zip(logs, is_bb)]
-    fit = {"method": form, "n_poles": int(sys.nstates), "vf_order": n, "frf_rel_error": vf_err,
-           "joint_refinement": joint,
-           "order_table": [{"n": k, "fit": a, "validation": b} for k, a, b in table],
-           "factors": factors, "per_log": per_log, "warnings": warnings}
-    model = FSMModel(sys, hyst, *io_names, units, model.normalisation, fit,
-                     {"logs": [lg.path or lg.name for lg in logs]})
-    return FSMIdentification(model, frf, table, n, form, factors, per_log, records, warnings, band)
+        r = _output_error_route(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress, warnings)
+        if r is not None:
+            sys, bw, form, factors, joint, band = r
+    return _finish(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records,
+                   warnings, band, progress)

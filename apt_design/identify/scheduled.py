@@ -28,7 +28,7 @@ from scipy.optimize import linear_sum_assignment
 from ..errors import ConfigError
 from ..io.logs import Log
 from .frf import estimate_frf, period_of
-from .vectfit import _basis, _real_block, vector_fit
+from .vectfit import pf_basis, pf_real_block, vector_fit
 
 __all__ = ["LevelScheduledModel", "fit_level_scheduled", "input_level", "select_level_scheduled",
            "save_scheduled_model", "load_scheduled_model", "SCHEDULED_SCHEMA"]
@@ -79,7 +79,7 @@ class LevelScheduledModel:
     def at(self, level: float) -> control.StateSpace:
         """The linear model at one input level (discrete, dt = 1/fs)."""
         p, m = self.D.shape
-        Ab, bb = _real_block(self.poles_z(level))
+        Ab, bb = pf_real_block(self.poles_z(level))
         A = np.kron(np.eye(m), Ab)
         B = np.kron(np.eye(m), bb[:, None])
         C = np.hstack([self.C[:, j, :] for j in range(m)])
@@ -87,7 +87,7 @@ class LevelScheduledModel:
 
     def frf(self, f, level: float) -> np.ndarray:
         """(nf, p, m) response at level ``level``."""
-        Phi = _basis(np.exp(2j * np.pi * np.asarray(f, float) / self.fs), self.poles_z(level))
+        Phi = pf_basis(np.exp(2j * np.pi * np.asarray(f, float) / self.fs), self.poles_z(level))
         return np.einsum("fn,ijn->fij", Phi, self.C) + self.D[None]
 
     def simulate(self, log: Log) -> np.ndarray:
@@ -145,7 +145,7 @@ def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, m
     probe = LevelScheduledModel(s0, c, np.zeros((1, 1, 1)), np.zeros((1, 1)), fs)
     # shared residues: one least-squares fit over every level's FRF
     p, m = frfs[ref].G.shape[1:]
-    Phis = {lv: _basis(np.exp(2j * np.pi * frfs[lv].f / fs), probe.poles_z(lv)) for lv in levels}
+    Phis = {lv: pf_basis(np.exp(2j * np.pi * frfs[lv].f / fs), probe.poles_z(lv)) for lv in levels}
     n = Phis[ref].shape[1]
     Cm, Dm = np.zeros((p, m, n)), np.zeros((p, m))
     for i_ in range(p):

@@ -17,7 +17,7 @@ import scipy.linalg
 
 from ..errors import ConfigError
 
-__all__ = ["VFResult", "vector_fit", "foh_to_continuous", "frf_of_ss", "relative_fit_error"]
+__all__ = ["pf_basis", "pf_real_block", "VFResult", "vector_fit", "foh_to_continuous", "frf_of_ss", "relative_fit_error"]
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ class VFResult:
     rms_rel_error: float
 
 
-def _basis(z: np.ndarray, poles: np.ndarray) -> np.ndarray:
+def pf_basis(z: np.ndarray, poles: np.ndarray) -> np.ndarray:
     """Real-coefficient partial-fraction basis (nf, n): 1/(z−a), and for pairs (1/(z−a) + 1/(z−ā), j/(z−a) − j/(z−ā))."""
     cols = []
     k = 0
@@ -49,7 +49,7 @@ def _basis(z: np.ndarray, poles: np.ndarray) -> np.ndarray:
     return np.column_stack(cols) if cols else np.zeros((z.size, 0))
 
 
-def _real_block(poles: np.ndarray):
+def pf_real_block(poles: np.ndarray):
     """Real A (n×n) and b (n,) of the basis above: x' = A x + b u gives those transfer functions."""
     n = poles.size
     A = np.zeros((n, n))
@@ -145,7 +145,7 @@ def vector_fit(f, G, fs: float, n_poles: int, weight=None, n_iter: int = 15,
     z = np.exp(2j * np.pi * f / fs)
     poles = _initial_poles(f, fs, n_poles) if init_poles is None else np.asarray(init_poles, complex)
     for _ in range(n_iter):
-        Phi = _basis(z, poles)  # (nf, n)
+        Phi = pf_basis(z, poles)  # (nf, n)
         n = Phi.shape[1]
         rows_c = []
         rhs_c = []
@@ -162,11 +162,11 @@ def vector_fit(f, G, fs: float, n_poles: int, weight=None, n_iter: int = 15,
                 rows_c.append(R[k:, k:])
                 rhs_c.append((Q.T @ rhs)[k:])
         c = np.linalg.lstsq(np.vstack(rows_c), np.concatenate(rhs_c), rcond=None)[0]
-        A, b = _real_block(poles)
+        A, b = pf_real_block(poles)
         new = np.linalg.eigvals(A - np.outer(b, c))
         poles = _sort_pairs(_stabilise(new))
     # residues with the final poles
-    Phi = _basis(z, poles)
+    Phi = pf_basis(z, poles)
     n = Phi.shape[1]
     Cm = np.zeros((p, m, n))
     Dm = np.zeros((p, m))
@@ -182,7 +182,7 @@ def vector_fit(f, G, fs: float, n_poles: int, weight=None, n_iter: int = 15,
             fit = Phi @ x[:n] + x[n]
             err2 += np.sum(np.abs((fit - g) * w) ** 2)
             tot += np.sum(np.abs(g * w) ** 2)
-    Ab, bb = _real_block(poles)
+    Ab, bb = pf_real_block(poles)
     A = np.kron(np.eye(m), Ab)
     B = np.kron(np.eye(m), bb[:, None])
     C = np.hstack([Cm[:, j, :] for j in range(m)])

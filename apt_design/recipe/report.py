@@ -40,7 +40,7 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
 
     ``paper`` picks the figures compared against: ``simulation`` (Sec. V) or ``prototype`` (Sec. VI).
     """
-    from ..analysis.report_figures import comparison_figure
+    from ..report.robust_figures import comparison_figure
     from ..errors import ConfigError
 
     if paper not in ("simulation", "prototype"):

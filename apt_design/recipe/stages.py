@@ -58,7 +58,7 @@ def run_stage(recipe, st, done, out: Path, say):
     kind = st.kind
     logs = [load_log(recipe.resolve(p), min_samples=256) for p in st.spec.get("logs", [])]
     if kind == "identify-fsm":
-        from ..analysis.figures import identification_figures
+        from ..report.figures import identification_figures
         from ..identify.fsm import identify_fsm
         from ..models.modelfile import save_fsm_model
 
@@ -104,14 +104,14 @@ def run_stage(recipe, st, done, out: Path, say):
         comp = [vars(c) for c in compensation_check(res.inverse, m.hysteresis[0])] if m.hysteresis else []
         return [p.name], {"loo_rmse_V": res.loo_rmse, "compensation": comp}
     if kind == "synth-pi":
-        from ..synth.pi_stage import design_fsm_pi
+        from ..stages.pi import design_fsm_pi
 
         o = _opts(st, {"method", "phase_margin", "crossover_hz", "delay_samples", "relay", "tau_c", "kp", "ki"})
         r = design_fsm_pi(_main(done, st.spec["model"], out), out / f"{st.name}.json", fs=recipe.fs, **o)
         return [r.path.name] + ([r.figure.name] if r.figure else []), {"kp": r.design.kp, "ki": r.design.ki,
                                                                          "kind": "pi"}
     if kind == "synth-hinf":
-        from ..synth.robust_stage import design_fsm_robust
+        from ..stages.robust import design_fsm_robust
 
         o = _opts(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce", "design_delay",
                        "allow_unstable_digital"})
@@ -204,7 +204,7 @@ def _simulate(recipe, st, done, out):
            "table2_rms_urad": table2}
     res = json_safe(res)  # non-finite figures (an infinite margin, a rise time never reached) become null
     p = write_json_atomic(out / f"{st.name}.json", res)
-    from ..analysis.figures import loop_figure
+    from ..report.figures import loop_figure
     from ..io.atomic import atomic_path
 
     with atomic_path(out / f"{st.name}_runs.npz", suffix=".npz") as tmp:
@@ -215,7 +215,7 @@ def _simulate(recipe, st, done, out):
                      out / f"{st.name}_loop.png", title=f"{res['label']}: loop d·GL·K with the 1.5-sample delay")
     arts.append(lf.name)
     if inv is not None and plant.hysteresis:
-        from ..analysis.report_figures import compensation_figure
+        from ..report.robust_figures import compensation_figure
 
         ratio = float(np.real(complex(plant.linear(0)))) / k_dc  # the true plant's normalisation vs the model's
         arts.append(compensation_figure(inv, plant.hysteresis[0], out / f"{st.name}_compensation.png",

@@ -15,7 +15,7 @@ ALIASES = {"paper-fsm": "paper", "prototype-fsm": "prototype"}  # the simulate s
 
 def simulate_terminal_stage(recipe, st, done, out, say, opts, main):
     """Run :func:`apt_design.sim.studies.terminal_study` with the recipe's controller, feedforward and cascade."""
-    from ..analysis.report_figures import terminal_figures
+    from ..report.robust_figures import terminal_figures
     from ..export.discretize import discretize
     from ..lssvm.inverse import load_inverse
     from ..models.modelfile import load_fsm_model

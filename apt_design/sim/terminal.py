@@ -32,8 +32,7 @@ from .excitation import excitation
 from .closed_loop import controller_kernel_arrays, plant_kernel_arrays
 from .kernels import cascade_gain_array, fsm_loop, gimbal_cascade, gimbal_param_array
 
-__all__ = ["Disturbances", "TerminalRun", "simulate_terminal", "scan_references", "pointing_references",
-           "simulate_gimbal_python"]
+__all__ = ["Disturbances", "TerminalRun", "simulate_terminal", "scan_references", "pointing_references"]
 
 
 @dataclass(frozen=True)
@@ -122,28 +121,6 @@ def pointing_references(t, n_fsm: int, amplitude: float = 300.0, freq: float = 0
         out[:, k, 0] = amplitude * np.sin(2 * np.pi * freq * t + ph)
         out[:, k, 1] = amplitude * np.sin(2 * np.pi * freq * t + ph + np.pi / 2)
     return out
-
-
-def simulate_gimbal_python(design, plant_params, theta_ref, w_ff, td=None, antiwindup: bool = True):
-    """Both axes under their cascades, in Python (the reference the compiled kernel is tested against)."""
-    from ..models.gimbal import GimbalPlant
-    from ..synth.cascade import CascadeAxisController
-
-    n = theta_ref.shape[0]
-    dt = 1.0 / design.fs
-    plant = GimbalPlant(plant_params, substeps=4)
-    ctrls = [CascadeAxisController(design, ax, antiwindup=antiwindup) for ax in ("az", "el")]
-    td = np.zeros((n, 2)) if td is None else td
-    x = plant.initial_state()
-    X, V = np.empty((n, 8)), np.empty((n, 2))
-    u_apply = np.zeros(2)
-    for k in range(n):
-        X[k], V[k] = x, u_apply
-        u_next = np.array([c.step(theta_ref[k, a], w_ff[k, a], x[2 + 4 * a], x[1 + 4 * a], x[4 * a])
-                           for a, c in enumerate(ctrls)])
-        x = plant.step(x, u_apply, dt, td[k])
-        u_apply = u_next
-    return X, V
 
 
 def simulate_terminal(terminal: Terminal, cascade, fsm_controller, targets_urad, *, t=None,

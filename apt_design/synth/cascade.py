@@ -29,10 +29,10 @@ from ..errors import ConfigError, ModelError
 from ..io.atomic import write_json_atomic
 from ..models.gimbal import GimbalParams, GimbalPlant, LuGre
 from ..models.modelfile import read_json
-from .pi import PIDesign, _delay_tf, design_pi_margin
+from .pi import PIDesign, pade_delay, design_pi_margin
 
 __all__ = ["Limits", "LoopDesign", "AxisCascade", "CascadeDesign", "design_cascade", "CascadeRun",
-           "CascadeAxisController", "LuGreFeedforward",
+           "CascadeAxisController", "LuGreFeedforward", "simulate_gimbal_python",
            "simulate_cascade", "save_cascade", "load_cascade", "CASCADE_SCHEMA", "PAPER_CASCADE_SIM",
            "PAPER_CASCADE_PROTO"]
 
@@ -113,7 +113,7 @@ def _design_axis(axis: str, params: GimbalParams, theta_el: float, f_current: fl
     P2 = control.ss([[-mot.Rm / mot.Lm, -mot.ke / mot.Lm], [mot.kt / J, -b / J]], [[1 / mot.Lm], [0.0]],
                     np.eye(2), np.zeros((2, 1)))
     P_i = P2[0, 0]
-    dl = control.ss(_delay_tf(delay))
+    dl = control.ss(pade_delay(delay))
     f = [f_current, f_current / sep, f_current / sep ** 2]
     d_i = design_pi_margin(P_i, f[0], pm[0], delay=delay)
     Ci = control.ss(control.tf([d_i.kp, d_i.ki], [1, 0]))
@@ -340,3 +340,22 @@ def load_cascade(path) -> CascadeDesign:
                              bool(d["axes"]["az"]["friction_ff"]["enabled"]), dict(d.get("provenance", {})))
     except (KeyError, TypeError) as exc:
         raise ModelError(f"malformed cascade file ({exc})", path=path) from None
+
+
+def simulate_gimbal_python(design, plant_params, theta_ref, w_ff, td=None, antiwindup: bool = True):
+    """Both axes under their cascades, in Python (the reference the compiled kernel is tested against)."""
+    n = theta_ref.shape[0]
+    dt = 1.0 / design.fs
+    plant = GimbalPlant(plant_params, substeps=4)
+    ctrls = [CascadeAxisController(design, ax, antiwindup=antiwindup) for ax in ("az", "el")]
+    td = np.zeros((n, 2)) if td is None else td
+    x = plant.initial_state()
+    X, V = np.empty((n, 8)), np.empty((n, 2))
+    u_apply = np.zeros(2)
+    for k in range(n):
+        X[k], V[k] = x, u_apply
+        u_next = np.array([c.step(theta_ref[k, a], w_ff[k, a], x[2 + 4 * a], x[1 + 4 * a], x[4 * a])
+                           for a, c in enumerate(ctrls)])
+        x = plant.step(x, u_apply, dt, td[k])
+        u_apply = u_next
+    return X, V

@@ -10,8 +10,8 @@ import numpy as np
 from ..errors import ConfigError
 from ..io.logs import load_log
 from ..models.modelfile import load_fsm_model
-from .controller_file import save_controller
-from .pi import PIDesign, RelayResult, design_pi_margin, design_pi_relay_zn, design_pi_simc, verify_pi
+from ..synth.controller_file import save_controller
+from ..synth.pi import PIDesign, RelayResult, design_pi_margin, design_pi_relay_zn, design_pi_simc, verify_pi
 
 __all__ = ["PIStageResult", "design_fsm_pi", "relay_from_log", "PI_METHODS"]
 
@@ -75,7 +75,7 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
                            provenance={"model": str(model_path), "channel": [output_index, input_index]})
     fig = None
     if figure:
-        from ..analysis.figures import loop_figure
+        from ..report.figures import loop_figure
 
         fig = loop_figure(G, d.K, delay, Path(out_path).with_suffix(".png"),
                           title=f"PI ({d.method}): kp={d.kp:.4g}, ki={d.ki:.4g}")

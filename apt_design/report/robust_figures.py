@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import _fig, _save
+from .figures import pyplot, save_figure
 
 __all__ = ["comparison_figure", "compensation_figure", "terminal_figures", "mu_iterations_figure", "dscale_figure",
            "weighted_loop_figure"]
@@ -18,7 +18,7 @@ def comparison_figure(runs: dict, path) -> Path:
     ``runs`` maps a label to a mapping with ``t`` and ``step_y``, ``scan_e``, ``point_e`` arrays
     (µrad), as the simulate stage stores them.
     """
-    plt = _fig()
+    plt = pyplot()
     fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(8, 9))
     for label, r in runs.items():
         t = np.asarray(r["t"])
@@ -43,7 +43,7 @@ def comparison_figure(runs: dict, path) -> Path:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8)
     fig.tight_layout()
-    out = _save(fig, Path(path))
+    out = save_figure(fig, Path(path))
     plt.close(fig)
     return out
 
@@ -56,7 +56,7 @@ def compensation_figure(inv, true_hysteresis, path, amplitude_V: float = 40.0, f
     normalisation, in which the inverse was trained (they differ by a constant, SPEC 7.2)."""
     from ..sim.excitation import excitation
 
-    plt = _fig()
+    plt = pyplot()
     t = np.arange(int(round(3.0 / freq * fs))) / fs
     h_des = inv.d_nominal * excitation("sine", t, amplitude_V, freq=freq)
     last = t >= 1.0 / freq
@@ -73,7 +73,7 @@ def compensation_figure(inv, true_hysteresis, path, amplitude_V: float = 40.0, f
         a.grid(True, alpha=0.3)
     fig.suptitle(f"hysteresis compensation on the true Bouc-Wen plant, {freq:g} Hz sine")
     fig.tight_layout()
-    out = _save(fig, Path(path))
+    out = save_figure(fig, Path(path))
     plt.close(fig)
     return out
 
@@ -82,7 +82,7 @@ def terminal_figures(study, stem) -> list[Path]:
     """Line-of-sight errors of every target (most targets run) and their spots on the CCD."""
     from ..models.terminal import CCD_PIXEL_M, LENS_FOCAL_M
 
-    plt = _fig()
+    plt = pyplot()
     stem = Path(stem)
     out = []
     n = max(study.n_fsm)
@@ -102,7 +102,7 @@ def terminal_figures(study, stem) -> list[Path]:
         a.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
-    out.append(_save(fig, stem.with_name(stem.name + "_los.png")))
+    out.append(save_figure(fig, stem.with_name(stem.name + "_los.png")))
     plt.close(fig)
     fig, axes = plt.subplots(1, len(scen), figsize=(5 * len(scen), 4.6), squeeze=False)
     for a, s in zip(axes[0], scen):
@@ -120,7 +120,7 @@ def terminal_figures(study, stem) -> list[Path]:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7, markerscale=6)
     fig.tight_layout()
-    out.append(_save(fig, stem.with_name(stem.name + "_spots.png")))
+    out.append(save_figure(fig, stem.with_name(stem.name + "_spots.png")))
     plt.close(fig)
     return out
 
@@ -136,7 +136,7 @@ def mu_iterations_figure(omega, curves, path, reduced=None, order_reduced=None, 
     """μ upper bound per frequency after every D-K iteration (and with the reduced controller).
 
     ``omega`` is the grid of every curve, or a list with each curve's grid."""
-    plt = _fig()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
     grids = _grids(omega, len(curves))
     for i, (w, c) in enumerate(zip(grids, curves)):
@@ -150,7 +150,7 @@ def mu_iterations_figure(omega, curves, path, reduced=None, order_reduced=None, 
     ax.set_title("robust performance μ per D-K iteration")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    out = _save(fig, Path(path))
+    out = save_figure(fig, Path(path))
     plt.close(fig)
     return out
 
@@ -159,7 +159,7 @@ def dscale_figure(omega, d_scales, path) -> Path:
     """The optimal D-scales of each D-K iteration (points) and the rational fits used (lines).
 
     ``omega`` is the grid of every iteration, or a list with each iteration's grid."""
-    plt = _fig()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
     grids = _grids(omega, len(d_scales))
     for i, (d, tfs) in enumerate(d_scales):
@@ -175,7 +175,7 @@ def dscale_figure(omega, d_scales, path) -> Path:
     ax.set_title("D-scales: optimal (points) and fitted stable minimum-phase (lines)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    out = _save(fig, Path(path))
+    out = save_figure(fig, Path(path))
     plt.close(fig)
     return out
 
@@ -184,7 +184,7 @@ def weighted_loop_figure(G, K, weights, gamma, path) -> Path:
     """|S|, |KS| and |T| of the loop against the bounds γ/|w1|, γ/|w2| and 1/|wu| the weights set."""
     import control
 
-    plt = _fig()
+    plt = pyplot()
     w = np.logspace(-1, np.log10(2 * np.pi * 5000), 600)
     L = np.asarray(control.series(control.ss(K), control.ss(G))(1j * w)).ravel()
     k = np.asarray(control.ss(K)(1j * w)).ravel()
@@ -202,7 +202,7 @@ def weighted_loop_figure(G, K, weights, gamma, path) -> Path:
     ax.set_title(f"closed loop against the weights (γ = {gamma:.3g})")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    out = _save(fig, Path(path))
+    out = save_figure(fig, Path(path))
     plt.close(fig)
     return out
 

@@ -11,11 +11,11 @@ import numpy as np
 from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_margins
 from ..errors import ConfigError, SynthesisError
 from ..models.modelfile import load_fsm_model, read_json
-from .controller_file import save_controller
+from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
-from .dk import closed_loop_frf, dk_iteration, reduce_with_mu
-from .hinf import hinf_fsm
-from .weights import PAPER_WEIGHTS_PROTO, PAPER_WEIGHTS_SIM, FSMWeights, fsm_generalized_plant, tf_from_spec
+from ..synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
+from ..synth.hinf import hinf_fsm
+from ..synth.weights import PAPER_WEIGHTS_PROTO, PAPER_WEIGHTS_SIM, FSMWeights, fsm_generalized_plant, tf_from_spec
 
 __all__ = ["RobustStageResult", "load_weights", "design_fsm_robust", "FSM_BLOCKS"]
 
@@ -172,12 +172,12 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
             if red.order < red.order_full:
                 mu_curve_red = mu_upper(closed_loop_frf(P, K, 1, 1, omega), FSM_BLOCKS)
         if figure:
-            from ..analysis.report_figures import mu_iterations_figure
+            from ..report.robust_figures import mu_iterations_figure
 
             fig = mu_iterations_figure(dk.info["mu_curve_grids"], dk.info["mu_curves"], Path(out_path).with_suffix(".png"),
                                        mu_curve_red, figs.get("order_reduced"), omega_reduced=omega)
             if dk.info.get("d_scales"):
-                from ..analysis.report_figures import dscale_figure
+                from ..report.robust_figures import dscale_figure
 
                 extra_figs.append(dscale_figure(dk.info["mu_curve_grids"][:len(dk.info["d_scales"])], dk.info["d_scales"],
                                                 Path(out_path).with_name(Path(out_path).stem + "_dscales.png")))
@@ -191,9 +191,9 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         raise SynthesisError(problem)
     figs["warnings"] = [problem] if problem else []
     if figure:
-        from ..analysis.report_figures import weighted_loop_figure
+        from ..report.robust_figures import weighted_loop_figure
 
-        from .hinf import hinf_norm, lft_lower
+        from ..synth.hinf import hinf_norm, lft_lower
 
         Kd = control.ss(K) / design_scale
         g_cl = hinf_norm(lft_lower(fsm_generalized_plant(Gs, W), Kd, 1, 1))  # with the returned K

@@ -8,19 +8,24 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 
-__all__ = ["paper_check_figures", "loop_figure", "cascade_figure", "identification_figures"]
+__all__ = ["paper_check_figures", "loop_figure", "cascade_figure", "identification_figures", "pyplot", "save_figure"]
 
 
-def _fig():
+def pyplot():
+    """matplotlib.pyplot; the file-only Agg backend unless the caller (a notebook) already chose one."""
+    import sys
+
     import matplotlib
 
-    matplotlib.use("Agg", force=True)
+    if "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
+    """Write ``fig`` as PNG atomically; returns the path."""
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
     return path
@@ -28,7 +33,7 @@ def _save(fig, path: Path) -> Path:
 
 def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     """Bode of GL, PI step responses and Bouc-Wen loops; returns {title: file name}."""
-    plt = _fig()
+    plt = pyplot()
     out_dir = Path(out_dir)
     out = {}
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
@@ -41,7 +46,7 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     a1.set_title("Paper simulation FSM, linear part GL")
     for a in (a1, a2):
         a.grid(True, which="both", alpha=0.3)
-    out["Bode of GL"] = _save(fig, out_dir / "bode_gl.png").name
+    out["Bode of GL"] = save_figure(fig, out_dir / "bode_gl.png").name
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
@@ -53,7 +58,7 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     ax.set_title("Paper PI baseline KPI = 0.0052 + 23/s, linear step")
     ax.legend()
     ax.grid(alpha=0.3)
-    out["PI step responses"] = _save(fig, out_dir / "pi_step.png").name
+    out["PI step responses"] = save_figure(fig, out_dir / "pi_step.png").name
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(5, 4))
@@ -64,7 +69,7 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     ax.set_title("Bouc-Wen hysteresis (paper simulation)")
     ax.legend()
     ax.grid(alpha=0.3)
-    out["Bouc-Wen loops"] = _save(fig, out_dir / "bouc_wen_loops.png").name
+    out["Bouc-Wen loops"] = save_figure(fig, out_dir / "bouc_wen_loops.png").name
     plt.close(fig)
     return out
 
@@ -73,9 +78,9 @@ def loop_figure(G, K, delay: float, path, title: str = "") -> Path:
     """Bode of the loop G·K·e^{−sτ} with its margins, and the closed-loop step response."""
     import control
 
-    from .margins import loop_margins
+    from ..analysis.margins import loop_margins
 
-    plt = _fig()
+    plt = pyplot()
     w = np.logspace(0, np.log10(2 * np.pi * 5000), 600)
     L = np.asarray((control.series(K, G))(1j * w)).ravel() * np.exp(-1j * w * delay)
     num, den = control.pade(delay, 6) if delay > 0 else ([1.0], [1.0])
@@ -101,7 +106,7 @@ def loop_figure(G, K, delay: float, path, title: str = "") -> Path:
     a3.set_ylabel("y / r (linear)")
     for a in (a1, a2, a3):
         a.grid(True, which="both", alpha=0.3)
-    out = _save(fig, Path(path))
+    out = save_figure(fig, Path(path))
     plt.close(fig)
     return out
 
@@ -110,7 +115,7 @@ def cascade_figure(design, path, axis: str = "el", step_rad: float = 1e-4, torqu
     """Closed-loop runs of one axis on the nonlinear gimbal: a small position step and a torque step."""
     from ..synth.cascade import simulate_cascade
 
-    plt = _fig()
+    plt = pyplot()
     fs = design.fs
     t = np.arange(int(0.25 * fs)) / fs
     ref = np.where(t >= 0.01, step_rad, 0.0)
@@ -134,7 +139,7 @@ def cascade_figure(design, path, axis: str = "el", step_rad: float = 1e-4, torqu
     a3.set_title(f"response to a {torque_nm:g} N·m torque step")
     for a in (a1, a2, a3):
         a.grid(alpha=0.3)
-    out = _save(fig, Path(path))
+    out = save_figure(fig, Path(path))
     plt.close(fig)
     return out
 
@@ -144,7 +149,7 @@ def identification_figures(ident, logs, stem) -> list[Path]:
     from ..identify.vectfit import frf_of_ss
     from ..sim.predict import predict
 
-    plt = _fig()
+    plt = pyplot()
     stem = Path(stem)
     out = []
     frf, model = ident.frf, ident.model
@@ -178,7 +183,7 @@ def identification_figures(ident, logs, stem) -> list[Path]:
         a.grid(True, which="both", alpha=0.3)
     if p * m <= 4:
         axes[0].legend(fontsize=7)
-    out.append(_save(fig, stem.with_name(stem.name + "_bode.png")))
+    out.append(save_figure(fig, stem.with_name(stem.name + "_bode.png")))
     plt.close(fig)
     if ident.hysteresis_records and model.hysteresis:
         fig, ax = plt.subplots(figsize=(5.5, 4.5))
@@ -191,7 +196,7 @@ def identification_figures(ident, logs, stem) -> list[Path]:
         ax.set_title("hysteresis: measured vs identified")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-        out.append(_save(fig, stem.with_name(stem.name + "_hysteresis.png")))
+        out.append(save_figure(fig, stem.with_name(stem.name + "_hysteresis.png")))
         plt.close(fig)
     fig, axes = plt.subplots(len(logs), 1, figsize=(7, 2.2 * len(logs)), squeeze=False)
     for a, lg in zip(axes[:, 0], logs):
@@ -201,6 +206,6 @@ def identification_figures(ident, logs, stem) -> list[Path]:
         a.set_title(lg.name, fontsize=8)
         a.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time (s)")
-    out.append(_save(fig, stem.with_name(stem.name + "_residuals.png")))
+    out.append(save_figure(fig, stem.with_name(stem.name + "_residuals.png")))
     plt.close(fig)
     return out

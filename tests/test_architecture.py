@@ -1,0 +1,95 @@
+"""The house plan, checked: layers import downwards only (function-level imports included), no private
+names cross modules, modules and functions stay small (CONTRIBUTING.md)."""
+
+import ast
+from pathlib import Path
+
+PKG = Path(__file__).resolve().parents[1] / "apt_design"
+
+# bottom to top; a package may import only packages listed before it (and itself)
+LAYERS = ["errors", "io", "laws", "models", "sim", "lssvm", "identify", "analysis", "synth", "export", "report",
+          "stages", "recipe", "cli"]
+
+# functions still over the limit, to be split; this list may only shrink
+LONG_FUNCTIONS = {("recipe/report.py", "write_report"), ("recipe/stages.py", "run_stage"),
+                  ("lssvm/inverse.py", "train_inverse"), ("sim/terminal.py", "simulate_terminal"),
+                  ("stages/robust.py", "design_fsm_robust"), ("identify/vectfit.py", "vector_fit")}
+LONG_MODULES = {"io/logs.py"}
+
+
+def _modules():
+    for f in sorted(PKG.rglob("*.py")):
+        yield f, ast.parse(f.read_text())
+
+
+def _target(f: Path, node: ast.ImportFrom) -> list:
+    parts = list(f.relative_to(PKG.parent).with_suffix("").parts)
+    if f.name == "__init__.py":
+        parts = parts[:-1]
+    base = parts[:len(parts) - node.level] if node.level else []
+    return base + (node.module.split(".") if node.module else [])
+
+
+def _imports():
+    for f, tree in _modules():
+        pkg = f.relative_to(PKG).parts[0].removesuffix(".py")
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                t = _target(f, node) if node.level else node.module.split(".")
+                if t and t[0] == "apt_design":
+                    yield f, pkg, t, node
+            elif isinstance(node, ast.Import):
+                for a in node.names:
+                    t = a.name.split(".")
+                    if t[0] == "apt_design":
+                        yield f, pkg, t, node
+
+
+def test_every_package_has_a_layer():
+    pkgs = {p.name.removesuffix(".py") for p in PKG.iterdir() if p.name != "__pycache__" and not p.name.startswith(".")}
+    assert pkgs - {"__init__"} <= set(LAYERS), sorted(pkgs - set(LAYERS) - {"__init__"})
+
+
+def test_layers_import_downwards_only():
+    bad = []
+    for f, pkg, t, node in _imports():
+        if len(t) < 2 or pkg not in LAYERS or t[1] not in LAYERS:
+            continue
+        if LAYERS.index(t[1]) > LAYERS.index(pkg):
+            bad.append(f"{f.relative_to(PKG)}:{node.lineno} imports {'.'.join(t)} ({pkg} is below {t[1]})")
+    assert not bad, "\n".join(bad)
+
+
+def test_no_private_name_crosses_a_module():
+    bad = []
+    for f, _, t, node in _imports():
+        if isinstance(node, ast.ImportFrom):
+            for a in node.names:
+                if a.name.startswith("_") and not a.name.startswith("__"):
+                    bad.append(f"{f.relative_to(PKG)}:{node.lineno} imports {a.name} from {'.'.join(t)}")
+    assert not bad, "\n".join(bad)
+
+
+def test_modules_and_functions_stay_small():
+    bad = []
+    for f, tree in _modules():
+        rel = str(f.relative_to(PKG))
+        if f.read_text().count("\n") > 400 and rel not in LONG_MODULES:
+            bad.append(f"{rel}: over 400 lines")
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                if node.end_lineno - node.lineno + 1 > 80 and (rel, node.name) not in LONG_FUNCTIONS:
+                    bad.append(f"{rel}: {node.name} is {node.end_lineno - node.lineno + 1} lines")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_allowances_are_still_needed():
+    # a split function leaves the list: the allowances only shrink
+    lengths = {}
+    for f, tree in _modules():
+        rel = str(f.relative_to(PKG))
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lengths[(rel, node.name)] = node.end_lineno - node.lineno + 1
+    assert all(lengths.get(k, 0) > 80 for k in LONG_FUNCTIONS), [k for k in LONG_FUNCTIONS if lengths.get(k, 0) <= 80]
+    assert all((PKG / m).read_text().count("\n") > 400 for m in LONG_MODULES)
