@@ -288,3 +288,16 @@ def test_cascade_header_matches_python_controller(tmp_path, axis, velocity_mode)
                                  check=True).stdout.split(), float)
     assert np.max(np.abs(ref)) == pytest.approx(24.0)  # the voltage limit was reached
     assert np.max(np.abs(yc - ref)) <= 1e-9 * np.sqrt(np.mean(ref ** 2))
+
+
+def test_an_export_beyond_the_error_bound_is_refused_unless_accepted(tmp_path):
+    # a lightly damped 180 Hz section: Tustin without prewarp moves it by ~5 % below fs/50
+    from apt_design.synth.controller_file import save_controller
+
+    w = 2 * np.pi * 180
+    save_controller(tmp_path / "k.json", control.ss(control.tf([w ** 2], [1, 2 * 0.02 * w, w ** 2])), kind="lti")
+    with pytest.raises(ConfigError, match=r"refusing to export: .* by 4\.8% below 200 Hz.*--accept-error 4\.9"):
+        export_artefact(tmp_path / "k.json", fs=FS, out=tmp_path / "k.h")
+    assert not (tmp_path / "k.h").exists()
+    res = export_artefact(tmp_path / "k.json", fs=FS, out=tmp_path / "k.h", accept_error=0.049)
+    assert (tmp_path / "k.h").is_file() and any("accepted" in w for w in res.warnings)

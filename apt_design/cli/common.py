@@ -42,6 +42,11 @@ def echo(msg: str = "") -> None:
     typer.echo(msg)
 
 
+def warn(msg: str) -> None:
+    """A warning line, on stderr (stdout stays the command's result)."""
+    typer.echo(f"warning: {msg}", err=True)
+
+
 def progress_printer() -> Callable[[str], None]:
     """Progress to stderr: lines starting with two spaces overwrite each other on a terminal
     (and are dropped when stderr is not a terminal); other lines are printed as they come."""

@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from .common import echo, entry_point
+from .common import echo, entry_point, warn
 
 app = typer.Typer(help="Export a controller file (or an LS-SVM inverse) as a discrete JSON system or a C99 header.",
                   add_completion=False, pretty_exceptions_enable=False)
@@ -30,13 +30,17 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (SPEC 7.4)
            antiwindup: bool = typer.Option(True, help="PI back-calculation anti-windup."),
            model: Optional[Path] = typer.Option(None, help="FSM model: re-check the discrete loop margins."),
            pole_tol: float = typer.Option(1e-3, help="Largest quantisation pole shift (relative to its distance "
-                                                     "from the unit circle).")) -> None:
+                                                     "from the unit circle)."),
+           accept_error: Optional[float] = typer.Option(None, help="Accept a discrete response up to PCT % off the "
+                                                                   "continuous one below fs/50 (default: refuse "
+                                                                   "beyond 2 %).")) -> None:
     """Discretise ARTEFACT at --fs and write it as a C99 header or a discrete JSON system."""
     from ..export.stage import export_artefact
 
     res = export_artefact(artefact, fs=fs, fmt=format, name=name, out=output, method=method, prewarp_hz=prewarp_hz,
                           precision=precision, realization=realization, umin=umin, umax=umax,
-                          antiwindup=antiwindup, model=model, pole_tol=pole_tol)
+                          antiwindup=antiwindup, model=model, pole_tol=pole_tol,
+                          accept_error=None if accept_error is None else accept_error / 100.0)
     ops = res.info.get("ops_per_sample", {})
     echo(f"wrote {res.path}: {res.kind}, {res.info.get('realization', ops.get('form', ''))}, "
          f"{res.info.get('precision')} at {fs:g} Hz; {ops.get('mul', '?')} multiplies per sample")
@@ -49,7 +53,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (SPEC 7.4)
         echo(f"  discrete loop (ZOH plant, 1 sample delay): PM {dm['phase_margin_deg']:.2f} deg at "
              f"{dm['crossover_hz']:.2f} Hz, GM {dm['gain_margin_db']:.2f} dB")
     for w in res.warnings:
-        echo(f"  warning: {w}")
+        warn(w)
 
 
 main = entry_point(app)

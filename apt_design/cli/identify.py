@@ -8,7 +8,7 @@ from typing import List, Optional
 import numpy as np
 import typer
 
-from .common import echo, entry_point, make_app, progress_printer
+from .common import echo, entry_point, make_app, progress_printer, warn
 
 app = make_app("Identify FSM and gimbal models from rig logs.")
 
@@ -22,8 +22,10 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         max_order: int = typer.Option(12, help="Largest order tried when choosing it."),
         hysteresis: bool = typer.Option(True, help="Identify Bouc-Wen from the large-amplitude logs."),
         structured: Optional[bool] = typer.Option(None, help="Force (or forbid) the factor-form fit."),
-        refine: bool = typer.Option(True, help="Refine the hysteresis by output error through GL."),
+        refine: bool = typer.Option(True, help="Fit the whole chain by output error on every log (SISO)."),
         weighting: str = typer.Option("variance", help="FRF weights: variance (1/sigma) or uniform."),
+        time_budget: float = typer.Option(120.0, help="Seconds for the output-error fits; the best model so far "
+                                                      "is kept after it (with a warning)."),
         figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model.")) -> None:
     """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary."""
     from ..identify.fsm import identify_fsm
@@ -34,7 +36,7 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     say = progress_printer()
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
                        structured=structured, max_order=max_order, refine=refine, weighting=weighting,
-                       progress=say)
+                       time_budget=time_budget, progress=say)
     path = save_fsm_model(output, res.model)
     m = res.model
     echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}")
@@ -53,7 +55,7 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         echo(f"  1-sigma uncertainty of K*d*GL over the FRF's {res.band.f[0]:.3g}-{res.band.f[-1]:.4g} Hz: median "
              f"{np.median(rel):.3f} %, largest {rel[k]:.3f} % at {res.band.f[k]:.4g} Hz")
     for w in res.warnings:
-        echo(f"  warning: {w}")
+        warn(w)
     if figures:
         from ..report.figures import identification_figures
 
@@ -132,7 +134,7 @@ def gimbal(logs: List[Path] = typer.Argument(..., help="Gimbal logs: voltage ste
         echo(f"      LuGre: sigma0 {fr.sigma0:.4g}, sigma1 {fr.sigma1:.4g}, sigma2 {fr.sigma2:.4g}, "
              f"Tc {fr.Tc:.4g}, Ts {fr.Ts:.4g}, ws {fr.ws:.4g}")
     for w in res.warnings:
-        echo(f"  warning: {w}")
+        warn(w)
 
 
 @app.command()

@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from .common import echo, entry_point, make_app, progress_printer
+from .common import echo, entry_point, make_app, progress_printer, warn
 
 app = make_app("Synthesise controllers: PI baselines, gimbal cascade, H-infinity, mu (D-K).")
 
@@ -41,7 +41,7 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
          f"(±{d.disk_margin.gain_margin_db:.2f} dB, ±{d.disk_margin.phase_margin_deg:.1f} deg)")
     echo(f"  closed-loop bandwidth {d.bandwidth_hz:.1f} Hz, stable: {d.stable}")
     for w in d.details.get("warnings", []):
-        echo(f"  warning: {w}")
+        warn(w)
     for fig in ([res.figure] if res.figure else []) + list(getattr(res, "extra_figures", ())):
         echo(f"  figure: {fig}")
 
@@ -80,7 +80,7 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
             echo(f"{name:<5}{ld.name:<10}{ld.kp:>12.5g}{ld.ki:>12.5g}{ld.crossover_hz:>10.2f}"
                  f"{ld.phase_margin_deg:>8.1f}{ld.gain_margin_db:>9.2f}{ld.bandwidth_hz:>9.1f}")
             for w in ld.warnings:
-                echo(f"     warning: {w}")
+                warn(w)
     echo("paper (SPEC 4.1, simulation): " + ", ".join(f"{k} kp={v[0]:g} ki={v[1]:.5g}"
                                                        for k, v in PAPER_CASCADE_SIM.items()))
     if figure:

@@ -67,7 +67,7 @@ def discrete_loop_margins(G, dc, delay_samples: int = 1, npts: int = 100_000) ->
 
 
 def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin, umax,
-                       antiwindup, model, error_resolution, pole_tol) -> ExportResult:
+                       antiwindup, model, error_resolution, pole_tol, accept_error=None) -> ExportResult:
     c = controller_from_dict(d, src)
     warnings = []
     figs = c.figures
@@ -96,9 +96,14 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
     f_check = 0.02 * fs
     ferr = discrete_frequency_error(c.K, dc, f_check)
     ferr10 = discrete_frequency_error(c.K, dc, 0.1 * fs)
+    if ferr > (FREQ_ERROR_WARN if accept_error is None else accept_error):
+        raise ConfigError(f"refusing to export: the discrete response differs from the continuous one by {ferr:.1%} "
+                          f"below {f_check:g} Hz (bound {FREQ_ERROR_WARN:.0%}); prewarp at the crossover "
+                          f"(--prewarp-hz), raise the sampling rate, or accept it with --accept-error "
+                          f"{math.ceil(1000 * ferr) / 10:.1f}", path=src, field="--accept-error")
     if ferr > FREQ_ERROR_WARN:
-        warnings.append(f"discrete response differs from the continuous one by {ferr:.1%} below {f_check:g} Hz; "
-                        "prewarp at the crossover or raise the sampling rate")
+        warnings.append(f"discrete response differs from the continuous one by {ferr:.1%} below {f_check:g} Hz "
+                        "(accepted)")
     info = {"method": method_used, "prewarp_hz": prewarp_used, "realization": "pi" if pi_form else dc.info["realization"],
             "precision": precision, "fs": fs, "ops_per_sample": ops_per_sample(dc) if not pi_form
             else {"mul": 3, "add": 3, "form": "PI with anti-windup"},
@@ -145,7 +150,8 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
 def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, method: str = "tustin",
                     prewarp_hz: float | None = None, precision: str = "double", realization: str | None = None,
                     umin: float = -math.inf, umax: float = math.inf, antiwindup: bool = True, model=None,
-                    error_resolution: float = 1e-2, pole_tol: float = 1e-3) -> ExportResult:
+                    error_resolution: float = 1e-2, pole_tol: float = 1e-3,
+                    accept_error: float | None = None) -> ExportResult:
     """Export the artefact at ``src`` (controller file or LS-SVM inverse) for firmware.
 
     Parameters
@@ -181,6 +187,8 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
         raise ConfigError(f"output limits [{umin!r}, {umax!r}] are not an ordered pair of numbers", field="--umin")
     if not (math.isfinite(pole_tol) and pole_tol > 0):
         raise ConfigError(f"pole tolerance {pole_tol!r} is not a positive number", field="--pole-tol")
+    if accept_error is not None and not (math.isfinite(accept_error) and accept_error > 0):
+        raise ConfigError(f"accepted error {accept_error!r} is not a positive number", field="--accept-error")
     if not (math.isfinite(error_resolution) and error_resolution > 0):
         raise ConfigError(f"error resolution {error_resolution!r} is not a positive number", field="--error-resolution")
     check_name(name)
@@ -188,7 +196,7 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
     schema = d.get("schema")
     if schema == CONTROLLER_SCHEMA:
         return _export_controller(d, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin,
-                                  umax, antiwindup, model, error_resolution, pole_tol)
+                                  umax, antiwindup, model, error_resolution, pole_tol, accept_error)
     from ..lssvm.inverse import INVERSE_SCHEMA, InverseHysteresis
 
     if schema == INVERSE_SCHEMA:

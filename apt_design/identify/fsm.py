@@ -359,6 +359,8 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     True
     """
     logs = list(logs)
+    if not (np.isfinite(time_budget) and time_budget > 0):
+        raise ConfigError(f"time budget {time_budget!r} is not a positive number of seconds", field="--time-budget")
     m, p, fs = _check_logs(logs)
     is_bb = [is_broadband(lg) for lg in logs]
     other = [lg for lg, b in zip(logs, is_bb) if not b]
