@@ -88,3 +88,19 @@ def test_apt_run_refuses_a_hostile_recipe_with_one_line(tmp_path):
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not (tmp_path.parent / "escape.json").exists()
+
+
+def test_predict_refuses_to_overwrite_its_log(tmp_path):
+    import shutil
+
+    log = tmp_path / "log.npz"
+    shutil.copy(ROOT / "data" / "fsm_triangle_2hz_30V_holdout.npz", log)
+    before = log.read_bytes()
+    model = tmp_path / "m.json"
+    from apt_design.models import paper_sim_fsm, save_fsm_model
+
+    save_fsm_model(model, paper_sim_fsm())
+    r = subprocess.run([str(EXE / "apt-sim"), "predict", str(model), str(log), "-o", str(log)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "overwrite" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert log.read_bytes() == before

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Callable
 
 import typer
 
-from ..errors import AptError
+from ..errors import AptError, ConfigError
 
 __all__ = ["make_app", "entry_point", "echo", "progress_printer", "EXIT_USER_ERROR"]
 
@@ -40,6 +41,14 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
 
 def echo(msg: str = "") -> None:
     typer.echo(msg)
+
+
+def refuse_overwrite(output, *inputs) -> None:
+    """An output that would replace one of the command's inputs is refused (one line, exit 2)."""
+    out = Path(output).expanduser().resolve()
+    for p in inputs:
+        if p is not None and Path(p).expanduser().resolve() == out:
+            raise ConfigError("the output would overwrite this input; write it elsewhere", path=p, field="--output")
 
 
 def warn(msg: str) -> None:

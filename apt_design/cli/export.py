@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from .common import echo, entry_point, warn
+from .common import echo, entry_point, refuse_overwrite, warn
 
 app = typer.Typer(help="Export a controller file (or an LS-SVM inverse) as a discrete JSON system or a C99 header.",
                   add_completion=False, pretty_exceptions_enable=False)
@@ -37,6 +37,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (SPEC 7.4)
     """Discretise ARTEFACT at --fs and write it as a C99 header or a discrete JSON system."""
     from ..export.stage import export_artefact
 
+    refuse_overwrite(output, artefact, model)
     res = export_artefact(artefact, fs=fs, fmt=format, name=name, out=output, method=method, prewarp_hz=prewarp_hz,
                           precision=precision, realization=realization, umin=umin, umax=umax,
                           antiwindup=antiwindup, model=model, pole_tol=pole_tol,

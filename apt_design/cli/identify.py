@@ -8,7 +8,7 @@ from typing import List, Optional
 import numpy as np
 import typer
 
-from .common import echo, entry_point, make_app, progress_printer, warn
+from .common import echo, entry_point, make_app, progress_printer, refuse_overwrite, warn
 
 app = make_app("Identify FSM and gimbal models from rig logs.")
 
@@ -32,6 +32,7 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     from ..io.logs import load_log
     from ..models.modelfile import save_fsm_model
 
+    refuse_overwrite(output, *logs)
     loaded = [load_log(p, min_samples=256) for p in logs]
     say = progress_printer()
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,

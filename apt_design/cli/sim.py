@@ -16,7 +16,7 @@ from ..models.modelfile import FSM_SCHEMA, GIMBAL_SCHEMA, load_fsm_model, load_g
 from ..sim.excitation import EXCITATIONS
 from ..sim.generate import GIMBAL_EXCITATIONS, VELOCITY_LEVELS, generate_fsm_log, generate_gimbal_log
 from ..sim.predict import predict_log
-from .common import echo, entry_point, make_app
+from .common import echo, entry_point, make_app, refuse_overwrite
 
 app = make_app("Simulate models: predict logs, generate synthetic rig logs, check the paper's figures.")
 
@@ -33,6 +33,7 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2).")
     """Simulate MODEL from rest on LOG's inputs; write t and the predicted outputs."""
     from ..identify.scheduled import SCHEDULED_SCHEMA, load_scheduled_model
 
+    refuse_overwrite(output, model, log)
     if read_json(model).get("schema") == SCHEDULED_SCHEMA:  # a level-scheduled model (apt-identify scheduled)
         sm, d = load_scheduled_model(model)
         lg = load_log(log)
