@@ -238,7 +238,10 @@ def _read_npz(path: Path) -> tuple[dict, dict]:
         for k in z.files:
             if k == "meta":
                 continue
-            a = z[k]
+            try:
+                a = z[k]
+            except ValueError as exc:  # object arrays need pickle, which is refused
+                raise LogError(f"cannot be read without pickle ({exc}); store numbers", path=path, field=k) from None
             if a.ndim != 1 and not (a.ndim == 2 and 1 in a.shape):
                 raise LogError(f"must be one-dimensional, has shape {a.shape}", path=path, field=k)
             if not np.issubdtype(a.dtype, np.number):
@@ -359,7 +362,10 @@ def load_log(path: str | Path, *, min_samples: int = 2, jitter_tol: float = 0.01
     reader = _READERS.get(path.suffix.lower())
     if reader is None:
         raise LogError(f"unknown log format '{path.suffix}' (use .csv, .npz or .mat)", path=path)
-    cols, meta = reader(path)
+    try:
+        cols, meta = reader(path)
+    except UnicodeDecodeError as exc:
+        raise LogError(f"not UTF-8 text (byte {exc.start})", path=path) from None
     _validate(cols, meta, path, min_samples=min_samples, jitter_tol=jitter_tol)
     units_spec = _parse_units(meta.get("units"), path)
     cols, units = _convert_units(cols, units_spec, path)

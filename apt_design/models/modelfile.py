@@ -128,9 +128,16 @@ def read_json(path) -> dict:
     if not path.is_file():
         raise ModelError("file not found", path=path)
     try:
-        return json.loads(path.read_text())
+        d = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise ModelError(f"invalid JSON: {exc.msg}", path=path, row=exc.lineno) from None
+    except UnicodeDecodeError as exc:
+        raise ModelError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+    except RecursionError:
+        raise ModelError("JSON nested too deeply", path=path) from None
+    if not isinstance(d, dict):
+        raise ModelError(f"a model or artefact file is a JSON object, not a {type(d).__name__}", path=path)
+    return d
 
 
 def save_fsm_model(path, model: FSMModel) -> Path:

@@ -254,11 +254,23 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _read_cache(p: Path, say) -> dict:
+    """The stage cache; an unreadable one (truncated, edited, not ours) only means every stage reruns."""
+    try:
+        d = json.loads(p.read_text(encoding="utf-8"))
+    except (ValueError, RecursionError, OSError):
+        d = None
+    if not isinstance(d, dict) or not all(isinstance(v, dict) for v in d.values()):
+        say(f"{p.name} is unreadable: every stage reruns")
+        return {}
+    return d
+
+
 def _run_locked(recipe, out: Path, say, force: bool) -> dict:
     from .stages import run_stage
 
     cache_p = out / ".apt-cache.json"
-    cache = json.loads(cache_p.read_text()) if cache_p.is_file() and not force else {}
+    cache = _read_cache(cache_p, say) if cache_p.is_file() and not force else {}
     done: dict = {}
     for i, st in enumerate(recipe.stages, 1):
         h = _stage_hash(recipe, st, done)
