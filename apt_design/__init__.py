@@ -6,4 +6,4 @@ Stages mirror the package layout: :mod:`apt_design.io` (logs), :mod:`apt_design.
 :mod:`apt_design.cli`.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
+import apt_design
+
 from apt_design.errors import ConfigError
 from apt_design.export import check_sensitivity, discrete_frequency_error, discretize, export_artefact
 from apt_design.io import load_log
@@ -193,7 +195,7 @@ def test_header_hygiene(tmp_path):
     src = write_hand_controller(tmp_path / "k8.json", hinf_like_8_states())
     text = export_artefact(src, fs=FS, fmt="c", name="k8", out=tmp_path / "k8.h").path.read_text()
     assert "#ifndef K8_H_APT_DESIGN" in text and text.rstrip().endswith("#endif /* K8_H_APT_DESIGN */")
-    assert "apt-design 0.1.0" in text and "sample rate 10000 Hz" in text
+    assert f"apt-design {apt_design.__version__}" in text and "sample rate 10000 Hz" in text
     import hashlib
 
     assert hashlib.sha256(src.read_bytes()).hexdigest() in text
