@@ -170,7 +170,7 @@ def test_mimo_state_space_header(tmp_path, stimulus):
     src = write_hand_controller(tmp_path / "mimo.json", K)
     e = np.column_stack([stimulus, stimulus[::-1]])
     h = export_artefact(src, fs=FS, fmt="c", name="mimo", out=tmp_path / "mimo.h")
-    dc = discretize(K, FS, "tustin", prewarp_hz=150.0)
+    dc = discretize(K, FS, "tustin", prewarp_hz=h.info["prewarp_hz"])
     yc = run_header(tmp_path, h.path, "mimo", e, mimo=True)
     np.testing.assert_allclose(yc, dc.simulate(e), atol=1e-9 * np.std(dc.simulate(e)))
     with pytest.raises(ConfigError, match="second-order sections need a SISO controller"):
@@ -293,13 +293,22 @@ def test_cascade_header_matches_python_controller(tmp_path, axis, velocity_mode)
 
 
 def test_an_export_beyond_the_error_bound_is_refused_unless_accepted(tmp_path):
-    # a lightly damped 180 Hz section: Tustin without prewarp moves it by ~5 % below fs/50
+    # a lightly damped 180 Hz section prewarped at 2 kHz: Tustin moves its peak, several times the bound
     from apt_design.synth.controller_file import save_controller
 
     w = 2 * np.pi * 180
     save_controller(tmp_path / "k.json", control.ss(control.tf([w ** 2], [1, 2 * 0.02 * w, w ** 2])), kind="lti")
-    with pytest.raises(ConfigError, match=r"refusing to export: .* by 4\.8% below 200 Hz.*--accept-error 4\.9"):
-        export_artefact(tmp_path / "k.json", fs=FS, out=tmp_path / "k.h")
+    with pytest.raises(ConfigError, match=r"refusing to export: .* below 200 Hz.*--accept-error"):
+        export_artefact(tmp_path / "k.json", fs=FS, out=tmp_path / "k.h", prewarp_hz=2000.0)
     assert not (tmp_path / "k.h").exists()
-    res = export_artefact(tmp_path / "k.json", fs=FS, out=tmp_path / "k.h", accept_error=0.049)
+    res = export_artefact(tmp_path / "k.json", fs=FS, out=tmp_path / "k.h", prewarp_hz=2000.0, accept_error=5.0)
     assert (tmp_path / "k.h").is_file() and any("accepted" in w for w in res.warnings)
+
+
+def test_the_automatic_prewarp_meets_the_bound_where_the_crossover_would_not(tmp_path):
+    from apt_design.synth.controller_file import save_controller
+
+    w = 2 * np.pi * 180
+    save_controller(tmp_path / "k.json", control.ss(control.tf([w ** 2], [1, 2 * 0.02 * w, w ** 2])), kind="lti")
+    res = export_artefact(tmp_path / "k.json", fs=FS, out=tmp_path / "k.h")
+    assert res.info["frequency_error"]["max_relative"] <= 0.02

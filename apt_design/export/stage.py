@@ -66,11 +66,25 @@ def discrete_loop_margins(G, dc, delay_samples: int = 1, npts: int = 100_000) ->
     return out
 
 
+def _best_prewarp(K, fs: float, realization, start_hz):
+    """Automatic Tustin prewarp among the design's crossover and 12 frequencies from 10 Hz to fs/4: of those
+    whose discrete response stays within the bound below fs/50 (where the export is checked), the one
+    closest to the continuous response up to fs/10; if none does, the one closest below fs/50."""
+    cands = ([start_hz] if start_hz else []) + list(np.geomspace(10.0, 0.25 * fs, 12))
+    scored = []
+    for f in cands:
+        dc = discretize(K, fs, "tustin", f, realization)
+        scored.append((discrete_frequency_error(K, dc, 0.02 * fs), discrete_frequency_error(K, dc, 0.1 * fs), f))
+    ok = [c for c in scored if c[0] <= FREQ_ERROR_WARN]
+    return float(min(ok, key=lambda c: c[1])[2] if ok else min(scored)[2])
+
+
 def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin, umax,
                        antiwindup, model, error_resolution, pole_tol, accept_error=None) -> ExportResult:
     c = controller_from_dict(d, src)
     warnings = []
     figs = c.figures
+    auto_prewarp = prewarp_hz is None
     if prewarp_hz is None and method == "tustin" and figs.get("crossover_hz"):
         prewarp_hz = float(figs["crossover_hz"])
         if not (0 < prewarp_hz < 0.5 * fs):
@@ -83,7 +97,10 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
         dc = discretize(c.K, fs, "tustin", None, "sos")
         method_used, prewarp_used = "tustin (PI form)", None
     else:
-        dc = discretize(c.K, fs, method, prewarp_hz, None if realization in (None, "pi") else realization)
+        real = None if realization in (None, "pi") else realization
+        if auto_prewarp and method == "tustin":
+            prewarp_hz = _best_prewarp(c.K, fs, real, prewarp_hz)
+        dc = discretize(c.K, fs, method, prewarp_hz, real)
         method_used, prewarp_used = method, prewarp_hz
     sens = check_sensitivity(dc, precision, pole_tol)
     if not sens.ok:
