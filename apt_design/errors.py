@@ -13,6 +13,7 @@ from pathlib import Path
 
 __all__ = [
     "AptError",
+    "Interrupted",
     "LogError",
     "ModelError",
     "ConfigError",
@@ -102,3 +103,12 @@ class SynthesisError(AptError):
     """
 
     exit_code = 1
+
+
+class Interrupted(AptError):
+    """The run was stopped by a signal (SIGINT, SIGTERM); atomic writes left no partial artefact.
+
+    Exits 130 (128 + SIGINT), as shells report an interrupted command.
+    """
+
+    exit_code = 130

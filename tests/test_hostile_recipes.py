@@ -104,3 +104,24 @@ def test_predict_refuses_to_overwrite_its_log(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2 and "overwrite" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert log.read_bytes() == before
+
+
+def test_sigterm_mid_stage_exits_130_and_leaves_nothing_partial(tmp_path):
+    import signal
+    import time
+
+    logs = ", ".join(str(ROOT / "data" / f) for f in ("fsm_chirp_small.npz", "fsm_multisine_small.npz",
+                                                       "fsm_sine_1hz_50V.npz", "fsm_sine_10hz_50V.npz"))
+    p = _recipe(tmp_path, f"name: a\nstages:\n  m:\n    kind: identify-fsm\n    logs: [{logs}]\n")
+    out = tmp_path / "o"
+    proc = subprocess.Popen([str(EXE / "apt-run"), str(p), "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / ".apt-lock").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)  # inside the identification
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted by SIGTERM" in err and "Traceback" not in err
+    assert sorted(q.name for q in out.iterdir()) == []  # no lock, no temporary, no half artefact

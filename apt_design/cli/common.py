@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import Callable
 
 import typer
 
-from ..errors import AptError, ConfigError
+from ..errors import AptError, ConfigError, Interrupted
 
 __all__ = ["make_app", "entry_point", "echo", "progress_printer", "EXIT_USER_ERROR"]
 
@@ -21,11 +22,17 @@ def make_app(help_text: str) -> typer.Typer:
                        no_args_is_help=True)
 
 
+def _terminate(signum, frame):
+    raise Interrupted(f"interrupted by {signal.Signals(signum).name}: no partial artefact was left; rerun to resume")
+
+
 def entry_point(app: typer.Typer) -> Callable[[], None]:
     """Wrap ``app`` so an :class:`AptError` (or an OS error on a file) becomes one line and a non-zero exit
     (2 for the user's input, 1 for a numerical failure, :class:`~apt_design.errors.SynthesisError`)."""
 
     def main() -> None:
+        for sig in (signal.SIGTERM, signal.SIGINT):  # unwinds like an error: atomic writes remove their temp files
+            signal.signal(sig, _terminate)
         try:
             app()
         except AptError as exc:
