@@ -79,10 +79,8 @@ def _best_prewarp(K, fs: float, realization, start_hz):
     return float(min(ok, key=lambda c: c[1])[2] if ok else min(scored)[2])
 
 
-def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin, umax,
-                       antiwindup, model, error_resolution, pole_tol, accept_error=None) -> ExportResult:
-    c = controller_from_dict(d, src)
-    warnings = []
+def _discretize_for_export(c, fs: float, method: str, prewarp_hz, realization, src):
+    """The discrete controller as exported: the PI form, or the method's, with the automatic prewarp."""
     figs = c.figures
     auto_prewarp = prewarp_hz is None
     if prewarp_hz is None and method == "tustin" and figs.get("crossover_hz"):
@@ -102,6 +100,15 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
             prewarp_hz = _best_prewarp(c.K, fs, real, prewarp_hz)
         dc = discretize(c.K, fs, method, prewarp_hz, real)
         method_used, prewarp_used = method, prewarp_hz
+    return dc, pi_form, method_used, prewarp_used
+
+
+def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin, umax,
+                       antiwindup, model, error_resolution, pole_tol, accept_error=None) -> ExportResult:
+    c = controller_from_dict(d, src)
+    warnings = []
+    figs = c.figures
+    dc, pi_form, method_used, prewarp_used = _discretize_for_export(c, fs, method, prewarp_hz, realization, src)
     sens = check_sensitivity(dc, precision, pole_tol)
     if not sens.ok:
         alt = "ss" if dc.sos is not None else "sos"
