@@ -125,7 +125,7 @@ def _oe_bic(fit: OEFit, n_samples: int, n_params: int) -> float:
 
 
 def _oe_params(fit: OEFit, fit_n: bool) -> int:
-    k = 2 * fit.modal.n_states + 1
+    k = 2 * fit.modal.n_states
     return k + (0 if fit.hysteresis is None else 3 + int(fit_n))
 
 
@@ -259,7 +259,7 @@ def _output_error_route(logs, frf: FRF, n: int, orders_fixed: bool, max_order: i
         fa_new, bw_new, rep = refine_joint(fa, bw, logs, frf, ftol=1e-6, max_steps=SCREEN_STEPS)
         n_samples = sum(lg.n for lg in logs)
         k_fa = 1 + len(fa.taus) + 2 * len(fa.pairs) + fa.n_zeros + 3
-        k_oe = 2 * sys.nstates + 1 + 3
+        k_oe = 2 * sys.nstates + 3
         b_fa = n_samples * np.log(max(rep["cost_after"], 1e-300)) + k_fa * np.log(n_samples)
         b_oe = n_samples * np.log(max(oe.cost, 1e-300)) + k_oe * np.log(n_samples)
         _say(progress, f"factor form from these poles: BIC {b_fa:.1f} (modal {b_oe:.1f})")

@@ -35,7 +35,7 @@ class ResponseBand:
 
 def _kdgl(fit: OEFit, x, c, f) -> np.ndarray:
     m, bw = fit.problem.unpack(x)
-    sys = modal_ss(m, c[:-1], c[-1])
+    sys = modal_ss(m, c, 0.0)
     d = 1.0 if bw is None else bw.d
     A, B, C, D = (np.asarray(v, float) for v in (sys.A, sys.B, sys.C, sys.D))
     eye = np.eye(A.shape[0])

@@ -7,7 +7,8 @@ both biases. It is done here by variable projection:
 
 - GL in modal form, a sum of first-order terms a/(s + a) and second-order terms
   ω²/(s² + 2ζω s + ω²) and their derivatives, each with unit DC gain, times free output weights:
-  every stable SISO GL with distinct poles is one of these;
+  every strictly proper stable SISO GL with distinct poles is one of these (no direct term: a
+  free one would fit the fast dynamics the data barely see and jump with any input step);
 - for given poles and Bouc-Wen parameters, the output is linear in the weights (and the direct
   term), so they are solved by linear least squares inside the residual; only the poles
   (log ω, log ζ) and the Bouc-Wen parameters are searched by Gauss-Newton;
@@ -202,7 +203,7 @@ class OEProblem:
         for v, w in zip(self._hysteresis_outputs(bw), self.w):
             X = _block_states(Ad, bd, v, -g2 * v[0], self.starts, self.sizes)
             X += np.outer(v, g2)  # the physical state x = ξ + Γ2 v
-            rows.append(np.column_stack([X, v]) * w)
+            rows.append(X * w)  # no direct term: a mirror does not move within the sample it is driven
         return np.vstack(rows)
 
     def solve(self, x):
@@ -290,5 +291,5 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     for lg, w in zip(prob.logs, prob.w):
         rms.append(float(np.sqrt(np.mean((r[k:k + lg.n] / w) ** 2)) / max(np.std(lg.y[:, 0]), 1e-300)))
         k += lg.n
-    return OEFit(modal_ss(m, c[:-1], c[-1]), bw, m, float(r @ r), c0, tuple(rms), count[0], budget,
+    return OEFit(modal_ss(m, c, 0.0), bw, m, float(r @ r), c0, tuple(rms), count[0], budget,
                  np.array(prob.best[1]), c, prob)
