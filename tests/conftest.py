@@ -31,3 +31,11 @@ def write_npz(tmp_path):
         return p
 
     return _w
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _one_blas_thread():
+    # as the commands do (apt_design.threads): small dense problems run faster on one BLAS thread
+    from apt_design.threads import limit_blas_threads
+
+    limit_blas_threads()

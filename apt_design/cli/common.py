@@ -10,6 +10,7 @@ from typing import Callable
 import typer
 
 from ..errors import AptError, ConfigError, Interrupted
+from ..threads import limit_blas_threads
 
 __all__ = ["make_app", "entry_point", "echo", "progress_printer", "EXIT_USER_ERROR"]
 
@@ -34,6 +35,7 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
         for sig in (signal.SIGTERM, signal.SIGINT):  # unwinds like an error: atomic writes remove their temp files
             signal.signal(sig, _terminate)
         try:
+            limit_blas_threads()
             app()
         except AptError as exc:
             typer.echo(f"error: {exc}", err=True)

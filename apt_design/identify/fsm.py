@@ -32,6 +32,7 @@ from typing import Callable, Sequence
 import control
 import numpy as np
 
+from ..threads import blas_limited
 from ..errors import ConfigError, LogError
 from ..io.logs import Log
 from ..lssvm.inverse import default_cutoff_hz, edge_samples, hysteresis_output_from_angle
@@ -315,6 +316,7 @@ def _finish(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, 
     return FSMIdentification(model, frf, table, n, form, factors, per_log, records, warnings, band)
 
 
+@blas_limited
 def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: int | None = None,
                  n_modes: int | None = None, hysteresis: bool = True, structured: bool | None = None,
                  max_order: int = 12, refine: bool = True, weighting: str = "variance", time_budget: float = 120.0,

@@ -23,6 +23,7 @@ import numpy as np
 import scipy.signal
 from scipy.optimize import least_squares
 
+from ..threads import blas_limited
 from ..errors import ConfigError, LogError
 from ..io.logs import Log
 from ..models.gimbal import GimbalParams, GimbalPlant, LuGre, Motor
@@ -186,6 +187,7 @@ def _fit_dynamic(logs: Sequence[Log], axis: str, motor: Motor, fr: LuGre, J: flo
     return float(s0), float(s1), float(np.sqrt(np.mean(sol.fun ** 2)))
 
 
+@blas_limited
 def identify_gimbal(logs: Sequence[Log], *, progress: Callable[[str], None] | None = None) -> GimbalIdentification:
     """Identify each logged axis (``meta axis`` or ``_az``/``_el`` columns) of the gimbal.
 

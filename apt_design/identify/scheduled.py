@@ -25,6 +25,7 @@ import control
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from ..threads import blas_limited
 from ..errors import ConfigError
 from ..io.logs import Log
 from .frf import estimate_frf, period_of
@@ -98,6 +99,7 @@ class LevelScheduledModel:
         return np.asarray(r.outputs).reshape(self.D.shape[0], -1).T
 
 
+@blas_limited
 def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, max_shift: float = 0.03,
                         progress: Callable[[str], None] | None = None) -> LevelScheduledModel:
     """Fit :class:`LevelScheduledModel` to periodic multisine logs at two or more excitation levels.
@@ -169,6 +171,7 @@ def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, m
     return LevelScheduledModel(s0, c, Cm, Dm, fs, tuple(levels), dict(model.info, frf_rel_error=err))
 
 
+@blas_limited
 def select_level_scheduled(logs: Sequence[Log], validation: Sequence[Log], candidates=(40, 50, 60, 80),
                            progress: Callable[[str], None] | None = None, **kw):
     """Order by simulation error on held-out logs; returns (best model fitted on ``logs``, table)."""

@@ -30,6 +30,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..threads import blas_limited
 from .. import __version__
 from ..errors import ConfigError, ModelError
 from ..io.atomic import write_json_atomic
@@ -250,6 +251,7 @@ class InverseFit:
     search: dict
 
 
+@blas_limited
 def train_inverse(model: FSMModel | None, logs: Sequence[Log] | None = None, *,
                   records: Sequence[tuple[np.ndarray, np.ndarray]] | None = None, nh: int | None = None,
                   delta: float | None = None, mode: str = "path", lag: int = 10, gamma: float | None = None,

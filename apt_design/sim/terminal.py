@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import butter, lfilter, sosfiltfilt
 
+from ..threads import blas_limited
 from ..errors import ConfigError
 from ..models.terminal import Terminal, spot_pixels
 from .excitation import excitation
@@ -123,6 +124,7 @@ def pointing_references(t, n_fsm: int, amplitude: float = 300.0, freq: float = 0
     return out
 
 
+@blas_limited
 def simulate_terminal(terminal: Terminal, cascade, fsm_controller, targets_urad, *, t=None,
                       disturbances: Disturbances = Disturbances(), inverse=None, k_dc: float | None = None,
                       pointing_rad=None) -> TerminalRun:

@@ -16,6 +16,7 @@ from typing import Callable
 import control
 import numpy as np
 
+from ..threads import blas_limited
 from ..analysis.mu import block_indices, mu_lower, mu_upper
 from ..analysis.norms import freq_response
 from ..errors import ConfigError, SynthesisError
@@ -102,6 +103,7 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
     return cands
 
 
+@blas_limited
 def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int = 8, rel_tol: float = 0.002,
                  patience: int = 2, max_d_order: int = 4, d_tol: float = 0.02,
                  progress: Callable[[str], None] | None = None, method: str = "riccati") -> DKResult:

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 import control
 import numpy as np
 
+from ..threads import blas_limited
 from ..analysis.bilinear import to_continuous, to_discrete
 from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
@@ -71,6 +72,7 @@ def _check(P, nmeas, ncon):
                           "add a sensor-noise input (a small constant weight) to the measurement", field="weights")
 
 
+@blas_limited
 def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", *, gamma: float | None = None,
          tol: float = 1e-3, strict: bool = True, gamma0: float | None = None, thorough: bool = True) -> HinfResult:
     """H∞ controller for the generalized plant P (last ``nmeas`` outputs measured, last ``ncon`` inputs driven).
