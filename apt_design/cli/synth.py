@@ -86,7 +86,8 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
     if figure:
         from ..report.figures import cascade_figure
 
-        echo(f"figure: {cascade_figure(c, Path(output).with_suffix('.png'))}")
+        cascade_figure(c, Path(output).with_suffix(".png"))
+        echo(f"figure: {Path(output).with_suffix('.png')}")
 
 
 def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=10_000.0,

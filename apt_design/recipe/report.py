@@ -108,7 +108,8 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
                 with np.load(p) as z:
                     runs[done[s]["summary"].get("label", s)] = {k: z[k] for k in z.files}
         if runs:
-            arts.append(comparison_figure(runs, out / "report_compare.png").name)
+            comparison_figure(runs, out / "report_compare.png")
+            arts.append("report_compare.png")
             _img(L, "report_compare.png", "step and tracking errors")
         loops = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_loop.png")]
         if loops:

@@ -211,13 +211,13 @@ def _simulate(recipe, st, done, out):
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, t=t, step_y=step.y, scan_e=scan.r - scan.y, point_e=point.r - point.y)
     arts = [p.name, f"{st.name}_runs.npz"]
-    lf = loop_figure(model.nominal_slope[0] * control.ss(model.linear), control.ss(ctrl.K), 1.5 / fs,
-                     out / f"{st.name}_loop.png", title=f"{res['label']}: loop d·GL·K with the 1.5-sample delay")
-    arts.append(lf.name)
+    loop_figure(model.nominal_slope[0] * control.ss(model.linear), control.ss(ctrl.K), 1.5 / fs,
+                out / f"{st.name}_loop.png", title=f"{res['label']}: loop d·GL·K with the 1.5-sample delay")
+    arts.append(f"{st.name}_loop.png")
     if inv is not None and plant.hysteresis:
         from ..report.robust_figures import compensation_figure
 
         ratio = float(np.real(complex(plant.linear(0)))) / k_dc  # the true plant's normalisation vs the model's
-        arts.append(compensation_figure(inv, plant.hysteresis[0], out / f"{st.name}_compensation.png",
-                                        gain_ratio=ratio).name)
+        compensation_figure(inv, plant.hysteresis[0], out / f"{st.name}_compensation.png", gain_ratio=ratio)
+        arts.append(f"{st.name}_compensation.png")
     return arts, res

@@ -1,27 +1,34 @@
-"""Figures for reports (matplotlib, Agg backend, PNG written atomically)."""
+"""Figures for reports and notebooks: each function returns a ``matplotlib.figure.Figure``.
+
+Figures are built with matplotlib's object-oriented API (``Figure`` and its axes, never pyplot), so
+calling them leaves the caller's backend and pyplot state alone: in a notebook they display like
+any Figure, in a recipe they are written as PNG atomically (``path=`` or :func:`save_figure`).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from ..io.atomic import atomic_path
 
-__all__ = ["paper_check_figures", "loop_figure", "cascade_figure", "identification_figures", "pyplot", "save_figure"]
+__all__ = ["paper_check_figures", "loop_figure", "cascade_figure", "identification_bode_figure",
+           "identification_figures", "subplots", "save_figure"]
 
 
-def pyplot():
-    """matplotlib.pyplot; the file-only Agg backend unless the caller (a notebook) already chose one."""
-    import sys
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kw):
+    """A new Figure and its axes (as ``pyplot.subplots``, without pyplot or a backend).
 
-    import matplotlib
-
-    if "matplotlib.pyplot" not in sys.modules:
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    Examples
+    --------
+    >>> fig, ax = subplots(figsize=(3, 2))
+    >>> isinstance(fig, Figure)
+    True
+    """
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
 def save_figure(fig, path: Path) -> Path:
@@ -33,10 +40,9 @@ def save_figure(fig, path: Path) -> Path:
 
 def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     """Bode of GL, PI step responses and Bouc-Wen loops; returns {title: file name}."""
-    plt = pyplot()
     out_dir = Path(out_dir)
     out = {}
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    fig, (a1, a2) = subplots(2, 1, figsize=(7, 5), sharex=True)
     f = pc.bode["w"] / (2 * np.pi)
     a1.loglog(f, np.abs(pc.bode["G"]))
     a1.set_ylabel("|GL| (µrad/V)")
@@ -47,9 +53,8 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     for a in (a1, a2):
         a.grid(True, which="both", alpha=0.3)
     out["Bode of GL"] = save_figure(fig, out_dir / "bode_gl.png").name
-    plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig, ax = subplots(figsize=(7, 3.5))
     for label, (t, y) in pc.step.items():
         ax.plot(t * 1e3, y, label=f"L = {label}")
     ax.set_xlim(0, 15)
@@ -59,9 +64,8 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     ax.legend()
     ax.grid(alpha=0.3)
     out["PI step responses"] = save_figure(fig, out_dir / "pi_step.png").name
-    plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(5, 4))
+    fig, ax = subplots(figsize=(5, 4))
     for amp, (u, v) in pc.loops.items():
         ax.plot(u, v, label=f"{amp:g} V, 1 Hz")
     ax.set_xlabel("u (V)")
@@ -70,23 +74,21 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     ax.legend()
     ax.grid(alpha=0.3)
     out["Bouc-Wen loops"] = save_figure(fig, out_dir / "bouc_wen_loops.png").name
-    plt.close(fig)
     return out
 
 
-def loop_figure(G, K, delay: float, path, title: str = "") -> Path:
+def loop_figure(G, K, delay: float, path=None, title: str = "") -> Figure:
     """Bode of the loop G·K·e^{−sτ} with its margins, and the closed-loop step response."""
     import control
 
     from ..analysis.margins import loop_margins
 
-    plt = pyplot()
     w = np.logspace(0, np.log10(2 * np.pi * 5000), 600)
     L = np.asarray((control.series(K, G))(1j * w)).ravel() * np.exp(-1j * w * delay)
     num, den = control.pade(delay, 6) if delay > 0 else ([1.0], [1.0])
     Lt = control.series(control.ss(K), control.ss(G), control.ss(control.tf(num, den)))
     m = loop_margins(Lt)
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(7, 8))
+    fig, (a1, a2, a3) = subplots(3, 1, figsize=(7, 8))
     f = w / (2 * np.pi)
     a1.semilogx(f, 20 * np.log10(np.abs(L)))
     a1.axhline(0, color="k", lw=0.5)
@@ -106,16 +108,15 @@ def loop_figure(G, K, delay: float, path, title: str = "") -> Path:
     a3.set_ylabel("y / r (linear)")
     for a in (a1, a2, a3):
         a.grid(True, which="both", alpha=0.3)
-    out = save_figure(fig, Path(path))
-    plt.close(fig)
-    return out
+    if path is not None:
+        save_figure(fig, Path(path))
+    return fig
 
 
-def cascade_figure(design, path, axis: str = "el", step_rad: float = 1e-4, torque_nm: float = 0.02) -> Path:
+def cascade_figure(design, path=None, axis: str = "el", step_rad: float = 1e-4, torque_nm: float = 0.02) -> Figure:
     """Closed-loop runs of one axis on the nonlinear gimbal: a small position step and a torque step."""
     from ..synth.cascade import simulate_cascade
 
-    plt = pyplot()
     fs = design.fs
     t = np.arange(int(0.25 * fs)) / fs
     ref = np.where(t >= 0.01, step_rad, 0.0)
@@ -123,7 +124,7 @@ def cascade_figure(design, path, axis: str = "el", step_rad: float = 1e-4, torqu
     td = np.zeros((t.size, 2))
     td[t >= 0.01, 0 if axis == "az" else 1] = torque_nm
     r_dist = simulate_cascade(design, t, None, axis=axis, torque_dist=td)
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    fig, (a1, a2, a3) = subplots(3, 1, figsize=(7, 8), sharex=True)
     a1.plot(t * 1e3, r_step.theta * 1e6, label="θ")
     a1.plot(t * 1e3, ref * 1e6, "k--", lw=0.8, label="reference")
     a1.set_ylabel("θ (µrad)")
@@ -139,24 +140,22 @@ def cascade_figure(design, path, axis: str = "el", step_rad: float = 1e-4, torqu
     a3.set_title(f"response to a {torque_nm:g} N·m torque step")
     for a in (a1, a2, a3):
         a.grid(alpha=0.3)
-    out = save_figure(fig, Path(path))
-    plt.close(fig)
-    return out
+    if path is not None:
+        save_figure(fig, Path(path))
+    return fig
 
 
-def identification_figures(ident, logs, stem) -> list[Path]:
-    """Beside the model file: Bode of FRF vs model (with coherence), hysteresis loops, residuals per log."""
+def identification_bode_figure(ident) -> Figure:
+    """The measured FRF against the identified model (with its ±3σ band and the coherence).
+
+    ``ident`` is what :func:`apt_design.identify.fsm.identify_fsm` returns."""
     from ..identify.vectfit import frf_of_ss
-    from ..sim.predict import predict
 
-    plt = pyplot()
-    stem = Path(stem)
-    out = []
     frf, model = ident.frf, ident.model
     G = model.linear
     Gm = frf_of_ss(np.asarray(G.A), np.asarray(G.B), np.asarray(G.C), np.asarray(G.D), frf.f)
     p, m = frf.G.shape[1:]
-    fig, axes = plt.subplots(2 if frf.coherence is None else 3, 1, figsize=(7, 8), sharex=True)
+    fig, axes = subplots(2 if frf.coherence is None else 3, 1, figsize=(7, 8), sharex=True)
     for i in range(p):
         for j in range(m):
             lab = f"y{i + 1}/u{j + 1}" if p * m > 1 else "measured"
@@ -183,10 +182,18 @@ def identification_figures(ident, logs, stem) -> list[Path]:
         a.grid(True, which="both", alpha=0.3)
     if p * m <= 4:
         axes[0].legend(fontsize=7)
-    out.append(save_figure(fig, stem.with_name(stem.name + "_bode.png")))
-    plt.close(fig)
+    return fig
+
+
+def identification_figures(ident, logs, stem) -> list[Path]:
+    """Beside the model file: Bode of FRF vs model (with coherence), hysteresis loops, residuals per log."""
+    from ..sim.predict import predict
+
+    stem = Path(stem)
+    model = ident.model
+    out = [save_figure(identification_bode_figure(ident), stem.with_name(stem.name + "_bode.png"))]
     if ident.hysteresis_records and model.hysteresis:
-        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+        fig, ax = subplots(figsize=(5.5, 4.5))
         bw = model.hysteresis[0]
         for k, (u, v) in enumerate(ident.hysteresis_records):
             ax.plot(u, v, ".", ms=1, alpha=0.4, label=f"measured (GL⁻¹ y), log {k + 1}")
@@ -197,8 +204,7 @@ def identification_figures(ident, logs, stem) -> list[Path]:
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
         out.append(save_figure(fig, stem.with_name(stem.name + "_hysteresis.png")))
-        plt.close(fig)
-    fig, axes = plt.subplots(len(logs), 1, figsize=(7, 2.2 * len(logs)), squeeze=False)
+    fig, axes = subplots(len(logs), 1, figsize=(7, 2.2 * len(logs)), squeeze=False)
     for a, lg in zip(axes[:, 0], logs):
         y = predict(model, lg.t, lg.u).y
         a.plot(lg.t, lg.y[:, 0] - y[:, 0], lw=0.6)
@@ -207,5 +213,4 @@ def identification_figures(ident, logs, stem) -> list[Path]:
         a.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time (s)")
     out.append(save_figure(fig, stem.with_name(stem.name + "_residuals.png")))
-    plt.close(fig)
     return out

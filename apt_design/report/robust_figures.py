@@ -6,20 +6,21 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import pyplot, save_figure
+from matplotlib.figure import Figure
+
+from .figures import save_figure, subplots
 
 __all__ = ["comparison_figure", "compensation_figure", "terminal_figures", "mu_iterations_figure", "dscale_figure",
            "weighted_loop_figure"]
 
 
-def comparison_figure(runs: dict, path) -> Path:
+def comparison_figure(runs: dict, path=None) -> Figure:
     """Step response, scanning error and pointing error of every controller compared.
 
     ``runs`` maps a label to a mapping with ``t`` and ``step_y``, ``scan_e``, ``point_e`` arrays
     (µrad), as the simulate stage stores them.
     """
-    plt = pyplot()
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(8, 9))
+    fig, (a1, a2, a3) = subplots(3, 1, figsize=(8, 9))
     for label, r in runs.items():
         t = np.asarray(r["t"])
         m = (t >= 0.009) & (t <= 0.016)
@@ -43,24 +44,23 @@ def comparison_figure(runs: dict, path) -> Path:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8)
     fig.tight_layout()
-    out = save_figure(fig, Path(path))
-    plt.close(fig)
-    return out
+    if path is not None:
+        save_figure(fig, Path(path))
+    return fig
 
 
-def compensation_figure(inv, true_hysteresis, path, amplitude_V: float = 40.0, freq: float = 1.0,
-                        fs: float = 10_000.0, gain_ratio: float = 1.0) -> Path:
+def compensation_figure(inv, true_hysteresis, path=None, amplitude_V: float = 40.0, freq: float = 1.0,
+                        fs: float = 10_000.0, gain_ratio: float = 1.0) -> Figure:
     """Hysteresis output against the desired one, without and with the LS-SVM inverse (open loop).
 
     ``gain_ratio`` (true plant's DC gain / the model's) puts the true output in the model's
     normalisation, in which the inverse was trained (they differ by a constant, SPEC 7.2)."""
     from ..sim.excitation import excitation
 
-    plt = pyplot()
     t = np.arange(int(round(3.0 / freq * fs))) / fs
     h_des = inv.d_nominal * excitation("sine", t, amplitude_V, freq=freq)
     last = t >= 1.0 / freq
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4.2))
+    fig, ax = subplots(1, 2, figsize=(10, 4.2))
     for a, (u, title) in zip(ax, ((h_des / inv.d_nominal, "before: u = h_desired / d"),
                                   (inv.run(h_des), "after: u from the LS-SVM inverse"))):
         v = gain_ratio * true_hysteresis.apply(u)
@@ -73,23 +73,22 @@ def compensation_figure(inv, true_hysteresis, path, amplitude_V: float = 40.0, f
         a.grid(True, alpha=0.3)
     fig.suptitle(f"hysteresis compensation on the true Bouc-Wen plant, {freq:g} Hz sine")
     fig.tight_layout()
-    out = save_figure(fig, Path(path))
-    plt.close(fig)
-    return out
+    if path is not None:
+        save_figure(fig, Path(path))
+    return fig
 
 
 def terminal_figures(study, stem) -> list[Path]:
     """Line-of-sight errors of every target (most targets run) and their spots on the CCD."""
     from ..models.terminal import CCD_PIXEL_M, LENS_FOCAL_M
 
-    plt = pyplot()
     stem = Path(stem)
     out = []
     n = max(study.n_fsm)
     scen = [s for s in ("scanning", "pointing") if (s, n) in study.runs]
     if not scen:
         return out
-    fig, axes = plt.subplots(len(scen), 1, figsize=(8, 3.2 * len(scen)), squeeze=False)
+    fig, axes = subplots(len(scen), 1, figsize=(8, 3.2 * len(scen)), squeeze=False)
     for a, s in zip(axes[:, 0], scen):
         run = study.runs[(s, n)]
         m = run.t >= study.info["settle_s"]
@@ -103,8 +102,7 @@ def terminal_figures(study, stem) -> list[Path]:
     axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
     out.append(save_figure(fig, stem.with_name(stem.name + "_los.png")))
-    plt.close(fig)
-    fig, axes = plt.subplots(1, len(scen), figsize=(5 * len(scen), 4.6), squeeze=False)
+    fig, axes = subplots(1, len(scen), figsize=(5 * len(scen), 4.6), squeeze=False)
     for a, s in zip(axes[0], scen):
         run = study.runs[(s, n)]
         m = run.t >= study.info["settle_s"]
@@ -121,7 +119,6 @@ def terminal_figures(study, stem) -> list[Path]:
         a.legend(fontsize=7, markerscale=6)
     fig.tight_layout()
     out.append(save_figure(fig, stem.with_name(stem.name + "_spots.png")))
-    plt.close(fig)
     return out
 
 
@@ -132,12 +129,11 @@ def _grids(omega, n):
     return [np.asarray(omega)] * n
 
 
-def mu_iterations_figure(omega, curves, path, reduced=None, order_reduced=None, omega_reduced=None) -> Path:
+def mu_iterations_figure(omega, curves, path=None, reduced=None, order_reduced=None, omega_reduced=None) -> Figure:
     """μ upper bound per frequency after every D-K iteration (and with the reduced controller).
 
     ``omega`` is the grid of every curve, or a list with each curve's grid."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    fig, ax = subplots(figsize=(7.5, 4.2))
     grids = _grids(omega, len(curves))
     for i, (w, c) in enumerate(zip(grids, curves)):
         ax.semilogx(w / (2 * np.pi), c, lw=1.0, label=f"iteration {i}: peak {np.max(c):.3f}")
@@ -150,17 +146,16 @@ def mu_iterations_figure(omega, curves, path, reduced=None, order_reduced=None, 
     ax.set_title("robust performance μ per D-K iteration")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    out = save_figure(fig, Path(path))
-    plt.close(fig)
-    return out
+    if path is not None:
+        save_figure(fig, Path(path))
+    return fig
 
 
-def dscale_figure(omega, d_scales, path) -> Path:
+def dscale_figure(omega, d_scales, path=None) -> Figure:
     """The optimal D-scales of each D-K iteration (points) and the rational fits used (lines).
 
     ``omega`` is the grid of every iteration, or a list with each iteration's grid."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    fig, ax = subplots(figsize=(7.5, 4.2))
     grids = _grids(omega, len(d_scales))
     for i, (d, tfs) in enumerate(d_scales):
         omega_i = grids[i]
@@ -175,22 +170,21 @@ def dscale_figure(omega, d_scales, path) -> Path:
     ax.set_title("D-scales: optimal (points) and fitted stable minimum-phase (lines)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    out = save_figure(fig, Path(path))
-    plt.close(fig)
-    return out
+    if path is not None:
+        save_figure(fig, Path(path))
+    return fig
 
 
-def weighted_loop_figure(G, K, weights, gamma, path) -> Path:
+def weighted_loop_figure(G, K, weights, gamma, path=None) -> Figure:
     """|S|, |KS| and |T| of the loop against the bounds γ/|w1|, γ/|w2| and 1/|wu| the weights set."""
     import control
 
-    plt = pyplot()
     w = np.logspace(-1, np.log10(2 * np.pi * 5000), 600)
     L = np.asarray(control.series(control.ss(K), control.ss(G))(1j * w)).ravel()
     k = np.asarray(control.ss(K)(1j * w)).ravel()
     S = 1 / (1 + L)
     ev = {n: np.abs(np.asarray(control.tf(getattr(weights, n))(1j * w)).ravel()) for n in ("w1", "w2", "wu")}
-    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    fig, ax = subplots(figsize=(7.5, 4.6))
     f = w / (2 * np.pi)
     ax.loglog(f, np.abs(S), label="|S|")
     ax.loglog(f, gamma / ev["w1"], "--", label="γ/|w1|")
@@ -202,7 +196,7 @@ def weighted_loop_figure(G, K, weights, gamma, path) -> Path:
     ax.set_title(f"closed loop against the weights (γ = {gamma:.3g})")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    out = save_figure(fig, Path(path))
-    plt.close(fig)
-    return out
+    if path is not None:
+        save_figure(fig, Path(path))
+    return fig
 

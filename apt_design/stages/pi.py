@@ -77,6 +77,6 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
     if figure:
         from ..report.figures import loop_figure
 
-        fig = loop_figure(G, d.K, delay, Path(out_path).with_suffix(".png"),
-                          title=f"PI ({d.method}): kp={d.kp:.4g}, ki={d.ki:.4g}")
+        fig = Path(out_path).with_suffix(".png")
+        loop_figure(G, d.K, delay, fig, title=f"PI ({d.method}): kp={d.kp:.4g}, ki={d.ki:.4g}")
     return PIStageResult(d, path, fig)

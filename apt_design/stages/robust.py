@@ -174,13 +174,14 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         if figure:
             from ..report.robust_figures import mu_iterations_figure
 
-            fig = mu_iterations_figure(dk.info["mu_curve_grids"], dk.info["mu_curves"], Path(out_path).with_suffix(".png"),
-                                       mu_curve_red, figs.get("order_reduced"), omega_reduced=omega)
+            fig = Path(out_path).with_suffix(".png")
+            mu_iterations_figure(dk.info["mu_curve_grids"], dk.info["mu_curves"], fig,
+                                 mu_curve_red, figs.get("order_reduced"), omega_reduced=omega)
             if dk.info.get("d_scales"):
                 from ..report.robust_figures import dscale_figure
 
-                extra_figs.append(dscale_figure(dk.info["mu_curve_grids"][:len(dk.info["d_scales"])], dk.info["d_scales"],
-                                                Path(out_path).with_name(Path(out_path).stem + "_dscales.png")))
+                extra_figs.append(Path(out_path).with_name(Path(out_path).stem + "_dscales.png"))
+                dscale_figure(dk.info["mu_curve_grids"][:len(dk.info["d_scales"])], dk.info["d_scales"], extra_figs[-1])
     K = design_scale * control.ss(K)
     figs.update(_loop_figures(G, K, fs))
     problem = digital_loop_problem(figs)
@@ -198,8 +199,8 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         Kd = control.ss(K) / design_scale
         g_cl = hinf_norm(lft_lower(fsm_generalized_plant(Gs, W), Kd, 1, 1))  # with the returned K
         figs["gamma_closed_loop"] = g_cl
-        extra_figs.append(weighted_loop_figure(Gs, Kd, W, g_cl,
-                                               Path(out_path).with_name(Path(out_path).stem + "_weighted.png")))
+        extra_figs.append(Path(out_path).with_name(Path(out_path).stem + "_weighted.png"))
+        weighted_loop_figure(Gs, Kd, W, g_cl, extra_figs[-1])
     path = save_controller(out_path, K, kind="mu" if mu else "hinf", figures=figs,
                            provenance={"model": str(model_path), "weights": str(weights)})
     return RobustStageResult(path, figs, fig, tuple(extra_figs))
