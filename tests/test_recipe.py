@@ -159,3 +159,47 @@ def test_terminal_stage_option_errors(terminal_run, tmp_path, opts, msg):
     with pytest.raises(ConfigError, match=msg):
         run_recipe(write(tmp_path, text), out)
     assert json.loads((out / "term_b.json").read_text())["label"] == "other"  # the old artefact is untouched
+
+
+def test_report_html_alone_shows_every_figure(tmp_path):
+    import base64
+    import re
+    import shutil
+
+    out = tmp_path / "out"
+    run_recipe(write(tmp_path, SMALL), out)
+    alone = tmp_path / "mailed"
+    alone.mkdir()
+    shutil.copy(out / "report.html", alone / "report.html")  # nothing else travels with it
+    html = (alone / "report.html").read_text()
+    md_images = re.findall(r"!\[.*?\]\((.*?)\)", (out / "report.md").read_text())
+    srcs = re.findall(r'<img src="([^"]*)"', html)
+    assert md_images and len(srcs) == len(md_images)
+    for src in srcs:
+        assert src.startswith("data:image/png;base64,"), src[:60]
+        png = base64.b64decode(src.split(",", 1)[1])
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 2000  # a real, non-trivial image
+    # what made it, and the verdict, at the top
+    assert "apt-design" in html and "SHA-256" in html and "r.yaml" in html
+    assert re.search(r"Summary: (all checks pass|\d+ of \d+ checks FAIL)", html)
+    assert '<a href="#controllers-compared">' in html
+
+
+def test_report_html_renders_in_a_headless_browser(tmp_path):
+    import shutil
+    import subprocess
+
+    browser = next((b for b in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+                    if shutil.which(b)), None)
+    if browser is None:
+        pytest.skip("no headless browser (chromium or google-chrome) on PATH; the embedded-image test above still runs")
+    out = tmp_path / "out"
+    run_recipe(write(tmp_path, SMALL), out)
+    shot = tmp_path / "shot.png"
+    subprocess.run([browser, "--headless", "--disable-gpu", "--no-sandbox", f"--screenshot={shot}",
+                    "--window-size=1200,2400", (out / "report.html").as_uri()], check=True, timeout=120,
+                   capture_output=True)
+    import matplotlib.image
+
+    img = matplotlib.image.imread(shot)
+    assert img.std() > 0.01  # not a blank page

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import __version__
 from ..io.atomic import write_json_atomic, write_text_atomic
+from ..report.html import Check, Provenance, file_sha256, git_commit, markdown_to_html
 
-__all__ = ["write_report", "markdown_to_html", "PAPER_FIGURES", "TABLE2_PAPER"]
+__all__ = ["write_report", "markdown_to_html", "report_checks", "MARGIN_TARGETS", "PAPER_FIGURES", "TABLE2_PAPER"]
 
 PAPER_FIGURES = {"pi": {"gain_margin_db": 1.9, "phase_margin_deg": 52.0, "rise_time_s": 1.3e-3,
                         "scanning_rms_urad": 1.75, "pointing_rms_urad": 1.53},
@@ -75,7 +77,7 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     arts = ["report.md", "results.json"]
     L = [f"# {recipe.name}: apt-design report", "",
          f"Recipe `{recipe.path.name}` at {recipe.fs:g} Hz; every artefact with its SHA-256 is in `manifest.json`. "
-         "Rerun with `apt-run " + recipe.path.name + " --out DIR` (finished stages are reused).", ""]
+         "Rerun with `apt-run " + _shown(recipe.path) + " --out DIR` (finished stages are reused).", ""]
     if results:
         labels = list(results)
         L += ["## Controllers compared", "",
@@ -217,62 +219,76 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
         L.append(f"- **{name}** ({rec['kind']}, {rec.get('seconds', 0):.1f} s): "
                  + ", ".join(f"`{a}`" for a in rec["artefacts"]))
     write_text_atomic(out / "report.md", "\n".join(L) + "\n")
-    write_text_atomic(out / "report.html", markdown_to_html(L, f"{recipe.name}: apt-design report"))
+    html = markdown_to_html(L, f"{recipe.name}: apt-design report", base_dir=out, provenance=_provenance(recipe),
+                            checks=report_checks(results, PAPER))
+    write_text_atomic(out / "report.html", html)
     arts.append("report.html")
     return arts, {"controllers": list(results), "terminal": list(term_res)}
 
 
-def markdown_to_html(lines, title: str) -> str:
-    """The report's own small Markdown (headings, paragraphs, lists, pipe tables, images) as one HTML page.
+MARGIN_TARGETS = (3.0, 30.0)
+"""Gain (dB) and phase (°) margins with the delay below which a loop fails the report's summary
+(the same floor apt-synth hinf|mu refuse a digital loop at)."""
+
+
+def report_checks(results: dict, paper: dict) -> list[Check]:
+    """The report's pass/fail summary: each controller's margins against :data:`MARGIN_TARGETS`, and
+    its tracking errors against the paper's where the paper gives them.
 
     Examples
     --------
-    >>> html = markdown_to_html(["# T", "", "| a | b |", "|---|---|", "| 1 | 2 |", "", "![f](f.png)"], "T")
-    >>> "<table>" in html and "<td>1</td>" in html and '<img src="f.png"' in html
-    True
+    >>> r = {"pi": {"gain_margin_db": 1.8, "phase_margin_deg": 49.0, "scanning_rms_urad": 1.8}}
+    >>> [c.passed for c in report_checks(r, {"pi": {"scanning_rms_urad": 1.75}})]
+    [False, True, False]
     """
-    import html as h
-    import re
+    out = []
+    for k, r in results.items():
+        gm, pm = r.get("gain_margin_db"), r.get("phase_margin_deg")
+        if gm is not None:
+            out.append(Check(f"{k}: gain margin with the delay", f"{gm:.2f} dB", f"≥ {MARGIN_TARGETS[0]:g} dB",
+                             bool(gm >= MARGIN_TARGETS[0])))
+        if pm is not None:
+            out.append(Check(f"{k}: phase margin with the delay", f"{pm:.1f}°", f"≥ {MARGIN_TARGETS[1]:g}°",
+                             bool(pm >= MARGIN_TARGETS[1])))
+        for f, name in (("scanning_rms_urad", "scanning error RMS"), ("pointing_rms_urad", "pointing error RMS")):
+            ref = (paper.get(k) or {}).get(f)
+            if ref is not None and r.get(f) is not None:
+                out.append(Check(f"{k}: {name}", f"{r[f]:.3g} µrad", f"≤ {ref:g} µrad (paper)", bool(r[f] <= ref)))
+    return out
 
-    def inline(t):
-        t = h.escape(t, quote=False)
-        t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
-        return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
 
-    body, i = [], 0
-    while i < len(lines):
-        ln = lines[i]
-        if ln.startswith("#"):
-            n = len(ln) - len(ln.lstrip("#"))
-            body.append(f"<h{n}>{inline(ln[n:].strip())}</h{n}>")
-        elif ln.startswith("|"):
-            rows = []
-            while i < len(lines) and lines[i].startswith("|"):
-                if not re.fullmatch(r"\|(\s*-+\s*\|)+", lines[i].replace(":", "")):
-                    rows.append([c.strip() for c in lines[i].strip().strip("|").split("|")])
-                i += 1
-            head, rest = rows[0], rows[1:]
-            body.append("<table><tr>" + "".join(f"<th>{inline(c)}</th>" for c in head) + "</tr>"
-                        + "".join("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in rest)
-                        + "</table>")
-            continue
-        elif ln.startswith("!["):
-            m = re.match(r"!\[(.*?)\]\((.*?)\)", ln)
-            if m:
-                body.append(f'<figure><img src="{h.escape(m.group(2))}" alt="{h.escape(m.group(1))}">'
-                            f"<figcaption>{inline(m.group(1))}</figcaption></figure>")
-        elif ln.startswith("- "):
-            items = []
-            while i < len(lines) and lines[i].startswith("- "):
-                items.append(f"<li>{inline(lines[i][2:])}</li>")
-                i += 1
-            body.append("<ul>" + "".join(items) + "</ul>")
-            continue
-        elif ln.strip():
-            body.append(f"<p>{inline(ln)}</p>")
-        i += 1
-    style = ("body{font-family:sans-serif;max-width:72em;margin:2em auto;line-height:1.4}"
-             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:.2em .5em}"
-             "th{background:#eee}img{max-width:100%}code{background:#f4f4f4}")
-    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{h.escape(title)}</title>"
-            f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+def _shown(path) -> str:
+    """The recipe's path as a user in the current folder would type it."""
+    import os
+
+    rel = os.path.relpath(path)
+    return rel if not rel.startswith("..") else str(path)
+
+
+def _provenance(recipe) -> Provenance:
+    """Date, version, git commit and the SHA-256 of the recipe and of every file its stages name."""
+    from datetime import datetime, timezone
+    from pathlib import Path
+
+    files = {}
+
+    def walk(v):
+        if isinstance(v, str) and v and len(v) < 4096:
+            p = recipe.resolve(v)
+            try:
+                if p.is_file():
+                    files.setdefault(v, p)
+            except OSError:
+                pass
+        elif isinstance(v, (list, tuple)):
+            for x in v:
+                walk(x)
+        elif isinstance(v, dict):
+            for x in v.values():
+                walk(x)
+
+    for st in recipe.stages:
+        walk(st.spec)
+    inputs = [(recipe.path.name, file_sha256(recipe.path))] + [(k, file_sha256(p)) for k, p in sorted(files.items())]
+    return Provenance(datetime.now(timezone.utc).isoformat(timespec="seconds"), __version__,
+                      git_commit(Path(recipe.path).parent), tuple(inputs))
