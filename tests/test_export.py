@@ -236,8 +236,8 @@ def test_export_command_and_errors(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "discrete loop" in r.stdout and (tmp_path / "fsm_pi.h").exists()
     for args, msg in ((["--name", "9bad"], "'9bad' is not a C identifier"),
-                      (["--format", "xml"], "format 'xml' is not c or json"),
-                      (["--precision", "half"], "precision 'half' is not float or double")):
+                      (["--format", "xml"], "'--format': Value error, 'xml' is not one of 'c', 'json'"),
+                      (["--precision", "half"], "'half' is not one of 'float', 'double'")):
         r = subprocess.run([exe, str(src), "--fs", "10000", "-o", str(tmp_path / "x.h"), *args],
                            capture_output=True, text=True)
         assert r.returncode == 2 and msg in r.stderr and r.stderr.count("\n") == 1

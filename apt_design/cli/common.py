@@ -9,18 +9,45 @@ from typing import Callable
 
 import typer
 
+from .. import __version__
 from ..errors import AptError, ConfigError, Interrupted
 from ..threads import limit_blas_threads
+from .progress import Progress, close_all, set_verbosity
 
-__all__ = ["make_app", "entry_point", "echo", "progress_printer", "EXIT_USER_ERROR"]
+__all__ = ["make_app", "single_command_app", "entry_point", "echo", "progress_printer", "set_verbosity", "warn",
+           "refuse_overwrite", "EXIT_USER_ERROR", "VERSION", "QUIET", "VERBOSE"]
 
 EXIT_USER_ERROR = 2
 
 
+def _show_version(value: bool) -> None:
+    if value:
+        typer.echo(f"apt-design {__version__}")
+        raise typer.Exit()
+
+
+VERSION = typer.Option(False, "--version", callback=_show_version, is_eager=True,
+                       help="Print the apt-design version and exit.")
+QUIET = typer.Option(False, "-q", "--quiet", help="No progress lines (warnings and errors are still printed).")
+VERBOSE = typer.Option(False, "-v", "--verbose", help="Every progress line, none overwritten.")
+
+
 def make_app(help_text: str) -> typer.Typer:
-    """A Typer app with the project's defaults (plain errors, no rich tracebacks)."""
-    return typer.Typer(help=help_text, add_completion=False, pretty_exceptions_enable=False,
-                       no_args_is_help=True)
+    """A Typer app with the project's defaults (plain errors, no rich tracebacks) and the common
+    options ``--version``, ``-q`` and ``-v`` before the command's name."""
+    app = typer.Typer(help=help_text, pretty_exceptions_enable=False, no_args_is_help=True)
+
+    @app.callback()
+    def common(version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE) -> None:
+        set_verbosity(quiet, verbose)
+
+    return app
+
+
+def single_command_app(help_text: str) -> typer.Typer:
+    """A Typer app for a one-command tool; its command takes ``version``/``quiet``/``verbose`` as
+    :data:`VERSION`, :data:`QUIET`, :data:`VERBOSE` and calls :func:`set_verbosity`."""
+    return typer.Typer(help=help_text, pretty_exceptions_enable=False)
 
 
 def _terminate(signum, frame):
@@ -36,7 +63,18 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
             signal.signal(sig, _terminate)
         try:
             limit_blas_threads()
-            app()
+            code = app(standalone_mode=False)  # usage errors come back here, to be printed as one line
+            if isinstance(code, int) and code:
+                sys.exit(code)
+        except typer.TyperException as exc:  # a bad option value, a missing argument
+            fmt = getattr(exc, "format_message", None)
+            msg = " ".join((fmt() if fmt else str(exc)).split())
+            hint = f" (see {exc.ctx.command_path} --help)" if getattr(exc, "ctx", None) is not None else ""
+            typer.echo(f"error: {msg}{hint}", err=True)
+            sys.exit(getattr(exc, "exit_code", EXIT_USER_ERROR))
+        except typer.Abort:
+            typer.echo("error: aborted", err=True)
+            sys.exit(1)
         except AptError as exc:
             typer.echo(f"error: {exc}", err=True)
             sys.exit(getattr(exc, "exit_code", EXIT_USER_ERROR))
@@ -44,6 +82,8 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
             where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
             typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
             sys.exit(EXIT_USER_ERROR)
+        finally:
+            close_all()
 
     return main
 
@@ -66,20 +106,5 @@ def warn(msg: str) -> None:
 
 
 def progress_printer() -> Callable[[str], None]:
-    """Progress to stderr: lines starting with two spaces overwrite each other on a terminal
-    (and are dropped when stderr is not a terminal); other lines are printed as they come."""
-    tty = sys.stderr.isatty()
-    state = {"open": False}
-
-    def say(msg: str) -> None:
-        if msg.startswith("  "):
-            if tty:
-                typer.echo("\r" + msg.strip().ljust(60), err=True, nl=False)
-                state["open"] = True
-            return
-        if state["open"]:
-            typer.echo("", err=True)
-            state["open"] = False
-        typer.echo(msg, err=True)
-
-    return say
+    """The commands' progress callable (:class:`~apt_design.cli.progress.Progress` on stderr)."""
+    return Progress()

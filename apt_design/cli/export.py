@@ -4,25 +4,24 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional
 
 import typer
 
-from .common import echo, entry_point, refuse_overwrite, warn
+from .common import QUIET, VERBOSE, VERSION, echo, entry_point, refuse_overwrite, set_verbosity, single_command_app, warn
 
-app = typer.Typer(help="Export a controller file (or an LS-SVM inverse) as a discrete JSON system or a C99 header.",
-                  add_completion=False, pretty_exceptions_enable=False)
+app = single_command_app("Export a controller file (or an LS-SVM inverse) as a discrete JSON system or a C99 header.")
 
 
 @app.command()
-def export(artefact: Path = typer.Argument(..., help="Controller file (SPEC 7.4) or LS-SVM inverse artefact."),
+def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as apt-synth writes) or LS-SVM inverse artefact."),
            fs: float = typer.Option(..., "--fs", help="Sample rate (Hz)."),
-           format: str = typer.Option("c", "--format", help="c or json."),
+           format: Literal["c", "json"] = typer.Option("c", "--format", help="C99 header or discrete JSON system."),
            name: str = typer.Option("ctrl", "--name", help="C identifier prefix (NAME_step, NAME_state_t)."),
            output: Path = typer.Option(..., "-o", "--output", help="File to write."),
-           method: str = typer.Option("tustin", help="tustin | zoh | matched."),
+           method: Literal["tustin", "zoh", "matched"] = typer.Option("tustin", help="Discretisation."),
            prewarp_hz: Optional[float] = typer.Option(None, help="Tustin prewarp (default: the crossover)."),
-           precision: str = typer.Option("double", help="float or double."),
+           precision: Literal["float", "double"] = typer.Option("double", help="C floating type."),
            realization: Optional[str] = typer.Option(None, help="pi | sos | ss (default: pi for PI files, "
                                                                 "sos for SISO, ss for MIMO)."),
            umin: float = typer.Option(-math.inf, help="PI output lower limit."),
@@ -33,10 +32,15 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (SPEC 7.4)
                                                      "from the unit circle)."),
            accept_error: Optional[float] = typer.Option(None, help="Accept a discrete response up to PCT % off the "
                                                                    "continuous one below fs/50 (default: refuse "
-                                                                   "beyond 2 %).")) -> None:
-    """Discretise ARTEFACT at --fs and write it as a C99 header or a discrete JSON system."""
+                                                                   "beyond 2 %)."),
+           version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE) -> None:
+    """Discretise ARTEFACT at --fs and write it as a C99 header or a discrete JSON system.
+
+    Example: apt-export out/demo/mu.json --fs 10000 --name fsm_mu -o fsm_mu.h
+    """
     from ..export.stage import export_artefact
 
+    set_verbosity(quiet, verbose)
     refuse_overwrite(output, artefact, model)
     res = export_artefact(artefact, fs=fs, fmt=format, name=name, out=output, method=method, prewarp_hz=prewarp_hz,
                           precision=precision, realization=realization, umin=umin, umax=umax,

@@ -27,7 +27,10 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         time_budget: float = typer.Option(120.0, help="Seconds for the output-error fits; the best model so far "
                                                       "is kept after it (with a warning)."),
         figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model.")) -> None:
-    """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary."""
+    """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary.
+
+    Example: apt-identify fsm data/fsm_chirp_small.npz data/fsm_multisine_small.npz data/fsm_sine_1hz_50V.npz data/fsm_sine_10hz_50V.npz -o fsm.json
+    """
     from ..identify.fsm import identify_fsm
     from ..io.logs import load_log
     from ..models.modelfile import save_fsm_model
@@ -74,7 +77,10 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
               validation: Optional[List[Path]] = typer.Option(None, "--validation",
                                                               help="Held-out logs for the order choice (default: "
                                                                    "the last realization at each level).")) -> None:
-    """One model for all excitation levels: shared mode shapes, poles moving with the input RMS."""
+    """One model for all excitation levels: shared mode shapes, poles moving with the input RMS.
+
+    Example: apt-identify scheduled LOGS... -o scheduled.json
+    """
     from ..identify.frf import period_of
     from ..identify.scheduled import (fit_level_scheduled, input_level, save_scheduled_model,
                                       select_level_scheduled)
@@ -116,7 +122,10 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
 def gimbal(logs: List[Path] = typer.Argument(..., help="Gimbal logs: voltage steps, constant-velocity runs "
                                                        "(omega_ref), pre-sliding drives; per axis."),
            output: Path = typer.Option(..., "-o", "--output", help="Gimbal model file to write.")) -> None:
-    """Identify motor R, L, ke (= kt), inertia and LuGre friction per axis from gimbal logs."""
+    """Identify motor R, L, ke (= kt), inertia and LuGre friction per axis from gimbal logs.
+
+    Example: apt-identify gimbal data/gimbal_*.npz -o gimbal.json
+    """
     from ..identify.gimbal import identify_gimbal
     from ..io.logs import load_log
     from ..models.modelfile import save_gimbal_model
@@ -139,7 +148,7 @@ def gimbal(logs: List[Path] = typer.Argument(..., help="Gimbal logs: voltage ste
 
 
 @app.command()
-def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (SPEC 7.2)."),
+def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (JSON, as apt-identify fsm writes)."),
             logs: List[Path] = typer.Argument(..., help="Large-amplitude SISO FSM logs for training."),
             output: Path = typer.Option(..., "-o", "--output", help="Inverse-hysteresis artefact (JSON)."),
             nh: Optional[int] = typer.Option(None, help="Regressor depth (default: chosen by LOO among 1, 2)."),
@@ -154,7 +163,10 @@ def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (S
             max_error: Optional[float] = typer.Option(None, help="Stop pruning before the RMS error (V) exceeds this."),
             cutoff_hz: Optional[float] = typer.Option(None, help="Low-pass of the GL inversion (Hz)."),
             seed: int = typer.Option(0, help="Seed of the training subsample.")) -> None:
-    """Train and prune the LS-SVM inverse hysteresis; check it against the model's hysteresis."""
+    """Train and prune the LS-SVM inverse hysteresis; check it against the model's hysteresis.
+
+    Example: apt-identify inverse fsm.json -o inverse.json
+    """
     from ..io.logs import load_log
     from ..lssvm.inverse import compensation_check, save_inverse, train_inverse
     from ..models.modelfile import load_fsm_model

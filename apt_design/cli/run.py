@@ -3,27 +3,36 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
 
-from .common import echo, entry_point, progress_printer
+from .common import QUIET, VERBOSE, VERSION, echo, entry_point, progress_printer, set_verbosity, single_command_app
 
-app = typer.Typer(help="Run a YAML recipe: every stage from logs to firmware headers, cached.",
-                  add_completion=False, pretty_exceptions_enable=False)
+app = single_command_app("Run a YAML recipe: every stage from logs to firmware headers, cached.")
 
 
 @app.command()
 def run(recipe: Path = typer.Argument(..., help="Recipe file (YAML)."),
-        out: Path = typer.Option(..., "--out", help="Output directory for every artefact."),
+        out: Optional[Path] = typer.Option(None, "--out", help="Output directory for every artefact (required "
+                                                                "unless --check)."),
         force: bool = typer.Option(False, help="Ignore the cache and rerun every stage."),
-        check: bool = typer.Option(False, help="Only validate the recipe.")) -> None:
-    """Run RECIPE, writing artefacts, manifest.json, report.md and results.json into --out."""
+        check: bool = typer.Option(False, help="Only validate the recipe (needs no --out)."),
+        version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE) -> None:
+    """Run RECIPE, writing artefacts, manifest.json, report.md, report.html and results.json into --out.
+
+    Example: apt-run recipes/paper-simulation.yaml --out out/demo
+    """
+    from ..errors import ConfigError
     from ..recipe import load_recipe, run_recipe
 
+    set_verbosity(quiet, verbose)
     if check:
         r = load_recipe(recipe)
         echo(f"{recipe}: valid, {len(r.stages)} stages")
         return
+    if out is None:
+        raise ConfigError("--out DIR is required to run a recipe (only --check runs without it)", field="--out")
     run_recipe(recipe, out, progress=progress_printer(), force=force)
     echo(f"manifest: {(out / 'manifest.json').resolve()}")
     if (out / "report.md").is_file():

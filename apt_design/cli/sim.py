@@ -26,11 +26,14 @@ BUILTIN_PLANTS = {"paper-fsm": "the paper's simulation FSM (Sec. V-A)",
 
 
 @app.command()
-def predict(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
+def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm writes)."),
             log: Path = typer.Argument(..., help="Log whose inputs drive the model."),
             output: Path = typer.Option(..., "-o", "--output", help="Output NPZ with t and y (or y1..yp)."),
             oversample: int = typer.Option(1, help="Internal rate multiple for the hysteresis path.")) -> None:
-    """Simulate MODEL from rest on LOG's inputs; write t and the predicted outputs."""
+    """Simulate MODEL from rest on LOG's inputs; write t and the predicted outputs.
+
+    Example: apt-sim predict fsm.json data/fsm_triangle_2hz_30V_holdout.npz -o predicted.npz
+    """
     from ..identify.scheduled import SCHEDULED_SCHEMA, load_scheduled_model
 
     refuse_overwrite(output, model, log)
@@ -92,7 +95,10 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
              axis: str = typer.Option("az", help="Gimbal axis: az or el."),
              levels: str = typer.Option(",".join(f"{v:g}" for v in VELOCITY_LEVELS),
                                         help="Gimbal velocity runs: rates (rad/s), comma separated.")) -> None:
-    """Write a synthetic logged sweep of PLANT with sensor noise (reproducible from --seed)."""
+    """Write a synthetic logged sweep of PLANT with sensor noise (reproducible from --seed).
+
+    Example: apt-sim generate paper-fsm -e chirp -o chirp.npz --seed 1
+    """
     kind, obj = _plant(plant)
     exc_kw = {"freq": freq, "f0": f0, "f1": f1}
     if excitation == "multisine":
@@ -121,7 +127,10 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
 @app.command("paper-check")
 def paper_check_cmd(out: Path = typer.Option(Path("out/paper-check"), "--out", help="Report directory."),
                     data: Optional[Path] = typer.Option(None, help="Directory of shipped logs to predict.")) -> None:
-    """Compute the foundation's figures on the paper's plants and write DIR/report.md."""
+    """Compute the foundation's figures on the paper's plants and write DIR/report.md.
+
+    Example: apt-sim paper-check --out out/paper-check
+    """
     from ..report.figures import paper_check_figures
     from ..analysis.paper import paper_check, render_markdown
 
@@ -129,7 +138,7 @@ def paper_check_cmd(out: Path = typer.Option(Path("out/paper-check"), "--out", h
     figs = paper_check_figures(pc, out)
     report = write_text_atomic(out / "report.md", render_markdown(pc, figs))
     width = max(len(c.name) for c in pc.checks + pc.log_checks)
-    echo(f"{'figure':<{width}}  {'apt-design':>11}  {'paper/SPEC':>10}  unit")
+    echo(f"{'figure':<{width}}  {'apt-design':>11}  {'paper':>10}  unit")
     for c in pc.checks + pc.log_checks:
         ref = "–" if c.reference is None else f"{c.reference:.4g}"
         echo(f"{c.name:<{width}}  {c.value:>11.4g}  {ref:>10}  {c.unit}")

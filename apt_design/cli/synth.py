@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional
 
 import typer
 
@@ -13,9 +13,10 @@ app = make_app("Synthesise controllers: PI baselines, gimbal cascade, H-infinity
 
 
 @app.command()
-def pi(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
-       output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (SPEC 7.4)."),
-       method: str = typer.Option("target", help="target | relay-zn | simc."),
+def pi(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm writes), or paper-fsm | prototype-fsm."),
+       output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (JSON; format in the README)."),
+       method: Literal["target", "relay-zn", "simc", "given"] = typer.Option("target",
+                                  help="target: phase margin at a crossover; relay-zn; simc; given: --kp/--ki."),
        phase_margin: float = typer.Option(60.0, "--phase-margin", help="Target phase margin (deg), method target."),
        crossover_hz: float = typer.Option(80.0, "--crossover-hz", help="Target crossover (Hz), method target."),
        fs: float = typer.Option(10_000.0, help="Control rate (Hz) of the digital loop."),
@@ -26,13 +27,18 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
        tau_c: Optional[float] = typer.Option(None, help="SIMC closed-loop time constant (s); default θ."),
        input_index: int = typer.Option(0, "--input", help="Model input the PI drives (MIMO models)."),
        output_index: int = typer.Option(0, "--output-channel", help="Model output the PI measures."),
+       kp: Optional[float] = typer.Option(None, help="Proportional gain (V/µrad), method given."),
+       ki: Optional[float] = typer.Option(None, help="Integral gain (V/(µrad·s)), method given."),
        figure: bool = typer.Option(True, help="Write a Bode/step figure beside the controller.")) -> None:
-    """PI on d·GL to a phase margin at a crossover, or by relay Ziegler-Nichols or SIMC; verified."""
+    """PI on d·GL to a phase margin at a crossover, or by relay Ziegler-Nichols or SIMC; verified.
+
+    Example: apt-synth pi paper-fsm --method given --kp 0.0052 --ki 23 -o pi.json
+    """
     from ..stages.pi import design_fsm_pi
 
     res = design_fsm_pi(model, output, method=method, phase_margin=phase_margin, crossover_hz=crossover_hz,
                         fs=fs, delay_samples=delay_samples, relay=relay, relay_log=relay_log, tau_c=tau_c,
-                        input_index=input_index, output_index=output_index, figure=figure)
+                        input_index=input_index, output_index=output_index, figure=figure, kp=kp, ki=ki)
     d = res.design
     echo(f"wrote {res.path}: PI kp = {d.kp:.6g}, ki = {d.ki:.6g} ({d.method})")
     echo(f"  loop d·GL·K with {delay_samples:g} samples of delay at {fs:g} Hz: crossover "
@@ -62,7 +68,10 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
             rate_limit: float = typer.Option(2.0, help="Rate command limit (rad/s)."),
             friction_ff: bool = typer.Option(True, help="LuGre friction feedforward."),
             figure: bool = typer.Option(True, help="Write step and disturbance responses beside the file.")) -> None:
-    """Gimbal current/velocity/position PI cascade with anti-windup, limits and friction feedforward."""
+    """Gimbal current/velocity/position PI cascade with anti-windup, limits and friction feedforward.
+
+    Example: apt-synth cascade paper-gimbal -o cascade.json
+    """
     from ..models.gimbal import PAPER_GIMBAL
     from ..models.modelfile import load_gimbal_model
     from ..synth.cascade import PAPER_CASCADE_SIM, Limits, design_cascade, save_cascade
@@ -81,7 +90,7 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
                  f"{ld.phase_margin_deg:>8.1f}{ld.gain_margin_db:>9.2f}{ld.bandwidth_hz:>9.1f}")
             for w in ld.warnings:
                 warn(w)
-    echo("paper (SPEC 4.1, simulation): " + ", ".join(f"{k} kp={v[0]:g} ki={v[1]:.5g}"
+    echo("paper (simulation, Sec. V): " + ", ".join(f"{k} kp={v[0]:g} ki={v[1]:.5g}"
                                                        for k, v in PAPER_CASCADE_SIM.items()))
     if figure:
         from ..report.figures import cascade_figure
@@ -121,10 +130,11 @@ def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0,
 
 
 @app.command()
-def hinf(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
-         output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (SPEC 7.4)."),
+def hinf(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm writes), or paper-fsm | prototype-fsm."),
+         output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (JSON; format in the README)."),
          weights: str = typer.Option("paper-sim", help="paper-sim | paper-prototype | weights file (YAML/JSON)."),
-         method: str = typer.Option("riccati", help="riccati | lmi."),
+         method: Literal["riccati", "lmi"] = typer.Option("riccati",
+                                    help="Riccati (SLICOT, γ bisection) or LMI (Gahinet-Apkarian, Clarabel)."),
          eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic)."),
          design_scale: float = typer.Option(1.0, help="Design on scale*d*GL (the weights' output unit: 1 = urad, "
                                                       "1e-3 = mrad); K is mapped back."),
@@ -132,14 +142,17 @@ def hinf(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
          design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
          allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
                                                                   "is unstable or below 3 dB / 30 deg (warned).")) -> None:
-    """Weighted H-infinity synthesis (SPEC 4.3) on d*GL, verified on the closed loop and in its digital loop."""
+    """Weighted H-infinity synthesis (mixed sensitivity W1 S, W2 KS, Wu T) on d*GL, verified on the closed loop and in its digital loop.
+
+    Example: apt-synth hinf fsm.json -o hinf.json
+    """
     _robust(model, output, weights, method, eps, False, 0, design_scale, False, fs, design_delay,
             allow_unstable_digital)
 
 
 @app.command()
-def mu(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
-       output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (SPEC 7.4)."),
+def mu(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm writes), or paper-fsm | prototype-fsm."),
+       output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (JSON; format in the README)."),
        weights: str = typer.Option("paper-sim", help="paper-sim | paper-prototype | weights file (YAML/JSON)."),
        eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic)."),
        max_iter: int = typer.Option(6, help="D-K iteration cap."),
@@ -150,7 +163,10 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (SPEC 7.2)."),
        design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
        allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
                                                                 "is unstable or below 3 dB / 30 deg (warned).")) -> None:
-    """mu-synthesis by D-K iteration over diag(Delta_u, Delta_perf); mu recomputed with the returned K."""
+    """mu-synthesis by D-K iteration over diag(Delta_u, Delta_perf); mu recomputed with the returned K.
+
+    Example: apt-synth mu fsm.json -o mu.json
+    """
     _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs, design_delay,
             allow_unstable_digital)
 

@@ -20,7 +20,7 @@ from .fsm import FSMModel
 from .gimbal import GimbalParams
 from .hysteresis import BoucWen
 
-__all__ = ["FSM_SCHEMA", "GIMBAL_SCHEMA", "fsm_model_to_dict", "fsm_model_from_dict",
+__all__ = ["BUILTIN_FSMS", "FSM_SCHEMA", "GIMBAL_SCHEMA", "load_fsm_or_builtin", "fsm_model_to_dict", "fsm_model_from_dict",
            "save_fsm_model", "load_fsm_model", "save_gimbal_model", "load_gimbal_model", "read_json"]
 
 FSM_SCHEMA = "apt-design/fsm-model/1"
@@ -182,3 +182,21 @@ def load_gimbal_model(path) -> GimbalParams:
         raise ModelError("missing required key", path=path, field=f"gimbal.{exc.args[0]}") from None
     except (TypeError, ValueError) as exc:
         raise ModelError(f"invalid value ({exc})", path=path, field="gimbal") from None
+
+
+BUILTIN_FSMS = ("paper-fsm", "prototype-fsm")
+"""Names accepted wherever an FSM model file is: the paper's simulation and prototype plants."""
+
+
+def load_fsm_or_builtin(ref) -> FSMModel:
+    """A built-in plant by name (:data:`BUILTIN_FSMS`) or an FSM model file.
+
+    Examples
+    --------
+    >>> load_fsm_or_builtin("paper-fsm").hysteresis[0].alpha
+    -0.475
+    """
+    from .fsm import paper_prototype_fsm, paper_sim_fsm
+
+    builtin = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm}
+    return builtin[str(ref)]() if str(ref) in builtin else load_fsm_model(ref)

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..io.logs import load_log
-from ..models.modelfile import load_fsm_model
+from ..models.modelfile import load_fsm_or_builtin
 from ..synth.controller_file import save_controller
 from ..synth.pi import PIDesign, RelayResult, design_pi_margin, design_pi_relay_zn, design_pi_simc, verify_pi
 
@@ -48,7 +48,7 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
         raise ConfigError(f"unknown method '{method}' (choose from {', '.join(PI_METHODS)})", field="--method")
     if fs <= 0 or delay_samples < 0:
         raise ConfigError("fs must be positive and the delay non-negative", field="--fs")
-    m = load_fsm_model(model_path)
+    m = load_fsm_or_builtin(model_path)
     if not (0 <= input_index < m.ninputs and 0 <= output_index < m.noutputs):
         raise ConfigError(f"channel ({output_index}, {input_index}) outside the {m.noutputs}x{m.ninputs} model",
                           path=model_path, field="--input")

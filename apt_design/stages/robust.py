@@ -10,7 +10,7 @@ import numpy as np
 
 from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_margins
 from ..errors import ConfigError, SynthesisError
-from ..models.modelfile import load_fsm_model, read_json
+from ..models.modelfile import load_fsm_or_builtin, read_json
 from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
 from ..synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
@@ -131,7 +131,7 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         the loop as it will run (the paper designs on d·GL alone, the default). The controller is
         returned for d·GL; its margins are reported with and without the delay.
     """
-    m = load_fsm_model(model_path)
+    m = load_fsm_or_builtin(model_path)
     if m.ninputs != 1 or m.noutputs != 1:
         raise ConfigError("the paper's weighted structure is per axis (SISO model)", path=model_path, field="inputs")
     if not (np.isfinite(design_scale) and design_scale > 0):

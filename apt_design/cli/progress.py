@@ -1,0 +1,134 @@
+"""Progress on stderr: never silent for more than 5 s, readable on a terminal and in a log file.
+
+The library reports progress through a ``progress(msg)`` callable; this is the commands' one.
+Lines starting with two spaces are transient (the current step's state): on a terminal they
+overwrite each other, in a pipe they are written with a timestamp at most every
+:data:`THROTTLE_S` seconds. Other lines are always written. A heartbeat thread repeats the
+current step, with its elapsed time, whenever nothing was written for :data:`HEARTBEAT_S`
+seconds, so a long solve that reports nothing still shows that it runs. ``-q`` silences
+progress (warnings and errors stay), ``-v`` writes every transient line.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+__all__ = ["HEARTBEAT_S", "THROTTLE_S", "Progress", "close_all", "set_verbosity", "verbosity"]
+
+HEARTBEAT_S = 4.0
+"""Longest time without a line while a command works (the promise is 5 s; the margin is the poll)."""
+
+THROTTLE_S = 2.0
+"""Shortest time between two transient lines written to a pipe."""
+
+_VERBOSITY = {"level": 0}
+_LIVE: list = []
+
+
+def set_verbosity(quiet: bool = False, verbose: bool = False) -> None:
+    """-1 quiet, 0 normal, 1 verbose, for every :class:`Progress` made afterwards."""
+    _VERBOSITY["level"] = -1 if quiet else (1 if verbose else 0)
+
+
+def verbosity() -> int:
+    return _VERBOSITY["level"]
+
+
+class Progress:
+    """A ``progress(msg)`` callable writing to ``stream`` (stderr); see the module's docstring.
+
+    Examples
+    --------
+    >>> import io
+    >>> s = io.StringIO()
+    >>> p = Progress(stream=s, tty=False, heartbeat=None)
+    >>> p("identify: 4 logs"); p("  fitting")
+    >>> p.close()
+    >>> [ln.split("] ", 1)[1] for ln in s.getvalue().splitlines()]
+    ['identify: 4 logs', 'fitting']
+    """
+
+    def __init__(self, stream=None, tty: bool | None = None, level: int | None = None,
+                 heartbeat: float | None = HEARTBEAT_S):
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = self.stream.isatty() if tty is None else tty
+        self.level = verbosity() if level is None else level
+        self._lock = threading.Lock()
+        self._open = False
+        self._last_write = time.monotonic()
+        self._step, self._step_t0 = "", time.monotonic()
+        self._pending: str | None = None
+        self._current: str | None = None
+        self._stop = threading.Event()
+        self._thread = None
+        if heartbeat and self.level >= 0:
+            self._thread = threading.Thread(target=self._beat, args=(heartbeat,), daemon=True)
+            self._thread.start()
+            _LIVE.append(self)
+
+    def _write(self, text: str, transient: bool) -> None:
+        now = time.monotonic()
+        if self.tty:
+            if transient and self.level < 1:
+                self.stream.write("\r" + text[:100].ljust(70))
+                self._open = True
+            else:
+                self.stream.write(("\n" if self._open else "") + text + "\n")
+                self._open = False
+        else:
+            self.stream.write(time.strftime("[%H:%M:%S] ") + text + "\n")
+        self.stream.flush()
+        self._last_write = now
+
+    def __call__(self, msg: str) -> None:
+        if self.level < 0:
+            return
+        transient = msg.startswith("  ")
+        text = msg.strip()
+        with self._lock:
+            now = time.monotonic()
+            if not transient:
+                self._step, self._step_t0 = text, now
+            elif not self._step:
+                self._step_t0 = now
+            if transient and not self.tty and self.level < 1 and now - self._last_write < THROTTLE_S:
+                self._pending = text
+                return
+            self._pending = None
+            self._write(text, transient)
+            self._current = text if transient else None
+
+    def _beat(self, period: float) -> None:
+        while not self._stop.wait(0.25):
+            with self._lock:
+                now = time.monotonic()
+                if self._pending and now - self._last_write >= THROTTLE_S:
+                    self._current, self._pending = self._pending, None
+                    self._write(self._current, transient=True)
+                elif now - self._last_write >= period:
+                    what = self._current or self._step or "working"
+                    self._write(f"{what} ({now - self._step_t0:.0f} s)", transient=True)
+
+    def close(self) -> None:
+        """Stop the heartbeat and end an open transient line."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        with self._lock:
+            if self._pending:
+                self._write(self._pending, transient=True)
+                self._pending = None
+            if self._open:
+                self.stream.write("\n")
+                self.stream.flush()
+                self._open = False
+        if self in _LIVE:
+            _LIVE.remove(self)
+
+
+def close_all() -> None:
+    """Close every live :class:`Progress` (the commands' entry point calls it when a command ends)."""
+    for p in list(_LIVE):
+        p.close()
