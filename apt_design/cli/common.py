@@ -12,7 +12,7 @@ import typer
 from .. import __version__
 from ..errors import AptError, ConfigError, Interrupted
 from ..threads import limit_blas_threads
-from .progress import Progress, close_all, set_verbosity
+from .progress import close_all, current, set_verbosity
 
 __all__ = ["make_app", "single_command_app", "entry_point", "echo", "progress_printer", "set_verbosity", "warn",
            "refuse_overwrite", "EXIT_USER_ERROR", "VERSION", "QUIET", "VERBOSE"]
@@ -107,4 +107,4 @@ def warn(msg: str) -> None:
 
 def progress_printer() -> Callable[[str], None]:
     """The commands' progress callable (:class:`~apt_design.cli.progress.Progress` on stderr)."""
-    return Progress()
+    return current()

@@ -15,10 +15,11 @@ import sys
 import threading
 import time
 
-__all__ = ["HEARTBEAT_S", "THROTTLE_S", "Progress", "close_all", "set_verbosity", "verbosity"]
+__all__ = ["HEARTBEAT_S", "THROTTLE_S", "Progress", "close_all", "current", "set_verbosity", "verbosity"]
 
-HEARTBEAT_S = 4.0
-"""Longest time without a line while a command works (the promise is 5 s; the margin is the poll)."""
+HEARTBEAT_S = 3.0
+"""Longest time without a line while a command works (the promise is 5 s; the margin is for a loaded
+machine, where the heartbeat thread waits for the interpreter)."""
 
 THROTTLE_S = 2.0
 """Shortest time between two transient lines written to a pipe."""
@@ -101,7 +102,7 @@ class Progress:
             self._current = text if transient else None
 
     def _beat(self, period: float) -> None:
-        while not self._stop.wait(0.25):
+        while not self._stop.wait(0.2):
             with self._lock:
                 now = time.monotonic()
                 if self._pending and now - self._last_write >= THROTTLE_S:
@@ -126,6 +127,11 @@ class Progress:
                 self._open = False
         if self in _LIVE:
             _LIVE.remove(self)
+
+
+def current() -> "Progress":
+    """The process's live :class:`Progress` (one heartbeat per command), made on first use."""
+    return _LIVE[0] if _LIVE else Progress()
 
 
 def close_all() -> None:

@@ -16,7 +16,7 @@ from ..models.modelfile import FSM_SCHEMA, GIMBAL_SCHEMA, load_fsm_model, load_g
 from ..sim.excitation import EXCITATIONS
 from ..sim.generate import GIMBAL_EXCITATIONS, VELOCITY_LEVELS, generate_fsm_log, generate_gimbal_log
 from ..sim.predict import predict_log
-from .common import echo, entry_point, make_app, refuse_overwrite
+from .common import echo, entry_point, make_app, progress_printer, refuse_overwrite
 
 app = make_app("Simulate models: predict logs, generate synthetic rig logs, check the paper's figures.")
 
@@ -134,7 +134,10 @@ def paper_check_cmd(out: Path = typer.Option(Path("out/paper-check"), "--out", h
     from ..report.figures import paper_check_figures
     from ..analysis.paper import paper_check, render_markdown
 
+    say = progress_printer()
+    say("paper check: margins, steps and loops of the paper's plants" + (f", predictions of {data}" if data else ""))
     pc = paper_check(data)
+    say("figures")
     figs = paper_check_figures(pc, out)
     report = write_text_atomic(out / "report.md", render_markdown(pc, figs))
     width = max(len(c.name) for c in pc.checks + pc.log_checks)

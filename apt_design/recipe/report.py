@@ -25,7 +25,8 @@ TABLE2_PAPER = {"pi": {"sine 5 Hz": 6.68, "square 2 Hz": 17.69, "triangle 2 Hz":
                               "random 0-10 Hz": 2.21}}
 """SPEC 5, Table II: measured on the prototype (here: simulated on the simulation plant, for shape only)."""
 FIELDS = (("gain_margin_db", "gain margin", "dB", 1.0), ("phase_margin_deg", "phase margin", "°", 1.0),
-          ("rise_time_s", "step rise time", "ms", 1e3), ("scanning_rms_urad", "scanning error RMS", "µrad", 1.0),
+          ("rise_time_s", "step rise time", "ms", 1e3), ("overshoot_pct", "step overshoot", "%", 1.0),
+          ("scanning_rms_urad", "scanning error RMS", "µrad", 1.0),
           ("pointing_rms_urad", "pointing error RMS", "µrad", 1.0))
 
 
@@ -57,7 +58,7 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     for s in sims:
         r = done[s]["summary"]
         key = r.get("label", s)
-        results[key] = {k: r[k] for k, *_ in FIELDS}
+        results[key] = {k: r.get(k) for k, *_ in FIELDS}
         results[key]["table2_rms_urad"] = r["table2_rms_urad"]
         results[key]["controller"] = r["controller"] + (" + LS-SVM feedforward" if r["feedforward"] else "")
         if r.get("description"):
@@ -93,7 +94,7 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
             for k in labels:
                 row.append(_fmt(results[k][f], scale))
                 if k in PAPER:
-                    row.append(_fmt(PAPER[k][f], scale))
+                    row.append(_fmt(PAPER[k].get(f), scale))
             L.append("| " + " | ".join(row) + " |")
         L += [""] + [f"- **{k}**: {r['controller']}. {r.get('description', '')}".rstrip() for k, r in results.items()]
         L += ["", "Table II signals (100 µrad), RMS error (µrad); the paper's were measured on the prototype:", "",

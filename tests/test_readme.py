@@ -1,0 +1,287 @@
+"""The README is a contract: its commands exist as written, its figures are what the runs print.
+
+Runs `make demo`'s two commands (apt-sim paper-check, apt-run recipes/paper-simulation.yaml) and
+the prototype recipe as a user would, the main recipe twice at once (stderr a pipe, and stderr a
+terminal), timing every line that reaches stderr. Then:
+
+- every `apt-*` synopsis in the README names only options its command's --help lists, every
+  `make` target exists, the Python snippets run;
+- every figure of the README's demo, terminal, prototype and paper-check tables equals the run's,
+  to the README's printed precision (a changed digit fails);
+- no command was silent for more than 5 s in either mode.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pty
+import re
+import select
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text()
+BIN = Path(sys.executable).parent
+SILENCE_S = 5.0
+
+
+def _timed_pipe(cmd, cwd):
+    """Run cmd with stderr a pipe; (returncode, stdout, [(arrival time, stderr line)])."""
+    t0 = time.monotonic()
+    p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = [(0.0, "start")]
+    for ln in p.stderr:
+        lines.append((time.monotonic() - t0, ln.rstrip("\n")))
+    out = p.stdout.read()
+    p.wait()
+    lines.append((time.monotonic() - t0, "end"))
+    return p.returncode, out, lines
+
+
+def _timed_tty(cmd, cwd):
+    """Run cmd with stderr a terminal (a pty); (returncode, [(arrival time, chunk)])."""
+    master, slave = pty.openpty()
+    t0 = time.monotonic()
+    p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=slave)
+    os.close(slave)
+    chunks = [(0.0, "start")]
+    while True:
+        r, _, _ = select.select([master], [], [], 0.5)
+        if r:
+            try:
+                data = os.read(master, 4096)
+            except OSError:
+                break
+            if not data:
+                break
+            chunks.append((time.monotonic() - t0, data.decode(errors="replace")))
+        elif p.poll() is not None:
+            break
+    p.wait()
+    os.close(master)
+    chunks.append((time.monotonic() - t0, "end"))
+    return p.returncode, chunks
+
+
+def _largest_gap(stamped):
+    t = [a for a, _ in stamped]
+    k = max(range(1, len(t)), key=lambda i: t[i] - t[i - 1])
+    return t[k] - t[k - 1], stamped[k - 1][1][:80]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("readme")
+    main = ["recipes/paper-simulation.yaml"]
+    with ThreadPoolExecutor(3) as ex:  # two cores: the three runs overlap, which only makes gaps likelier
+        pipe = ex.submit(_timed_pipe, [str(BIN / "apt-run"), *main, "--out", str(d / "demo")], ROOT)
+        tty = ex.submit(_timed_tty, [str(BIN / "apt-run"), *main, "--out", str(d / "demo-tty")], ROOT)
+        proto = ex.submit(_timed_pipe, [str(BIN / "apt-run"), "recipes/prototype.yaml", "--out", str(d / "proto")],
+                          ROOT)
+        check = _timed_pipe([str(BIN / "apt-sim"), "paper-check", "--out", str(d / "pc")], ROOT)
+        res = {"demo": pipe.result(), "tty": tty.result(), "proto": proto.result(), "check": check}
+    for k in ("demo", "proto", "check"):
+        assert res[k][0] == 0, f"{k}: " + "\n".join(ln for _, ln in res[k][2][-5:])
+    assert res["tty"][0] == 0
+    res["dir"] = d
+    return res
+
+
+# ---------------------------------------------------------------- commands
+
+
+def _synopses():
+    """The README's indented `apt-...` command lines with their continuation lines."""
+    out, cur = [], None
+    for ln in README.splitlines():
+        if ln.startswith("    apt-"):
+            cur = ln.strip()
+            out.append(cur)
+        elif cur is not None and ln.startswith("     ") and ln.strip().startswith("["):
+            out[-1] += " " + ln.strip()
+        else:
+            cur = None
+    return out
+
+
+SYNOPSES = _synopses()
+
+
+def test_the_readme_has_synopses_for_every_command():
+    tools = {s.split()[0] + " " + s.split()[1] for s in SYNOPSES if not s.split()[1].isupper()}
+    assert {"apt-sim predict", "apt-identify fsm", "apt-synth pi", "apt-synth mu"} <= tools
+    assert any(s.startswith("apt-run ") for s in SYNOPSES) and any(s.startswith("apt-export ") for s in SYNOPSES)
+
+
+@pytest.mark.parametrize("synopsis", SYNOPSES, ids=lambda s: " ".join(s.split()[:2]))
+def test_every_option_in_a_synopsis_exists(synopsis):
+    words = synopsis.split()
+    cmd = [str(BIN / words[0])] + ([words[1]] if words[0] not in ("apt-run", "apt-export") else [])
+    env = dict(os.environ, COLUMNS="250", TERM="dumb", NO_COLOR="1")
+    r = subprocess.run([*cmd, "--help"], capture_output=True, text=True, env=env, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    listed = set(re.findall(r"--[a-z][a-z0-9-]*", r.stdout)) | set(re.findall(r"(?<![\w-])-[a-zA-Z]\b", r.stdout))
+    named = set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", synopsis)) | set(re.findall(r"(?<![\w-])-[a-zA-Z]\b",
+                                                                                        synopsis))
+    assert named <= listed, f"{synopsis.split()[:2]}: not in --help: {sorted(named - listed)}"
+
+
+def test_make_targets_in_the_readme_exist():
+    targets = set(re.findall(r"^    make (\w+)", README, flags=re.M))
+    makefile = (ROOT / "Makefile").read_text()
+    assert targets and all(re.search(rf"^{t}:", makefile, flags=re.M) for t in targets), targets
+
+
+def test_python_snippets_run():
+    blocks, cur = [], []
+    for ln in README.splitlines() + [""]:
+        if ln.startswith("    ") and (cur or ln.strip().startswith(("from apt_design", "import apt_design"))):
+            cur.append(ln[4:])
+        elif cur:
+            blocks.append("\n".join(cur))
+            cur = []
+    assert blocks
+    for code in blocks:
+        subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, capture_output=True)
+
+
+# ---------------------------------------------------------------- figures
+
+
+def _table(after: str, text: str = README) -> list[list[str]]:
+    """The first pipe table after the line containing ``after`` (header included, rule excluded)."""
+    lines = text[text.index(after):].splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith("|"))
+    rows = []
+    while i < len(lines) and lines[i].startswith("|"):
+        if not re.fullmatch(r"\|(\s*:?-+:?\s*\|)+", lines[i]):
+            rows.append([c.strip() for c in lines[i].strip().strip("|").split("|")])
+        i += 1
+    return rows
+
+
+def _same(quoted: str, value: float) -> bool:
+    """``value`` rounds to the quoted figure at the quoted number of decimals (half a unit of the
+    last printed digit either way: 1.545 may be printed 1.54 or 1.55, 1.56 may not)."""
+    m = re.search(r"[-+−]?\d+(?:\.(\d+))?(?:e[-+]?\d+)?", quoted)
+    assert m, quoted
+    dec = len(m.group(1) or "")
+    q = float(m.group(0).replace("−", "-"))
+    return abs(q - value) <= 0.5 * 10.0 ** -dec * (1 + 1e-9)
+
+
+DEMO_COLUMNS = {"PI": "pi", "PI + LS-SVM": "pi+ff", "μ alone": "mu", "composite: μ + LS-SVM": "composite"}
+DEMO_ROWS = {"gain margin": ("gain_margin_db", 1.0), "phase margin": ("phase_margin_deg", 1.0),
+             "step rise time": ("rise_time_s", 1e3), "step overshoot": ("overshoot_pct", 1.0),
+             "scanning RMS (±200 µrad, 1 Hz)": ("scanning_rms_urad", 1.0),
+             "pointing RMS (300 µrad, 0.5 Hz)": ("pointing_rms_urad", 1.0)}
+
+
+def _demo_mismatches(res: dict, text: str = README) -> list[str]:
+    rows = _table("From `make demo`:", text)
+    assert len(rows) == 1 + len(DEMO_ROWS)
+    head = rows[0]
+    bad = []
+    for row in rows[1:]:
+        field, scale = DEMO_ROWS[row[0]]
+        for col, cell in zip(head[1:], row[1:]):
+            if col in DEMO_COLUMNS:
+                v = res[DEMO_COLUMNS[col]][field] * scale
+                if not _same(cell, v):
+                    bad.append(f"{row[0]} / {col}: README {cell}, run {v:.4g}")
+    return bad
+
+
+def test_demo_table_is_the_demo_run(runs):
+    bad = _demo_mismatches(json.loads((runs["dir"] / "demo" / "results.json").read_text()))
+    assert not bad, "; ".join(bad)
+
+
+def test_a_changed_figure_in_the_readme_fails(runs):
+    res = json.loads((runs["dir"] / "demo" / "results.json").read_text())
+    row = next(ln for ln in README.splitlines() if ln.startswith("| phase margin |"))
+    cells = row.split("|")
+    cells[5] = re.sub(r"(\d)(°)", lambda m: str((int(m.group(1)) + 1) % 10) + m.group(2), cells[5])  # μ alone
+    changed = README.replace(row, "|".join(cells))
+    assert changed != README
+    assert _demo_mismatches(res, changed) and not _demo_mismatches(res)
+
+
+def test_terminal_table_is_the_demo_run(runs):
+    res = json.loads((runs["dir"] / "demo" / "results.json").read_text())
+    rows = _table("line-of-sight\nerror RMS per target")
+    bad = []
+    for row in rows[1:]:
+        t = res[{"PI": "pi", "composite": "composite"}[row[0]]]["terminal"]
+        for cell, scen in ((row[1], "scanning"), (row[2], "pointing")):
+            quoted = [x for part in cell.split("/") for x in part.split(",")]
+            got = [v for n in ("1", "2", "3") for v in t["rms_urad"][scen][n]]
+            bad += [f"{row[0]} {scen}: README {q.strip()}, run {g:.4g}" for q, g in zip(quoted, got) if not _same(q, g)]
+        for q, n in zip(row[3].split("/"), ("2", "3")):
+            v = 100 * t["coupling_loss"][n]
+            if not _same(q, v):
+                bad.append(f"{row[0]} coupling loss {n}: README {q.strip()}, run {v:+.3f} %")
+    assert not bad, "; ".join(bad)
+
+
+def test_prototype_table_is_the_prototype_run(runs):
+    res = json.loads((runs["dir"] / "proto" / "results.json").read_text())
+    rows = _table("`apt-run recipes/prototype.yaml` (Table II signals")
+    keys = {"relay-ZN PI": "pi", "composite (μ + LS-SVM)": "composite"}
+    bad = []
+    for row in rows[1:]:
+        if row[0] not in keys:
+            continue
+        r = res[keys[row[0]]]
+        gm, pm = row[1].split("/")
+        pairs = [(gm, r["gain_margin_db"]), (pm, r["phase_margin_deg"]), (row[2], 1e3 * r["rise_time_s"])]
+        pairs += list(zip(row[3:], (r["table2_rms_urad"][s] for s in
+                                    ("sine 5 Hz", "square 2 Hz", "triangle 2 Hz", "random 0-10 Hz"))))
+        bad += [f"{row[0]}: README {q.strip()}, run {v:.4g}" for q, v in pairs if not _same(q, v)]
+    assert not bad, "; ".join(bad)
+
+
+def test_paper_check_table_is_the_paper_check_run(runs):
+    printed = {}
+    for ln in runs["check"][1].splitlines():
+        m = re.match(r"(.+?)\s{2,}(\S+)\s+\S+\s+.*$", ln)
+        if m:
+            printed[m.group(1).strip()] = m.group(2)
+    rows = _table("From `apt-sim paper-check`")
+    want = {"PI baseline GM, L = d·GL·KPI": ["PI gain margin (L = d·GL·KPI)"],
+            "PI baseline PM, L = d·GL·KPI": ["PI phase margin (L = d·GL·KPI)"],
+            "PI baseline GM / PM, L = GL·KPI": ["PI gain margin (L = GL·KPI)", "PI phase margin (L = GL·KPI)"],
+            "PI linear step rise 10–90 %, L = GL·KPI": ["PI linear step rise 10-90 % (L = GL·KPI)"],
+            "PI linear step rise 10–90 %, L = d·GL·KPI": ["PI linear step rise 10-90 % (L = d·GL·KPI)",
+                                                         "PI linear step overshoot (L = d·GL·KPI)"],
+            "prototype GL DC gain as printed": ["prototype GL DC gain as printed"]}
+    bad = []
+    for row in rows[1:]:
+        quoted = re.findall(r"\d+(?:\.\d+)?", row[1])
+        for q, key in zip(quoted, want[row[0]]):
+            if not _same(q, float(printed[key])):
+                bad.append(f"{row[0]}: README {q}, run {printed[key]}")
+    assert not bad, "; ".join(bad)
+
+
+# ---------------------------------------------------------------- silence
+
+
+@pytest.mark.parametrize("which", ["demo", "proto", "check"])
+def test_no_silence_over_5_s_with_stderr_a_pipe(runs, which):
+    gap, after = _largest_gap(runs[which][2])
+    assert gap <= SILENCE_S, f"{gap:.1f} s without a line after {after!r}"
+    assert all(re.match(r"\[\d\d:\d\d:\d\d\] ", ln) for _, ln in runs[which][2][1:-1] if ln.strip()), \
+        "progress lines in a pipe carry a timestamp"
+
+
+def test_no_silence_over_5_s_with_stderr_a_terminal(runs):
+    gap, after = _largest_gap(runs["tty"][1])
+    assert gap <= SILENCE_S, f"{gap:.1f} s without output after {after!r}"
