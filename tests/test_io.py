@@ -161,3 +161,37 @@ def test_save_is_atomic_on_failure(tmp_path, siso_log, monkeypatch):
     with pytest.raises(RuntimeError):
         save_log(target, siso_log)
     assert not target.exists() and list(tmp_path.iterdir()) == []
+
+
+# MATLAB's shapes (apt_design.io.matlab): what users save with save(..., '-v7')
+def _mat(tmp_path, name, **vars_):
+    import scipy.io
+
+    p = tmp_path / name
+    scipy.io.savemat(p, vars_)
+    return p
+
+
+def test_mat_matrices_sample_time_and_iddata_structs(tmp_path):
+    t = np.arange(500) / 1e4
+    u = np.random.default_rng(0).standard_normal((500, 3))
+    y = u @ np.arange(9.0).reshape(3, 3)
+    for p in (_mat(tmp_path, "a.mat", u=u, y=y, Ts=1e-4),  # n×m matrices and Ts, no t
+              _mat(tmp_path, "b.mat", u=u.T, y=y, t=t),  # channels as rows
+              _mat(tmp_path, "c.mat", data={"InputData": u, "OutputData": y, "Ts": 1e-4})):  # struct(iddata)
+        log = load_log(p)
+        assert log.u.shape == (500, 3) and log.y.shape == (500, 3)
+        np.testing.assert_allclose(log.u, u)
+        np.testing.assert_allclose(log.y, y)
+        assert abs(log.dt - 1e-4) < 1e-12
+
+
+@pytest.mark.parametrize("vars_,msg", [
+    ({"u": np.ones((50, 2)) + 1j, "y": np.ones(50), "Ts": 1e-4}, "column 'u': is complex"),
+    ({"u": np.ones(50), "y": np.ones(50), "t": np.arange(50) / 1e4, "Ts": 2e-4}, "disagrees with t"),
+    ({"u": np.ones(50), "y": np.ones(50), "Ts": -1.0}, "column 'Ts': sample time -1 s is not a positive"),
+    ({"q": np.ones((50, 2)), "u": np.ones(50), "y": np.ones(50), "Ts": 1e-4}, "column 'q': must be a vector"),
+])
+def test_mat_shapes_refused_with_one_line(tmp_path, vars_, msg):
+    with pytest.raises(LogError, match=msg):
+        load_log(_mat(tmp_path, "bad.mat", **vars_))

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import LogError
 from .atomic import atomic_path
+from .matlab import matlab_columns
 
 __all__ = ["Log", "load_log", "save_log", "make_log"]
 
@@ -260,21 +261,9 @@ def _read_mat(path: Path) -> tuple[dict, dict]:
                        path=path) from None
     except Exception as exc:
         raise LogError(f"not a readable MAT file ({exc.__class__.__name__}: {exc})", path=path) from None
-    meta: dict = {}
-    cols = {}
-    for k, v in raw.items():
-        if k.startswith("__"):
-            continue
-        if k == "meta":
-            meta = _meta_from_value(v, path)
-            continue
-        a = np.asarray(v)
-        if a.dtype.kind in "US" or a.dtype == object:
-            meta[k] = str(a)  # a string variable is metadata, e.g. device='fsm'
-            continue
-        if a.ndim > 1:
-            raise LogError(f"must be a vector, has shape {a.shape}", path=path, field=k)
-        cols[k] = np.atleast_1d(a.astype(float))
+    cols, meta = matlab_columns(raw, path)
+    if "meta" in raw:
+        meta.update(_meta_from_value(raw["meta"], path))
     return cols, meta
 
 
