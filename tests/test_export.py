@@ -312,3 +312,21 @@ def test_the_automatic_prewarp_meets_the_bound_where_the_crossover_would_not(tmp
     save_controller(tmp_path / "k.json", control.ss(control.tf([w ** 2], [1, 2 * 0.02 * w, w ** 2])), kind="lti")
     res = export_artefact(tmp_path / "k.json", fs=FS, out=tmp_path / "k.h")
     assert res.info["frequency_error"]["max_relative"] <= 0.02
+
+
+def test_mat_export_is_the_same_system(tmp_path):
+    # MATLAB users: s = load('k.mat'); K = ss(s.A, s.B, s.C, s.D); Kd = ss(s.Ad, s.Bd, s.Cd, s.Dd, s.Ts)
+    import scipy.io
+
+    from apt_design.export.stage import export_artefact
+
+    K = control.ss(control.tf([1.0, 300.0], [1.0, 3000.0, 0.0]) * 50)
+    src = save_controller(tmp_path / "k.json", K, kind="custom")
+    res = export_artefact(src, fs=10_000.0, fmt="mat", name="k", out=tmp_path / "k.mat", realization="ss")
+    m = scipy.io.loadmat(res.path)
+    Kc = control.ss(m["A"], m["B"], m["C"], m["D"])
+    Kd = control.ss(m["Ad"], m["Bd"], m["Cd"], m["Dd"], float(m["Ts"][0, 0]))
+    w = np.array([10.0, 100.0, 1000.0])
+    np.testing.assert_allclose(Kc(1j * w), K(1j * w), rtol=1e-12)
+    assert float(m["Ts"][0, 0]) == 1e-4 and str(m["name"][0]) == "k"
+    np.testing.assert_allclose(Kd(np.exp(1j * w * 1e-4)), K(1j * w), rtol=0.02)

@@ -139,7 +139,7 @@ def test_make_targets_in_the_readme_exist():
     assert targets and all(re.search(rf"^{t}:", makefile, flags=re.M) for t in targets), targets
 
 
-def test_python_snippets_run():
+def test_python_snippets_run(tmp_path):
     blocks, cur = [], []
     for ln in README.splitlines() + [""]:
         if ln.startswith("    ") and (cur or ln.strip().startswith(("from apt_design", "import apt_design"))):
@@ -147,9 +147,12 @@ def test_python_snippets_run():
         elif cur:
             blocks.append("\n".join(cur))
             cur = []
-    assert blocks
+    assert len(blocks) >= 2
+    (tmp_path / "data").symlink_to(ROOT / "data")  # the snippets' paths are the repository's
     for code in blocks:
-        subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, capture_output=True)
+        r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+        assert r.returncode == 0, f"{code}\n{r.stderr}"
+    assert (tmp_path / "my_controller.json").is_file()
 
 
 # ---------------------------------------------------------------- figures

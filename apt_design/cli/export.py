@@ -16,7 +16,8 @@ app = single_command_app("Export a controller file (or an LS-SVM inverse) as a d
 @app.command()
 def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as apt-synth writes) or LS-SVM inverse artefact."),
            fs: float = typer.Option(..., "--fs", help="Sample rate (Hz)."),
-           format: Literal["c", "json"] = typer.Option("c", "--format", help="C99 header or discrete JSON system."),
+           format: Literal["c", "json", "mat"] = typer.Option("c", "--format", help="C99 header, discrete JSON system, "
+                                                                                "or MAT (continuous and discrete A..D, Ts)."),
            name: str = typer.Option("ctrl", "--name", help="C identifier prefix (NAME_step, NAME_state_t)."),
            output: Path = typer.Option(..., "-o", "--output", help="File to write."),
            method: Literal["tustin", "zoh", "matched"] = typer.Option("tustin", help="Discretisation."),

@@ -19,6 +19,7 @@ import numpy as np
 from .. import __version__
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
+from ..io.matlab import save_mat
 from ..models.modelfile import load_fsm_model, read_json
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
 from .c_header import check_name, render_cascade, render_lssvm, render_pi, render_sos, render_ss, source_hash
@@ -160,6 +161,11 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
                "source": str(src) if src else None, "source_sha256": source_hash(src),
                "tool": f"apt-design {__version__}", "design_figures": figs}
         path = write_json_atomic(out, json_safe(doc))
+    elif fmt == "mat":  # K = ss(A, B, C, D); Kd = ss(Ad, Bd, Cd, Dd, Ts) in MATLAB
+        path = save_mat(out, {"A": np.asarray(c.K.A), "B": np.asarray(c.K.B), "C": np.asarray(c.K.C),
+                              "D": np.asarray(c.K.D), "Ad": dc.Ad, "Bd": dc.Bd, "Cd": dc.Cd, "Dd": dc.Dd, "Ts": dc.dt,
+                              "sos": dc.sos, "kp": c.kp, "ki": c.ki, "name": name, "method": method_used,
+                              "source": str(src) if src else "", "tool": f"apt-design {__version__}"})
     else:
         if pi_form:
             text = render_pi(name, c.kp, c.ki, fs, precision, umin, umax, antiwindup, src)
@@ -184,7 +190,7 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
         Controller file (SPEC 7.4) or inverse-hysteresis artefact.
     fs : float
         Sample rate (Hz).
-    fmt : {"c", "json"}
+    fmt : {"c", "json", "mat"}
     name : str
         C identifier prefix.
     out : path
@@ -201,8 +207,8 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
     -------
     ExportResult
     """
-    if fmt not in ("c", "json"):
-        raise ConfigError(f"format '{fmt}' is not c or json", field="--format")
+    if fmt not in ("c", "json", "mat"):
+        raise ConfigError(f"format '{fmt}' is not c, json or mat", field="--format")
     if not (fs > 0 and math.isfinite(fs)):
         raise ConfigError("fs must be a positive number of Hz", field="--fs")
     if precision not in ("float", "double"):

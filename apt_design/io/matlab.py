@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import LogError
 
-__all__ = ["IDDATA_FIELDS", "matlab_columns"]
+__all__ = ["IDDATA_FIELDS", "matlab_columns", "save_mat"]
 
 IDDATA_FIELDS = {"InputData": "u", "OutputData": "y", "Ts": "Ts", "Tstart": "Tstart", "SamplingInstants": "t"}
 """iddata field names and the log names they become."""
@@ -109,3 +109,24 @@ def _time_from_sample_time(cols: dict, path) -> float | None:
     n = max(v.size for v in cols.values()) if cols else 0
     cols["t"] = (0.0 if t0 is None else float(t0[0])) + step * np.arange(n)
     return None
+
+
+def save_mat(path, variables: dict) -> "Path":
+    """Write ``variables`` (names to arrays, numbers or strings) as a MATLAB v5 MAT file, atomically
+    (``load(path)`` in MATLAB or Octave; ``None`` values are left out).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, scipy.io
+    >>> p = save_mat(pathlib.Path(tempfile.mkdtemp()) / "k.mat", {"A": np.eye(2), "Ts": 1e-4, "name": "k"})
+    >>> float(scipy.io.loadmat(p)["Ts"][0, 0])
+    0.0001
+    """
+    import scipy.io
+
+    from .atomic import atomic_path
+
+    clean = {k: v for k, v in variables.items() if v is not None}
+    with atomic_path(path, suffix=".mat") as tmp:
+        scipy.io.savemat(tmp, clean, do_compression=True, oned_as="column")
+    return path

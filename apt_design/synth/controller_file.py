@@ -48,10 +48,21 @@ class ControllerFile:
         return self.kp is not None and self.ki is not None
 
 
-def save_controller(path, K: control.StateSpace | None = None, *, kind: str, kp: float | None = None,
+def save_controller(path, K: control.StateSpace | None = None, *, kind: str = "custom", kp: float | None = None,
                     ki: float | None = None, figures: dict | None = None,
                     provenance: dict | None = None) -> Path:
-    """Write a SPEC 7.4 controller file atomically (K from kp, ki when not given)."""
+    """Write a controller file atomically: any python-control controller (u = K e) or a PI (kp, ki).
+
+    The file is what ``apt-export`` discretises to C, JSON or MAT (format in the README).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> K = control.tf([1.0, 200.0], [1.0, 0.0])   # any continuous SISO or MIMO controller
+    >>> p = save_controller(pathlib.Path(tempfile.mkdtemp()) / "k.json", K)
+    >>> load_controller(p).K.nstates
+    1
+    """
     if K is None:
         if kp is None or ki is None:
             raise ModelError("give a state space K or kp and ki", field="K")
