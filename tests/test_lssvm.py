@@ -187,3 +187,26 @@ def test_identify_inverse_command(tmp_path):
                         str(ROOT / "data" / "cubespec-fsm" / "train_100mV_r1.npz"), "-o", str(tmp_path / "x.json")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "give SISO logs" in r.stderr and not (tmp_path / "x.json").exists()
+
+
+def test_lssvm_regressor_matches_the_functions_and_uses_sklearn_names():
+    from apt_design.errors import ConfigError
+    from apt_design.lssvm import LSSVMRegressor, fit, prune
+
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, (300, 2))
+    y = np.sin(2 * X[:, 0]) * X[:, 1] + 0.01 * rng.standard_normal(300)
+    est = LSSVMRegressor(C=1e3, sigma=0.7).fit(X, y)
+    np.testing.assert_allclose(est.predict(X), fit(X, y, 1e3, 0.7).predict(X), rtol=0, atol=1e-12)
+    assert LSSVMRegressor(reg=1e3, sigma=0.7).fit(X, y).predict(X[:5]).tolist() == est.predict(X[:5]).tolist()
+    small = LSSVMRegressor(C=1e3, sigma=0.7, keep=60).fit(X, y)
+    assert small.model_.n_support == 60
+    np.testing.assert_allclose(small.predict(X), prune(X, y, 1e3, 0.7, 60).predict(X), atol=1e-12)
+    assert est.score(X, y) > 0.99 and small.score(X, y) > 0.95
+    assert est.set_params(C=10.0).get_params()["C"] == 10.0
+    with pytest.raises(ConfigError, match="unknown parameter 'gamma'"):
+        est.set_params(gamma=1.0)  # scikit-learn's gamma is a kernel coefficient: refused, not misread
+    with pytest.raises(ConfigError, match="not both"):
+        LSSVMRegressor(C=1.0, reg=2.0).fit(X, y)
+    with pytest.raises(ConfigError, match="not fitted"):
+        LSSVMRegressor().predict(X)
