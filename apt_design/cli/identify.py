@@ -165,7 +165,7 @@ def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (J
             seed: int = typer.Option(0, help="Seed of the training subsample.")) -> None:
     """Train and prune the LS-SVM inverse hysteresis; check it against the model's hysteresis.
 
-    Example: apt-identify inverse fsm.json -o inverse.json
+    Example: apt-identify inverse fsm.json data/fsm_sine_1hz_50V.npz data/fsm_sine_10hz_50V.npz -o inverse.json
     """
     from ..io.logs import load_log
     from ..lssvm.inverse import compensation_check, save_inverse, train_inverse
@@ -188,3 +188,34 @@ def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (J
 
 
 main = entry_point(app)
+
+
+@app.command()
+def frd(frf: Path = typer.Argument(..., help="Measured frequency response: CSV or NPZ/MAT with f (Hz) and re/im, "
+                                             "mag/phase_deg, or G (nf,), (nf, p, m) or (p, m, nf)."),
+        output: Path = typer.Option(..., "-o", "--output", help="FSM model file to write (linear part only)."),
+        poles: Optional[int] = typer.Option(None, "--poles", help="Model order (default: chosen on held-out "
+                                                                 "frequencies)."),
+        max_order: int = typer.Option(12, "--max-order", help="Largest order tried.")) -> None:
+    """A continuous linear model from a measured FRF (a network analyser's, or another tool's FRD).
+
+    Example: apt-identify frd analyser_export.csv -o fsm_linear.json
+    """
+    from ..identify.frd import fit_frd
+    from ..io.frf_file import load_frf
+    from ..models.fsm import FSMModel
+    from ..models.modelfile import save_fsm_model
+
+    refuse_overwrite(output, frf)
+    f, G = load_frf(frf)
+    fit = fit_frd((f, G), n_poles=poles, max_order=max_order)
+    p, m = G.shape[1:]
+    model = FSMModel(fit.model, (), inputs=tuple(f"u{j + 1}" for j in range(m)) if m > 1 else ("u",),
+                     outputs=tuple(f"y{i + 1}" for i in range(p)) if p > 1 else ("y",),
+                     fit={"source": "frd", "n_poles": fit.n_poles, "rms_rel_error": fit.rms_rel_error},
+                     provenance={"frf": str(frf)})
+    path = save_fsm_model(output, model)
+    echo(f"wrote {path}: {fit.model.nstates} states ({fit.n_poles} poles per input), relative fit error "
+         f"{fit.rms_rel_error:.3g} on {f.size} frequencies ({f[0]:.4g}-{f[-1]:.4g} Hz)")
+    if fit.order_table:
+        echo("  order: " + ", ".join(f"{n}: {e:.2e}" for n, _, e in fit.order_table) + " (held-out error)")

@@ -4,7 +4,7 @@ Steps, each a small function:
 
 1. **Checks**: the partition fits, D12/D21 have full rank (else a message naming the weight to
    add), the matrices are finite; a discrete-time plant is solved as its bilinear image
-   (:mod:`apt_design.analysis.bilinear`, exact for the H∞ norm) and the controller mapped back.
+   (:mod:`apt_design.models.bilinear`, exact for the H∞ norm) and the controller mapped back.
 2. **Conditionings** (a generator): the diagonally balanced plant, then the same with its time
    scale normalised to the mean pole magnitude. The solver sees the conditioned plant; the
    controller is mapped back.
@@ -32,7 +32,7 @@ import control
 import numpy as np
 
 from ..threads import blas_limited
-from ..analysis.bilinear import to_continuous, to_discrete
+from ..models.bilinear import to_continuous, to_discrete
 from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
 from .conditioning import conditionings, minimal_realization
