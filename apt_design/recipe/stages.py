@@ -133,13 +133,16 @@ def run_stage(recipe, st, done, out: Path, say):
         lim = Limits(**o.pop("limits")) if "limits" in o else Limits()
         c = design_cascade(load_gimbal_model(_main(done, st.spec["model"], out)), fs=recipe.fs, limits=lim, **o)
         p = save_cascade(out / f"{st.name}.json", c)
-        return [p.name], {"crossovers_hz": [ld.crossover_hz for ld in c.axes["el"].loops]}
+        from ..report.figures import cascade_figure
+
+        cascade_figure(c, out / f"{st.name}.png")
+        return [p.name, f"{st.name}.png"], {"crossovers_hz": [ld.crossover_hz for ld in c.axes["el"].loops]}
     if kind == "export":
         from ..export.stage import export_artefact
 
         o = _opts(st, {"format", "name", "method", "prewarp_hz", "precision", "realization", "umin", "umax"})
         fmt = o.pop("format", "c")
-        out_p = out / f"{st.name}.{'h' if fmt == 'c' else 'json'}"
+        out_p = out / f"{st.name}.{ {'c': 'h', 'mat': 'mat'}.get(fmt, 'json') }"
         model = _main(done, st.spec["model"], out) if "model" in st.spec else None
         r = export_artefact(_main(done, st.spec["artefact"], out), fs=recipe.fs, fmt=fmt,
                             name=o.pop("name", st.name), out=out_p, model=model, **o)

@@ -34,7 +34,7 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kw):
 def save_figure(fig, path: Path) -> Path:
     """Write ``fig`` as PNG atomically; returns the path."""
     with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+        fig.savefig(tmp, dpi=150, bbox_inches="tight", format="png")
     return path
 
 
@@ -163,7 +163,8 @@ def identification_bode_figure(ident) -> Figure:
             axes[0].loglog(frf.f, np.abs(Gm[:, i, j]), "-", lw=1)
             axes[1].semilogx(frf.f, np.degrees(np.unwrap(np.angle(frf.G[:, i, j]))), ".", ms=3)
             axes[1].semilogx(frf.f, np.degrees(np.unwrap(np.angle(Gm[:, i, j]))), "-", lw=1)
-    axes[0].set_ylabel("|G|")
+    unit = f"{model.units.get('y', 'y')}/{model.units.get('u', 'u')}"
+    axes[0].set_ylabel(f"|G| ({unit})")
     axes[0].set_title(f"FRF (dots) and identified model (lines): {ident.linear_form}, {G.nstates} states")
     axes[1].set_ylabel("phase (deg)")
     band = getattr(ident, "band", None)
@@ -208,7 +209,7 @@ def identification_figures(ident, logs, stem) -> list[Path]:
     for a, lg in zip(axes[:, 0], logs):
         y = predict(model, lg.t, lg.u).y
         a.plot(lg.t, lg.y[:, 0] - y[:, 0], lw=0.6)
-        a.set_ylabel("residual")
+        a.set_ylabel(f"residual ({model.units.get('y', 'y')})")
         a.set_title(lg.name, fontsize=8)
         a.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time (s)")

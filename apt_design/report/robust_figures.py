@@ -193,7 +193,8 @@ def weighted_loop_figure(G, K, weights, gamma, path=None) -> Figure:
     ax.loglog(f, np.abs(L * S), label="|T|")
     ax.loglog(f, 1 / ev["wu"], "--", label="1/|wu| (robust stability)")
     ax.set_xlabel("frequency (Hz)")
-    ax.set_title(f"closed loop against the weights (γ = {gamma:.3g})")
+    ax.set_ylabel("gain (absolute)")
+    ax.set_title(f"closed loop against the weights (closed-loop H∞ norm γ = {gamma:.4g} with the returned K)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     if path is not None:
