@@ -46,7 +46,8 @@ def _imports():
 
 
 def test_every_package_has_a_layer():
-    pkgs = {p.name.removesuffix(".py") for p in PKG.iterdir() if p.name != "__pycache__" and not p.name.startswith(".")}
+    pkgs = {p.name.removesuffix(".py") for p in PKG.iterdir()
+            if (p.is_dir() or p.suffix == ".py") and p.name != "__pycache__" and not p.name.startswith(".")}
     assert pkgs - {"__init__"} <= set(LAYERS), sorted(pkgs - set(LAYERS) - {"__init__"})
 
 

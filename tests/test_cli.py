@@ -123,3 +123,38 @@ def test_shipped_data_is_what_the_script_makes(tmp_path):
     assert r.returncode == 0, r.stderr
     a, b = load_log(tmp_path / "tri.npz"), load_log(ROOT / "data" / "fsm_triangle_2hz_30V_holdout.npz")
     np.testing.assert_array_equal(a.y, b.y)
+
+
+def _cli(tool, *args, cwd=None):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    return subprocess.run([str(Path(sys.executable).parent / tool), *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd)
+
+
+def test_version_json_quiet_and_one_line_usage_errors(tmp_path):
+    import json
+
+    from apt_design import __version__
+
+    for tool in ("apt-run", "apt-export", "apt-synth", "apt-identify", "apt-sim"):
+        r = _cli(tool, "--version")
+        assert r.returncode == 0 and r.stdout.strip() == f"apt-design {__version__}"
+    r = _cli("apt-synth", "pi", "paper-fsm", "--method", "given", "--kp", "0.0052", "--ki", "23", "-o",
+             tmp_path / "pi.json", "--json")
+    doc = json.loads(r.stdout)  # stdout is the JSON document alone
+    assert r.returncode == 0 and doc["kp"] == 0.0052 and doc["ki"] == 23.0 and abs(doc["gain_margin_db"] - 1.78) < 0.01
+    r = _cli("apt-export", tmp_path / "pi.json", "--fs", "10000", "-o", tmp_path / "pi.h", "--json")
+    assert json.loads(r.stdout)["kind"] == "pi" and (tmp_path / "pi.h").is_file()
+    r = _cli("apt-run", "recipes/prototype.yaml", "--check", "--json", cwd=Path(__file__).resolve().parent.parent)
+    assert json.loads(r.stdout)["valid"] is True
+    r = _cli("apt-synth", "-q", "pi", "paper-fsm", "-o", tmp_path / "pi2.json")
+    assert r.returncode == 0 and not [ln for ln in r.stderr.splitlines() if not ln.startswith("warning:")]
+    for args in (("apt-synth", "pi", "paper-fsm", "--method", "bogus", "-o", tmp_path / "x.json"),
+                 ("apt-export", tmp_path / "pi.json", "--fs", "10000", "--format", "xml", "-o", tmp_path / "x.h"),
+                 ("apt-run",)):
+        r = _cli(*args)
+        assert r.returncode == 2 and r.stderr.count("\n") == 1 and r.stderr.startswith("error: "), r.stderr
+    assert not (tmp_path / "x.json").exists() and not (tmp_path / "x.h").exists()

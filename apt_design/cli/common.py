@@ -15,7 +15,7 @@ from ..threads import limit_blas_threads
 from .progress import close_all, current, set_verbosity
 
 __all__ = ["make_app", "single_command_app", "entry_point", "echo", "progress_printer", "set_verbosity", "warn",
-           "refuse_overwrite", "EXIT_USER_ERROR", "VERSION", "QUIET", "VERBOSE"]
+           "refuse_overwrite", "EXIT_USER_ERROR", "VERSION", "QUIET", "VERBOSE", "JSON", "set_json", "result"]
 
 EXIT_USER_ERROR = 2
 
@@ -88,8 +88,30 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
     return main
 
 
+_JSON = {"on": False}
+
+JSON = typer.Option(False, "--json", help="Print a machine-readable JSON summary on stdout instead of the text.")
+
+
+def set_json(on: bool) -> None:
+    """--json: :func:`echo` is silent and :func:`result` prints the summary as JSON."""
+    _JSON["on"] = bool(on)
+
+
 def echo(msg: str = "") -> None:
-    typer.echo(msg)
+    """A line of the command's text result on stdout (silent with --json)."""
+    if not _JSON["on"]:
+        typer.echo(msg)
+
+
+def result(summary: dict) -> None:
+    """The command's summary as one JSON document on stdout, with --json (numbers as numbers, NaN as null)."""
+    if _JSON["on"]:
+        import json
+
+        from ..io.atomic import json_safe
+
+        typer.echo(json.dumps(json_safe(summary), indent=1, allow_nan=False))
 
 
 def refuse_overwrite(output, *inputs) -> None:

@@ -8,7 +8,8 @@ from typing import Literal, Optional
 
 import typer
 
-from .common import QUIET, VERBOSE, VERSION, echo, entry_point, refuse_overwrite, set_verbosity, single_command_app, warn
+from .common import (JSON, QUIET, VERBOSE, VERSION, echo, entry_point, refuse_overwrite, result, set_json,
+                     set_verbosity, single_command_app, warn)
 
 app = single_command_app("Export a controller file (or an LS-SVM inverse) as a discrete JSON system or a C99 header.")
 
@@ -34,7 +35,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
            accept_error: Optional[float] = typer.Option(None, help="Accept a discrete response up to PCT % off the "
                                                                    "continuous one below fs/50 (default: refuse "
                                                                    "beyond 2 %)."),
-           version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE) -> None:
+           version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE, json_out: bool = JSON) -> None:
     """Discretise ARTEFACT at --fs and write it as a C99 header or a discrete JSON system.
 
     Example: apt-export out/demo/mu.json --fs 10000 --name fsm_mu -o fsm_mu.h
@@ -42,6 +43,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
     from ..export.stage import export_artefact
 
     set_verbosity(quiet, verbose)
+    set_json(json_out)
     refuse_overwrite(output, artefact, model)
     res = export_artefact(artefact, fs=fs, fmt=format, name=name, out=output, method=method, prewarp_hz=prewarp_hz,
                           precision=precision, realization=realization, umin=umin, umax=umax,
@@ -60,6 +62,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
              f"{dm['crossover_hz']:.2f} Hz, GM {dm['gain_margin_db']:.2f} dB")
     for w in res.warnings:
         warn(w)
+    result({"output": str(res.path), "kind": res.kind, **res.info, "warnings": list(res.warnings)})
 
 
 main = entry_point(app)

@@ -8,7 +8,7 @@ from typing import List, Optional
 import numpy as np
 import typer
 
-from .common import echo, entry_point, make_app, progress_printer, refuse_overwrite, warn
+from .common import JSON, echo, entry_point, make_app, progress_printer, refuse_overwrite, result, set_json, warn
 
 app = make_app("Identify FSM and gimbal models from rig logs.")
 
@@ -26,7 +26,8 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         weighting: str = typer.Option("variance", help="FRF weights: variance (1/sigma) or uniform."),
         time_budget: float = typer.Option(120.0, help="Seconds for the output-error fits; the best model so far "
                                                       "is kept after it (with a warning)."),
-        figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model.")) -> None:
+        figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model."),
+        json_out: bool = JSON) -> None:
     """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary.
 
     Example: apt-identify fsm data/fsm_chirp_small.npz data/fsm_multisine_small.npz data/fsm_sine_1hz_50V.npz data/fsm_sine_10hz_50V.npz -o fsm.json
@@ -35,6 +36,7 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     from ..io.logs import load_log
     from ..models.modelfile import save_fsm_model
 
+    set_json(json_out)
     refuse_overwrite(output, *logs)
     loaded = [load_log(p, min_samples=256) for p in logs]
     say = progress_printer()
@@ -60,11 +62,16 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
              f"{np.median(rel):.3f} %, largest {rel[k]:.3f} % at {res.band.f[k]:.4g} Hz")
     for w in res.warnings:
         warn(w)
+    figs = []
     if figures:
         from ..report.figures import identification_figures
 
-        for f in identification_figures(res, loaded, Path(output).with_suffix("")):
+        figs = [str(f) for f in identification_figures(res, loaded, Path(output).with_suffix(""))]
+        for f in figs:
             echo(f"  figure: {f}")
+    result({"model": str(path), "states": m.linear.nstates, "form": res.linear_form, "factors": res.factors,
+            "hysteresis": [vars(h) for h in m.hysteresis], "per_log": res.per_log, "warnings": list(res.warnings),
+            "figures": figs, "band_median_pct": None if res.band is None else float(np.median(100 * res.band.rel))})
 
 
 @app.command()
@@ -196,7 +203,8 @@ def frd(frf: Path = typer.Argument(..., help="Measured frequency response: CSV o
         output: Path = typer.Option(..., "-o", "--output", help="FSM model file to write (linear part only)."),
         poles: Optional[int] = typer.Option(None, "--poles", help="Model order (default: chosen on held-out "
                                                                  "frequencies)."),
-        max_order: int = typer.Option(12, "--max-order", help="Largest order tried.")) -> None:
+        max_order: int = typer.Option(12, "--max-order", help="Largest order tried."),
+        json_out: bool = JSON) -> None:
     """A continuous linear model from a measured FRF (a network analyser's, or another tool's FRD).
 
     Example: apt-identify frd analyser_export.csv -o fsm_linear.json
@@ -206,6 +214,7 @@ def frd(frf: Path = typer.Argument(..., help="Measured frequency response: CSV o
     from ..models.fsm import FSMModel
     from ..models.modelfile import save_fsm_model
 
+    set_json(json_out)
     refuse_overwrite(output, frf)
     f, G = load_frf(frf)
     fit = fit_frd((f, G), n_poles=poles, max_order=max_order)
@@ -219,3 +228,5 @@ def frd(frf: Path = typer.Argument(..., help="Measured frequency response: CSV o
          f"{fit.rms_rel_error:.3g} on {f.size} frequencies ({f[0]:.4g}-{f[-1]:.4g} Hz)")
     if fit.order_table:
         echo("  order: " + ", ".join(f"{n}: {e:.2e}" for n, _, e in fit.order_table) + " (held-out error)")
+    result({"model": str(path), "states": fit.model.nstates, "n_poles": fit.n_poles,
+            "rms_rel_error": fit.rms_rel_error, "order_table": [list(t) for t in fit.order_table]})

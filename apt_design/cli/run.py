@@ -7,7 +7,8 @@ from typing import Optional
 
 import typer
 
-from .common import QUIET, VERBOSE, VERSION, echo, entry_point, progress_printer, set_verbosity, single_command_app
+from .common import (JSON, QUIET, VERBOSE, VERSION, echo, entry_point, progress_printer, result, set_json,
+                     set_verbosity, single_command_app)
 
 app = single_command_app("Run a YAML recipe: every stage from logs to firmware headers, cached.")
 
@@ -18,7 +19,7 @@ def run(recipe: Path = typer.Argument(..., help="Recipe file (YAML)."),
                                                                 "unless --check)."),
         force: bool = typer.Option(False, help="Ignore the cache and rerun every stage."),
         check: bool = typer.Option(False, help="Only validate the recipe (needs no --out)."),
-        version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE) -> None:
+        version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE, json_out: bool = JSON) -> None:
     """Run RECIPE, writing artefacts, manifest.json, report.md, report.html and results.json into --out.
 
     Example: apt-run recipes/paper-simulation.yaml --out out/demo
@@ -27,9 +28,11 @@ def run(recipe: Path = typer.Argument(..., help="Recipe file (YAML)."),
     from ..recipe import load_recipe, run_recipe
 
     set_verbosity(quiet, verbose)
+    set_json(json_out)
     if check:
         r = load_recipe(recipe)
         echo(f"{recipe}: valid, {len(r.stages)} stages")
+        result({"recipe": str(recipe), "valid": True, "stages": [st.name for st in r.stages]})
         return
     if out is None:
         raise ConfigError("--out DIR is required to run a recipe (only --check runs without it)", field="--out")
@@ -37,6 +40,13 @@ def run(recipe: Path = typer.Argument(..., help="Recipe file (YAML)."),
     echo(f"manifest: {(out / 'manifest.json').resolve()}")
     if (out / "report.md").is_file():
         echo(f"report: {(out / 'report.md').resolve()}")
+    summary = {"manifest": str((out / "manifest.json").resolve())}
+    if (out / "results.json").is_file():
+        import json
+
+        summary["report"] = str((out / "report.html").resolve())
+        summary["results"] = json.loads((out / "results.json").read_text())
+    result(summary)
 
 
 main = entry_point(app)

@@ -7,7 +7,7 @@ from typing import Literal, Optional
 
 import typer
 
-from .common import echo, entry_point, make_app, progress_printer, warn
+from .common import JSON, echo, entry_point, make_app, progress_printer, result, set_json, warn
 
 app = make_app("Synthesise controllers: PI baselines, gimbal cascade, H-infinity, mu (D-K).")
 
@@ -29,13 +29,15 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
        output_index: int = typer.Option(0, "--output-channel", help="Model output the PI measures."),
        kp: Optional[float] = typer.Option(None, help="Proportional gain (V/µrad), method given."),
        ki: Optional[float] = typer.Option(None, help="Integral gain (V/(µrad·s)), method given."),
-       figure: bool = typer.Option(True, help="Write a Bode/step figure beside the controller.")) -> None:
+       figure: bool = typer.Option(True, help="Write a Bode/step figure beside the controller."),
+       json_out: bool = JSON) -> None:
     """PI on d·GL to a phase margin at a crossover, or by relay Ziegler-Nichols or SIMC; verified.
 
     Example: apt-synth pi paper-fsm --method given --kp 0.0052 --ki 23 -o pi.json
     """
     from ..stages.pi import design_fsm_pi
 
+    set_json(json_out)
     res = design_fsm_pi(model, output, method=method, phase_margin=phase_margin, crossover_hz=crossover_hz,
                         fs=fs, delay_samples=delay_samples, relay=relay, relay_log=relay_log, tau_c=tau_c,
                         input_index=input_index, output_index=output_index, figure=figure, kp=kp, ki=ki)
@@ -50,6 +52,11 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
         warn(w)
     for fig in ([res.figure] if res.figure else []) + list(getattr(res, "extra_figures", ())):
         echo(f"  figure: {fig}")
+    result({"controller": str(res.path), "kp": d.kp, "ki": d.ki, "method": d.method,
+            "crossover_hz": d.margins.crossover_hz, "phase_margin_deg": d.margins.phase_margin_deg,
+            "gain_margin_db": d.margins.gain_margin_db, "disk_margin_alpha": d.disk_margin.alpha,
+            "bandwidth_hz": d.bandwidth_hz, "stable": d.stable, "warnings": list(d.details.get("warnings", [])),
+            "figure": str(res.figure) if res.figure else None})
 
 
 @app.command()
@@ -100,9 +107,10 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
 
 
 def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=10_000.0,
-            design_delay=False, allow_unstable_digital=False):
+            design_delay=False, allow_unstable_digital=False, json_out=False):
     from ..stages.robust import design_fsm_robust
 
+    set_json(json_out)
     res = design_fsm_robust(model, output, weights=weights, mu=mu, method=method, eps=eps, max_iter=max_iter,
                             design_scale=design_scale, reduce=reduce, fs=fs, design_delay=design_delay,
                             progress=progress_printer(), allow_unstable_digital=allow_unstable_digital)
@@ -125,8 +133,10 @@ def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0,
         echo(f"  with the {f['delay_fs_hz']:g} Hz sampling delay (1.5 samples): GM "
              f"{f['gain_margin_db_with_delay']:.2f} dB, PM {f['phase_margin_deg_with_delay']:.2f} deg"
              + (" (the loop this design is for)" if f.get("design_delay") else ""))
-    for fig in ([res.figure] if res.figure else []) + list(getattr(res, "extra_figures", ())):
+    figs = [str(x) for x in ([res.figure] if res.figure else []) + list(getattr(res, "extra_figures", ()))]
+    for fig in figs:
         echo(f"  figure: {fig}")
+    result({"controller": str(res.path), "figures": figs, **{k: v for k, v in f.items() if not k.startswith("mu_curve")}})
 
 
 @app.command()
@@ -141,13 +151,14 @@ def hinf(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-id
          fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay."),
          design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
          allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
-                                                                  "is unstable or below 3 dB / 30 deg (warned).")) -> None:
+                                                                  "is unstable or below 3 dB / 30 deg (warned)."),
+         json_out: bool = JSON) -> None:
     """Weighted H-infinity synthesis (mixed sensitivity W1 S, W2 KS, Wu T) on d*GL, verified on the closed loop and in its digital loop.
 
     Example: apt-synth hinf fsm.json -o hinf.json
     """
     _robust(model, output, weights, method, eps, False, 0, design_scale, False, fs, design_delay,
-            allow_unstable_digital)
+            allow_unstable_digital, json_out)
 
 
 @app.command()
@@ -162,13 +173,14 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
        fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay."),
        design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
        allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
-                                                                "is unstable or below 3 dB / 30 deg (warned).")) -> None:
+                                                                "is unstable or below 3 dB / 30 deg (warned)."),
+       json_out: bool = JSON) -> None:
     """mu-synthesis by D-K iteration over diag(Delta_u, Delta_perf); mu recomputed with the returned K.
 
     Example: apt-synth mu fsm.json -o mu.json
     """
     _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs, design_delay,
-            allow_unstable_digital)
+            allow_unstable_digital, json_out)
 
 
 main = entry_point(app)
