@@ -32,6 +32,7 @@ from typing import Callable, Sequence
 import control
 import numpy as np
 
+from ..progress import reporter
 from ..threads import blas_limited
 from ..errors import ConfigError, LogError
 from ..io.logs import Log
@@ -74,8 +75,7 @@ class FSMIdentification:
 
 
 def _say(progress, msg):
-    if progress is not None:
-        progress(msg)
+    reporter(progress)(msg)
 
 
 

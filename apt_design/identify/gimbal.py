@@ -23,6 +23,7 @@ import numpy as np
 import scipy.signal
 from scipy.optimize import least_squares
 
+from ..progress import reporter
 from ..threads import blas_limited
 from ..errors import ConfigError, LogError
 from ..io.logs import Log
@@ -195,7 +196,7 @@ def identify_gimbal(logs: Sequence[Log], *, progress: Callable[[str], None] | No
     --------
     See ``tests/test_identify_gimbal.py`` and ``benchmarks/identify_gimbal.py``.
     """
-    say = progress or (lambda m: None)
+    say = reporter(progress)
     by_axis: dict[str, dict[str, list]] = {}
     for lg in logs:
         axes = [lg.meta["axis"]] if lg.meta.get("axis") in ("az", "el") else [a for a in ("az", "el")

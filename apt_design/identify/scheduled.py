@@ -25,6 +25,7 @@ import control
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from ..progress import reporter
 from ..threads import blas_limited
 from ..errors import ConfigError
 from ..io.logs import Log
@@ -110,7 +111,7 @@ def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, m
     --------
     See ``benchmarks/identify_cubespec.py`` (real data, three levels).
     """
-    say = progress or (lambda msg: None)
+    say = reporter(progress)
     groups: dict[float, list[Log]] = {}
     for lg in logs:
         lv = input_level(lg)

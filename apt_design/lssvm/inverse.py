@@ -18,8 +18,8 @@ the LS-SVM models the increment from the last memory point (the part that is
 hard to learn), which is what keeps the recursion from drifting. ``regressor="time"``
 keeps the paper's literal time lags (every ``lag`` samples) for comparison.
 
-h is computed offline from the measured angle through the inverse of the
-identified linear model, zero-phase in the frequency domain (:func:`hysteresis_output_from_angle`).
+h is computed offline from the measured angle through the inverse of the identified linear
+model, zero-phase in the frequency domain (:func:`hysteresis_output_from_angle`).
 """
 
 from __future__ import annotations
@@ -30,20 +30,20 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..threads import blas_limited
 from .. import __version__
 from ..errors import ConfigError, ModelError
 from ..io.atomic import write_json_atomic
 from ..io.logs import Log
 from ..models.fsm import FSMModel
 from ..models.hysteresis import BoucWen
+from ..progress import reporter
+from ..threads import blas_limited
 from .core import LSSVMModel, prune_path
 from .hyper import loo_grid
 
 __all__ = ["PathMemory", "InverseHysteresis", "InverseFit", "hysteresis_output_from_angle", "training_set",
-           "default_cutoff_hz", "edge_samples",
-           "train_inverse", "save_inverse", "load_inverse", "compensation_check", "CompensationCase",
-           "INVERSE_SCHEMA"]
+           "default_cutoff_hz", "edge_samples", "train_inverse", "save_inverse", "load_inverse",
+           "compensation_check", "CompensationCase", "INVERSE_SCHEMA"]
 
 INVERSE_SCHEMA = "apt-design/inverse-hysteresis/1"
 
@@ -288,7 +288,7 @@ def train_inverse(model: FSMModel | None, logs: Sequence[Log] | None = None, *,
     -------
     InverseFit
     """
-    say = progress or (lambda msg: None)
+    say = reporter(progress)
     if mode not in ("path", "time"):
         raise ConfigError(f"regressor mode '{mode}' is not 'path' or 'time'", field="regressor")
     recs = list(records or [])

@@ -25,6 +25,7 @@ from typing import Callable
 
 import yaml
 
+from ..progress import reporter
 from .. import __version__
 from ..errors import AptError, ConfigError
 from ..io.atomic import json_safe, write_json_atomic
@@ -195,7 +196,7 @@ def _stage_hash(recipe: Recipe, st: Stage, done: dict) -> str:
 def run_recipe(path, out, *, progress: Callable[[str], None] | None = None, force: bool = False) -> dict:
     """Run (or resume) a recipe into ``out``; returns the manifest."""
 
-    say = progress or (lambda m: None)
+    say = reporter(progress)
     recipe = load_recipe(path)
     out = check_out_dir(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -16,6 +16,7 @@ from typing import Callable
 import control
 import numpy as np
 
+from ..progress import reporter
 from ..threads import blas_limited
 from ..analysis.mu import block_indices, mu_lower, mu_upper
 from ..analysis.norms import freq_response
@@ -132,7 +133,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     P = control.ss(P)
     nz, nw = P.noutputs - nmeas, P.ninputs - ncon
     rows, cols = block_indices(blocks, nz, nw)
-    say = progress or (lambda m: None)
+    say = reporter(progress)
     res0 = hinf(P, nmeas, ncon, method)
     K = res0.K
     omega = mu_band_grid(P, K, nmeas, ncon, blocks) if omega is None else np.asarray(omega, float)
