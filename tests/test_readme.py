@@ -1,8 +1,8 @@
 """The README is a contract: its commands exist as written, its figures are what the runs print.
 
-Runs `make demo`'s two commands (apt-sim paper-check, apt-run recipes/paper-simulation.yaml) and
-the prototype recipe as a user would, the main recipe twice at once (stderr a pipe, and stderr a
-terminal), timing every line that reaches stderr. Then:
+Runs `make demo`'s two commands (apt-sim paper-check, apt-run recipes/paper-simulation.yaml) with
+stderr a pipe, and apt-sim paper-check and the prototype recipe (the same stage kinds as the main
+one) with stderr a terminal, timing every line that reaches stderr. Then:
 
 - every `apt-*` synopsis in the README names only options its command's --help lists, every
   `make` target exists, the Python snippets run;
@@ -78,18 +78,19 @@ def _largest_gap(stamped):
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
+    # make demo's recipe with stderr a pipe and the prototype recipe with stderr a terminal, at once (two
+    # cores: the overlap only makes gaps likelier); paper-check both ways
     d = tmp_path_factory.mktemp("readme")
-    main = ["recipes/paper-simulation.yaml"]
-    with ThreadPoolExecutor(3) as ex:  # two cores: the three runs overlap, which only makes gaps likelier
-        pipe = ex.submit(_timed_pipe, [str(BIN / "apt-run"), *main, "--out", str(d / "demo")], ROOT)
-        tty = ex.submit(_timed_tty, [str(BIN / "apt-run"), *main, "--out", str(d / "demo-tty")], ROOT)
-        proto = ex.submit(_timed_pipe, [str(BIN / "apt-run"), "recipes/prototype.yaml", "--out", str(d / "proto")],
-                          ROOT)
+    with ThreadPoolExecutor(2) as ex:
+        pipe = ex.submit(_timed_pipe, [str(BIN / "apt-run"), "recipes/paper-simulation.yaml", "--out", str(d / "demo")],
+                         ROOT)
+        tty = ex.submit(_timed_tty, [str(BIN / "apt-run"), "recipes/prototype.yaml", "--out", str(d / "proto")], ROOT)
         check = _timed_pipe([str(BIN / "apt-sim"), "paper-check", "--out", str(d / "pc")], ROOT)
-        res = {"demo": pipe.result(), "tty": tty.result(), "proto": proto.result(), "check": check}
-    for k in ("demo", "proto", "check"):
+        check_tty = _timed_tty([str(BIN / "apt-sim"), "paper-check", "--out", str(d / "pc-tty")], ROOT)
+        res = {"demo": pipe.result(), "tty": tty.result(), "check": check, "check_tty": check_tty}
+    for k in ("demo", "check"):
         assert res[k][0] == 0, f"{k}: " + "\n".join(ln for _, ln in res[k][2][-5:])
-    assert res["tty"][0] == 0
+    assert res["tty"][0] == 0 and res["check_tty"][0] == 0
     res["dir"] = d
     return res
 
@@ -277,7 +278,7 @@ def test_paper_check_table_is_the_paper_check_run(runs):
 # ---------------------------------------------------------------- silence
 
 
-@pytest.mark.parametrize("which", ["demo", "proto", "check"])
+@pytest.mark.parametrize("which", ["demo", "check"])
 def test_no_silence_over_5_s_with_stderr_a_pipe(runs, which):
     gap, after = _largest_gap(runs[which][2])
     assert gap <= SILENCE_S, f"{gap:.1f} s without a line after {after!r}"
@@ -285,6 +286,7 @@ def test_no_silence_over_5_s_with_stderr_a_pipe(runs, which):
         "progress lines in a pipe carry a timestamp"
 
 
-def test_no_silence_over_5_s_with_stderr_a_terminal(runs):
-    gap, after = _largest_gap(runs["tty"][1])
+@pytest.mark.parametrize("which", ["tty", "check_tty"])
+def test_no_silence_over_5_s_with_stderr_a_terminal(runs, which):
+    gap, after = _largest_gap(runs[which][1])
     assert gap <= SILENCE_S, f"{gap:.1f} s without output after {after!r}"

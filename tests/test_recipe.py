@@ -203,3 +203,15 @@ def test_report_html_renders_in_a_headless_browser(tmp_path):
 
     img = matplotlib.image.imread(shot)
     assert img.std() > 0.01  # not a blank page
+
+
+def test_every_recipe_problem_is_reported_at_once(tmp_path):
+    from apt_design.recipe.engine import RecipeErrors
+
+    text = ("name: x\ncolour: red\nfs: -3\nstages:\n  a:\n    kind: fly\n  b:\n    kind: identify-fsm\n"
+            "    logs: [nope.npz]\n  c:\n    kind: synth-pi\n    model: zz\n")
+    with pytest.raises(RecipeErrors) as ei:
+        load_recipe(write(tmp_path, text))
+    lines = str(ei.value).splitlines()
+    assert [e.row for e in ei.value.errors] == [2, 3, 6, 9, 12] and len(lines) == 5
+    assert all(ln.startswith(str(tmp_path / "r.yaml")) for ln in lines)

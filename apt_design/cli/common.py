@@ -76,7 +76,8 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
             typer.echo("error: aborted", err=True)
             sys.exit(1)
         except AptError as exc:
-            typer.echo(f"error: {exc}", err=True)
+            for line in str(exc).splitlines() or [""]:  # several problems (a recipe's): one line each
+                typer.echo(f"error: {line}", err=True)
             sys.exit(getattr(exc, "exit_code", EXIT_USER_ERROR))
         except OSError as exc:
             where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
+from typing import List, Literal, Optional
 
 import numpy as np
 import typer
@@ -23,7 +23,7 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         hysteresis: bool = typer.Option(True, help="Identify Bouc-Wen from the large-amplitude logs."),
         structured: Optional[bool] = typer.Option(None, help="Force (or forbid) the factor-form fit."),
         refine: bool = typer.Option(True, help="Fit the whole chain by output error on every log (SISO)."),
-        weighting: str = typer.Option("variance", help="FRF weights: variance (1/sigma) or uniform."),
+        weighting: Literal["variance", "uniform"] = typer.Option("variance", help="FRF weights: 1/sigma or uniform."),
         time_budget: float = typer.Option(120.0, help="Seconds for the output-error fits; the best model so far "
                                                       "is kept after it (with a warning)."),
         figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model."),
@@ -159,7 +159,7 @@ def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (J
             logs: List[Path] = typer.Argument(..., help="Large-amplitude SISO FSM logs for training."),
             output: Path = typer.Option(..., "-o", "--output", help="Inverse-hysteresis artefact (JSON)."),
             nh: Optional[int] = typer.Option(None, help="Regressor depth (default: chosen by LOO among 1, 2)."),
-            regressor: str = typer.Option("path", help="Lags along the path (path) or in time (time)."),
+            regressor: Literal["path", "time"] = typer.Option("path", help="Lags along the input path or in time."),
             delta: Optional[float] = typer.Option(None, help="Path step between memory points (V)."),
             lag: int = typer.Option(10, help="Time-regressor lag (samples), with --regressor time."),
             gamma: Optional[float] = typer.Option(None, help="LS-SVM regularisation (default: LOO)."),

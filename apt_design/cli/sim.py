@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional
 
 import typer
 
@@ -92,7 +92,7 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
              noise: float = typer.Option(0.0, help="FSM output noise standard deviation (µrad)."),
              periods: int = typer.Option(1, help="Periods of a multisine in the record."),
              seed: int = typer.Option(0, help="Seed of excitation phases and noise."),
-             axis: str = typer.Option("az", help="Gimbal axis: az or el."),
+             axis: Literal["az", "el"] = typer.Option("az", help="Gimbal axis."),
              levels: str = typer.Option(",".join(f"{v:g}" for v in VELOCITY_LEVELS),
                                         help="Gimbal velocity runs: rates (rad/s), comma separated.")) -> None:
     """Write a synthetic logged sweep of PLANT with sensor noise (reproducible from --seed).

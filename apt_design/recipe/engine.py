@@ -97,8 +97,19 @@ def _line_map(text: str, path) -> dict:
     return lines
 
 
+class RecipeErrors(ConfigError):
+    """Several problems in one recipe, one line each (``errors``: the individual :class:`ConfigError`)."""
+
+    def __init__(self, errors):
+        self.errors = tuple(errors)
+        super().__init__("\n".join(str(e) for e in self.errors))
+
+    def __str__(self) -> str:
+        return self.message
+
+
 def load_recipe(path) -> Recipe:
-    """Parse and validate a recipe; every problem names the file, the line and the key."""
+    """Parse and validate a recipe; every problem names the file, the line and the key, all reported at once."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError("recipe file not found", path=path)
@@ -110,63 +121,72 @@ def load_recipe(path) -> Recipe:
     lines = _line_map(text, path)
     if not isinstance(d, dict):
         raise ConfigError("a recipe is a mapping with name, fs and stages", path=path)
-    for k in d:
-        if k not in ("name", "fs", "stages", "description"):
-            raise ConfigError(f"unknown key '{k}' (allowed: name, fs, stages, description)", path=path,
-                              field=k, row=lines.get((k,)))
+    errors = [ConfigError(f"unknown key '{k}' (allowed: name, fs, stages, description)", path=path, field=k,
+                          row=lines.get((k,))) for k in d if k not in ("name", "fs", "stages", "description")]
     fs = d.get("fs", 10_000.0)
     if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not math.isfinite(fs) or fs <= 0:
-        raise ConfigError("fs must be a positive number (Hz)", path=path, field="fs", row=lines.get(("fs",)))
+        errors.append(ConfigError("fs must be a positive number (Hz)", path=path, field="fs", row=lines.get(("fs",))))
     stages_d = d.get("stages")
     if not isinstance(stages_d, dict) or not stages_d:
-        raise ConfigError("stages must be a non-empty mapping", path=path, field="stages", row=lines.get(("stages",)))
-    stages = []
-    seen = set()
+        errors.append(ConfigError("stages must be a non-empty mapping", path=path, field="stages",
+                                  row=lines.get(("stages",))))
+        raise errors[0] if len(errors) == 1 else RecipeErrors(errors)
+    stages, seen, errors = [], set(), list(errors)
     for name, spec in stages_d.items():
-        row = lines.get(("stages", name))
-        if not isinstance(name, str) or not STAGE_NAME_RE.fullmatch(name):
-            raise ConfigError(f"stage name {name!r} is not an identifier (letters, digits, _ and -, starting with a "
-                              "letter or _): its artefacts are named after it", path=path, field="stages", row=row)
-        if name in RESERVED_STAGE_NAMES or (name == "report" and isinstance(spec, dict) and spec.get("kind") != "report"):
-            raise ConfigError(f"stage name '{name}' is reserved (the tool's own {name} file)", path=path,
-                              field=f"stages.{name}", row=row)
-        if not isinstance(spec, dict) or "kind" not in spec:
-            raise ConfigError("a stage is a mapping with a kind", path=path, field=f"stages.{name}", row=row)
-        kind = spec["kind"]
-        if kind not in KINDS:
-            raise ConfigError(f"unknown kind '{kind}' (known: {', '.join(KINDS)})", path=path,
-                              field=f"stages.{name}.kind", row=lines.get(("stages", name, "kind"), row))
-        req, opt = KINDS[kind]
-        for k in spec:
-            if k not in req | opt | {"kind", "options"}:
-                raise ConfigError(f"unknown key '{k}' for a {kind} stage (allowed: "
-                                  f"{', '.join(sorted(req | opt | {'kind', 'options'}))})", path=path,
-                                  field=f"stages.{name}.{k}", row=lines.get(("stages", name, k), row))
-        for k in req:
-            if k not in spec:
-                raise ConfigError(f"a {kind} stage needs '{k}'", path=path, field=f"stages.{name}", row=row)
-        if "options" in spec and not isinstance(spec["options"], dict):
-            raise ConfigError("options must be a mapping", path=path, field=f"stages.{name}.options",
-                              row=lines.get(("stages", name, "options"), row))
-        if "logs" in spec:
-            logs = spec["logs"]
-            if not isinstance(logs, list) or not all(isinstance(x, str) for x in logs):
-                raise ConfigError("logs must be a list of file paths", path=path, field=f"stages.{name}.logs",
-                                  row=lines.get(("stages", name, "logs"), row))
-            for lg in logs:
-                p = Path(lg) if Path(lg).is_absolute() else path.parent / lg
-                if not p.is_file():
-                    raise ConfigError(f"log file not found: {lg}", path=path, field=f"stages.{name}.logs",
-                                      row=lines.get(("stages", name, "logs"), row))
-        for k in REFERENCE_KEYS & set(spec):
-            refs = spec[k] if isinstance(spec[k], list) else [spec[k]]
-            for ref in refs:
-                if not isinstance(ref, str) or ref not in seen:
-                    raise ConfigError(f"'{ref}' is not an earlier stage (stages run in order; no cycles)",
-                                      path=path, field=f"stages.{name}.{k}", row=lines.get(("stages", name, k), row))
+        try:
+            stages.append(_check_stage(name, spec, path, lines, seen))
+        except ConfigError as exc:  # keep going: every problem of the recipe is reported at once
+            errors.append(exc)
         seen.add(name)
-        stages.append(Stage(name, kind, spec, row or 0))
+    if errors:
+        raise errors[0] if len(errors) == 1 else RecipeErrors(errors)
     return Recipe(path, str(d.get("name", path.stem)), float(fs), tuple(stages))
+
+
+def _check_stage(name, spec, path, lines, seen) -> Stage:
+    """One stage of the recipe checked: name, kind, keys, options, log files, references to earlier stages."""
+    row = lines.get(("stages", name))
+    if not isinstance(name, str) or not STAGE_NAME_RE.fullmatch(name):
+        raise ConfigError(f"stage name {name!r} is not an identifier (letters, digits, _ and -, starting with a "
+                          "letter or _): its artefacts are named after it", path=path, field="stages", row=row)
+    if name in RESERVED_STAGE_NAMES or (name == "report" and isinstance(spec, dict) and spec.get("kind") != "report"):
+        raise ConfigError(f"stage name '{name}' is reserved (the tool's own {name} file)", path=path,
+                          field=f"stages.{name}", row=row)
+    if not isinstance(spec, dict) or "kind" not in spec:
+        raise ConfigError("a stage is a mapping with a kind", path=path, field=f"stages.{name}", row=row)
+    kind = spec["kind"]
+    if kind not in KINDS:
+        raise ConfigError(f"unknown kind '{kind}' (known: {', '.join(KINDS)})", path=path,
+                          field=f"stages.{name}.kind", row=lines.get(("stages", name, "kind"), row))
+    req, opt = KINDS[kind]
+    for k in spec:
+        if k not in req | opt | {"kind", "options"}:
+            raise ConfigError(f"unknown key '{k}' for a {kind} stage (allowed: "
+                              f"{', '.join(sorted(req | opt | {'kind', 'options'}))})", path=path,
+                              field=f"stages.{name}.{k}", row=lines.get(("stages", name, k), row))
+    for k in req:
+        if k not in spec:
+            raise ConfigError(f"a {kind} stage needs '{k}'", path=path, field=f"stages.{name}", row=row)
+    if "options" in spec and not isinstance(spec["options"], dict):
+        raise ConfigError("options must be a mapping", path=path, field=f"stages.{name}.options",
+                          row=lines.get(("stages", name, "options"), row))
+    if "logs" in spec:
+        logs = spec["logs"]
+        if not isinstance(logs, list) or not all(isinstance(x, str) for x in logs):
+            raise ConfigError("logs must be a list of file paths", path=path, field=f"stages.{name}.logs",
+                              row=lines.get(("stages", name, "logs"), row))
+        for lg in logs:
+            p = Path(lg) if Path(lg).is_absolute() else path.parent / lg
+            if not p.is_file():
+                raise ConfigError(f"log file not found: {lg}", path=path, field=f"stages.{name}.logs",
+                                  row=lines.get(("stages", name, "logs"), row))
+    for k in REFERENCE_KEYS & set(spec):
+        refs = spec[k] if isinstance(spec[k], list) else [spec[k]]
+        for ref in refs:
+            if not isinstance(ref, str) or ref not in seen:
+                raise ConfigError(f"'{ref}' is not an earlier stage (stages run in order; no cycles)",
+                                  path=path, field=f"stages.{name}.{k}", row=lines.get(("stages", name, k), row))
+    return Stage(name, kind, spec, row or 0)
 
 
 def _sha(p: Path) -> str:
