@@ -15,7 +15,7 @@ app = single_command_app("Run a YAML recipe: every stage from logs to firmware h
 
 @app.command()
 def run(recipe: Path = typer.Argument(..., help="Recipe file (YAML)."),
-        out: Optional[Path] = typer.Option(None, "--out", help="Output directory for every artefact (required "
+        out: Optional[str] = typer.Option(None, "--out", help="Output directory for every artefact (required "
                                                                 "unless --check)."),
         force: bool = typer.Option(False, help="Ignore the cache and rerun every stage."),
         check: bool = typer.Option(False, help="Only validate the recipe (needs no --out)."),
@@ -26,6 +26,7 @@ def run(recipe: Path = typer.Argument(..., help="Recipe file (YAML)."),
     """
     from ..errors import ConfigError
     from ..recipe import load_recipe, run_recipe
+    from ..recipe.engine import check_out_dir
 
     set_verbosity(quiet, verbose)
     set_json(json_out)
@@ -36,6 +37,7 @@ def run(recipe: Path = typer.Argument(..., help="Recipe file (YAML)."),
         return
     if out is None:
         raise ConfigError("--out DIR is required to run a recipe (only --check runs without it)", field="--out")
+    out = check_out_dir(out)  # before Path(""): an empty --out is not the current folder
     run_recipe(recipe, out, progress=progress_printer(), force=force)
     echo(f"manifest: {(out / 'manifest.json').resolve()}")
     if (out / "report.md").is_file():

@@ -247,6 +247,9 @@ def _read_npz(path: Path) -> tuple[dict, dict]:
                 raise LogError(f"must be one-dimensional, has shape {a.shape}", path=path, field=k)
             if not np.issubdtype(a.dtype, np.number):
                 raise LogError(f"is not numeric (dtype {a.dtype})", path=path, field=k)
+            if np.iscomplexobj(a):
+                raise LogError("is complex; a log holds real signals (store real and imaginary parts as two "
+                               "columns)", path=path, field=k)
             cols[k] = np.asarray(a, dtype=float).ravel()
     return cols, meta
 
@@ -358,6 +361,11 @@ def load_log(path: str | Path, *, min_samples: int = 2, jitter_tol: float = 0.01
     _validate(cols, meta, path, min_samples=min_samples, jitter_tol=jitter_tol)
     units_spec = _parse_units(meta.get("units"), path)
     cols, units = _convert_units(cols, units_spec, path)
+    for k, v in cols.items():  # a conversion can overflow what was finite as written
+        bad = ~np.isfinite(v)
+        if bad.any():
+            raise LogError(f"inf after converting to {units.get(k, 'SI')} (value too large for its unit)", path=path,
+                           field=k, row=int(np.argmax(bad)) + 1)
     in_names = tuple(sorted((k for k in cols if _INPUT_RE.match(k)), key=_natural_key))
     out_names = tuple(sorted((k for k in cols if _OUTPUT_RE.match(k)), key=_natural_key))
     n = cols["t"].size

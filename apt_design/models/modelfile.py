@@ -20,7 +20,7 @@ from .fsm import FSMModel
 from .gimbal import GimbalParams
 from .hysteresis import BoucWen
 
-__all__ = ["BUILTIN_FSMS", "FSM_SCHEMA", "GIMBAL_SCHEMA", "load_fsm_or_builtin", "fsm_model_to_dict", "fsm_model_from_dict",
+__all__ = ["BUILTIN_FSMS", "FSM_SCHEMA", "has_bool", "GIMBAL_SCHEMA", "load_fsm_or_builtin", "fsm_model_to_dict", "fsm_model_from_dict",
            "save_fsm_model", "load_fsm_model", "save_gimbal_model", "load_gimbal_model", "read_json"]
 
 FSM_SCHEMA = "apt-design/fsm-model/1"
@@ -64,7 +64,16 @@ def _require(d: dict, key: str, kind, path, where: str = ""):
     return val
 
 
+def has_bool(val) -> bool:
+    """True when a JSON value (nested lists) holds true/false, which numpy would read as 1/0."""
+    if isinstance(val, bool):
+        return True
+    return isinstance(val, list) and any(has_bool(v) for v in val)
+
+
 def _array(val, key: str, path, ndim: int) -> np.ndarray:
+    if has_bool(val):
+        raise ModelError("holds true/false where numbers belong", path=path, field=key)
     try:
         a = np.array(val, dtype=float)
     except (TypeError, ValueError):
@@ -87,6 +96,10 @@ def fsm_model_from_dict(d: dict, path=None) -> FSMModel:
     outputs = _require(d, "outputs", list, path)
     units = _require(d, "units", dict, path)
     lin = _require(d, "linear", dict, path)
+    extra = sorted(set(lin) - {"A", "B", "C", "D", "num", "den"})
+    if extra:
+        raise ModelError(f"unknown key '{extra[0]}' (the linear part is continuous time: A, B, C, D, and num, den "
+                         "for SISO)", path=path, field=f"linear.{extra[0]}")
     mats = {k: _array(_require(lin, k, list, path, "linear."), f"linear.{k}", path, 2) for k in "ABCD"}
     A, B, C, D = mats["A"], mats["B"], mats["C"], mats["D"]
     nx = A.shape[0]
@@ -110,10 +123,17 @@ def fsm_model_from_dict(d: dict, path=None) -> FSMModel:
         vals = {}
         for key in ("d", "alpha", "beta", "gamma"):
             v = _require(h, key, (int, float), path, where)
-            if not math.isfinite(v):
-                raise ModelError("is not finite", path=path, field=f"{where}{key}")
+            if isinstance(v, bool) or not math.isfinite(v):
+                raise ModelError("is not a finite number", path=path, field=f"{where}{key}")
             vals[key] = float(v)
-        hyst.append(BoucWen(n=float(h.get("n", 1)), **vals))
+        n = h.get("n", 1)
+        if isinstance(n, bool) or not isinstance(n, (int, float)) or not (math.isfinite(n) and n > 0):
+            raise ModelError(f"exponent {n!r} is not a positive number", path=path, field=f"{where}n")
+        hyst.append(BoucWen(n=float(n), **vals))
+    for key, kind in (("fit", dict), ("provenance", dict), ("normalisation", str)):
+        if key in d and not isinstance(d[key], kind):
+            raise ModelError(f"has the wrong type ({type(d[key]).__name__}; a {kind.__name__} is expected)",
+                             path=path, field=key)
     try:
         sys = control.ss(A, B, C, D)
         return FSMModel(sys, tuple(hyst), tuple(inputs), tuple(outputs), dict(units),

@@ -52,6 +52,12 @@ class Limits:
     current: float = 2.0
     rate: float = 2.0
 
+    def __post_init__(self):
+        for name, v in (("voltage", self.voltage), ("current", self.current), ("rate", self.rate)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"the {name} limit must be a positive number (a magnitude: the clamp is ±limit), "
+                                  f"not {v!r}", field=f"--{name}-limit")
+
 
 @dataclass(frozen=True)
 class LoopDesign:

@@ -18,7 +18,7 @@ import numpy as np
 from .. import __version__
 from ..errors import ModelError
 from ..io.atomic import json_safe, write_json_atomic
-from ..models.modelfile import read_json
+from ..models.modelfile import has_bool, read_json
 
 __all__ = ["CONTROLLER_SCHEMA", "ControllerFile", "pi_state_space", "save_controller", "load_controller",
            "controller_from_dict"]
@@ -86,9 +86,13 @@ def controller_from_dict(d: dict, path=None) -> ControllerFile:
     kp, ki = d.get("kp"), d.get("ki")
     if (kp is None) != (ki is None):
         raise ModelError("a PI needs both kp and ki", path=path, field="kp" if kp is None else "ki")
-    if kp is not None and not all(isinstance(v, (int, float)) and math.isfinite(v) for v in (kp, ki)):
+    if kp is not None and not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                                  for v in (kp, ki)):
         raise ModelError("kp and ki must be finite numbers", path=path, field="kp")
     if all(k in d for k in "ABCD"):
+        bad = next((k for k in "ABCD" if has_bool(d[k])), None)
+        if bad:
+            raise ModelError("holds true/false where numbers belong", path=path, field=bad)
         try:
             mats = [np.array(d[k], float) for k in "ABCD"]
         except (TypeError, ValueError):

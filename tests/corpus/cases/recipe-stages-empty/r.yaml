@@ -1,0 +1,3 @@
+name: x
+fs: 1000
+stages: {}

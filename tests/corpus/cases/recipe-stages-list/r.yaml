@@ -1,0 +1,2 @@
+name: x
+stages: [a, b]

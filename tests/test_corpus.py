@@ -1,0 +1,72 @@
+"""The bad-input corpus (tests/corpus/): every case gets a one-line error naming what is wrong, exit 2,
+no traceback, and nothing written.
+
+Each case is a folder of files and a command (tests/corpus/cases.json, written by
+tests/corpus/make_corpus.py). The commands run in-process through the console scripts' entry
+points (the same code path as the installed commands, without a process per case).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from apt_design.cli import export as cli_export
+from apt_design.cli import identify as cli_identify
+from apt_design.cli import run as cli_run
+from apt_design.cli import sim as cli_sim
+from apt_design.cli import synth as cli_synth
+
+CORPUS = Path(__file__).resolve().parent / "corpus"
+CASES = json.loads((CORPUS / "cases.json").read_text(encoding="utf-8"))
+MAINS = {"apt-export": cli_export.main, "apt-identify": cli_identify.main, "apt-run": cli_run.main,
+         "apt-sim": cli_sim.main, "apt-synth": cli_synth.main}
+
+
+def test_the_corpus_is_large_and_covers_every_input_kind():
+    assert len(CASES) >= 280
+    kinds = {c["id"].split("-")[0] for c in CASES}
+    assert {"csv", "npz", "mat", "model", "recipe", "export", "ctrl"} <= kinds
+
+
+def _run(argv, capsys):
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = sys.argv
+    sys.argv = list(argv)
+    code = 0
+    try:
+        MAINS[argv[0]]()
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    finally:
+        sys.argv = old
+        for s, h in handlers.items():
+            signal.signal(s, h)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("c", CASES, ids=[c["id"] for c in CASES])
+def test_corpus_case(c, tmp_path, capsys):
+    work = tmp_path / "case"
+    shutil.copytree(CORPUS / "cases" / c["id"], work)
+    out = tmp_path / "out"
+    out.mkdir()
+    before = sorted(p.name for p in work.iterdir())
+    argv = [a.replace("{case}", str(work)).replace("{base}", str(CORPUS / "base")).replace("{out}", str(out))
+            for a in c["argv"]]
+    code, stdout, stderr = _run(argv, capsys)
+    lines = stderr.strip().splitlines()
+    assert code == 2, f"exit {code}: {stderr[-500:]}"
+    assert "Traceback" not in stderr
+    errors = [ln for ln in lines if ln.startswith("error: ")]
+    assert errors and all(ln.startswith(("error: ", "warning: ")) for ln in lines), stderr
+    assert len(errors) == 1 or c["id"] == "recipe-many-problems", stderr
+    assert c["expect"] in stderr, f"expected {c['expect']!r} in: {stderr}"
+    assert not list(out.iterdir()), f"written: {sorted(p.name for p in out.iterdir())}"
+    assert sorted(p.name for p in work.iterdir()) == before  # no artefact beside the inputs either
