@@ -51,7 +51,7 @@ def _symbols(tmp_path, header: str, name: str) -> set:
 @given(src=st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00/"), min_size=1,
                    max_size=40),
        name=st.one_of(st.just("ctrl"), st.text(max_size=12)))
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 def test_hostile_source_paths_and_names_define_no_symbol(tmp_path_factory, src, name):
     # a controller file whose name is hostile text; the header it exports defines no symbol of its own
     # (header-only: static inline functions only, so an object file including it has an empty table)
