@@ -35,6 +35,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
            accept_error: Optional[float] = typer.Option(None, help="Accept a discrete response up to PCT % off the "
                                                                    "continuous one below fs/50 (default: refuse "
                                                                    "beyond 2 %)."),
+           force: bool = typer.Option(False, "--force", help="Go past the 2000-state limit on the controller."),
            version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE, json_out: bool = JSON) -> None:
     """Discretise ARTEFACT at --fs and write it as a C99 header or a discrete JSON system.
 
@@ -48,7 +49,8 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
     res = export_artefact(artefact, fs=fs, fmt=format, name=name, out=output, method=method, prewarp_hz=prewarp_hz,
                           precision=precision, realization=realization, umin=umin, umax=umax,
                           antiwindup=antiwindup, model=model, pole_tol=pole_tol,
-                          accept_error=None if accept_error is None else accept_error / 100.0)
+                          accept_error=None if accept_error is None else accept_error / 100.0,
+                          max_states=None if force else 2000)
     ops = res.info.get("ops_per_sample", {})
     echo(f"wrote {res.path}: {res.kind}, {res.info.get('realization', ops.get('form', ''))}, "
          f"{res.info.get('precision')} at {fs:g} Hz; {ops.get('mul', '?')} multiplies per sample")

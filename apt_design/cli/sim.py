@@ -29,7 +29,8 @@ BUILTIN_PLANTS = {"paper-fsm": "the paper's simulation FSM (Sec. V-A)",
 def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm writes)."),
             log: Path = typer.Argument(..., help="Log whose inputs drive the model."),
             output: Path = typer.Option(..., "-o", "--output", help="Output NPZ with t and y (or y1..yp)."),
-            oversample: int = typer.Option(1, help="Internal rate multiple for the hysteresis path.")) -> None:
+            oversample: int = typer.Option(1, help="Internal rate multiple for the hysteresis path."),
+            force: bool = typer.Option(False, "--force", help="Go past the 2000-state limit on the model.")) -> None:
     """Simulate MODEL from rest on LOG's inputs; write t and the predicted outputs.
 
     Example: apt-sim predict fsm.json data/fsm_triangle_2hz_30V_holdout.npz -o predicted.npz
@@ -49,7 +50,7 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
         save_log(output, out)
         echo(f"wrote {output} ({lg.n} samples, {y.shape[1]} output(s))")
         return
-    m = load_fsm_model(model)
+    m = load_fsm_model(model, max_states=None if force else 2000)
     lg = load_log(log)
     pred = predict_log(m, lg, oversample=oversample)
     y = pred.y if m.noutputs > 1 else pred.y[:, 0]

@@ -20,7 +20,7 @@ from .. import __version__
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
 from ..io.matlab import save_mat
-from ..models.modelfile import load_fsm_model, read_json
+from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
 from .c_header import check_name, render_cascade, render_lssvm, render_pi, render_sos, render_ss, source_hash
 from .discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
@@ -105,8 +105,9 @@ def _discretize_for_export(c, fs: float, method: str, prewarp_hz, realization, s
 
 
 def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin, umax,
-                       antiwindup, model, error_resolution, pole_tol, accept_error=None) -> ExportResult:
-    c = controller_from_dict(d, src)
+                       antiwindup, model, error_resolution, pole_tol, accept_error=None,
+                       max_states=MAX_STATES) -> ExportResult:
+    c = controller_from_dict(d, src, max_states)
     warnings = []
     figs = c.figures
     dc, pi_form, method_used, prewarp_used = _discretize_for_export(c, fs, method, prewarp_hz, realization, src)
@@ -181,7 +182,7 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
                     prewarp_hz: float | None = None, precision: str = "double", realization: str | None = None,
                     umin: float = -math.inf, umax: float = math.inf, antiwindup: bool = True, model=None,
                     error_resolution: float = 1e-2, pole_tol: float = 1e-3,
-                    accept_error: float | None = None) -> ExportResult:
+                    accept_error: float | None = None, max_states: int | None = MAX_STATES) -> ExportResult:
     """Export the artefact at ``src`` (controller file or LS-SVM inverse) for firmware.
 
     Parameters
@@ -226,7 +227,7 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
     schema = d.get("schema")
     if schema == CONTROLLER_SCHEMA:
         return _export_controller(d, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin,
-                                  umax, antiwindup, model, error_resolution, pole_tol, accept_error)
+                                  umax, antiwindup, model, error_resolution, pole_tol, accept_error, max_states)
     from ..lssvm.inverse import INVERSE_SCHEMA, InverseHysteresis
 
     if schema == INVERSE_SCHEMA:

@@ -20,7 +20,7 @@ from .fsm import FSMModel
 from .gimbal import GimbalParams
 from .hysteresis import BoucWen
 
-__all__ = ["BUILTIN_FSMS", "FSM_SCHEMA", "has_bool", "GIMBAL_SCHEMA", "load_fsm_or_builtin", "fsm_model_to_dict", "fsm_model_from_dict",
+__all__ = ["BUILTIN_FSMS", "FSM_SCHEMA", "MAX_STATES", "check_states", "has_bool", "GIMBAL_SCHEMA", "load_fsm_or_builtin", "fsm_model_to_dict", "fsm_model_from_dict",
            "save_fsm_model", "load_fsm_model", "save_gimbal_model", "load_gimbal_model", "read_json"]
 
 FSM_SCHEMA = "apt-design/fsm-model/1"
@@ -31,14 +31,20 @@ def _matrix(a) -> list:
     return np.asarray(a, dtype=float).tolist()
 
 
+TF_MAX_STATES = 20
+"""A SISO model file carries num/den (informative; A..D are what is read) up to this order: beyond it
+polynomial coefficients lose every digit (and overflow), the state space does not."""
+
+
 def fsm_model_to_dict(model: FSMModel) -> dict:
     """The JSON-ready dictionary of SPEC 7.2 for ``model``."""
     G = model.linear
     lin = {"A": _matrix(G.A), "B": _matrix(G.B), "C": _matrix(G.C), "D": _matrix(G.D)}
-    if G.ninputs == 1 and G.noutputs == 1:
+    if G.ninputs == 1 and G.noutputs == 1 and G.nstates <= TF_MAX_STATES:
         tf = control.tf(G)
-        lin["num"] = np.real(np.atleast_1d(tf.num[0][0])).tolist()
-        lin["den"] = np.real(np.atleast_1d(tf.den[0][0])).tolist()
+        num, den = (np.real(np.atleast_1d(x)) for x in (tf.num[0][0], tf.den[0][0]))
+        if np.all(np.isfinite(num)) and np.all(np.isfinite(den)):  # coefficients overflow on high orders
+            lin["num"], lin["den"] = num.tolist(), den.tolist()
     prov = {"tool": f"apt-design {__version__}"}
     prov.update(model.provenance)
     return {
@@ -87,8 +93,20 @@ def _array(val, key: str, path, ndim: int) -> np.ndarray:
     return a
 
 
-def fsm_model_from_dict(d: dict, path=None) -> FSMModel:
-    """Validate a SPEC 7.2 dictionary and build the :class:`FSMModel`."""
+MAX_STATES = 2000
+"""Largest model (states) a file may hold unless the caller lifts the limit (``--force``): the
+simulation and synthesis cost grows as n² per sample and n³ per solve (README, "Limits")."""
+
+
+def check_states(n: int, path, field: str, max_states: int | None) -> None:
+    """Refuse ``n`` states beyond ``max_states`` (None: no limit) with the remedy."""
+    if max_states is not None and n > max_states:
+        raise ModelError(f"{n} states is over the limit of {max_states} (time grows as n^3, memory as n^2); "
+                         "reduce the model, or pass --force to go past the limit", path=path, field=field)
+
+
+def fsm_model_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES) -> FSMModel:
+    """Validate a SPEC 7.2 dictionary and build the :class:`FSMModel` (at most ``max_states`` states)."""
     schema = _require(d, "schema", str, path)
     if schema != FSM_SCHEMA:
         raise ModelError(f"schema '{schema}' is not '{FSM_SCHEMA}'", path=path, field="schema")
@@ -103,6 +121,7 @@ def fsm_model_from_dict(d: dict, path=None) -> FSMModel:
     mats = {k: _array(_require(lin, k, list, path, "linear."), f"linear.{k}", path, 2) for k in "ABCD"}
     A, B, C, D = mats["A"], mats["B"], mats["C"], mats["D"]
     nx = A.shape[0]
+    check_states(nx, path, "linear.A", max_states)
     if D.shape != (len(outputs), len(inputs)):
         raise ModelError(f"shape {D.shape} does not match {len(outputs)} outputs x {len(inputs)} inputs",
                          path=path, field="linear.D")
@@ -165,7 +184,7 @@ def save_fsm_model(path, model: FSMModel) -> Path:
     return write_json_atomic(path, fsm_model_to_dict(model))
 
 
-def load_fsm_model(path) -> FSMModel:
+def load_fsm_model(path, max_states: int | None = MAX_STATES) -> FSMModel:
     """Load and validate a SPEC 7.2 FSM model file.
 
     Examples
@@ -177,7 +196,7 @@ def load_fsm_model(path) -> FSMModel:
     >>> load_fsm_model(p).hysteresis[0].alpha
     -0.475
     """
-    return fsm_model_from_dict(read_json(path), path)
+    return fsm_model_from_dict(read_json(path), path, max_states)
 
 
 def save_gimbal_model(path, params: GimbalParams, fit: dict | None = None,

@@ -18,7 +18,7 @@ import numpy as np
 from .. import __version__
 from ..errors import ModelError
 from ..io.atomic import json_safe, write_json_atomic
-from ..models.modelfile import has_bool, read_json
+from ..models.modelfile import MAX_STATES, check_states, has_bool, read_json
 
 __all__ = ["CONTROLLER_SCHEMA", "ControllerFile", "pi_state_space", "save_controller", "load_controller",
            "controller_from_dict"]
@@ -79,8 +79,8 @@ def save_controller(path, K: control.StateSpace | None = None, *, kind: str = "c
     return write_json_atomic(path, d)
 
 
-def controller_from_dict(d: dict, path=None) -> ControllerFile:
-    """Validate a controller dictionary (SPEC 7.4)."""
+def controller_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES) -> ControllerFile:
+    """Validate a controller dictionary (SPEC 7.4), at most ``max_states`` states."""
     if d.get("schema") != CONTROLLER_SCHEMA:
         raise ModelError(f"schema '{d.get('schema')}' is not '{CONTROLLER_SCHEMA}'", path=path, field="schema")
     kp, ki = d.get("kp"), d.get("ki")
@@ -104,6 +104,7 @@ def controller_from_dict(d: dict, path=None) -> ControllerFile:
                 raise ModelError("contains NaN or inf", path=path, field=k)
         A, B, C, D = mats
         n = A.shape[0] if A.size else 0
+        check_states(n, path, "A", max_states)
         if A.size == 0:
             A, B, C = np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((D.shape[0], 0))
         elif A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n or D.shape != (C.shape[0], B.shape[1]):
