@@ -70,3 +70,17 @@ def test_corpus_case(c, tmp_path, capsys):
     assert c["expect"] in stderr, f"expected {c['expect']!r} in: {stderr}"
     assert not list(out.iterdir()), f"written: {sorted(p.name for p in out.iterdir())}"
     assert sorted(p.name for p in work.iterdir()) == before  # no artefact beside the inputs either
+
+
+def test_the_readme_quotes_the_corpus_counts():
+    import collections
+    import re
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    n = collections.Counter(c["id"].split("-")[0] for c in CASES)
+    quoted = {"total": r"holds (\d+) bad inputs", "csv": r"(\d+) CSV logs", "npz": r"(\d+) NPZ", "mat": r"(\d+) MAT logs",
+              "model": r"(\d+) model files", "recipe": r"(\d+)\s+recipes", "export": r"(\d+) export",
+              "ctrl": r"(\d+) controller-file"}
+    got = {k: int(re.search(p, readme).group(1)) for k, p in quoted.items()}
+    want = {"total": len(CASES), **{k: n[k] for k in quoted if k != "total"}}
+    assert got == want
