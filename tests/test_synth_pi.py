@@ -180,3 +180,28 @@ def test_synth_commands(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "velocity" in r.stdout and load_cascade(tmp_path / "c.json").separation == 5.0
+
+
+def test_synthesis_refuses_what_it_cannot_do_well(tmp_path):
+    # issue #16's probes: SIMC on a static plant wrote kp = 8.6e19 with exit 0; 300 states ran for minutes
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import control
+
+    from apt_design.models.fsm import FSMModel
+    from apt_design.models.modelfile import save_fsm_model
+
+    exe = Path(sys.executable).parent / "apt-synth"
+    static = save_fsm_model(tmp_path / "static.json", FSMModel(control.ss([], [], [], [[20.0]]), ()))
+    r = subprocess.run([str(exe), "pi", str(static), "--method", "simc", "-o", str(tmp_path / "k.json")],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and "does not stabilise" in r.stderr and r.stderr.count("\n") == 1
+    n = 201
+    big = save_fsm_model(tmp_path / "big.json", FSMModel(control.ss(-np.diag(np.linspace(1e2, 5e3, n)), np.ones((n, 1)),
+                                                                    np.ones((1, n)), [[0.0]]), ()))
+    for cmd in ("pi", "hinf", "mu"):
+        r = subprocess.run([str(exe), cmd, str(big), "-o", str(tmp_path / "k.json")], capture_output=True, text=True)
+        assert r.returncode == 2 and "201 states is over the limit of 200" in r.stderr and "--force" in r.stderr
+    assert not (tmp_path / "k.json").exists()

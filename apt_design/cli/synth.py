@@ -27,6 +27,7 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
        tau_c: Optional[float] = typer.Option(None, help="SIMC closed-loop time constant (s); default θ."),
        input_index: int = typer.Option(0, "--input", help="Model input the PI drives (MIMO models)."),
        output_index: int = typer.Option(0, "--output-channel", help="Model output the PI measures."),
+       force: bool = typer.Option(False, "--force", help="Go past the 200-state synthesis limit."),
        kp: Optional[float] = typer.Option(None, help="Proportional gain (V/µrad), method given."),
        ki: Optional[float] = typer.Option(None, help="Integral gain (V/(µrad·s)), method given."),
        figure: bool = typer.Option(True, help="Write a Bode/step figure beside the controller."),
@@ -40,7 +41,8 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
     set_json(json_out)
     res = design_fsm_pi(model, output, method=method, phase_margin=phase_margin, crossover_hz=crossover_hz,
                         fs=fs, delay_samples=delay_samples, relay=relay, relay_log=relay_log, tau_c=tau_c,
-                        input_index=input_index, output_index=output_index, figure=figure, kp=kp, ki=ki)
+                        input_index=input_index, output_index=output_index, figure=figure, kp=kp, ki=ki,
+                        force=force)
     d = res.design
     echo(f"wrote {res.path}: PI kp = {d.kp:.6g}, ki = {d.ki:.6g} ({d.method})")
     echo(f"  loop d·GL·K with {delay_samples:g} samples of delay at {fs:g} Hz: crossover "
@@ -107,13 +109,14 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
 
 
 def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=10_000.0,
-            design_delay=False, allow_unstable_digital=False, json_out=False):
+            design_delay=False, allow_unstable_digital=False, json_out=False, force=False):
     from ..stages.robust import design_fsm_robust
 
     set_json(json_out)
     res = design_fsm_robust(model, output, weights=weights, mu=mu, method=method, eps=eps, max_iter=max_iter,
                             design_scale=design_scale, reduce=reduce, fs=fs, design_delay=design_delay,
-                            progress=progress_printer(), allow_unstable_digital=allow_unstable_digital)
+                            progress=progress_printer(), allow_unstable_digital=allow_unstable_digital,
+                            force=force)
     f = res.figures
     for w in f.get("warnings", []):
         typer.echo(f"warning: {w}", err=True)
@@ -152,13 +155,14 @@ def hinf(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-id
          design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
          allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
                                                                   "is unstable or below 3 dB / 30 deg (warned)."),
+         force: bool = typer.Option(False, "--force", help="Go past the 200-state synthesis limit."),
          json_out: bool = JSON) -> None:
     """Weighted H-infinity synthesis (mixed sensitivity W1 S, W2 KS, Wu T) on d*GL, verified on the closed loop and in its digital loop.
 
     Example: apt-synth hinf fsm.json -o hinf.json
     """
     _robust(model, output, weights, method, eps, False, 0, design_scale, False, fs, design_delay,
-            allow_unstable_digital, json_out)
+            allow_unstable_digital, json_out, force)
 
 
 @app.command()
@@ -174,13 +178,14 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
        design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
        allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
                                                                 "is unstable or below 3 dB / 30 deg (warned)."),
+       force: bool = typer.Option(False, "--force", help="Go past the 200-state synthesis limit."),
        json_out: bool = JSON) -> None:
     """mu-synthesis by D-K iteration over diag(Delta_u, Delta_perf); mu recomputed with the returned K.
 
     Example: apt-synth mu fsm.json -o mu.json
     """
     _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs, design_delay,
-            allow_unstable_digital, json_out)
+            allow_unstable_digital, json_out, force)
 
 
 main = entry_point(app)

@@ -20,7 +20,7 @@ from .fsm import FSMModel
 from .gimbal import GimbalParams
 from .hysteresis import BoucWen
 
-__all__ = ["BUILTIN_FSMS", "FSM_SCHEMA", "MAX_STATES", "check_states", "has_bool", "GIMBAL_SCHEMA", "load_fsm_or_builtin", "fsm_model_to_dict", "fsm_model_from_dict",
+__all__ = ["BUILTIN_FSMS", "FSM_SCHEMA", "MAX_STATES", "SYNTH_MAX_STATES", "check_states", "has_bool", "GIMBAL_SCHEMA", "load_fsm_or_builtin", "fsm_model_to_dict", "fsm_model_from_dict",
            "save_fsm_model", "load_fsm_model", "save_gimbal_model", "load_gimbal_model", "read_json"]
 
 FSM_SCHEMA = "apt-design/fsm-model/1"
@@ -96,6 +96,11 @@ def _array(val, key: str, path, ndim: int) -> np.ndarray:
 MAX_STATES = 2000
 """Largest model (states) a file may hold unless the caller lifts the limit (``--force``): the
 simulation and synthesis cost grows as n² per sample and n³ per solve (README, "Limits")."""
+
+
+SYNTH_MAX_STATES = 200
+"""Largest plant a synthesis command takes unless ``--force``: H∞ and μ cost n³ per solve and per
+frequency, so 300 states ran for minutes; reduce the model (balanced truncation) first."""
 
 
 def check_states(n: int, path, field: str, max_states: int | None) -> None:

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, SynthesisError
 from ..io.logs import load_log
-from ..models.modelfile import load_fsm_or_builtin
+from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin
 from ..synth.controller_file import save_controller
 from ..synth.pi import PIDesign, RelayResult, design_pi_margin, design_pi_relay_zn, design_pi_simc, verify_pi
 
@@ -42,13 +42,14 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
                   crossover_hz: float = 80.0, fs: float = 10_000.0, delay_samples: float = 1.5,
                   relay: float = 1.0, relay_log=None, tau_c: float | None = None, input_index: int = 0,
                   output_index: int = 0, figure: bool = True, kp: float | None = None,
-                  ki: float | None = None) -> PIStageResult:
+                  ki: float | None = None, force: bool = False) -> PIStageResult:
     """Design a PI on d·GL of the model file, verify it, and write the controller file."""
     if method not in PI_METHODS:
         raise ConfigError(f"unknown method '{method}' (choose from {', '.join(PI_METHODS)})", field="--method")
     if fs <= 0 or delay_samples < 0:
         raise ConfigError("fs must be positive and the delay non-negative", field="--fs")
     m = load_fsm_or_builtin(model_path)
+    check_states(m.linear.nstates, model_path, "linear.A", None if force else SYNTH_MAX_STATES)
     if not (0 <= input_index < m.ninputs and 0 <= output_index < m.noutputs):
         raise ConfigError(f"channel ({output_index}, {input_index}) outside the {m.noutputs}x{m.ninputs} model",
                           path=model_path, field="--input")
@@ -64,6 +65,12 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
         d = design_pi_relay_zn(G, relay, delay, relay_from_log(relay_log) if relay_log else None)
     else:
         d = design_pi_simc(G, delay, tau_c)
+    if not (np.isfinite(d.kp) and np.isfinite(d.ki) and d.stable):
+        hint = {"simc": "SIMC assumes a first-order-plus-delay response; try --method target or relay-zn",
+                "given": "choose other gains", "target": "lower --crossover-hz or the phase margin",
+                "relay-zn": "try --method target"}[method]
+        raise SynthesisError(f"the {d.method} PI (kp = {d.kp:.4g}, ki = {d.ki:.4g}) does not stabilise d·GL with "
+                             f"{delay_samples:g} samples of delay at {fs:g} Hz; nothing written; {hint}")
     figures = {"gain_margin_db": d.margins.gain_margin_db, "phase_margin_deg": d.margins.phase_margin_deg,
                "crossover_hz": d.margins.crossover_hz, "phase_crossover_hz": d.margins.w_phase_crossover / (2 * np.pi),
                "disk_margin_alpha": d.disk_margin.alpha, "disk_gain_margin_db": d.disk_margin.gain_margin_db,

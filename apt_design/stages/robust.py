@@ -10,7 +10,7 @@ import numpy as np
 
 from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_margins
 from ..errors import ConfigError, SynthesisError
-from ..models.modelfile import load_fsm_or_builtin, read_json
+from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin, read_json
 from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
 from ..synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
@@ -108,7 +108,7 @@ def digital_loop_problem(figs: dict) -> str | None:
 def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = False, method: str = "riccati",
                       eps: float | None = None, max_iter: int = 6, design_scale: float = 1.0, reduce: bool = True,
                       fs: float | None = 10_000.0, design_delay: bool = False, figure: bool = True,
-                      progress=None, allow_unstable_digital: bool = False) -> RobustStageResult:
+                      progress=None, allow_unstable_digital: bool = False, force: bool = False) -> RobustStageResult:
     """H∞ (or, with ``mu``, D-K μ-synthesis) on the paper's weighted problem for d·GL of the model file.
 
     Parameters
@@ -132,6 +132,7 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         returned for d·GL; its margins are reported with and without the delay.
     """
     m = load_fsm_or_builtin(model_path)
+    check_states(m.linear.nstates, model_path, "linear.A", None if force else SYNTH_MAX_STATES)
     if m.ninputs != 1 or m.noutputs != 1:
         raise ConfigError("the paper's weighted structure is per axis (SISO model)", path=model_path, field="inputs")
     if not (np.isfinite(design_scale) and design_scale > 0):
