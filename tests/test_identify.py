@@ -219,3 +219,17 @@ def test_scheduled_commands_round_trip(tmp_path):
     r = subprocess.run([str(exe / "apt-identify"), "scheduled", *one, "-o", str(tmp_path / "x.json"), "--poles", "6"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "two or more excitation levels" in r.stderr and not (tmp_path / "x.json").exists()
+
+
+def test_pure_noise_is_refused_not_identified():
+    # issue #16: pure noise identified to a model with 100 % NRMSE and exit 0
+    from apt_design.errors import LogError
+    from apt_design.identify.fsm import identify_fsm
+    from apt_design.io import make_log
+
+    rng = np.random.default_rng(0)
+    t = np.arange(20000) / 1e4
+    logs = [make_log(t, u=0.5 * rng.standard_normal(t.size), y=rng.standard_normal(t.size), meta={"device": "fsm"})
+            for _ in range(2)]
+    with pytest.raises(LogError, match="holds no usable response to its input"):
+        identify_fsm(logs)

@@ -296,6 +296,10 @@ def _hysteresis_start(linear: FSMModel, other, hysteresis: bool, siso: bool, m: 
     return None, []
 
 
+NO_RESPONSE_NRMSE_PCT = 50.0
+"""A broadband log the identified model predicts worse than this (NRMSE, %) holds no usable response."""
+
+
 def _finish(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records, warnings,
             band, progress) -> FSMIdentification:
     """The model with its fit record (per-log NRMSE, orders, factors), as the model file stores it."""
@@ -307,6 +311,11 @@ def _finish(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, 
     model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only")
     per_log = [{"log": lg.name, "role": "linear" if b else "hysteresis",
                 "nrmse_pct": 100 * nrmse(lg.y, predict(model, lg.t, lg.u).y)} for lg, b in zip(logs, is_bb)]
+    worst = max(((r["nrmse_pct"], lg) for r, lg, b in zip(per_log, logs, is_bb) if b), default=None, key=lambda x: x[0])
+    if worst is not None and worst[0] > NO_RESPONSE_NRMSE_PCT:
+        raise LogError(f"holds no usable response to its input: the best model leaves {worst[0]:.0f} % of the output "
+                       "unexplained (NRMSE); check that y is the mirror's response to u (columns, units, sensor)",
+                       path=worst[1].path or worst[1].name, field="y")
     fit = {"method": form, "n_poles": int(sys.nstates), "vf_order": n, "frf_rel_error": vf_err,
            "joint_refinement": joint,
            "order_table": [{"n": k, "fit": a, "validation": b} for k, a, b in table],
