@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import json
 import shutil
-import signal
-import sys
 from pathlib import Path
 
 import pytest
+from cli_helpers import run_in_process
 
 from apt_design.cli import export as cli_export
 from apt_design.cli import identify as cli_identify
@@ -34,23 +33,6 @@ def test_the_corpus_is_large_and_covers_every_input_kind():
     assert {"csv", "npz", "mat", "model", "recipe", "export", "ctrl"} <= kinds
 
 
-def _run(argv, capsys):
-    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    old = sys.argv
-    sys.argv = list(argv)
-    code = 0
-    try:
-        MAINS[argv[0]]()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    finally:
-        sys.argv = old
-        for s, h in handlers.items():
-            signal.signal(s, h)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
 @pytest.mark.parametrize("c", CASES, ids=[c["id"] for c in CASES])
 def test_corpus_case(c, tmp_path, capsys):
     work = tmp_path / "case"
@@ -60,7 +42,7 @@ def test_corpus_case(c, tmp_path, capsys):
     before = sorted(p.name for p in work.iterdir())
     argv = [a.replace("{case}", str(work)).replace("{base}", str(CORPUS / "base")).replace("{out}", str(out))
             for a in c["argv"]]
-    code, stdout, stderr = _run(argv, capsys)
+    code, stdout, stderr = run_in_process(MAINS[argv[0]], argv, capsys)
     lines = stderr.strip().splitlines()
     assert code == 2, f"exit {code}: {stderr[-500:]}"
     assert "Traceback" not in stderr

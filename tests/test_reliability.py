@@ -16,32 +16,13 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_helpers import run_in_process
+from test_recipe import SMALL
 
 from apt_design.cli import run as cli_run
 
 EXE = Path(sys.executable).parent
-RECIPE = """name: reliability
-fs: 10000
-stages:
-  model:
-    kind: fsm-model
-    source: paper-fsm
-  pi:
-    kind: synth-pi
-    model: model
-    options: {method: given, kp: 0.0052, ki: 23.0}
-  header:
-    kind: export
-    artefact: pi
-  sim:
-    kind: simulate
-    model: model
-    controller: pi
-    options: {label: pi, duration: 0.6}
-  report:
-    kind: report
-    simulations: [sim]
-"""
+RECIPE = SMALL  # model, pi, header, sim, report
 N_STAGES = 5
 
 
@@ -82,18 +63,8 @@ def test_killed_at_every_stage_resumes_to_the_same_results(recipe, reference, tm
 
 
 def _run_in_process(argv, capsys):
-    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    old, sys.argv = sys.argv, list(argv)
-    code = 0
-    try:
-        cli_run.main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    finally:
-        sys.argv = old
-        for s, h in handlers.items():
-            signal.signal(s, h)
-    return code, capsys.readouterr().err
+    code, _, err = run_in_process(cli_run.main, argv, capsys)
+    return code, err
 
 
 def test_a_full_disk_gives_one_line_no_partial_file_and_resumes(recipe, reference, tmp_path, capsys, monkeypatch):
