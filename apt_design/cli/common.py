@@ -61,6 +61,8 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
     def main() -> None:
         for sig in (signal.SIGTERM, signal.SIGINT):  # unwinds like an error: atomic writes remove their temp files
             signal.signal(sig, _terminate)
+        set_verbosity(False, False)  # a command starts from the defaults (in-process callers run several)
+        set_json(False)
         try:
             limit_blas_threads()
             code = app(standalone_mode=False)  # usage errors come back here, to be printed as one line

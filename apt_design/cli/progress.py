@@ -44,7 +44,7 @@ class Progress:
     --------
     >>> import io
     >>> s = io.StringIO()
-    >>> p = Progress(stream=s, tty=False, heartbeat=None)
+    >>> p = Progress(stream=s, tty=False, level=0, heartbeat=None)
     >>> p("identify: 4 logs"); p("  fitting")
     >>> p.close()
     >>> [ln.split("] ", 1)[1] for ln in s.getvalue().splitlines()]

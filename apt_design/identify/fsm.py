@@ -25,58 +25,32 @@ small-signal gain around a reversal and the hysteresis parameters come out with 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import time
 from typing import Callable, Sequence
 
 import control
 import numpy as np
 
-from ..progress import reporter
-from ..threads import blas_limited
 from ..errors import ConfigError, LogError
 from ..io.logs import Log
 from ..lssvm.inverse import default_cutoff_hz, edge_samples, hysteresis_output_from_angle
 from ..models.fsm import FSMModel
 from ..models.hysteresis import BoucWen
-from ..sim.predict import nrmse, predict
+from ..progress import reporter
+from ..threads import blas_limited
 from .factor_fit import refine_joint, refine_through_gl, structured_candidates
 from .frf import FRF, estimate_frf, is_broadband
+from .fsm_result import NORMALISATION, FSMIdentification, finish_identification
 from .hysteresis import fit_bouc_wen
 from .order import continuous_from_vf, select_order
-from .oe_uncertainty import ResponseBand, response_band
+from .oe_uncertainty import response_band
 from .output_error import OEFit, fit_output_error
 from .structured import factors_from_poles_zeros, factors_to_ss
 
 __all__ = ["FSMIdentification", "identify_fsm", "estimate_frf", "select_order", "NORMALISATION"]
 
-NORMALISATION = ("small-signal: K is the DC gain seen by small-amplitude excitation (the slope right after a "
-                 "reversal is d + alpha = 1); compare parameters to another model after scaling K by c and "
-                 "(d, alpha) by 1/c")
-
-
-@dataclass(frozen=True)
-class FSMIdentification:
-    """Everything ``identify_fsm`` found, for the model file, the summary and the figures.
-
-    ``band`` is the 1σ uncertainty of K·d·GL from the output-error fit (SISO), on the FRF's frequencies.
-    """
-
-    model: FSMModel
-    frf: FRF
-    order_table: list
-    n_poles: int
-    linear_form: str
-    factors: dict | None
-    per_log: list
-    hysteresis_records: list = field(default_factory=list)
-    warnings: list = field(default_factory=list)
-    band: ResponseBand | None = None
-
-
 def _say(progress, msg):
     reporter(progress)(msg)
-
 
 
 def _check_logs(logs: Sequence[Log]) -> tuple[int, int, float]:
@@ -296,35 +270,6 @@ def _hysteresis_start(linear: FSMModel, other, hysteresis: bool, siso: bool, m: 
     return None, []
 
 
-NO_RESPONSE_NRMSE_PCT = 50.0
-"""A broadband log the identified model predicts worse than this (NRMSE, %) holds no usable response."""
-
-
-def _finish(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records, warnings,
-            band, progress) -> FSMIdentification:
-    """The model with its fit record (per-log NRMSE, orders, factors), as the model file stores it."""
-    hyst: tuple[BoucWen, ...] = ()
-    if bw is not None:
-        hyst = (bw,)
-        _say(progress, f"Bouc-Wen: d={bw.d:.5g} alpha={bw.alpha:.5g} beta={bw.beta:.5g} gamma={bw.gamma:.5g} "
-                       f"n={bw.n:.4g} (d + alpha = {bw.d + bw.alpha:.4f})")
-    model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only")
-    per_log = [{"log": lg.name, "role": "linear" if b else "hysteresis",
-                "nrmse_pct": 100 * nrmse(lg.y, predict(model, lg.t, lg.u).y)} for lg, b in zip(logs, is_bb)]
-    worst = max(((r["nrmse_pct"], lg) for r, lg, b in zip(per_log, logs, is_bb) if b), default=None, key=lambda x: x[0])
-    if worst is not None and worst[0] > NO_RESPONSE_NRMSE_PCT:
-        raise LogError(f"holds no usable response to its input: the best model leaves {worst[0]:.0f} % of the output "
-                       "unexplained (NRMSE); check that y is the mirror's response to u (columns, units, sensor)",
-                       path=worst[1].path or worst[1].name, field="y")
-    fit = {"method": form, "n_poles": int(sys.nstates), "vf_order": n, "frf_rel_error": vf_err,
-           "joint_refinement": joint,
-           "order_table": [{"n": k, "fit": a, "validation": b} for k, a, b in table],
-           "factors": factors, "per_log": per_log, "warnings": warnings}
-    model = FSMModel(sys, hyst, *io_names, units, model.normalisation, fit,
-                     {"logs": [lg.path or lg.name for lg in logs]})
-    return FSMIdentification(model, frf, table, n, form, factors, per_log, records, warnings, band)
-
-
 @blas_limited
 def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: int | None = None,
                  n_modes: int | None = None, hysteresis: bool = True, structured: bool | None = None,
@@ -404,5 +349,5 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         r = _output_error_route(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress, warnings)
         if r is not None:
             sys, bw, form, factors, joint, band = r
-    return _finish(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records,
+    return finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records,
                    warnings, band, progress)

@@ -164,7 +164,8 @@ def _convert_units(cols: dict, units_spec: dict, path) -> tuple[dict, dict]:
         if canon is None:
             raise LogError(f"unit '{unit}' is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, which does not fit signal '{col}'",
                            path=path, field="units")
-        conv[col] = arr * (factor / _UNITS[canon][1])
+        with np.errstate(over="ignore"):  # an overflow to inf is reported by load_log, with its row
+            conv[col] = arr * (factor / _UNITS[canon][1])
         out_units.setdefault(fam, canon)
         if out_units[fam] != canon:
             raise LogError(f"columns of family '{fam}' mix units ({out_units[fam]} and {canon})",

@@ -111,7 +111,7 @@ def _time_from_sample_time(cols: dict, path) -> float | None:
     return None
 
 
-def save_mat(path, variables: dict) -> "Path":
+def save_mat(path, variables: dict):
     """Write ``variables`` (names to arrays, numbers or strings) as a MATLAB v5 MAT file, atomically
     (``load(path)`` in MATLAB or Octave; ``None`` values are left out).
 
