@@ -3,9 +3,9 @@
 The problems solved here are many small dense ones (Jacobians of a few dozen columns, 8-40 state
 Riccati and LMI systems, per-frequency SVDs). A multi-threaded BLAS spends more on waking and
 synchronising its threads than it gains on such sizes, and its threads spin while waiting: on the
-2-core reference machine one FSM identification took 59 s of wall time and 117 s of CPU with
-OpenBLAS's default two threads, 35 s of each with one (``benchmarks/blas_threads.py`` prints this
-comparison). Several identifications in parallel processes oversubscribe the cores further.
+2-core reference machine one FSM identification took 57 s of wall time and 113 s of CPU with
+OpenBLAS's default two threads, 34 s of each with one (``benchmarks/blas_threads.py``, in
+BENCHMARKS.md). Several identifications in parallel processes oversubscribe the cores further.
 
 :func:`blas_limited` wraps the package's long-running public functions; the limit is applied
 with threadpoolctl (the scientific-Python standard for this, used by scikit-learn) and restored
