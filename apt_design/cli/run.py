@@ -40,7 +40,9 @@ def run(recipe: Path = typer.Argument(..., help="Recipe file (YAML)."),
     out = check_out_dir(out)  # before Path(""): an empty --out is not the current folder
     run_recipe(recipe, out, progress=progress_printer(), force=force)
     echo(f"manifest: {(out / 'manifest.json').resolve()}")
-    if (out / "report.md").is_file():
+    if (out / "report.html").is_file():
+        echo(f"report: {(out / 'report.html').resolve()} (self-contained; the same as Markdown in report.md)")
+    elif (out / "report.md").is_file():
         echo(f"report: {(out / 'report.md').resolve()}")
     summary = {"manifest": str((out / "manifest.json").resolve())}
     if (out / "results.json").is_file():
