@@ -11,7 +11,7 @@ LAYERS = ["errors", "threads", "progress", "io", "laws", "models", "sim", "lssvm
           "stages", "recipe", "cli"]
 
 # functions still over the limit, to be split; this list may only shrink
-LONG_FUNCTIONS = {("recipe/report.py", "write_report"), ("recipe/stages.py", "run_stage"),
+LONG_FUNCTIONS = {("recipe/report.py", "write_report"),
                   ("lssvm/inverse.py", "train_inverse"), ("sim/terminal.py", "simulate_terminal"),
                   ("stages/robust.py", "design_fsm_robust"), ("identify/vectfit.py", "vector_fit")}
 LONG_MODULES = {"io/logs.py"}

@@ -9,37 +9,24 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic
+from .stage_io import artefact_path, stage_options
+from .terminal_stage import simulate_terminal_stage
 
-__all__ = ["run_stage"]
+__all__ = ["STAGE_RUNNERS", "run_stage"]
 
 TABLE2 = (("sine 5 Hz", "sine", dict(freq=5.0)), ("square 2 Hz", "square", dict(freq=2.0)),
           ("triangle 2 Hz", "triangle", dict(freq=2.0)), ("random 0-10 Hz", "random", dict(f1=10.0)))
 
 
-def _opts(st, allowed):
-    o = dict(st.spec.get("options", {}))
-    bad = set(o) - set(allowed)
-    if bad:
-        raise ConfigError(f"unknown option(s) {sorted(bad)} for {st.kind} (allowed: {', '.join(sorted(allowed))})",
-                          field=f"stages.{st.name}.options")
-    return o
-
-
-def _main(done, ref, out):
-    return out / done[ref]["main"]
-
-
 def _compare_models(recipe, st, res, ref: str) -> dict:
     """The identified K·d·GL against a reference model's over the FRF's band, with the fit's own 1σ."""
-    from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
-    from ..models.modelfile import load_fsm_model
+    from ..models.modelfile import BUILTIN_FSMS, load_fsm_or_builtin
     from ..sim.fsm_class import kdgl
 
-    builtin = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm}
     if not isinstance(ref, str):
         raise ConfigError("compare_with must be paper-fsm, prototype-fsm or a model file",
                           field=f"stages.{st.name}.options.compare_with")
-    m = builtin[ref]() if ref in builtin else load_fsm_model(recipe.resolve(ref))
+    m = load_fsm_or_builtin(ref if ref in BUILTIN_FSMS else recipe.resolve(ref))
     f = res.frf.f
     err = np.abs(kdgl(res.model, f) / kdgl(m, f) - 1)
     k = int(np.argmax(err))
@@ -52,113 +39,151 @@ def _compare_models(recipe, st, res, ref: str) -> dict:
     return out
 
 
+def _stage_identify_fsm(recipe, st, done, out: Path, say, logs):
+    from ..report.figures import identification_figures
+    from ..identify.fsm import identify_fsm
+    from ..models.modelfile import save_fsm_model
+
+    o = stage_options(st, {"n_poles", "n_zeros", "n_modes", "hysteresis", "structured", "max_order", "refine",
+                   "weighting", "time_budget", "compare_with"})
+    ref = o.pop("compare_with", None)
+    res = identify_fsm(logs, progress=say, **o)
+    p = save_fsm_model(out / f"{st.name}.json", res.model)
+    figs = identification_figures(res, logs, out / st.name)
+    summary = {"form": res.linear_form, "per_log": res.per_log, "n_states": res.model.linear.nstates}
+    if ref is not None:
+        summary["comparison"] = _compare_models(recipe, st, res, ref)
+    return [p.name, *(f.name for f in figs)], summary
+
+
+def _stage_fsm_model(recipe, st, done, out: Path, say, logs):
+    """A given model: a built-in plant of the paper or a model file."""
+    from ..models.modelfile import BUILTIN_FSMS, load_fsm_or_builtin, save_fsm_model
+
+    stage_options(st, set())
+    src = st.spec["source"]
+    if not isinstance(src, str):
+        raise ConfigError("source must be paper-fsm, prototype-fsm or a model file", field=f"stages.{st.name}.source")
+    m = load_fsm_or_builtin(src if src in BUILTIN_FSMS else recipe.resolve(src))
+    p = save_fsm_model(out / f"{st.name}.json", m)
+    return [p.name], {"source": src}
+
+
+def _stage_identify_gimbal(recipe, st, done, out: Path, say, logs):
+    from ..identify.gimbal import identify_gimbal
+    from ..models.modelfile import save_gimbal_model
+
+    stage_options(st, set())
+    res = identify_gimbal(logs, progress=say)
+    p = save_gimbal_model(out / f"{st.name}.json", res.params, fit={"warnings": res.warnings})
+    return [p.name], {"axes": {a: {"J": f.J} for a, f in res.axes.items()}}
+
+
+def _stage_inverse(recipe, st, done, out: Path, say, logs):
+    from ..lssvm.inverse import compensation_check, save_inverse, train_inverse
+    from ..models.modelfile import load_fsm_model
+
+    o = stage_options(st, {"nh", "delta", "mode", "lag", "gamma", "sigma", "n_train", "keep", "step", "max_error",
+                   "seed", "cutoff_hz"})
+    m = load_fsm_model(artefact_path(done, st.spec["model"], out))
+    res = train_inverse(m, logs, progress=say, **o)
+    p = save_inverse(out / f"{st.name}.json", res.inverse)
+    comp = [vars(c) for c in compensation_check(res.inverse, m.hysteresis[0])] if m.hysteresis else []
+    return [p.name], {"loo_rmse_V": res.loo_rmse, "compensation": comp}
+
+
+def _stage_synth_pi(recipe, st, done, out: Path, say, logs):
+    from ..stages.pi import design_fsm_pi
+
+    o = stage_options(st, {"method", "phase_margin", "crossover_hz", "delay_samples", "relay", "tau_c", "kp", "ki"})
+    r = design_fsm_pi(artefact_path(done, st.spec["model"], out), out / f"{st.name}.json", fs=recipe.fs, **o)
+    return [r.path.name] + ([r.figure.name] if r.figure else []), {"kp": r.design.kp, "ki": r.design.ki,
+                                                                     "kind": "pi"}
+
+
+def _stage_synth_hinf(recipe, st, done, out: Path, say, logs):
+    from ..stages.robust import design_fsm_robust
+
+    o = stage_options(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce", "design_delay",
+                   "allow_unstable_digital"})
+    w = st.spec.get("weights", "paper-sim")
+    if isinstance(w, str) and w not in ("paper-sim", "paper-prototype"):
+        w = recipe.resolve(w)  # a weights file, relative to the recipe
+    r = design_fsm_robust(artefact_path(done, st.spec["model"], out), out / f"{st.name}.json",
+                          weights=w, progress=say, fs=recipe.fs, **o)
+    arts = [r.path.name] + ([r.figure.name] if r.figure else []) + [f.name for f in r.extra_figures]
+    keep = ("gamma", "mu_peak", "mu_history", "order_full", "order_reduced", "mu_peak_reduced", "gain_margin_db",
+            "phase_margin_deg", "gain_margin_db_with_delay", "phase_margin_deg_with_delay", "design_scale",
+            "design_delay")
+    return arts, json_safe({k: r.figures[k] for k in keep if k in r.figures} | {"kind": "mu" if o.get("mu") else "hinf"})
+
+
+def _stage_synth_cascade(recipe, st, done, out: Path, say, logs):
+    from ..models.modelfile import load_gimbal_model
+    from ..synth.cascade import Limits, design_cascade, save_cascade
+
+    o = stage_options(st, {"current_hz", "separation", "phase_margins", "delay_samples", "theta_el", "limits"})
+    lim = Limits(**o.pop("limits")) if "limits" in o else Limits()
+    c = design_cascade(load_gimbal_model(artefact_path(done, st.spec["model"], out)), fs=recipe.fs, limits=lim, **o)
+    p = save_cascade(out / f"{st.name}.json", c)
+    from ..report.figures import cascade_figure
+
+    cascade_figure(c, out / f"{st.name}.png")
+    return [p.name, f"{st.name}.png"], {"crossovers_hz": [ld.crossover_hz for ld in c.axes["el"].loops]}
+
+
+def _stage_export(recipe, st, done, out: Path, say, logs):
+    from ..export.stage import export_artefact
+
+    o = stage_options(st, {"format", "name", "method", "prewarp_hz", "precision", "realization", "umin", "umax"})
+    fmt = o.pop("format", "c")
+    out_p = out / f"{st.name}.{ {'c': 'h', 'mat': 'mat'}.get(fmt, 'json') }"
+    model = artefact_path(done, st.spec["model"], out) if "model" in st.spec else None
+    r = export_artefact(artefact_path(done, st.spec["artefact"], out), fs=recipe.fs, fmt=fmt,
+                        name=o.pop("name", st.name), out=out_p, model=model, **o)
+    return [r.path.name], {"warnings": list(r.warnings), "ops_per_sample": r.info.get("ops_per_sample")}
+
+
+def _stage_simulate(recipe, st, done, out: Path, say, logs):
+    return _simulate(recipe, st, done, out)
+
+
+def _stage_simulate_terminal(recipe, st, done, out: Path, say, logs):
+    return simulate_terminal_stage(recipe, st, done, out, say)
+
+
+def _stage_report(recipe, st, done, out: Path, say, logs):
+    from .report import write_report
+
+    o = stage_options(st, {"paper"})
+    return write_report(recipe, st, done, out, paper=o.get("paper", "simulation"))
+
+
+STAGE_RUNNERS = {
+    "identify-fsm": _stage_identify_fsm,
+    "fsm-model": _stage_fsm_model,
+    "identify-gimbal": _stage_identify_gimbal,
+    "inverse": _stage_inverse,
+    "synth-pi": _stage_synth_pi,
+    "synth-hinf": _stage_synth_hinf,
+    "synth-cascade": _stage_synth_cascade,
+    "export": _stage_export,
+    "simulate": _stage_simulate,
+    "simulate-terminal": _stage_simulate_terminal,
+    "report": _stage_report,
+}
+"""Each stage kind's runner: (recipe, stage, finished stages, out folder, progress, logs) -> (artefacts, summary)."""
+
+
 def run_stage(recipe, st, done, out: Path, say):
+    """Run one stage: its logs loaded, then the runner of its kind (:data:`STAGE_RUNNERS`)."""
     from ..io.logs import load_log
 
-    kind = st.kind
+    runner = STAGE_RUNNERS.get(st.kind)
+    if runner is None:
+        raise ConfigError(f"unknown kind '{st.kind}'", field=f"stages.{st.name}.kind")
     logs = [load_log(recipe.resolve(p), min_samples=256) for p in st.spec.get("logs", [])]
-    if kind == "identify-fsm":
-        from ..report.figures import identification_figures
-        from ..identify.fsm import identify_fsm
-        from ..models.modelfile import save_fsm_model
-
-        o = _opts(st, {"n_poles", "n_zeros", "n_modes", "hysteresis", "structured", "max_order", "refine",
-                       "weighting", "time_budget", "compare_with"})
-        ref = o.pop("compare_with", None)
-        res = identify_fsm(logs, progress=say, **o)
-        p = save_fsm_model(out / f"{st.name}.json", res.model)
-        figs = identification_figures(res, logs, out / st.name)
-        summary = {"form": res.linear_form, "per_log": res.per_log, "n_states": res.model.linear.nstates}
-        if ref is not None:
-            summary["comparison"] = _compare_models(recipe, st, res, ref)
-        return [p.name, *(f.name for f in figs)], summary
-    if kind == "fsm-model":  # a given model: a built-in plant of the paper or a model file
-        from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
-        from ..models.modelfile import load_fsm_model, save_fsm_model
-
-        _opts(st, set())
-        src = st.spec["source"]
-        builtin = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm}
-        if not isinstance(src, str):
-            raise ConfigError("source must be paper-fsm, prototype-fsm or a model file", field=f"stages.{st.name}.source")
-        m = builtin[src]() if src in builtin else load_fsm_model(recipe.resolve(src))
-        p = save_fsm_model(out / f"{st.name}.json", m)
-        return [p.name], {"source": src}
-    if kind == "identify-gimbal":
-        from ..identify.gimbal import identify_gimbal
-        from ..models.modelfile import save_gimbal_model
-
-        _opts(st, set())
-        res = identify_gimbal(logs, progress=say)
-        p = save_gimbal_model(out / f"{st.name}.json", res.params, fit={"warnings": res.warnings})
-        return [p.name], {"axes": {a: {"J": f.J} for a, f in res.axes.items()}}
-    if kind == "inverse":
-        from ..lssvm.inverse import compensation_check, save_inverse, train_inverse
-        from ..models.modelfile import load_fsm_model
-
-        o = _opts(st, {"nh", "delta", "mode", "lag", "gamma", "sigma", "n_train", "keep", "step", "max_error",
-                       "seed", "cutoff_hz"})
-        m = load_fsm_model(_main(done, st.spec["model"], out))
-        res = train_inverse(m, logs, progress=say, **o)
-        p = save_inverse(out / f"{st.name}.json", res.inverse)
-        comp = [vars(c) for c in compensation_check(res.inverse, m.hysteresis[0])] if m.hysteresis else []
-        return [p.name], {"loo_rmse_V": res.loo_rmse, "compensation": comp}
-    if kind == "synth-pi":
-        from ..stages.pi import design_fsm_pi
-
-        o = _opts(st, {"method", "phase_margin", "crossover_hz", "delay_samples", "relay", "tau_c", "kp", "ki"})
-        r = design_fsm_pi(_main(done, st.spec["model"], out), out / f"{st.name}.json", fs=recipe.fs, **o)
-        return [r.path.name] + ([r.figure.name] if r.figure else []), {"kp": r.design.kp, "ki": r.design.ki,
-                                                                         "kind": "pi"}
-    if kind == "synth-hinf":
-        from ..stages.robust import design_fsm_robust
-
-        o = _opts(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce", "design_delay",
-                       "allow_unstable_digital"})
-        w = st.spec.get("weights", "paper-sim")
-        if isinstance(w, str) and w not in ("paper-sim", "paper-prototype"):
-            w = recipe.resolve(w)  # a weights file, relative to the recipe
-        r = design_fsm_robust(_main(done, st.spec["model"], out), out / f"{st.name}.json",
-                              weights=w, progress=say, fs=recipe.fs, **o)
-        arts = [r.path.name] + ([r.figure.name] if r.figure else []) + [f.name for f in r.extra_figures]
-        keep = ("gamma", "mu_peak", "mu_history", "order_full", "order_reduced", "mu_peak_reduced", "gain_margin_db",
-                "phase_margin_deg", "gain_margin_db_with_delay", "phase_margin_deg_with_delay", "design_scale",
-                "design_delay")
-        return arts, json_safe({k: r.figures[k] for k in keep if k in r.figures} | {"kind": "mu" if o.get("mu") else "hinf"})
-    if kind == "synth-cascade":
-        from ..models.modelfile import load_gimbal_model
-        from ..synth.cascade import Limits, design_cascade, save_cascade
-
-        o = _opts(st, {"current_hz", "separation", "phase_margins", "delay_samples", "theta_el", "limits"})
-        lim = Limits(**o.pop("limits")) if "limits" in o else Limits()
-        c = design_cascade(load_gimbal_model(_main(done, st.spec["model"], out)), fs=recipe.fs, limits=lim, **o)
-        p = save_cascade(out / f"{st.name}.json", c)
-        from ..report.figures import cascade_figure
-
-        cascade_figure(c, out / f"{st.name}.png")
-        return [p.name, f"{st.name}.png"], {"crossovers_hz": [ld.crossover_hz for ld in c.axes["el"].loops]}
-    if kind == "export":
-        from ..export.stage import export_artefact
-
-        o = _opts(st, {"format", "name", "method", "prewarp_hz", "precision", "realization", "umin", "umax"})
-        fmt = o.pop("format", "c")
-        out_p = out / f"{st.name}.{ {'c': 'h', 'mat': 'mat'}.get(fmt, 'json') }"
-        model = _main(done, st.spec["model"], out) if "model" in st.spec else None
-        r = export_artefact(_main(done, st.spec["artefact"], out), fs=recipe.fs, fmt=fmt,
-                            name=o.pop("name", st.name), out=out_p, model=model, **o)
-        return [r.path.name], {"warnings": list(r.warnings), "ops_per_sample": r.info.get("ops_per_sample")}
-    if kind == "simulate":
-        return _simulate(recipe, st, done, out)
-    if kind == "simulate-terminal":
-        from .terminal_stage import simulate_terminal_stage
-
-        return simulate_terminal_stage(recipe, st, done, out, say, _opts, _main)
-    if kind == "report":
-        from .report import write_report
-
-        o = _opts(st, {"paper"})
-        return write_report(recipe, st, done, out, paper=o.get("paper", "simulation"))
-    raise ConfigError(f"unknown kind '{kind}'", field=f"stages.{st.name}.kind")
+    return runner(recipe, st, done, out, say, logs)
 
 
 def _simulate(recipe, st, done, out):
@@ -171,16 +196,16 @@ def _simulate(recipe, st, done, out):
     from ..sim.excitation import excitation
     from ..synth.controller_file import load_controller
 
-    o = _opts(st, {"plant", "label", "duration", "description"})
-    model = load_fsm_model(_main(done, st.spec["model"], out))
+    o = stage_options(st, {"plant", "label", "duration", "description"})
+    model = load_fsm_model(artefact_path(done, st.spec["model"], out))
     which = o.get("plant", "paper-fsm")
     plants = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm, "model": lambda: model}
     if which not in plants:
         raise ConfigError(f"plant '{which}' is not one of {', '.join(plants)}", field=f"stages.{st.name}.options.plant")
     plant = plants[which]()
-    ctrl = load_controller(_main(done, st.spec["controller"], out))
+    ctrl = load_controller(artefact_path(done, st.spec["controller"], out))
     dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
-    inv = load_inverse(_main(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
+    inv = load_inverse(artefact_path(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
     k_dc = float(np.real(complex(model.linear(0))))
     fs = recipe.fs
     T = float(o.get("duration", 2.0))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .stage_io import artefact_path, stage_options
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic
 
@@ -13,7 +14,7 @@ PLANTS = ("paper", "prototype")
 ALIASES = {"paper-fsm": "paper", "prototype-fsm": "prototype"}  # the simulate stage's spelling
 
 
-def simulate_terminal_stage(recipe, st, done, out, say, opts, main):
+def simulate_terminal_stage(recipe, st, done, out, say):
     """Run :func:`apt_design.sim.studies.terminal_study` with the recipe's controller, feedforward and cascade."""
     from ..report.robust_figures import terminal_figures
     from ..export.discretize import discretize
@@ -25,7 +26,7 @@ def simulate_terminal_stage(recipe, st, done, out, say, opts, main):
     from ..synth.cascade import load_cascade
     from ..synth.controller_file import load_controller
 
-    o = opts(st, {"label", "plant", "n_fsm", "coupling", "target_loss", "duration", "settle", "disturbances",
+    o = stage_options(st, {"label", "plant", "n_fsm", "coupling", "target_loss", "duration", "settle", "disturbances",
                   "description"})
     plant = ALIASES.get(o.get("plant", "paper"), o.get("plant", "paper"))
     if plant not in PLANTS:
@@ -36,15 +37,15 @@ def simulate_terminal_stage(recipe, st, done, out, say, opts, main):
         raise ConfigError("n_fsm must be a list of target counts between 1 and 8",
                           field=f"stages.{st.name}.options.n_fsm")
     dist = with_disturbances(Disturbances(), o.get("disturbances"))
-    model = load_fsm_model(main(done, st.spec["model"], out))
+    model = load_fsm_model(artefact_path(done, st.spec["model"], out))
     k_dc = float(np.real(complex(model.linear(0))))
-    ctrl = load_controller(main(done, st.spec["controller"], out))
+    ctrl = load_controller(artefact_path(done, st.spec["controller"], out))
     dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
-    cascade = load_cascade(main(done, st.spec["cascade"], out))
+    cascade = load_cascade(artefact_path(done, st.spec["cascade"], out))
     if abs(cascade.fs - recipe.fs) > 1e-9 * recipe.fs:
         raise ConfigError(f"the cascade was designed for {cascade.fs:g} Hz, the recipe runs at {recipe.fs:g} Hz",
                           field=f"stages.{st.name}.cascade")
-    inv = load_inverse(main(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
+    inv = load_inverse(artefact_path(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
     duration, settle = float(o.get("duration", 2.5)), float(o.get("settle", 0.5))
     c = o.get("coupling", "calibrate")
     cal = None
