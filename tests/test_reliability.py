@@ -90,11 +90,17 @@ def test_a_full_disk_gives_one_line_no_partial_file_and_resumes(recipe, referenc
     assert (out / "results.json").read_bytes() == reference
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders; the check needs an ordinary user")
-def test_a_read_only_output_folder_gives_one_line(recipe, tmp_path, capsys):
+def test_a_read_only_output_folder_gives_one_line(recipe, tmp_path, capsys, monkeypatch):
     out = tmp_path / "ro"
     out.mkdir()
     out.chmod(0o555)
+    if os.geteuid() == 0:  # root writes into read-only folders: refuse the artefact writes as they are for a user
+        import apt_design.io.atomic as atomic
+
+        def refuse(*args, **kwargs):
+            raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(out))
+
+        monkeypatch.setattr(atomic.tempfile, "mkstemp", refuse)
     try:
         code, err = _run_in_process(["apt-run", str(recipe), "--out", str(out), "-q"], capsys)
     finally:

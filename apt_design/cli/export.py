@@ -42,6 +42,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
     Example: apt-export out/demo/mu.json --fs 10000 --name fsm_mu -o fsm_mu.h
     """
     from ..export.stage import export_artefact
+    from ..models.modelfile import MAX_STATES
 
     set_verbosity(quiet, verbose)
     set_json(json_out)
@@ -50,7 +51,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
                           precision=precision, realization=realization, umin=umin, umax=umax,
                           antiwindup=antiwindup, model=model, pole_tol=pole_tol,
                           accept_error=None if accept_error is None else accept_error / 100.0,
-                          max_states=None if force else 2000)
+                          max_states=None if force else MAX_STATES)
     ops = res.info.get("ops_per_sample", {})
     echo(f"wrote {res.path}: {res.kind}, {res.info.get('realization', ops.get('form', ''))}, "
          f"{res.info.get('precision')} at {fs:g} Hz; {ops.get('mul', '?')} multiplies per sample")

@@ -12,7 +12,7 @@ from ..io.atomic import write_text_atomic
 from ..io.logs import load_log, make_log, save_log
 from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
 from ..models.gimbal import PAPER_GIMBAL
-from ..models.modelfile import FSM_SCHEMA, GIMBAL_SCHEMA, load_fsm_model, load_gimbal_model, read_json
+from ..models.modelfile import FSM_SCHEMA, GIMBAL_SCHEMA, MAX_STATES, load_fsm_model, load_gimbal_model, read_json
 from ..sim.excitation import EXCITATIONS
 from ..sim.generate import GIMBAL_EXCITATIONS, VELOCITY_LEVELS, generate_fsm_log, generate_gimbal_log
 from ..sim.predict import predict_log
@@ -50,7 +50,7 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
         save_log(output, out)
         echo(f"wrote {output} ({lg.n} samples, {y.shape[1]} output(s))")
         return
-    m = load_fsm_model(model, max_states=None if force else 2000)
+    m = load_fsm_model(model, max_states=None if force else MAX_STATES)
     lg = load_log(log)
     pred = predict_log(m, lg, oversample=oversample)
     y = pred.y if m.noutputs > 1 else pred.y[:, 0]

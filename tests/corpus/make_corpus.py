@@ -95,8 +95,8 @@ def logs_csv():
     case("csv-one-row", PREDICT, "only 1 samples", log__csv="t,u,y\n0,0,0\n")
     case("csv-not-utf8", PREDICT, "not UTF-8", log__csv=b"t,u,y\n0,\xff,1\n")
     case("csv-binary-garbage", PREDICT, "log.csv", log__csv=bytes(range(256)) * 4)
-    for col, unit, word in (("u", "furlong", "unknown unit"), ("y", "parsec", "unknown unit"), ("t", "V", "")):
-        case(f"csv-units-{col}-{unit}", PREDICT, f"units", log__csv=csv_text(base_cols(), meta=f"# units: {col}={unit}\n"))
+    for col, unit in (("u", "furlong"), ("y", "parsec"), ("t", "V")):
+        case(f"csv-units-{col}-{unit}", PREDICT, "units", log__csv=csv_text(base_cols(), meta=f"# units: {col}={unit}\n"))
     case("csv-units-garbage", PREDICT, "units", log__csv=csv_text(base_cols(), meta="# units: ===\n"))
     case("csv-fs-disagrees", PREDICT, "disagrees with t", log__csv=csv_text(base_cols(), meta="# fs: 5000\n"))
     case("csv-fs-not-number", PREDICT, "is not a number", log__csv=csv_text(base_cols(), meta="# fs: fast\n"))
@@ -122,7 +122,7 @@ def logs_npz_mat():
                      log__mat=("mat", cols))
         cols = {"t": T, "u": U, "y": Y}
         short = dict(cols, **{col: cols[col][:-5]})
-        case(f"npz-short-{col}", NPZ_PREDICT, "samples but" if col != "t" else "samples but", log__npz=short)
+        case(f"npz-short-{col}", NPZ_PREDICT, "samples but", log__npz=short)
         case(f"mat-short-{col}", MAT_PREDICT, "samples but", log__mat=("mat", short))
         miss = {k: v for k, v in cols.items() if k != col}
         case(f"npz-missing-{col}", NPZ_PREDICT, f"column '{col}': missing", log__npz=miss)
