@@ -27,6 +27,29 @@ stages:
     # the sweep). The design includes the 1.5-sample delay of the 10 kHz loop (design_delay): without it, mu
     # rewards controllers whose margins the delay then eats. D-K mu-synthesis, then balanced truncation.
     options: {mu: true, design_scale: 2.0e-4, design_delay: true, max_iter: 6}
+  # the composite law around mu (apt_design.sim.composite): the three structures, designed with the same
+  # limits (+-100 V) and simulated side by side below; series is the default (the report says why)
+  composite:
+    kind: composite
+    model: fsm_model
+    controller: mu
+    options: {structure: series, u_limit: 100}
+  composite_two_dof:
+    kind: composite
+    model: fsm_model
+    controller: mu
+    feedforward: inverse
+    options: {structure: two-dof, u_limit: 100}
+  composite_additive:
+    kind: composite
+    model: fsm_model
+    controller: mu
+    feedforward: inverse
+    options: {structure: additive, u_limit: 100}
+  composite_header:
+    kind: export
+    artefact: composite
+    options: {name: fsm_composite, precision: double}
   mu_header:
     kind: export
     artefact: mu
@@ -75,6 +98,24 @@ stages:
     feedforward: inverse
     options: {label: composite, plant: paper-fsm,
               description: "the paper's composite controller: mu-synthesis feedback plus the LS-SVM feedforward"}
+  sim_series:
+    kind: simulate
+    model: fsm_model
+    controller: composite
+    options: {label: series, plant: paper-fsm,
+              description: "composite law, series: the identified Bouc-Wen inverse linearises the actuator, F and M shape the feedforward"}
+  sim_two_dof:
+    kind: simulate
+    model: fsm_model
+    controller: composite_two_dof
+    options: {label: two-dof, plant: paper-fsm,
+              description: "composite law, two-dof: LS-SVM feedforward through F, feedback on the reference model"}
+  sim_additive:
+    kind: simulate
+    model: fsm_model
+    controller: composite_additive
+    options: {label: additive (limits), plant: paper-fsm,
+              description: "composite law, additive (the paper's structure) with the same +-100 V limits"}
   terminal_composite:
     kind: simulate-terminal
     model: fsm_model
@@ -93,5 +134,5 @@ stages:
     options: {label: pi, n_fsm: [1, 2, 3]}
   report:
     kind: report
-    simulations: [sim_pi, sim_pi_ff, sim_mu, sim_composite]
+    simulations: [sim_pi, sim_pi_ff, sim_mu, sim_composite, sim_series, sim_two_dof, sim_additive]
     terminal: [terminal_pi, terminal_composite]

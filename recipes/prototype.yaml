@@ -32,6 +32,16 @@ stages:
     # the weights' unit is not stated (design_scale, as in paper-simulation.yaml); the printed model's modes at
     # 2-4 kHz put the crossover where the 1.5-sample delay matters, so the design includes it (design_delay)
     options: {mu: true, design_scale: 2.0e-4, design_delay: true, max_iter: 5}
+  # the composite law around mu (apt_design.sim.composite), series structure (the default; see the report)
+  composite:
+    kind: composite
+    model: fsm_model
+    controller: mu
+    options: {structure: series, u_limit: 100}
+  composite_header:
+    kind: export
+    artefact: composite
+    options: {name: fsm_composite, precision: double}
   mu_header:
     kind: export
     artefact: mu
@@ -60,6 +70,12 @@ stages:
     feedforward: inverse
     options: {label: composite, plant: prototype-fsm,
               description: "mu-synthesis feedback (prototype weights) plus the LS-SVM feedforward"}
+  sim_series:
+    kind: simulate
+    model: fsm_model
+    controller: composite
+    options: {label: series, plant: prototype-fsm,
+              description: "composite law, series: the printed Bouc-Wen's inverse linearises the actuator, F and M shape the feedforward"}
   terminal_composite:
     kind: simulate-terminal
     model: fsm_model
@@ -76,6 +92,6 @@ stages:
     options: {label: pi, plant: prototype, n_fsm: [1, 2]}
   report:
     kind: report
-    simulations: [sim_pi, sim_composite]
+    simulations: [sim_pi, sim_composite, sim_series]
     terminal: [terminal_pi, terminal_composite]
     options: {paper: prototype}

@@ -7,13 +7,14 @@ figures do not depend on a state-space margin routine (python-control's
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import control
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "disk_margin", "closed_loop_bandwidth",
+__all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "discrete_margins", "disk_margin", "closed_loop_bandwidth",
            "step_metrics", "closed_loop_step", "pi_controller"]
 
 
@@ -186,3 +187,33 @@ def closed_loop_bandwidth(T, wmin: float = 1e-3, wmax: float = 1e7) -> float:
         return float("nan")
     return float(10 ** brentq(lambda lw: abs(complex(_freq(T, 10 ** lw))) - ref, np.log10(w[k[0]]),
                               np.log10(w[k[0] + 1])))
+
+
+def discrete_margins(Ld, npts: int = 100_000) -> dict:
+    """Gain and phase margins and crossover of a discrete SISO loop, on a dense grid of the unit circle.
+
+    ``{"gain_margin_db", "phase_margin_deg", "crossover_hz"}``: the first crossings from low
+    frequency (infinite margins when there is none).
+
+    Examples
+    --------
+    >>> import control
+    >>> L = control.c2d(control.tf([100.0], [1, 0]), 1e-3, "zoh")
+    >>> round(discrete_margins(L)["crossover_hz"], 1)
+    15.9
+    """
+    fs = 1.0 / Ld.dt
+    f = np.logspace(-2, np.log10(0.4999 * fs), npts)
+    L = np.asarray(Ld(np.exp(2j * np.pi * f / fs))).ravel()
+    mag, ph = np.abs(L), np.degrees(np.unwrap(np.angle(L)))
+    out = {"gain_margin_db": math.inf, "phase_margin_deg": math.inf, "crossover_hz": math.nan}
+    k = np.flatnonzero((mag[:-1] >= 1) & (mag[1:] < 1))
+    if k.size:
+        k = k[0]
+        fc = float(np.interp(0.0, -np.log(mag[k:k + 2]), f[k:k + 2]))
+        out["crossover_hz"] = fc
+        out["phase_margin_deg"] = float(180 + np.interp(fc, f[k:k + 2], ph[k:k + 2]))
+    j = np.flatnonzero(np.floor((ph[:-1] + 180) / 360) != np.floor((ph[1:] + 180) / 360))
+    if j.size:
+        out["gain_margin_db"] = float(-20 * np.log10(mag[j[0]]))
+    return out

@@ -14,7 +14,7 @@ from .. import __version__
 from ..errors import ConfigError
 from .discretize import DiscreteController
 
-__all__ = ["render_sos", "render_ss", "render_pi", "render_lssvm", "render_cascade", "c_literal", "check_name",
+__all__ = ["render_sos", "render_ss", "render_pi", "render_lssvm", "render_cascade", "render_composite", "c_literal", "check_name",
            "comment_text",
            "source_hash"]
 
@@ -195,3 +195,55 @@ def render_cascade(name: str, c, precision: str, antiwindup: bool = True, source
             f"friction feedforward {'on' if c.friction_ff else 'off'}")
     v = _common(name, precision, c.fs, source, what)
     return _template("cascade.h.in").substitute(v, axes="".join(blocks))
+
+
+_STRUCTURE_TEXT = {"series": "u = H^-1(w_v + GAIN v), the inverse linearises the actuator",
+                   "two-dof": "u = H^-1(w_v) + v", "additive": "u = H^-1(w_v) + v, no reference model"}
+
+
+def render_composite(name: str, law, precision: str, source=None) -> str:
+    """The whole composite law (:class:`apt_design.sim.composite.CompositeLaw`) as ``NAME_step(state, r, y)``.
+
+    An LS-SVM inverse is embedded as its own header section (``NAME_ff_*``); the Bouc-Wen inverse runs the
+    same safeguarded Newton as :func:`apt_design.laws.bouc_wen.bw_inverse_step`.
+    """
+    from ..laws.bouc_wen import INVERSE_MAX_ITER, INVERSE_TOL
+
+    check_name(name)
+    if len(name) + 3 > NAME_MAX:
+        raise ConfigError(f"name of {len(name)} characters; a composite law takes at most {NAME_MAX - 3}",
+                          field="--name")
+    lit = lambda x: c_literal(x, precision)
+    big = "HUGE_VAL" if precision == "double" else "HUGE_VALF"
+    lim = lambda x: lit(x) if np.isfinite(x) else ("-" if x < 0 else "") + big
+    vec = lambda v: _vec(v, precision) if np.size(v) else lit(0.0)
+    blocks = {}
+    for key, sys in (("K", law.K), ("F", law.F), ("M", law.M)):
+        A, B, C, D = sys if sys is not None else (np.zeros((0, 0)), np.zeros(0), np.zeros(0), 0.0)
+        n = int(np.size(B))
+        blocks.update({f"{key}A": vec(np.ravel(A)), f"{key}B": vec(B), f"{key}C": vec(C), f"{key}D": lit(D),
+                       f"{key.lower()}aa": max(1, n * n), f"{key.lower()}bb": max(1, n), f"n{key.lower()}": n})
+    T = 1.0 / law.fs
+    bw = law.bouc_wen or (1.0, 0.0, 0.0, 0.0)
+    what = (f"composite FSM law: {law.structure}, {law.inverse} inverse, feedback {blocks['nk']} states, "
+            f"F {blocks['nf']}, M {blocks['nm']}; limits [{law.u_min:g}, {law.u_max:g}] V")
+    v = _common(name, precision, law.fs, source, what)
+    ls, ls_state, ls_init = "", "", ""
+    if law.inverse == "lssvm":
+        ls = "\n" + render_lssvm(f"{name}_ff", law.lssvm, law.fs, precision, source) + "\n"
+        ls_state, ls_init = f"    {name}_ff_state_t ff;\n", f"    {name}_ff_init(&s->ff);\n"
+        call = f"    u = {name}_ff_step(&s->ff, target);"
+    else:
+        call = f"    u = {name}_bw_inv_(s->h, s->u, target);"
+    tol = INVERSE_TOL if precision == "double" else 1e-6
+    math_fns = {"exp": "exp", "log": "log", "fabs": "fabs"} if precision == "double" else {
+        "exp": "expf", "log": "logf", "fabs": "fabsf"}
+    return _template("composite.h.in").substitute(
+        v, **blocks, **math_fns, lssvm=ls, lssvm_state=ls_state, lssvm_init=ls_init, inverse_call=call,
+        structure=law.structure, structure_text=_STRUCTURE_TEXT[law.structure],
+        structure_code=("series", "two-dof", "additive").index(law.structure),
+        inverse_code=("bouc-wen", "lssvm").index(law.inverse), has_m=0 if law.M is None else 1,
+        k_dc=lit(law.k_dc), gain=lit(law.gain), lim=lim(law.rate * T), step_lim=lim(law.step_rate * T),
+        hold=int(law.hold), blend=lit(law.blend), u_min=lim(law.u_min), u_max=lim(law.u_max), w_max=lim(law.w_max),
+        bw_d=lit(bw[0]), bw_alpha=lit(bw[1]), bw_beta=lit(bw[2]), bw_gamma=lit(bw[3]), inv_tol=lit(tol),
+        inv_iter=INVERSE_MAX_ITER, huge=big, nmax=max(1, blocks["nk"], blocks["nf"], blocks["nm"]))

@@ -18,11 +18,12 @@ import numpy as np
 
 from .. import __version__
 from ..errors import ConfigError
+from ..analysis.margins import discrete_margins
 from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
 from ..io.matlab import save_mat
 from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
-from .c_header import check_name, render_cascade, render_lssvm, render_pi, render_sos, render_ss, source_hash
+from .c_header import check_name, render_cascade, render_composite, render_lssvm, render_pi, render_sos, render_ss, source_hash
 from .discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
 
 __all__ = ["ExportResult", "export_artefact", "discrete_loop_margins", "DISCRETE_SCHEMA", "FREQ_ERROR_WARN",
@@ -47,24 +48,10 @@ def discrete_loop_margins(G, dc, delay_samples: int = 1, npts: int = 100_000) ->
 
     Evaluated on a dense grid of the unit circle up to Nyquist.
     """
-    fs = 1.0 / dc.dt
     Gd = control.c2d(control.ss(G), dc.dt, "zoh")
     z = control.tf([1], [1] + [0] * delay_samples, dc.dt) if delay_samples else 1
     Ld = control.series(dc.ss, Gd, control.ss(z)) if delay_samples else control.series(dc.ss, Gd)
-    f = np.logspace(-2, np.log10(0.4999 * fs), npts)
-    L = np.asarray(Ld(np.exp(2j * np.pi * f * dc.dt))).ravel()
-    mag, ph = np.abs(L), np.degrees(np.unwrap(np.angle(L)))
-    out = {"gain_margin_db": math.inf, "phase_margin_deg": math.inf, "crossover_hz": math.nan}
-    k = np.flatnonzero((mag[:-1] >= 1) & (mag[1:] < 1))
-    if k.size:
-        k = k[0]
-        fc = float(np.interp(0.0, -np.log(mag[k:k + 2]), f[k:k + 2]))
-        out["crossover_hz"] = fc
-        out["phase_margin_deg"] = float(180 + np.interp(fc, f[k:k + 2], ph[k:k + 2]))
-    j = np.flatnonzero(np.floor((ph[:-1] + 180) / 360) != np.floor((ph[1:] + 180) / 360))
-    if j.size:
-        out["gain_margin_db"] = float(-20 * np.log10(mag[j[0]]))
-    return out
+    return discrete_margins(Ld, npts)
 
 
 def _best_prewarp(K, fs: float, realization, start_hz):
@@ -253,5 +240,33 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
         path = write_text_atomic(out, render_cascade(name, c, precision, antiwindup, src))
         ops = {"mul": 18, "div": 6, "add": 25, "exp": 2, "form": "per axis: 3 PI loops + LuGre feedforward"}
         return ExportResult(Path(path), "cascade", {"ops_per_sample": ops, "precision": precision, "fs": fs})
-    raise ConfigError(f"schema '{schema}' is neither a controller, an LS-SVM inverse nor a cascade", path=src,
-                      field="schema")
+    from ..synth.composite_file import COMPOSITE_SCHEMA
+
+    if schema == COMPOSITE_SCHEMA:
+        return _export_composite(d, src, fs, fmt, name, out, precision)
+    raise ConfigError(f"schema '{schema}' is neither a controller, a composite law, an LS-SVM inverse nor a cascade",
+                      path=src, field="schema")
+
+
+def _export_composite(d: dict, src, fs: float, fmt: str, name: str, out, precision: str) -> ExportResult:
+    """A composite law as one C header (``NAME_step(state, r, y)``) or as its discrete JSON."""
+    from ..synth.composite_file import composite_from_dict, composite_to_dict
+
+    law, extra = composite_from_dict(d, src)
+    if abs(law.fs - fs) > 1e-9 * fs:
+        raise ConfigError(f"the composite law was designed for {law.fs:g} Hz, not {fs:g} Hz; redesign it at --fs",
+                          path=src, field="--fs")
+    if fmt == "mat":
+        raise ConfigError("a composite law exports as C or JSON (its nonlinear inverse has no MAT form)", path=src,
+                          field="--format")
+    if fmt == "json":
+        path = write_json_atomic(out, composite_to_dict(law, extra.get("feedback_continuous"), extra["figures"],
+                                                        {**extra["provenance"], "exported_from": str(src),
+                                                         "source_sha256": source_hash(src)}))
+    else:
+        path = write_text_atomic(out, render_composite(name, law, precision, src))
+    nk, nf = law.K[1].size, law.F[1].size
+    nm = 0 if law.M is None else law.M[1].size
+    ops = {"mul": sum(n * n + 2 * n + 1 for n in (nk, nf, nm)) + 8, "add": sum(n * n + 2 * n for n in (nk, nf, nm)) + 10,
+           "form": f"composite law ({law.structure}, {law.inverse} inverse): feedback, F, M, shaping, limits"}
+    return ExportResult(Path(path), "composite", {"ops_per_sample": ops, "precision": precision, "fs": fs})

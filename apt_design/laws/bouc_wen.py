@@ -2,6 +2,8 @@
 
 - :func:`bw_step` / :func:`bw_path`: n = 1, exact per-branch exponential (twin of
   :meth:`apt_design.models.BoucWen._step_exact`);
+- :func:`bw_inverse_step`: n = 1, the input that reaches a stated output v = d·u + h from the state
+  (h, u0): the exact inverse the composite controller's series structure linearises the actuator with;
 - :func:`bw_step_n` / :func:`bw_path_n`: any n > 0, RK4 sub-steps in u small against the branch's
   relaxation length (twin of :meth:`apt_design.models.BoucWen._step_rk4`).
 """
@@ -14,9 +16,11 @@ import numpy as np
 
 from .jit import njit
 
-__all__ = ["bw_step", "bw_path", "bw_step_n", "bw_path_n", "RK4_STEP", "RK4_MAX_SUBSTEPS"]
+__all__ = ["bw_step", "bw_path", "bw_inverse_step", "INVERSE_TOL", "INVERSE_MAX_ITER", "bw_step_n", "bw_path_n", "RK4_STEP", "RK4_MAX_SUBSTEPS"]
 
 RK4_STEP = 0.1  # sub-step length in units of the branch's relaxation length (local error ~1e-7)
+INVERSE_TOL = 1e-12  # relative to 1 + |v|: the inverse's residual in output units
+INVERSE_MAX_ITER = 60  # safeguarded Newton: bisection bounds it at 2^-60 of the first bracket
 RK4_MAX_SUBSTEPS = 32  # more means h relaxes within 1/3 of an input step: NaN (not a piezo at this rate)
 
 
@@ -54,6 +58,70 @@ def bw_step(h, u0, u1, alpha, beta, gamma):
         w -= w_cross
         h = 0.0
     return h_end
+
+
+@njit(cache=True)
+def _bw_slope(h, s, d, alpha, beta, gamma):
+    """dv/du = d + dh/du at the state h moving in the direction s (n = 1)."""
+    if h > 0:
+        sig = 1.0
+    elif h < 0:
+        sig = -1.0
+    else:
+        sig = 1.0 if s * alpha >= 0 else -1.0
+    return d + alpha - s * (beta + gamma * s * sig) * h
+
+
+@njit(cache=True)
+def bw_inverse_step(h, u0, v, d, alpha, beta, gamma):
+    """The input u for which d·u + bw_step(h, u0, u) = v (n = 1): safeguarded Newton in u.
+
+    v = d·u + h(u) is increasing in u while its slope d + dh/du stays positive (a physical actuator), so the
+    root is unique and lies within |v − v0| / m of u0, m the least slope on the way (at its start); Newton
+    steps that leave the bracket are replaced by bisection. The C export runs the same iteration.
+
+    Examples
+    --------
+    >>> u = bw_inverse_step(0.0, 0.0, 5.0, 1.408, -0.475, 0.023, -0.0025)
+    >>> abs(1.408 * u + bw_step(0.0, 0.0, u, -0.475, 0.023, -0.0025) - 5.0) < 1e-9
+    True
+    """
+    v0 = d * u0 + h
+    if v == v0:
+        return u0
+    s = 1.0 if v > v0 else -1.0
+    m = min(d, d + alpha, _bw_slope(h, s, d, alpha, beta, gamma))  # the path's least slope (at its start)
+    if m <= 0.0:
+        m = 1e-6 * d
+    lo, hi = (u0, u0 + (v - v0) / m) if s > 0 else (u0 + (v - v0) / m, u0)
+    for _ in range(INVERSE_MAX_ITER):  # the bound holds for a physical loop; widen it if not
+        edge = hi if s > 0 else lo
+        fe = d * edge + bw_step(h, u0, edge, alpha, beta, gamma) - v
+        if fe * s >= 0:
+            break
+        if s > 0:
+            lo, hi = hi, hi + 2.0 * (hi - u0)
+        else:
+            lo, hi = lo - 2.0 * (u0 - lo), lo
+    u = u0 + (v - v0) / m
+    if not (lo <= u <= hi):
+        u = 0.5 * (lo + hi)
+    tol = INVERSE_TOL * (1.0 + abs(v))
+    for _ in range(INVERSE_MAX_ITER):
+        he = bw_step(h, u0, u, alpha, beta, gamma)
+        f = d * u + he - v
+        if abs(f) <= tol:
+            break
+        if f > 0:
+            hi = u
+        else:
+            lo = u
+        slope = _bw_slope(he, s, d, alpha, beta, gamma)
+        un = u - f / slope if slope > 0 else 0.5 * (lo + hi)
+        if not (lo < un < hi):
+            un = 0.5 * (lo + hi)
+        u = un
+    return u
 
 
 @njit(cache=True)

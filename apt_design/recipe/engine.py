@@ -47,6 +47,7 @@ KINDS = {
     "synth-hinf": ({"model"}, {"weights"}),
     "synth-cascade": ({"model"}, set()),
     "export": ({"artefact"}, {"model"}),
+    "composite": ({"model", "controller"}, {"feedforward"}),
     "simulate": ({"model", "controller"}, {"feedforward"}),
     "simulate-terminal": ({"model", "controller", "cascade"}, {"feedforward", "coupling_from"}),
     "report": (set(), {"data", "simulations", "controllers", "terminal"}),

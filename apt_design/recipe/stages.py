@@ -144,6 +144,17 @@ def _stage_export(recipe, st, done, out: Path, say, logs):
     return [r.path.name], {"warnings": list(r.warnings), "ops_per_sample": r.info.get("ops_per_sample")}
 
 
+def _stage_composite(recipe, st, done, out: Path, say, logs):
+    from ..stages.composite import COMPOSITE_OPTIONS, design_fsm_composite
+
+    o = stage_options(st, set(COMPOSITE_OPTIONS))
+    ff = artefact_path(done, st.spec["feedforward"], out) if "feedforward" in st.spec else None
+    r = design_fsm_composite(artefact_path(done, st.spec["model"], out), artefact_path(done, st.spec["controller"], out),
+                             out / f"{st.name}.json", fs=recipe.fs, feedforward_path=ff, **o)
+    law = r.design.law
+    return [r.path.name], json_safe({"structure": law.structure, "inverse": law.inverse, **r.design.figures})
+
+
 def _stage_simulate(recipe, st, done, out: Path, say, logs):
     return _simulate(recipe, st, done, out)
 
@@ -167,6 +178,7 @@ STAGE_RUNNERS = {
     "synth-pi": _stage_synth_pi,
     "synth-hinf": _stage_synth_hinf,
     "synth-cascade": _stage_synth_cascade,
+    "composite": _stage_composite,
     "export": _stage_export,
     "simulate": _stage_simulate,
     "simulate-terminal": _stage_simulate_terminal,
@@ -191,9 +203,11 @@ def _simulate(recipe, st, done, out):
     from ..export.discretize import discretize
     from ..lssvm.inverse import load_inverse
     from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
-    from ..models.modelfile import load_fsm_model
+    from ..models.modelfile import load_fsm_model, read_json
     from ..sim.closed_loop import simulate_fsm_loop
+    from ..sim.composite import simulate_composite
     from ..sim.excitation import excitation
+    from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict
     from ..synth.controller_file import load_controller
 
     o = stage_options(st, {"plant", "label", "duration", "description"})
@@ -203,31 +217,48 @@ def _simulate(recipe, st, done, out):
     if which not in plants:
         raise ConfigError(f"plant '{which}' is not one of {', '.join(plants)}", field=f"stages.{st.name}.options.plant")
     plant = plants[which]()
-    ctrl = load_controller(artefact_path(done, st.spec["controller"], out))
-    dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
-    inv = load_inverse(artefact_path(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
+    cpath = artefact_path(done, st.spec["controller"], out)
+    cdict = read_json(cpath)
+    law = None
+    if cdict.get("schema") == COMPOSITE_SCHEMA:  # a whole composite law: feedforward, reference model, limits
+        if "feedforward" in st.spec:
+            raise ConfigError("a composite law carries its own feedforward; drop 'feedforward'",
+                              field=f"stages.{st.name}.feedforward")
+        law, extra = composite_from_dict(cdict, cpath)
+        if "feedback_continuous" not in extra:
+            raise ConfigError("the composite law file has no feedback_continuous (needed for the margins)", path=cpath)
+        kind, K = f"composite ({law.structure}, {law.inverse} inverse)", extra["feedback_continuous"]
+        inv = law.lssvm
+    else:
+        ctrl = load_controller(cpath)
+        kind, K = ctrl.kind, ctrl.K
+        dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+        inv = load_inverse(artefact_path(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
     k_dc = float(np.real(complex(model.linear(0))))
     fs = recipe.fs
     T = float(o.get("duration", 2.0))
     t = np.arange(int(T * fs)) / fs
 
     def run(r):
+        if law is not None:
+            return simulate_composite(plant, law, t, r)
         ff = inv.run(r / k_dc) if inv is not None else None  # desired hysteresis output for the reference
         return simulate_fsm_loop(plant, dc, t, r, u_ff=ff)
 
     step = run(np.where(t >= 0.01, 100.0, 0.0))
     m = t >= 0.01
     sm = step_metrics(t[m] - 0.01, step.y[m], final_value=100.0)
-    L = control.series(control.ss(ctrl.K), model.nominal_slope[0] * control.ss(model.linear),
+    L = control.series(control.ss(K), model.nominal_slope[0] * control.ss(model.linear),
                        control.ss(control.tf(*control.pade(1.5 / fs, 6))))
     mg = loop_margins(L)
     scan = run(excitation("triangle", t, 200.0, freq=1.0))
     point = run(excitation("sine", t, 300.0, freq=0.5))
     table2 = {name: run(excitation(kind, t, 100.0, seed=3, **kw)).rms_error(0.5) for name, kind, kw in TABLE2}
     res = {"label": o.get("label", st.name), "description": o.get("description", ""),
-           "controller": ctrl.kind, "feedforward": inv is not None,
+           "controller": kind, "feedforward": inv is not None or law is not None,
            "plant": o.get("plant", "paper-fsm"), "gain_margin_db": mg.gain_margin_db,
            "phase_margin_deg": mg.phase_margin_deg, "rise_time_s": sm.rise_time_s, "overshoot_pct": sm.overshoot_pct,
+           "settling_time_s": sm.settling_time_s, "peak_u_V": float(np.max(np.abs(step.u))),
            "scanning_rms_urad": scan.rms_error(0.5), "pointing_rms_urad": point.rms_error(0.5),
            "table2_rms_urad": table2}
     res = json_safe(res)  # non-finite figures (an infinite margin, a rise time never reached) become null
@@ -237,9 +268,10 @@ def _simulate(recipe, st, done, out):
 
     with atomic_path(out / f"{st.name}_runs.npz", suffix=".npz") as tmp:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, t=t, step_y=step.y, scan_e=scan.r - scan.y, point_e=point.r - point.y)
+            np.savez_compressed(fh, t=t, step_y=step.y, step_u=step.u, scan_e=scan.r - scan.y,
+                                point_e=point.r - point.y)
     arts = [p.name, f"{st.name}_runs.npz"]
-    loop_figure(model.nominal_slope[0] * control.ss(model.linear), control.ss(ctrl.K), 1.5 / fs,
+    loop_figure(model.nominal_slope[0] * control.ss(model.linear), control.ss(K), 1.5 / fs,
                 out / f"{st.name}_loop.png", title=f"{res['label']}: loop d·GL·K with the 1.5-sample delay")
     arts.append(f"{st.name}_loop.png")
     if inv is not None and plant.hysteresis:

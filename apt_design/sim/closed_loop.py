@@ -24,6 +24,8 @@ class ClosedLoopRun:
     r: np.ndarray
     y: np.ndarray
     u: np.ndarray
+    ref: np.ndarray | None = None  # the feedback's reference, where a law shapes or models it
+    shaped: np.ndarray | None = None  # the rate-limited reference
 
     def rms_error(self, start: float = 0.0) -> float:
         m = self.t >= start

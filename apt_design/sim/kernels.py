@@ -26,7 +26,7 @@ import numpy as np
 from ..laws.bouc_wen import bw_path, bw_step
 from ..laws.jit import COMPILED, njit
 
-__all__ = ["COMPILED", "bw_step", "bw_path", "ss_states", "fsm_loop", "inverse_run", "inverse_run_direct", "gimbal_cascade", "gimbal_param_array",
+__all__ = ["COMPILED", "bw_step", "bw_path", "ss_states", "fsm_loop", "inverse_run", "inverse_run_direct", "lssvm_step", "gimbal_cascade", "gimbal_param_array",
            "cascade_gain_array"]
 
 
@@ -136,31 +136,39 @@ def _memory_update(hk, uk, hs, us, mem, delta, rev, time_mode, lag):
 
 
 @njit(cache=True)
+def lssvm_step(hk, hs, us, mem, x, Xs, alpha, b, inv_s2, mean, std, nh, delta, rev, time_mode, lag):
+    """One sample of the LS-SVM inverse: the voltage for the desired output ``hk``; updates the memory.
+
+    ``hs``, ``us`` (nh,) and ``mem`` (4,: direction, extreme h, u at the extreme, samples since the last
+    push) are the path memory, ``x`` (1 + 2 nh,) a work buffer. Every kernel is evaluated.
+    """
+    x[0] = (hk - hs[0] - mean[0]) / std[0]
+    for i in range(nh):
+        x[1 + i] = (hs[i] - mean[1 + i]) / std[1 + i]
+        x[1 + nh + i] = (us[i] - mean[1 + nh + i]) / std[1 + nh + i]
+    acc = 0.0
+    for s in range(Xs.shape[0]):
+        d2 = 0.0
+        for j in range(x.size):
+            t = Xs[s, j] - x[j]
+            d2 += t * t
+        acc += math.exp(-d2 * inv_s2) * alpha[s]
+    uk = us[0] + acc + b
+    _memory_update(hk, uk, hs, us, mem, delta, rev, time_mode, lag)
+    return uk
+
+
+@njit(cache=True)
 def inverse_run_direct(h_des, Xs, alpha, b, inv_s2, mean, std, nh, delta, rev, time_mode, lag):
     """The LS-SVM inverse from rest (as InverseHysteresis.run): every kernel evaluated at every sample."""
     n = h_des.size
-    nf = 1 + 2 * nh
     hs = np.zeros(nh)
     us = np.zeros(nh)
     mem = np.zeros(4)  # direction, extreme h, u at the extreme, samples since the last push
     u = np.empty(n)
-    x = np.empty(nf)
+    x = np.empty(1 + 2 * nh)
     for k in range(n):
-        hk = h_des[k]
-        x[0] = (hk - hs[0] - mean[0]) / std[0]
-        for i in range(nh):
-            x[1 + i] = (hs[i] - mean[1 + i]) / std[1 + i]
-            x[1 + nh + i] = (us[i] - mean[1 + nh + i]) / std[1 + nh + i]
-        acc = 0.0
-        for s in range(Xs.shape[0]):
-            d2 = 0.0
-            for j in range(nf):
-                t = Xs[s, j] - x[j]
-                d2 += t * t
-            acc += math.exp(-d2 * inv_s2) * alpha[s]
-        uk = us[0] + acc + b
-        u[k] = uk
-        _memory_update(hk, uk, hs, us, mem, delta, rev, time_mode, lag)
+        u[k] = lssvm_step(h_des[k], hs, us, mem, x, Xs, alpha, b, inv_s2, mean, std, nh, delta, rev, time_mode, lag)
     return u
 
 

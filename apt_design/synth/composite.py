@@ -1,0 +1,213 @@
+"""Design of the composite FSM law (:class:`apt_design.sim.composite.CompositeLaw`) from a model and a feedback.
+
+The feedback K (discrete, designed on d·GL) is kept as it is; around it this module builds
+
+- the **feedforward filter** F: GL's poles below ``band_hz`` moved faster (``speedup`` for
+  resonances, ``real_speedup`` for real poles) and damped to at least ``damping``, so that
+  F·GL is GL with those poles replaced: a fast, well-damped response to the feedforward;
+- the **reference model** M = z⁻¹·GL_zoh: what the feedforward does, sample for sample;
+- the **limits**: voltage limits, the hysteresis output they allow, and by default the reference
+  rate for which F's overdrive on a ramp uses ``headroom`` of that output;
+- the **step hold**: the 2 % settling time of the nominal feedforward response F·M.
+
+Then it verifies what it claims: the law closes the loop on the model itself (the identified
+GL and hysteresis), the step must settle to its value and the voltage stay finite; the loop's
+margins with the 1.5-sample delay are recomputed. A law that fails is refused with a remedy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from ..analysis.margins import discrete_margins, step_metrics
+from ..errors import ConfigError, SynthesisError
+from ..models.fsm import FSMModel, balance_ss
+from ..sim.composite import INVERSES, STRUCTURES, CompositeLaw, simulate_composite
+
+__all__ = ["CompositeDesign", "design_composite", "feedforward_filter", "reference_model", "DEFAULTS"]
+
+DEFAULTS = {"structure": "series", "inverse": "bouc-wen", "speedup": 3.0, "real_speedup": 2.0, "damping": 0.8,
+            "headroom": 0.5, "u_limit": 100.0, "step_rate": 2.0e4, "blend_s": 3.0e-4}
+"""Defaults of :func:`design_composite`; ``step_rate`` (µrad/s) sits above the tracking references of the
+recipes (≤ 5 000 µrad/s) and below a 2 µrad jump per sample at 10 kHz."""
+
+
+@dataclass(frozen=True)
+class CompositeDesign:
+    """A verified composite law and the figures of its check on the model."""
+
+    law: CompositeLaw
+    figures: dict = field(default_factory=dict)
+
+
+def _factor(num, den) -> control.StateSpace:
+    return control.ss(control.tf(num, den))
+
+
+def feedforward_filter(model: FSMModel, fs: float, *, speedup: float = 3.0, real_speedup: float = 2.0,
+                       damping: float = 0.8, band_hz: float | None = None) -> control.StateSpace:
+    """F(s), unit DC gain: GL's poles below ``band_hz`` (default fs/10) replaced by faster, damped ones.
+
+    Examples
+    --------
+    >>> from apt_design.models import paper_sim_fsm
+    >>> F = feedforward_filter(paper_sim_fsm(), 10_000.0)
+    >>> round(float(np.real(complex(F(0)))), 9)
+    1.0
+    """
+    if model.ninputs != 1 or model.noutputs != 1:
+        raise ConfigError(f"the composite law is SISO; the model is {model.noutputs}x{model.ninputs}", field="model")
+    if not (speedup >= 1.0 and real_speedup >= 1.0 and 0.0 < damping <= 2.0):
+        raise ConfigError(f"speedup {speedup}, real_speedup {real_speedup} must be ≥ 1 and damping {damping} in (0, 2]",
+                          field="speedup")
+    band = 2 * math.pi * (fs / 10.0 if band_hz is None else float(band_hz))
+    F = control.ss([], [], [], [[1.0]])
+    for p in control.poles(model.linear):
+        if p.real >= 0:
+            raise ConfigError(f"GL has a pole at {p:.4g} rad/s (not stable): no feedforward can invert it",
+                              field="model")
+        w = abs(p)
+        if w > band or p.imag < 0:
+            continue
+        if p.imag > 0:
+            xi = -p.real / w
+            w2, xi2 = speedup * w, max(xi, damping)
+            F = control.series(F, _factor([w2 ** 2 / w ** 2, 2 * xi * w * w2 ** 2 / w ** 2, w2 ** 2],
+                                          [1.0, 2 * xi2 * w2, w2 ** 2]))
+        else:
+            F = control.series(F, _factor([real_speedup, real_speedup * w], [1.0, real_speedup * w]))
+    return balance_ss(F) if F.nstates else F
+
+
+def reference_model(model: FSMModel, fs: float) -> control.StateSpace:
+    """M(z) = z⁻¹·GL_zoh(z): the measured angle a hysteresis output produces one sample after it is computed."""
+    Gd = control.c2d(control.ss(model.linear), 1.0 / fs, "zoh")
+    delay = control.ss(control.tf([1.0], [1.0, 0.0], 1.0 / fs))
+    return control.series(delay, Gd)
+
+
+def _as_siso(sys) -> tuple:
+    return (np.asarray(sys.A, float), np.asarray(sys.B, float)[:, 0], np.asarray(sys.C, float)[0],
+            float(np.asarray(sys.D, float)[0, 0]))
+
+
+def _ramp_overdrive(Fd, n: int) -> float:
+    """max |F·ramp − ramp| per unit rate (µrad per µrad/s) over n samples and after the ramp stops."""
+    T = Fd.dt
+    t = np.arange(2 * n) * T
+    ramp = np.minimum(t, n * T)
+    w = control.forced_response(Fd, T=t, U=ramp).outputs
+    return float(np.max(np.abs(w - ramp)))
+
+
+def _settling_samples(Fd, Md, k_dc: float, n: int) -> int:
+    t = np.arange(n) * Fd.dt
+    p = control.forced_response(control.series(Fd, Md), T=t, U=np.ones(n)).outputs / k_dc
+    out = np.flatnonzero(np.abs(p - 1.0) > 0.02)
+    if out.size and out[-1] >= n - 1:
+        raise SynthesisError("the feedforward's nominal response does not settle within "
+                             f"{n / (1 / Fd.dt) * 1e3:.0f} ms: lower speedup or check the model")
+    return int(out[-1] + 1) if out.size else 1
+
+
+def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAULTS["structure"],
+                     inverse: str | None = None, speedup: float = DEFAULTS["speedup"],
+                     real_speedup: float = DEFAULTS["real_speedup"], damping: float = DEFAULTS["damping"],
+                     u_limit=DEFAULTS["u_limit"], rate: float | None = None, headroom: float = DEFAULTS["headroom"],
+                     step_rate: float = DEFAULTS["step_rate"], blend_s: float = DEFAULTS["blend_s"],
+                     hold_s: float | None = None, check_step: float | None = None) -> CompositeDesign:
+    """The composite law around the discrete feedback ``dc`` (``Ad, Bd, Cd, Dd, dt``; designed on d·GL).
+
+    ``inverse`` defaults to the model's Bouc-Wen (``"bouc-wen"``) for ``series`` and to the LS-SVM
+    ``lssvm`` for the other structures when one is given. ``u_limit`` is a voltage V (±V) or a
+    pair (lo, hi). ``rate`` (µrad/s) defaults to the rate at which F's overdrive on a ramp uses
+    ``headroom`` of the hysteresis output the limits allow; ``float('inf')`` turns shaping off.
+
+    Examples
+    --------
+    >>> import control
+    >>> from apt_design.models import paper_sim_fsm
+    >>> from apt_design.sim.composite import simulate_composite
+    >>> m = paper_sim_fsm()
+    >>> K = control.ss(control.tf([0.0052, 23.0], [1, 0]))
+    >>> dc = control.c2d(K, 1e-4, "tustin")
+    >>> des = design_composite(m, type("DC", (), {"Ad": dc.A, "Bd": dc.B, "Cd": dc.C, "Dd": dc.D, "dt": 1e-4}))
+    >>> des.law.structure, des.figures["check_overshoot_pct"] < 5
+    ('series', True)
+    """
+    if structure not in STRUCTURES:
+        raise ConfigError(f"structure '{structure}' is not one of {', '.join(STRUCTURES)}", field="structure")
+    inverse = inverse or ("lssvm" if (structure != "series" and lssvm is not None) else "bouc-wen")
+    if inverse not in INVERSES:
+        raise ConfigError(f"inverse '{inverse}' is not one of {', '.join(INVERSES)}", field="inverse")
+    fs = 1.0 / float(dc.dt)
+    bw = model.hysteresis[0] if model.hysteresis else None
+    if inverse == "bouc-wen":
+        if bw is None or bw.n != 1:
+            raise ConfigError("the Bouc-Wen inverse needs a model with Bouc-Wen hysteresis (n = 1); "
+                              "use inverse: lssvm with a feedforward", field="inverse")
+        if not (bw.d > 0 and bw.d + bw.alpha > 0):
+            raise ConfigError(f"the model's hysteresis (d = {bw.d:.4g}, d + α = {bw.d + bw.alpha:.4g}) is not "
+                              "increasing: it has no inverse", field="inverse")
+    lo, hi = (-float(u_limit), float(u_limit)) if np.isscalar(u_limit) else (float(u_limit[0]), float(u_limit[1]))
+    if not lo < hi:
+        raise ConfigError(f"voltage limits [{lo:g}, {hi:g}] are not ordered", field="u_limit")
+    k_dc = float(np.real(complex(model.linear(0))))
+    g = float(model.nominal_slope[0])
+    K = (np.asarray(dc.Ad, float), np.asarray(dc.Bd, float)[:, 0], np.asarray(dc.Cd, float)[0],
+         float(np.asarray(dc.Dd, float)[0, 0]))
+    w_max = g * min(abs(lo), abs(hi))
+    if structure == "additive":
+        F, M, r_lim, hold, blend, step_rate_ = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), 1.0), None, math.inf, 0, 1.0, math.inf
+        w_max = math.inf
+        extra = {}
+    else:
+        Fd = control.c2d(feedforward_filter(model, fs, speedup=speedup, real_speedup=real_speedup, damping=damping),
+                         1.0 / fs, "tustin")
+        Md = reference_model(model, fs)
+        n_set = int(0.05 * fs)
+        hold = _settling_samples(Fd, Md, k_dc, n_set) if hold_s is None else max(1, int(math.ceil(hold_s * fs)))
+        over = _ramp_overdrive(Fd, max(hold, 10))
+        r_lim = float(rate) if rate is not None else (headroom * w_max * k_dc / over if over > 0 else math.inf)
+        if not r_lim > 0:
+            raise ConfigError(f"reference rate {r_lim} must be positive", field="rate")
+        F, M = _as_siso(Fd), _as_siso(Md)
+        blend = 1.0 / (1.0 + blend_s * fs) if blend_s > 0 else 1.0
+        step_rate_ = float(step_rate)
+        extra = {"ramp_overdrive_s": over, "hold_s": hold / fs}
+    law = CompositeLaw(structure, inverse, fs, K, F, M, k_dc, g, r_lim, step_rate_, int(hold), blend, lo, hi, w_max,
+                       bouc_wen=(bw.d, bw.alpha, bw.beta, bw.gamma) if bw is not None else None, lssvm=lssvm,
+                       info={"speedup": speedup, "real_speedup": real_speedup, "damping": damping,
+                             "headroom": headroom, "blend_s": blend_s, **extra})
+    return CompositeDesign(law, {**extra, **_check(model, law, check_step)})
+
+
+def _check(model: FSMModel, law: CompositeLaw, check_step: float | None) -> dict:
+    """The law on its own model: a step must settle; the feedback's margins with the delay."""
+    fs = law.fs
+    A = float(check_step) if check_step else min(100.0, 0.2 * abs(law.k_dc) * law.gain * min(-law.u_min, law.u_max))
+    t = np.arange(int(0.05 * fs)) / fs
+    t0 = 0.005
+    r = np.where(t >= t0, A, 0.0)
+    try:
+        run = simulate_composite(model, law, t, r)
+    except ConfigError as exc:
+        raise SynthesisError(f"the composite law diverges on its own model ({exc.message}): lower speedup, or "
+                             "check the feedback's margins") from None
+    m = t >= t0
+    sm = step_metrics(t[m] - t0, run.y[m], final_value=A)
+    if not abs(np.mean(run.y[-int(0.005 * fs):]) - A) <= 0.02 * abs(A):
+        raise SynthesisError(f"a {A:g} µrad step on the model does not settle (ends at {run.y[-1]:.4g}): lower "
+                             "speedup, raise the voltage limits, or check the feedback's margins")
+    K = control.ss(*[np.atleast_2d(x) for x in (law.K[0], law.K[1][:, None], law.K[2][None, :], law.K[3])], law.dt)
+    L = control.series(K, control.c2d(law.gain * control.ss(model.linear), law.dt, "zoh"),
+                       control.ss(control.tf([1.0], [1.0, 0.0], law.dt)))
+    mg = discrete_margins(L, 40_000)
+    return {"check_step_urad": A, "check_rise_s": sm.rise_time_s, "check_overshoot_pct": sm.overshoot_pct,
+            "check_settling_s": sm.settling_time_s, "check_peak_u_V": float(np.max(np.abs(run.u))),
+            "rate_urad_per_s": law.rate, **mg}
+

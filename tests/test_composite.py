@@ -1,0 +1,248 @@
+"""The composite FSM law (apt_design.sim.composite, synth.composite): its pieces, its loop, its file and its header.
+
+References: the Bouc-Wen law of SPEC 2.2 (the inverse is checked against the forward law), the additive
+composite against the older loop (precomputed LS-SVM feedforward, apt_design.sim.closed_loop), the C header
+against the Python law sample by sample through saturation.
+"""
+
+import json
+import subprocess
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from apt_design.errors import ConfigError, ModelError, SynthesisError
+from apt_design.export import discretize, export_artefact
+from apt_design.io import load_log
+from apt_design.laws.bouc_wen import bw_inverse_step, bw_step
+from apt_design.lssvm import train_inverse
+from apt_design.models import paper_prototype_fsm, paper_sim_fsm
+from apt_design.models.fsm import FSMModel
+from apt_design.models.hysteresis import BoucWen
+from apt_design.sim.closed_loop import simulate_fsm_loop
+from apt_design.sim.composite import law_replay, simulate_composite
+from apt_design.sim.excitation import excitation
+from apt_design.stages.composite import step_response
+from apt_design.stages.robust import design_fsm_robust
+from apt_design.synth.composite import design_composite, feedforward_filter
+from apt_design.synth.composite_file import composite_from_dict, load_composite, save_composite
+from apt_design.synth.controller_file import load_controller
+
+from test_export import CC, CFLAGS
+
+ROOT = Path(__file__).resolve().parents[1]
+FS = 10_000.0
+
+
+@pytest.fixture(scope="module")
+def feedback(tmp_path_factory):
+    """An H∞ feedback on the paper plant (SPEC 4.3 weights, the recipe's design scale and delay): 4 s."""
+    p = tmp_path_factory.mktemp("k") / "hinf.json"
+    design_fsm_robust("paper-fsm", p, weights="paper-sim", design_scale=2e-4, design_delay=True, fs=FS)
+    ctrl = load_controller(p)
+    return ctrl, discretize(ctrl.K, FS, "tustin", ctrl.figures.get("crossover_hz"))
+
+
+@pytest.fixture(scope="module")
+def lssvm():
+    m = paper_sim_fsm()
+    return train_inverse(m, [load_log(ROOT / "data" / "fsm_sine_1hz_50V.npz")], n_train=600, keep=60, nh=1).inverse
+
+
+@settings(max_examples=40, deadline=None)
+@given(d=st.floats(0.8, 2.0), a=st.floats(-0.6, 0.4), b=st.floats(0.005, 0.05), g=st.floats(-0.01, 0.01),
+       seed=st.integers(0, 10_000))
+def test_bouc_wen_inverse_reaches_its_target_on_random_paths(d, a, b, g, seed):
+    # property: the forward law (SPEC 2.2, exact per branch) of the inverse's answer is the target
+    if d + a <= 0.2 * d:
+        return
+    rng = np.random.default_rng(seed)
+    h, u0 = 0.0, 0.0
+    for k in range(300):
+        v = (d * u0 + h) + (rng.normal(0, 40) if k % 30 == 0 else rng.normal(0, 1))
+        u = bw_inverse_step(h, u0, v, d, a, b, g)
+        he = bw_step(h, u0, u, a, b, g)
+        assert abs(d * u + he - v) <= 1e-9 * (1 + abs(v))
+        h, u0 = he, u
+
+
+def test_feedforward_filter_has_unit_dc_gain_and_moves_only_the_slow_poles():
+    m = paper_prototype_fsm()
+    F = feedforward_filter(m, FS, speedup=3.0, real_speedup=2.0)
+    assert abs(complex(F(0)) - 1) < 1e-9
+    # F·GL is GL with its poles below fs/10 replaced by 3x (resonances, damped to ≥ 0.8) and 2x (real) faster ones
+    poles = []
+    for p in control.poles(m.linear):
+        w, xi = abs(p), -p.real / abs(p)
+        if w > 2 * np.pi * FS / 10:
+            poles.append(p)
+        elif abs(p.imag) > 0:
+            w2, xi2 = 3 * w, max(xi, 0.8)
+            poles.append(complex(-xi2 * w2, np.sign(p.imag) * w2 * np.sqrt(1 - xi2 ** 2)))
+        else:
+            poles.append(2 * p)
+    f = np.logspace(0, np.log10(FS / 2), 300)
+    s_ = 2j * np.pi * f
+    want = np.prod([1 - s_ / p for p in control.poles(m.linear)], axis=0) / np.prod([1 - s_ / p for p in poles], axis=0)
+    got = np.array([complex(F(x)) for x in s_])
+    assert np.max(np.abs(got / want - 1)) < 1e-6
+    with pytest.raises(ConfigError, match="speedup"):
+        feedforward_filter(m, FS, speedup=0.5)
+
+
+def test_the_additive_law_is_the_older_loop(feedback, lssvm):
+    # the law with structure additive runs the same arithmetic as simulate_fsm_loop with a precomputed feedforward
+    ctrl, dc = feedback
+    m = paper_sim_fsm()
+    law = design_composite(m, dc, lssvm=lssvm, structure="additive", u_limit=1e6).law
+    t = np.arange(8000) / FS
+    r = 150 * np.sin(2 * np.pi * 2 * t) + np.where(t > 0.3, 40.0, 0.0)
+    run = simulate_composite(m, law, t, r)
+    k_dc = float(np.real(complex(m.linear(0))))
+    old = simulate_fsm_loop(m, dc, t, r, u_ff=lssvm.run(r / k_dc))
+    assert np.max(np.abs(run.y - old.y)) <= 1e-9 * np.max(np.abs(old.y))
+    assert np.array_equal(law_replay(law, r, run.y)[:-1], run.u[1:])  # the replay is the loop's law
+
+
+def test_default_series_law_steps_without_overshoot_and_tracks(feedback):
+    # the prototype's composite (its own μ feedback) is checked on the prototype recipe's run (tests/test_readme.py)
+    _, dc = feedback
+    m = paper_sim_fsm()
+    des = design_composite(m, dc)
+    assert des.law.structure == "series" and des.law.inverse == "bouc-wen"
+    for A in (10.0, 100.0, 1000.0):  # the hold makes the step's shape independent of its size
+        _, y, u, sm = step_response(m, des.law, amplitude=A)
+        assert sm.overshoot_pct <= 5.0, (A, sm)
+        assert sm.settling_time_s <= 3e-3 or A >= 1000, (A, sm)
+        assert np.max(np.abs(u)) <= des.law.u_max + 1e-12
+    t = np.arange(int(2 * FS)) / FS
+    assert simulate_composite(m, des.law, t, excitation("triangle", t, 200.0, freq=1.0)).rms_error(0.5) <= 0.15
+    assert simulate_composite(m, des.law, t, excitation("sine", t, 300.0, freq=0.5)).rms_error(0.5) <= 0.12
+    assert des.figures["gain_margin_db"] > 3 and des.figures["phase_margin_deg"] > 40
+
+
+def _perturbed(m: FSMModel, rng, bw_err: float, lin_err: float) -> FSMModel:
+    bw = m.hysteresis[0]
+    s = lambda x, e: x * (1 + rng.uniform(-e, e))
+    G = control.ss(m.linear)
+    f = 1 + rng.uniform(-lin_err, lin_err)  # every mode and lag shifted by the same factor
+    lin = control.ss(np.asarray(G.A) * f, np.asarray(G.B) * f, G.C, np.asarray(G.D)) * s(1.0, lin_err)
+    return FSMModel(lin, (BoucWen(s(bw.d, bw_err), s(bw.alpha, bw_err), s(bw.beta, bw_err), s(bw.gamma, bw_err)),))
+
+
+def test_series_law_holds_on_plants_that_differ_from_its_model(feedback):
+    # the class around a model: identification errors (SPEC 2 plant, Bouc-Wen ±5 %, gain and modes ±1 %)
+    _, dc = feedback
+    m = paper_sim_fsm()
+    law = design_composite(m, dc).law
+    rng = np.random.default_rng(20261216)
+    t = np.arange(int(1.5 * FS)) / FS
+    over, scan = [], []
+    for _ in range(8):
+        p = _perturbed(m, rng, 0.05, 0.01)
+        over.append(step_response(p, law)[3].overshoot_pct)
+        scan.append(simulate_composite(p, law, t, excitation("triangle", t, 200.0, freq=1.0)).rms_error(0.5))
+    assert np.median(over) <= 5.0 and max(over) <= 10.0, over
+    assert max(scan) <= 0.2, scan
+
+
+def test_a_step_beyond_the_voltage_range_ends_at_the_reachable_angle(feedback):
+    _, dc = feedback
+    m = paper_sim_fsm()
+    law = design_composite(m, dc, u_limit=30.0).law
+    reach = 30.0 * float(np.real(complex(m.linear(0)))) * m.hysteresis[0].d  # about, with the loop's slope
+    _, y, u, _ = step_response(m, law, amplitude=3 * reach, duration=0.06)
+    assert np.max(np.abs(u)) <= 30.0
+    tail = y[-200:]
+    assert np.ptp(tail) < 1e-3 * abs(tail[-1])  # settled at the limit, no limit cycle
+    assert 0.5 * reach < tail[-1] < 1.5 * reach
+
+
+def test_design_refuses_what_it_cannot_verify(feedback):
+    _, dc = feedback
+    m = paper_sim_fsm()
+    with pytest.raises(ConfigError, match="Bouc-Wen"):
+        design_composite(FSMModel(m.linear), dc)
+    with pytest.raises(SynthesisError, match="does not settle"):
+        design_composite(m, dc, structure="additive", u_limit=5.0, check_step=100.0)
+    with pytest.raises(ConfigError, match="structure"):
+        design_composite(m, dc, structure="parallel")
+
+
+HARNESS = r"""
+#include <stdio.h>
+#include "%(hdr)s"
+int main(void)
+{
+    static %(name)s_state_t s;
+    int n, k;
+    %(name)s_init(&s);
+    if (scanf("%%d", &n) != 1) return 1;
+    for (k = 0; k < n; ++k) {
+        double r, y;
+        if (scanf("%%lf %%lf", &r, &y) != 2) return 2;
+        printf("%%.17g\n", (double)%(name)s_step(&s, (%(name)s_real_t)r, (%(name)s_real_t)y));
+    }
+    return 0;
+}
+"""
+
+
+def _run_c(tmp_path, header: Path, name: str, r, y) -> np.ndarray:
+    src = tmp_path / f"h_{name}.c"
+    src.write_text(HARNESS % {"hdr": header.name, "name": name})
+    exe = tmp_path / f"h_{name}"
+    c = subprocess.run([CC, *CFLAGS, "-I", str(header.parent), str(src), "-o", str(exe), "-lm"], capture_output=True,
+                       text=True)
+    assert c.returncode == 0, c.stderr  # warning-free under -Wall -Wextra -Werror -pedantic
+    data = f"{len(r)}\n" + "\n".join(f"{float(a)!r} {float(b)!r}" for a, b in zip(r, y))
+    return np.array(subprocess.run([str(exe)], input=data, capture_output=True, text=True, check=True).stdout.split(),
+                    float)
+
+
+@pytest.mark.parametrize("structure", ["series", "two-dof"])
+def test_composite_header_matches_the_python_law_through_saturation(tmp_path, feedback, lssvm, structure):
+    ctrl, dc = feedback
+    m = paper_sim_fsm()
+    law = design_composite(m, dc, lssvm=lssvm, structure=structure, u_limit=40.0).law
+    src = save_composite(tmp_path / "law.json", law, feedback_continuous=ctrl.K)
+    t = np.arange(5000) / FS
+    r = np.where(t > 0.01, 600.0, 0.0) + np.where(t > 0.25, -1500.0, 0.0) + 200 * np.sin(2 * np.pi * 3 * t)
+    run = simulate_composite(m, law, t, r)
+    u = law_replay(load_composite(src)[0], r, run.y)  # through the file
+    assert np.array_equal(u[:-1], run.u[1:])
+    assert np.sum(np.abs(u) >= 40.0 - 1e-12) > 100  # the limits are exercised
+    h = export_artefact(src, fs=FS, fmt="c", name="law", out=tmp_path / "law.h")
+    uc = _run_c(tmp_path, h.path, "law", r, run.y)
+    assert np.max(np.abs(uc - u)) <= 1e-9 * np.max(np.abs(u))
+    hf = export_artefact(src, fs=FS, fmt="c", name="lawf", out=tmp_path / "lawf.h", precision="float")
+    uf = _run_c(tmp_path, hf.path, "lawf", r, run.y)
+    assert np.sqrt(np.mean((uf - u) ** 2)) <= 1e-3 * np.sqrt(np.mean(u ** 2))
+
+
+def test_composite_file_round_trip_and_refusals(tmp_path, feedback):
+    ctrl, dc = feedback
+    law = design_composite(paper_sim_fsm(), dc).law
+    p = save_composite(tmp_path / "law.json", law, feedback_continuous=ctrl.K, figures={"x": 1.0})
+    law2, extra = load_composite(p)
+    assert (law2.structure, law2.rate, law2.hold, law2.u_max) == (law.structure, law.rate, law.hold, law.u_max)
+    r = np.where(np.arange(500) > 50, 100.0, 0.0)
+    y = np.linspace(0, 100, 500)
+    assert np.array_equal(law_replay(law, r, y), law_replay(law2, r, y))
+    assert extra["feedback_continuous"].nstates == ctrl.K.nstates
+    d = json.loads(p.read_text())
+    for key, val, field in (("structure", "parallel", "structure"), ("k_dc", "x", "k_dc"),
+                            ("feedback", {"A": [[1]], "B": [1, 2], "C": [1], "D": 0}, "feedback")):
+        bad = dict(d, **{key: val})
+        with pytest.raises(ModelError) as exc:
+            composite_from_dict(bad, "law.json")
+        assert exc.value.field == field and "law.json" in str(exc.value)
+    with pytest.raises(ConfigError, match="MAT"):
+        export_artefact(p, fs=FS, fmt="mat", name="law", out=tmp_path / "law.mat")
+    with pytest.raises(ConfigError, match="10000 Hz"):
+        export_artefact(p, fs=5000.0, fmt="c", name="law", out=tmp_path / "law.h")
+    assert not (tmp_path / "law.h").exists()
