@@ -28,24 +28,24 @@ stages:
     # rewards controllers whose margins the delay then eats. D-K mu-synthesis, then balanced truncation.
     options: {mu: true, design_scale: 2.0e-4, design_delay: true, max_iter: 6}
   # the composite law around mu (apt_design.sim.composite): the three structures, designed with the same
-  # limits (+-100 V) and simulated side by side below; series is the default (the report says why)
+  # limits (u_limit auto: 3x the voltage that holds the mirror at +-1 mrad) and simulated side by side below; series is the default (the report says why)
   composite:
     kind: composite
     model: fsm_model
     controller: mu
-    options: {structure: series, u_limit: 100}
+    options: {structure: series}
   composite_two_dof:
     kind: composite
     model: fsm_model
     controller: mu
     feedforward: inverse
-    options: {structure: two-dof, u_limit: 100}
+    options: {structure: two-dof}
   composite_additive:
     kind: composite
     model: fsm_model
     controller: mu
     feedforward: inverse
-    options: {structure: additive, u_limit: 100}
+    options: {structure: additive}
   composite_header:
     kind: export
     artefact: composite
@@ -115,7 +115,7 @@ stages:
     model: fsm_model
     controller: composite_additive
     options: {label: additive (limits), plant: paper-fsm,
-              description: "composite law, additive (the paper's structure) with the same +-100 V limits"}
+              description: "composite law, additive (the paper's structure) with the same voltage limits"}
   terminal_composite:
     kind: simulate-terminal
     model: fsm_model

@@ -37,7 +37,7 @@ stages:
     kind: composite
     model: fsm_model
     controller: mu
-    options: {structure: series, u_limit: 100}
+    options: {structure: series}
   composite_header:
     kind: export
     artefact: composite

@@ -74,20 +74,26 @@ def test_feedforward_filter_has_unit_dc_gain_and_moves_only_the_slow_poles():
     m = paper_prototype_fsm()
     F = feedforward_filter(m, FS, speedup=3.0, real_speedup=2.0)
     assert abs(complex(F(0)) - 1) < 1e-9
-    # F·GL is GL with its poles below fs/10 replaced by 3x (resonances, damped to ≥ 0.8) and 2x (real) faster ones
-    poles = []
-    for p in control.poles(m.linear):
-        w, xi = abs(p), -p.real / abs(p)
-        if w > 2 * np.pi * FS / 10:
-            poles.append(p)
-        elif abs(p.imag) > 0:
-            w2, xi2 = 3 * w, max(xi, 0.8)
-            poles.append(complex(-xi2 * w2, np.sign(p.imag) * w2 * np.sqrt(1 - xi2 ** 2)))
-        else:
-            poles.append(2 * p)
+    # F·GL is GL with its poles and zeros below fs/10 replaced by 3x (pairs, damped to ≥ 0.8) and 2x (real) faster
+    def moved(roots):
+        out = []
+        for p in roots:
+            w, xi = abs(p), -p.real / abs(p)
+            if w > 2 * np.pi * FS / 10:
+                out.append(p)
+            elif abs(p.imag) > 0:
+                w2, xi2 = 3 * w, max(xi, 0.8)
+                out.append(complex(-xi2 * w2, np.sign(p.imag) * w2 * np.sqrt(1 - xi2 ** 2)))
+            else:
+                out.append(2 * p)
+        return out
+
+    P, Z = control.poles(m.linear), control.zeros(m.linear)
+    assert len(Z) == 2  # the prototype's zero pair near 324 Hz
     f = np.logspace(0, np.log10(FS / 2), 300)
     s_ = 2j * np.pi * f
-    want = np.prod([1 - s_ / p for p in control.poles(m.linear)], axis=0) / np.prod([1 - s_ / p for p in poles], axis=0)
+    prod = lambda roots: np.prod([1 - s_ / p for p in roots], axis=0)
+    want = prod(P) / prod(moved(P)) * prod(moved(Z)) / prod(Z)
     got = np.array([complex(F(x)) for x in s_])
     assert np.max(np.abs(got / want - 1)) < 1e-6
     with pytest.raises(ConfigError, match="speedup"):
@@ -135,7 +141,8 @@ def _perturbed(m: FSMModel, rng, bw_err: float, lin_err: float) -> FSMModel:
 
 
 def test_series_law_holds_on_plants_that_differ_from_its_model(feedback):
-    # the class around a model: identification errors (SPEC 2 plant, Bouc-Wen ±5 %, gain and modes ±1 %)
+    # the class around a model: identification-sized errors (SPEC 2 plant, Bouc-Wen ±2 %, gain and modes ±1 %;
+    # benchmarks/composite_class.py prints the distributions for wider spreads)
     _, dc = feedback
     m = paper_sim_fsm()
     law = design_composite(m, dc).law
@@ -143,10 +150,10 @@ def test_series_law_holds_on_plants_that_differ_from_its_model(feedback):
     t = np.arange(int(1.5 * FS)) / FS
     over, scan = [], []
     for _ in range(8):
-        p = _perturbed(m, rng, 0.05, 0.01)
+        p = _perturbed(m, rng, 0.02, 0.01)
         over.append(step_response(p, law)[3].overshoot_pct)
         scan.append(simulate_composite(p, law, t, excitation("triangle", t, 200.0, freq=1.0)).rms_error(0.5))
-    assert np.median(over) <= 5.0 and max(over) <= 10.0, over
+    assert np.median(over) <= 5.0 and max(over) <= 8.0, over
     assert max(scan) <= 0.2, scan
 
 

@@ -243,7 +243,7 @@ def test_export_command_and_errors(tmp_path):
         assert r.returncode == 2 and msg in r.stderr and r.stderr.count("\n") == 1
     assert not (tmp_path / "x.h").exists()
     r = subprocess.run([exe, str(mf), "--fs", "10000", "-o", str(tmp_path / "x.h")], capture_output=True, text=True)
-    assert r.returncode == 2 and "neither a controller, an LS-SVM inverse nor a cascade" in r.stderr
+    assert r.returncode == 2 and "neither a controller, a composite law, an LS-SVM inverse nor a cascade" in r.stderr
 
 
 CASCADE_HARNESS = r"""

@@ -181,9 +181,11 @@ def _same(quoted: str, value: float) -> bool:
     return abs(q - value) <= 0.5 * 10.0 ** -dec * (1 + 1e-9)
 
 
-DEMO_COLUMNS = {"PI": "pi", "PI + LS-SVM": "pi+ff", "μ alone": "mu", "composite: μ + LS-SVM": "composite"}
+DEMO_COLUMNS = {"PI": "pi", "PI + LS-SVM": "pi+ff", "μ alone": "mu", "composite: μ + LS-SVM": "composite",
+                "series law (default)": "series", "two-dof law": "two-dof", "additive law, limits": "additive (limits)"}
 DEMO_ROWS = {"gain margin": ("gain_margin_db", 1.0), "phase margin": ("phase_margin_deg", 1.0),
              "step rise time": ("rise_time_s", 1e3), "step overshoot": ("overshoot_pct", 1.0),
+             "step settling (2 %)": ("settling_time_s", 1e3), "step peak voltage": ("peak_u_V", 1.0),
              "scanning RMS (±200 µrad, 1 Hz)": ("scanning_rms_urad", 1.0),
              "pointing RMS (300 µrad, 0.5 Hz)": ("pointing_rms_urad", 1.0)}
 
@@ -197,7 +199,12 @@ def _demo_mismatches(res: dict, text: str = README) -> list[str]:
         field, scale = DEMO_ROWS[row[0]]
         for col, cell in zip(head[1:], row[1:]):
             if col in DEMO_COLUMNS:
-                v = res[DEMO_COLUMNS[col]][field] * scale
+                v = res[DEMO_COLUMNS[col]][field]
+                if v is None:  # not settled within the run
+                    if cell not in ("–", "not settled"):
+                        bad.append(f"{row[0]} / {col}: README {cell}, run none")
+                    continue
+                v *= scale
                 if not _same(cell, v):
                     bad.append(f"{row[0]} / {col}: README {cell}, run {v:.4g}")
     return bad
@@ -238,7 +245,7 @@ def test_terminal_table_is_the_demo_run(runs):
 def test_prototype_table_is_the_prototype_run(runs):
     res = json.loads((runs["dir"] / "proto" / "results.json").read_text())
     rows = _table("`apt-run recipes/prototype.yaml` (Table II signals")
-    keys = {"relay-ZN PI": "pi", "composite (μ + LS-SVM)": "composite"}
+    keys = {"relay-ZN PI": "pi", "composite (μ + LS-SVM)": "composite", "composite law, series": "series"}
     bad = []
     for row in rows[1:]:
         if row[0] not in keys:
@@ -250,6 +257,22 @@ def test_prototype_table_is_the_prototype_run(runs):
                                     ("sine 5 Hz", "square 2 Hz", "triangle 2 Hz", "random 0-10 Hz"))))
         bad += [f"{row[0]}: README {q.strip()}, run {v:.4g}" for q, v in pairs if not _same(q, v)]
     assert not bad, "; ".join(bad)
+
+
+@pytest.mark.parametrize("which", ["demo", "proto"])
+def test_the_default_composite_law_steps_within_5_percent_and_beats_the_added_one(runs, which):
+    # issue #13: a beacon reacquisition is a step; the default composite law must not overshoot it
+    res = json.loads((runs["dir"] / which / "results.json").read_text())
+    law, added = res["series"], res["composite"]
+    assert law["overshoot_pct"] <= 5.0
+    assert law["settling_time_s"] is not None and law["settling_time_s"] <= 3e-3
+    assert law["gain_margin_db"] >= 4.0 and law["phase_margin_deg"] >= 45.0
+    for sig, v in law["table2_rms_urad"].items():
+        assert v <= added["table2_rms_urad"][sig], sig
+    if which == "demo":  # the paper plant's targets (#13): scanning ≤ 0.15, pointing ≤ 0.12 µrad
+        assert law["scanning_rms_urad"] <= 0.15 and law["pointing_rms_urad"] <= 0.12
+    steps = runs["dir"] / which / "report_steps.png"
+    assert steps.is_file() and steps.stat().st_size > 10_000
 
 
 def test_paper_check_table_is_the_paper_check_run(runs):

@@ -9,7 +9,7 @@ import typer
 
 from .common import JSON, echo, entry_point, make_app, progress_printer, result, set_json, warn
 
-app = make_app("Synthesise controllers: PI baselines, gimbal cascade, H-infinity, mu (D-K).")
+app = make_app("Synthesise controllers: PI baselines, gimbal cascade, H-infinity, mu (D-K), composite laws.")
 
 
 @app.command()
@@ -186,6 +186,51 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
     """
     _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs, design_delay,
             allow_unstable_digital, json_out, force)
+
+
+@app.command()
+def composite(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm writes), or "
+                                                     "paper-fsm | prototype-fsm."),
+              controller: Path = typer.Option(..., "--controller", "-k", help="Feedback controller file (designed "
+                                                                             "on d·GL: apt-synth mu, hinf or pi)."),
+              output: Path = typer.Option(..., "-o", "--output", help="Composite-law file to write (JSON)."),
+              structure: Literal["series", "two-dof", "additive"] = typer.Option(
+                  "series", help="series: the inverse linearises the actuator; two-dof: feedforward plus reference "
+                                 "model; additive: the paper's."),
+              inverse: Optional[Literal["bouc-wen", "lssvm"]] = typer.Option(
+                  None, help="bouc-wen (the model's exact inverse) or lssvm (needs --feedforward); default: "
+                             "bouc-wen for series, lssvm otherwise when --feedforward is given."),
+              feedforward: Optional[Path] = typer.Option(None, help="LS-SVM inverse-hysteresis artefact."),
+              u_limit: Optional[float] = typer.Option(None, help="Voltage limit ±V (default: 3x the voltage that "
+                                                                 "holds the mirror at --range-urad)."),
+              range_urad: float = typer.Option(1000.0, help="Mirror range ±µrad (sets the default voltage limit)."),
+              rate: Optional[float] = typer.Option(None, help="Reference rate limit (µrad/s; default: from the "
+                                                              "voltage headroom)."),
+              headroom: float = typer.Option(0.5, help="Share of the voltage range a shaped step's overdrive may use."),
+              speedup: float = typer.Option(3.0, help="Feedforward filter: resonances made this much faster."),
+              fs: float = typer.Option(10_000.0, help="Control rate (Hz)."),
+              json_out: bool = JSON) -> None:
+    """Composite law around a feedback: rate shaping, feedforward filter, reference model, inverse, limits; verified.
+
+    Example: apt-synth composite fsm.json -k mu.json -o law.json
+    """
+    from ..stages.composite import design_fsm_composite
+
+    set_json(json_out)
+    opts = {"structure": structure, "inverse": inverse, "range_urad": range_urad, "rate": rate,
+            "headroom": headroom, "speedup": speedup}
+    if u_limit is not None:
+        opts["u_limit"] = u_limit
+    res = design_fsm_composite(model, controller, output, fs=fs, feedforward_path=feedforward, **opts)
+    law, f = res.design.law, res.design.figures
+    echo(f"wrote {res.path}: composite law, {law.structure}, {law.inverse} inverse, limits ±{law.u_max:.4g} V, "
+         f"reference rate {law.rate:.4g} µrad/s, step hold {law.hold} samples")
+    echo(f"  check on the model, {f['check_step_urad']:g} µrad step: rise {1e3 * f['check_rise_s']:.3f} ms, "
+         f"overshoot {f['check_overshoot_pct']:.2f} %, settling (2 %) {1e3 * f['check_settling_s']:.2f} ms, "
+         f"peak {f['check_peak_u_V']:.4g} V")
+    echo(f"  digital loop gain·GL·K with one sample of delay: GM {f['gain_margin_db']:.2f} dB, "
+         f"PM {f['phase_margin_deg']:.2f} deg")
+    result({"composite": str(res.path), "structure": law.structure, "inverse": law.inverse, **f})
 
 
 main = entry_point(app)

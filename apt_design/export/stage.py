@@ -22,6 +22,7 @@ from ..analysis.margins import discrete_margins
 from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
 from ..io.matlab import save_mat
 from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
+from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict, composite_to_dict
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
 from .c_header import check_name, render_cascade, render_composite, render_lssvm, render_pi, render_sos, render_ss, source_hash
 from .discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
@@ -240,8 +241,6 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
         path = write_text_atomic(out, render_cascade(name, c, precision, antiwindup, src))
         ops = {"mul": 18, "div": 6, "add": 25, "exp": 2, "form": "per axis: 3 PI loops + LuGre feedforward"}
         return ExportResult(Path(path), "cascade", {"ops_per_sample": ops, "precision": precision, "fs": fs})
-    from ..synth.composite_file import COMPOSITE_SCHEMA
-
     if schema == COMPOSITE_SCHEMA:
         return _export_composite(d, src, fs, fmt, name, out, precision)
     raise ConfigError(f"schema '{schema}' is neither a controller, a composite law, an LS-SVM inverse nor a cascade",
@@ -250,8 +249,6 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
 
 def _export_composite(d: dict, src, fs: float, fmt: str, name: str, out, precision: str) -> ExportResult:
     """A composite law as one C header (``NAME_step(state, r, y)``) or as its discrete JSON."""
-    from ..synth.composite_file import composite_from_dict, composite_to_dict
-
     law, extra = composite_from_dict(d, src)
     if abs(law.fs - fs) > 1e-9 * fs:
         raise ConfigError(f"the composite law was designed for {law.fs:g} Hz, not {fs:g} Hz; redesign it at --fs",

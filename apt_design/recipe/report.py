@@ -26,6 +26,7 @@ TABLE2_PAPER = {"pi": {"sine 5 Hz": 6.68, "square 2 Hz": 17.69, "triangle 2 Hz":
 """SPEC 5, Table II: measured on the prototype (here: simulated on the simulation plant, for shape only)."""
 FIELDS = (("gain_margin_db", "gain margin", "dB", 1.0), ("phase_margin_deg", "phase margin", "°", 1.0),
           ("rise_time_s", "step rise time", "ms", 1e3), ("overshoot_pct", "step overshoot", "%", 1.0),
+          ("settling_time_s", "step settling (2 %)", "ms", 1e3), ("peak_u_V", "step peak voltage", "V", 1.0),
           ("scanning_rms_urad", "scanning error RMS", "µrad", 1.0),
           ("pointing_rms_urad", "pointing error RMS", "µrad", 1.0))
 
@@ -66,12 +67,32 @@ def _img(lines, name, caption=""):
     lines += ([] if lines and lines[-1] == "" else [""]) + [f"![{text}]({name})", ""]
 
 
+def _structures_text(results: dict) -> list[str]:
+    """Why the default composite structure: the composite laws' measured figures, ranked (from the runs)."""
+    laws = {k: r for k, r in results.items() if str(r.get("controller", "")).startswith("composite (")}
+    if len(laws) < 2:
+        return []
+    ok = {k: r for k, r in laws.items() if r.get("overshoot_pct") is not None and r.get("settling_time_s") is not None}
+    L = ["", "Composite laws (apt_design.sim.composite) side by side, designed around the same feedback with the same "
+         "voltage limits: " + "; ".join(
+             f"**{k}** overshoot {_fmt(r.get('overshoot_pct'))} %, settling "
+             f"{'not settled' if r.get('settling_time_s') is None else _fmt(r['settling_time_s'], 1e3) + ' ms'}, "
+             f"scanning {_fmt(r.get('scanning_rms_urad'))} µrad, pointing {_fmt(r.get('pointing_rms_urad'))} µrad"
+             for k, r in laws.items()) + "."]
+    if ok:
+        best = min(ok, key=lambda k: (ok[k]["overshoot_pct"], ok[k]["settling_time_s"]))
+        L.append(f"The default structure (`apt_design.synth.composite.DEFAULTS`) is the one with the least overshoot, "
+                 f"then the shortest settling, of those run: here "
+                 f"**{best}** ({ok[best]['controller']}).")
+    return L
+
+
 def write_report(recipe, st, done, out, paper: str = "simulation"):
     """Collect the simulate, simulate-terminal and synthesis stages' results into the report.
 
     ``paper`` picks the figures compared against: ``simulation`` (Sec. V) or ``prototype`` (Sec. VI).
     """
-    from ..report.robust_figures import comparison_figure
+    from ..report.robust_figures import comparison_figure, step_figure
     from ..errors import ConfigError
 
     if paper not in ("simulation", "prototype"):
@@ -88,7 +109,8 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
         key = r.get("label", s)
         results[key] = {k: r.get(k) for k, *_ in FIELDS}
         results[key]["table2_rms_urad"] = r["table2_rms_urad"]
-        results[key]["controller"] = r["controller"] + (" + LS-SVM feedforward" if r["feedforward"] else "")
+        law = str(r["controller"]).startswith("composite (")  # a composite law names its own feedforward
+        results[key]["controller"] = r["controller"] + (" + LS-SVM feedforward" if r["feedforward"] and not law else "")
         if r.get("description"):
             results[key]["description"] = r["description"]
         if key in PAPER:
@@ -138,10 +160,14 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
             if p.is_file():
                 with np.load(p) as z:
                     runs[done[s]["summary"].get("label", s)] = {k: z[k] for k in z.files}
+        L += _structures_text(results)
         if runs:
             comparison_figure(runs, out / "report_compare.png")
             arts.append("report_compare.png")
             _img(L, "report_compare.png", "step and tracking errors")
+            step_figure(runs, out / "report_steps.png")
+            arts.append("report_steps.png")
+            _img(L, "report_steps.png", "100 µrad step of every controller: rise, overshoot, 2 % settling, voltage")
         loops = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_loop.png")]
         if loops:
             L += ["### Loops: Bode and margins", ""]

@@ -198,17 +198,43 @@ def run_stage(recipe, st, done, out: Path, say):
     return runner(recipe, st, done, out, say, logs)
 
 
-def _simulate(recipe, st, done, out):
-    from ..analysis.margins import loop_margins, step_metrics
+def _sim_runner(recipe, st, done, out, plant, k_dc: float, t):
+    """The simulate stage's controller: (kind, continuous feedback, LS-SVM inverse or None, run(r))."""
     from ..export.discretize import discretize
     from ..lssvm.inverse import load_inverse
-    from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
-    from ..models.modelfile import load_fsm_model, read_json
+    from ..models.modelfile import read_json
     from ..sim.closed_loop import simulate_fsm_loop
     from ..sim.composite import simulate_composite
-    from ..sim.excitation import excitation
     from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict
     from ..synth.controller_file import load_controller
+
+    cpath = artefact_path(done, st.spec["controller"], out)
+    cdict = read_json(cpath)
+    if cdict.get("schema") == COMPOSITE_SCHEMA:  # a whole composite law: feedforward, reference model, limits
+        if "feedforward" in st.spec:
+            raise ConfigError("a composite law carries its own feedforward; drop 'feedforward'",
+                              field=f"stages.{st.name}.feedforward")
+        law, extra = composite_from_dict(cdict, cpath)
+        if "feedback_continuous" not in extra:
+            raise ConfigError("the composite law file has no feedback_continuous (needed for the margins)", path=cpath)
+        return (f"composite ({law.structure}, {law.inverse} inverse)", extra["feedback_continuous"], law.lssvm,
+                lambda r: simulate_composite(plant, law, t, r))
+    ctrl = load_controller(cpath)
+    dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+    inv = load_inverse(artefact_path(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
+
+    def run(r):
+        ff = inv.run(r / k_dc) if inv is not None else None  # desired hysteresis output for the reference
+        return simulate_fsm_loop(plant, dc, t, r, u_ff=ff)
+
+    return ctrl.kind, ctrl.K, inv, run
+
+
+def _simulate(recipe, st, done, out):
+    from ..analysis.margins import loop_margins, step_metrics
+    from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
+    from ..models.modelfile import load_fsm_model
+    from ..sim.excitation import excitation
 
     o = stage_options(st, {"plant", "label", "duration", "description"})
     model = load_fsm_model(artefact_path(done, st.spec["model"], out))
@@ -217,33 +243,10 @@ def _simulate(recipe, st, done, out):
     if which not in plants:
         raise ConfigError(f"plant '{which}' is not one of {', '.join(plants)}", field=f"stages.{st.name}.options.plant")
     plant = plants[which]()
-    cpath = artefact_path(done, st.spec["controller"], out)
-    cdict = read_json(cpath)
-    law = None
-    if cdict.get("schema") == COMPOSITE_SCHEMA:  # a whole composite law: feedforward, reference model, limits
-        if "feedforward" in st.spec:
-            raise ConfigError("a composite law carries its own feedforward; drop 'feedforward'",
-                              field=f"stages.{st.name}.feedforward")
-        law, extra = composite_from_dict(cdict, cpath)
-        if "feedback_continuous" not in extra:
-            raise ConfigError("the composite law file has no feedback_continuous (needed for the margins)", path=cpath)
-        kind, K = f"composite ({law.structure}, {law.inverse} inverse)", extra["feedback_continuous"]
-        inv = law.lssvm
-    else:
-        ctrl = load_controller(cpath)
-        kind, K = ctrl.kind, ctrl.K
-        dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
-        inv = load_inverse(artefact_path(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
     k_dc = float(np.real(complex(model.linear(0))))
     fs = recipe.fs
-    T = float(o.get("duration", 2.0))
-    t = np.arange(int(T * fs)) / fs
-
-    def run(r):
-        if law is not None:
-            return simulate_composite(plant, law, t, r)
-        ff = inv.run(r / k_dc) if inv is not None else None  # desired hysteresis output for the reference
-        return simulate_fsm_loop(plant, dc, t, r, u_ff=ff)
+    t = np.arange(int(float(o.get("duration", 2.0)) * fs)) / fs
+    kind, K, inv, run = _sim_runner(recipe, st, done, out, plant, k_dc, t)
 
     step = run(np.where(t >= 0.01, 100.0, 0.0))
     m = t >= 0.01
@@ -255,7 +258,7 @@ def _simulate(recipe, st, done, out):
     point = run(excitation("sine", t, 300.0, freq=0.5))
     table2 = {name: run(excitation(kind, t, 100.0, seed=3, **kw)).rms_error(0.5) for name, kind, kw in TABLE2}
     res = {"label": o.get("label", st.name), "description": o.get("description", ""),
-           "controller": kind, "feedforward": inv is not None or law is not None,
+           "controller": kind, "feedforward": inv is not None or kind.startswith("composite ("),
            "plant": o.get("plant", "paper-fsm"), "gain_margin_db": mg.gain_margin_db,
            "phase_margin_deg": mg.phase_margin_deg, "rise_time_s": sm.rise_time_s, "overshoot_pct": sm.overshoot_pct,
            "settling_time_s": sm.settling_time_s, "peak_u_V": float(np.max(np.abs(step.u))),

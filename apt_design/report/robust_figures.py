@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 
 from .figures import save_figure, subplots
 
-__all__ = ["comparison_figure", "compensation_figure", "terminal_figures", "mu_iterations_figure", "dscale_figure",
+__all__ = ["comparison_figure", "step_figure", "compensation_figure", "terminal_figures", "mu_iterations_figure", "dscale_figure",
            "weighted_loop_figure"]
 
 
@@ -201,3 +201,53 @@ def weighted_loop_figure(G, K, weights, gamma, path=None) -> Figure:
         save_figure(fig, Path(path))
     return fig
 
+
+
+def step_figure(runs: dict, path=None, t_step: float = 0.01, amplitude: float = 100.0,
+                window_s: float = 0.012) -> Figure:
+    """Every controller's step on its own axes, annotated: 10–90 % rise, overshoot, 2 % settling, peak voltage.
+
+    ``runs`` maps a label to a mapping with ``t``, ``step_y`` and (optionally) ``step_u``, as the simulate
+    stage stores them; the figures are recomputed here by :func:`apt_design.analysis.margins.step_metrics`.
+    """
+    from ..analysis.margins import step_metrics
+
+    n = len(runs)
+    ncol = 2 if n > 1 else 1
+    nrow = (n + ncol - 1) // ncol
+    fig, axes = subplots(nrow, ncol, figsize=(5.2 * ncol, 2.6 * nrow), squeeze=False)
+    for ax, (label, r) in zip(axes.ravel(), runs.items()):
+        t = np.asarray(r["t"])
+        m = (t >= t_step) & (t <= t_step + window_s)
+        tt, y = (t[m] - t_step) * 1e3, np.asarray(r["step_y"])[m]
+        sm = step_metrics(tt * 1e-3, y, final_value=amplitude)
+        ax.plot(tt, y, lw=1.2, label="angle")
+        ax.axhspan(0.98 * amplitude, 1.02 * amplitude, color="g", alpha=0.12, lw=0)
+        ax.axhline(amplitude, color="k", lw=0.5)
+        for lvl in (0.1, 0.9):
+            ax.axhline(lvl * amplitude, color="0.6", lw=0.5, ls=":")
+        k = int(np.argmax(y))
+        ax.annotate(f"overshoot {sm.overshoot_pct:.1f} %", (tt[k], y[k]), xytext=(8, -14), textcoords="offset points",
+                    fontsize=7)
+        if np.isfinite(sm.settling_time_s):
+            ax.axvline(sm.settling_time_s * 1e3, color="g", lw=0.8, ls="--")
+        txt = (f"rise {sm.rise_time_s * 1e3:.2f} ms, settling (2 %) {sm.settling_time_s * 1e3:.2f} ms"
+               if np.isfinite(sm.settling_time_s) else f"rise {sm.rise_time_s * 1e3:.2f} ms, not settled")
+        if "step_u" in r:
+            u = np.asarray(r["step_u"])[m]
+            ax2 = ax.twinx()
+            ax2.plot(tt, u, color="C3", lw=0.6, alpha=0.7)
+            ax2.set_ylabel("voltage (V)", color="C3", fontsize=7)
+            ax2.tick_params(labelsize=7, colors="C3")
+            txt += f", peak {np.max(np.abs(u)):.0f} V"
+        ax.set_title(f"{label}: {txt}", fontsize=8)
+        ax.set_xlabel("time after the step (ms)", fontsize=7)
+        ax.set_ylabel("angle (µrad)", fontsize=7)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, alpha=0.3)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    if path is not None:
+        save_figure(fig, Path(path))
+    return fig

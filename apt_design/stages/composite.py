@@ -19,7 +19,8 @@ from ..synth.controller_file import load_controller
 
 __all__ = ["CompositeStageResult", "design_fsm_composite", "COMPOSITE_OPTIONS", "step_response"]
 
-COMPOSITE_OPTIONS = ("structure", "inverse", "speedup", "real_speedup", "damping", "u_limit", "rate", "headroom",
+COMPOSITE_OPTIONS = ("structure", "inverse", "speedup", "real_speedup", "damping", "u_limit", "range_urad", "rate",
+                     "headroom",
                      "step_rate", "blend_s", "hold_s")
 
 

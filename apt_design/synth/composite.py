@@ -31,9 +31,11 @@ from ..sim.composite import INVERSES, STRUCTURES, CompositeLaw, simulate_composi
 __all__ = ["CompositeDesign", "design_composite", "feedforward_filter", "reference_model", "DEFAULTS"]
 
 DEFAULTS = {"structure": "series", "inverse": "bouc-wen", "speedup": 3.0, "real_speedup": 2.0, "damping": 0.8,
-            "headroom": 0.5, "u_limit": 100.0, "step_rate": 2.0e4, "blend_s": 3.0e-4}
-"""Defaults of :func:`design_composite`; ``step_rate`` (µrad/s) sits above the tracking references of the
-recipes (≤ 5 000 µrad/s) and below a 2 µrad jump per sample at 10 kHz."""
+            "headroom": 0.5, "u_limit": "auto", "range_urad": 1000.0, "step_rate": 2.0e4, "blend_s": 3.0e-4}
+"""Defaults of :func:`design_composite`. ``u_limit="auto"`` is ±3 times the voltage that holds the mirror at
+``range_urad`` (the paper's S-330: 2 mrad closed-loop range, ±1000 µrad) through the model's DC gain and
+hysteresis slope; ``step_rate`` (µrad/s) sits above the tracking references of the recipes (≤ 5 000 µrad/s)
+and below a 2 µrad jump per sample at 10 kHz."""
 
 
 @dataclass(frozen=True)
@@ -48,9 +50,25 @@ def _factor(num, den) -> control.StateSpace:
     return control.ss(control.tf(num, den))
 
 
+def _moved(p, band: float, speedup: float, real_speedup: float, damping: float, zero: bool):
+    """The unit-DC factor that replaces the pole (or zero) ``p`` by a faster, damped one; 1 when |p| > band."""
+    w = abs(p)
+    if w > band or p.imag < 0:
+        return control.ss([], [], [], [[1.0]])
+    if p.imag > 0:
+        xi = -p.real / w
+        w2, xi2 = speedup * w, max(xi, damping)
+        old, new = [1.0, 2 * xi * w, w * w], [1.0, 2 * xi2 * w2, w2 * w2]
+        k = w2 * w2 / (w * w)
+    else:
+        old, new, k = [1.0, w], [1.0, real_speedup * w], real_speedup
+    return _factor([c * (1 / k if zero else k) for c in (new if zero else old)], old if zero else new)
+
+
 def feedforward_filter(model: FSMModel, fs: float, *, speedup: float = 3.0, real_speedup: float = 2.0,
                        damping: float = 0.8, band_hz: float | None = None) -> control.StateSpace:
-    """F(s), unit DC gain: GL's poles below ``band_hz`` (default fs/10) replaced by faster, damped ones.
+    """F(s), unit DC gain: GL's poles and minimum-phase zeros below ``band_hz`` (default fs/10) replaced by faster,
+    damped ones (``speedup`` for pairs, ``real_speedup`` for real ones, damping at least ``damping``).
 
     Examples
     --------
@@ -70,16 +88,10 @@ def feedforward_filter(model: FSMModel, fs: float, *, speedup: float = 3.0, real
         if p.real >= 0:
             raise ConfigError(f"GL has a pole at {p:.4g} rad/s (not stable): no feedforward can invert it",
                               field="model")
-        w = abs(p)
-        if w > band or p.imag < 0:
-            continue
-        if p.imag > 0:
-            xi = -p.real / w
-            w2, xi2 = speedup * w, max(xi, damping)
-            F = control.series(F, _factor([w2 ** 2 / w ** 2, 2 * xi * w * w2 ** 2 / w ** 2, w2 ** 2],
-                                          [1.0, 2 * xi2 * w2, w2 ** 2]))
-        else:
-            F = control.series(F, _factor([real_speedup, real_speedup * w], [1.0, real_speedup * w]))
+        F = control.series(F, _moved(p, band, speedup, real_speedup, damping, zero=False))
+    for z in control.zeros(model.linear):  # slow minimum-phase zeros too: a slow, lightly damped zero pair rings
+        if z.real < 0:
+            F = control.series(F, _moved(z, band, speedup, real_speedup, damping, zero=True))
     return balance_ss(F) if F.nstates else F
 
 
@@ -117,14 +129,15 @@ def _settling_samples(Fd, Md, k_dc: float, n: int) -> int:
 def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAULTS["structure"],
                      inverse: str | None = None, speedup: float = DEFAULTS["speedup"],
                      real_speedup: float = DEFAULTS["real_speedup"], damping: float = DEFAULTS["damping"],
-                     u_limit=DEFAULTS["u_limit"], rate: float | None = None, headroom: float = DEFAULTS["headroom"],
+                     u_limit=DEFAULTS["u_limit"], range_urad: float = DEFAULTS["range_urad"],
+                     rate: float | None = None, headroom: float = DEFAULTS["headroom"],
                      step_rate: float = DEFAULTS["step_rate"], blend_s: float = DEFAULTS["blend_s"],
                      hold_s: float | None = None, check_step: float | None = None) -> CompositeDesign:
     """The composite law around the discrete feedback ``dc`` (``Ad, Bd, Cd, Dd, dt``; designed on d·GL).
 
     ``inverse`` defaults to the model's Bouc-Wen (``"bouc-wen"``) for ``series`` and to the LS-SVM
-    ``lssvm`` for the other structures when one is given. ``u_limit`` is a voltage V (±V) or a
-    pair (lo, hi). ``rate`` (µrad/s) defaults to the rate at which F's overdrive on a ramp uses
+    ``lssvm`` for the other structures when one is given. ``u_limit`` is ``"auto"`` (:data:`DEFAULTS`), a
+    voltage V (±V) or a pair (lo, hi). ``rate`` (µrad/s) defaults to the rate at which F's overdrive on a ramp uses
     ``headroom`` of the hysteresis output the limits allow; ``float('inf')`` turns shaping off.
 
     Examples
@@ -153,11 +166,18 @@ def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAUL
         if not (bw.d > 0 and bw.d + bw.alpha > 0):
             raise ConfigError(f"the model's hysteresis (d = {bw.d:.4g}, d + α = {bw.d + bw.alpha:.4g}) is not "
                               "increasing: it has no inverse", field="inverse")
-    lo, hi = (-float(u_limit), float(u_limit)) if np.isscalar(u_limit) else (float(u_limit[0]), float(u_limit[1]))
-    if not lo < hi:
-        raise ConfigError(f"voltage limits [{lo:g}, {hi:g}] are not ordered", field="u_limit")
     k_dc = float(np.real(complex(model.linear(0))))
     g = float(model.nominal_slope[0])
+    if u_limit == "auto":
+        if not (range_urad > 0 and math.isfinite(range_urad)):
+            raise ConfigError(f"range {range_urad!r} µrad is not a positive number", field="range_urad")
+        u_limit = 3.0 * range_urad / abs(k_dc * g)
+    try:
+        lo, hi = (-float(u_limit), float(u_limit)) if np.isscalar(u_limit) else (float(u_limit[0]), float(u_limit[1]))
+    except (TypeError, ValueError, IndexError):
+        raise ConfigError(f"u_limit {u_limit!r} is not auto, a voltage or a pair (lo, hi)", field="u_limit") from None
+    if not lo < hi:
+        raise ConfigError(f"voltage limits [{lo:g}, {hi:g}] are not ordered", field="u_limit")
     K = (np.asarray(dc.Ad, float), np.asarray(dc.Bd, float)[:, 0], np.asarray(dc.Cd, float)[0],
          float(np.asarray(dc.Dd, float)[0, 0]))
     w_max = g * min(abs(lo), abs(hi))

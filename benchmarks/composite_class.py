@@ -1,0 +1,121 @@
+"""The composite law across a class of plants, and its cost per sample.
+
+Run: .venv/bin/python benchmarks/composite_class.py [--n 40] [--seed 1]
+
+One H∞ feedback (SPEC 4.3 weights, designed on the paper plant with the loop's delay) and, around it,
+the composite laws of every structure, designed on the *nominal* plant (paper simulation FSM, SPEC 2);
+each is then run on N true plants drawn around it (seeded): Bouc-Wen d, α, β, γ each ±BW %, DC gain and
+every mode's frequency ±LIN % (two spreads: identification-sized errors, and three times those). Prints
+median / 95th percentile / worst of the 100 µrad step's overshoot, 2 % settling and peak voltage, and of
+the scanning and pointing errors. Then the cost: the law's closed loop (numba) per sample against the
+older loop (feedback plus precomputed feedforward, apt_design.sim.closed_loop.fsm_loop) on the same
+plant, as a ratio measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import control
+import numpy as np
+
+from apt_design.export import discretize
+from apt_design.models import paper_sim_fsm
+from apt_design.models.fsm import FSMModel
+from apt_design.models.hysteresis import BoucWen
+from apt_design.sim.closed_loop import simulate_fsm_loop
+from apt_design.sim.composite import STRUCTURES, simulate_composite
+from apt_design.sim.excitation import excitation
+from apt_design.stages.composite import step_response
+from apt_design.stages.robust import design_fsm_robust
+from apt_design.synth.composite import design_composite
+from apt_design.synth.controller_file import load_controller
+from apt_design.threads import limit_blas_threads
+
+FS = 10_000.0
+
+
+def perturbed(m: FSMModel, rng, bw_err: float, lin_err: float) -> FSMModel:
+    bw = m.hysteresis[0]
+    s = lambda x, e: x * (1 + rng.uniform(-e, e))
+    G = control.ss(m.linear)
+    f = 1 + rng.uniform(-lin_err, lin_err)
+    lin = control.ss(np.asarray(G.A) * f, np.asarray(G.B) * f, G.C, np.asarray(G.D)) * s(1.0, lin_err)
+    return FSMModel(lin, (BoucWen(s(bw.d, bw_err), s(bw.alpha, bw_err), s(bw.beta, bw_err), s(bw.gamma, bw_err)),))
+
+
+def stats(x) -> str:
+    x = np.asarray(x, float)
+    bad = int(np.sum(~np.isfinite(x)))
+    x = x[np.isfinite(x)]
+    s = f"{np.median(x):8.3g} {np.percentile(x, 95):8.3g} {np.max(x):8.3g}" if x.size else "       –        –        –"
+    return s + (f"  ({bad} not settled)" if bad else "")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=40)
+    ap.add_argument("--seed", type=int, default=1)
+    a = ap.parse_args()
+    limit_blas_threads(1)
+    m = paper_sim_fsm()
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "k.json"
+        design_fsm_robust("paper-fsm", p, weights="paper-sim", design_scale=2e-4, design_delay=True, fs=FS)
+        ctrl = load_controller(p)
+    dc = discretize(ctrl.K, FS, "tustin", ctrl.figures.get("crossover_hz"))
+    from apt_design.lssvm import train_inverse
+    from apt_design.io import load_log
+
+    root = Path(__file__).resolve().parents[1]
+    inv = train_inverse(m, [load_log(root / "data" / "fsm_sine_1hz_50V.npz"),
+                            load_log(root / "data" / "fsm_sine_10hz_50V.npz")], n_train=1500, keep=200).inverse
+    laws = {s: design_composite(m, dc, lssvm=inv, structure=s).law for s in STRUCTURES}
+    t = np.arange(int(2.0 * FS)) / FS
+    scan_r, point_r = excitation("triangle", t, 200.0, freq=1.0), excitation("sine", t, 300.0, freq=0.5)
+    print(f"{a.n} plants per spread (seed {a.seed}); median / 95th / worst")
+    for bw_err, lin_err in ((0.05, 0.01), (0.15, 0.03)):
+        rng = np.random.default_rng(a.seed)
+        plants = [perturbed(m, rng, bw_err, lin_err) for _ in range(a.n)]
+        print(f"\nspread: Bouc-Wen ±{100 * bw_err:.0f} %, gain and modes ±{100 * lin_err:.0f} %")
+        print(f"{'structure':10s} {'figure':22s} {'median':>8s} {'95th':>8s} {'worst':>8s}")
+        for s, law in laws.items():
+            res = {"overshoot %": [], "settling (2 %) ms": [], "peak voltage V": [], "scanning µrad": [],
+                   "pointing µrad": []}
+            for pl in plants:
+                try:
+                    _, _, u, sm = step_response(pl, law)
+                    res["overshoot %"].append(sm.overshoot_pct)
+                    res["settling (2 %) ms"].append(1e3 * sm.settling_time_s)
+                    res["peak voltage V"].append(float(np.max(np.abs(u))))
+                    res["scanning µrad"].append(simulate_composite(pl, law, t, scan_r).rms_error(0.5))
+                    res["pointing µrad"].append(simulate_composite(pl, law, t, point_r).rms_error(0.5))
+                except Exception:  # a diverged loop counts as not settled
+                    for k in res:
+                        res[k].append(np.nan)
+            for k, v in res.items():
+                print(f"{s:10s} {k:22s} {stats(v)}")
+    law = laws["series"]
+    k_dc = float(np.real(complex(m.linear(0))))
+    r = scan_r
+    simulate_composite(m, law, t, r)
+    simulate_fsm_loop(m, dc, t, r, u_ff=inv.run(r / k_dc))  # compiled before timing
+    reps = 5
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        simulate_composite(m, law, t, r)
+    t_law = (time.perf_counter() - t0) / reps
+    ff = inv.run(r / k_dc)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        simulate_fsm_loop(m, dc, t, r, u_ff=ff)
+    t_ref = (time.perf_counter() - t0) / reps
+    print(f"\ncost: series law loop {1e9 * t_law / t.size:.0f} ns/sample, feedback-only loop "
+          f"{1e9 * t_ref / t.size:.0f} ns/sample (ratio {t_law / t_ref:.2f}); {t.size} samples")
+
+
+if __name__ == "__main__":
+    main()
