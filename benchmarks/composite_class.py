@@ -2,12 +2,14 @@
 
 Run: .venv/bin/python benchmarks/composite_class.py [--n 40] [--seed 1]
 
-One H∞ feedback (SPEC 4.3 weights, designed on the paper plant with the loop's delay) and, around it,
+The recipe's μ feedback (SPEC 4.3 weights, D-K on the paper plant with the loop's delay, as
+recipes/paper-simulation.yaml) and LS-SVM inverse (trained on the shipped logs with the recipe's defaults), and around them
 the composite laws of every structure, designed on the *nominal* plant (paper simulation FSM, SPEC 2);
 each is then run on N true plants drawn around it (seeded): Bouc-Wen d, α, β, γ each ±BW %, DC gain and
 every mode's frequency ±LIN % (two spreads: identification-sized errors, and three times those). Prints
 median / 95th percentile / worst of the 100 µrad step's overshoot, 2 % settling and peak voltage, and of
-the scanning and pointing errors. Then the cost: the law's closed loop (numba) per sample against the
+the scanning and pointing errors. Then the trade of the series law's rise time against its peak voltage
+(feedforward speed-up and the share of the voltage range a shaped step may use). Then the cost: the law's closed loop (numba) per sample against the
 older loop (feedback plus precomputed feedforward, apt_design.sim.closed_loop.fsm_loop) on the same
 plant, as a ratio measured in the same run.
 """
@@ -60,19 +62,20 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=40)
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args()
-    limit_blas_threads(1)
+    limit_blas_threads()
     m = paper_sim_fsm()
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "k.json"
-        design_fsm_robust("paper-fsm", p, weights="paper-sim", design_scale=2e-4, design_delay=True, fs=FS)
+        design_fsm_robust("paper-fsm", p, weights="paper-sim", design_scale=2e-4, design_delay=True, fs=FS, mu=True,
+                          max_iter=6)
         ctrl = load_controller(p)
     dc = discretize(ctrl.K, FS, "tustin", ctrl.figures.get("crossover_hz"))
     from apt_design.lssvm import train_inverse
     from apt_design.io import load_log
 
     root = Path(__file__).resolve().parents[1]
-    inv = train_inverse(m, [load_log(root / "data" / "fsm_sine_1hz_50V.npz"),
-                            load_log(root / "data" / "fsm_sine_10hz_50V.npz")], n_train=1500, keep=200).inverse
+    inv = train_inverse(m, [load_log(root / "data" / f) for f in
+                            ("fsm_sine_1hz_50V.npz", "fsm_sine_10hz_50V.npz", "fsm_amsine_2hz_50V.npz")]).inverse
     laws = {s: design_composite(m, dc, lssvm=inv, structure=s).law for s in STRUCTURES}
     t = np.arange(int(2.0 * FS)) / FS
     scan_r, point_r = excitation("triangle", t, 200.0, freq=1.0), excitation("sine", t, 300.0, freq=0.5)
@@ -98,6 +101,16 @@ def main() -> None:
                         res[k].append(np.nan)
             for k, v in res.items():
                 print(f"{s:10s} {k:22s} {stats(v)}")
+    print("\nrise against voltage, series law on the nominal plant, 100 µrad step (limits ±"
+          f"{laws['series'].u_max:.0f} V):")
+    print(f"{'speedup':>8s} {'real':>5s} {'headroom':>8s} {'rise ms':>8s} {'overshoot %':>11s} {'settling ms':>11s} "
+          f"{'peak V':>7s}")
+    for sp, kr in ((3.0, 2.0), (3.0, 3.0), (4.0, 2.0)):
+        for hr in (0.5, 0.7, 0.9):
+            law = design_composite(m, dc, speedup=sp, real_speedup=kr, headroom=hr).law
+            _, _, u, sm = step_response(m, law)
+            print(f"{sp:8.1f} {kr:5.1f} {hr:8.1f} {1e3 * sm.rise_time_s:8.3f} {sm.overshoot_pct:11.2f} "
+                  f"{1e3 * sm.settling_time_s:11.2f} {np.max(np.abs(u)):7.1f}")
     law = laws["series"]
     k_dc = float(np.real(complex(m.linear(0))))
     r = scan_r

@@ -51,6 +51,32 @@ int main(void)
 """
 
 
+TIMER_LAW = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <time.h>
+#include "%(hdr)s"
+int main(void)
+{
+    static %(name)s_state_t s;
+    volatile %(name)s_real_t sink = 0;
+    %(name)s_real_t y = 0;
+    struct timespec a, b;
+    long k, n = %(n)ld;
+    %(name)s_init(&s);
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (k = 0; k < n; ++k) {  /* a 100 µrad triangle, the measurement one sample behind */
+        %(name)s_real_t r = (%(name)s_real_t)(100.0 * ((k %% 2000) < 1000 ? (k %% 1000) : 1000 - (k %% 1000)) / 1000.0);
+        sink += %(name)s_step(&s, r, y);
+        y = r;
+    }
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    printf("%%.3f\n", ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / (double)n);
+    return sink != sink;
+}
+"""
+
+
 def eight_state():
     s = control.tf("s")
     w = 2 * np.pi
@@ -60,9 +86,9 @@ def eight_state():
     return control.ss(K)
 
 
-def time_header(cc, header: Path, name: str, n: int, amp: float) -> float:
+def time_header(cc, header: Path, name: str, n: int, amp: float, timer: str = TIMER) -> float:
     d = header.parent
-    (d / f"t_{name}.c").write_text(TIMER % {"hdr": header.name, "name": name, "n": n, "amp": repr(amp)})
+    (d / f"t_{name}.c").write_text(timer % {"hdr": header.name, "name": name, "n": n, "amp": repr(amp)})
     exe = d / f"t_{name}"
     subprocess.run([cc, "-std=c99", "-O2", "-I", str(d), str(d / f"t_{name}.c"), "-o", str(exe), "-lm"], check=True)
     runs = [float(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout) for _ in range(3)]
@@ -94,11 +120,23 @@ def main() -> None:
             ns = time_header(cc, res.path, nm, n, amp)
             ops = res.info["ops_per_sample"]
             rows.append((name, prec, ops, ns))
+    from apt_design.export import discretize
+    from apt_design.synth.composite import design_composite
+    from apt_design.synth.composite_file import save_composite
+
+    Kpi = control.ss(control.tf([0.0052, 23.0], [1, 0]))
+    law = design_composite(m, discretize(Kpi, FS)).law
+    save_composite(d / "law.json", law, feedback_continuous=Kpi)
+    for prec in ("double", "float"):
+        nm = f"law_{prec[0]}"
+        res = export_artefact(d / "law.json", fs=FS, fmt="c", name=nm, out=d / f"{nm}.h", precision=prec)
+        rows.append(("law", prec, res.info["ops_per_sample"], time_header(cc, res.path, nm, 1_000_000, 1.0, TIMER_LAW)))
     print("## Exported step functions at -O2 (10 kHz: 100 µs per sample)")
     print("| artefact | precision | mul / add / exp per sample | ns per step | share of 100 µs |")
     print("|---|---|---|---|---|")
     labels = {"pi": "PI with anti-windup", "k8sos": "8-state controller, second-order sections (integrator alone)",
-              "k8ss": "8-state controller, dense state space", "ff": "LS-SVM feedforward, 300 SV, nh=2"}
+              "k8ss": "8-state controller, dense state space", "ff": "LS-SVM feedforward, 300 SV, nh=2",
+              "law": "composite law (series, Bouc-Wen inverse's Newton, F 5 + M 6 states, PI feedback)"}
     for name, prec, ops, ns in rows:
         print(f"| {labels[name]} | {prec} | {ops['mul']} / {ops['add']} / {ops.get('exp', 0)} | {ns:.1f} | "
               f"{ns / 1e5:.3%} |")

@@ -265,5 +265,6 @@ def _export_composite(d: dict, src, fs: float, fmt: str, name: str, out, precisi
     nk, nf = law.K[1].size, law.F[1].size
     nm = 0 if law.M is None else law.M[1].size
     ops = {"mul": sum(n * n + 2 * n + 1 for n in (nk, nf, nm)) + 8, "add": sum(n * n + 2 * n for n in (nk, nf, nm)) + 10,
+           "exp": "1-2 per Newton iteration" if law.inverse == "bouc-wen" else law.lssvm.model.n_support,
            "form": f"composite law ({law.structure}, {law.inverse} inverse): feedback, F, M, shaping, limits"}
     return ExportResult(Path(path), "composite", {"ops_per_sample": ops, "precision": precision, "fs": fs})
