@@ -30,7 +30,7 @@ from apt_design.models.fsm import FSMModel
 from apt_design.models.hysteresis import BoucWen
 from apt_design.sim.closed_loop import simulate_fsm_loop
 from apt_design.sim.composite import STRUCTURES, simulate_composite
-from apt_design.sim.excitation import excitation
+from apt_design.sim.excitation import pointing_reference, scanning_reference
 from apt_design.stages.composite import step_response
 from apt_design.stages.robust import design_fsm_robust
 from apt_design.synth.composite import design_composite
@@ -78,7 +78,7 @@ def main() -> None:
                             ("fsm_sine_1hz_50V.npz", "fsm_sine_10hz_50V.npz", "fsm_amsine_2hz_50V.npz")]).inverse
     laws = {s: design_composite(m, dc, lssvm=inv, structure=s).law for s in STRUCTURES}
     t = np.arange(int(2.0 * FS)) / FS
-    scan_r, point_r = excitation("triangle", t, 200.0, freq=1.0), excitation("sine", t, 300.0, freq=0.5)
+    scan_r, point_r = scanning_reference(t), pointing_reference(t)
     print(f"{a.n} plants per spread (seed {a.seed}); median / 95th / worst")
     for bw_err, lin_err in ((0.05, 0.01), (0.15, 0.03)):
         rng = np.random.default_rng(a.seed)

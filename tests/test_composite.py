@@ -25,7 +25,7 @@ from apt_design.models.fsm import FSMModel
 from apt_design.models.hysteresis import BoucWen
 from apt_design.sim.closed_loop import simulate_fsm_loop
 from apt_design.sim.composite import law_replay, simulate_composite
-from apt_design.sim.excitation import excitation
+from apt_design.sim.excitation import pointing_reference, scanning_reference
 from apt_design.stages.composite import step_response
 from apt_design.stages.robust import design_fsm_robust
 from apt_design.synth.composite import design_composite, feedforward_filter
@@ -126,8 +126,8 @@ def test_default_series_law_steps_without_overshoot_and_tracks(feedback):
         assert sm.settling_time_s <= 3e-3 or A >= 1000, (A, sm)
         assert np.max(np.abs(u)) <= des.law.u_max + 1e-12
     t = np.arange(int(2 * FS)) / FS
-    assert simulate_composite(m, des.law, t, excitation("triangle", t, 200.0, freq=1.0)).rms_error(0.5) <= 0.15
-    assert simulate_composite(m, des.law, t, excitation("sine", t, 300.0, freq=0.5)).rms_error(0.5) <= 0.12
+    assert simulate_composite(m, des.law, t, scanning_reference(t)).rms_error(0.5) <= 0.15
+    assert simulate_composite(m, des.law, t, pointing_reference(t)).rms_error(0.5) <= 0.12
     assert des.figures["gain_margin_db"] > 3 and des.figures["phase_margin_deg"] > 40
 
 
@@ -152,7 +152,7 @@ def test_series_law_holds_on_plants_that_differ_from_its_model(feedback):
     for _ in range(8):
         p = _perturbed(m, rng, 0.02, 0.01)
         over.append(step_response(p, law)[3].overshoot_pct)
-        scan.append(simulate_composite(p, law, t, excitation("triangle", t, 200.0, freq=1.0)).rms_error(0.5))
+        scan.append(simulate_composite(p, law, t, scanning_reference(t)).rms_error(0.5))
     assert np.median(over) <= 5.0 and max(over) <= 8.0, over
     assert max(scan) <= 0.2, scan
 

@@ -14,7 +14,8 @@ import control
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "discrete_margins", "disk_margin", "closed_loop_bandwidth",
+__all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "discrete_margins", "pade_delay", "loop_delay",
+           "digital_loop", "LOOP_DELAY_SAMPLES", "disk_margin", "closed_loop_bandwidth",
            "step_metrics", "closed_loop_step", "pi_controller"]
 
 
@@ -187,6 +188,40 @@ def closed_loop_bandwidth(T, wmin: float = 1e-3, wmax: float = 1e7) -> float:
         return float("nan")
     return float(10 ** brentq(lambda lw: abs(complex(_freq(T, 10 ** lw))) - ref, np.log10(w[k[0]]),
                               np.log10(w[k[0] + 1])))
+
+
+LOOP_DELAY_SAMPLES = 1.5
+"""A digital loop's delay in samples: the DAC's zero-order hold (half a sample) and one of computation."""
+
+
+def pade_delay(delay: float, order: int = 6) -> control.StateSpace:
+    """A delay of ``delay`` seconds as a Padé approximant of ``order`` (the identity for no delay).
+
+    Examples
+    --------
+    >>> D = pade_delay(1.5e-4)
+    >>> round(float(np.angle(complex(D(1j * 1000.0)))), 4)   # −ωτ at ω = 1000 rad/s
+    -0.15
+    """
+    if delay <= 0:
+        return control.ss(control.tf([1.0], [1.0]))
+    num, den = control.pade(delay, order)
+    return control.ss(control.tf(num, den))
+
+
+def loop_delay(fs: float, samples: float = LOOP_DELAY_SAMPLES, order: int = 6) -> control.StateSpace:
+    """The digital loop's delay at ``fs`` (default 1.5 samples) as a Padé state space, for continuous loops."""
+    return pade_delay(samples / fs, order)
+
+
+def digital_loop(Kd, G, delay_samples: int = 1) -> control.StateSpace:
+    """The loop as the firmware runs it: the discrete controller ``Kd``, the plant ``G`` by ZOH at Kd's sample
+    time, and ``delay_samples`` of computation delay."""
+    Gd = control.c2d(control.ss(G), Kd.dt, "zoh")
+    if not delay_samples:
+        return control.series(control.ss(Kd), Gd)
+    z = control.ss(control.tf([1], [1] + [0] * delay_samples, Kd.dt))
+    return control.series(control.ss(Kd), Gd, z)
 
 
 def discrete_margins(Ld, npts: int = 100_000) -> dict:

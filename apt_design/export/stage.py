@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import ConfigError
-from ..analysis.margins import discrete_margins
+from ..analysis.margins import digital_loop, discrete_margins
 from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
 from ..io.matlab import save_mat
 from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
@@ -49,10 +49,7 @@ def discrete_loop_margins(G, dc, delay_samples: int = 1, npts: int = 100_000) ->
 
     Evaluated on a dense grid of the unit circle up to Nyquist.
     """
-    Gd = control.c2d(control.ss(G), dc.dt, "zoh")
-    z = control.tf([1], [1] + [0] * delay_samples, dc.dt) if delay_samples else 1
-    Ld = control.series(dc.ss, Gd, control.ss(z)) if delay_samples else control.series(dc.ss, Gd)
-    return discrete_margins(Ld, npts)
+    return discrete_margins(digital_loop(dc.ss, G, delay_samples), npts)
 
 
 def _best_prewarp(K, fs: float, realization, start_hz):

@@ -231,10 +231,10 @@ def _sim_runner(recipe, st, done, out, plant, k_dc: float, t):
 
 
 def _simulate(recipe, st, done, out):
-    from ..analysis.margins import loop_margins, step_metrics
+    from ..analysis.margins import LOOP_DELAY_SAMPLES, loop_delay, loop_margins, step_metrics
     from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
     from ..models.modelfile import load_fsm_model
-    from ..sim.excitation import excitation
+    from ..sim.excitation import excitation, pointing_reference, scanning_reference
 
     o = stage_options(st, {"plant", "label", "duration", "description"})
     model = load_fsm_model(artefact_path(done, st.spec["model"], out))
@@ -251,11 +251,10 @@ def _simulate(recipe, st, done, out):
     step = run(np.where(t >= 0.01, 100.0, 0.0))
     m = t >= 0.01
     sm = step_metrics(t[m] - 0.01, step.y[m], final_value=100.0)
-    L = control.series(control.ss(K), model.nominal_slope[0] * control.ss(model.linear),
-                       control.ss(control.tf(*control.pade(1.5 / fs, 6))))
+    L = control.series(control.ss(K), model.nominal_slope[0] * control.ss(model.linear), loop_delay(fs))
     mg = loop_margins(L)
-    scan = run(excitation("triangle", t, 200.0, freq=1.0))
-    point = run(excitation("sine", t, 300.0, freq=0.5))
+    scan = run(scanning_reference(t))
+    point = run(pointing_reference(t))
     table2 = {name: run(excitation(kind, t, 100.0, seed=3, **kw)).rms_error(0.5) for name, kind, kw in TABLE2}
     res = {"label": o.get("label", st.name), "description": o.get("description", ""),
            "controller": kind, "feedforward": inv is not None or kind.startswith("composite ("),
@@ -274,7 +273,7 @@ def _simulate(recipe, st, done, out):
             np.savez_compressed(fh, t=t, step_y=step.y, step_u=step.u, scan_e=scan.r - scan.y,
                                 point_e=point.r - point.y)
     arts = [p.name, f"{st.name}_runs.npz"]
-    loop_figure(model.nominal_slope[0] * control.ss(model.linear), control.ss(K), 1.5 / fs,
+    loop_figure(model.nominal_slope[0] * control.ss(model.linear), control.ss(K), LOOP_DELAY_SAMPLES / fs,
                 out / f"{st.name}_loop.png", title=f"{res['label']}: loop d·GL·K with the 1.5-sample delay")
     arts.append(f"{st.name}_loop.png")
     if inv is not None and plant.hysteresis:

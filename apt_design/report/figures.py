@@ -81,12 +81,11 @@ def loop_figure(G, K, delay: float, path=None, title: str = "") -> Figure:
     """Bode of the loop G·K·e^{−sτ} with its margins, and the closed-loop step response."""
     import control
 
-    from ..analysis.margins import loop_margins
+    from ..analysis.margins import loop_margins, pade_delay
 
     w = np.logspace(0, np.log10(2 * np.pi * 5000), 600)
     L = np.asarray((control.series(K, G))(1j * w)).ravel() * np.exp(-1j * w * delay)
-    num, den = control.pade(delay, 6) if delay > 0 else ([1.0], [1.0])
-    Lt = control.series(control.ss(K), control.ss(G), control.ss(control.tf(num, den)))
+    Lt = control.series(control.ss(K), control.ss(G), pade_delay(delay))
     m = loop_margins(Lt)
     fig, (a1, a2, a3) = subplots(3, 1, figsize=(7, 8))
     f = w / (2 * np.pi)

@@ -7,9 +7,24 @@ import scipy.signal
 
 from ..errors import ConfigError
 
-__all__ = ["EXCITATIONS", "excitation"]
+__all__ = ["EXCITATIONS", "excitation", "SCANNING", "POINTING", "scanning_reference", "pointing_reference"]
 
 EXCITATIONS = ("chirp", "multisine", "sine", "am-sine", "triangle", "square", "random", "step")
+
+SCANNING = {"kind": "triangle", "amplitude": 200.0, "freq": 1.0}
+"""The paper's micro-scan (Fig. 10, Table I): a ±200 µrad triangle at 1 Hz."""
+POINTING = {"kind": "sine", "amplitude": 300.0, "freq": 0.5}
+"""The paper's moving target (Table I): 300 µrad at 0.5 Hz."""
+
+
+def scanning_reference(t, phase_s: float = 0.0, freq: float | None = None) -> np.ndarray:
+    """The scanning reference (:data:`SCANNING`) at ``t`` shifted by ``phase_s`` (µrad)."""
+    return excitation("triangle", np.asarray(t) + phase_s, SCANNING["amplitude"], freq=freq or SCANNING["freq"])
+
+
+def pointing_reference(t) -> np.ndarray:
+    """The pointing reference (:data:`POINTING`) at ``t`` (µrad)."""
+    return excitation("sine", t, POINTING["amplitude"], freq=POINTING["freq"])
 
 
 def excitation(kind: str, t, amplitude: float = 1.0, *, freq: float = 1.0, f0: float = 1.0,

@@ -29,7 +29,7 @@ from scipy.signal import butter, lfilter, sosfiltfilt
 from ..threads import blas_limited
 from ..errors import ConfigError
 from ..models.terminal import Terminal, spot_pixels
-from .excitation import excitation
+from .excitation import POINTING, SCANNING, excitation
 from .closed_loop import controller_kernel_arrays, plant_kernel_arrays
 from .kernels import cascade_gain_array, fsm_loop, gimbal_cascade, gimbal_param_array
 
@@ -104,7 +104,8 @@ def _band_noise(n, fs, band, rms, rng):
     return x * (rms / np.sqrt(np.mean(x ** 2)))
 
 
-def scan_references(t, n_fsm: int, amplitude: float = 200.0, freq=(1.0, 0.5)) -> np.ndarray:
+def scan_references(t, n_fsm: int, amplitude: float = SCANNING["amplitude"],
+                    freq=(SCANNING["freq"], 0.5)) -> np.ndarray:
     """Micro-scan references (µrad): triangles of ±``amplitude`` in both axes, one phase per FSM."""
     out = np.empty((t.size, n_fsm, 2))
     for k in range(n_fsm):
@@ -114,7 +115,8 @@ def scan_references(t, n_fsm: int, amplitude: float = 200.0, freq=(1.0, 0.5)) ->
     return out
 
 
-def pointing_references(t, n_fsm: int, amplitude: float = 300.0, freq: float = 0.5) -> np.ndarray:
+def pointing_references(t, n_fsm: int, amplitude: float = POINTING["amplitude"],
+                        freq: float = POINTING["freq"]) -> np.ndarray:
     """Targets moving ``amplitude`` µrad at ``freq`` Hz (sines, one phase per target, quadrature in el)."""
     out = np.empty((t.size, n_fsm, 2))
     for k in range(n_fsm):

@@ -8,7 +8,7 @@ from pathlib import Path
 import control
 import numpy as np
 
-from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_margins
+from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_delay, loop_margins
 from ..errors import ConfigError, SynthesisError
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin, read_json
 from ..synth.controller_file import save_controller
@@ -72,7 +72,7 @@ def _loop_figures(G, K, fs: float | None = None) -> dict:
     T = control.feedback(L, 1)
     extra = {}
     if fs:  # the loop as it runs: hold plus one sample of computation, 1.5 samples of delay (Padé 6)
-        Ld = control.series(L, control.ss(control.tf(*control.pade(1.5 / fs, 6))))
+        Ld = control.series(L, loop_delay(fs))
         md = loop_margins(Ld)
         extra = {"gain_margin_db_with_delay": md.gain_margin_db, "phase_margin_deg_with_delay": md.phase_margin_deg,
                  "delay_fs_hz": fs,
@@ -143,7 +143,7 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
     if design_delay:
         if not fs:
             raise ConfigError("design_delay needs the control rate fs", field="fs")
-        Gs = control.series(control.ss(control.tf(*control.pade(1.5 / fs, 2))), Gs)
+        Gs = control.series(loop_delay(fs, order=2), Gs)
     res = hinf_fsm(Gs, W, method, eps=eps)
     K = res.K
     figs = {"gamma": res.gamma, "gamma_solver": res.gamma_solver, "gamma_backoff": res.info.get("gamma_backoff", 0.0),

@@ -29,7 +29,8 @@ from ..errors import ConfigError, ModelError
 from ..io.atomic import write_json_atomic
 from ..models.gimbal import GimbalParams, GimbalPlant, LuGre
 from ..models.modelfile import read_json
-from .pi import PIDesign, pade_delay, design_pi_margin
+from ..analysis.margins import LOOP_DELAY_SAMPLES, pade_delay
+from .pi import PIDesign, design_pi_margin
 
 __all__ = ["Limits", "LoopDesign", "AxisCascade", "CascadeDesign", "design_cascade", "CascadeRun",
            "CascadeAxisController", "LuGreFeedforward", "simulate_gimbal_python",
@@ -119,7 +120,7 @@ def _design_axis(axis: str, params: GimbalParams, theta_el: float, f_current: fl
     P2 = control.ss([[-mot.Rm / mot.Lm, -mot.ke / mot.Lm], [mot.kt / J, -b / J]], [[1 / mot.Lm], [0.0]],
                     np.eye(2), np.zeros((2, 1)))
     P_i = P2[0, 0]
-    dl = control.ss(pade_delay(delay))
+    dl = pade_delay(delay)
     f = [f_current, f_current / sep, f_current / sep ** 2]
     d_i = design_pi_margin(P_i, f[0], pm[0], delay=delay)
     Ci = control.ss(control.tf([d_i.kp, d_i.ki], [1, 0]))
@@ -137,7 +138,8 @@ def _design_axis(axis: str, params: GimbalParams, theta_el: float, f_current: fl
 
 
 def design_cascade(params: GimbalParams, *, current_hz: float = 500.0, separation: float = 5.0,
-                   phase_margins=(70.0, 60.0, 60.0), fs: float = 10_000.0, delay_samples: float = 1.5,
+                   phase_margins=(70.0, 60.0, 60.0), fs: float = 10_000.0,
+                   delay_samples: float = LOOP_DELAY_SAMPLES,
                    theta_el: float = 0.0, limits: Limits = Limits(), friction_ff: bool = True) -> CascadeDesign:
     """Design the current/velocity/position cascade of both axes.
 

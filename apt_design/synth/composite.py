@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..analysis.margins import discrete_margins, step_metrics
+from ..analysis.margins import digital_loop, discrete_margins, step_metrics
 from ..errors import ConfigError, SynthesisError
 from ..models.fsm import FSMModel, balance_ss
 from ..sim.composite import INVERSES, STRUCTURES, CompositeLaw, simulate_composite
@@ -182,8 +182,8 @@ def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAUL
          float(np.asarray(dc.Dd, float)[0, 0]))
     w_max = g * min(abs(lo), abs(hi))
     if structure == "additive":
-        F, M, r_lim, hold, blend, step_rate_ = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), 1.0), None, math.inf, 0, 1.0, math.inf
-        w_max = math.inf
+        F, M = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), 1.0), None  # F = 1, no reference model, no shaping
+        r_lim, hold, blend, step_rate_, w_max = math.inf, 0, 1.0, math.inf, math.inf
         extra = {}
     else:
         Fd = control.c2d(feedforward_filter(model, fs, speedup=speedup, real_speedup=real_speedup, damping=damping),
@@ -224,9 +224,7 @@ def _check(model: FSMModel, law: CompositeLaw, check_step: float | None) -> dict
         raise SynthesisError(f"a {A:g} µrad step on the model does not settle (ends at {run.y[-1]:.4g}): lower "
                              "speedup, raise the voltage limits, or check the feedback's margins")
     K = control.ss(*[np.atleast_2d(x) for x in (law.K[0], law.K[1][:, None], law.K[2][None, :], law.K[3])], law.dt)
-    L = control.series(K, control.c2d(law.gain * control.ss(model.linear), law.dt, "zoh"),
-                       control.ss(control.tf([1.0], [1.0, 0.0], law.dt)))
-    mg = discrete_margins(L, 40_000)
+    mg = discrete_margins(digital_loop(K, law.gain * control.ss(model.linear), 1), 40_000)
     return {"check_step_urad": A, "check_rise_s": sm.rise_time_s, "check_overshoot_pct": sm.overshoot_pct,
             "check_settling_s": sm.settling_time_s, "check_peak_u_V": float(np.max(np.abs(run.u))),
             "rate_urad_per_s": law.rate, **mg}

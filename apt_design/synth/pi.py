@@ -14,10 +14,11 @@ import control
 import numpy as np
 from scipy.optimize import brentq, least_squares
 
-from ..analysis.margins import DiskMargin, Margins, closed_loop_bandwidth, disk_margin, loop_margins, pi_controller
+from ..analysis.margins import (DiskMargin, Margins, closed_loop_bandwidth, disk_margin, loop_margins, pade_delay,
+                                pi_controller)
 from ..errors import ConfigError
 
-__all__ = ["pade_delay", "PIDesign", "design_pi_margin", "relay_experiment", "design_pi_relay_zn", "fopdt_fit",
+__all__ = ["PIDesign", "design_pi_margin", "relay_experiment", "design_pi_relay_zn", "fopdt_fit",
            "design_pi_simc", "verify_pi", "RelayResult", "FOPDT"]
 
 
@@ -47,14 +48,6 @@ def _freq(G, w, delay: float) -> complex:
     return complex(G(1j * w)) * np.exp(-1j * w * delay)
 
 
-def pade_delay(delay: float):
-    """A delay of ``delay`` seconds as a 6th-order Padé transfer function (1 for no delay)."""
-    if delay <= 0:
-        return control.tf([1.0], [1.0])
-    num, den = control.pade(delay, 6)
-    return control.tf(num, den)
-
-
 GM_WARN_DB = 3.0
 
 
@@ -65,7 +58,7 @@ def verify_pi(G, kp: float, ki: float, delay: float = 0.0, method: str = "given"
     A gain margin under 3 dB or an unstable loop is recorded in ``details["warnings"]``.
     """
     K = pi_controller(kp, ki)
-    Ld = control.series(control.ss(K), control.ss(G), control.ss(pade_delay(delay)))  # state space: no TF algebra
+    Ld = control.series(control.ss(K), control.ss(G), pade_delay(delay))  # state space: no TF algebra
     m = loop_margins(Ld)
     T = control.feedback(Ld, 1)
     stable = bool(np.all(np.real(control.poles(T)) < 0))
@@ -159,7 +152,7 @@ def relay_experiment(G, relay: float = 1.0, delay: float = 0.0, fs: float = 100_
     """
     G = control.ss(G)
     # estimate the oscillation frequency from the phase crossover to size the run
-    m = loop_margins(control.series(control.ss(G), control.ss(pade_delay(delay))))
+    m = loop_margins(control.series(control.ss(G), pade_delay(delay)))
     if not np.isfinite(m.w_phase_crossover):
         raise ConfigError("the plant's phase never reaches −180°: relay feedback does not oscillate; "
                           "use --method simc or target", field="--method")
