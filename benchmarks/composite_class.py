@@ -5,7 +5,8 @@ Run: .venv/bin/python benchmarks/composite_class.py [--n 40] [--seed 1]
 The recipe's μ feedback (SPEC 4.3 weights, D-K on the paper plant with the loop's delay, as
 recipes/paper-simulation.yaml) and LS-SVM inverse (trained on the shipped logs with the recipe's defaults), and around them
 the composite laws of every structure, designed on the *nominal* plant (paper simulation FSM, SPEC 2);
-each is then run on N true plants drawn around it (seeded): Bouc-Wen d, α, β, γ each ±BW %, DC gain and
+(and the series law with recipes/paper-simulation.yaml's options, damping 0.7 and headroom 0.6) each is then run
+on N true plants drawn around it (seeded): Bouc-Wen d, α, β, γ each ±BW %, DC gain and
 every mode's frequency ±LIN % (two spreads: identification-sized errors, and three times those). Prints
 median / 95th percentile / worst of the 100 µrad step's overshoot, 2 % settling and peak voltage, and of
 the scanning and pointing errors. Then the trade of the series law's rise time against its peak voltage
@@ -77,6 +78,7 @@ def main() -> None:
     inv = train_inverse(m, [load_log(root / "data" / f) for f in
                             ("fsm_sine_1hz_50V.npz", "fsm_sine_10hz_50V.npz", "fsm_amsine_2hz_50V.npz")]).inverse
     laws = {s: design_composite(m, dc, lssvm=inv, structure=s).law for s in STRUCTURES}
+    laws["series, recipe"] = design_composite(m, dc, structure="series", damping=0.7, headroom=0.6).law
     t = np.arange(int(2.0 * FS)) / FS
     scan_r, point_r = scanning_reference(t), pointing_reference(t)
     print(f"{a.n} plants per spread (seed {a.seed}); median / 95th / worst")
@@ -84,7 +86,7 @@ def main() -> None:
         rng = np.random.default_rng(a.seed)
         plants = [perturbed(m, rng, bw_err, lin_err) for _ in range(a.n)]
         print(f"\nspread: Bouc-Wen ±{100 * bw_err:.0f} %, gain and modes ±{100 * lin_err:.0f} %")
-        print(f"{'structure':10s} {'figure':22s} {'median':>8s} {'95th':>8s} {'worst':>8s}")
+        print(f"{'structure':14s} {'figure':22s} {'median':>8s} {'95th':>8s} {'worst':>8s}")
         for s, law in laws.items():
             res = {"overshoot %": [], "settling (2 %) ms": [], "peak voltage V": [], "scanning µrad": [],
                    "pointing µrad": []}
@@ -100,7 +102,7 @@ def main() -> None:
                     for k in res:
                         res[k].append(np.nan)
             for k, v in res.items():
-                print(f"{s:10s} {k:22s} {stats(v)}")
+                print(f"{s:14s} {k:22s} {stats(v)}")
     print("\nrise against voltage, series law on the nominal plant, 100 µrad step (limits ±"
           f"{laws['series'].u_max:.0f} V):")
     print(f"{'speedup':>8s} {'real':>5s} {'headroom':>8s} {'rise ms':>8s} {'overshoot %':>11s} {'settling ms':>11s} "

@@ -28,18 +28,21 @@ stages:
     # rewards controllers whose margins the delay then eats. D-K mu-synthesis, then balanced truncation.
     options: {mu: true, design_scale: 2.0e-4, design_delay: true, max_iter: 6}
   # the composite law around mu (apt_design.sim.composite): the three structures, designed with the same
-  # limits (u_limit auto: 3x the voltage that holds the mirror at +-1 mrad) and simulated side by side below; series is the default (the report says why)
+  # limits (u_limit auto: 3x the voltage that holds the mirror at +-1 mrad) and simulated side by side below;
+  # series is the default (the report says why). This rig trades 1 % of overshoot for 0.1 ms of rise: a
+  # feedforward filter damped to 0.7 (library default 0.8) and 60 % of the voltage range for a step's
+  # overdrive (default 50 %); benchmarks/composite_class.py prints both settings across plants.
   composite:
     kind: composite
     model: fsm_model
     controller: mu
-    options: {structure: series}
+    options: {structure: series, damping: 0.7, headroom: 0.6}
   composite_two_dof:
     kind: composite
     model: fsm_model
     controller: mu
     feedforward: inverse
-    options: {structure: two-dof}
+    options: {structure: two-dof, damping: 0.7, headroom: 0.6}
   composite_additive:
     kind: composite
     model: fsm_model
