@@ -14,7 +14,7 @@ LAYERS = ["errors", "threads", "progress", "io", "laws", "models", "sim", "lssvm
 LONG_FUNCTIONS = {("recipe/report.py", "write_report"),
                   ("lssvm/inverse.py", "train_inverse"), ("sim/terminal.py", "simulate_terminal"),
                   ("stages/robust.py", "design_fsm_robust"), ("identify/vectfit.py", "vector_fit")}
-LONG_MODULES = {"io/logs.py"}
+LONG_MODULES: set = set()
 
 
 def _modules():

@@ -13,7 +13,6 @@ The units used are recorded in :attr:`Log.units`.
 
 from __future__ import annotations
 
-import csv
 import json
 import re
 from dataclasses import dataclass, field
@@ -24,37 +23,10 @@ import numpy as np
 
 from ..errors import LogError
 from .atomic import atomic_path
-from .matlab import matlab_columns
+from .log_readers import READERS
+from .log_units import DEFAULT_UNITS, GIMBAL_RE, INPUT_RE, OUTPUT_RE, convert_units, parse_units, signal_family
 
 __all__ = ["Log", "load_log", "save_log", "make_log"]
-
-_INPUT_RE = re.compile(r"^u(\d+|_az|_el)?$")
-_OUTPUT_RE = re.compile(r"^y(\d+)?$")
-_GIMBAL_RE = re.compile(r"^(i|omega|theta)(_az|_el)?$")
-
-# unit name -> (kind, factor to the canonical unit of that kind)
-_UNITS: dict[str, tuple[str, float]] = {
-    "s": ("time", 1.0), "ms": ("time", 1e-3), "us": ("time", 1e-6),
-    "V": ("voltage", 1.0), "mV": ("voltage", 1e-3), "kV": ("voltage", 1e3),
-    "A": ("current", 1.0), "mA": ("current", 1e-3),
-    "rad/s": ("rate", 1.0), "deg/s": ("rate", np.pi / 180), "rpm": ("rate", 2 * np.pi / 60),
-    "urad": ("angle", 1e-6), "mrad": ("angle", 1e-3), "rad": ("angle", 1.0),
-    "deg": ("angle", np.pi / 180), "arcsec": ("angle", np.pi / 180 / 3600),
-    "nm": ("length", 1e-9), "um": ("length", 1e-6), "mm": ("length", 1e-3), "m": ("length", 1.0),
-}
-_ALIASES = {"µrad": "urad", "μrad": "urad", "µm": "um", "μm": "um", "µs": "us", "v": "V", "mv": "mV",
-            "a": "A", "ma": "mA", "sec": "s"}
-# Canonical unit per (signal family, kind).
-_CANON = {
-    ("t", "time"): "s",
-    ("u", "voltage"): "V",
-    ("y", "angle"): "urad", ("y", "length"): "um",
-    ("i", "current"): "A",
-    ("omega", "rate"): "rad/s",
-    ("theta", "angle"): "rad",
-}
-_DEFAULT_UNITS = {"t": "s", "u": "V", "y": "urad", "i": "A", "omega": "rad/s", "theta": "rad"}
-
 
 @dataclass(frozen=True)
 class Log:
@@ -114,166 +86,6 @@ def _natural_key(name: str):
     return (m.group(1), int(m.group(2))) if m else (name, -1)
 
 
-def _family(col: str) -> str:
-    if col == "t":
-        return "t"
-    for fam, rx in (("u", _INPUT_RE), ("y", _OUTPUT_RE)):
-        if rx.match(col):
-            return fam
-    m = _GIMBAL_RE.match(col)
-    return m.group(1) if m else ""
-
-
-def _parse_units(spec, path) -> dict[str, str]:
-    """Parse ``"t=s u=V y=um"`` (or a mapping) into {family-or-column: unit}."""
-    if spec is None or spec == "":
-        return {}
-    if isinstance(spec, Mapping):
-        items = list(spec.items())
-    else:
-        items = []
-        for tok in re.split(r"[,\s]+", str(spec).strip()):
-            if not tok:
-                continue
-            if "=" not in tok:
-                raise LogError(f"cannot parse units entry '{tok}' (expected name=unit, e.g. 'y=urad')",
-                               path=path, field="units")
-            k, v = tok.split("=", 1)
-            items.append((k.strip(), v.strip()))
-    out = {}
-    for k, v in items:
-        v = _ALIASES.get(v, v)
-        if v not in _UNITS:
-            raise LogError(f"unknown unit '{v}' for '{k}' (known: {', '.join(sorted(_UNITS))})",
-                           path=path, field="units")
-        out[k] = v
-    return out
-
-
-def _convert_units(cols: dict, units_spec: dict, path) -> tuple[dict, dict]:
-    out_units: dict[str, str] = {}
-    conv = {}
-    for col, arr in cols.items():
-        fam = _family(col)
-        if not fam:
-            conv[col] = arr
-            continue
-        unit = units_spec.get(col, units_spec.get(fam, _DEFAULT_UNITS[fam]))
-        kind, factor = _UNITS[unit]
-        canon = _CANON.get((fam, kind))
-        if canon is None:
-            raise LogError(f"unit '{unit}' is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, which does not fit signal '{col}'",
-                           path=path, field="units")
-        with np.errstate(over="ignore"):  # an overflow to inf is reported by load_log, with its row
-            conv[col] = arr * (factor / _UNITS[canon][1])
-        out_units.setdefault(fam, canon)
-        if out_units[fam] != canon:
-            raise LogError(f"columns of family '{fam}' mix units ({out_units[fam]} and {canon})",
-                           path=path, field="units")
-    return conv, out_units
-
-
-# --------------------------------------------------------------------------- readers
-
-def _read_csv(path: Path) -> tuple[dict, dict]:
-    meta: dict = {}
-    header = None
-    rows: list[list[float]] = []
-    with open(path, newline="") as fh:
-        for lineno, line in enumerate(fh, start=1):
-            s = line.strip()
-            if not s:
-                continue
-            if s.startswith("#"):
-                if header is None and ":" in s:
-                    k, v = s[1:].split(":", 1)
-                    meta[k.strip()] = v.strip()
-                continue
-            fields = next(csv.reader([s]))
-            if header is None:
-                header = [f.strip() for f in fields]
-                if len(set(header)) != len(header):
-                    dup = next(h for h in header if header.count(h) > 1)
-                    raise LogError(f"duplicate column in header (line {lineno})", path=path, field=dup)
-                continue
-            if len(fields) != len(header):
-                raise LogError(f"has {len(fields)} fields, header has {len(header)} (line {lineno})",
-                               path=path, row=len(rows) + 1)
-            vals = []
-            for name, f in zip(header, fields):
-                try:
-                    vals.append(float(f))
-                except ValueError:
-                    raise LogError(f"not a number: '{f.strip()}' (line {lineno})", path=path,
-                                   field=name, row=len(rows) + 1) from None
-            rows.append(vals)
-    if header is None:
-        raise LogError("no header row (expected e.g. 't,u,y')", path=path)
-    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
-    return {h: data[:, k] for k, h in enumerate(header)}, meta
-
-
-def _meta_from_value(val, path) -> dict:
-    if isinstance(val, np.ndarray):
-        val = val.item() if val.size == 1 else "".join(map(str, val.ravel()))
-    if isinstance(val, bytes):
-        val = val.decode()
-    if isinstance(val, dict):
-        return dict(val)
-    try:
-        meta = json.loads(str(val))
-    except json.JSONDecodeError as exc:
-        raise LogError(f"'meta' is not valid JSON ({exc.msg})", path=path, field="meta") from None
-    if not isinstance(meta, dict):
-        raise LogError("'meta' must be a JSON object", path=path, field="meta")
-    return meta
-
-
-def _read_npz(path: Path) -> tuple[dict, dict]:
-    try:
-        z = np.load(path, allow_pickle=False)
-    except Exception as exc:  # zipfile / pickle errors vary by numpy version
-        raise LogError(f"not a readable NPZ file ({exc.__class__.__name__})", path=path) from None
-    with z:
-        meta = _meta_from_value(z["meta"], path) if "meta" in z.files else {}
-        cols = {}
-        for k in z.files:
-            if k == "meta":
-                continue
-            try:
-                a = z[k]
-            except ValueError as exc:  # object arrays need pickle, which is refused
-                raise LogError(f"cannot be read without pickle ({exc}); store numbers", path=path, field=k) from None
-            if a.ndim != 1 and not (a.ndim == 2 and 1 in a.shape):
-                raise LogError(f"must be one-dimensional, has shape {a.shape}", path=path, field=k)
-            if not np.issubdtype(a.dtype, np.number):
-                raise LogError(f"is not numeric (dtype {a.dtype})", path=path, field=k)
-            if np.iscomplexobj(a):
-                raise LogError("is complex; a log holds real signals (store real and imaginary parts as two "
-                               "columns)", path=path, field=k)
-            cols[k] = np.asarray(a, dtype=float).ravel()
-    return cols, meta
-
-
-def _read_mat(path: Path) -> tuple[dict, dict]:
-    import scipy.io
-
-    try:
-        raw = scipy.io.loadmat(path, squeeze_me=True, chars_as_strings=True)
-    except NotImplementedError:
-        raise LogError("MATLAB v7.3 (HDF5) files are not supported; save with save(..., '-v7')",
-                       path=path) from None
-    except Exception as exc:
-        raise LogError(f"not a readable MAT file ({exc.__class__.__name__}: {exc})", path=path) from None
-    cols, meta = matlab_columns(raw, path)
-    if "meta" in raw:
-        meta.update(_meta_from_value(raw["meta"], path))
-    return cols, meta
-
-
-_READERS = {".csv": _read_csv, ".txt": _read_csv, ".npz": _read_npz, ".mat": _read_mat}
-
-
 # --------------------------------------------------------------------------- validation
 
 def _validate(cols: dict, meta: dict, path, *, min_samples: int, jitter_tol: float) -> None:
@@ -310,9 +122,9 @@ def _validate(cols: dict, meta: dict, path, *, min_samples: int, jitter_tol: flo
             raise LogError(f"'{meta['fs']}' is not a number", path=path, field="fs") from None
         if abs(fs * dt - 1.0) > max(jitter_tol, 1e-6):
             raise LogError(f"{fs:g} Hz disagrees with t ({1 / dt:g} Hz)", path=path, field="fs")
-    if not any(_INPUT_RE.match(k) for k in cols):
+    if not any(INPUT_RE.match(k) for k in cols):
         raise LogError("missing input column (expected 'u' or 'u1..um')", path=path, field="u")
-    if not any(_OUTPUT_RE.match(k) or _GIMBAL_RE.match(k) for k in cols):
+    if not any(OUTPUT_RE.match(k) or GIMBAL_RE.match(k) for k in cols):
         raise LogError("missing output column (expected 'y' or 'y1..yp', or gimbal 'i'/'omega'/'theta')",
                        path=path, field="y")
 
@@ -352,7 +164,7 @@ def load_log(path: str | Path, *, min_samples: int = 2, jitter_tol: float = 0.01
     path = Path(path)
     if not path.is_file():
         raise LogError("file not found", path=path)
-    reader = _READERS.get(path.suffix.lower())
+    reader = READERS.get(path.suffix.lower())
     if reader is None:
         raise LogError(f"unknown log format '{path.suffix}' (use .csv, .npz or .mat)", path=path)
     try:
@@ -360,15 +172,15 @@ def load_log(path: str | Path, *, min_samples: int = 2, jitter_tol: float = 0.01
     except UnicodeDecodeError as exc:
         raise LogError(f"not UTF-8 text (byte {exc.start})", path=path) from None
     _validate(cols, meta, path, min_samples=min_samples, jitter_tol=jitter_tol)
-    units_spec = _parse_units(meta.get("units"), path)
-    cols, units = _convert_units(cols, units_spec, path)
+    units_spec = parse_units(meta.get("units"), path)
+    cols, units = convert_units(cols, units_spec, path)
     for k, v in cols.items():  # a conversion can overflow what was finite as written
         bad = ~np.isfinite(v)
         if bad.any():
             raise LogError(f"inf after converting to {units.get(k, 'SI')} (value too large for its unit)", path=path,
                            field=k, row=int(np.argmax(bad)) + 1)
-    in_names = tuple(sorted((k for k in cols if _INPUT_RE.match(k)), key=_natural_key))
-    out_names = tuple(sorted((k for k in cols if _OUTPUT_RE.match(k)), key=_natural_key))
+    in_names = tuple(sorted((k for k in cols if INPUT_RE.match(k)), key=_natural_key))
+    out_names = tuple(sorted((k for k in cols if OUTPUT_RE.match(k)), key=_natural_key))
     n = cols["t"].size
     u = np.column_stack([cols[k] for k in in_names]) if in_names else np.zeros((n, 0))
     y = np.column_stack([cols[k] for k in out_names]) if out_names else np.zeros((n, 0))
@@ -409,13 +221,13 @@ def make_log(t, u=None, y=None, *, meta: dict | None = None, extra: Mapping | No
     out_names = add("y", y)
     for k, v in (extra or {}).items():
         cols[k] = np.asarray(v, dtype=float)
-    in_names = in_names or tuple(k for k in cols if _INPUT_RE.match(k))
+    in_names = in_names or tuple(k for k in cols if INPUT_RE.match(k))
     n = t.size
     uu = np.column_stack([cols[k] for k in in_names]) if in_names else np.zeros((n, 0))
     yy = np.column_stack([cols[k] for k in out_names]) if out_names else np.zeros((n, 0))
     un = dict(units or {})
-    for fam in {_family(k) for k in cols} - {""}:
-        un.setdefault(fam, _DEFAULT_UNITS[fam])
+    for fam in {signal_family(k) for k in cols} - {""}:
+        un.setdefault(fam, DEFAULT_UNITS[fam])
     return Log(t=t, u=uu, y=yy, meta=dict(meta or {}), columns=cols, units=un,
                input_names=in_names, output_names=out_names)
 
