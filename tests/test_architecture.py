@@ -7,12 +7,11 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "apt_design"
 
 # bottom to top; a package may import only packages listed before it (and itself)
-LAYERS = ["errors", "threads", "progress", "io", "laws", "models", "sim", "lssvm", "identify", "analysis", "synth", "export", "report",
+LAYERS = ["errors", "paper", "threads", "progress", "io", "laws", "models", "sim", "lssvm", "identify", "analysis", "synth", "export", "report",
           "stages", "recipe", "cli"]
 
 # functions still over the limit, to be split; this list may only shrink
-LONG_FUNCTIONS = {("recipe/report.py", "write_report"),
-                  ("lssvm/inverse.py", "train_inverse"), ("sim/terminal.py", "simulate_terminal"),
+LONG_FUNCTIONS = {("lssvm/inverse.py", "train_inverse"), ("sim/terminal.py", "simulate_terminal"),
                   ("stages/robust.py", "design_fsm_robust"), ("identify/vectfit.py", "vector_fit")}
 LONG_MODULES: set = set()
 

@@ -1,8 +1,7 @@
 """Checks of the foundation's models against the paper's reported figures (``apt-sim paper-check``).
 
-This is what ``make demo`` runs until the recipe engine lands: every figure is
-computed here from the models, nothing is copied from the paper except the
-reference values printed beside them.
+``make demo`` runs it before the main recipe: every figure is computed here from the models; the
+paper's values printed beside them come from :mod:`apt_design.paper`.
 """
 
 from __future__ import annotations
@@ -15,6 +14,7 @@ import numpy as np
 
 from ..io.logs import load_log
 from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
+from ..paper import PAPER_PI_PROTO, PAPER_PI_SIM
 from ..models.gimbal import PAPER_GIMBAL, GimbalPlant
 from ..models.hysteresis import PAPER_SIM_BOUC_WEN
 from ..sim.predict import nrmse, predict_log
@@ -22,8 +22,6 @@ from .margins import closed_loop_step, loop_margins, pi_controller, step_metrics
 
 __all__ = ["Check", "PaperCheck", "paper_check", "render_markdown", "PAPER_PI_SIM", "PAPER_PI_PROTO"]
 
-PAPER_PI_SIM = (0.0052, 23.0)
-PAPER_PI_PROTO = (0.0047, 20.8)
 
 
 @dataclass(frozen=True)

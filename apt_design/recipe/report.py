@@ -5,25 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from .. import __version__
+from ..paper import PAPER_COUPLING_LOSS, PAPER_FIGURES, PAPER_FIGURES_PROTOTYPE, TABLE2_PAPER, TABLE3_PAPER
 from ..io.atomic import write_json_atomic, write_text_atomic
 from ..report.html import Check, Provenance, file_sha256, git_commit, markdown_to_html
 
-__all__ = ["write_report", "markdown_to_html", "report_checks", "MARGIN_TARGETS", "PAPER_FIGURES", "TABLE2_PAPER"]
+__all__ = ["write_report", "markdown_to_html", "report_checks", "MARGIN_TARGETS"]
 
-PAPER_FIGURES = {"pi": {"gain_margin_db": 1.9, "phase_margin_deg": 52.0, "rise_time_s": 1.3e-3,
-                        "scanning_rms_urad": 1.75, "pointing_rms_urad": 1.53},
-                 "composite": {"gain_margin_db": 4.4, "phase_margin_deg": 50.0, "rise_time_s": 0.9e-3,
-                               "scanning_rms_urad": 0.29, "pointing_rms_urad": 0.37}}
-"""SPEC 5, simulation (Sec. V)."""
-PAPER_FIGURES_PROTOTYPE = {"pi": {"gain_margin_db": None, "phase_margin_deg": None, "rise_time_s": 4.6e-3,
-                                  "scanning_rms_urad": None, "pointing_rms_urad": None},
-                           "composite": {"gain_margin_db": None, "phase_margin_deg": None, "rise_time_s": 1.5e-3,
-                                         "scanning_rms_urad": None, "pointing_rms_urad": None}}
-"""SPEC 5, prototype: only the square-wave rise times are given for the FSM alone (Table II is below)."""
-TABLE2_PAPER = {"pi": {"sine 5 Hz": 6.68, "square 2 Hz": 17.69, "triangle 2 Hz": 2.40, "random 0-10 Hz": 6.62},
-                "composite": {"sine 5 Hz": 1.70, "square 2 Hz": 11.87, "triangle 2 Hz": 0.52,
-                              "random 0-10 Hz": 2.21}}
-"""SPEC 5, Table II: measured on the prototype (here: simulated on the simulation plant, for shape only)."""
 FIELDS = (("gain_margin_db", "gain margin", "dB", 1.0), ("phase_margin_deg", "phase margin", "°", 1.0),
           ("rise_time_s", "step rise time", "ms", 1e3), ("overshoot_pct", "step overshoot", "%", 1.0),
           ("settling_time_s", "step settling (2 %)", "ms", 1e3), ("peak_u_V", "step peak voltage", "V", 1.0),
@@ -87,12 +74,173 @@ def _structures_text(results: dict) -> list[str]:
     return L
 
 
+def _controllers_section(L: list, arts: list, results: dict, sims: list, done: dict, out, PAPER: dict,
+                         paper: str) -> None:
+    """The controllers compared: the table beside the paper's, Table II, the structures, the figures."""
+    from ..report.robust_figures import comparison_figure, step_figure
+
+    if not results:
+        return
+    labels = list(results)
+    L += ["## Controllers compared", "",
+          "Closed loop at the control rate on the true nonlinear FSM (Bouc-Wen), the controllers discretised "
+          "(Tustin), zero-order hold and one sample of computation delay; margins of d·GL·K with that 1.5-sample "
+          f"delay. Paper: SPEC 5 ({paper}, Sec. {'V' if paper == 'simulation' else 'VI'}).", ""]
+    head = ["figure"]
+    for k in labels:
+        head += [k] + ([f"{k} (paper)"] if k in PAPER else [])
+    L += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for f, name, unit, scale in FIELDS:
+        row = [f"{name} ({unit})"]
+        for k in labels:
+            row.append(_fmt(results[k][f], scale))
+            if k in PAPER:
+                row.append(_fmt(PAPER[k].get(f), scale))
+        L.append("| " + " | ".join(row) + " |")
+    L += [""] + [f"- **{k}**: {r['controller']}. {r.get('description', '')}".rstrip() for k, r in results.items()]
+    L += ["", "Table II signals (100 µrad), RMS error (µrad); the paper's were measured on the prototype:", "",
+          "| signal | " + " | ".join(labels) + " | pi (paper, prototype) | composite (paper, prototype) |",
+          "|---|" + "---|" * (len(labels) + 2)]
+    for sig in next(iter(results.values()))["table2_rms_urad"]:
+        vals = [_fmt(results[k]["table2_rms_urad"][sig]) for k in labels]
+        L.append(f"| {sig} | " + " | ".join(vals) + f" | {TABLE2_PAPER['pi'][sig]} | "
+                 f"{TABLE2_PAPER['composite'][sig]} |")
+    runs = {}
+    for s in sims:
+        p = out / f"{s}_runs.npz"
+        if p.is_file():
+            with np.load(p) as z:
+                runs[done[s]["summary"].get("label", s)] = {k: z[k] for k in z.files}
+    L += _structures_text(results)
+    if runs:
+        comparison_figure(runs, out / "report_compare.png")
+        arts.append("report_compare.png")
+        _img(L, "report_compare.png", "step and tracking errors")
+        step_figure(runs, out / "report_steps.png")
+        arts.append("report_steps.png")
+        _img(L, "report_steps.png", "100 µrad step of every controller: rise, overshoot, 2 % settling, voltage")
+    loops = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_loop.png")]
+    if loops:
+        L += ["### Loops: Bode and margins", ""]
+        for a in loops:
+            _img(L, a)
+    comp = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_compensation.png")]
+    if comp:
+        L += ["### Hysteresis before and after the LS-SVM compensation", ""]
+        _img(L, comp[0])
+
+
+def _robust_section(L: list, done: dict) -> None:
+    """The robust syntheses: γ, μ per D-K iteration, orders, margins with and without the delay."""
+    robust = [(n, d) for n, d in done.items() if d["kind"] == "synth-hinf"]
+    if robust:
+        L += ["## Robust synthesis", ""]
+        for n, d in robust:
+            s = d["summary"]
+            txt = f"- **{n}** ({s.get('kind')}): verified γ {_fmt(s.get('gamma'))}"
+            if "mu_history" in s:
+                txt += ("; μ per D-K iteration " + ", ".join(f"{h:.4f}" for h in s["mu_history"])
+                        + f"; controller order {s.get('order_full')} → {s.get('order_reduced')} (μ re-checked "
+                        f"{_fmt(s.get('mu_peak_reduced'))})")
+            with_d = (f"GM {_fmt(s.get('gain_margin_db_with_delay'))} dB, "
+                      f"PM {_fmt(s.get('phase_margin_deg_with_delay'))}° with the 1.5-sample delay")
+            without = f"GM {_fmt(s.get('gain_margin_db'))} dB, PM {_fmt(s.get('phase_margin_deg'))}° without it"
+            if s.get("design_delay"):
+                txt += f"; designed with the sampling delay: {with_d} ({without}, which this design never runs)"
+            else:
+                txt += f"; {without} (the design's loop), {with_d}"
+            txt += f"; design scale {s.get('design_scale')}"
+            L.append(txt)
+            for a in d["artefacts"]:
+                if a.endswith(".png"):
+                    cap = ("D-scales and their fits" if a.endswith("_dscales.png") else
+                           "closed loop against the weights" if a.endswith("_weighted.png") else "μ per iteration")
+                    _img(L, a, cap)
+
+
+def _terminal_section(L: list, term_res: dict, terms: list, done: dict) -> None:
+    """The whole terminal: LOS errors per target, CCD spots, the coupling loss, beside Table III."""
+    if not term_res:
+        return
+    L += ["## Whole terminal: gimbal + FSMs, base motion, coupling", "",
+          "The gimbal (LuGre, coupled axes, its cascade) holds the cluster while the base moves; each FSM "
+          "tracks its target's residual from its fine sensor; line-of-sight error RMS per target over the "
+          "settled part, both axes (µrad), and its spot on the CCD (pixels, ε = 2χϑ/σ).", ""]
+    first = next(iter(term_res.values()))
+    d = first["disturbances"]
+    L += [f"Disturbances (ours; the paper gives none): attitude {d['attitude_urad']} µrad at {d['attitude_hz']} Hz, "
+          f"vibration {d['vibration_rms_urad']} µrad RMS in {d['vibration_band_hz']} Hz, IMU noise "
+          f"{d['imu_noise_urad']} µrad, fine-sensor noise {d['ccd_noise_urad']} µrad.", ""]
+    L += ["| controller | scenario | targets | LOS error RMS per target (µrad) | spot RMS (px) |",
+          "|---|---|---|---|---|"]
+    for k, r in term_res.items():
+        for scen, per_n in r["rms_urad"].items():
+            for n, v in per_n.items():
+                px = r["spot_rms_px"][scen][n]
+                L.append(f"| {k} | {scen} | {n} | " + ", ".join(f"{x:.3f}" for x in v) + " | "
+                         + ", ".join(f"{x:.3f}" for x in px) + " |")
+    L += ["", "| controller | coupling c | coupling loss (scanning, against the same run without coupling) |",
+          "|---|---|---|"]
+    for k, r in term_res.items():
+        L.append(f"| {k} | {r['coupling']:.4g} | " + ", ".join(f"{n} targets: {100 * v:+.2f} %"
+                                                                  for n, v in r["coupling_loss"].items())
+                 + " |")
+    L += ["", "Beside Table III (the paper's whole system, measured on the prototype; ours simulated, with our "
+          "disturbances; the coupling c is calibrated to the paper's loss):", "",
+          "| figure | " + " | ".join(term_res) + " | paper (Table III) |", "|---|" + "---|" * (len(term_res) + 1)]
+
+    def _mean(r, scen, n):
+        v = r["rms_urad"].get(scen, {}).get(str(n)) or r["rms_urad"].get(scen, {}).get(n)
+        return "–" if not v else f"{float(np.mean(v)):.3f}"
+
+    for name, scen, n, paper_v in (("scanning, one target (µrad)", "scanning", 1, TABLE3_PAPER["scanning_1"]),
+                                   ("pointing, one target (µrad)", "pointing", 1, TABLE3_PAPER["pointing_1"]),
+                                   ("scanning, two targets, mean (µrad)", "scanning", 2,
+                                    TABLE3_PAPER["scanning_2"])):
+        L.append(f"| {name} | " + " | ".join(_mean(r, scen, n) for r in term_res.values()) + f" | {paper_v} |")
+    L.append("| two-target coupling loss | " + " | ".join(
+        (f"{100 * float(r['coupling_loss'].get('2', r['coupling_loss'].get(2, 0.0))):+.2f} %"
+         if r["coupling_loss"] else "–") for r in term_res.values()) + f" | {100 * PAPER_COUPLING_LOSS:+.2f} % |")
+    L.append("")
+    for s in terms:
+        for a in done[s]["artefacts"]:
+            if a.endswith(".png"):
+                _img(L, a)
+
+
+def _identification_section(L: list, done: dict) -> None:
+    """The identification figures (with the comparison to a named reference model) and the other designs' figures."""
+    idents = [a for n, d in done.items() if d["kind"] in ("identify-fsm",) for a in d["artefacts"] if a.endswith(".png")]
+    if idents:
+        L += ["## Identification", ""]
+        comps = {n: d["summary"]["comparison"] for n, d in done.items()
+                 if d["kind"] == "identify-fsm" and d.get("summary", {}).get("comparison")}
+        if comps:
+            L += ["The identified model against the reference model, K·d·GL (the product the Bouc-Wen scale "
+                  "leaves invariant) over the FRF's band:", "",
+                  "| stage | reference | band (Hz) | median error | largest error | in the fit's 1σ |",
+                  "|---|---|---|---|---|---|"]
+            for n, c in comps.items():
+                sig = f"{c['max_err_in_sigma']:.2f}" if "max_err_in_sigma" in c else "–"
+                L.append(f"| {n} | {c['reference']} ({c['reference_states']} states) | {c['f_lo_hz']:.3g}–"
+                         f"{c['f_hi_hz']:.4g} | {100 * c['kdgl_median_err']:.3f} % | {100 * c['kdgl_max_err']:.3f} % "
+                         f"at {c['kdgl_max_err_f_hz']:.4g} Hz | {sig} |")
+            L.append("")
+        for a in idents:
+            _img(L, a)
+    others = [a for n, d in done.items() if d["kind"] in ("synth-pi", "synth-cascade")
+              for a in d["artefacts"] if a.endswith(".png")]
+    if others:
+        L += ["## Other designs", ""]
+        for a in others:
+            _img(L, a)
+
+
 def write_report(recipe, st, done, out, paper: str = "simulation"):
     """Collect the simulate, simulate-terminal and synthesis stages' results into the report.
 
     ``paper`` picks the figures compared against: ``simulation`` (Sec. V) or ``prototype`` (Sec. VI).
     """
-    from ..report.robust_figures import comparison_figure, step_figure
     from ..errors import ConfigError
 
     if paper not in ("simulation", "prototype"):
@@ -129,146 +277,10 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     L = [f"# {recipe.name}: apt-design report", "",
          f"Recipe `{recipe.path.name}` at {recipe.fs:g} Hz; every artefact with its SHA-256 is in `manifest.json`. "
          "Rerun with `apt-run " + _shown(recipe.path) + " --out DIR` (finished stages are reused).", ""]
-    if results:
-        labels = list(results)
-        L += ["## Controllers compared", "",
-              "Closed loop at the control rate on the true nonlinear FSM (Bouc-Wen), the controllers discretised "
-              "(Tustin), zero-order hold and one sample of computation delay; margins of d·GL·K with that 1.5-sample "
-              f"delay. Paper: SPEC 5 ({paper}, Sec. {'V' if paper == 'simulation' else 'VI'}).", ""]
-        head = ["figure"]
-        for k in labels:
-            head += [k] + ([f"{k} (paper)"] if k in PAPER else [])
-        L += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for f, name, unit, scale in FIELDS:
-            row = [f"{name} ({unit})"]
-            for k in labels:
-                row.append(_fmt(results[k][f], scale))
-                if k in PAPER:
-                    row.append(_fmt(PAPER[k].get(f), scale))
-            L.append("| " + " | ".join(row) + " |")
-        L += [""] + [f"- **{k}**: {r['controller']}. {r.get('description', '')}".rstrip() for k, r in results.items()]
-        L += ["", "Table II signals (100 µrad), RMS error (µrad); the paper's were measured on the prototype:", "",
-              "| signal | " + " | ".join(labels) + " | pi (paper, prototype) | composite (paper, prototype) |",
-              "|---|" + "---|" * (len(labels) + 2)]
-        for sig in next(iter(results.values()))["table2_rms_urad"]:
-            vals = [_fmt(results[k]["table2_rms_urad"][sig]) for k in labels]
-            L.append(f"| {sig} | " + " | ".join(vals) + f" | {TABLE2_PAPER['pi'][sig]} | "
-                     f"{TABLE2_PAPER['composite'][sig]} |")
-        runs = {}
-        for s in sims:
-            p = out / f"{s}_runs.npz"
-            if p.is_file():
-                with np.load(p) as z:
-                    runs[done[s]["summary"].get("label", s)] = {k: z[k] for k in z.files}
-        L += _structures_text(results)
-        if runs:
-            comparison_figure(runs, out / "report_compare.png")
-            arts.append("report_compare.png")
-            _img(L, "report_compare.png", "step and tracking errors")
-            step_figure(runs, out / "report_steps.png")
-            arts.append("report_steps.png")
-            _img(L, "report_steps.png", "100 µrad step of every controller: rise, overshoot, 2 % settling, voltage")
-        loops = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_loop.png")]
-        if loops:
-            L += ["### Loops: Bode and margins", ""]
-            for a in loops:
-                _img(L, a)
-        comp = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_compensation.png")]
-        if comp:
-            L += ["### Hysteresis before and after the LS-SVM compensation", ""]
-            _img(L, comp[0])
-    robust = [(n, d) for n, d in done.items() if d["kind"] == "synth-hinf"]
-    if robust:
-        L += ["## Robust synthesis", ""]
-        for n, d in robust:
-            s = d["summary"]
-            txt = f"- **{n}** ({s.get('kind')}): verified γ {_fmt(s.get('gamma'))}"
-            if "mu_history" in s:
-                txt += ("; μ per D-K iteration " + ", ".join(f"{h:.4f}" for h in s["mu_history"])
-                        + f"; controller order {s.get('order_full')} → {s.get('order_reduced')} (μ re-checked "
-                        f"{_fmt(s.get('mu_peak_reduced'))})")
-            with_d = (f"GM {_fmt(s.get('gain_margin_db_with_delay'))} dB, "
-                      f"PM {_fmt(s.get('phase_margin_deg_with_delay'))}° with the 1.5-sample delay")
-            without = f"GM {_fmt(s.get('gain_margin_db'))} dB, PM {_fmt(s.get('phase_margin_deg'))}° without it"
-            if s.get("design_delay"):
-                txt += f"; designed with the sampling delay: {with_d} ({without}, which this design never runs)"
-            else:
-                txt += f"; {without} (the design's loop), {with_d}"
-            txt += f"; design scale {s.get('design_scale')}"
-            L.append(txt)
-            for a in d["artefacts"]:
-                if a.endswith(".png"):
-                    cap = ("D-scales and their fits" if a.endswith("_dscales.png") else
-                           "closed loop against the weights" if a.endswith("_weighted.png") else "μ per iteration")
-                    _img(L, a, cap)
-    if term_res:
-        L += ["## Whole terminal: gimbal + FSMs, base motion, coupling", "",
-              "The gimbal (LuGre, coupled axes, its cascade) holds the cluster while the base moves; each FSM "
-              "tracks its target's residual from its fine sensor; line-of-sight error RMS per target over the "
-              "settled part, both axes (µrad), and its spot on the CCD (pixels, ε = 2χϑ/σ).", ""]
-        first = next(iter(term_res.values()))
-        d = first["disturbances"]
-        L += [f"Disturbances (ours; the paper gives none): attitude {d['attitude_urad']} µrad at {d['attitude_hz']} Hz, "
-              f"vibration {d['vibration_rms_urad']} µrad RMS in {d['vibration_band_hz']} Hz, IMU noise "
-              f"{d['imu_noise_urad']} µrad, fine-sensor noise {d['ccd_noise_urad']} µrad.", ""]
-        L += ["| controller | scenario | targets | LOS error RMS per target (µrad) | spot RMS (px) |",
-              "|---|---|---|---|---|"]
-        for k, r in term_res.items():
-            for scen, per_n in r["rms_urad"].items():
-                for n, v in per_n.items():
-                    px = r["spot_rms_px"][scen][n]
-                    L.append(f"| {k} | {scen} | {n} | " + ", ".join(f"{x:.3f}" for x in v) + " | "
-                             + ", ".join(f"{x:.3f}" for x in px) + " |")
-        L += ["", "| controller | coupling c | coupling loss (scanning, against the same run without coupling) |",
-              "|---|---|---|"]
-        for k, r in term_res.items():
-            L.append(f"| {k} | {r['coupling']:.4g} | " + ", ".join(f"{n} targets: {100 * v:+.2f} %"
-                                                                      for n, v in r["coupling_loss"].items())
-                     + " |")
-        L += ["", "Beside Table III (the paper's whole system, measured on the prototype; ours simulated, with our "
-              "disturbances; the coupling c is calibrated to the paper's loss):", "",
-              "| figure | " + " | ".join(term_res) + " | paper (Table III) |", "|---|" + "---|" * (len(term_res) + 1)]
-
-        def _mean(r, scen, n):
-            v = r["rms_urad"].get(scen, {}).get(str(n)) or r["rms_urad"].get(scen, {}).get(n)
-            return "–" if not v else f"{float(np.mean(v)):.3f}"
-
-        for name, scen, n, paper_v in (("scanning, one target (µrad)", "scanning", 1, "7.76"),
-                                       ("pointing, one target (µrad)", "pointing", 1, "10.71"),
-                                       ("scanning, two targets, mean (µrad)", "scanning", 2, "7.82")):
-            L.append(f"| {name} | " + " | ".join(_mean(r, scen, n) for r in term_res.values()) + f" | {paper_v} |")
-        L.append("| two-target coupling loss | " + " | ".join(
-            (f"{100 * float(r['coupling_loss'].get('2', r['coupling_loss'].get(2, 0.0))):+.2f} %"
-             if r["coupling_loss"] else "–") for r in term_res.values()) + " | +0.77 % |")
-        L.append("")
-        for s in terms:
-            for a in done[s]["artefacts"]:
-                if a.endswith(".png"):
-                    _img(L, a)
-    idents = [a for n, d in done.items() if d["kind"] in ("identify-fsm",) for a in d["artefacts"] if a.endswith(".png")]
-    if idents:
-        L += ["## Identification", ""]
-        comps = {n: d["summary"]["comparison"] for n, d in done.items()
-                 if d["kind"] == "identify-fsm" and d.get("summary", {}).get("comparison")}
-        if comps:
-            L += ["The identified model against the reference model, K·d·GL (the product the Bouc-Wen scale "
-                  "leaves invariant) over the FRF's band:", "",
-                  "| stage | reference | band (Hz) | median error | largest error | in the fit's 1σ |",
-                  "|---|---|---|---|---|---|"]
-            for n, c in comps.items():
-                sig = f"{c['max_err_in_sigma']:.2f}" if "max_err_in_sigma" in c else "–"
-                L.append(f"| {n} | {c['reference']} ({c['reference_states']} states) | {c['f_lo_hz']:.3g}–"
-                         f"{c['f_hi_hz']:.4g} | {100 * c['kdgl_median_err']:.3f} % | {100 * c['kdgl_max_err']:.3f} % "
-                         f"at {c['kdgl_max_err_f_hz']:.4g} Hz | {sig} |")
-            L.append("")
-        for a in idents:
-            _img(L, a)
-    others = [a for n, d in done.items() if d["kind"] in ("synth-pi", "synth-cascade")
-              for a in d["artefacts"] if a.endswith(".png")]
-    if others:
-        L += ["## Other designs", ""]
-        for a in others:
-            _img(L, a)
+    _controllers_section(L, arts, results, sims, done, out, PAPER, paper)
+    _robust_section(L, done)
+    _terminal_section(L, term_res, terms, done)
+    _identification_section(L, done)
     L += ["## Stages", ""]
     for name, rec in done.items():
         L.append(f"- **{name}** ({rec['kind']}, {rec.get('seconds', 0):.1f} s): "

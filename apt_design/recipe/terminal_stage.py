@@ -20,7 +20,8 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     from ..export.discretize import discretize
     from ..lssvm.inverse import load_inverse
     from ..models.modelfile import load_fsm_model
-    from ..sim.studies import (PAPER_COUPLING_LOSS, calibrate_coupling, paper_terminal, prototype_terminal,
+    from ..paper import PAPER_COUPLING_LOSS
+    from ..sim.studies import (calibrate_coupling, paper_terminal, prototype_terminal,
                                terminal_study, with_disturbances)
     from ..sim.terminal import Disturbances
     from ..synth.cascade import load_cascade

@@ -17,13 +17,12 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..models.terminal import Terminal
+from ..paper import PAPER_COUPLING_LOSS
 from .terminal import Disturbances, TerminalRun, pointing_references, scan_references, simulate_terminal
 
-__all__ = ["TerminalStudy", "terminal_study", "calibrate_coupling", "PAPER_COUPLING_LOSS", "paper_terminal",
+__all__ = ["TerminalStudy", "terminal_study", "calibrate_coupling", "paper_terminal",
            "prototype_terminal", "with_disturbances"]
 
-PAPER_COUPLING_LOSS = 7.82 / 7.76 - 1.0
-"""Two-target against one-target scanning error, Table III (prototype): +0.77 %."""
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,35 @@
+"""Every figure the source paper reports (Li et al., IEEE TII 2018; SPEC 4-5), in one place.
+
+The report, the paper check, the studies and the tests read them from here; nothing else in the
+package copies a paper figure.
+"""
+
+from __future__ import annotations
+
+__all__ = ["PAPER_PI_SIM", "PAPER_PI_PROTO", "PAPER_FIGURES", "PAPER_FIGURES_PROTOTYPE", "TABLE2_PAPER",
+           "TABLE3_PAPER", "PAPER_COUPLING_LOSS"]
+
+PAPER_PI_SIM = (0.0052, 23.0)
+"""The baseline KPI = kp + ki/s of the simulation (SPEC 4.2)."""
+PAPER_PI_PROTO = (0.0047, 20.8)
+"""The baseline KPI of the prototype (SPEC 4.2)."""
+
+PAPER_FIGURES = {"pi": {"gain_margin_db": 1.9, "phase_margin_deg": 52.0, "rise_time_s": 1.3e-3,
+                        "scanning_rms_urad": 1.75, "pointing_rms_urad": 1.53},
+                 "composite": {"gain_margin_db": 4.4, "phase_margin_deg": 50.0, "rise_time_s": 0.9e-3,
+                               "scanning_rms_urad": 0.29, "pointing_rms_urad": 0.37}}
+"""SPEC 5, simulation (Sec. V)."""
+PAPER_FIGURES_PROTOTYPE = {"pi": {"gain_margin_db": None, "phase_margin_deg": None, "rise_time_s": 4.6e-3,
+                                  "scanning_rms_urad": None, "pointing_rms_urad": None},
+                           "composite": {"gain_margin_db": None, "phase_margin_deg": None, "rise_time_s": 1.5e-3,
+                                         "scanning_rms_urad": None, "pointing_rms_urad": None}}
+"""SPEC 5, prototype: only the square-wave rise times are given for the FSM alone (Table II is below)."""
+TABLE2_PAPER = {"pi": {"sine 5 Hz": 6.68, "square 2 Hz": 17.69, "triangle 2 Hz": 2.40, "random 0-10 Hz": 6.62},
+                "composite": {"sine 5 Hz": 1.70, "square 2 Hz": 11.87, "triangle 2 Hz": 0.52,
+                              "random 0-10 Hz": 2.21}}
+"""SPEC 5, Table II: RMS error (µrad) of the prototype's FSM alone, measured."""
+TABLE3_PAPER = {"scanning_1": 7.76, "pointing_1": 10.71, "scanning_2": 7.82}
+"""SPEC 5, Table III: the whole prototype system's LOS error RMS (µrad): scanning and pointing with one target,
+scanning with two."""
+PAPER_COUPLING_LOSS = TABLE3_PAPER["scanning_2"] / TABLE3_PAPER["scanning_1"] - 1.0
+"""Two-target against one-target scanning error, Table III: +0.77 %."""
