@@ -16,7 +16,7 @@ import numpy as np
 
 from apt_design.export import discretize
 from apt_design.io import load_log
-from apt_design.lssvm.inverse import train_inverse
+from apt_design.lssvm.training import train_inverse
 from apt_design.models import paper_sim_fsm
 from apt_design.models.gimbal import PAPER_GIMBAL
 from apt_design.sim import kernels

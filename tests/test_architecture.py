@@ -11,8 +11,7 @@ LAYERS = ["errors", "paper", "threads", "progress", "io", "laws", "models", "sim
           "stages", "recipe", "cli"]
 
 # functions still over the limit, to be split; this list may only shrink
-LONG_FUNCTIONS = {("lssvm/inverse.py", "train_inverse"), ("sim/terminal.py", "simulate_terminal"),
-                  ("stages/robust.py", "design_fsm_robust"), ("identify/vectfit.py", "vector_fit")}
+LONG_FUNCTIONS: set = set()
 LONG_MODULES: set = set()
 
 

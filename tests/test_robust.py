@@ -195,7 +195,9 @@ def test_synth_hinf_command(tmp_path):
     r = subprocess.run([exe, "hinf", str(mf), "-o", str(tmp_path / "k.json"), "--allow-unstable-digital"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert r.stderr.startswith("warning: the controller's loop at 10000 Hz") and "warning" not in r.stdout
+    # (a loaded machine may put a progress heartbeat line before it)
+    assert any(ln.startswith("warning: the controller's loop at 10000 Hz") for ln in r.stderr.splitlines())
+    assert "warning" not in r.stdout
     c = load_controller(tmp_path / "k.json")
     assert c.kind == "hinf" and c.figures["closed_loop_stable"] and c.figures["weight_eps"] == 0
     bad = tmp_path / "w.yaml"

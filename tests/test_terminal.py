@@ -34,7 +34,7 @@ def inverse():
     from pathlib import Path
 
     from apt_design.io import load_log
-    from apt_design.lssvm.inverse import train_inverse
+    from apt_design.lssvm.training import train_inverse
 
     root = Path(__file__).resolve().parents[1] / "data"
     logs = [load_log(root / f) for f in ("fsm_sine_1hz_50V.npz", "fsm_amsine_2hz_50V.npz")]

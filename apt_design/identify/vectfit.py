@@ -101,6 +101,33 @@ def _initial_poles(f: np.ndarray, fs: float, n: int) -> np.ndarray:
     return np.array(p, complex)
 
 
+def _residues(z, poles, G, W):
+    """Residues and constants of every element for the final poles (weighted least squares): the model's
+    real state space (A, B, C, D) and its weighted relative RMS error."""
+    nf, p, m = G.shape
+    Phi = pf_basis(z, poles)
+    n = Phi.shape[1]
+    Cm = np.zeros((p, m, n))
+    Dm = np.zeros((p, m))
+    err2, tot = 0.0, 0.0
+    for i in range(p):
+        for j in range(m):
+            g, w = G[:, i, j], W[:, i, j]
+            Ael = np.column_stack([Phi, np.ones(nf)]) * w[:, None]
+            M = np.vstack([Ael.real, Ael.imag])
+            rhs = np.concatenate([(g * w).real, (g * w).imag])
+            x = np.linalg.lstsq(M, rhs, rcond=None)[0]
+            Cm[i, j], Dm[i, j] = x[:n], x[n]
+            fit = Phi @ x[:n] + x[n]
+            err2 += np.sum(np.abs((fit - g) * w) ** 2)
+            tot += np.sum(np.abs(g * w) ** 2)
+    Ab, bb = pf_real_block(poles)
+    A = np.kron(np.eye(m), Ab)
+    B = np.kron(np.eye(m), bb[:, None])
+    C = np.hstack([Cm[:, j, :] for j in range(m)])
+    return A, B, C, Dm, float(np.sqrt(err2 / tot))
+
+
 def vector_fit(f, G, fs: float, n_poles: int, weight=None, n_iter: int = 15,
                init_poles: np.ndarray | None = None) -> VFResult:
     """Fit a discrete-time rational model with ``n_poles`` common poles to an FRF.
@@ -165,28 +192,8 @@ def vector_fit(f, G, fs: float, n_poles: int, weight=None, n_iter: int = 15,
         A, b = pf_real_block(poles)
         new = np.linalg.eigvals(A - np.outer(b, c))
         poles = _sort_pairs(_stabilise(new))
-    # residues with the final poles
-    Phi = pf_basis(z, poles)
-    n = Phi.shape[1]
-    Cm = np.zeros((p, m, n))
-    Dm = np.zeros((p, m))
-    err2, tot = 0.0, 0.0
-    for i in range(p):
-        for j in range(m):
-            g, w = G[:, i, j], W[:, i, j]
-            Ael = np.column_stack([Phi, np.ones(nf)]) * w[:, None]
-            M = np.vstack([Ael.real, Ael.imag])
-            rhs = np.concatenate([(g * w).real, (g * w).imag])
-            x = np.linalg.lstsq(M, rhs, rcond=None)[0]
-            Cm[i, j], Dm[i, j] = x[:n], x[n]
-            fit = Phi @ x[:n] + x[n]
-            err2 += np.sum(np.abs((fit - g) * w) ** 2)
-            tot += np.sum(np.abs(g * w) ** 2)
-    Ab, bb = pf_real_block(poles)
-    A = np.kron(np.eye(m), Ab)
-    B = np.kron(np.eye(m), bb[:, None])
-    C = np.hstack([Cm[:, j, :] for j in range(m)])
-    return VFResult(poles, A, B, C, Dm, 1.0 / fs, float(np.sqrt(err2 / tot)))
+    A, B, C, Dm, rel = _residues(z, poles, G, W)
+    return VFResult(poles, A, B, C, Dm, 1.0 / fs, rel)
 
 
 def frf_of_ss(A, B, C, D, f, dt: float | None = None) -> np.ndarray:

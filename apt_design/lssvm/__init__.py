@@ -3,8 +3,8 @@
 from .core import LSSVMModel, PruneResult, fit, loo_residuals, prune, prune_naive, prune_path, rbf_kernel
 from .estimator import LSSVMRegressor
 from .hyper import LOOSearch, loo_grid
-from .inverse import (CompensationCase, InverseFit, InverseHysteresis, compensation_check,
-                      hysteresis_output_from_angle, load_inverse, save_inverse, train_inverse)
+from .inverse import CompensationCase, InverseHysteresis, compensation_check, load_inverse, save_inverse
+from .training import InverseFit, hysteresis_output_from_angle, train_inverse
 
 __all__ = ["LSSVMRegressor", "LSSVMModel", "PruneResult", "fit", "prune", "prune_path", "prune_naive", "loo_residuals",
            "rbf_kernel", "LOOSearch", "loo_grid", "InverseHysteresis", "InverseFit", "train_inverse",

@@ -80,7 +80,8 @@ def _stage_identify_gimbal(recipe, st, done, out: Path, say, logs):
 
 
 def _stage_inverse(recipe, st, done, out: Path, say, logs):
-    from ..lssvm.inverse import compensation_check, save_inverse, train_inverse
+    from ..lssvm.inverse import compensation_check, save_inverse
+    from ..lssvm.training import train_inverse
     from ..models.modelfile import load_fsm_model
 
     o = stage_options(st, {"nh", "delta", "mode", "lag", "gamma", "sigma", "n_train", "keep", "step", "max_error",

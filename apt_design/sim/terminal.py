@@ -126,6 +126,45 @@ def pointing_references(t, n_fsm: int, amplitude: float = POINTING["amplitude"],
     return out
 
 
+def _gimbal_run(terminal: Terminal, cascade, targets, t, dist: Disturbances, pointing_rad, rng):
+    """The base's motion (µrad), the gimbal's angles (rad) holding ``pointing_rad`` from the IMU, and that pointing."""
+    n, fs = t.size, float(cascade.fs)
+    dt = 1.0 / fs
+    att = np.stack([dist.attitude_urad[a] * np.sin(2 * np.pi * dist.attitude_hz[a] * t) for a in (0, 1)], axis=1)
+    vib = np.stack([_band_noise(n, fs, dist.vibration_band_hz, dist.vibration_rms_urad, rng) for _ in (0, 1)], axis=1)
+    base = att + vib
+    b, a = butter(1, dist.imu_bandwidth_hz, fs=fs)
+    imu = lfilter(b, a, base, axis=0) + dist.imu_noise_urad * rng.standard_normal((n, 2))
+    imu_rate = np.gradient(lfilter(b, a, base, axis=0), dt, axis=0)  # the gyro's (noise-free) rate
+    point = (1e-6 * targets.mean(axis=1)) if pointing_rad is None else np.asarray(pointing_rad, float)
+    theta_ref = np.ascontiguousarray(point - 1e-6 * imu)
+    w_ff = np.ascontiguousarray(np.gradient(point, dt, axis=0) - 1e-6 * imu_rate)
+    X, _ = gimbal_cascade(gimbal_param_array(terminal.gimbal), gimbal_param_array(cascade.params),
+                          cascade_gain_array(cascade), bool(cascade.friction_ff), theta_ref, w_ff,
+                          np.zeros((n, 2)), dt, 4)
+    return base, X[:, [2, 6]], point
+
+
+def _fsm_axes(terminal: Terminal, ctrls, refs, dt: float, inverse, k_dc) -> np.ndarray:
+    """Every FSM axis's angle (µrad) tracking its reference in its own loop (the coupling acts on the outputs)."""
+    n = refs.shape[0]
+    y = np.empty_like(refs)
+    plants = {}  # identical axis models are discretised once
+    for k in range(terminal.n_fsm):
+        Ak, Bk, Ck, Dk = controller_kernel_arrays(ctrls[k])
+        for ax in (0, 1):
+            model = terminal.fsm_axes[k][ax]
+            if id(model) not in plants:
+                if model.hysteresis and model.hysteresis[0].n != 1:
+                    raise ConfigError("the terminal kernels integrate Bouc-Wen with n = 1 only", field="hysteresis.n")
+                plants[id(model)] = plant_kernel_arrays(model, dt)
+            A, B, C, D, bwa = plants[id(model)]
+            r = np.ascontiguousarray(refs[:, k, ax])
+            ff = inverse.run(r / k_dc) if inverse is not None else np.zeros(n)
+            y[:, k, ax], _ = fsm_loop(A, B, C, D, Ak, Bk, Ck, Dk, bwa, r, np.ascontiguousarray(ff))
+    return y
+
+
 @blas_limited
 def simulate_terminal(terminal: Terminal, cascade, fsm_controller, targets_urad, *, t=None,
                       disturbances: Disturbances = Disturbances(), inverse=None, k_dc: float | None = None,
@@ -185,36 +224,10 @@ def simulate_terminal(terminal: Terminal, cascade, fsm_controller, targets_urad,
         raise ConfigError("the feedforward needs k_dc, the model's DC gain", field="k_dc")
     dist = disturbances
     rng = np.random.default_rng(dist.seed)
-    # base motion (µrad) and what the IMU makes of it
-    att = np.stack([dist.attitude_urad[a] * np.sin(2 * np.pi * dist.attitude_hz[a] * t) for a in (0, 1)], axis=1)
-    vib = np.stack([_band_noise(n, fs, dist.vibration_band_hz, dist.vibration_rms_urad, rng) for _ in (0, 1)], axis=1)
-    base = att + vib
-    b, a = butter(1, dist.imu_bandwidth_hz, fs=fs)
-    imu = lfilter(b, a, base, axis=0) + dist.imu_noise_urad * rng.standard_normal((n, 2))
-    imu_rate = np.gradient(lfilter(b, a, base, axis=0), dt, axis=0)  # the gyro's (noise-free) rate
-    point = (1e-6 * targets.mean(axis=1)) if pointing_rad is None else np.asarray(pointing_rad, float)
-    theta_ref = np.ascontiguousarray(point - 1e-6 * imu)
-    w_ff = np.ascontiguousarray(np.gradient(point, dt, axis=0) - 1e-6 * imu_rate)
-    X, _ = gimbal_cascade(gimbal_param_array(terminal.gimbal), gimbal_param_array(cascade.params),
-                          cascade_gain_array(cascade), bool(cascade.friction_ff), theta_ref, w_ff,
-                          np.zeros((n, 2)), dt, 4)
-    gimbal = X[:, [2, 6]]
+    base, gimbal, point = _gimbal_run(terminal, cascade, targets, t, dist, pointing_rad, rng)
     pointing_urad = base + 1e6 * gimbal
     refs = targets - pointing_urad[:, None, :] + dist.ccd_noise_urad * rng.standard_normal(targets.shape)
-    y = np.empty_like(refs)
-    plants = {}  # identical axis models are discretised once
-    for k in range(terminal.n_fsm):
-        Ak, Bk, Ck, Dk = controller_kernel_arrays(ctrls[k])
-        for ax in (0, 1):
-            model = terminal.fsm_axes[k][ax]
-            if id(model) not in plants:
-                if model.hysteresis and model.hysteresis[0].n != 1:
-                    raise ConfigError("the terminal kernels integrate Bouc-Wen with n = 1 only", field="hysteresis.n")
-                plants[id(model)] = plant_kernel_arrays(model, dt)
-            A, B, C, D, bwa = plants[id(model)]
-            r = np.ascontiguousarray(refs[:, k, ax])
-            ff = inverse.run(r / k_dc) if inverse is not None else np.zeros(n)
-            y[:, k, ax], _ = fsm_loop(A, B, C, D, Ak, Bk, Ck, Dk, bwa, r, np.ascontiguousarray(ff))
+    y = _fsm_axes(terminal, ctrls, refs, dt, inverse, k_dc)
     los = pointing_urad[:, None, :] + np.einsum("kj,nja->nka", terminal.coupling_matrix, y)
     return TerminalRun(t, base, gimbal, targets, refs, y, targets - los, 1e6 * point,
                        {"coupling": terminal.coupling_matrix.tolist(), "disturbances": dist.__dict__.copy(),

@@ -13,8 +13,9 @@ from ..errors import ConfigError, SynthesisError
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin, read_json
 from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
+from ..report.robust_figures import dscale_figure, mu_iterations_figure, weighted_loop_figure
 from ..synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
-from ..synth.hinf import hinf_fsm
+from ..synth.hinf import hinf_fsm, hinf_norm, lft_lower
 from ..synth.weights import PAPER_WEIGHTS_PROTO, PAPER_WEIGHTS_SIM, FSMWeights, fsm_generalized_plant, tf_from_spec
 
 __all__ = ["RobustStageResult", "load_weights", "design_fsm_robust", "FSM_BLOCKS"]
@@ -105,6 +106,43 @@ def digital_loop_problem(figs: dict) -> str | None:
             "weights ask for, or accept it explicitly (allow_unstable_digital / --allow-unstable-digital)")
 
 
+def _mu_synthesis(Gs, W, res, out_path, *, max_iter: int, reduce: bool, figure: bool, progress):
+    """D-K μ-synthesis from the H∞ design (and balanced truncation, μ re-checked per order).
+
+    Returns the controller (for ``Gs``), its figures, and the μ and D-scale figure paths written.
+    """
+    figs = {}
+    fig = None
+    extra_figs = []
+    Ws = W.shifted(res.info["weight_eps"])[0] if res.info["weight_eps"] else W
+    P = fsm_generalized_plant(Gs, Ws)
+    lam = np.abs(np.linalg.eigvals(P.A))
+    omega = np.logspace(np.log10(max(lam.min(), 1e-6)) - 1, np.log10(lam.max()) + 1, 160)
+    dk = dk_iteration(P, 1, 1, FSM_BLOCKS, omega=omega, max_iter=max_iter, progress=progress)
+    K = dk.K
+    figs.update({"mu_peak": dk.mu_peak, "mu_history": list(dk.history), "mu_lower_peak": dk.info["mu_lower_peak"],
+                 "d_orders": [list(o) for o in dk.d_orders], "gamma_history": list(dk.gammas),
+                 "order_full": K.nstates})
+    mu_curve_red = None
+    if reduce:
+        if progress:
+            progress(f"balanced truncation of the {K.nstates}-state controller, μ re-checked per order")
+        red = reduce_with_mu(P, K, 1, 1, FSM_BLOCKS, omega, mu_full=dk.mu_peak)
+        K = red.K
+        figs.update({"order_reduced": red.order, "mu_peak_reduced": red.mu_peak,
+                     "reduction_tried": [list(t) for t in red.tried]})
+        if red.order < red.order_full:
+            mu_curve_red = mu_upper(closed_loop_frf(P, K, 1, 1, omega), FSM_BLOCKS)
+    if figure:
+        fig = Path(out_path).with_suffix(".png")
+        mu_iterations_figure(dk.info["mu_curve_grids"], dk.info["mu_curves"], fig,
+                             mu_curve_red, figs.get("order_reduced"), omega_reduced=omega)
+        if dk.info.get("d_scales"):
+            extra_figs.append(Path(out_path).with_name(Path(out_path).stem + "_dscales.png"))
+            dscale_figure(dk.info["mu_curve_grids"][:len(dk.info["d_scales"])], dk.info["d_scales"], extra_figs[-1])
+    return K, figs, fig, extra_figs
+
+
 def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = False, method: str = "riccati",
                       eps: float | None = None, max_iter: int = 6, design_scale: float = 1.0, reduce: bool = True,
                       fs: float | None = 10_000.0, design_delay: bool = False, figure: bool = True,
@@ -153,36 +191,9 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
     fig = None
     extra_figs = []
     if mu:
-        Ws = W.shifted(res.info["weight_eps"])[0] if res.info["weight_eps"] else W
-        P = fsm_generalized_plant(Gs, Ws)
-        lam = np.abs(np.linalg.eigvals(P.A))
-        omega = np.logspace(np.log10(max(lam.min(), 1e-6)) - 1, np.log10(lam.max()) + 1, 160)
-        dk = dk_iteration(P, 1, 1, FSM_BLOCKS, omega=omega, max_iter=max_iter, progress=progress)
-        K = dk.K
-        figs.update({"mu_peak": dk.mu_peak, "mu_history": list(dk.history), "mu_lower_peak": dk.info["mu_lower_peak"],
-                     "d_orders": [list(o) for o in dk.d_orders], "gamma_history": list(dk.gammas),
-                     "order_full": K.nstates})
-        mu_curve_red = None
-        if reduce:
-            if progress:
-                progress(f"balanced truncation of the {K.nstates}-state controller, μ re-checked per order")
-            red = reduce_with_mu(P, K, 1, 1, FSM_BLOCKS, omega, mu_full=dk.mu_peak)
-            K = red.K
-            figs.update({"order_reduced": red.order, "mu_peak_reduced": red.mu_peak,
-                         "reduction_tried": [list(t) for t in red.tried]})
-            if red.order < red.order_full:
-                mu_curve_red = mu_upper(closed_loop_frf(P, K, 1, 1, omega), FSM_BLOCKS)
-        if figure:
-            from ..report.robust_figures import mu_iterations_figure
-
-            fig = Path(out_path).with_suffix(".png")
-            mu_iterations_figure(dk.info["mu_curve_grids"], dk.info["mu_curves"], fig,
-                                 mu_curve_red, figs.get("order_reduced"), omega_reduced=omega)
-            if dk.info.get("d_scales"):
-                from ..report.robust_figures import dscale_figure
-
-                extra_figs.append(Path(out_path).with_name(Path(out_path).stem + "_dscales.png"))
-                dscale_figure(dk.info["mu_curve_grids"][:len(dk.info["d_scales"])], dk.info["d_scales"], extra_figs[-1])
+        K, mu_figs, fig, extra_figs = _mu_synthesis(Gs, W, res, out_path, max_iter=max_iter, reduce=reduce,
+                                                    figure=figure, progress=progress)
+        figs.update(mu_figs)
     K = design_scale * control.ss(K)
     figs.update(_loop_figures(G, K, fs))
     problem = digital_loop_problem(figs)
@@ -193,10 +204,6 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         raise SynthesisError(problem)
     figs["warnings"] = [problem] if problem else []
     if figure:
-        from ..report.robust_figures import weighted_loop_figure
-
-        from ..synth.hinf import hinf_norm, lft_lower
-
         Kd = control.ss(K) / design_scale
         g_cl = hinf_norm(lft_lower(fsm_generalized_plant(Gs, W), Kd, 1, 1))  # with the returned K
         figs["gamma_closed_loop"] = g_cl
