@@ -135,7 +135,14 @@ stages:
     cascade: cascade
     coupling_from: terminal_composite
     options: {label: pi, n_fsm: [1, 2, 3]}
+  terminal_series:
+    kind: simulate-terminal
+    model: fsm_model
+    controller: composite
+    cascade: cascade
+    coupling_from: terminal_composite
+    options: {label: series, n_fsm: [1, 2, 3]}
   report:
     kind: report
     simulations: [sim_pi, sim_pi_ff, sim_mu, sim_composite, sim_series, sim_two_dof, sim_additive]
-    terminal: [terminal_pi, terminal_composite]
+    terminal: [terminal_pi, terminal_composite, terminal_series]

@@ -253,3 +253,23 @@ def test_composite_file_round_trip_and_refusals(tmp_path, feedback):
     with pytest.raises(ConfigError, match="10000 Hz"):
         export_artefact(p, fs=5000.0, fmt="c", name="law", out=tmp_path / "law.h")
     assert not (tmp_path / "law.h").exists()
+
+
+def test_the_terminal_runs_the_law_on_every_fsm_axis(feedback):
+    # the whole terminal with a composite law: each axis is the law's own loop on that axis's reference
+    from apt_design.models.gimbal import PAPER_GIMBAL
+    from apt_design.models.terminal import Terminal
+    from apt_design.synth.cascade import design_cascade
+    from apt_design.sim.terminal import scan_references, simulate_terminal
+
+    _, dc = feedback
+    law = design_composite(paper_sim_fsm(), dc).law
+    t = np.arange(4000) / FS
+    term = Terminal.paper(2, 0.0)
+    run = simulate_terminal(term, design_cascade(PAPER_GIMBAL), law, scan_references(t, 2), t=t)
+    for k, ax in ((0, 0), (1, 1)):
+        alone = simulate_composite(term.fsm_axes[k][ax], law, t, run.fsm_ref_urad[:, k, ax]).y
+        assert np.array_equal(run.fsm_urad[:, k, ax], alone)
+    with pytest.raises(ConfigError, match="own feedforward"):
+        simulate_terminal(term, design_cascade(PAPER_GIMBAL), law, scan_references(t, 2), t=t, inverse=object(),
+                          k_dc=1.0)

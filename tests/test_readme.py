@@ -230,7 +230,7 @@ def test_terminal_table_is_the_demo_run(runs):
     rows = _table("line-of-sight\nerror RMS per target")
     bad = []
     for row in rows[1:]:
-        t = res[{"PI": "pi", "composite": "composite"}[row[0]]]["terminal"]
+        t = res[{"PI": "pi", "composite": "composite", "composite law, series": "series"}[row[0]]]["terminal"]
         for cell, scen in ((row[1], "scanning"), (row[2], "pointing")):
             quoted = [x for part in cell.split("/") for x in part.split(",")]
             got = [v for n in ("1", "2", "3") for v in t["rms_urad"][scen][n]]

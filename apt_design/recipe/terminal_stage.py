@@ -19,12 +19,13 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     from ..report.robust_figures import terminal_figures
     from ..export.discretize import discretize
     from ..lssvm.inverse import load_inverse
-    from ..models.modelfile import load_fsm_model
+    from ..models.modelfile import load_fsm_model, read_json
     from ..paper import PAPER_COUPLING_LOSS
     from ..sim.studies import (calibrate_coupling, paper_terminal, prototype_terminal,
                                terminal_study, with_disturbances)
     from ..sim.terminal import Disturbances
     from ..synth.cascade import load_cascade
+    from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict
     from ..synth.controller_file import load_controller
 
     o = stage_options(st, {"label", "plant", "n_fsm", "coupling", "target_loss", "duration", "settle", "disturbances",
@@ -40,8 +41,18 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     dist = with_disturbances(Disturbances(), o.get("disturbances"))
     model = load_fsm_model(artefact_path(done, st.spec["model"], out))
     k_dc = float(np.real(complex(model.linear(0))))
-    ctrl = load_controller(artefact_path(done, st.spec["controller"], out))
-    dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+    cpath = artefact_path(done, st.spec["controller"], out)
+    cdict = read_json(cpath)
+    if cdict.get("schema") == COMPOSITE_SCHEMA:  # a whole composite law, with its own feedforward
+        if "feedforward" in st.spec:
+            raise ConfigError("a composite law carries its own feedforward; drop 'feedforward'",
+                              field=f"stages.{st.name}.feedforward")
+        dc = composite_from_dict(cdict, cpath)[0]
+        kind = f"composite ({dc.structure}, {dc.inverse} inverse)"
+    else:
+        ctrl = load_controller(cpath)
+        dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+        kind = ctrl.kind
     cascade = load_cascade(artefact_path(done, st.spec["cascade"], out))
     if abs(cascade.fs - recipe.fs) > 1e-9 * recipe.fs:
         raise ConfigError(f"the cascade was designed for {cascade.fs:g} Hz, the recipe runs at {recipe.fs:g} Hz",
@@ -70,7 +81,7 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     study = terminal_study(make, cascade, dc, n_fsm=tuple(n_fsm), coupling=float(c), duration=duration,
                            settle=settle, disturbances=dist, inverse=inv, k_dc=k_dc, progress=say)
     res = {"label": o.get("label", st.name), "description": o.get("description", ""), "plant": plant,
-           "controller": ctrl.kind, "feedforward": inv is not None, **study.summary(),
+           "controller": kind, "feedforward": inv is not None or kind.startswith("composite ("), **study.summary(),
            "coupling_calibration": cal, "paper_coupling_loss": PAPER_COUPLING_LOSS}
     p = write_json_atomic(out / f"{st.name}.json", json_safe(res))
     figs = terminal_figures(study, out / st.name)

@@ -29,6 +29,7 @@ from scipy.signal import butter, lfilter, sosfiltfilt
 from ..threads import blas_limited
 from ..errors import ConfigError
 from ..models.terminal import Terminal, spot_pixels
+from .composite import CompositeLaw, simulate_composite
 from .excitation import POINTING, SCANNING, excitation
 from .closed_loop import controller_kernel_arrays, plant_kernel_arrays
 from .kernels import cascade_gain_array, fsm_loop, gimbal_cascade, gimbal_param_array
@@ -151,6 +152,11 @@ def _fsm_axes(terminal: Terminal, ctrls, refs, dt: float, inverse, k_dc) -> np.n
     y = np.empty_like(refs)
     plants = {}  # identical axis models are discretised once
     for k in range(terminal.n_fsm):
+        if isinstance(ctrls[k], CompositeLaw):  # the whole law: its own shaping, feedforward and limits
+            for ax in (0, 1):
+                y[:, k, ax] = simulate_composite(terminal.fsm_axes[k][ax], ctrls[k], np.arange(n) * dt,
+                                                 refs[:, k, ax]).y
+            continue
         Ak, Bk, Ck, Dk = controller_kernel_arrays(ctrls[k])
         for ax in (0, 1):
             model = terminal.fsm_axes[k][ax]
@@ -177,8 +183,9 @@ def simulate_terminal(terminal: Terminal, cascade, fsm_controller, targets_urad,
         The true plants: gimbal parameters, the FSMs' models (per FSM, per axis) and the coupling.
     cascade : apt_design.synth.cascade.CascadeDesign
         The gimbal's controller (its ``params`` are the controller's model, for the LuGre feedforward).
-    fsm_controller : apt_design.export.DiscreteController or sequence of them
-        The FSM feedback at the control rate (one for all axes, or one per FSM).
+    fsm_controller : apt_design.export.DiscreteController, CompositeLaw, or a sequence of them
+        The FSM feedback at the control rate (one for all axes, or one per FSM), or a whole composite law
+        (:class:`apt_design.sim.composite.CompositeLaw`, which brings its own feedforward: no ``inverse``).
     targets_urad : array (n, N, 2)
         Desired line of sight per target (µrad), e.g. :func:`scan_references`.
     t : array (n,), optional
@@ -220,6 +227,8 @@ def simulate_terminal(terminal: Terminal, cascade, fsm_controller, targets_urad,
     for c in ctrls:
         if abs(c.dt - dt) > 1e-12 * dt:
             raise ConfigError(f"FSM controller runs at {1 / c.dt:g} Hz, the gimbal at {fs:g} Hz", field="fs")
+    if inverse is not None and any(isinstance(c, CompositeLaw) for c in ctrls):
+        raise ConfigError("a composite law carries its own feedforward; give no inverse", field="inverse")
     if inverse is not None and not k_dc:
         raise ConfigError("the feedforward needs k_dc, the model's DC gain", field="k_dc")
     dist = disturbances
