@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..laws.lugre import bristle_update, stribeck
+
 __all__ = ["LuGre", "Motor", "GimbalParams", "GimbalPlant", "PAPER_GIMBAL", "KE_PAPER"]
 
 KE_PAPER = 40.8 / (1000 * 2 * math.pi / 60)  # 40.8 V/kRPM in V·s/rad (= 0.3896)
@@ -44,7 +46,7 @@ class LuGre:
 
     def g(self, w: float) -> float:
         """Stribeck curve g(ω) (N·m)."""
-        return self.Tc + (self.Ts - self.Tc) * math.exp(-(w / self.ws) ** 2)
+        return stribeck(self.Tc, self.Ts, self.ws, w)
 
     def steady_torque(self, w):
         """Steady-state friction at constant rate ω: g(ω)·sign(ω) + σ2 ω."""
@@ -107,15 +109,8 @@ PAPER_GIMBAL = GimbalParams()
 
 
 def _z_update(f: LuGre, w: float, z: float, h: float) -> float:
-    """Exact bristle update over h with ω frozen: z → z_ss + (z − z_ss)·exp(−a h)."""
-    if f.sigma0 == 0.0:
-        return 0.0
-    a = f.sigma0 * abs(w) / f.g(w)
-    ah = a * h
-    if ah < 1e-9:
-        return z + w * h
-    zss = w / a
-    return zss + (z - zss) * math.exp(-ah)
+    """Exact bristle update over h with ω frozen (:func:`apt_design.laws.lugre.bristle_update`); none without σ0."""
+    return 0.0 if f.sigma0 == 0.0 else bristle_update(f.sigma0, f.Tc, f.Ts, f.ws, w, z, h)
 
 
 class GimbalPlant:

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..laws.bouc_wen import bw_path, bw_step
 from ..laws.jit import COMPILED, njit
+from ..laws.lugre import bristle_update
 
 __all__ = ["COMPILED", "bw_step", "bw_path", "ss_states", "fsm_loop", "inverse_run", "inverse_run_direct", "lssvm_step", "gimbal_cascade", "gimbal_param_array",
            "cascade_gain_array"]
@@ -274,20 +275,8 @@ def cascade_gain_array(design, antiwindup: bool = True) -> np.ndarray:
 
 
 @njit(cache=True)
-def _g(Tc, Ts, ws, w):
-    return Tc + (Ts - Tc) * math.exp(-(w / ws) ** 2)
-
-
-@njit(cache=True)
 def _z_update(s0, Tc, Ts, ws, w, z, h):
-    if s0 == 0.0:
-        return 0.0
-    a = s0 * abs(w) / _g(Tc, Ts, ws, w)
-    ah = a * h
-    if ah < 1e-9:
-        return z + w * h
-    zss = w / a
-    return zss + (z - zss) * math.exp(-ah)
+    return 0.0 if s0 == 0.0 else bristle_update(s0, Tc, Ts, ws, w, z, h)
 
 
 @njit(cache=True)
@@ -332,12 +321,7 @@ def gimbal_cascade(pp, pm, G, use_ff, theta_ref, w_ff, td, dt, substeps):
             if use_ff:
                 wf = w_ff[k, a]
                 s0, s1, s2, Tc, Ts, ws, kt = pm[o + 4], pm[o + 5], pm[o + 6], pm[o + 7], pm[o + 8], pm[o + 9], pm[o + 2]
-                aa = s0 * abs(wf) / _g(Tc, Ts, ws, wf) if s0 != 0.0 else 0.0
-                if aa * dt < 1e-9:
-                    zn = zff[a] + wf * dt
-                else:
-                    zss = wf / aa
-                    zn = zss + (zff[a] - zss) * math.exp(-aa * dt)
+                zn = bristle_update(s0, Tc, Ts, ws, wf, zff[a], dt)
                 zd = (zn - zff[a]) / dt
                 zff[a] = zn
                 i_ff = (s0 * zn + s1 * zd + s2 * wf) / kt

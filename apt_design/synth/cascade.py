@@ -30,6 +30,7 @@ from ..io.atomic import write_json_atomic
 from ..models.gimbal import GimbalParams, GimbalPlant, LuGre
 from ..models.modelfile import read_json
 from ..analysis.margins import LOOP_DELAY_SAMPLES, pade_delay
+from ..laws.lugre import bristle_update
 from .pi import PIDesign, design_pi_margin
 
 __all__ = ["Limits", "LoopDesign", "AxisCascade", "CascadeDesign", "design_cascade", "CascadeRun",
@@ -224,12 +225,7 @@ class LuGreFeedforward:
 
     def step(self, w: float) -> float:
         f, dt, z = self.f, self.dt, self.z
-        a = f.sigma0 * abs(w) / f.g(w) if f.sigma0 else 0.0
-        if a * dt < 1e-9:
-            z_new = z + w * dt
-        else:
-            zss = w / a
-            z_new = zss + (z - zss) * math.exp(-a * dt)
+        z_new = bristle_update(f.sigma0, f.Tc, f.Ts, f.ws, w, z, dt)
         zd = (z_new - z) / dt
         self.z = z_new
         return (f.sigma0 * z_new + f.sigma1 * zd + f.sigma2 * w) / self.kt

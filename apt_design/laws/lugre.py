@@ -1,0 +1,42 @@
+"""LuGre friction (SPEC 3): the Stribeck curve and the bristle deflection's exact update, for every caller.
+
+The plant (:class:`apt_design.models.gimbal.GimbalPlant`), its compiled twin
+(:func:`apt_design.sim.kernels.gimbal_cascade`) and the cascade's friction feedforward
+(:class:`apt_design.synth.cascade.LuGreFeedforward`, and the same in the kernel) all take the bristle
+state from here.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .jit import njit
+
+__all__ = ["stribeck", "bristle_update"]
+
+
+@njit(cache=True)
+def stribeck(Tc, Ts, ws, w):
+    """The Stribeck curve g(ω) = Tc + (Ts − Tc)·exp(−(ω/ωs)²) (N·m)."""
+    return Tc + (Ts - Tc) * math.exp(-(w / ws) ** 2)
+
+
+@njit(cache=True)
+def bristle_update(s0, Tc, Ts, ws, w, z, h):
+    """The bristle deflection after ``h`` seconds at the rate ``w`` held: z → z_ss + (z − z_ss)·exp(−a h).
+
+    With a = σ0|ω|/g(ω) and z_ss = ω/a; where a·h is below 1e-9 (no stiffness, or no motion) the
+    deflection integrates the rate, z + ω h.
+
+    Examples
+    --------
+    >>> z = bristle_update(328.0, 0.03, 0.07, 0.05, 0.1, 0.0, 0.05)   # settled: z = g(ω)/σ0 for ω > 0
+    >>> round(z * 328.0 / stribeck(0.03, 0.07, 0.05, 0.1), 6)
+    1.0
+    """
+    a = s0 * abs(w) / stribeck(Tc, Ts, ws, w) if s0 != 0.0 else 0.0
+    ah = a * h
+    if ah < 1e-9:
+        return z + w * h
+    zss = w / a
+    return zss + (z - zss) * math.exp(-ah)
