@@ -19,7 +19,7 @@ from pathlib import Path
 import control
 import numpy as np
 
-from apt_design.export import export_artefact
+from apt_design.stages.export import export_artefact
 from apt_design.io import load_log
 from apt_design.lssvm import save_inverse, train_inverse
 from apt_design.models import paper_sim_fsm

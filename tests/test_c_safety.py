@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from apt_design.errors import ConfigError
 from apt_design.export.c_header import check_name, comment_text, render_pi
-from apt_design.export.stage import export_artefact
+from apt_design.stages.export import export_artefact
 
 CC = shutil.which("cc")
 

@@ -16,7 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from apt_design.errors import ConfigError, ModelError, SynthesisError
-from apt_design.export import discretize, export_artefact
+from apt_design.export import discretize
+from apt_design.stages.export import export_artefact
 from apt_design.io import load_log
 from apt_design.laws.bouc_wen import bw_inverse_step, bw_step
 from apt_design.lssvm import train_inverse

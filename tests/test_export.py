@@ -15,7 +15,8 @@ import scipy.signal
 import apt_design
 
 from apt_design.errors import ConfigError
-from apt_design.export import check_sensitivity, discrete_frequency_error, discretize, export_artefact
+from apt_design.export import check_sensitivity, discrete_frequency_error, discretize
+from apt_design.stages.export import export_artefact
 from apt_design.io import load_log
 from apt_design.lssvm import load_inverse, save_inverse, train_inverse
 from apt_design.models import paper_sim_fsm, save_fsm_model
@@ -318,7 +319,7 @@ def test_mat_export_is_the_same_system(tmp_path):
     # MATLAB users: s = load('k.mat'); K = ss(s.A, s.B, s.C, s.D); Kd = ss(s.Ad, s.Bd, s.Cd, s.Dd, s.Ts)
     import scipy.io
 
-    from apt_design.export.stage import export_artefact
+    from apt_design.stages.export import export_artefact
 
     K = control.ss(control.tf([1.0, 300.0], [1.0, 3000.0, 0.0]) * 50)
     src = save_controller(tmp_path / "k.json", K, kind="custom")

@@ -41,7 +41,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
 
     Example: apt-export out/demo/mu.json --fs 10000 --name fsm_mu -o fsm_mu.h
     """
-    from ..export.stage import export_artefact
+    from ..stages.export import export_artefact
     from ..models.modelfile import MAX_STATES
 
     set_verbosity(quiet, verbose)

@@ -1,7 +1,6 @@
-"""Export for firmware: discretisation, realisations, C99 headers from templates, JSON."""
+"""Export for firmware: discretisation, realisations, C99 headers from templates (objects in, text out; the
+file-level stage is :mod:`apt_design.stages.export`)."""
 
 from .discretize import DiscreteController, check_sensitivity, discrete_frequency_error, discretize
-from .stage import ExportResult, discrete_loop_margins, export_artefact
 
-__all__ = ["DiscreteController", "discretize", "check_sensitivity", "discrete_frequency_error", "ExportResult",
-           "export_artefact", "discrete_loop_margins"]
+__all__ = ["DiscreteController", "discretize", "check_sensitivity", "discrete_frequency_error"]

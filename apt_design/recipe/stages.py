@@ -134,7 +134,7 @@ def _stage_synth_cascade(recipe, st, done, out: Path, say, logs):
 
 
 def _stage_export(recipe, st, done, out: Path, say, logs):
-    from ..export.stage import export_artefact
+    from ..stages.export import export_artefact
 
     o = stage_options(st, {"format", "name", "method", "prewarp_hz", "precision", "realization", "umin", "umax"})
     fmt = o.pop("format", "c")

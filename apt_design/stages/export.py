@@ -1,4 +1,5 @@
-"""The ``apt-export`` stage: an artefact file in, a discrete JSON system or a C99 header out.
+"""The ``apt-export`` stage: an artefact file in, a discrete JSON system or a C99 header out (the numerics and the
+C templates are :mod:`apt_design.export`'s, which take and return objects).
 
 Reads controller files (SPEC 7.4, PI or any LTI) and LS-SVM inverse-hysteresis artefacts.
 Every export verifies itself before writing: coefficient sensitivity at the target
@@ -24,8 +25,8 @@ from ..io.matlab import save_mat
 from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
 from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict, composite_to_dict
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
-from .c_header import check_name, render_cascade, render_composite, render_lssvm, render_pi, render_sos, render_ss, source_hash
-from .discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
+from ..export.c_header import check_name, render_cascade, render_composite, render_lssvm, render_pi, render_sos, render_ss, source_hash
+from ..export.discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
 
 __all__ = ["ExportResult", "export_artefact", "discrete_loop_margins", "DISCRETE_SCHEMA", "FREQ_ERROR_WARN",
            "MARGIN_DROP_WARN_DEG", "MARGIN_DROP_WARN_DB"]
