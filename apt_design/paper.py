@@ -6,13 +6,19 @@ package copies a paper figure.
 
 from __future__ import annotations
 
-__all__ = ["PAPER_PI_SIM", "PAPER_PI_PROTO", "PAPER_FIGURES", "PAPER_FIGURES_PROTOTYPE", "TABLE2_PAPER",
-           "TABLE3_PAPER", "PAPER_COUPLING_LOSS"]
+__all__ = ["PAPER_PI_SIM", "PAPER_PI_PROTO", "PAPER_CASCADE_SIM", "PAPER_CASCADE_PROTO", "PAPER_FIGURES",
+           "PAPER_FIGURES_PROTOTYPE", "TABLE2_PAPER", "TABLE3_PAPER", "PAPER_COUPLING_LOSS"]
 
 PAPER_PI_SIM = (0.0052, 23.0)
 """The baseline KPI = kp + ki/s of the simulation (SPEC 4.2)."""
 PAPER_PI_PROTO = (0.0047, 20.8)
 """The baseline KPI of the prototype (SPEC 4.2)."""
+
+PAPER_CASCADE_SIM = {"current": (114.59, 114.59 * 4902), "velocity": (53.05, 53.05 * 452.49),
+                     "position": (10.42, 10.42 * 1.68)}
+"""The gimbal cascade of the simulation (SPEC 4.1) as (kp, ki), u = kp e + ki ∫e (the paper writes Kp(1 + Ki/s))."""
+PAPER_CASCADE_PROTO = {"current": (2.452, 824.01), "velocity": (0.132, 15.0), "position": (22.3, 1.316)}
+"""The prototype's gimbal cascade (SPEC 4.1) as (kp, ki)."""
 
 PAPER_FIGURES = {"pi": {"gain_margin_db": 1.9, "phase_margin_deg": 52.0, "rise_time_s": 1.3e-3,
                         "scanning_rms_urad": 1.75, "pointing_rms_urad": 1.53},

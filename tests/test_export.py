@@ -148,7 +148,7 @@ def test_8_state_controller_headers(tmp_path, stimulus, realization, precision, 
 
 
 def test_discretisation_within_2_percent_below_200_hz():
-    # issue #7 done-when: within 2 % of the continuous controller below 200 Hz at 10 kHz
+    # within 2 % of the continuous controller below 200 Hz at 10 kHz
     for K in (hinf_like_8_states(), control.ss(control.tf([0.0052, 23.0], [1, 0]))):
         dc = discretize(K, FS, "tustin", prewarp_hz=150.0)
         assert discrete_frequency_error(K, dc, 200.0) < 0.02

@@ -106,7 +106,7 @@ def test_identify_unseen_fsm_predicts_held_out_logs(unseen_fsm):
             generate_fsm_log(unseen_fsm, "square", duration=0.5, amplitude=5, freq=4, seed=17, **kw)]
     res = identify_fsm(train)  # no order given
     for lg in held:
-        assert 100 * nrmse(lg.y, predict(res.model, lg.t, lg.u).y) < 2.0  # issue #3 done-when
+        assert 100 * nrmse(lg.y, predict(res.model, lg.t, lg.u).y) < 2.0  # held-out prediction within 2 %
     assert res.model.hysteresis and abs(res.model.hysteresis[0].d + res.model.hysteresis[0].alpha - 1) < 0.02
 
 
@@ -138,7 +138,7 @@ def test_identify_command_on_shipped_data(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     lg = load_log(held)
-    assert 100 * nrmse(lg.y, np.load(tmp_path / "p.npz")["y"]) < 0.5  # issue #3 benchmark target
+    assert 100 * nrmse(lg.y, np.load(tmp_path / "p.npz")["y"]) < 0.5  # the shipped logs' prediction within 0.5 %
     r = subprocess.run([str(exe / "apt-identify"), "fsm", str(held), "-o", str(tmp_path / "x.json")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "no broadband log" in r.stderr and not (tmp_path / "x.json").exists()
@@ -222,7 +222,7 @@ def test_scheduled_commands_round_trip(tmp_path):
 
 
 def test_pure_noise_is_refused_not_identified():
-    # issue #16: pure noise identified to a model with 100 % NRMSE and exit 0
+    # pure noise must not be identified to a model with 100 % NRMSE and exit 0
     from apt_design.errors import LogError
     from apt_design.identify.fsm import identify_fsm
     from apt_design.io import make_log

@@ -156,7 +156,7 @@ def trained():
 
 
 def test_inverse_compensates_below_one_percent(trained):
-    # issue #4: residual hysteresis from about 6-16 % down to under 1 % (1, 5, 10 Hz sines, 2 Hz triangle)
+    # residual hysteresis from about 6-16 % down to under 1 % (1, 5, 10 Hz sines, 2 Hz triangle)
     _, res = trained
     for amp, lo in ((10.0, 5.0), (40.0, 14.0)):
         for case in compensation_check(res.inverse, PAPER_SIM_BOUC_WEN, amplitude_V=amp):

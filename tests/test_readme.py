@@ -261,7 +261,7 @@ def test_prototype_table_is_the_prototype_run(runs):
 
 @pytest.mark.parametrize("which", ["demo", "proto"])
 def test_the_default_composite_law_steps_within_5_percent_and_beats_the_added_one(runs, which):
-    # issue #13: a beacon reacquisition is a step; the default composite law must not overshoot it
+    # a beacon reacquisition is a step: the default composite law must not overshoot it
     res = json.loads((runs["dir"] / which / "results.json").read_text())
     law, added = res["series"], res["composite"]
     assert law["overshoot_pct"] <= 5.0
@@ -269,7 +269,7 @@ def test_the_default_composite_law_steps_within_5_percent_and_beats_the_added_on
     assert law["gain_margin_db"] >= 4.0 and law["phase_margin_deg"] >= 45.0
     for sig, v in law["table2_rms_urad"].items():
         assert v <= added["table2_rms_urad"][sig], sig
-    if which == "demo":  # the paper plant's targets (#13): scanning ≤ 0.15, pointing ≤ 0.12 µrad
+    if which == "demo":  # the paper plant's targets: scanning ≤ 0.15, pointing ≤ 0.12 µrad
         assert law["scanning_rms_urad"] <= 0.15 and law["pointing_rms_urad"] <= 0.12
     steps = runs["dir"] / which / "report_steps.png"
     assert steps.is_file() and steps.stat().st_size > 10_000

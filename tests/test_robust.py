@@ -120,7 +120,7 @@ def test_hinf_riccati_and_lmi_agree_on_mimo():
     r = hinf(P, 2, 2, "riccati")
     l = hinf(P, 2, 2, "lmi")
     assert r.info["stable"] and l.info["stable"]
-    assert l.info["gamma_lmi"] == pytest.approx(r.gamma_solver, rel=0.005)  # issue #5 target: LMI within 0.5 %
+    assert l.info["gamma_lmi"] == pytest.approx(r.gamma_solver, rel=0.005)  # the LMI route within 0.5 % of the Riccati one
     # σ̄(CL(jω)) ≤ γ on a grid (the norm is recomputed, not taken from the solver)
     w = np.logspace(-3, 4, 400)
     fr = np.asarray(r.closed_loop(1j * w)).reshape(4, 2, -1)

@@ -1,4 +1,4 @@
-"""PI baselines and the gimbal cascade (issue #6), each checked by an independent computation."""
+"""PI baselines and the gimbal cascade, each checked by an independent computation."""
 
 import json
 import subprocess
@@ -46,7 +46,7 @@ def discrete_check(G, kp, ki):
 
 @pytest.mark.parametrize("pm,hz", [(60.0, 80.0), (45.0, 150.0)])
 def test_pi_meets_targets_by_independent_check(G, pm, hz):
-    # issue #6 done-when: within 2° and 5 % by an independent check
+    # the design's margins within 2° and 5 % of an independent check
     d = design_pi_margin(G, hz, pm, delay=DELAY)
     assert d.stable
     gm_d, pm_d, fc_d = discrete_check(G, d.kp, d.ki)
@@ -183,7 +183,7 @@ def test_synth_commands(tmp_path):
 
 
 def test_synthesis_refuses_what_it_cannot_do_well(tmp_path):
-    # issue #16's probes: SIMC on a static plant wrote kp = 8.6e19 with exit 0; 300 states ran for minutes
+    # hostile models: SIMC on a static plant must not write kp = 8.6e19 with exit 0; 300 states must not run for minutes
     import subprocess
     import sys
     from pathlib import Path

@@ -35,15 +35,10 @@ from .pi import PIDesign, design_pi_margin
 
 __all__ = ["Limits", "LoopDesign", "AxisCascade", "CascadeDesign", "design_cascade", "CascadeRun",
            "CascadeAxisController", "LuGreFeedforward", "simulate_gimbal_python",
-           "simulate_cascade", "save_cascade", "load_cascade", "CASCADE_SCHEMA", "PAPER_CASCADE_SIM",
-           "PAPER_CASCADE_PROTO"]
+           "simulate_cascade", "save_cascade", "load_cascade", "CASCADE_SCHEMA"]
 
 CASCADE_SCHEMA = "apt-design/cascade/1"
 
-# SPEC 4.1 as (kp, ki) with u = kp e + ki ∫e; the paper writes Kp(1 + Ki/s) for the simulation set
-PAPER_CASCADE_SIM = {"current": (114.59, 114.59 * 4902), "velocity": (53.05, 53.05 * 452.49),
-                     "position": (10.42, 10.42 * 1.68)}
-PAPER_CASCADE_PROTO = {"current": (2.452, 824.01), "velocity": (0.132, 15.0), "position": (22.3, 1.316)}
 
 
 @dataclass(frozen=True)

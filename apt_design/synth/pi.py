@@ -231,14 +231,3 @@ def design_pi_simc(G, delay: float = 0.0, tau_c: float | None = None) -> PIDesig
     kp = f.tau / (f.K * (tc + f.theta))
     Ti = min(f.tau, 4 * (tc + f.theta))
     return verify_pi(G, kp, kp / Ti, delay, "simc", {"K": f.K, "tau_s": f.tau, "theta_s": f.theta, "tau_c_s": tc})
-
-
-def crossing_frequency(G, level: float = 1.0, wmin: float = 1e-2, wmax: float = 1e6) -> float:
-    """First frequency (rad/s) where |G| falls through ``level``."""
-    w = np.logspace(np.log10(wmin), np.log10(wmax), 4000)
-    mag = np.abs(np.asarray(G(1j * w)).ravel())
-    k = np.flatnonzero((mag[:-1] >= level) & (mag[1:] < level))
-    if k.size == 0:
-        return float("nan")
-    return float(10 ** brentq(lambda lw: abs(complex(G(1j * 10 ** lw))) - level, np.log10(w[k[0]]),
-                              np.log10(w[k[0] + 1])))

@@ -321,7 +321,7 @@ def exports():
 
 
 def probes():
-    """The probes of issue #16 not covered by a mutation above."""
+    """The hostile-input probes not covered by a mutation above."""
     big = base_cols()
     big["y"] = [repr(1e306)] * N
     case("csv-units-overflow", PREDICT, "inf", log__csv=csv_text(big, meta="# units: y=mrad\n"))
