@@ -6,9 +6,11 @@ package copies a paper figure.
 
 from __future__ import annotations
 
-__all__ = ["PAPER_PI_SIM", "PAPER_PI_PROTO", "PAPER_CASCADE_SIM", "PAPER_CASCADE_PROTO", "PAPER_FIGURES",
+__all__ = ["RIG_FS_HZ", "PAPER_PI_SIM", "PAPER_PI_PROTO", "PAPER_CASCADE_SIM", "PAPER_CASCADE_PROTO", "PAPER_FIGURES",
            "PAPER_FIGURES_PROTOTYPE", "TABLE2_PAPER", "TABLE3_PAPER", "PAPER_COUPLING_LOSS"]
 
+RIG_FS_HZ = 10_000.0
+"""The rig's sampling and control rate (SPEC 5, rig facts): the default rate of every command and function."""
 PAPER_PI_SIM = (0.0052, 23.0)
 """The baseline KPI = kp + ki/s of the simulation (SPEC 4.2)."""
 PAPER_PI_PROTO = (0.0047, 20.8)

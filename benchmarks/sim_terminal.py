@@ -3,7 +3,7 @@
 Run: .venv/bin/python benchmarks/sim_terminal.py
 Prints the real-time factor (simulated seconds per wall-clock second) of the compiled path and the
 speed-up of each compiled kernel over its Python twin, timed in the same run on the same signals
-(and the largest difference between the two). Target (issue #8): at least 20x real time.
+(and the largest difference between the two). Target: at least 20x real time.
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ from typing import Literal, Optional
 
 import typer
 
+from ..paper import RIG_FS_HZ
 from ..errors import ConfigError
 from ..io.atomic import write_text_atomic
 from ..io.logs import load_log, make_log, save_log
@@ -85,7 +86,7 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
                                             help=f"FSM: {'|'.join(EXCITATIONS)}; gimbal also step|velocity."),
              output: Path = typer.Option(..., "-o", "--output", help="Log file to write (.csv, .npz, .mat)."),
              duration: float = typer.Option(2.0, help="Record length (s)."),
-             fs: float = typer.Option(10_000.0, help="Sample rate (Hz)."),
+             fs: float = typer.Option(RIG_FS_HZ, help="Sample rate (Hz)."),
              amplitude: float = typer.Option(1.0, help="Input amplitude (V)."),
              freq: float = typer.Option(1.0, help="Frequency of sine/triangle/square (Hz)."),
              f0: float = typer.Option(1.0, help="Lower band edge of chirp/multisine (Hz)."),

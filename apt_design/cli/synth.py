@@ -7,6 +7,8 @@ from typing import Literal, Optional
 
 import typer
 
+from ..paper import RIG_FS_HZ
+
 from .common import JSON, echo, entry_point, make_app, progress_printer, result, set_json, warn
 
 app = make_app("Synthesise controllers: PI baselines, gimbal cascade, H-infinity, mu (D-K), composite laws.")
@@ -19,7 +21,7 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
                                   help="target: phase margin at a crossover; relay-zn; simc; given: --kp/--ki."),
        phase_margin: float = typer.Option(60.0, "--phase-margin", help="Target phase margin (deg), method target."),
        crossover_hz: float = typer.Option(80.0, "--crossover-hz", help="Target crossover (Hz), method target."),
-       fs: float = typer.Option(10_000.0, help="Control rate (Hz) of the digital loop."),
+       fs: float = typer.Option(RIG_FS_HZ, help="Control rate (Hz) of the digital loop."),
        delay_samples: float = typer.Option(1.5, help="Loop delay in samples: computation (1) + ZOH (0.5)."),
        relay: float = typer.Option(1.0, help="Relay amplitude (V), method relay-zn."),
        relay_log: Optional[Path] = typer.Option(None, help="Logged relay test (u = relay, y = output) instead "
@@ -69,7 +71,7 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
             pm_current: float = typer.Option(70.0, help="Current-loop phase margin (deg)."),
             pm_velocity: float = typer.Option(60.0, help="Velocity-loop phase margin (deg)."),
             pm_position: float = typer.Option(60.0, help="Position-loop phase margin (deg)."),
-            fs: float = typer.Option(10_000.0, help="Control rate (Hz)."),
+            fs: float = typer.Option(RIG_FS_HZ, help="Control rate (Hz)."),
             delay_samples: float = typer.Option(1.5, help="Digital delay of the current loop (samples)."),
             theta_el: float = typer.Option(0.0, help="Elevation (rad) for the azimuth inertia."),
             voltage_limit: float = typer.Option(24.0, help="Motor voltage limit (V)."),
@@ -109,7 +111,7 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
         echo(f"figure: {Path(output).with_suffix('.png')}")
 
 
-def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=10_000.0,
+def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=RIG_FS_HZ,
             design_delay=False, allow_unstable_digital=False, json_out=False, force=False):
     from ..stages.robust import design_fsm_robust
 
@@ -152,7 +154,7 @@ def hinf(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-id
          eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic)."),
          design_scale: float = typer.Option(1.0, help="Design on scale*d*GL (the weights' output unit: 1 = urad, "
                                                       "1e-3 = mrad); K is mapped back."),
-         fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay."),
+         fs: float = typer.Option(RIG_FS_HZ, help="Control rate (Hz) for the margins with the sampling delay."),
          design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
          allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
                                                                   "is unstable or below 3 dB / 30 deg (warned)."),
@@ -175,7 +177,7 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
        design_scale: float = typer.Option(1.0, help="Design on scale*d*GL (the weights' output unit: 1 = urad, "
                                                     "1e-3 = mrad); K is mapped back."),
        reduce: bool = typer.Option(True, help="Balanced truncation to the lowest order keeping mu within 2 %."),
-       fs: float = typer.Option(10_000.0, help="Control rate (Hz) for the margins with the sampling delay."),
+       fs: float = typer.Option(RIG_FS_HZ, help="Control rate (Hz) for the margins with the sampling delay."),
        design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
        allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
                                                                 "is unstable or below 3 dB / 30 deg (warned)."),
@@ -209,7 +211,7 @@ def composite(model: Path = typer.Argument(..., help="FSM model file (JSON, as a
                                                               "voltage headroom)."),
               headroom: float = typer.Option(0.5, help="Share of the voltage range a shaped step's overdrive may use."),
               speedup: float = typer.Option(3.0, help="Feedforward filter: resonances made this much faster."),
-              fs: float = typer.Option(10_000.0, help="Control rate (Hz)."),
+              fs: float = typer.Option(RIG_FS_HZ, help="Control rate (Hz)."),
               json_out: bool = JSON) -> None:
     """Composite law around a feedback: rate shaping, feedforward filter, reference model, inverse, limits; verified.
 

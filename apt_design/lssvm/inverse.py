@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..paper import RIG_FS_HZ
 from .. import __version__
 from ..errors import ModelError
 from ..io.atomic import write_json_atomic
@@ -204,7 +205,7 @@ class CompensationCase:
 
 
 def compensation_check(inv: InverseHysteresis, true_hysteresis: BoucWen, *, amplitude_V: float = 40.0,
-                       fs: float = 10_000.0,
+                       fs: float = RIG_FS_HZ,
                        cases=(("sine 1 Hz", "sine", 1.0), ("sine 5 Hz", "sine", 5.0),
                               ("sine 10 Hz", "sine", 10.0), ("triangle 2 Hz", "triangle", 2.0))
                        ) -> list[CompensationCase]:

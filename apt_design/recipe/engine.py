@@ -25,6 +25,7 @@ from typing import Callable
 
 import yaml
 
+from ..paper import RIG_FS_HZ
 from ..progress import reporter
 from .. import __version__
 from ..errors import AptError, ConfigError
@@ -124,7 +125,7 @@ def load_recipe(path) -> Recipe:
         raise ConfigError("a recipe is a mapping with name, fs and stages", path=path)
     errors = [ConfigError(f"unknown key '{k}' (allowed: name, fs, stages, description)", path=path, field=k,
                           row=lines.get((k,))) for k in d if k not in ("name", "fs", "stages", "description")]
-    fs = d.get("fs", 10_000.0)
+    fs = d.get("fs", RIG_FS_HZ)
     if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not math.isfinite(fs) or fs <= 0:
         errors.append(ConfigError("fs must be a positive number (Hz)", path=path, field="fs", row=lines.get(("fs",))))
     stages_d = d.get("stages")

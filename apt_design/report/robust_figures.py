@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..paper import RIG_FS_HZ
+
 from matplotlib.figure import Figure
 
 from .figures import save_figure, subplots
@@ -50,7 +52,7 @@ def comparison_figure(runs: dict, path=None) -> Figure:
 
 
 def compensation_figure(inv, true_hysteresis, path=None, amplitude_V: float = 40.0, freq: float = 1.0,
-                        fs: float = 10_000.0, gain_ratio: float = 1.0) -> Figure:
+                        fs: float = RIG_FS_HZ, gain_ratio: float = 1.0) -> Figure:
     """Hysteresis output against the desired one, without and with the LS-SVM inverse (open loop).
 
     ``gain_ratio`` (true plant's DC gain / the model's) puts the true output in the model's

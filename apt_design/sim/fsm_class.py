@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
+from ..paper import RIG_FS_HZ
 from ..io.logs import Log
 from ..models.fsm import FSMModel, Mode, fsm_linear
 from ..models.hysteresis import BoucWen
@@ -123,7 +124,7 @@ class ClassLogs:
     held_clean: list
 
 
-def standard_logs(draw: FSMDraw, *, fs: float = 10_000.0, oversample: int = 10, f1: float = 2000.0) -> ClassLogs:
+def standard_logs(draw: FSMDraw, *, fs: float = RIG_FS_HZ, oversample: int = 10, f1: float = 2000.0) -> ClassLogs:
     """Chirp and multisine (1 Hz-f1, small), sines at 1 and 10 Hz (large); held out: a 2 Hz triangle
     and 0-10 Hz random noise at 60 % of the large amplitude."""
     m, s, nz = draw.model, 100 * draw.seed, draw.noise

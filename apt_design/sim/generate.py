@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..paper import RIG_FS_HZ
 from .. import __version__
 from ..errors import ConfigError
 from ..io.logs import Log, make_log
@@ -32,7 +33,7 @@ def _time(duration: float, fs: float) -> np.ndarray:
     return np.arange(n) / fs
 
 
-def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: float = 10_000.0,
+def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: float = RIG_FS_HZ,
                      amplitude: float = 1.0, noise: float = 0.0, seed: int = 0, oversample: int = 8,
                      **exc_kwargs) -> Log:
     """A synthetic FSM log: the excitation on every input, the model's output plus noise.
@@ -86,7 +87,7 @@ def _velocity_profile(t: np.ndarray, levels) -> np.ndarray:
 
 
 def generate_gimbal_log(params: GimbalParams, kind: str, *, axis: str = "az", duration: float = 4.0,
-                        fs: float = 10_000.0, amplitude: float = 2.0, noise_i: float = 1e-3,
+                        fs: float = RIG_FS_HZ, amplitude: float = 2.0, noise_i: float = 1e-3,
                         noise_omega: float = 1e-4, noise_theta: float = 8e-6, seed: int = 0,
                         levels=VELOCITY_LEVELS, vel_kp: float | None = None, vel_ki: float | None = None,
                         **exc_kwargs) -> Log:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..paper import RIG_FS_HZ
 from ..analysis.margins import step_metrics
 from ..errors import ConfigError
 from ..export.discretize import discretize
@@ -30,7 +31,7 @@ class CompositeStageResult:
     path: Path
 
 
-def design_fsm_composite(model_path, controller_path, out_path, *, fs: float = 10_000.0, feedforward_path=None,
+def design_fsm_composite(model_path, controller_path, out_path, *, fs: float = RIG_FS_HZ, feedforward_path=None,
                          **options) -> CompositeStageResult:
     """Design the composite law around the controller file's feedback and write the law file.
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..paper import RIG_FS_HZ
 from ..analysis.margins import LOOP_DELAY_SAMPLES
 from ..errors import ConfigError, SynthesisError
 from ..io.logs import load_log
@@ -40,7 +41,7 @@ def relay_from_log(path) -> RelayResult:
 
 
 def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin: float = 60.0,
-                  crossover_hz: float = 80.0, fs: float = 10_000.0, delay_samples: float = LOOP_DELAY_SAMPLES,
+                  crossover_hz: float = 80.0, fs: float = RIG_FS_HZ, delay_samples: float = LOOP_DELAY_SAMPLES,
                   relay: float = 1.0, relay_log=None, tau_c: float | None = None, input_index: int = 0,
                   output_index: int = 0, figure: bool = True, kp: float | None = None,
                   ki: float | None = None, force: bool = False) -> PIStageResult:

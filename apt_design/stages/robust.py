@@ -8,6 +8,7 @@ from pathlib import Path
 import control
 import numpy as np
 
+from ..paper import RIG_FS_HZ
 from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_delay, loop_margins
 from ..errors import ConfigError, SynthesisError
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin, read_json
@@ -145,7 +146,7 @@ def _mu_synthesis(Gs, W, res, out_path, *, max_iter: int, reduce: bool, figure: 
 
 def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = False, method: str = "riccati",
                       eps: float | None = None, max_iter: int = 6, design_scale: float = 1.0, reduce: bool = True,
-                      fs: float | None = 10_000.0, design_delay: bool = False, figure: bool = True,
+                      fs: float | None = RIG_FS_HZ, design_delay: bool = False, figure: bool = True,
                       progress=None, allow_unstable_digital: bool = False, force: bool = False) -> RobustStageResult:
     """H∞ (or, with ``mu``, D-K μ-synthesis) on the paper's weighted problem for d·GL of the model file.
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import control
 import numpy as np
 
+from ..paper import RIG_FS_HZ
 from .. import __version__
 from ..analysis.margins import closed_loop_bandwidth
 from ..errors import ConfigError, ModelError
@@ -134,7 +135,7 @@ def _design_axis(axis: str, params: GimbalParams, theta_el: float, f_current: fl
 
 
 def design_cascade(params: GimbalParams, *, current_hz: float = 500.0, separation: float = 5.0,
-                   phase_margins=(70.0, 60.0, 60.0), fs: float = 10_000.0,
+                   phase_margins=(70.0, 60.0, 60.0), fs: float = RIG_FS_HZ,
                    delay_samples: float = LOOP_DELAY_SAMPLES,
                    theta_el: float = 0.0, limits: Limits = Limits(), friction_ff: bool = True) -> CascadeDesign:
     """Design the current/velocity/position cascade of both axes.
