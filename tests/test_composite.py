@@ -55,10 +55,12 @@ def lssvm():
 
 
 @settings(max_examples=40, deadline=None)
-@given(d=st.floats(0.8, 2.0), a=st.floats(-0.6, 0.4), b=st.floats(0.005, 0.05), g=st.floats(-0.01, 0.01),
+@given(d=st.floats(0.8, 2.0), a=st.floats(-0.6, 0.4), b=st.floats(0.005, 0.05), gf=st.floats(-0.95, 0.95),
        seed=st.integers(0, 10_000))
-def test_bouc_wen_inverse_reaches_its_target_on_random_paths(d, a, b, g, seed):
-    # property: the forward law (SPEC 2.2, exact per branch) of the inverse's answer is the target
+def test_bouc_wen_inverse_reaches_its_target_on_random_paths(d, a, b, gf, seed):
+    # property: the forward law (SPEC 2.2, exact per branch) of the inverse's answer is the target, over the
+    # bounded (dissipative) class |γ| < β of increasing loops
+    g = gf * b
     if d + a <= 0.2 * d:
         return
     rng = np.random.default_rng(seed)
@@ -179,6 +181,10 @@ def test_design_refuses_what_it_cannot_verify(feedback):
         design_composite(m, dc, structure="additive", u_limit=5.0, check_step=100.0)
     with pytest.raises(ConfigError, match="structure"):
         design_composite(m, dc, structure="parallel")
+    bw = m.hysteresis[0]
+    unbounded = FSMModel(m.linear, (BoucWen(bw.d, bw.alpha, 0.005, 0.008),))  # |γ| > β: the loop grows forever
+    with pytest.raises(ConfigError, match="not bounded"):
+        design_composite(unbounded, dc)
 
 
 HARNESS = r"""

@@ -35,7 +35,7 @@ from ..laws.bouc_wen import bw_inverse_step, bw_step
 from ..laws.jit import njit
 from ..models.fsm import FSMModel
 from .closed_loop import ClosedLoopRun, plant_kernel_arrays
-from .kernels import lssvm_step
+from .kernels import fsm_plant_output, lssvm_step, ss_next
 
 __all__ = ["CompositeLaw", "STRUCTURES", "INVERSES", "simulate_composite", "law_replay", "law_arrays"]
 
@@ -141,14 +141,9 @@ def _ss_y(C, D, x, u):
 @njit(cache=True)
 def _ss_x(A, B, x, u):
     """x ← A x + B u (in place)."""
-    n = x.size
-    if n:
-        xn = np.empty(n)
-        for i in range(n):
-            acc = B[i] * u
-            for j in range(n):
-                acc += A[i, j] * x[j]
-            xn[i] = acc
+    if x.size:
+        xn = np.empty(x.size)
+        ss_next(A, B, x, u, xn)
         x[:] = xn
 
 
@@ -240,29 +235,18 @@ def _loop(A, B, C, D, bw, r, par, Ak, Bk, Ck, Dk, Af, Bf, Cf, Df, Am, Bm, Cm, Dm
     u = np.empty(n)
     rs = np.empty(n)
     ref = np.empty(n)
+    xn = np.zeros(nx)
     h = 0.0
     u_prev = 0.0
     u_apply = 0.0
     for k in range(n):
-        if bw[0] != 0.0:
-            h = bw_step(h, u_prev, u_apply, bw[2], bw[3], bw[4])
-            v = bw[1] * u_apply + h
-        else:
-            v = u_apply
+        yk, v, h = fsm_plant_output(C, D, bw, x, h, u_prev, u_apply)
         u_prev = u_apply
-        yk = D * v
-        for i in range(nx):
-            yk += C[i] * x[i]
         y[k] = yk
         un, rs[k], ref[k] = _law_step(r[k], yk, par, Ak, Bk, Ck, Dk, Af, Bf, Cf, Df, Am, Bm, Cm, Dm, Xs, al, mean,
                                       std, st, xk, xf, xm, hs, us, mem, xb)
-        xn = np.empty(nx)
-        for i in range(nx):
-            acc = B[i] * v
-            for j in range(nx):
-                acc += A[i, j] * x[j]
-            xn[i] = acc
-        x = xn
+        ss_next(A, B, x, v, xn)
+        x, xn = xn, x
         u[k] = u_apply
         u_apply = un
     return y, u, rs, ref

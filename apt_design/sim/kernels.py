@@ -27,7 +27,7 @@ from ..laws.bouc_wen import bw_path, bw_step
 from ..laws.jit import COMPILED, njit
 from ..laws.lugre import bristle_update
 
-__all__ = ["COMPILED", "bw_step", "bw_path", "ss_states", "fsm_loop", "inverse_run", "inverse_run_direct", "lssvm_step", "gimbal_cascade", "gimbal_param_array",
+__all__ = ["COMPILED", "bw_step", "bw_path", "ss_states", "fsm_loop", "inverse_run", "inverse_run_direct", "lssvm_step", "ss_next", "fsm_plant_output", "gimbal_cascade", "gimbal_param_array",
            "cascade_gain_array"]
 
 
@@ -51,6 +51,31 @@ def ss_states(Ad, Bu, x0):
 
 
 @njit(cache=True)
+def ss_next(A, B, x, u, xn):
+    """xn ← A x + B u (x, xn of one size, B a vector): the state update every loop here shares."""
+    for i in range(x.size):
+        acc = B[i] * u
+        for j in range(x.size):
+            acc += A[i, j] * x[j]
+        xn[i] = acc
+
+
+@njit(cache=True)
+def fsm_plant_output(C, D, bw, x, h, u_prev, u_apply):
+    """One ZOH sample of the FSM: the Bouc-Wen state after the voltage step u_prev → u_apply, the hysteresis
+    output v and the angle y = C x + D v; returns (y, v, h). ``bw`` = [has_bw, d, alpha, beta, gamma]."""
+    if bw[0] != 0.0:
+        h = bw_step(h, u_prev, u_apply, bw[2], bw[3], bw[4])
+        v = bw[1] * u_apply + h
+    else:
+        v = u_apply
+    y = D * v
+    for i in range(x.size):
+        y += C[i] * x[i]
+    return y, v, h
+
+
+@njit(cache=True)
 def fsm_loop(A, B, C, D, Ak, Bk, Ck, Dk, bw, r, ff):
     """One FSM axis in closed loop. ``bw`` = [has_bw, d, alpha, beta, gamma]; returns (y, u).
 
@@ -68,34 +93,17 @@ def fsm_loop(A, B, C, D, Ak, Bk, Ck, Dk, bw, r, ff):
     h = 0.0
     u_prev = 0.0
     u_apply = 0.0
-    has_bw = bw[0] != 0.0
-    d, alpha, beta, gamma = bw[1], bw[2], bw[3], bw[4]
     for k in range(n):
-        if has_bw:
-            h = bw_step(h, u_prev, u_apply, alpha, beta, gamma)
-            v = d * u_apply + h
-        else:
-            v = u_apply
+        yk, v, h = fsm_plant_output(C, D, bw, x, h, u_prev, u_apply)
         u_prev = u_apply
-        yk = D * v
-        for i in range(nx):
-            yk += C[i] * x[i]
         y[k] = yk
         e = r[k] - yk
         un = Dk * e
         for i in range(nk):
             un += Ck[i] * xk[i]
         un += ff[k]
-        for i in range(nk):
-            acc = Bk[i] * e
-            for j in range(nk):
-                acc += Ak[i, j] * xk[j]
-            xkn[i] = acc
-        for i in range(nx):
-            acc = B[i] * v
-            for j in range(nx):
-                acc += A[i, j] * x[j]
-            xn[i] = acc
+        ss_next(Ak, Bk, xk, e, xkn)
+        ss_next(A, B, x, v, xn)
         xk, xkn = xkn, xk
         x, xn = xn, x
         u[k] = u_apply

@@ -163,6 +163,10 @@ def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAUL
         if bw is None or bw.n != 1:
             raise ConfigError("the Bouc-Wen inverse needs a model with Bouc-Wen hysteresis (n = 1); "
                               "use inverse: lssvm with a feedforward", field="inverse")
+        if abs(bw.gamma) > bw.beta:
+            raise ConfigError(f"the model's hysteresis is not bounded (|γ| = {abs(bw.gamma):.4g} > β = {bw.beta:.4g}: "
+                              "its loop grows without limit), so it has no usable inverse; re-identify it, or use "
+                              "inverse: lssvm", field="inverse")
         if not (bw.d > 0 and bw.d + bw.alpha > 0):
             raise ConfigError(f"the model's hysteresis (d = {bw.d:.4g}, d + α = {bw.d + bw.alpha:.4g}) is not "
                               "increasing: it has no inverse", field="inverse")
