@@ -126,6 +126,20 @@ def _settling_samples(Fd, Md, k_dc: float, n: int) -> int:
     return int(out[-1] + 1) if out.size else 1
 
 
+def _check_bouc_wen(bw) -> None:
+    """Refuse a hysteresis the exact inverse cannot invert: not Bouc-Wen n = 1, unbounded, or not increasing."""
+    if bw is None or bw.n != 1:
+        raise ConfigError("the Bouc-Wen inverse needs a model with Bouc-Wen hysteresis (n = 1); "
+                          "use inverse: lssvm with a feedforward", field="inverse")
+    if abs(bw.gamma) > bw.beta:
+        raise ConfigError(f"the model's hysteresis is not bounded (|γ| = {abs(bw.gamma):.4g} > β = {bw.beta:.4g}: "
+                          "its loop grows without limit), so it has no usable inverse; re-identify it, or use "
+                          "inverse: lssvm", field="inverse")
+    if not (bw.d > 0 and bw.d + bw.alpha > 0):
+        raise ConfigError(f"the model's hysteresis (d = {bw.d:.4g}, d + α = {bw.d + bw.alpha:.4g}) is not "
+                          "increasing: it has no inverse", field="inverse")
+
+
 def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAULTS["structure"],
                      inverse: str | None = None, speedup: float = DEFAULTS["speedup"],
                      real_speedup: float = DEFAULTS["real_speedup"], damping: float = DEFAULTS["damping"],
@@ -160,16 +174,7 @@ def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAUL
     fs = 1.0 / float(dc.dt)
     bw = model.hysteresis[0] if model.hysteresis else None
     if inverse == "bouc-wen":
-        if bw is None or bw.n != 1:
-            raise ConfigError("the Bouc-Wen inverse needs a model with Bouc-Wen hysteresis (n = 1); "
-                              "use inverse: lssvm with a feedforward", field="inverse")
-        if abs(bw.gamma) > bw.beta:
-            raise ConfigError(f"the model's hysteresis is not bounded (|γ| = {abs(bw.gamma):.4g} > β = {bw.beta:.4g}: "
-                              "its loop grows without limit), so it has no usable inverse; re-identify it, or use "
-                              "inverse: lssvm", field="inverse")
-        if not (bw.d > 0 and bw.d + bw.alpha > 0):
-            raise ConfigError(f"the model's hysteresis (d = {bw.d:.4g}, d + α = {bw.d + bw.alpha:.4g}) is not "
-                              "increasing: it has no inverse", field="inverse")
+        _check_bouc_wen(bw)
     k_dc = float(np.real(complex(model.linear(0))))
     g = float(model.nominal_slope[0])
     if u_limit == "auto":
