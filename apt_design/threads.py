@@ -70,6 +70,8 @@ def blas_limited(func: F) -> F:
         with threadpool_limits(limits=n, user_api="blas"):
             return func(*args, **kwargs)
 
+    wrapper.blas_limited = True  # what tests/test_architecture.py checks the long-running functions for
+
     return wrapper  # type: ignore[return-value]
 
 

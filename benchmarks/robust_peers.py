@@ -1,6 +1,6 @@
 """Robust synthesis on peer problems, side by side with python-control hinfsyn and (when installed) dkpy.
 
-Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk]
+Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk | --only-dk]
 Per H∞ problem: γ and time of apt riccati, apt lmi and python-control hinfsyn, each closed loop's
 stability, and the gap to the best 40-digit verified norm any tool reached (tests/peer/). Then the
 distribution over 30 seeded random plants in realizations scaled over 1e±6, the paper's FSM
@@ -150,8 +150,9 @@ def dk_examples() -> None:
 
 
 if __name__ == "__main__":
-    hinf_suite()
-    random_plants()
-    paper_realizations()
+    if "--only-dk" not in sys.argv:
+        hinf_suite()
+        random_plants()
+        paper_realizations()
     if "--no-dk" not in sys.argv:
         dk_examples()

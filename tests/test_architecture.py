@@ -92,3 +92,19 @@ def test_the_allowances_are_still_needed():
                 lengths[(rel, node.name)] = node.end_lineno - node.lineno + 1
     assert all(lengths.get(k, 0) > 80 for k in LONG_FUNCTIONS), [k for k in LONG_FUNCTIONS if lengths.get(k, 0) <= 80]
     assert all((PKG / m).read_text().count("\n") > 400 for m in LONG_MODULES)
+
+
+def test_the_long_running_functions_limit_the_blas():
+    # each runs for seconds to minutes on small dense problems, where OpenBLAS's spinning threads cost more than
+    # they give (benchmarks/blas_threads.py); a refactor that moves the decorator off one is caught here
+    from apt_design.identify.fsm import identify_fsm
+    from apt_design.identify.gimbal import identify_gimbal
+    from apt_design.identify.scheduled import fit_level_scheduled, select_level_scheduled
+    from apt_design.lssvm.training import train_inverse
+    from apt_design.sim.terminal import simulate_terminal
+    from apt_design.synth.dk import dk_iteration
+    from apt_design.synth.hinf import hinf
+
+    for f in (identify_fsm, identify_gimbal, fit_level_scheduled, select_level_scheduled, train_inverse,
+              simulate_terminal, dk_iteration, hinf):
+        assert getattr(f, "blas_limited", False), f.__qualname__

@@ -86,7 +86,6 @@ class InverseFit:
     search: dict
 
 
-@blas_limited
 def _log_records(model: FSMModel | None, logs: Sequence[Log], cutoff_hz: float | None) -> list:
     """(h, u) per log: h from the logged angle through the model's GL inversion, the edges dropped."""
     recs = []
@@ -132,6 +131,7 @@ def _search_depth(recs, depths, delta, rev, mode, lag, gamma, sigma, n_train, se
     return best, search
 
 
+@blas_limited
 def train_inverse(model: FSMModel | None, logs: Sequence[Log] | None = None, *,
                   records: Sequence[tuple[np.ndarray, np.ndarray]] | None = None, nh: int | None = None,
                   delta: float | None = None, mode: str = "path", lag: int = 10, gamma: float | None = None,
