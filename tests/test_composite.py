@@ -77,12 +77,16 @@ def test_feedforward_filter_has_unit_dc_gain_and_moves_only_the_slow_poles():
     m = paper_prototype_fsm()
     F = feedforward_filter(m, FS, speedup=3.0, real_speedup=2.0)
     assert abs(complex(F(0)) - 1) < 1e-9
-    # F·GL is GL with its poles and zeros below fs/10 replaced by 3x (pairs, damped to ≥ 0.8) and 2x (real) faster
+    # F·GL is GL with its poles and zeros below fs/10 replaced by 3x (pairs, damped to ≥ 0.8) and 2x (real) faster,
+    # and its resonances between fs/10 and 0.8 Nyquist damped to 0.8 at their own frequency
     def moved(roots):
         out = []
         for p in roots:
             w, xi = abs(p), -p.real / abs(p)
-            if w > 2 * np.pi * FS / 10:
+            if w > 2 * np.pi * FS / 10 and abs(p.imag) > 0 and w <= 0.8 * np.pi * FS:
+                xi2 = max(xi, 0.8)
+                out.append(complex(-xi2 * w, np.sign(p.imag) * w * np.sqrt(1 - xi2 ** 2)))
+            elif w > 2 * np.pi * FS / 10:
                 out.append(p)
             elif abs(p.imag) > 0:
                 w2, xi2 = 3 * w, max(xi, 0.8)
@@ -280,3 +284,25 @@ def test_the_terminal_runs_the_law_on_every_fsm_axis(feedback):
     with pytest.raises(ConfigError, match="own feedforward"):
         simulate_terminal(term, design_cascade(PAPER_GIMBAL), law, scan_references(t, 2), t=t, inverse=object(),
                           k_dc=1.0)
+
+
+def test_the_default_law_steps_cleanly_on_fsms_of_other_shapes():
+    # the class users bring (sim.fsm_class: lags, modes with and without zero pairs from 100 Hz to 5 kHz), each
+    # law designed on its own plant around a slow PI: the feedforward filter must not leave a resonance ringing
+    from apt_design.sim.fsm_class import draw_fsm
+    from apt_design.synth.pi import design_pi_margin
+
+    done = 0
+    for seed in range(300, 316):
+        m = draw_fsm(seed).model
+        if m.hysteresis[0].n != 1:
+            continue
+        try:
+            pi = design_pi_margin(m.nominal_slope[0] * control.ss(m.linear), 30.0, 85.0, delay=1.5e-4)
+        except ConfigError:  # no PI of that shape for this plant: not the law's business
+            continue
+        dc = discretize(control.ss(control.tf([pi.kp, pi.ki], [1, 0])), FS)
+        _, _, _, sm = step_response(m, design_composite(m, dc).law)
+        assert sm.overshoot_pct <= 5.0 and sm.settling_time_s <= 3e-3, (seed, sm)
+        done += 1
+    assert done >= 6

@@ -50,14 +50,17 @@ def _factor(num, den) -> control.StateSpace:
     return control.ss(control.tf(num, den))
 
 
-def _moved(p, band: float, speedup: float, real_speedup: float, damping: float, zero: bool):
-    """The unit-DC factor that replaces the pole (or zero) ``p`` by a faster, damped one; 1 when |p| > band."""
+def _moved(p, band: float, speedup: float, real_speedup: float, damping: float, zero: bool, nyquist: float):
+    """The unit-DC factor that replaces the pole (or zero) ``p``: below ``band`` by a faster, damped one; a
+    resonance above it (below 0.8 Nyquist) by one as fast, damped (it would ring in F·GL); else 1."""
     w = abs(p)
-    if w > band or p.imag < 0:
+    if p.imag < 0 or (w > band and (p.imag == 0 or w > 0.8 * nyquist)):
         return control.ss([], [], [], [[1.0]])
     if p.imag > 0:
         xi = -p.real / w
-        w2, xi2 = speedup * w, max(xi, damping)
+        w2, xi2 = (speedup * w if w <= band else w), max(xi, damping)
+        if w2 == w and xi2 == xi:
+            return control.ss([], [], [], [[1.0]])
         old, new = [1.0, 2 * xi * w, w * w], [1.0, 2 * xi2 * w2, w2 * w2]
         k = w2 * w2 / (w * w)
     else:
@@ -68,7 +71,8 @@ def _moved(p, band: float, speedup: float, real_speedup: float, damping: float, 
 def feedforward_filter(model: FSMModel, fs: float, *, speedup: float = 3.0, real_speedup: float = 2.0,
                        damping: float = 0.8, band_hz: float | None = None) -> control.StateSpace:
     """F(s), unit DC gain: GL's poles and minimum-phase zeros below ``band_hz`` (default fs/10) replaced by faster,
-    damped ones (``speedup`` for pairs, ``real_speedup`` for real ones, damping at least ``damping``).
+    damped ones (``speedup`` for pairs, ``real_speedup`` for real ones, damping at least ``damping``); resonances
+    above the band and below 0.8 Nyquist keep their frequency and are damped to ``damping``.
 
     Examples
     --------
@@ -88,10 +92,10 @@ def feedforward_filter(model: FSMModel, fs: float, *, speedup: float = 3.0, real
         if p.real >= 0:
             raise ConfigError(f"GL has a pole at {p:.4g} rad/s (not stable): no feedforward can invert it",
                               field="model")
-        F = control.series(F, _moved(p, band, speedup, real_speedup, damping, zero=False))
+        F = control.series(F, _moved(p, band, speedup, real_speedup, damping, zero=False, nyquist=math.pi * fs))
     for z in control.zeros(model.linear):  # slow minimum-phase zeros too: a slow, lightly damped zero pair rings
         if z.real < 0:
-            F = control.series(F, _moved(z, band, speedup, real_speedup, damping, zero=True))
+            F = control.series(F, _moved(z, band, speedup, real_speedup, damping, zero=True, nyquist=math.pi * fs))
     return balance_ss(F) if F.nstates else F
 
 
@@ -100,6 +104,30 @@ def reference_model(model: FSMModel, fs: float) -> control.StateSpace:
     Gd = control.c2d(control.ss(model.linear), 1.0 / fs, "zoh")
     delay = control.ss(control.tf([1.0], [1.0, 0.0], 1.0 / fs))
     return control.series(delay, Gd)
+
+
+def _matched(F: control.StateSpace, dt: float) -> control.StateSpace:
+    """F discretised by the matched pole-zero map z = exp(s·dt), unit DC gain kept, built section by section.
+
+    GL_zoh's poles are exactly exp(p·dt), so F's zeros cancel them in F·M exactly (Tustin would warp the
+    modes near fs/10 and above, and the uncancelled remainder rings).
+    """
+    def pairs(roots):
+        roots = sorted(np.asarray(roots, complex), key=lambda r: (abs(r.imag) > 0, r.real, abs(r.imag)))
+        real = [r.real for r in roots if abs(r.imag) <= 1e-9 * max(1.0, abs(r))]
+        cplx = [r for r in roots if r.imag > 1e-9 * max(1.0, abs(r))]
+        return [np.real(np.poly([np.exp(r * dt), np.exp(np.conj(r) * dt)])) for r in cplx] + \
+               [np.array([1.0, -np.exp(r * dt)]) for r in real]
+    num, den = pairs(control.zeros(F)), pairs(control.poles(F))
+    if len(num) != len(den) or sum(len(q) for q in num) != sum(len(q) for q in den):
+        raise SynthesisError("the feedforward filter is not biproper with paired roots; lower speedup")
+    Fd = control.ss([], [], [], [[1.0]], dt)
+    for a in sorted(num, key=len):
+        b = next(q for q in sorted(den, key=len) if len(q) == len(a))
+        den = [q for q in den if q is not b]
+        k = np.polyval(b, 1.0) / np.polyval(a, 1.0)
+        Fd = control.series(Fd, control.ss(control.tf(k * a, b, dt)))
+    return Fd
 
 
 def _as_siso(sys) -> tuple:
@@ -195,8 +223,8 @@ def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAUL
         r_lim, hold, blend, step_rate_, w_max = math.inf, 0, 1.0, math.inf, math.inf
         extra = {}
     else:
-        Fd = control.c2d(feedforward_filter(model, fs, speedup=speedup, real_speedup=real_speedup, damping=damping),
-                         1.0 / fs, "tustin")
+        Fd = _matched(feedforward_filter(model, fs, speedup=speedup, real_speedup=real_speedup, damping=damping),
+                      1.0 / fs)
         Md = reference_model(model, fs)
         n_set = int(0.05 * fs)
         hold = _settling_samples(Fd, Md, k_dc, n_set) if hold_s is None else max(1, int(math.ceil(hold_s * fs)))
