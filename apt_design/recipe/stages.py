@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic
-from .stage_io import artefact_path, stage_options
+from .stage_io import artefact_path, stage_law, stage_options
 from .terminal_stage import simulate_terminal_stage
 
 __all__ = ["STAGE_RUNNERS", "run_stage"]
@@ -203,19 +203,14 @@ def _sim_runner(recipe, st, done, out, plant, k_dc: float, t):
     """The simulate stage's controller: (kind, continuous feedback, LS-SVM inverse or None, run(r))."""
     from ..export.discretize import discretize
     from ..lssvm.inverse import load_inverse
-    from ..models.modelfile import read_json
     from ..sim.closed_loop import simulate_fsm_loop
     from ..sim.composite import simulate_composite
-    from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict
     from ..synth.controller_file import load_controller
 
     cpath = artefact_path(done, st.spec["controller"], out)
-    cdict = read_json(cpath)
-    if cdict.get("schema") == COMPOSITE_SCHEMA:  # a whole composite law: feedforward, reference model, limits
-        if "feedforward" in st.spec:
-            raise ConfigError("a composite law carries its own feedforward; drop 'feedforward'",
-                              field=f"stages.{st.name}.feedforward")
-        law, extra = composite_from_dict(cdict, cpath)
+    got = stage_law(st, done, out)
+    if got is not None:  # a whole composite law: feedforward, reference model, limits
+        law, extra = got
         if "feedback_continuous" not in extra:
             raise ConfigError("the composite law file has no feedback_continuous (needed for the margins)", path=cpath)
         return (f"composite ({law.structure}, {law.inverse} inverse)", extra["feedback_continuous"], law.lssvm,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .stage_io import artefact_path, stage_options
+from .stage_io import artefact_path, stage_law, stage_options
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic
 
@@ -19,13 +19,12 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     from ..report.robust_figures import terminal_figures
     from ..export.discretize import discretize
     from ..lssvm.inverse import load_inverse
-    from ..models.modelfile import load_fsm_model, read_json
+    from ..models.modelfile import load_fsm_model
     from ..paper import PAPER_COUPLING_LOSS
     from ..sim.studies import (calibrate_coupling, paper_terminal, prototype_terminal,
                                terminal_study, with_disturbances)
     from ..sim.terminal import Disturbances
     from ..synth.cascade import load_cascade
-    from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict
     from ..synth.controller_file import load_controller
 
     o = stage_options(st, {"label", "plant", "n_fsm", "coupling", "target_loss", "duration", "settle", "disturbances",
@@ -41,16 +40,12 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     dist = with_disturbances(Disturbances(), o.get("disturbances"))
     model = load_fsm_model(artefact_path(done, st.spec["model"], out))
     k_dc = float(np.real(complex(model.linear(0))))
-    cpath = artefact_path(done, st.spec["controller"], out)
-    cdict = read_json(cpath)
-    if cdict.get("schema") == COMPOSITE_SCHEMA:  # a whole composite law, with its own feedforward
-        if "feedforward" in st.spec:
-            raise ConfigError("a composite law carries its own feedforward; drop 'feedforward'",
-                              field=f"stages.{st.name}.feedforward")
-        dc = composite_from_dict(cdict, cpath)[0]
+    got = stage_law(st, done, out)
+    if got is not None:  # a whole composite law, with its own feedforward
+        dc = got[0]
         kind = f"composite ({dc.structure}, {dc.inverse} inverse)"
     else:
-        ctrl = load_controller(cpath)
+        ctrl = load_controller(artefact_path(done, st.spec["controller"], out))
         dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
         kind = ctrl.kind
     cascade = load_cascade(artefact_path(done, st.spec["cascade"], out))

@@ -18,7 +18,7 @@ import control
 import numpy as np
 
 from .. import __version__
-from ..errors import ModelError
+from ..errors import ConfigError, ModelError
 from ..io.atomic import json_safe, write_json_atomic
 from ..lssvm.inverse import InverseHysteresis
 from ..models.modelfile import MAX_STATES, check_states, has_bool, read_json
@@ -112,10 +112,8 @@ def composite_from_dict(d: dict, path=None) -> tuple[CompositeLaw, dict]:
                            _num(lim, "u_min_V", path, -math.inf), _num(lim, "u_max_V", path, math.inf),
                            _num(lim, "w_max_V", path, math.inf), bouc_wen=bwt, lssvm=inv,
                            info=dict(d.get("design") or {}))
-    except ModelError:
-        raise
-    except Exception as exc:  # the law's own checks (ConfigError) name the field
-        raise ModelError(getattr(exc, "message", str(exc)), path=path, field=getattr(exc, "field", None)) from None
+    except ConfigError as exc:  # the law's own checks name the field
+        raise ModelError(exc.message, path=path, field=exc.field) from None
     extra = {"figures": dict(d.get("figures") or {}), "provenance": dict(d.get("provenance") or {})}
     fc = d.get("feedback_continuous")
     if fc is not None:
