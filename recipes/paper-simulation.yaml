@@ -19,14 +19,14 @@ stages:
     model: fsm_model
     options: {method: target, phase_margin: 60, crossover_hz: 80}
   mu:
-    kind: synth-hinf
+    kind: synth-mu
     model: fsm_model
     weights: paper-sim
     # SPEC 4.3 weights; they are unit-dependent (w2 weighs volts against the error) and the paper does not
     # state its unit: designing on 2e-4 * d*GL gives its composite margins (benchmarks/robust_synth.py prints
     # the sweep). The design includes the 1.5-sample delay of the 10 kHz loop (design_delay): without it, mu
     # rewards controllers whose margins the delay then eats. D-K mu-synthesis, then balanced truncation.
-    options: {mu: true, design_scale: 2.0e-4, design_delay: true, max_iter: 6}
+    options: {design_scale: 2.0e-4, design_delay: true, max_iter: 6}
   # the composite law around mu (apt_design.sim.composite): the three structures, designed with the same
   # limits (u_limit auto: 3x the voltage that holds the mirror at +-1 mrad) and simulated side by side below;
   # series is the default (the report says why). This rig trades 1 % of overshoot for 0.1 ms of rise: a

@@ -26,12 +26,12 @@ stages:
     # (relay feedback, Ziegler-Nichols) applied to this model instead:
     options: {method: relay-zn}
   mu:
-    kind: synth-hinf
+    kind: synth-mu
     model: fsm_model
     weights: paper-prototype
     # the weights' unit is not stated (design_scale, as in paper-simulation.yaml); the printed model's modes at
     # 2-4 kHz put the crossover where the 1.5-sample delay matters, so the design includes it (design_delay)
-    options: {mu: true, design_scale: 2.0e-4, design_delay: true, max_iter: 5}
+    options: {design_scale: 2.0e-4, design_delay: true, max_iter: 5}
   # the composite law around mu (apt_design.sim.composite), series structure (the default; see the report)
   composite:
     kind: composite

@@ -125,3 +125,27 @@ def test_sigterm_mid_stage_exits_130_and_leaves_nothing_partial(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted by SIGTERM" in err and "Traceback" not in err
     assert sorted(q.name for q in out.iterdir()) == []  # no lock, no temporary, no half artefact
+
+
+def test_an_unknown_option_in_a_late_stage_is_refused_before_anything_runs(tmp_path):
+    # the option of the last stage is checked with the recipe, not after the stages before it have run
+    text = ("name: a\nstages:\n" + GOOD_STAGE + "  k:\n    kind: synth-pi\n    model: m\n"
+            "    options: {method: target, phase_margn: 60}\n")
+    p = _recipe(tmp_path, text)
+    r = subprocess.run([str(EXE / "apt-run"), str(p), "--check"], capture_output=True, text=True)
+    assert r.returncode == 2
+    line = r.stderr.strip()
+    assert "\n" not in line and "Traceback" not in line
+    assert "stages.k.options.phase_margn" in line and "row 9" in line and "phase_margin" in line
+    out = tmp_path / "out"
+    r = subprocess.run([str(EXE / "apt-run"), str(p), "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and not (out / "m.json").exists()
+
+
+def test_every_kind_is_declared_once_with_its_runner():
+    from apt_design.recipe.engine import KINDS
+    from apt_design.recipe.kinds import REGISTRY
+
+    assert set(KINDS) == set(REGISTRY) >= {"synth-hinf", "synth-mu", "composite", "report"}
+    for k in REGISTRY.values():
+        assert callable(k.run) and not (k.inputs & k.optional)

@@ -14,9 +14,9 @@ import control
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "discrete_margins", "pade_delay", "loop_delay",
+__all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "pade_delay", "loop_delay",
            "digital_loop", "LOOP_DELAY_SAMPLES", "disk_margin", "closed_loop_bandwidth",
-           "step_metrics", "closed_loop_step", "pi_controller"]
+           "step_metrics", "closed_loop_step"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,11 @@ class Margins:
     def crossover_hz(self) -> float:
         return self.w_gain_crossover / (2 * np.pi)
 
+    def figures(self) -> dict:
+        """``{"gain_margin_db", "phase_margin_deg", "crossover_hz"}``, as artefacts record them."""
+        return {"gain_margin_db": self.gain_margin_db, "phase_margin_deg": self.phase_margin_deg,
+                "crossover_hz": self.crossover_hz}
+
 
 @dataclass(frozen=True)
 class StepMetrics:
@@ -43,17 +48,25 @@ class StepMetrics:
     final_value: float
 
 
-def pi_controller(kp: float, ki: float) -> control.TransferFunction:
-    """u = kp·e + ki·∫e as a transfer function kp + ki/s."""
-    return control.tf([kp, ki], [1.0, 0.0])
+def _is_discrete(L) -> bool:
+    return bool(getattr(L, "dt", None)) and L.dt is not True
 
 
 def _freq(L, w):
-    return np.asarray(L(1j * np.asarray(w)), complex).reshape(np.shape(w))
+    """L at s = jω, or at z = e^{jωT} for a discrete loop (ω in rad/s either way)."""
+    w = np.asarray(w, float)
+    x = np.exp(1j * w * L.dt) if _is_discrete(L) else 1j * w
+    return np.asarray(L(x), complex).reshape(np.shape(w))
 
 
-def loop_margins(L, wmin: float = 1e-2, wmax: float = 1e6, npts: int = 20000) -> Margins:
-    """Gain and phase margins of the SISO loop ``L`` (any python-control LTI).
+def loop_margins(L, wmin: float | None = None, wmax: float | None = None, npts: int = 20000) -> Margins:
+    """Gain and phase margins of the SISO loop ``L`` (any python-control LTI, continuous or discrete).
+
+    One rule for both: every crossing of the grid is refined by Brent's method, and the margin
+    closest to instability counts (the smallest |GM| over the phase crossings, the smallest |PM|
+    over the gain crossings), as MATLAB's ``margin``. A continuous loop is evaluated from
+    ``wmin`` = 10⁻² to ``wmax`` = 10⁶ rad/s, a discrete one on the unit circle from 2π·10⁻² rad/s
+    to just below Nyquist.
 
     Examples
     --------
@@ -61,44 +74,53 @@ def loop_margins(L, wmin: float = 1e-2, wmax: float = 1e6, npts: int = 20000) ->
     >>> m = loop_margins(L)
     >>> round(m.gain_margin_db, 2), round(m.w_phase_crossover, 4)
     (6.02, 1.0)
+    >>> Ld = control.c2d(control.tf([100.0], [1, 0]), 1e-3, "zoh")   # discrete: crossover 15.9 Hz
+    >>> round(loop_margins(Ld).crossover_hz, 1)
+    15.9
     """
+    if _is_discrete(L):
+        wmin = 2 * np.pi * 1e-2 if wmin is None else wmin
+        wmax = 0.4999 * 2 * np.pi / L.dt if wmax is None else wmax
+    else:
+        wmin, wmax = (1e-2 if wmin is None else wmin), (1e6 if wmax is None else wmax)
     w = np.logspace(np.log10(wmin), np.log10(wmax), npts)
     g = _freq(L, w)
-    mag = np.abs(g)
-    ph = np.unwrap(np.angle(g))
-    # phase crossover: Im(L) changes sign while Re(L) < 0 (phase through -180° mod 360°)
-    gm = np.inf
-    wpc = np.nan
+    gm, wpc = _gain_margin(L, w, np.unwrap(np.angle(g)))
+    pm, wgc = _phase_margin(L, w, np.abs(g))
+    return Margins(float(gm), float(pm), float(wpc), float(wgc))
+
+
+def _gain_margin(L, w, ph):
+    """Smallest |GM| (dB) over the phase crossings (phase through −180° mod 360°), and its frequency."""
+    gm, wpc = np.inf, np.nan
     shifted = (ph + np.pi) / (2 * np.pi)
-    cross = np.nonzero(np.floor(shifted[:-1]) != np.floor(shifted[1:]))[0]
-    for k in cross:
+    for k in np.nonzero(np.floor(shifted[:-1]) != np.floor(shifted[1:]))[0]:
         target = np.floor(max(shifted[k], shifted[k + 1])) * 2 * np.pi - np.pi
 
         def f(lw, target=target):
-            gg = complex(_freq(L, 10 ** lw))
-            # continuous phase near the bracket
-            return np.angle(gg * np.exp(-1j * target))
+            return np.angle(complex(_freq(L, 10 ** lw)) * np.exp(-1j * target))
 
         a, b = np.log10(w[k]), np.log10(w[k + 1])
         try:
             lw = brentq(f, a, b, xtol=1e-12)
         except ValueError:
             lw = 0.5 * (a + b)
-        mk = abs(complex(_freq(L, 10 ** lw)))
-        g_db = -20 * np.log10(mk)
+        g_db = -20 * np.log10(abs(complex(_freq(L, 10 ** lw))))
         if abs(g_db) < abs(gm):
             gm, wpc = g_db, 10 ** lw
-    pm = np.inf
-    wgc = np.nan
-    idx = np.nonzero(np.sign(mag[:-1] - 1) != np.sign(mag[1:] - 1))[0]
-    for k in idx:
+    return gm, wpc
+
+
+def _phase_margin(L, w, mag):
+    """Smallest |PM| (deg, above −180°) over the gain crossings, and its frequency."""
+    pm, wgc = np.inf, np.nan
+    for k in np.nonzero(np.sign(mag[:-1] - 1) != np.sign(mag[1:] - 1))[0]:
         lw = brentq(lambda x: abs(complex(_freq(L, 10 ** x))) - 1, np.log10(w[k]), np.log10(w[k + 1]),
                     xtol=1e-12)
-        gg = complex(_freq(L, 10 ** lw))
-        p = np.degrees(np.angle(gg)) % 360 - 180  # distance above -180°
+        p = np.degrees(np.angle(complex(_freq(L, 10 ** lw)))) % 360 - 180
         if abs(p) < abs(pm):
             pm, wgc = p, 10 ** lw
-    return Margins(float(gm), float(pm), float(wpc), float(wgc))
+    return pm, wgc
 
 
 def step_metrics(t, y, final_value: float | None = None) -> StepMetrics:
@@ -158,7 +180,7 @@ class DiskMargin:
 
 
 def disk_margin(L, wmin: float = 1e-2, wmax: float = 1e6, npts: int = 20000) -> DiskMargin:
-    """Balanced disk margin of the SISO loop ``L`` on a dense log grid.
+    """Balanced disk margin of the SISO loop ``L`` on a dense log grid (python-control's ``disk_margins``).
 
     Examples
     --------
@@ -166,16 +188,18 @@ def disk_margin(L, wmin: float = 1e-2, wmax: float = 1e6, npts: int = 20000) -> 
     >>> round(disk_margin(L).alpha, 6), round(disk_margin(L).phase_margin_deg, 2)
     (2.0, 90.0)
     """
-    w = np.logspace(np.log10(wmin), np.log10(wmax), npts)
-    g = _freq(L, w)
-    dev = np.abs(1.0 / (1.0 + g) - 0.5)
-    k = int(np.argmax(dev))
-    alpha = 1.0 / dev[k]
-    if alpha >= 2.0:
-        gm = np.inf
-    else:
-        gm = 20 * np.log10((1 + alpha / 2) / (1 - alpha / 2))
-    return DiskMargin(float(alpha), float(gm), float(np.degrees(2 * np.arctan(alpha / 2))), float(w[k]))
+    # a coarse pass over the band, then a fine one around its minimum: the grid of npts points' resolution
+    # at a tenth of the cost of evaluating all of them
+    n1 = max(50, int(math.sqrt(npts) * 10))
+    w = np.logspace(np.log10(wmin), np.log10(wmax), n1)
+    dm = np.asarray(control.disk_margins(L, w, skew=0.0, returnall=True)[0], float).ravel()
+    k = int(np.argmin(dm))
+    w2 = np.logspace(np.log10(w[max(k - 1, 0)]), np.log10(w[min(k + 1, n1 - 1)]), n1)
+    dm2 = np.asarray(control.disk_margins(L, w2, skew=0.0, returnall=True)[0], float).ravel()
+    j = int(np.argmin(dm2))
+    alpha, wc = (float(dm2[j]), float(w2[j])) if dm2[j] <= dm[k] else (float(dm[k]), float(w[k]))
+    gm = np.inf if alpha >= 2.0 - 1e-9 else 20 * np.log10((1 + alpha / 2) / (1 - alpha / 2))
+    return DiskMargin(alpha, float(gm), float(np.degrees(2 * np.arctan(alpha / 2))), wc)
 
 
 def closed_loop_bandwidth(T, wmin: float = 1e-3, wmax: float = 1e7) -> float:
@@ -222,33 +246,3 @@ def digital_loop(Kd, G, delay_samples: int = 1) -> control.StateSpace:
         return control.series(control.ss(Kd), Gd)
     z = control.ss(control.tf([1], [1] + [0] * delay_samples, Kd.dt))
     return control.series(control.ss(Kd), Gd, z)
-
-
-def discrete_margins(Ld, npts: int = 100_000) -> dict:
-    """Gain and phase margins and crossover of a discrete SISO loop, on a dense grid of the unit circle.
-
-    ``{"gain_margin_db", "phase_margin_deg", "crossover_hz"}``: the first crossings from low
-    frequency (infinite margins when there is none).
-
-    Examples
-    --------
-    >>> import control
-    >>> L = control.c2d(control.tf([100.0], [1, 0]), 1e-3, "zoh")
-    >>> round(discrete_margins(L)["crossover_hz"], 1)
-    15.9
-    """
-    fs = 1.0 / Ld.dt
-    f = np.logspace(-2, np.log10(0.4999 * fs), npts)
-    L = np.asarray(Ld(np.exp(2j * np.pi * f / fs))).ravel()
-    mag, ph = np.abs(L), np.degrees(np.unwrap(np.angle(L)))
-    out = {"gain_margin_db": math.inf, "phase_margin_deg": math.inf, "crossover_hz": math.nan}
-    k = np.flatnonzero((mag[:-1] >= 1) & (mag[1:] < 1))
-    if k.size:
-        k = k[0]
-        fc = float(np.interp(0.0, -np.log(mag[k:k + 2]), f[k:k + 2]))
-        out["crossover_hz"] = fc
-        out["phase_margin_deg"] = float(180 + np.interp(fc, f[k:k + 2], ph[k:k + 2]))
-    j = np.flatnonzero(np.floor((ph[:-1] + 180) / 360) != np.floor((ph[1:] + 180) / 360))
-    if j.size:
-        out["gain_margin_db"] = float(-20 * np.log10(mag[j[0]]))
-    return out

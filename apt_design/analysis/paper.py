@@ -18,7 +18,8 @@ from ..paper import PAPER_PI_PROTO, PAPER_PI_SIM
 from ..models.gimbal import PAPER_GIMBAL, GimbalPlant
 from ..models.hysteresis import PAPER_SIM_BOUC_WEN
 from ..sim.predict import nrmse, predict_log
-from .margins import closed_loop_step, loop_margins, pi_controller, step_metrics
+from ..laws.pi import pi_controller
+from .margins import closed_loop_step, loop_margins, step_metrics
 
 __all__ = ["Check", "PaperCheck", "paper_check", "render_markdown", "PAPER_PI_SIM", "PAPER_PI_PROTO"]
 

@@ -54,13 +54,13 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
     echo(f"  closed-loop bandwidth {d.bandwidth_hz:.1f} Hz, stable: {d.stable}")
     for w in d.details.get("warnings", []):
         warn(w)
-    for fig in ([res.figure] if res.figure else []) + list(getattr(res, "extra_figures", ())):
+    for fig in res.figure_paths:
         echo(f"  figure: {fig}")
     result({"controller": str(res.path), "kp": d.kp, "ki": d.ki, "method": d.method,
             "crossover_hz": d.margins.crossover_hz, "phase_margin_deg": d.margins.phase_margin_deg,
             "gain_margin_db": d.margins.gain_margin_db, "disk_margin_alpha": d.disk_margin.alpha,
             "bandwidth_hz": d.bandwidth_hz, "stable": d.stable, "warnings": list(d.details.get("warnings", [])),
-            "figure": str(res.figure) if res.figure else None})
+            "figure_paths": [str(x) for x in res.figure_paths]})
 
 
 @app.command()
@@ -139,10 +139,10 @@ def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0,
         echo(f"  with the {f['delay_fs_hz']:g} Hz sampling delay (1.5 samples): GM "
              f"{f['gain_margin_db_with_delay']:.2f} dB, PM {f['phase_margin_deg_with_delay']:.2f} deg"
              + (" (the loop this design is for)" if f.get("design_delay") else ""))
-    figs = [str(x) for x in ([res.figure] if res.figure else []) + list(getattr(res, "extra_figures", ()))]
+    figs = [str(x) for x in res.figure_paths]
     for fig in figs:
         echo(f"  figure: {fig}")
-    result({"controller": str(res.path), "figures": figs, **{k: v for k, v in f.items() if not k.startswith("mu_curve")}})
+    result({"controller": str(res.path), "figure_paths": figs, **{k: v for k, v in f.items() if not k.startswith("mu_curve")}})
 
 
 @app.command()

@@ -1,4 +1,4 @@
-"""Control laws and nonlinear elements as compiled kernels: the bottom layer (numpy and numba only).
+"""Control laws and nonlinear elements as compiled kernels: the bottom layer (numpy and numba; python-control for a law's linear form).
 
 Each module holds one element's per-sample arithmetic, compiled by numba; the Python classes in
 ``models`` and ``sim`` call these kernels and the tests check them against plain-Python twins.

@@ -2,8 +2,8 @@
 
 The plant (:class:`apt_design.models.gimbal.GimbalPlant`), its compiled twin
 (:func:`apt_design.sim.kernels.gimbal_cascade`) and the cascade's friction feedforward
-(:class:`apt_design.synth.cascade.LuGreFeedforward`, and the same in the kernel) all take the bristle
-state from here.
+(:class:`LuGreFeedforward`, and :func:`friction_current` in the kernel) all take the bristle state from
+here.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import math
 
 from .jit import njit
 
-__all__ = ["stribeck", "bristle_update"]
+__all__ = ["stribeck", "bristle_update", "friction_current", "LuGreFeedforward"]
 
 
 @njit(cache=True)
@@ -40,3 +40,31 @@ def bristle_update(s0, Tc, Ts, ws, w, z, h):
         return z + w * h
     zss = w / a
     return zss + (z - zss) * math.exp(-ah)
+
+
+@njit(cache=True)
+def friction_current(s0, s1, s2, Tc, Ts, ws, kt, w, z, dt):
+    """The current feedforward i = T̂f/kt for the rate ``w`` over one sample, and the new bristle state.
+
+    T̂f = σ0 z' + σ1 (z' − z)/dt + σ2 ω, z' the exact bristle update; returns (i, z').
+    """
+    zn = bristle_update(s0, Tc, Ts, ws, w, z, dt)
+    return (s0 * zn + s1 * (zn - z) / dt + s2 * w) / kt, zn
+
+
+class LuGreFeedforward:
+    """Current feedforward i_ff = T̂f/kt from a LuGre model driven by a rate, in plain Python (the twin of
+    :func:`friction_current`, which the compiled cascade runs).
+
+    ``f`` is any object with LuGre's ``sigma0, sigma1, sigma2, Tc, Ts, ws`` (:class:`apt_design.models.gimbal.LuGre`).
+    """
+
+    def __init__(self, f, kt: float, dt: float):
+        self.f, self.kt, self.dt, self.z = f, kt, dt, 0.0
+
+    def step(self, w: float) -> float:
+        f, dt, z = self.f, self.dt, self.z
+        z_new = bristle_update(f.sigma0, f.Tc, f.Ts, f.ws, w, z, dt)
+        zd = (z_new - z) / dt
+        self.z = z_new
+        return (f.sigma0 * z_new + f.sigma1 * zd + f.sigma2 * w) / self.kt

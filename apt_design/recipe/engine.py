@@ -31,6 +31,8 @@ from .. import __version__
 from ..errors import AptError, ConfigError
 from ..io.atomic import json_safe, write_json_atomic
 from ..io.yaml_safe import load_yaml
+from .kinds import REGISTRY
+from .stages import run_stage
 
 __all__ = ["Stage", "Recipe", "load_recipe", "run_recipe", "check_out_dir", "out_dir_lock", "KINDS",
            "STAGE_NAME_RE", "RESERVED_STAGE_NAMES"]
@@ -38,21 +40,8 @@ __all__ = ["Stage", "Recipe", "load_recipe", "run_recipe", "check_out_dir", "out
 STAGE_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,63}")
 RESERVED_STAGE_NAMES = frozenset({"manifest"})  # and "report" for any kind but report
 
-# kind -> (required keys, optional keys); "options" is always optional
-KINDS = {
-    "identify-fsm": ({"logs"}, set()),
-    "fsm-model": ({"source"}, set()),
-    "identify-gimbal": ({"logs"}, set()),
-    "inverse": ({"model", "logs"}, set()),
-    "synth-pi": ({"model"}, set()),
-    "synth-hinf": ({"model"}, {"weights"}),
-    "synth-cascade": ({"model"}, set()),
-    "export": ({"artefact"}, {"model"}),
-    "composite": ({"model", "controller"}, {"feedforward"}),
-    "simulate": ({"model", "controller"}, {"feedforward"}),
-    "simulate-terminal": ({"model", "controller", "cascade"}, {"feedforward", "coupling_from"}),
-    "report": (set(), {"data", "simulations", "controllers", "terminal"}),
-}
+KINDS = {name: (set(k.inputs), set(k.optional)) for name, k in REGISTRY.items()}
+"""kind -> (required keys, optional keys) of :data:`apt_design.recipe.kinds.REGISTRY`; "options" is always optional."""
 REFERENCE_KEYS = {"model", "artefact", "controller", "feedforward", "simulations", "controllers", "cascade",
                   "terminal", "coupling_from"}
 
@@ -172,6 +161,11 @@ def _check_stage(name, spec, path, lines, seen) -> Stage:
     if "options" in spec and not isinstance(spec["options"], dict):
         raise ConfigError("options must be a mapping", path=path, field=f"stages.{name}.options",
                           row=lines.get(("stages", name, "options"), row))
+    bad = REGISTRY[kind].unknown_options(spec.get("options") or {})
+    if bad:
+        allowed = ", ".join(sorted(REGISTRY[kind].options)) or "none"
+        raise ConfigError(f"unknown option(s) {bad} for a {kind} stage (allowed: {allowed})", path=path,
+                          field=f"stages.{name}.options.{bad[0]}", row=lines.get(("stages", name, "options"), row))
     if "logs" in spec:
         logs = spec["logs"]
         if not isinstance(logs, list) or not all(isinstance(x, str) for x in logs):
@@ -290,8 +284,6 @@ def _read_cache(p: Path, say) -> dict:
 
 
 def _run_locked(recipe, out: Path, say, force: bool) -> dict:
-    from .stages import run_stage
-
     cache_p = out / ".apt-cache.json"
     cache = _read_cache(cache_p, say) if cache_p.is_file() and not force else {}
     done: dict = {}

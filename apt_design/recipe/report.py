@@ -132,7 +132,7 @@ def _controllers_section(L: list, arts: list, results: dict, sims: list, done: d
 
 def _robust_section(L: list, done: dict) -> None:
     """The robust syntheses: γ, μ per D-K iteration, orders, margins with and without the delay."""
-    robust = [(n, d) for n, d in done.items() if d["kind"] == "synth-hinf"]
+    robust = [(n, d) for n, d in done.items() if d["kind"] in ("synth-hinf", "synth-mu")]
     if robust:
         L += ["## Robust synthesis", ""]
         for n, d in robust:

@@ -9,10 +9,22 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic
-from .stage_io import artefact_path, stage_law, stage_options
-from .terminal_stage import simulate_terminal_stage
+from ..stages.composite import COMPOSITE_OPTIONS
+from .kinds import REGISTRY, stage_kind, stage_options
+from .stage_io import artefact_path, stage_law
+from .terminal_stage import TERMINAL_OPTIONS, simulate_terminal_stage
 
-__all__ = ["STAGE_RUNNERS", "run_stage"]
+__all__ = ["run_stage", "REGISTRY"]
+
+IDENTIFY_FSM_OPTIONS = ("n_poles", "n_zeros", "n_modes", "hysteresis", "structured", "max_order", "refine", "weighting",
+                        "time_budget", "compare_with")
+INVERSE_OPTIONS = ("nh", "delta", "mode", "lag", "gamma", "sigma", "n_train", "keep", "step", "max_error", "seed",
+                   "cutoff_hz")
+PI_OPTIONS = ("method", "phase_margin", "crossover_hz", "delay_samples", "relay", "tau_c", "kp", "ki")
+ROBUST_OPTIONS = ("method", "eps", "max_iter", "design_scale", "reduce", "design_delay", "allow_unstable_digital")
+CASCADE_OPTIONS = ("current_hz", "separation", "phase_margins", "delay_samples", "theta_el", "limits")
+EXPORT_OPTIONS = ("format", "name", "method", "prewarp_hz", "precision", "realization", "umin", "umax")
+SIMULATE_OPTIONS = ("plant", "label", "duration", "description")
 
 TABLE2 = (("sine 5 Hz", "sine", dict(freq=5.0)), ("square 2 Hz", "square", dict(freq=2.0)),
           ("triangle 2 Hz", "triangle", dict(freq=2.0)), ("random 0-10 Hz", "random", dict(f1=10.0)))
@@ -39,13 +51,13 @@ def _compare_models(recipe, st, res, ref: str) -> dict:
     return out
 
 
+@stage_kind("identify-fsm", inputs=("logs",), options=IDENTIFY_FSM_OPTIONS)
 def _stage_identify_fsm(recipe, st, done, out: Path, say, logs):
     from ..report.figures import identification_figures
     from ..identify.fsm import identify_fsm
     from ..models.modelfile import save_fsm_model
 
-    o = stage_options(st, {"n_poles", "n_zeros", "n_modes", "hysteresis", "structured", "max_order", "refine",
-                   "weighting", "time_budget", "compare_with"})
+    o = stage_options(st)
     ref = o.pop("compare_with", None)
     res = identify_fsm(logs, progress=say, **o)
     p = save_fsm_model(out / f"{st.name}.json", res.model)
@@ -56,11 +68,11 @@ def _stage_identify_fsm(recipe, st, done, out: Path, say, logs):
     return [p.name, *(f.name for f in figs)], summary
 
 
+@stage_kind("fsm-model", inputs=("source",), options=())
 def _stage_fsm_model(recipe, st, done, out: Path, say, logs):
     """A given model: a built-in plant of the paper or a model file."""
     from ..models.modelfile import BUILTIN_FSMS, load_fsm_or_builtin, save_fsm_model
 
-    stage_options(st, set())
     src = st.spec["source"]
     if not isinstance(src, str):
         raise ConfigError("source must be paper-fsm, prototype-fsm or a model file", field=f"stages.{st.name}.source")
@@ -69,23 +81,23 @@ def _stage_fsm_model(recipe, st, done, out: Path, say, logs):
     return [p.name], {"source": src}
 
 
+@stage_kind("identify-gimbal", inputs=("logs",), options=())
 def _stage_identify_gimbal(recipe, st, done, out: Path, say, logs):
     from ..identify.gimbal import identify_gimbal
     from ..models.modelfile import save_gimbal_model
 
-    stage_options(st, set())
     res = identify_gimbal(logs, progress=say)
     p = save_gimbal_model(out / f"{st.name}.json", res.params, fit={"warnings": res.warnings})
     return [p.name], {"axes": {a: {"J": f.J} for a, f in res.axes.items()}}
 
 
+@stage_kind("inverse", inputs=("logs", "model"), options=INVERSE_OPTIONS)
 def _stage_inverse(recipe, st, done, out: Path, say, logs):
     from ..lssvm.inverse import compensation_check, save_inverse
     from ..lssvm.training import train_inverse
     from ..models.modelfile import load_fsm_model
 
-    o = stage_options(st, {"nh", "delta", "mode", "lag", "gamma", "sigma", "n_train", "keep", "step", "max_error",
-                   "seed", "cutoff_hz"})
+    o = stage_options(st)
     m = load_fsm_model(artefact_path(done, st.spec["model"], out))
     res = train_inverse(m, logs, progress=say, **o)
     p = save_inverse(out / f"{st.name}.json", res.inverse)
@@ -93,37 +105,51 @@ def _stage_inverse(recipe, st, done, out: Path, say, logs):
     return [p.name], {"loo_rmse_V": res.loo_rmse, "compensation": comp}
 
 
+@stage_kind("synth-pi", inputs=("model",), options=PI_OPTIONS)
 def _stage_synth_pi(recipe, st, done, out: Path, say, logs):
     from ..stages.pi import design_fsm_pi
 
-    o = stage_options(st, {"method", "phase_margin", "crossover_hz", "delay_samples", "relay", "tau_c", "kp", "ki"})
+    o = stage_options(st)
     r = design_fsm_pi(artefact_path(done, st.spec["model"], out), out / f"{st.name}.json", fs=recipe.fs, **o)
-    return [r.path.name] + ([r.figure.name] if r.figure else []), {"kp": r.design.kp, "ki": r.design.ki,
+    return [r.path.name] + [f.name for f in r.figure_paths], {"kp": r.design.kp, "ki": r.design.ki,
                                                                      "kind": "pi"}
 
 
-def _stage_synth_hinf(recipe, st, done, out: Path, say, logs):
+def _robust_stage(recipe, st, out: Path, say, done, mu: bool):
     from ..stages.robust import design_fsm_robust
 
-    o = stage_options(st, {"method", "eps", "mu", "max_iter", "design_scale", "reduce", "design_delay",
-                   "allow_unstable_digital"})
+    o = stage_options(st)
+    mu = bool(o.pop("mu", mu))
     w = st.spec.get("weights", "paper-sim")
     if isinstance(w, str) and w not in ("paper-sim", "paper-prototype"):
         w = recipe.resolve(w)  # a weights file, relative to the recipe
     r = design_fsm_robust(artefact_path(done, st.spec["model"], out), out / f"{st.name}.json",
-                          weights=w, progress=say, fs=recipe.fs, **o)
-    arts = [r.path.name] + ([r.figure.name] if r.figure else []) + [f.name for f in r.extra_figures]
+                          weights=w, progress=say, fs=recipe.fs, mu=mu, **o)
+    arts = [r.path.name] + [f.name for f in r.figure_paths]
     keep = ("gamma", "mu_peak", "mu_history", "order_full", "order_reduced", "mu_peak_reduced", "gain_margin_db",
             "phase_margin_deg", "gain_margin_db_with_delay", "phase_margin_deg_with_delay", "design_scale",
             "design_delay")
-    return arts, json_safe({k: r.figures[k] for k in keep if k in r.figures} | {"kind": "mu" if o.get("mu") else "hinf"})
+    return arts, json_safe({k: r.figures[k] for k in keep if k in r.figures} | {"kind": "mu" if mu else "hinf"})
 
 
+@stage_kind("synth-hinf", inputs=("model",), optional=("weights",), options=ROBUST_OPTIONS + ("mu",))
+def _stage_synth_hinf(recipe, st, done, out: Path, say, logs):
+    """An H∞ controller on the FSM model (``mu: true`` is the same as a synth-mu stage)."""
+    return _robust_stage(recipe, st, out, say, done, mu=False)
+
+
+@stage_kind("synth-mu", inputs=("model",), optional=("weights",), options=ROBUST_OPTIONS)
+def _stage_synth_mu(recipe, st, done, out: Path, say, logs):
+    """A μ-synthesis (D-K) controller on the FSM model."""
+    return _robust_stage(recipe, st, out, say, done, mu=True)
+
+
+@stage_kind("synth-cascade", inputs=("model",), options=CASCADE_OPTIONS)
 def _stage_synth_cascade(recipe, st, done, out: Path, say, logs):
     from ..models.modelfile import load_gimbal_model
     from ..synth.cascade import Limits, design_cascade, save_cascade
 
-    o = stage_options(st, {"current_hz", "separation", "phase_margins", "delay_samples", "theta_el", "limits"})
+    o = stage_options(st)
     lim = Limits(**o.pop("limits")) if "limits" in o else Limits()
     c = design_cascade(load_gimbal_model(artefact_path(done, st.spec["model"], out)), fs=recipe.fs, limits=lim, **o)
     p = save_cascade(out / f"{st.name}.json", c)
@@ -133,10 +159,11 @@ def _stage_synth_cascade(recipe, st, done, out: Path, say, logs):
     return [p.name, f"{st.name}.png"], {"crossovers_hz": [ld.crossover_hz for ld in c.axes["el"].loops]}
 
 
+@stage_kind("export", inputs=("artefact",), optional=("model",), options=EXPORT_OPTIONS)
 def _stage_export(recipe, st, done, out: Path, say, logs):
     from ..stages.export import export_artefact
 
-    o = stage_options(st, {"format", "name", "method", "prewarp_hz", "precision", "realization", "umin", "umax"})
+    o = stage_options(st)
     fmt = o.pop("format", "c")
     out_p = out / f"{st.name}.{ {'c': 'h', 'mat': 'mat'}.get(fmt, 'json') }"
     model = artefact_path(done, st.spec["model"], out) if "model" in st.spec else None
@@ -145,10 +172,11 @@ def _stage_export(recipe, st, done, out: Path, say, logs):
     return [r.path.name], {"warnings": list(r.warnings), "ops_per_sample": r.info.get("ops_per_sample")}
 
 
+@stage_kind("composite", inputs=("controller", "model"), optional=("feedforward",), options=COMPOSITE_OPTIONS)
 def _stage_composite(recipe, st, done, out: Path, say, logs):
-    from ..stages.composite import COMPOSITE_OPTIONS, design_fsm_composite
+    from ..stages.composite import design_fsm_composite
 
-    o = stage_options(st, set(COMPOSITE_OPTIONS))
+    o = stage_options(st)
     ff = artefact_path(done, st.spec["feedforward"], out) if "feedforward" in st.spec else None
     r = design_fsm_composite(artefact_path(done, st.spec["model"], out), artefact_path(done, st.spec["controller"], out),
                              out / f"{st.name}.json", fs=recipe.fs, feedforward_path=ff, **o)
@@ -156,47 +184,34 @@ def _stage_composite(recipe, st, done, out: Path, say, logs):
     return [r.path.name], json_safe({"structure": law.structure, "inverse": law.inverse, **r.design.figures})
 
 
+@stage_kind("simulate", inputs=("controller", "model"), optional=("feedforward",), options=SIMULATE_OPTIONS)
 def _stage_simulate(recipe, st, done, out: Path, say, logs):
     return _simulate(recipe, st, done, out)
 
 
+@stage_kind("simulate-terminal", inputs=("cascade", "controller", "model"), optional=("coupling_from", "feedforward"),
+            options=TERMINAL_OPTIONS)
 def _stage_simulate_terminal(recipe, st, done, out: Path, say, logs):
     return simulate_terminal_stage(recipe, st, done, out, say)
 
 
+@stage_kind("report", optional=("controllers", "data", "simulations", "terminal"), options=("paper",))
 def _stage_report(recipe, st, done, out: Path, say, logs):
     from .report import write_report
 
-    o = stage_options(st, {"paper"})
+    o = stage_options(st)
     return write_report(recipe, st, done, out, paper=o.get("paper", "simulation"))
 
 
-STAGE_RUNNERS = {
-    "identify-fsm": _stage_identify_fsm,
-    "fsm-model": _stage_fsm_model,
-    "identify-gimbal": _stage_identify_gimbal,
-    "inverse": _stage_inverse,
-    "synth-pi": _stage_synth_pi,
-    "synth-hinf": _stage_synth_hinf,
-    "synth-cascade": _stage_synth_cascade,
-    "composite": _stage_composite,
-    "export": _stage_export,
-    "simulate": _stage_simulate,
-    "simulate-terminal": _stage_simulate_terminal,
-    "report": _stage_report,
-}
-"""Each stage kind's runner: (recipe, stage, finished stages, out folder, progress, logs) -> (artefacts, summary)."""
-
-
 def run_stage(recipe, st, done, out: Path, say):
-    """Run one stage: its logs loaded, then the runner of its kind (:data:`STAGE_RUNNERS`)."""
+    """Run one stage: its logs loaded, then the runner of its kind (:data:`REGISTRY`)."""
     from ..io.logs import load_log
 
-    runner = STAGE_RUNNERS.get(st.kind)
-    if runner is None:
+    kind = REGISTRY.get(st.kind)
+    if kind is None:
         raise ConfigError(f"unknown kind '{st.kind}'", field=f"stages.{st.name}.kind")
     logs = [load_log(recipe.resolve(p), min_samples=256) for p in st.spec.get("logs", [])]
-    return runner(recipe, st, done, out, say, logs)
+    return kind.run(recipe, st, done, out, say, logs)
 
 
 def _sim_runner(recipe, st, done, out, plant, k_dc: float, t):
@@ -232,7 +247,7 @@ def _simulate(recipe, st, done, out):
     from ..models.modelfile import load_fsm_model
     from ..sim.excitation import excitation, pointing_reference, scanning_reference
 
-    o = stage_options(st, {"plant", "label", "duration", "description"})
+    o = stage_options(st)
     model = load_fsm_model(artefact_path(done, st.spec["model"], out))
     which = o.get("plant", "paper-fsm")
     plants = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm, "model": lambda: model}

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .stage_io import artefact_path, stage_law, stage_options
+from .kinds import stage_options
+from .stage_io import artefact_path, stage_law
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic
 
-__all__ = ["simulate_terminal_stage"]
+__all__ = ["simulate_terminal_stage", "TERMINAL_OPTIONS"]
+
+TERMINAL_OPTIONS = ("label", "plant", "n_fsm", "coupling", "target_loss", "duration", "settle", "disturbances",
+                    "description")
 
 PLANTS = ("paper", "prototype")
 ALIASES = {"paper-fsm": "paper", "prototype-fsm": "prototype"}  # the simulate stage's spelling
@@ -27,8 +31,7 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     from ..synth.cascade import load_cascade
     from ..synth.controller_file import load_controller
 
-    o = stage_options(st, {"label", "plant", "n_fsm", "coupling", "target_loss", "duration", "settle", "disturbances",
-                  "description"})
+    o = stage_options(st)
     plant = ALIASES.get(o.get("plant", "paper"), o.get("plant", "paper"))
     if plant not in PLANTS:
         raise ConfigError(f"plant '{plant}' is not one of {', '.join(PLANTS)}", field=f"stages.{st.name}.options.plant")

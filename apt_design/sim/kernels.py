@@ -25,10 +25,11 @@ import numpy as np
 
 from ..laws.bouc_wen import bw_path, bw_step
 from ..laws.jit import COMPILED, njit
-from ..laws.lugre import bristle_update
+from ..laws.lugre import bristle_update, friction_current
+from ..laws.pi import pi_step, tracking_gain
 
 __all__ = ["COMPILED", "bw_step", "bw_path", "ss_states", "fsm_loop", "inverse_run", "inverse_run_direct", "lssvm_step", "ss_next", "fsm_plant_output", "gimbal_cascade", "gimbal_param_array",
-           "cascade_gain_array"]
+           "cascade_gain_array", "GIMBAL_AXIS_FIELDS"]
 
 
 @njit(cache=True)
@@ -261,8 +262,15 @@ def inverse_run(h_des, Xs, alpha, b, inv_s2, mean, std, nh, delta, rev, time_mod
     return u
 
 
+GIMBAL_AXIS_FIELDS = ("Lm", "Rm", "kt", "ke", "sigma0", "sigma1", "sigma2", "Tc", "Ts", "ws")
+"""One axis's block of :func:`gimbal_param_array`: motor (Lm, Rm, kt, ke), then LuGre friction."""
+_LM, _RM, _KT, _KE, _S0, _S1, _S2, _TC, _TS, _WS = range(len(GIMBAL_AXIS_FIELDS))
+_AXIS = len(GIMBAL_AXIS_FIELDS)  # azimuth's block at 0, elevation's at _AXIS
+_IEX, _IEY, _IEZ, _IAZ = 2 * _AXIS, 2 * _AXIS + 1, 2 * _AXIS + 2, 2 * _AXIS + 3
+
+
 def gimbal_param_array(params) -> np.ndarray:
-    """GimbalParams as the kernel's array: per axis [Lm, Rm, kt, ke, σ0, σ1, σ2, Tc, Ts, ωs], then inertias."""
+    """GimbalParams as the kernel's array: per axis :data:`GIMBAL_AXIS_FIELDS`, then IEx, IEy, IEz, IAz."""
     out = []
     for m, f in ((params.motor_az, params.friction_az), (params.motor_el, params.friction_el)):
         out += [m.Lm, m.Rm, m.kt, m.ke, f.sigma0, f.sigma1, f.sigma2, f.Tc, f.Ts, f.ws]
@@ -278,7 +286,7 @@ def cascade_gain_array(design, antiwindup: bool = True) -> np.ndarray:
         for j, (ld, limit) in enumerate(((ax.position, lim.rate), (ax.velocity, lim.current),
                                          (ax.current, lim.voltage))):
             kp, ki = ld.kp, ld.ki
-            G[a, j] = (kp, ki, limit, (1.0 / (kp / ki)) if (antiwindup and ki > 0 and kp > 0) else 0.0)
+            G[a, j] = (kp, ki, limit, tracking_gain(kp, ki, antiwindup))
     return G
 
 
@@ -289,10 +297,7 @@ def _z_update(s0, Tc, Ts, ws, w, z, h):
 
 @njit(cache=True)
 def _pi(G, a, j, xi, e, ff, dt):
-    kp, ki, limit, kaw = G[a, j, 0], G[a, j, 1], G[a, j, 2], G[a, j, 3]
-    v = kp * e + xi[a, j] + ff
-    u = min(max(v, -limit), limit)
-    xi[a, j] += dt * (ki * e + kaw * (u - v))
+    u, xi[a, j] = pi_step(G[a, j, 0], G[a, j, 1], G[a, j, 2], G[a, j, 3], xi[a, j], e, ff, dt)
     return u
 
 
@@ -314,7 +319,7 @@ def gimbal_cascade(pp, pm, G, use_ff, theta_ref, w_ff, td, dt, substeps):
     u_apply = np.zeros(2)
     u_next = np.zeros(2)
     h = dt / substeps
-    IEx, IEy, IEz, IAz = pp[20], pp[21], pp[22], pp[23]
+    IEx, IEy, IEz, IAz = pp[_IEX], pp[_IEY], pp[_IEZ], pp[_IAZ]
     dI = IEz - IEy
     for k in range(n):
         for i in range(8):
@@ -322,27 +327,25 @@ def gimbal_cascade(pp, pm, G, use_ff, theta_ref, w_ff, td, dt, substeps):
         V[k, 0], V[k, 1] = u_apply[0], u_apply[1]
         # controllers (CascadeAxisController.step per axis)
         for a in range(2):
-            o = 10 * a
+            o = _AXIS * a
             th, w, cur = x[2 + 4 * a], x[1 + 4 * a], x[4 * a]
             wr = _pi(G, a, 0, xi, theta_ref[k, a] - th, w_ff[k, a], dt)
             i_ff = 0.0
             if use_ff:
                 wf = w_ff[k, a]
-                s0, s1, s2, Tc, Ts, ws, kt = pm[o + 4], pm[o + 5], pm[o + 6], pm[o + 7], pm[o + 8], pm[o + 9], pm[o + 2]
-                zn = bristle_update(s0, Tc, Ts, ws, wf, zff[a], dt)
-                zd = (zn - zff[a]) / dt
-                zff[a] = zn
-                i_ff = (s0 * zn + s1 * zd + s2 * wf) / kt
+                i_ff, zff[a] = friction_current(pm[o + _S0], pm[o + _S1], pm[o + _S2], pm[o + _TC], pm[o + _TS],
+                                                pm[o + _WS], pm[o + _KT], wf, zff[a], dt)
             ir = _pi(G, a, 1, xi, wr - w, i_ff, dt)
             u_next[a] = _pi(G, a, 2, xi, ir - cur, 0.0, dt)
         # plant (GimbalPlant.step)
         ia, wa, tha, za, ie, we, the, ze = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
         ua, ue = u_apply[0], u_apply[1]
         da, de = td[k, 0], td[k, 1]
-        Lma, Rma, kta, kea = pp[0], pp[1], pp[2], pp[3]
-        s0a, s1a, s2a, Tca, Tsa, wsa = pp[4], pp[5], pp[6], pp[7], pp[8], pp[9]
-        Lme, Rme, kte, kee = pp[10], pp[11], pp[12], pp[13]
-        s0e, s1e, s2e, Tce, Tse, wse = pp[14], pp[15], pp[16], pp[17], pp[18], pp[19]
+        Lma, Rma, kta, kea = pp[_LM], pp[_RM], pp[_KT], pp[_KE]
+        s0a, s1a, s2a, Tca, Tsa, wsa = pp[_S0], pp[_S1], pp[_S2], pp[_TC], pp[_TS], pp[_WS]
+        e = _AXIS
+        Lme, Rme, kte, kee = pp[e + _LM], pp[e + _RM], pp[e + _KT], pp[e + _KE]
+        s0e, s1e, s2e, Tce, Tse, wse = pp[e + _S0], pp[e + _S1], pp[e + _S2], pp[e + _TC], pp[e + _TS], pp[e + _WS]
         ea, ee = math.exp(-Rma * h / Lma), math.exp(-Rme * h / Lme)
         for _ in range(substeps):
             sn, cs = math.sin(the), math.cos(the)

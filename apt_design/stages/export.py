@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import ConfigError
-from ..analysis.margins import digital_loop, discrete_margins
+from ..analysis.margins import digital_loop, loop_margins
 from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
 from ..io.matlab import save_mat
 from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
@@ -50,7 +50,7 @@ def discrete_loop_margins(G, dc, delay_samples: int = 1, npts: int = 100_000) ->
 
     Evaluated on a dense grid of the unit circle up to Nyquist.
     """
-    return discrete_margins(digital_loop(dc.ss, G, delay_samples), npts)
+    return loop_margins(digital_loop(dc.ss, G, delay_samples), npts=npts).figures()
 
 
 def _best_prewarp(K, fs: float, realization, start_hz):

@@ -22,9 +22,15 @@ PI_METHODS = ("target", "relay-zn", "simc", "given")
 
 @dataclass(frozen=True)
 class PIStageResult:
+    """The design, the controller file written, and the loop figure's path (``None`` when not drawn)."""
+
     design: PIDesign
     path: Path
-    figure: Path | None
+    figure_path: Path | None
+
+    @property
+    def figure_paths(self) -> tuple[Path, ...]:
+        return (self.figure_path,) if self.figure_path else ()
 
 
 def relay_from_log(path) -> RelayResult:

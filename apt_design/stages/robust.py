@@ -27,10 +27,17 @@ FSM_BLOCKS = [[1, 1], [1, 2]]
 
 @dataclass(frozen=True)
 class RobustStageResult:
+    """The controller file written, its figures (numbers: γ, μ, margins), and the paths of the figures drawn:
+    the loop figure, then the μ, D-scale and weighted-loop figures (``extra_figure_paths``)."""
+
     path: Path
     figures: dict
-    figure: Path | None
-    extra_figures: tuple = ()
+    figure_path: Path | None
+    extra_figure_paths: tuple = ()
+
+    @property
+    def figure_paths(self) -> tuple[Path, ...]:
+        return ((self.figure_path,) if self.figure_path else ()) + tuple(self.extra_figure_paths)
 
 
 def load_weights(spec) -> FSMWeights:

@@ -25,13 +25,13 @@ import numpy as np
 
 from ..paper import RIG_FS_HZ
 from .. import __version__
-from ..analysis.margins import closed_loop_bandwidth
+from ..analysis.margins import LOOP_DELAY_SAMPLES, closed_loop_bandwidth, pade_delay
 from ..errors import ConfigError, ModelError
 from ..io.atomic import write_json_atomic
 from ..models.gimbal import GimbalParams, GimbalPlant, LuGre
 from ..models.modelfile import read_json
-from ..analysis.margins import LOOP_DELAY_SAMPLES, pade_delay
-from ..laws.lugre import bristle_update
+from ..laws.lugre import LuGreFeedforward
+from ..laws.pi import AntiWindupPI
 from .pi import PIDesign, design_pi_margin
 
 __all__ = ["Limits", "LoopDesign", "AxisCascade", "CascadeDesign", "design_cascade", "CascadeRun",
@@ -195,38 +195,6 @@ class CascadeRun:
         return float(np.sqrt(np.mean((self.theta_ref[m] - self.theta[m]) ** 2)))
 
 
-class _PI:
-    """Discrete PI with output limits and back-calculation anti-windup (tracking time Tt = kp/ki).
-
-    v = kp e + x + ff, u = clamp(v), x += T (ki e + (u − v)/Tt): the law the C export implements.
-    """
-
-    def __init__(self, kp: float, ki: float, limit: float, dt: float, antiwindup: bool):
-        self.kp, self.ki, self.limit, self.dt = kp, ki, limit, dt
-        self.kt = (1.0 / (kp / ki)) if (antiwindup and ki > 0 and kp > 0) else 0.0
-        self.x = 0.0
-
-    def step(self, e: float, ff: float = 0.0) -> float:
-        v = self.kp * e + self.x + ff
-        u = min(max(v, -self.limit), self.limit)
-        self.x += self.dt * (self.ki * e + self.kt * (u - v))
-        return u
-
-
-class LuGreFeedforward:
-    """Current feedforward i_ff = T̂f/kt from the LuGre model driven by a rate (exact bristle update)."""
-
-    def __init__(self, f: LuGre, kt: float, dt: float):
-        self.f, self.kt, self.dt, self.z = f, kt, dt, 0.0
-
-    def step(self, w: float) -> float:
-        f, dt, z = self.f, self.dt, self.z
-        z_new = bristle_update(f.sigma0, f.Tc, f.Ts, f.ws, w, z, dt)
-        zd = (z_new - z) / dt
-        self.z = z_new
-        return (f.sigma0 * z_new + f.sigma1 * zd + f.sigma2 * w) / self.kt
-
-
 class CascadeAxisController:
     """One axis's controller at the control rate: position → rate → current → voltage.
 
@@ -243,9 +211,9 @@ class CascadeAxisController:
         dt = 1.0 / design.fs
         mot = design.params.motor_az if axis == "az" else design.params.motor_el
         fr = design.params.friction_az if axis == "az" else design.params.friction_el
-        self.p = _PI(ax.position.kp, ax.position.ki, lim.rate, dt, antiwindup)
-        self.w = _PI(ax.velocity.kp, ax.velocity.ki, lim.current, dt, antiwindup)
-        self.i = _PI(ax.current.kp, ax.current.ki, lim.voltage, dt, antiwindup)
+        self.p = AntiWindupPI(ax.position.kp, ax.position.ki, lim.rate, dt, antiwindup)
+        self.w = AntiWindupPI(ax.velocity.kp, ax.velocity.ki, lim.current, dt, antiwindup)
+        self.i = AntiWindupPI(ax.current.kp, ax.current.ki, lim.voltage, dt, antiwindup)
         use_ff = design.friction_ff if friction_ff is None else friction_ff
         self.ff = LuGreFeedforward(fr, mot.kt, dt) if use_ff else None
         self.velocity_mode = velocity_mode

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..analysis.margins import digital_loop, discrete_margins, step_metrics
+from ..analysis.margins import digital_loop, loop_margins, step_metrics
 from ..errors import ConfigError, SynthesisError
 from ..models.fsm import FSMModel, balance_ss
 from ..sim.composite import INVERSES, STRUCTURES, CompositeLaw, simulate_composite
@@ -261,7 +261,7 @@ def _check(model: FSMModel, law: CompositeLaw, check_step: float | None) -> dict
         raise SynthesisError(f"a {A:g} µrad step on the model does not settle (ends at {run.y[-1]:.4g}): lower "
                              "speedup, raise the voltage limits, or check the feedback's margins")
     K = control.ss(*[np.atleast_2d(x) for x in (law.K[0], law.K[1][:, None], law.K[2][None, :], law.K[3])], law.dt)
-    mg = discrete_margins(digital_loop(K, law.gain * control.ss(model.linear), 1), 40_000)
+    mg = loop_margins(digital_loop(K, law.gain * control.ss(model.linear), 1), npts=40_000).figures()
     return {"check_step_urad": A, "check_rise_s": sm.rise_time_s, "check_overshoot_pct": sm.overshoot_pct,
             "check_settling_s": sm.settling_time_s, "check_peak_u_V": float(np.max(np.abs(run.u))),
             "rate_urad_per_s": law.rate, **mg}

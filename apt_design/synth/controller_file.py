@@ -18,17 +18,13 @@ import numpy as np
 from .. import __version__
 from ..errors import ModelError
 from ..io.atomic import json_safe, write_json_atomic
+from ..laws.pi import pi_controller
 from ..models.modelfile import MAX_STATES, check_states, has_bool, read_json
 
-__all__ = ["CONTROLLER_SCHEMA", "ControllerFile", "pi_state_space", "save_controller", "load_controller",
+__all__ = ["CONTROLLER_SCHEMA", "ControllerFile", "save_controller", "load_controller",
            "controller_from_dict"]
 
 CONTROLLER_SCHEMA = "apt-design/controller/1"
-
-
-def pi_state_space(kp: float, ki: float) -> control.StateSpace:
-    """u = kp·e + ki·∫e as the state space x' = e, u = ki·x + kp·e."""
-    return control.ss([[0.0]], [[1.0]], [[float(ki)]], [[float(kp)]])
 
 
 @dataclass(frozen=True)
@@ -66,7 +62,7 @@ def save_controller(path, K: control.StateSpace | None = None, *, kind: str = "c
     if K is None:
         if kp is None or ki is None:
             raise ModelError("give a state space K or kp and ki", field="K")
-        K = pi_state_space(kp, ki)
+        K = pi_controller(kp, ki)
     K = control.ss(K)
     d = {"schema": CONTROLLER_SCHEMA, "kind": kind,
          "A": np.asarray(K.A, float).tolist(), "B": np.asarray(K.B, float).tolist(),
@@ -112,7 +108,7 @@ def controller_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES
                              field="A")
         K = control.ss(A, B, C, D)
     elif kp is not None:
-        K = pi_state_space(kp, ki)
+        K = pi_controller(kp, ki)
     else:
         raise ModelError("missing A, B, C, D (or kp and ki for a PI)", path=path, field="A")
     return ControllerFile(K, str(d.get("kind", "pi" if kp is not None else "lti")),

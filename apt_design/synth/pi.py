@@ -14,9 +14,9 @@ import control
 import numpy as np
 from scipy.optimize import brentq, least_squares
 
-from ..analysis.margins import (DiskMargin, Margins, closed_loop_bandwidth, disk_margin, loop_margins, pade_delay,
-                                pi_controller)
+from ..analysis.margins import DiskMargin, Margins, closed_loop_bandwidth, disk_margin, loop_margins, pade_delay
 from ..errors import ConfigError
+from ..laws.pi import pi_controller
 
 __all__ = ["PIDesign", "design_pi_margin", "relay_experiment", "design_pi_relay_zn", "fopdt_fit",
            "design_pi_simc", "verify_pi", "RelayResult", "FOPDT"]
@@ -40,7 +40,7 @@ class PIDesign:
     details: dict = field(default_factory=dict)
 
     @property
-    def K(self) -> control.TransferFunction:
+    def K(self) -> control.StateSpace:
         return pi_controller(self.kp, self.ki)
 
 

@@ -1,0 +1,55 @@
+"""Each compiled law against its plain-Python twin, sample for sample (CONTRIBUTING rule 7)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from apt_design.laws.lugre import LuGreFeedforward, friction_current
+from apt_design.laws.pi import AntiWindupPI, pi_controller, pi_step, tracking_gain
+from apt_design.models import PAPER_GIMBAL
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), kp=st.floats(0.01, 10.0), ki=st.floats(0.0, 500.0), aw=st.booleans())
+def test_pi_step_is_its_python_twin(seed, kp, ki, aw):
+    rng = np.random.default_rng(seed)
+    dt, limit = 1e-4, 1.0
+    pi, x = AntiWindupPI(kp, ki, limit, dt, aw), 0.0
+    kaw = tracking_gain(kp, ki, aw)
+    for e, ff in zip(rng.standard_normal(300), 0.3 * rng.standard_normal(300)):
+        u, x = pi_step(kp, ki, limit, kaw, x, e, ff, dt)
+        assert u == pi.step(e, ff)
+        assert x == pi.x
+        assert abs(u) <= limit
+
+
+def test_pi_anti_windup_recovers_faster_than_a_plain_integrator():
+    # a long saturation: with back-calculation the state stays near the limit instead of winding up
+    dt = 1e-3
+    runs = {}
+    for aw in (True, False):
+        pi = AntiWindupPI(1.0, 50.0, 1.0, dt, aw)
+        for _ in range(2000):
+            pi.step(5.0)
+        runs[aw] = pi.x
+    assert abs(runs[True]) < 2.0 < abs(runs[False])
+
+
+def test_pi_controller_is_kp_plus_ki_over_s():
+    K = pi_controller(0.0052, 23.0)
+    for w in (1.0, 100.0, 1e4):
+        assert complex(K(1j * w)) == complex(0.0052 + 23.0 / (1j * w))
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), scale=st.floats(1e-3, 2.0))
+def test_friction_current_is_the_feedforwards_python_twin(seed, scale):
+    f, kt, dt = PAPER_GIMBAL.friction_az, PAPER_GIMBAL.motor_az.kt, 1e-4
+    ff, z = LuGreFeedforward(f, kt, dt), 0.0
+    w = scale * np.cumsum(np.random.default_rng(seed).standard_normal(400)) * 0.05
+    for wk in w:
+        # compiled code may fuse or reorder one operation: equal to 1e-12 (the kernels' twin tolerance)
+        i, z = friction_current(f.sigma0, f.sigma1, f.sigma2, f.Tc, f.Ts, f.ws, kt, wk, z, dt)
+        assert i == pytest.approx(ff.step(wk), rel=1e-12, abs=1e-18)
+        assert z == pytest.approx(ff.z, rel=1e-12, abs=1e-18)
