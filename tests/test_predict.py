@@ -37,7 +37,7 @@ def test_predict_matches_fine_step_reference(kind, amp, kw):
     t = np.arange(int(0.6 * FS)) / FS
     u = excitation(kind, t, amp, **kw)
     ref = fine_step_reference(m, t, u)
-    assert nrmse(ref, predict(m, t, u).y) < 0.005  # issue: within 2 %; measured ~1e-4 and below
+    assert nrmse(ref, predict(m, t, u).y) < 0.005  # required: within 2 %; measured ~1e-4 and below
     if kind == "chirp":
         # plain ZOH at the log rate errs by several % through the 400 Hz mode (the reason for FOH)
         Gd = control.c2d(m.linear, 1 / FS, "zoh")

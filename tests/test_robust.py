@@ -134,7 +134,7 @@ def test_paper_fsm_problem_is_verified_at_the_optimum():
     P = fsm_generalized_plant(G, PAPER_WEIGHTS_SIM)
     res = hinf(P, 1, 1)
     # SLICOT's controller at the optimum verifies once the closed-loop norm is evaluated accurately:
-    # its closed loop has the norm 2.51683 (40-digit evaluation, issue report), not thousands
+    # its closed loop has the norm 2.51683 (40-digit evaluation, tests/test_robust_peers.py), not thousands
     assert res.info["gamma_backoff"] == 0 and res.gamma == pytest.approx(2.51683, rel=2e-5)
     CL = lft_lower(P, res.K, 1, 1)
     assert np.all(np.real(np.linalg.eigvals(CL.A)) < 0)
@@ -205,3 +205,18 @@ def test_synth_hinf_command(tmp_path):
     r = subprocess.run([exe, "hinf", str(mf), "--weights", str(bad), "-o", str(tmp_path / "x.json")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "w.yaml: w9: unknown weight keys" in r.stderr
+
+
+def test_weight_pole_shift_fallback_reports_the_original_weights_norm():
+    # ε continuation: the weights' poles above −ε moved to −ε; the returned γ is for the shifted weights and
+    # the closed loop's norm with the weights as given is recomputed independently here
+    m = paper_sim_fsm()
+    G = m.hysteresis[0].d * control.ss(m.linear)
+    r = hinf_fsm(G, PAPER_WEIGHTS_SIM, eps=1e-2)
+    assert r.info["weight_eps"] == 1e-2 and r.info["weight_poles_moved"] >= 1
+    W, moved = PAPER_WEIGHTS_SIM.shifted(1e-2)
+    assert moved == r.info["weight_poles_moved"]
+    assert hinf_norm(lft_lower(fsm_generalized_plant(G, W), r.K, 1, 1)) == pytest.approx(r.gamma, rel=1e-3)
+    orig = hinf_norm(lft_lower(fsm_generalized_plant(G, PAPER_WEIGHTS_SIM), r.K, 1, 1))
+    assert orig == pytest.approx(r.info["gamma_original_weights"], rel=1e-3)
+    assert orig > r.gamma  # the near-integrator weight is larger at low frequency than its shifted copy

@@ -175,7 +175,8 @@ def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (J
     Example: apt-identify inverse fsm.json data/fsm_sine_1hz_50V.npz data/fsm_sine_10hz_50V.npz -o inverse.json
     """
     from ..io.logs import load_log
-    from ..lssvm.inverse import compensation_check, save_inverse
+    from ..lssvm.check import compensation_check
+    from ..lssvm.inverse_file import save_inverse
     from ..lssvm.training import train_inverse
     from ..models.modelfile import load_fsm_model
 

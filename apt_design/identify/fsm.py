@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import ConfigError, LogError
 from ..io.logs import Log
-from ..lssvm.training import default_cutoff_hz, edge_samples, hysteresis_output_from_angle
+from ..models.linear_inverse import default_cutoff_hz, edge_samples, hysteresis_output_from_angle
 from ..models.fsm import FSMModel
 from ..models.hysteresis import BoucWen
 from ..progress import reporter

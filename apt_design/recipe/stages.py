@@ -93,7 +93,8 @@ def _stage_identify_gimbal(recipe, st, done, out: Path, say, logs):
 
 @stage_kind("inverse", inputs=("logs", "model"), options=INVERSE_OPTIONS)
 def _stage_inverse(recipe, st, done, out: Path, say, logs):
-    from ..lssvm.inverse import compensation_check, save_inverse
+    from ..lssvm.check import compensation_check
+    from ..lssvm.inverse_file import save_inverse
     from ..lssvm.training import train_inverse
     from ..models.modelfile import load_fsm_model
 
@@ -217,7 +218,7 @@ def run_stage(recipe, st, done, out: Path, say):
 def _sim_runner(recipe, st, done, out, plant, k_dc: float, t):
     """The simulate stage's controller: (kind, continuous feedback, LS-SVM inverse or None, run(r))."""
     from ..export.discretize import discretize
-    from ..lssvm.inverse import load_inverse
+    from ..lssvm.inverse_file import load_inverse
     from ..sim.closed_loop import simulate_fsm_loop
     from ..sim.composite import simulate_composite
     from ..synth.controller_file import load_controller

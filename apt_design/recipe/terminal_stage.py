@@ -22,7 +22,7 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     """Run :func:`apt_design.sim.studies.terminal_study` with the recipe's controller, feedforward and cascade."""
     from ..report.robust_figures import terminal_figures
     from ..export.discretize import discretize
-    from ..lssvm.inverse import load_inverse
+    from ..lssvm.inverse_file import load_inverse
     from ..models.modelfile import load_fsm_model
     from ..paper import PAPER_COUPLING_LOSS
     from ..sim.studies import (calibrate_coupling, paper_terminal, prototype_terminal,

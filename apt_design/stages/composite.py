@@ -11,7 +11,7 @@ from ..paper import RIG_FS_HZ
 from ..analysis.margins import step_metrics
 from ..errors import ConfigError
 from ..export.discretize import discretize
-from ..lssvm.inverse import load_inverse
+from ..lssvm.inverse_file import load_inverse
 from ..models.modelfile import load_fsm_or_builtin
 from ..sim.composite import simulate_composite
 from ..synth.composite import CompositeDesign, design_composite

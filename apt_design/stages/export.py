@@ -214,13 +214,13 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
     if schema == CONTROLLER_SCHEMA:
         return _export_controller(d, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin,
                                   umax, antiwindup, model, error_resolution, pole_tol, accept_error, max_states)
-    from ..lssvm.inverse import INVERSE_SCHEMA, InverseHysteresis
+    from ..lssvm.inverse_file import INVERSE_SCHEMA, inverse_from_dict
 
     if schema == INVERSE_SCHEMA:
         if fmt != "c":
             raise ConfigError("an LS-SVM artefact is already JSON; export it with --format c", path=src,
                               field="--format")
-        inv = InverseHysteresis.from_dict(d, src)
+        inv = inverse_from_dict(d, src)
         path = write_text_atomic(out, render_lssvm(name, inv, fs, precision, src))
         dim = 2 * inv.nh + 1
         ops = {"mul": inv.model.n_support * (dim + 2) + dim, "add": inv.model.n_support * (2 * dim + 1) + dim + 2,

@@ -20,7 +20,7 @@ import numpy as np
 from .. import __version__
 from ..errors import ConfigError, ModelError
 from ..io.atomic import json_safe, write_json_atomic
-from ..lssvm.inverse import InverseHysteresis
+from ..lssvm.inverse_file import inverse_from_dict, inverse_to_dict
 from ..models.modelfile import MAX_STATES, check_states, has_bool, read_json
 from ..sim.composite import CompositeLaw
 
@@ -45,7 +45,7 @@ def composite_to_dict(law: CompositeLaw, feedback_continuous=None, figures: dict
                      "hold_samples": law.hold, "blend": law.blend},
          "limits": {"u_min_V": law.u_min, "u_max_V": law.u_max, "w_max_V": law.w_max},
          "bouc_wen": None if law.bouc_wen is None else dict(zip(("d", "alpha", "beta", "gamma"), law.bouc_wen)),
-         "lssvm": None if law.lssvm is None else law.lssvm.to_dict(), "design": law.info}
+         "lssvm": None if law.lssvm is None else inverse_to_dict(law.lssvm), "design": law.info}
     if feedback_continuous is not None:
         K = control.ss(feedback_continuous)
         d["feedback_continuous"] = {k: np.asarray(getattr(K, k), float).tolist() for k in "ABCD"}
@@ -101,7 +101,7 @@ def composite_from_dict(d: dict, path=None) -> tuple[CompositeLaw, dict]:
         if not isinstance(bw, dict):
             raise ModelError("must be {d, alpha, beta, gamma}", path=path, field="bouc_wen")
         bwt = tuple(_num(bw, k, path) for k in ("d", "alpha", "beta", "gamma"))
-    inv = InverseHysteresis.from_dict(d["lssvm"], path) if d.get("lssvm") is not None else None
+    inv = inverse_from_dict(d["lssvm"], path) if d.get("lssvm") is not None else None
     try:
         law = CompositeLaw(str(d.get("structure")), str(d.get("inverse")), _num(d, "fs", path),
                            _sys(d, "feedback", path), _sys(d, "feedforward_filter", path),

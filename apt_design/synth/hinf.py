@@ -38,6 +38,7 @@ from ..errors import ConfigError, SynthesisError
 from .conditioning import conditionings, minimal_realization
 from .hinf_routes import BACKOFF_LADDER, Attempt, lmi_routes, riccati_routes
 from .lft import lft_lower
+from .weights import fsm_generalized_plant
 
 __all__ = ["Attempt", "HinfResult", "hinf", "hinf_fsm", "hinf_norm", "lft_lower", "BACKOFF_LADDER"]
 
@@ -188,8 +189,6 @@ def hinf_fsm(G, weights, method: str = "riccati", *, eps: float | None = None, t
     above −ε are moved to −ε for ε = 1e-3, 1e-2, … rad/s until one does. ε and the closed-loop γ
     with the original weights are in ``info`` (``weight_eps``, ``gamma_original_weights``).
     """
-    from .weights import fsm_generalized_plant
-
     P0 = fsm_generalized_plant(G, weights)
     errors = []
     for e in ([eps] if eps is not None else [0.0, 1e-3, 1e-2, 1e-1, 1.0]):
