@@ -108,3 +108,40 @@ def test_the_long_running_functions_limit_the_blas():
     for f in (identify_fsm, identify_gimbal, fit_level_scheduled, select_level_scheduled, train_inverse,
               simulate_terminal, dk_iteration, hinf):
         assert getattr(f, "blas_limited", False), f.__qualname__
+
+
+def _module_graph():
+    """module → the package's modules it imports (function-level imports included)."""
+    names = {}
+    for f, _ in _modules():
+        parts = list(f.relative_to(PKG.parent).with_suffix("").parts)
+        names[".".join(parts[:-1] if f.name == "__init__.py" else parts)] = f
+    graph = {m: set() for m in names}
+    for f, _, t, node in _imports():
+        parts = list(f.relative_to(PKG.parent).with_suffix("").parts)
+        me = ".".join(parts[:-1] if f.name == "__init__.py" else parts)
+        extra = [a.name for a in node.names] if isinstance(node, ast.ImportFrom) else []
+        for cand in [".".join(t)] + [".".join(t + [a]) for a in extra]:
+            if cand in names and cand != me:
+                graph[me].add(cand)
+    return graph
+
+
+def test_no_module_imports_itself_back():
+    # stronger than the layer order: inside a package too, no cycle of modules, function-level imports included
+    graph = _module_graph()
+    state, cycle = {}, []
+
+    def visit(m, path):
+        state[m] = 1
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                cycle.append(" -> ".join(path[path.index(n):] + [n]))
+            elif n not in state:
+                visit(n, path + [n])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert not cycle, "\n".join(cycle)

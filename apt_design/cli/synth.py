@@ -85,7 +85,7 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
     """
     from ..models.gimbal import PAPER_GIMBAL
     from ..models.modelfile import load_gimbal_model
-    from ..paper import PAPER_CASCADE_SIM
+    from ..paper import PAPER_CASCADE_PROTO, PAPER_CASCADE_SIM
     from ..synth.cascade import Limits, design_cascade, save_cascade
 
     params = PAPER_GIMBAL if str(model) == "paper-gimbal" else load_gimbal_model(model)
@@ -102,8 +102,8 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
                  f"{ld.phase_margin_deg:>8.1f}{ld.gain_margin_db:>9.2f}{ld.bandwidth_hz:>9.1f}")
             for w in ld.warnings:
                 warn(w)
-    echo("paper (simulation, Sec. V): " + ", ".join(f"{k} kp={v[0]:g} ki={v[1]:.5g}"
-                                                       for k, v in PAPER_CASCADE_SIM.items()))
+    for label, gains in (("simulation, Sec. V", PAPER_CASCADE_SIM), ("prototype, Sec. VI", PAPER_CASCADE_PROTO)):
+        echo(f"paper ({label}): " + ", ".join(f"{k} kp={v[0]:g} ki={v[1]:.5g}" for k, v in gains.items()))
     if figure:
         from ..report.figures import cascade_figure
 

@@ -105,26 +105,26 @@ def _common(name: str, precision: str, fs: float, source, what: str) -> dict:
             "NAME": name.upper(), "ctype": precision, "fs": f"{fs:g}"}
 
 
-def render_sos(name: str, dc: DiscreteController, precision: str, source=None) -> str:
+def render_sos(name: str, kd: DiscreteController, precision: str, source=None) -> str:
     """Transposed direct form II biquad cascade (CMSIS order {b0, b1, b2, −a1, −a2})."""
     check_name(name)
-    sos = np.atleast_2d(dc.sos)
+    sos = np.atleast_2d(kd.sos)
     coeffs = np.column_stack([sos[:, 0], sos[:, 1], sos[:, 2], -sos[:, 4], -sos[:, 5]])
-    what = f"SISO controller, {sos.shape[0]} second-order sections, {dc.method}" + (
-        f" prewarped at {dc.prewarp_hz:g} Hz" if dc.prewarp_hz else "")
-    v = _common(name, precision, 1 / dc.dt, source, what)
+    what = f"SISO controller, {sos.shape[0]} second-order sections, {kd.method}" + (
+        f" prewarped at {kd.prewarp_hz:g} Hz" if kd.prewarp_hz else "")
+    v = _common(name, precision, 1 / kd.dt, source, what)
     return _template("sos.h.in").substitute(v, nsec=sos.shape[0], coeffs=_rows(coeffs, precision))
 
 
-def render_ss(name: str, dc: DiscreteController, precision: str, source=None) -> str:
+def render_ss(name: str, kd: DiscreteController, precision: str, source=None) -> str:
     """Dense state space; SISO controllers also get the scalar ``NAME_step``."""
     check_name(name)
-    A, B, C, D = dc.Ad, dc.Bd, dc.Cd, dc.Dd
+    A, B, C, D = kd.Ad, kd.Bd, kd.Cd, kd.Dd
     if A.shape[0] == 0:  # static gain: one dummy state keeps every array non-empty (C forbids size 0)
         A, B, C = np.zeros((1, 1)), np.zeros((1, D.shape[1])), np.zeros((D.shape[0], 1))
     nx, nin, nout = A.shape[0], B.shape[1], C.shape[0]
-    what = f"controller state space, {nx} states, {nin} in, {nout} out, {dc.method}"
-    v = _common(name, precision, 1 / dc.dt, source, what)
+    what = f"controller state space, {nx} states, {nin} in, {nout} out, {kd.method}"
+    v = _common(name, precision, 1 / kd.dt, source, what)
     siso = ""
     if nin == 1 and nout == 1:
         siso = (f"\n/* SISO convenience form. */\n"

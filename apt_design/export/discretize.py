@@ -86,8 +86,8 @@ def _matched(K: control.StateSpace, dt: float, match_hz: float | None) -> contro
     gc = complex(K(1j * wm))
     zm = np.exp(1j * wm * dt)
     gd = np.prod(zm - zd) / np.prod(zm - pd) if len(pd) else 1.0
-    kd = abs(gc) / abs(gd)
-    A, B, C, D = scipy.signal.zpk2ss(zd, pd, kd)
+    k_zpk = abs(gc) / abs(gd)
+    A, B, C, D = scipy.signal.zpk2ss(zd, pd, k_zpk)
     return control.ss(np.real(A), np.real(B), np.real(C), np.real(D), dt)
 
 
@@ -110,8 +110,8 @@ def discretize(K: control.StateSpace, fs: float, method: str = "tustin", prewarp
     Examples
     --------
     >>> K = control.ss(control.tf([0.0052, 23.0], [1.0, 0.0]))
-    >>> dc = discretize(K, 10_000.0)
-    >>> dc.sos.shape, round(float(dc.sos[0, 0]), 6)   # b0 = kp + ki·T/2
+    >>> kd = discretize(K, 10_000.0)
+    >>> kd.sos.shape, round(float(kd.sos[0, 0]), 6)   # b0 = kp + ki·T/2
     ((1, 6), 0.00635)
     """
     if fs <= 0:
@@ -202,19 +202,19 @@ class SensitivityReport:
     reason: str = ""
 
 
-def check_sensitivity(dc: DiscreteController, precision: str, pole_tol: float = 1e-3) -> SensitivityReport:
+def check_sensitivity(kd: DiscreteController, precision: str, pole_tol: float = 1e-3) -> SensitivityReport:
     """Quantise the realised coefficients to ``precision`` and compare the poles.
 
     A pole that reaches |z| ≥ 1 (when the unquantised one was inside) or moves by more
     than ``pole_tol`` (relative to its distance from the unit circle plus 1e-3) fails.
     Integrator poles at z = 1 stay there exactly in both realisations.
     """
-    if dc.sos is not None:
-        p0 = sos_poles(dc.sos)
-        pq = sos_poles(quantize(dc.sos, precision))
+    if kd.sos is not None:
+        p0 = sos_poles(kd.sos)
+        pq = sos_poles(quantize(kd.sos, precision))
     else:
-        p0 = np.linalg.eigvals(dc.Ad) if dc.Ad.size else np.array([])
-        pq = np.linalg.eigvals(quantize(dc.Ad, precision)) if dc.Ad.size else np.array([])
+        p0 = np.linalg.eigvals(kd.Ad) if kd.Ad.size else np.array([])
+        pq = np.linalg.eigvals(quantize(kd.Ad, precision)) if kd.Ad.size else np.array([])
     if p0.size == 0:
         return SensitivityReport(precision, 0.0, 0.0, True)
     # match each exact pole to its nearest quantised one
@@ -233,24 +233,24 @@ def check_sensitivity(dc: DiscreteController, precision: str, pole_tol: float = 
     return SensitivityReport(precision, float(shifts.max()), rq, True)
 
 
-def discrete_frequency_error(K: control.StateSpace, dc: DiscreteController, f_max_hz: float, n: int = 400) -> float:
+def discrete_frequency_error(K: control.StateSpace, kd: DiscreteController, f_max_hz: float, n: int = 400) -> float:
     """Largest relative error |Kd(e^{jωT}) − K(jω)| / |K(jω)| for f up to ``f_max_hz`` (from 0.1 Hz)."""
     f = np.logspace(-1, np.log10(f_max_hz), n)
     w = 2 * np.pi * f
-    Kd = dc.ss
+    Kd = kd.ss
     err = 0.0
     for wi in w:
         gc = np.atleast_2d(np.asarray(K(1j * wi)))
-        gd = np.atleast_2d(np.asarray(Kd(np.exp(1j * wi * dc.dt))))
+        gd = np.atleast_2d(np.asarray(Kd(np.exp(1j * wi * kd.dt))))
         err = max(err, float(np.linalg.norm(gd - gc, 2) / max(np.linalg.norm(gc, 2), 1e-300)))
     return err
 
 
-def ops_per_sample(dc: DiscreteController) -> dict:
+def ops_per_sample(kd: DiscreteController) -> dict:
     """Multiplies and adds per call of the exported step function."""
-    if dc.sos is not None:
-        ns = dc.sos.shape[0]
+    if kd.sos is not None:
+        ns = kd.sos.shape[0]
         return {"mul": 5 * ns, "add": 4 * ns, "form": f"{ns} biquads, transposed direct form II"}
-    n, m, p = dc.Ad.shape[0], dc.Bd.shape[1], dc.Cd.shape[0]
+    n, m, p = kd.Ad.shape[0], kd.Bd.shape[1], kd.Cd.shape[0]
     mul = n * n + n * m + p * n + p * m
     return {"mul": mul, "add": mul - n - p, "form": f"state space n={n}, {m} in, {p} out"}

@@ -232,12 +232,12 @@ def _sim_runner(recipe, st, done, out, plant, k_dc: float, t):
         return (f"composite ({law.structure}, {law.inverse} inverse)", extra["feedback_continuous"], law.lssvm,
                 lambda r: simulate_composite(plant, law, t, r))
     ctrl = load_controller(cpath)
-    dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+    kd = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
     inv = load_inverse(artefact_path(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
 
     def run(r):
         ff = inv.run(r / k_dc) if inv is not None else None  # desired hysteresis output for the reference
-        return simulate_fsm_loop(plant, dc, t, r, u_ff=ff)
+        return simulate_fsm_loop(plant, kd, t, r, u_ff=ff)
 
     return ctrl.kind, ctrl.K, inv, run
 

@@ -45,11 +45,11 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     k_dc = float(np.real(complex(model.linear(0))))
     got = stage_law(st, done, out)
     if got is not None:  # a whole composite law, with its own feedforward
-        dc = got[0]
-        kind = f"composite ({dc.structure}, {dc.inverse} inverse)"
+        kd = got[0]
+        kind = f"composite ({kd.structure}, {kd.inverse} inverse)"
     else:
         ctrl = load_controller(artefact_path(done, st.spec["controller"], out))
-        dc = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+        kd = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
         kind = ctrl.kind
     cascade = load_cascade(artefact_path(done, st.spec["cascade"], out))
     if abs(cascade.fs - recipe.fs) > 1e-9 * recipe.fs:
@@ -70,13 +70,13 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     elif c == "calibrate":
         target = float(o.get("target_loss", PAPER_COUPLING_LOSS))
         say(f"calibrating the coupling to a two-target loss of {100 * target:.2f} %")
-        cal = calibrate_coupling(make, cascade, dc, target_loss=target, duration=duration, settle=settle,
+        cal = calibrate_coupling(make, cascade, kd, target_loss=target, duration=duration, settle=settle,
                                  disturbances=dist, inverse=inv, k_dc=k_dc)
         c = cal["coupling"]
     elif not isinstance(c, (int, float)) or c < 0:
         raise ConfigError("coupling must be a non-negative number or 'calibrate'",
                           field=f"stages.{st.name}.options.coupling")
-    study = terminal_study(make, cascade, dc, n_fsm=tuple(n_fsm), coupling=float(c), duration=duration,
+    study = terminal_study(make, cascade, kd, n_fsm=tuple(n_fsm), coupling=float(c), duration=duration,
                            settle=settle, disturbances=dist, inverse=inv, k_dc=k_dc, progress=say)
     res = {"label": o.get("label", st.name), "description": o.get("description", ""), "plant": plant,
            "controller": kind, "feedforward": inv is not None or kind.startswith("composite ("), **study.summary(),

@@ -42,14 +42,14 @@ def plant_kernel_arrays(plant: FSMModel, dt: float):
             bwa)
 
 
-def controller_kernel_arrays(dc):
+def controller_kernel_arrays(kd):
     """A SISO discrete controller as (Ak, Bk (n,), Ck (n,), Dk), contiguous."""
-    return (np.ascontiguousarray(dc.Ad, dtype=float), np.ascontiguousarray(dc.Bd[:, 0], dtype=float),
-            np.ascontiguousarray(dc.Cd[0], dtype=float), float(dc.Dd[0, 0]))
+    return (np.ascontiguousarray(kd.Ad, dtype=float), np.ascontiguousarray(kd.Bd[:, 0], dtype=float),
+            np.ascontiguousarray(kd.Cd[0], dtype=float), float(kd.Dd[0, 0]))
 
 
-def simulate_fsm_loop(plant: FSMModel, dc, t, r, *, u_ff=None, fast: bool = True) -> ClosedLoopRun:
-    """Run ``dc`` (a :class:`apt_design.export.DiscreteController`) around ``plant`` on reference ``r``.
+def simulate_fsm_loop(plant: FSMModel, kd, t, r, *, u_ff=None, fast: bool = True) -> ClosedLoopRun:
+    """Run ``kd`` (a :class:`apt_design.export.DiscreteController`) around ``plant`` on reference ``r``.
 
     ``fast`` runs the compiled kernel (:func:`apt_design.sim.kernels.fsm_loop`, the same arithmetic)
     when the hysteresis is Bouc-Wen with n = 1 or absent; ``fast=False`` runs this Python loop.
@@ -58,17 +58,17 @@ def simulate_fsm_loop(plant: FSMModel, dc, t, r, *, u_ff=None, fast: bool = True
     --------
     >>> from apt_design.models import paper_sim_fsm
     >>> from apt_design.export import discretize
-    >>> dc = discretize(control.ss(control.tf([0.0052, 23.0], [1, 0])), 10_000.0)
+    >>> kd = discretize(control.ss(control.tf([0.0052, 23.0], [1, 0])), 10_000.0)
     >>> t = np.arange(2000) * 1e-4
-    >>> run = simulate_fsm_loop(paper_sim_fsm(), dc, t, np.where(t > 0.01, 100.0, 0.0))
+    >>> run = simulate_fsm_loop(paper_sim_fsm(), kd, t, np.where(t > 0.01, 100.0, 0.0))
     >>> bool(abs(run.y[-1] - 100.0) < 5.0)
     True
     """
     t = np.asarray(t, float)
     r = np.asarray(r, float)
     n = t.size
-    A, B, C, D, bwa = plant_kernel_arrays(plant, dc.dt)
-    Ak, Bk, Ck, Dk = controller_kernel_arrays(dc)
+    A, B, C, D, bwa = plant_kernel_arrays(plant, kd.dt)
+    Ak, Bk, Ck, Dk = controller_kernel_arrays(kd)
     bw = plant.hysteresis[0] if plant.hysteresis else None
     ff = np.zeros(n) if u_ff is None else np.asarray(u_ff, float)
     if fast and (bw is None or bw.n == 1):

@@ -45,7 +45,7 @@ class TerminalStudy:
                 "coupling_loss": {str(n): float(v) for n, v in self.coupling_loss.items()}, **self.info}
 
 
-def _run(terminal, cascade, dc, scenario, t, dist, inverse, k_dc) -> TerminalRun:
+def _run(terminal, cascade, kd, scenario, t, dist, inverse, k_dc) -> TerminalRun:
     n = terminal.n_fsm
     if scenario == "scanning":  # the gimbal holds the cluster's centre, the FSMs micro-scan
         refs = scan_references(t, n)
@@ -55,11 +55,11 @@ def _run(terminal, cascade, dc, scenario, t, dist, inverse, k_dc) -> TerminalRun
         point = None
     else:
         raise ConfigError(f"scenario '{scenario}' is not scanning or pointing", field="scenario")
-    return simulate_terminal(terminal, cascade, dc, refs, t=t, disturbances=dist, inverse=inverse, k_dc=k_dc,
+    return simulate_terminal(terminal, cascade, kd, refs, t=t, disturbances=dist, inverse=inverse, k_dc=k_dc,
                              pointing_rad=point)
 
 
-def terminal_study(make_terminal, cascade, dc, *, n_fsm=(1, 2, 3), coupling: float = 0.0, duration: float = 2.5,
+def terminal_study(make_terminal, cascade, kd, *, n_fsm=(1, 2, 3), coupling: float = 0.0, duration: float = 2.5,
                    settle: float = 0.5, disturbances: Disturbances = Disturbances(), inverse=None,
                    k_dc: float | None = None, scenarios=("scanning", "pointing"), keep_runs: bool = True,
                    progress=None) -> TerminalStudy:
@@ -73,8 +73,8 @@ def terminal_study(make_terminal, cascade, dc, *, n_fsm=(1, 2, 3), coupling: flo
     >>> from apt_design.export import discretize
     >>> from apt_design.synth.cascade import design_cascade
     >>> from apt_design.models.gimbal import PAPER_GIMBAL
-    >>> dc = discretize(control.ss(control.tf([0.0052, 23.0], [1, 0])), 10_000.0)
-    >>> st = terminal_study(lambda n, c: Terminal.paper(n, c), design_cascade(PAPER_GIMBAL), dc,
+    >>> kd = discretize(control.ss(control.tf([0.0052, 23.0], [1, 0])), 10_000.0)
+    >>> st = terminal_study(lambda n, c: Terminal.paper(n, c), design_cascade(PAPER_GIMBAL), kd,
     ...                     n_fsm=(1, 2), coupling=0.01, duration=0.6, settle=0.3, scenarios=("scanning",))
     >>> sorted(st.rms_urad["scanning"]), bool(st.coupling_loss[2] != 0)
     ([1, 2], True)
@@ -89,7 +89,7 @@ def terminal_study(make_terminal, cascade, dc, *, n_fsm=(1, 2, 3), coupling: flo
         for n in n_fsm:
             if progress:
                 progress(f"terminal: {scen}, {n} target{'s' if n > 1 else ''}, coupling {coupling:g}")
-            run = _run(make_terminal(int(n), coupling), cascade, dc, scen, t, disturbances, inverse, k_dc)
+            run = _run(make_terminal(int(n), coupling), cascade, kd, scen, t, disturbances, inverse, k_dc)
             rms[scen][int(n)] = run.rms(settle)
             m = t >= settle
             px[scen][int(n)] = np.sqrt(np.mean(run.spot_px()[m] ** 2, axis=(0, 2)))
@@ -103,14 +103,14 @@ def terminal_study(make_terminal, cascade, dc, *, n_fsm=(1, 2, 3), coupling: flo
             if coupling == 0.0:
                 loss[int(n)] = 0.0
                 continue
-            ref = _run(make_terminal(int(n), 0.0), cascade, dc, "scanning", t, disturbances, inverse, k_dc)
+            ref = _run(make_terminal(int(n), 0.0), cascade, kd, "scanning", t, disturbances, inverse, k_dc)
             loss[int(n)] = float(np.mean(rms["scanning"][int(n)]) / np.mean(ref.rms(settle)) - 1.0)
     return TerminalStudy(tuple(int(n) for n in n_fsm), float(coupling), rms, px, loss, runs,
                          {"duration_s": duration, "settle_s": settle, "disturbances": disturbances.__dict__.copy(),
                           "feedforward": inverse is not None})
 
 
-def calibrate_coupling(make_terminal, cascade, dc, *, target_loss: float = PAPER_COUPLING_LOSS,
+def calibrate_coupling(make_terminal, cascade, kd, *, target_loss: float = PAPER_COUPLING_LOSS,
                        duration: float = 1.5, settle: float = 0.5, disturbances: Disturbances = Disturbances(),
                        inverse=None, k_dc=None, c_max: float = 0.2, tol: float = 0.02, progress=None) -> dict:
     """The coupling coefficient for which two-target scanning loses ``target_loss`` against one target.
@@ -118,7 +118,7 @@ def calibrate_coupling(make_terminal, cascade, dc, *, target_loss: float = PAPER
     Bisection on log c (the loss grows with c). Returns ``{"coupling", "loss", "target_loss", "iterations"}``.
     """
     def loss_at(c):
-        st = terminal_study(make_terminal, cascade, dc, n_fsm=(2,), coupling=c, duration=duration, settle=settle,
+        st = terminal_study(make_terminal, cascade, kd, n_fsm=(2,), coupling=c, duration=duration, settle=settle,
                             disturbances=disturbances, inverse=inverse, k_dc=k_dc, scenarios=("scanning",),
                             keep_runs=False)
         return st.coupling_loss[2]

@@ -208,9 +208,9 @@ def simulate_terminal(terminal: Terminal, cascade, fsm_controller, targets_urad,
     >>> from apt_design.export import discretize
     >>> from apt_design.synth.cascade import design_cascade
     >>> term = Terminal.paper(n_fsm=2, coupling=0.001)
-    >>> dc = discretize(control.ss(control.tf([0.0052, 23.0], [1, 0])), 10_000.0)
+    >>> kd = discretize(control.ss(control.tf([0.0052, 23.0], [1, 0])), 10_000.0)
     >>> t = np.arange(5000) * 1e-4
-    >>> run = simulate_terminal(term, design_cascade(term.gimbal), dc, scan_references(t, 2), t=t)
+    >>> run = simulate_terminal(term, design_cascade(term.gimbal), kd, scan_references(t, 2), t=t)
     >>> run.los_error_urad.shape, bool(np.all(run.rms(0.2) < 20.0))
     ((5000, 2, 2), True)
     """

@@ -46,11 +46,11 @@ def design_fsm_composite(model_path, controller_path, out_path, *, fs: float = R
     if ctrl.K.ninputs != 1 or ctrl.K.noutputs != 1:
         raise ConfigError(f"the composite law needs a SISO feedback; {controller_path} is "
                           f"{ctrl.K.noutputs}x{ctrl.K.ninputs}", path=controller_path)
-    dc = discretize(ctrl.K, fs, "tustin", ctrl.figures.get("crossover_hz"))
+    kd = discretize(ctrl.K, fs, "tustin", ctrl.figures.get("crossover_hz"))
     inv = load_inverse(feedforward_path) if feedforward_path is not None else None
     if isinstance(options.get("u_limit"), list):
         options["u_limit"] = tuple(options["u_limit"])
-    des = design_composite(model, dc, lssvm=inv, **options)
+    des = design_composite(model, kd, lssvm=inv, **options)
     prov = {"model": str(model_path), "controller": str(controller_path),
             "feedforward": None if feedforward_path is None else str(feedforward_path)}
     p = save_composite(out_path, des.law, feedback_continuous=ctrl.K, figures=des.figures, provenance=prov)

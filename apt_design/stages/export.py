@@ -45,12 +45,12 @@ class ExportResult:
     warnings: tuple[str, ...] = ()
 
 
-def discrete_loop_margins(G, dc, delay_samples: int = 1, npts: int = 100_000) -> dict:
+def discrete_loop_margins(G, kd, delay_samples: int = 1, npts: int = 100_000) -> dict:
     """Margins of the discrete loop: ZOH plant, the discrete controller, ``delay_samples`` of computation delay.
 
     Evaluated on a dense grid of the unit circle up to Nyquist.
     """
-    return loop_margins(digital_loop(dc.ss, G, delay_samples), npts=npts).figures()
+    return loop_margins(digital_loop(kd.ss, G, delay_samples), npts=npts).figures()
 
 
 def _best_prewarp(K, fs: float, realization, start_hz):
@@ -60,8 +60,8 @@ def _best_prewarp(K, fs: float, realization, start_hz):
     cands = ([start_hz] if start_hz else []) + list(np.geomspace(10.0, 0.25 * fs, 12))
     scored = []
     for f in cands:
-        dc = discretize(K, fs, "tustin", f, realization)
-        scored.append((discrete_frequency_error(K, dc, 0.02 * fs), discrete_frequency_error(K, dc, 0.1 * fs), f))
+        kd = discretize(K, fs, "tustin", f, realization)
+        scored.append((discrete_frequency_error(K, kd, 0.02 * fs), discrete_frequency_error(K, kd, 0.1 * fs), f))
     ok = [c for c in scored if c[0] <= FREQ_ERROR_WARN]
     return float(min(ok, key=lambda c: c[1])[2] if ok else min(scored)[2])
 
@@ -79,15 +79,15 @@ def _discretize_for_export(c, fs: float, method: str, prewarp_hz, realization, s
         raise ConfigError("--realization pi needs a PI controller file (kp, ki)", path=src, field="--realization")
     if pi_form:
         # the PI form is the Tustin integral itself; prewarping does not apply to it
-        dc = discretize(c.K, fs, "tustin", None, "sos")
+        kd = discretize(c.K, fs, "tustin", None, "sos")
         method_used, prewarp_used = "tustin (PI form)", None
     else:
         real = None if realization in (None, "pi") else realization
         if auto_prewarp and method == "tustin":
             prewarp_hz = _best_prewarp(c.K, fs, real, prewarp_hz)
-        dc = discretize(c.K, fs, method, prewarp_hz, real)
+        kd = discretize(c.K, fs, method, prewarp_hz, real)
         method_used, prewarp_used = method, prewarp_hz
-    return dc, pi_form, method_used, prewarp_used
+    return kd, pi_form, method_used, prewarp_used
 
 
 def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin, umax,
@@ -96,18 +96,18 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
     c = controller_from_dict(d, src, max_states)
     warnings = []
     figs = c.figures
-    dc, pi_form, method_used, prewarp_used = _discretize_for_export(c, fs, method, prewarp_hz, realization, src)
-    sens = check_sensitivity(dc, precision, pole_tol)
+    kd, pi_form, method_used, prewarp_used = _discretize_for_export(c, fs, method, prewarp_hz, realization, src)
+    sens = check_sensitivity(kd, precision, pole_tol)
     if not sens.ok:
-        alt = "ss" if dc.sos is not None else "sos"
+        alt = "ss" if kd.sos is not None else "sos"
         raise ConfigError(f"refusing to export at {precision} precision: {sens.reason}; try --precision double"
                           + (f" or --realization {alt}" if c.K.ninputs == 1 == c.K.noutputs else ""),
                           path=src, field="--precision")
     # below fs/50 (200 Hz at 10 kHz) the discrete response must stay within 2 %; up to fs/10 it is reported
     # (a Tustin integral alone errs by (ωT/2)²/3 ≈ 3.3 % at fs/10 by construction)
     f_check = 0.02 * fs
-    ferr = discrete_frequency_error(c.K, dc, f_check)
-    ferr10 = discrete_frequency_error(c.K, dc, 0.1 * fs)
+    ferr = discrete_frequency_error(c.K, kd, f_check)
+    ferr10 = discrete_frequency_error(c.K, kd, 0.1 * fs)
     if ferr > (FREQ_ERROR_WARN if accept_error is None else accept_error):
         raise ConfigError(f"refusing to export: the discrete response differs from the continuous one by {ferr:.1%} "
                           f"below {f_check:g} Hz (bound {FREQ_ERROR_WARN:.0%}); prewarp at the crossover "
@@ -116,8 +116,8 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
     if ferr > FREQ_ERROR_WARN:
         warnings.append(f"discrete response differs from the continuous one by {ferr:.1%} below {f_check:g} Hz "
                         "(accepted)")
-    info = {"method": method_used, "prewarp_hz": prewarp_used, "realization": "pi" if pi_form else dc.info["realization"],
-            "precision": precision, "fs": fs, "ops_per_sample": ops_per_sample(dc) if not pi_form
+    info = {"method": method_used, "prewarp_hz": prewarp_used, "realization": "pi" if pi_form else kd.info["realization"],
+            "precision": precision, "fs": fs, "ops_per_sample": ops_per_sample(kd) if not pi_form
             else {"mul": 3, "add": 3, "form": "PI with anti-windup"},
             "sensitivity": {"max_pole_shift": sens.max_pole_shift, "max_radius": sens.max_radius_quantized},
             "frequency_error": {"max_relative": ferr, "below_hz": f_check, "max_relative_below_fs_10": ferr10}}
@@ -133,7 +133,7 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
     if model is not None:
         m = load_fsm_model(model)
         G = m.nominal_slope[0] * m.linear[0, 0]
-        dm = discrete_loop_margins(G, dc, 1)
+        dm = discrete_loop_margins(G, kd, 1)
         info["discrete_loop_margins"] = dm
         for key, lim, unit in (("phase_margin_deg", MARGIN_DROP_WARN_DEG, "deg"),
                                ("gain_margin_db", MARGIN_DROP_WARN_DB, "dB")):
@@ -142,24 +142,24 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
                 warnings.append(f"discrete loop {key.split('_')[0]} margin {dm[key]:.2f} {unit} is "
                                 f"{ref - dm[key]:.2f} {unit} below the design's {ref:.2f} {unit}")
     if fmt == "json":
-        doc = {"schema": DISCRETE_SCHEMA, "name": name, "Ad": dc.Ad.tolist(), "Bd": dc.Bd.tolist(),
-               "Cd": dc.Cd.tolist(), "Dd": dc.Dd.tolist(), "dt": dc.dt,
-               "sos": None if dc.sos is None else dc.sos.tolist(), **info, "warnings": warnings,
+        doc = {"schema": DISCRETE_SCHEMA, "name": name, "Ad": kd.Ad.tolist(), "Bd": kd.Bd.tolist(),
+               "Cd": kd.Cd.tolist(), "Dd": kd.Dd.tolist(), "dt": kd.dt,
+               "sos": None if kd.sos is None else kd.sos.tolist(), **info, "warnings": warnings,
                "source": str(src) if src else None, "source_sha256": source_hash(src),
                "tool": f"apt-design {__version__}", "design_figures": figs}
         path = write_json_atomic(out, json_safe(doc))
     elif fmt == "mat":  # K = ss(A, B, C, D); Kd = ss(Ad, Bd, Cd, Dd, Ts) in MATLAB
         path = save_mat(out, {"A": np.asarray(c.K.A), "B": np.asarray(c.K.B), "C": np.asarray(c.K.C),
-                              "D": np.asarray(c.K.D), "Ad": dc.Ad, "Bd": dc.Bd, "Cd": dc.Cd, "Dd": dc.Dd, "Ts": dc.dt,
-                              "sos": dc.sos, "kp": c.kp, "ki": c.ki, "name": name, "method": method_used,
+                              "D": np.asarray(c.K.D), "Ad": kd.Ad, "Bd": kd.Bd, "Cd": kd.Cd, "Dd": kd.Dd, "Ts": kd.dt,
+                              "sos": kd.sos, "kp": c.kp, "ki": c.ki, "name": name, "method": method_used,
                               "source": str(src) if src else "", "tool": f"apt-design {__version__}"})
     else:
         if pi_form:
             text = render_pi(name, c.kp, c.ki, fs, precision, umin, umax, antiwindup, src)
-        elif dc.sos is not None:
-            text = render_sos(name, dc, precision, src)
+        elif kd.sos is not None:
+            text = render_sos(name, kd, precision, src)
         else:
-            text = render_ss(name, dc, precision, src)
+            text = render_ss(name, kd, precision, src)
         path = write_text_atomic(out, text)
     return ExportResult(Path(path), "pi" if c.is_pi else "lti", json_safe(info), tuple(warnings))
 

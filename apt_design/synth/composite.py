@@ -168,14 +168,14 @@ def _check_bouc_wen(bw) -> None:
                           "increasing: it has no inverse", field="inverse")
 
 
-def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAULTS["structure"],
+def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAULTS["structure"],
                      inverse: str | None = None, speedup: float = DEFAULTS["speedup"],
                      real_speedup: float = DEFAULTS["real_speedup"], damping: float = DEFAULTS["damping"],
                      u_limit=DEFAULTS["u_limit"], range_urad: float = DEFAULTS["range_urad"],
                      rate: float | None = None, headroom: float = DEFAULTS["headroom"],
                      step_rate: float = DEFAULTS["step_rate"], blend_s: float = DEFAULTS["blend_s"],
                      hold_s: float | None = None, check_step: float | None = None) -> CompositeDesign:
-    """The composite law around the discrete feedback ``dc`` (``Ad, Bd, Cd, Dd, dt``; designed on d·GL).
+    """The composite law around the discrete feedback ``kd`` (``Ad, Bd, Cd, Dd, dt``; designed on d·GL).
 
     ``inverse`` defaults to the model's Bouc-Wen (``"bouc-wen"``) for ``series`` and to the LS-SVM
     ``lssvm`` for the other structures when one is given. ``u_limit`` is ``"auto"`` (:data:`DEFAULTS`), a
@@ -189,8 +189,8 @@ def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAUL
     >>> from apt_design.sim.composite import simulate_composite
     >>> m = paper_sim_fsm()
     >>> K = control.ss(control.tf([0.0052, 23.0], [1, 0]))
-    >>> dc = control.c2d(K, 1e-4, "tustin")
-    >>> des = design_composite(m, type("DC", (), {"Ad": dc.A, "Bd": dc.B, "Cd": dc.C, "Dd": dc.D, "dt": 1e-4}))
+    >>> kd = control.c2d(K, 1e-4, "tustin")
+    >>> des = design_composite(m, type("DC", (), {"Ad": kd.A, "Bd": kd.B, "Cd": kd.C, "Dd": kd.D, "dt": 1e-4}))
     >>> des.law.structure, des.figures["check_overshoot_pct"] < 5
     ('series', True)
     """
@@ -199,7 +199,7 @@ def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAUL
     inverse = inverse or ("lssvm" if (structure != "series" and lssvm is not None) else "bouc-wen")
     if inverse not in INVERSES:
         raise ConfigError(f"inverse '{inverse}' is not one of {', '.join(INVERSES)}", field="inverse")
-    fs = 1.0 / float(dc.dt)
+    fs = 1.0 / float(kd.dt)
     bw = model.hysteresis[0] if model.hysteresis else None
     if inverse == "bouc-wen":
         _check_bouc_wen(bw)
@@ -215,8 +215,8 @@ def design_composite(model: FSMModel, dc, *, lssvm=None, structure: str = DEFAUL
         raise ConfigError(f"u_limit {u_limit!r} is not auto, a voltage or a pair (lo, hi)", field="u_limit") from None
     if not lo < hi:
         raise ConfigError(f"voltage limits [{lo:g}, {hi:g}] are not ordered", field="u_limit")
-    K = (np.asarray(dc.Ad, float), np.asarray(dc.Bd, float)[:, 0], np.asarray(dc.Cd, float)[0],
-         float(np.asarray(dc.Dd, float)[0, 0]))
+    K = (np.asarray(kd.Ad, float), np.asarray(kd.Bd, float)[:, 0], np.asarray(kd.Cd, float)[0],
+         float(np.asarray(kd.Dd, float)[0, 0]))
     w_max = g * min(abs(lo), abs(hi))
     if structure == "additive":
         F, M = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), 1.0), None  # F = 1, no reference model, no shaping

@@ -201,8 +201,8 @@ class FOPDT:
 def fopdt_fit(G, delay: float = 0.0) -> FOPDT:
     """Least-squares fit of a FOPDT model to the unit step response of G (with the delay)."""
     G = control.ss(G)
-    dc = float(np.real(complex(G(0))))
-    if not np.isfinite(dc) or dc == 0:
+    g_dc = float(np.real(complex(G(0))))
+    if not np.isfinite(g_dc) or g_dc == 0:
         raise ConfigError("the plant has no finite non-zero DC gain; a FOPDT fit needs one", field="--method")
     resp = control.step_response(G)
     t = np.asarray(resp.time)
@@ -214,10 +214,10 @@ def fopdt_fit(G, delay: float = 0.0) -> FOPDT:
         K, tau, th = p
         return np.where(t_d > th, K * (1 - np.exp(-(t_d - th) / tau)), 0.0)
 
-    k63 = np.argmax(y >= 0.632 * dc)
-    p0 = [dc, max(t[k63], t[1]), delay + t[1]]
-    sol = least_squares(lambda p: model(p) - y, p0, bounds=([0.5 * dc if dc > 0 else 2 * dc, t[1] / 10, 0],
-                                                            [2 * dc if dc > 0 else 0.5 * dc, 10 * t[-1], t[-1]]))
+    k63 = np.argmax(y >= 0.632 * g_dc)
+    p0 = [g_dc, max(t[k63], t[1]), delay + t[1]]
+    sol = least_squares(lambda p: model(p) - y, p0, bounds=([0.5 * g_dc if g_dc > 0 else 2 * g_dc, t[1] / 10, 0],
+                                                            [2 * g_dc if g_dc > 0 else 0.5 * g_dc, 10 * t[-1], t[-1]]))
     K, tau, th = sol.x
     return FOPDT(float(K), float(tau), float(th))
 
