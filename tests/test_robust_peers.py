@@ -246,3 +246,31 @@ def test_mu_accepts_systems_frds_and_both_layouts():
     assert np.allclose(r_sys.upper, r_frd.upper, rtol=1e-8) and np.allclose(r_sys.upper, r_arr.upper, rtol=1e-8)
     with pytest.raises(ConfigError, match=r"block 1 is \[-1, 1\]"):
         mu(np.eye(2), blocks=[[-1, 1], [1, 1]])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_frequency_response_matches_40_digit_evaluation_on_graded_systems(seed):
+    # states graded over 1e±5 and poles from 1e-4 to 1e3 rad/s: the LU solve with its extended-precision
+    # refinement (real long-double residuals) against mpmath, entry by entry
+    rng = np.random.default_rng(seed)
+    n = 8
+    lam = -np.logspace(-4, 3, n) * rng.uniform(0.5, 2.0, n)
+    V = rng.standard_normal((n, n))
+    T = np.diag(np.logspace(-5, 5, n))
+    A = T @ V @ np.diag(lam) @ np.linalg.inv(V) @ np.linalg.inv(T)
+    B, C = T @ rng.standard_normal((n, 2)), rng.standard_normal((2, n)) @ np.linalg.inv(T)
+    D = 0.1 * rng.standard_normal((2, 2))
+    w = np.array([1e-5, 3e-4, 0.02, 1.0, 50.0, 2e3])
+    G = freq_response(control.ss(A, B, C, D), w)
+    with mp.workdps(40):
+        for k, wk in enumerate(w):
+            Mx = mp.mpc(0, wk) * mp.eye(n) - mp.matrix(A.tolist())
+            X = mp.matrix(n, 2)
+            for j in range(2):
+                col = mp.lu_solve(Mx, mp.matrix(B[:, j].tolist()))
+                for i in range(n):
+                    X[i, j] = col[i]
+            ref = mp.matrix(C.tolist()) * X + mp.matrix(D.tolist())
+            for i in range(2):
+                for j in range(2):
+                    assert abs(complex(ref[i, j]) - G[k, i, j]) <= 1e-10 * max(abs(complex(ref[i, j])), 1e-12)

@@ -82,14 +82,20 @@ class ResponseEvaluator:
         if not self.extended:
             X = X + np.linalg.solve(M, Bc - M @ X)  # one refinement step
             return self.C_bal[None] @ X + self.D[None]
-        # refinement with residuals in extended precision: forward error ~ cond·ε_ext instead of cond·ε
-        ld = np.clongdouble
-        Ml = 1j * omega.astype(np.longdouble)[:, None, None] * np.eye(self.n, dtype=ld)[None] - self.A_bal.astype(ld)[None]
-        Xl, Bl = X.astype(ld), Bc.astype(ld)
+        # refinement with residuals in extended precision: forward error ~ cond·ε_ext instead of cond·ε.
+        # A, B, C are real: R = B − (jωI − A) X in real and imaginary parts, real long-double products only
+        # (numpy's long-double matmul has no BLAS; a complex one costs four of these and a jωI−A per frequency)
+        ldt = np.longdouble
+        A, B, C = self.A_bal.astype(ldt), self.B_bal.astype(ldt)[None], self.C_bal.astype(ldt)
+        w = omega.astype(ldt)[:, None, None]
+        Xr, Xi = X.real.astype(ldt), X.imag.astype(ldt)
         for _ in range(self.extended):
-            R = Bl - Ml @ Xl
-            Xl = Xl + np.linalg.solve(M, R.astype(complex)).astype(ld)
-        return (self.C_bal.astype(ld)[None] @ Xl + self.D.astype(ld)[None]).astype(complex)
+            Rr = B + w * Xi + A @ Xr
+            Ri = A @ Xi - w * Xr
+            dX = np.linalg.solve(M, (Rr.astype(float) + 1j * Ri.astype(float)))
+            Xr, Xi = Xr + dX.real.astype(ldt), Xi + dX.imag.astype(ldt)
+        D = self.D.astype(ldt)[None]
+        return ((C @ Xr + D).astype(float) + 1j * (C @ Xi).astype(float))
 
     def response(self, w: float) -> np.ndarray:
         """G(jω), a (p, m) complex matrix."""
