@@ -125,10 +125,14 @@ def _f_and_grad(M, X, Er, Ec):
     """log σ̄(D M D⁻¹) and its gradient in the log-scales, for a stack of frequencies."""
     dl, dr = np.exp(X @ Er.T), np.exp(-X @ Ec.T)
     S = dl[:, :, None] * M * dr[:, None, :]
-    U, sv, Vh = np.linalg.svd(S)
-    u, v = U[:, :, 0], Vh[:, 0, :]
+    # the top singular triplet from the Gram matrix's top eigenpair: σ̄² = λ_max(SᴴS) to working precision
+    # relative to σ̄² (only the largest is needed, and Hermitian eigh is cheaper than the full SVD)
+    lam, V = np.linalg.eigh(np.conj(np.swapaxes(S, 1, 2)) @ S)
+    s1 = np.sqrt(np.maximum(lam[:, -1], 0.0))
+    v = V[:, :, -1]
+    u = np.einsum("wij,wj->wi", S, v) / np.where(s1 > 0, s1, 1.0)[:, None]
     # d log σ̄ / dx_k = |u on block k's rows|² − |v on block k's columns|²
-    return np.log(sv[:, 0]), (np.abs(u) ** 2) @ Er - (np.abs(v) ** 2) @ Ec
+    return np.log(s1), (np.abs(u) ** 2) @ Er - (np.abs(v) ** 2) @ Ec
 
 
 def _upper_batch(M, Er, Ec, X0, gtol: float = 1e-7, max_iter: int = 200):
