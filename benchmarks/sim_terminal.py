@@ -19,7 +19,8 @@ from apt_design.io import load_log
 from apt_design.lssvm.training import train_inverse
 from apt_design.models import paper_sim_fsm
 from apt_design.models.gimbal import PAPER_GIMBAL
-from apt_design.sim import kernels
+from apt_design.laws import path_memory
+from apt_design.sim import gimbal_kernel, kernels
 from apt_design.sim.closed_loop import simulate_fsm_loop
 from apt_design.sim.studies import paper_terminal
 from apt_design.synth.cascade import simulate_gimbal_python
@@ -76,7 +77,7 @@ def main() -> None:
     args = (np.ascontiguousarray(m.X_support, dtype=float), m.alpha.astype(float), float(m.b), 1 / (s * s),
             inv.mean.astype(float), inv.std.astype(float), int(inv.nh), float(inv.delta), float(inv.rev),
             inv.mode == "time", int(inv.lag))
-    td_, c = best_of(lambda: kernels.inverse_run_direct(np.ascontiguousarray(h), *args))
+    td_, c = best_of(lambda: path_memory.inverse_run_direct(np.ascontiguousarray(h), *args))
     print(f"  LS-SVM inverse, moment expansion: {tk / n * 1e6:.3f} us/sample; direct sum compiled "
           f"{td_ / n * 1e6:.3f} us ({td_ / tk:.0f}x slower); Python {tp / n * 1e6:.2f} us ({tp / tk:.0f}x slower); "
           f"max |difference| {np.max(np.abs(a - b)):.1e} V of {np.max(np.abs(b)):.1f} V")
@@ -88,8 +89,8 @@ def main() -> None:
     ref = np.stack([1e-4 * np.sin(2 * np.pi * 0.5 * tt), 1e-4 * np.cos(2 * np.pi * 0.5 * tt)], axis=1)
     wff = np.gradient(ref, 1 / FS, axis=0)
     td = np.zeros((n, 2))
-    gk = lambda: kernels.gimbal_cascade(kernels.gimbal_param_array(PAPER_GIMBAL),  # noqa: E731
-                                        kernels.gimbal_param_array(cascade.params), kernels.cascade_gain_array(cascade),
+    gk = lambda: gimbal_kernel.gimbal_cascade(gimbal_kernel.gimbal_param_array(PAPER_GIMBAL),  # noqa: E731
+                                        gimbal_kernel.gimbal_param_array(cascade.params), gimbal_kernel.cascade_gain_array(cascade),
                                         True, ref, wff, td, 1 / FS, 4)
     tk, (Xk, _) = best_of(gk)
     tp, (Xp, _) = best_of(lambda: simulate_gimbal_python(cascade, PAPER_GIMBAL, ref, wff), 1)

@@ -269,7 +269,8 @@ int main(void)
 @pytest.mark.parametrize("axis,velocity_mode", [("az", 0), ("el", 0), ("el", 1)])
 def test_cascade_header_matches_python_controller(tmp_path, axis, velocity_mode):
     from apt_design.models import PAPER_GIMBAL
-    from apt_design.synth.cascade import CascadeAxisController, design_cascade, save_cascade
+    from apt_design.synth.cascade import CascadeAxisController, design_cascade
+    from apt_design.synth.cascade_file import save_cascade
 
     c = design_cascade(PAPER_GIMBAL)
     src = save_cascade(tmp_path / "cascade.json", c)

@@ -13,7 +13,8 @@ from apt_design.analysis import loop_margins
 from apt_design.errors import ConfigError, ModelError
 from apt_design.models import PAPER_GIMBAL, paper_sim_fsm, save_fsm_model
 from apt_design.synth import design_pi_margin, design_pi_relay_zn, design_pi_simc, fopdt_fit, relay_experiment
-from apt_design.synth.cascade import design_cascade, load_cascade, save_cascade, simulate_cascade
+from apt_design.synth.cascade import design_cascade, simulate_cascade
+from apt_design.synth.cascade_file import load_cascade, save_cascade
 from apt_design.synth.controller_file import controller_from_dict, load_controller, save_controller
 from apt_design.stages.pi import relay_from_log
 

@@ -11,7 +11,7 @@ from apt_design.export import discretize
 from apt_design.models import paper_sim_fsm
 from apt_design.models.gimbal import PAPER_GIMBAL
 from apt_design.models.terminal import Terminal, spot_pixels
-from apt_design.sim import kernels
+from apt_design.sim import gimbal_kernel, kernels
 from apt_design.sim.closed_loop import simulate_fsm_loop
 from apt_design.sim.excitation import excitation
 from apt_design.sim.studies import calibrate_coupling, paper_terminal, terminal_study
@@ -81,8 +81,9 @@ def test_gimbal_kernel_equals_python(cascade):
     wff = np.gradient(ref, 1 / FS, axis=0)
     td = np.stack([0.01 * np.sin(2 * np.pi * 30 * t), np.zeros(n)], axis=1)
     Xp, Vp = simulate_gimbal_python(cascade, PAPER_GIMBAL, ref, wff, td)
-    Xk, Vk = kernels.gimbal_cascade(kernels.gimbal_param_array(PAPER_GIMBAL), kernels.gimbal_param_array(cascade.params),
-                                    kernels.cascade_gain_array(cascade), bool(cascade.friction_ff),
+    gk = gimbal_kernel
+    Xk, Vk = gk.gimbal_cascade(gk.gimbal_param_array(PAPER_GIMBAL), gk.gimbal_param_array(cascade.params),
+                                    gk.cascade_gain_array(cascade), bool(cascade.friction_ff),
                                     np.ascontiguousarray(ref), np.ascontiguousarray(wff), np.ascontiguousarray(td),
                                     1 / FS, 4)
     assert np.max(np.abs(Xk - Xp), axis=0) == pytest.approx(np.zeros(8), abs=1e-10)

@@ -86,7 +86,8 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
     from ..models.gimbal import PAPER_GIMBAL
     from ..models.modelfile import load_gimbal_model
     from ..paper import PAPER_CASCADE_PROTO, PAPER_CASCADE_SIM
-    from ..synth.cascade import Limits, design_cascade, save_cascade
+    from ..synth.cascade import Limits, design_cascade
+    from ..synth.cascade_file import save_cascade
 
     params = PAPER_GIMBAL if str(model) == "paper-gimbal" else load_gimbal_model(model)
     c = design_cascade(params, current_hz=current_hz, separation=separation,

@@ -1,7 +1,7 @@
 """LuGre friction (SPEC 3): the Stribeck curve and the bristle deflection's exact update, for every caller.
 
 The plant (:class:`apt_design.models.gimbal.GimbalPlant`), its compiled twin
-(:func:`apt_design.sim.kernels.gimbal_cascade`) and the cascade's friction feedforward
+(:func:`apt_design.sim.gimbal_kernel.gimbal_cascade`) and the cascade's friction feedforward
 (:class:`LuGreFeedforward`, and :func:`friction_current` in the kernel) all take the bristle state from
 here.
 """
@@ -12,7 +12,7 @@ import math
 
 from .jit import njit
 
-__all__ = ["stribeck", "bristle_update", "friction_current", "LuGreFeedforward"]
+__all__ = ["stribeck", "bristle_update", "bristle_state", "friction_current", "LuGreFeedforward"]
 
 
 @njit(cache=True)
@@ -40,6 +40,12 @@ def bristle_update(s0, Tc, Ts, ws, w, z, h):
         return z + w * h
     zss = w / a
     return zss + (z - zss) * math.exp(-ah)
+
+
+@njit(cache=True)
+def bristle_state(s0, Tc, Ts, ws, w, z, h):
+    """The plant's bristle state after ``h`` seconds: :func:`bristle_update`, or none (0) without stiffness σ0."""
+    return 0.0 if s0 == 0.0 else bristle_update(s0, Tc, Ts, ws, w, z, h)
 
 
 @njit(cache=True)

@@ -7,7 +7,7 @@ from ..models.linear_inverse import hysteresis_output_from_angle
 from .check import CompensationCase, compensation_check
 from .inverse import InverseHysteresis
 from .inverse_file import INVERSE_SCHEMA, inverse_from_dict, inverse_to_dict, load_inverse, save_inverse
-from .memory import PathMemory
+from ..laws.path_memory import PathMemory
 from .training import InverseFit, train_inverse
 
 __all__ = ["LSSVMRegressor", "LSSVMModel", "PruneResult", "fit", "prune", "prune_path", "prune_naive", "loo_residuals",

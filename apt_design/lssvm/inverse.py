@@ -1,6 +1,6 @@
 """Inverse-hysteresis feedforward by a pruned LS-SVM (SPEC 2.3): the trained inverse and its run.
 
-Its path memory is :mod:`apt_design.lssvm.memory`, its file :mod:`apt_design.lssvm.inverse_file`, its
+Its path memory is :mod:`apt_design.laws.path_memory`, its file :mod:`apt_design.lssvm.inverse_file`, its
 check against a hysteresis :mod:`apt_design.lssvm.check`, its training :mod:`apt_design.lssvm.training`.
 
 The paper's regressor is x(t) = [h(t), h(t−1), …, h(t−Nh), u(t−1), …, u(t−Nh)]
@@ -31,9 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..sim.kernels import inverse_run
+from ..laws.path_memory import PathMemory, inverse_run
 from .core import LSSVMModel
-from .memory import PathMemory
 
 __all__ = ["InverseHysteresis"]
 
@@ -64,7 +63,7 @@ class InverseHysteresis:
     def run(self, h_desired, fast: bool = True) -> np.ndarray:
         """Feedforward voltages u(t) for the desired hysteresis output h_desired(t), from rest.
 
-        ``fast`` runs the compiled twin (:func:`apt_design.sim.kernels.inverse_run`) of the loop below.
+        ``fast`` runs the compiled twin (:func:`apt_design.laws.path_memory.inverse_run`) of the loop below.
         """
         h_desired = np.asarray(h_desired, float).ravel()
         if fast:

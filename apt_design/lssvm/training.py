@@ -16,7 +16,7 @@ from .core import LSSVMModel, prune_path
 from .hyper import loo_grid
 from ..models.linear_inverse import default_cutoff_hz, edge_samples, hysteresis_output_from_angle
 from .inverse import InverseHysteresis
-from .memory import PathMemory
+from ..laws.path_memory import PathMemory
 
 __all__ = ["InverseFit", "training_set", "train_inverse"]
 

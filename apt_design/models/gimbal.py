@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..laws.lugre import bristle_update, stribeck
+from ..laws.lugre import bristle_state, stribeck
 
 __all__ = ["LuGre", "Motor", "GimbalParams", "GimbalPlant", "PAPER_GIMBAL", "KE_PAPER"]
 
@@ -109,8 +109,8 @@ PAPER_GIMBAL = GimbalParams()
 
 
 def _z_update(f: LuGre, w: float, z: float, h: float) -> float:
-    """Exact bristle update over h with ω frozen (:func:`apt_design.laws.lugre.bristle_update`); none without σ0."""
-    return 0.0 if f.sigma0 == 0.0 else bristle_update(f.sigma0, f.Tc, f.Ts, f.ws, w, z, h)
+    """Exact bristle update over h with ω frozen (:func:`apt_design.laws.lugre.bristle_state`)."""
+    return bristle_state(f.sigma0, f.Tc, f.Ts, f.ws, w, z, h)
 
 
 class GimbalPlant:

@@ -148,7 +148,8 @@ def _stage_synth_mu(recipe, st, done, out: Path, say, logs):
 @stage_kind("synth-cascade", inputs=("model",), options=CASCADE_OPTIONS)
 def _stage_synth_cascade(recipe, st, done, out: Path, say, logs):
     from ..models.modelfile import load_gimbal_model
-    from ..synth.cascade import Limits, design_cascade, save_cascade
+    from ..synth.cascade import Limits, design_cascade
+    from ..synth.cascade_file import save_cascade
 
     o = stage_options(st)
     lim = Limits(**o.pop("limits")) if "limits" in o else Limits()

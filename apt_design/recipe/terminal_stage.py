@@ -28,7 +28,7 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     from ..sim.studies import (calibrate_coupling, paper_terminal, prototype_terminal,
                                terminal_study, with_disturbances)
     from ..sim.terminal import Disturbances
-    from ..synth.cascade import load_cascade
+    from ..synth.cascade_file import load_cascade
     from ..synth.controller_file import load_controller
 
     o = stage_options(st)

@@ -35,7 +35,8 @@ from ..laws.bouc_wen import bw_inverse_step, bw_step
 from ..laws.jit import njit
 from ..models.fsm import FSMModel
 from .closed_loop import ClosedLoopRun, plant_kernel_arrays
-from .kernels import fsm_plant_output, lssvm_step, ss_next
+from ..laws.path_memory import lssvm_step
+from .kernels import fsm_plant_output, ss_next
 
 __all__ = ["CompositeLaw", "STRUCTURES", "INVERSES", "simulate_composite", "law_replay", "law_arrays"]
 

@@ -16,7 +16,7 @@ Signal flow at the control rate (10 kHz), per axis (az, el):
 
 The FSMs' reaction on the gimbal is negligible (grams against kg·m²), so the gimbal and each FSM
 axis are separate loops joined by their signals: the gimbal runs first, then all 2N FSM axes.
-Every loop runs in a compiled kernel (:mod:`apt_design.sim.kernels`).
+Every loop runs in a compiled kernel (:mod:`apt_design.sim.kernels`, :mod:`apt_design.sim.gimbal_kernel`, :mod:`apt_design.laws.path_memory`).
 """
 
 from __future__ import annotations
@@ -32,7 +32,8 @@ from ..models.terminal import Terminal, spot_pixels
 from .composite import CompositeLaw, simulate_composite
 from .excitation import POINTING, SCANNING, excitation
 from .closed_loop import controller_kernel_arrays, plant_kernel_arrays
-from .kernels import cascade_gain_array, fsm_loop, gimbal_cascade, gimbal_param_array
+from .gimbal_kernel import cascade_gain_array, gimbal_cascade, gimbal_param_array
+from .kernels import fsm_loop
 
 __all__ = ["Disturbances", "TerminalRun", "simulate_terminal", "scan_references", "pointing_references"]
 

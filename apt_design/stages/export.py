@@ -226,7 +226,7 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
         ops = {"mul": inv.model.n_support * (dim + 2) + dim, "add": inv.model.n_support * (2 * dim + 1) + dim + 2,
                "exp": inv.model.n_support, "form": "RBF LS-SVM with path memory"}
         return ExportResult(Path(path), "lssvm", {"ops_per_sample": ops, "precision": precision, "fs": fs})
-    from ..synth.cascade import CASCADE_SCHEMA, load_cascade
+    from ..synth.cascade_file import CASCADE_SCHEMA, load_cascade
 
     if schema == CASCADE_SCHEMA:
         if fmt != "c":
