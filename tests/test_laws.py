@@ -53,3 +53,12 @@ def test_friction_current_is_the_feedforwards_python_twin(seed, scale):
         i, z = friction_current(f.sigma0, f.sigma1, f.sigma2, f.Tc, f.Ts, f.ws, kt, wk, z, dt)
         assert i == pytest.approx(ff.step(wk), rel=1e-12, abs=1e-18)
         assert z == pytest.approx(ff.z, rel=1e-12, abs=1e-18)
+
+
+def test_every_law_names_the_template_that_runs_it_in_c():
+    from importlib import resources
+
+    from apt_design.laws import bouc_wen, lugre, path_memory, pi
+
+    for mod in (bouc_wen, lugre, path_memory, pi):
+        assert resources.files("apt_design.export").joinpath("templates", mod.C_TEMPLATE).is_file(), mod.__name__

@@ -16,7 +16,10 @@ import numpy as np
 
 from .jit import njit
 
-__all__ = ["bw_step", "bw_path", "bw_inverse_step", "INVERSE_TOL", "INVERSE_MAX_ITER", "bw_step_n", "bw_path_n", "RK4_STEP", "RK4_MAX_SUBSTEPS"]
+__all__ = ["C_TEMPLATE", "bw_step", "bw_path", "bw_inverse_step", "INVERSE_TOL", "INVERSE_MAX_ITER", "bw_step_n", "bw_path_n", "RK4_STEP", "RK4_MAX_SUBSTEPS"]
+
+C_TEMPLATE = "composite.h.in"
+"""The export template that runs :func:`bw_inverse_step` in C (the composite law's series structure)."""
 
 RK4_STEP = 0.1  # sub-step length in units of the branch's relaxation length (local error ~1e-7)
 INVERSE_TOL = 1e-12  # relative to 1 + |v|: the inverse's residual in output units

@@ -12,7 +12,10 @@ import math
 
 from .jit import njit
 
-__all__ = ["stribeck", "bristle_update", "bristle_state", "friction_current", "LuGreFeedforward"]
+__all__ = ["C_TEMPLATE", "stribeck", "bristle_update", "bristle_state", "friction_current", "LuGreFeedforward"]
+
+C_TEMPLATE = "cascade_axis.in"
+"""The export template that runs :func:`friction_current` in C (each gimbal axis of a cascade header)."""
 
 
 @njit(cache=True)

@@ -16,7 +16,10 @@ import numpy as np
 
 from .jit import njit
 
-__all__ = ["PathMemory", "memory_update", "lssvm_step", "inverse_run_direct", "inverse_run"]
+__all__ = ["C_TEMPLATE", "PathMemory", "memory_update", "lssvm_step", "inverse_run_direct", "inverse_run"]
+
+C_TEMPLATE = "lssvm.h.in"
+"""The export template that runs :func:`lssvm_step` with its path memory in C."""
 
 
 class PathMemory:

@@ -13,7 +13,10 @@ import control
 
 from .jit import njit
 
-__all__ = ["pi_controller", "tracking_gain", "pi_step", "AntiWindupPI"]
+__all__ = ["C_TEMPLATE", "pi_controller", "tracking_gain", "pi_step", "AntiWindupPI"]
+
+C_TEMPLATE = "pi.h.in"
+"""The export template that runs :func:`pi_step` in C (:mod:`apt_design.export.templates`); the cascade's loops use it through cascade_axis.in."""
 
 
 def pi_controller(kp: float, ki: float) -> control.StateSpace:
