@@ -158,3 +158,35 @@ def test_version_json_quiet_and_one_line_usage_errors(tmp_path):
         r = _cli(*args)
         assert r.returncode == 2 and r.stderr.count("\n") == 1 and r.stderr.startswith("error: "), r.stderr
     assert not (tmp_path / "x.json").exists() and not (tmp_path / "x.h").exists()
+
+
+@pytest.mark.parametrize("verbose", [False, True])
+def test_an_unexpected_error_is_one_line_and_the_traceback_only_with_v(capsys, verbose):
+    # the safety net under every command: an input the checks missed (or a bug) is one line and exit 1
+    from apt_design.cli.common import entry_point, make_app
+
+    app = make_app("test")
+
+    @app.command()
+    def boom() -> None:
+        raise TypeError("'<' not supported between instances of 'int' and 'str'")
+
+    @app.command()
+    def other() -> None:
+        pass
+
+    argv = sys.argv
+    sys.argv = ["apt-test"] + (["-v"] if verbose else []) + ["boom"]
+    try:
+        if verbose:
+            with pytest.raises(TypeError):
+                entry_point(app)()
+            return
+        with pytest.raises(SystemExit) as exc:
+            entry_point(app)()
+    finally:
+        sys.argv = argv
+    assert exc.value.code == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: internal error (TypeError:")
+    assert "-v" in err

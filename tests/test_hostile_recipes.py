@@ -149,3 +149,47 @@ def test_every_kind_is_declared_once_with_its_runner():
     assert set(KINDS) == set(REGISTRY) >= {"synth-hinf", "synth-mu", "composite", "report"}
     for k in REGISTRY.values():
         assert callable(k.run) and not (k.inputs & k.optional)
+
+
+@pytest.mark.parametrize("options,msg", [
+    ("{method: target, phase_margin: sixty}", "stages.k.options.phase_margin: row 9: must be a number, got 'sixty'"),
+    ("{method: target, phase_margin: 1e1}", "write 1.0e-3"),
+    ("{method: target, phase_margin: true}", "must be a number, got True"),
+    ("{method: 3}", "must be text, got 3"),
+    ("{method: target, phase_margin: .nan}", "must be a finite number"),
+])
+def test_an_option_of_the_wrong_type_is_one_line_before_anything_runs(tmp_path, options, msg):
+    p = _recipe(tmp_path, "name: a\nstages:\n" + GOOD_STAGE + "  k:\n    kind: synth-pi\n    model: m\n"
+                f"    options: {options}\n")
+    r = subprocess.run([str(EXE / "apt-run"), str(p), "--check"], capture_output=True, text=True)
+    assert r.returncode == 2 and msg in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_declared_option_types_are_the_library_functions_annotations():
+    import inspect
+
+    from apt_design.identify.fsm import identify_fsm
+    from apt_design.lssvm.training import train_inverse
+    from apt_design.recipe import stages as S
+    from apt_design.recipe.terminal_stage import TERMINAL_OPTIONS
+    from apt_design.stages.composite import COMPOSITE_OPTIONS
+    from apt_design.stages.export import export_artefact
+    from apt_design.stages.pi import design_fsm_pi
+    from apt_design.stages.robust import design_fsm_robust
+    from apt_design.synth.cascade import design_cascade
+    from apt_design.synth.composite import design_composite
+
+    checks = [(identify_fsm, S.IDENTIFY_FSM_OPTIONS, {}), (train_inverse, S.INVERSE_OPTIONS, {}),
+              (design_fsm_pi, S.PI_OPTIONS, {}), (design_fsm_robust, S.ROBUST_OPTIONS, {}),
+              (design_cascade, S.CASCADE_OPTIONS, {}), (export_artefact, S.EXPORT_OPTIONS, {"format": "fmt"}),
+              (design_composite, S.COMPOSITE_TYPES, {})]
+    for f, declared, rename in checks:
+        sig = inspect.signature(f).parameters
+        for k, ann in declared.items():
+            p = sig.get(rename.get(k, k))
+            if p is None or ann == "":
+                continue  # an option of the stage itself, or a structured one
+            assert p.annotation == ann, f"{f.__name__}.{k}: declared {ann!r}, annotated {p.annotation!r}"
+    assert set(S.COMPOSITE_TYPES) == set(COMPOSITE_OPTIONS)
+    assert set(TERMINAL_OPTIONS) >= {"label", "plant", "n_fsm"}

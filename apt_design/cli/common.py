@@ -12,12 +12,24 @@ import typer
 from .. import __version__
 from ..errors import AptError, ConfigError, Interrupted
 from ..threads import limit_blas_threads
-from .progress import close_all, current, set_verbosity
+from .progress import close_all, current, set_verbosity, verbosity
 
 __all__ = ["make_app", "single_command_app", "entry_point", "echo", "progress_printer", "set_verbosity", "warn",
            "refuse_overwrite", "EXIT_USER_ERROR", "VERSION", "QUIET", "VERBOSE", "JSON", "set_json", "result"]
 
 EXIT_USER_ERROR = 2
+EXIT_INTERNAL = 1
+
+
+def _innermost(exc: BaseException) -> str:
+    """file:line of the innermost frame of the package that raised, for the one-line internal error."""
+    tb, where = exc.__traceback__, "?"
+    while tb is not None:
+        f = tb.tb_frame.f_code.co_filename
+        if "apt_design" in f:
+            where = f"{f[f.rfind('apt_design'):]}:{tb.tb_lineno}"
+        tb = tb.tb_next
+    return where
 
 
 def _show_version(value: bool) -> None:
@@ -85,6 +97,15 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
             where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
             typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
             sys.exit(EXIT_USER_ERROR)
+        except (ArithmeticError, AttributeError, IndexError, KeyError, LookupError, TypeError, ValueError) as exc:
+            # an input the checks missed, or a bug: still one line (the traceback with -v), never a half-written file
+            if verbosity() > 0:
+                raise
+            where = _innermost(exc)
+            typer.echo(f"error: internal error ({type(exc).__name__}: {' '.join(str(exc).split())}) at {where}: an "
+                       "input the checks missed or a bug; check the options (apt-run --check), rerun with -v for "
+                       "the traceback", err=True)
+            sys.exit(EXIT_INTERNAL)
         finally:
             close_all()
 

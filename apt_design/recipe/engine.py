@@ -162,6 +162,9 @@ def _check_stage(name, spec, path, lines, seen) -> Stage:
         raise ConfigError("options must be a mapping", path=path, field=f"stages.{name}.options",
                           row=lines.get(("stages", name, "options"), row))
     bad = REGISTRY[kind].unknown_options(spec.get("options") or {})
+    for k, msg in REGISTRY[kind].bad_values({k: v for k, v in (spec.get("options") or {}).items() if k not in bad}):
+        raise ConfigError(f"{msg}", path=path, field=f"stages.{name}.options.{k}",
+                          row=lines.get(("stages", name, "options"), row))
     if bad:
         allowed = ", ".join(sorted(REGISTRY[kind].options)) or "none"
         raise ConfigError(f"unknown option(s) {bad} for a {kind} stage (allowed: {allowed})", path=path,

@@ -8,28 +8,73 @@ decorated function.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Mapping
 
 from ..errors import ConfigError
 
-__all__ = ["StageKind", "REGISTRY", "stage_kind", "stage_options"]
+__all__ = ["StageKind", "REGISTRY", "stage_kind", "stage_options", "value_problem"]
 
 
 @dataclass(frozen=True)
 class StageKind:
     """One stage kind: ``inputs`` the keys a stage must give, ``optional`` the keys it may give, ``options``
-    the names allowed under ``options``; ``run(recipe, stage, done, out, say, logs) -> (artefacts, summary)``."""
+    the names allowed under ``options`` with their types (as the library function annotates them:
+    ``"float"``, ``"int | None"``, …; ``""`` when any value goes); ``run(recipe, stage, done, out, say, logs)
+    -> (artefacts, summary)``."""
 
     name: str
     run: Callable
     inputs: frozenset
     optional: frozenset
-    options: frozenset
+    options: Mapping[str, str]
     summary: str = ""
 
     def unknown_options(self, options: dict) -> list:
-        return sorted(set(options) - self.options)
+        return sorted(set(options) - set(self.options))
+
+    def bad_values(self, options: dict) -> list:
+        """(name, problem) for every option whose value does not have its declared type."""
+        out = []
+        for k, v in options.items():
+            msg = value_problem(self.options.get(k, ""), v)
+            if msg:
+                out.append((k, msg))
+        return out
+
+
+def value_problem(annotation: str, value) -> str | None:
+    """Why ``value`` is not of the annotated type (``"float"``, ``"int | None"``, ``"bool"``, ``"str"``), or None."""
+    kinds = {t.strip() for t in annotation.split("|")} if annotation else set()
+    known = kinds & {"float", "int", "bool", "str", "None"}
+    if not known or kinds - known:
+        return None  # a structured value (list, mapping, …): the library checks it
+    if value is None:
+        return None if "None" in kinds else "must be given (null is not allowed)"
+    if "bool" in kinds and isinstance(value, bool):
+        return None
+    if isinstance(value, bool):
+        return f"must be {_describe(kinds)}, got {value!r}"
+    if "float" in kinds and isinstance(value, (int, float)):
+        return None if math.isfinite(value) else f"must be a finite number, got {value!r}"
+    if "int" in kinds and isinstance(value, int):
+        return None
+    if "str" in kinds and isinstance(value, str):
+        return None
+    hint = ""
+    if isinstance(value, str) and kinds & {"float", "int"}:
+        try:
+            float(value)
+            hint = " (YAML reads a number like 1e-3 as text: write 1.0e-3)"
+        except ValueError:
+            pass
+    return f"must be {_describe(kinds)}, got {value!r}{hint}"
+
+
+def _describe(kinds) -> str:
+    names = {"float": "a number", "int": "an integer", "bool": "true or false", "str": "text", "None": "null"}
+    return " or ".join(names[k] for k in ("float", "int", "bool", "str", "None") if k in kinds)
 
 
 REGISTRY: dict[str, StageKind] = {}
@@ -37,11 +82,13 @@ REGISTRY: dict[str, StageKind] = {}
 
 
 def stage_kind(name: str, *, inputs=(), optional=(), options=()):
-    """Declare the decorated runner as the stage kind ``name`` (see :class:`StageKind`)."""
+    """Declare the decorated runner as the stage kind ``name`` (see :class:`StageKind`); ``options`` maps each
+    option to its type (a sequence of names means untyped)."""
+    opts = dict(options) if isinstance(options, Mapping) else {k: "" for k in options}
+
     def register(run):
         doc = (run.__doc__ or "").strip().splitlines()
-        REGISTRY[name] = StageKind(name, run, frozenset(inputs), frozenset(optional), frozenset(options),
-                                   doc[0] if doc else "")
+        REGISTRY[name] = StageKind(name, run, frozenset(inputs), frozenset(optional), opts, doc[0] if doc else "")
         return run
     return register
 
@@ -51,6 +98,8 @@ def stage_options(st) -> dict:
     kind = REGISTRY[st.kind]
     o = dict(st.spec.get("options", {}))
     bad = kind.unknown_options(o)
+    for k, msg in kind.bad_values(o):
+        raise ConfigError(msg, field=f"stages.{st.name}.options.{k}")
     if bad:
         raise ConfigError(f"unknown option(s) {bad} for {st.kind} (allowed: {', '.join(sorted(kind.options)) or 'none'})",
                           field=f"stages.{st.name}.options")

@@ -9,22 +9,31 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic
-from ..stages.composite import COMPOSITE_OPTIONS
 from .kinds import REGISTRY, stage_kind, stage_options
 from .stage_io import artefact_path, stage_law
 from .terminal_stage import TERMINAL_OPTIONS, simulate_terminal_stage
 
 __all__ = ["run_stage", "REGISTRY"]
 
-IDENTIFY_FSM_OPTIONS = ("n_poles", "n_zeros", "n_modes", "hysteresis", "structured", "max_order", "refine", "weighting",
-                        "time_budget", "compare_with")
-INVERSE_OPTIONS = ("nh", "delta", "mode", "lag", "gamma", "sigma", "n_train", "keep", "step", "max_error", "seed",
-                   "cutoff_hz")
-PI_OPTIONS = ("method", "phase_margin", "crossover_hz", "delay_samples", "relay", "tau_c", "kp", "ki")
-ROBUST_OPTIONS = ("method", "eps", "max_iter", "design_scale", "reduce", "design_delay", "allow_unstable_digital")
-CASCADE_OPTIONS = ("current_hz", "separation", "phase_margins", "delay_samples", "theta_el", "limits")
-EXPORT_OPTIONS = ("format", "name", "method", "prewarp_hz", "precision", "realization", "umin", "umax")
-SIMULATE_OPTIONS = ("plant", "label", "duration", "description")
+# each kind's options with the library function's annotation (tests/test_hostile_recipes.py checks they agree)
+IDENTIFY_FSM_OPTIONS = {"n_poles": "int | None", "n_zeros": "int | None", "n_modes": "int | None", "hysteresis": "bool",
+                        "structured": "bool | None", "max_order": "int", "refine": "bool", "weighting": "str",
+                        "time_budget": "float", "compare_with": "str"}
+INVERSE_OPTIONS = {"nh": "int | None", "delta": "float | None", "mode": "str", "lag": "int", "gamma": "float | None",
+                   "sigma": "float | None", "n_train": "int", "keep": "int", "step": "float",
+                   "max_error": "float | None", "seed": "int", "cutoff_hz": "float | None"}
+PI_OPTIONS = {"method": "str", "phase_margin": "float", "crossover_hz": "float", "delay_samples": "float",
+              "relay": "float", "tau_c": "float | None", "kp": "float | None", "ki": "float | None"}
+ROBUST_OPTIONS = {"method": "str", "eps": "float | None", "max_iter": "int", "design_scale": "float", "reduce": "bool",
+                  "design_delay": "bool", "allow_unstable_digital": "bool"}
+CASCADE_OPTIONS = {"current_hz": "float", "separation": "float", "phase_margins": "", "delay_samples": "float",
+                   "theta_el": "float", "limits": ""}
+EXPORT_OPTIONS = {"format": "str", "name": "str", "method": "str", "prewarp_hz": "float | None", "precision": "str",
+                  "realization": "str | None", "umin": "float", "umax": "float"}
+COMPOSITE_TYPES = {"structure": "str", "inverse": "str | None", "speedup": "float", "real_speedup": "float",
+                   "damping": "float", "u_limit": "", "range_urad": "float", "rate": "float | None",
+                   "headroom": "float", "step_rate": "float", "blend_s": "float", "hold_s": "float | None"}
+SIMULATE_OPTIONS = {"plant": "str", "label": "str", "duration": "float", "description": "str"}
 
 TABLE2 = (("sine 5 Hz", "sine", dict(freq=5.0)), ("square 2 Hz", "square", dict(freq=2.0)),
           ("triangle 2 Hz", "triangle", dict(freq=2.0)), ("random 0-10 Hz", "random", dict(f1=10.0)))
@@ -133,7 +142,7 @@ def _robust_stage(recipe, st, out: Path, say, done, mu: bool):
     return arts, json_safe({k: r.figures[k] for k in keep if k in r.figures} | {"kind": "mu" if mu else "hinf"})
 
 
-@stage_kind("synth-hinf", inputs=("model",), optional=("weights",), options=ROBUST_OPTIONS + ("mu",))
+@stage_kind("synth-hinf", inputs=("model",), optional=("weights",), options={**ROBUST_OPTIONS, "mu": "bool"})
 def _stage_synth_hinf(recipe, st, done, out: Path, say, logs):
     """An H∞ controller on the FSM model (``mu: true`` is the same as a synth-mu stage)."""
     return _robust_stage(recipe, st, out, say, done, mu=False)
@@ -152,7 +161,11 @@ def _stage_synth_cascade(recipe, st, done, out: Path, say, logs):
     from ..synth.cascade_file import save_cascade
 
     o = stage_options(st)
-    lim = Limits(**o.pop("limits")) if "limits" in o else Limits()
+    lim = o.pop("limits", {})
+    if not isinstance(lim, dict) or set(lim) - {"voltage", "current", "rate"}:
+        raise ConfigError(f"limits must be a mapping of voltage, current and rate, not {lim!r}",
+                          field=f"stages.{st.name}.options.limits")
+    lim = Limits(**lim)
     c = design_cascade(load_gimbal_model(artefact_path(done, st.spec["model"], out)), fs=recipe.fs, limits=lim, **o)
     p = save_cascade(out / f"{st.name}.json", c)
     from ..report.figures import cascade_figure
@@ -174,7 +187,7 @@ def _stage_export(recipe, st, done, out: Path, say, logs):
     return [r.path.name], {"warnings": list(r.warnings), "ops_per_sample": r.info.get("ops_per_sample")}
 
 
-@stage_kind("composite", inputs=("controller", "model"), optional=("feedforward",), options=COMPOSITE_OPTIONS)
+@stage_kind("composite", inputs=("controller", "model"), optional=("feedforward",), options=COMPOSITE_TYPES)
 def _stage_composite(recipe, st, done, out: Path, say, logs):
     from ..stages.composite import design_fsm_composite
 
@@ -197,7 +210,7 @@ def _stage_simulate_terminal(recipe, st, done, out: Path, say, logs):
     return simulate_terminal_stage(recipe, st, done, out, say)
 
 
-@stage_kind("report", optional=("controllers", "data", "simulations", "terminal"), options=("paper",))
+@stage_kind("report", optional=("controllers", "data", "simulations", "terminal"), options={"paper": "str"})
 def _stage_report(recipe, st, done, out: Path, say, logs):
     from .report import write_report
 

@@ -11,8 +11,8 @@ from ..io.atomic import json_safe, write_json_atomic
 
 __all__ = ["simulate_terminal_stage", "TERMINAL_OPTIONS"]
 
-TERMINAL_OPTIONS = ("label", "plant", "n_fsm", "coupling", "target_loss", "duration", "settle", "disturbances",
-                    "description")
+TERMINAL_OPTIONS = {"label": "str", "plant": "str", "n_fsm": "", "coupling": "", "target_loss": "float",
+                    "duration": "float", "settle": "float", "disturbances": "", "description": "str"}
 
 PLANTS = ("paper", "prototype")
 ALIASES = {"paper-fsm": "paper", "prototype-fsm": "prototype"}  # the simulate stage's spelling

@@ -161,10 +161,23 @@ def design_cascade(params: GimbalParams, *, current_hz: float = 500.0, separatio
     if current_hz <= 0 or current_hz >= fs / 4:
         raise ConfigError(f"current-loop crossover {current_hz:g} Hz must be positive and below fs/4 "
                           f"({fs / 4:g} Hz)", field="--current-hz")
+    pm = _phase_margins(phase_margins)
     delay = delay_samples / fs
-    axes = {ax: _design_axis(ax, params, theta_el, current_hz, separation, tuple(phase_margins), delay)
+    axes = {ax: _design_axis(ax, params, theta_el, current_hz, separation, pm, delay)
             for ax in ("az", "el")}
     return CascadeDesign(axes, params, limits, fs, delay, separation, theta_el, friction_ff)
+
+
+def _phase_margins(pm) -> tuple[float, float, float]:
+    """The three loops' phase-margin targets, checked: numbers between 0 and 90°."""
+    try:
+        out = tuple(float(x) for x in pm if not isinstance(x, bool))
+    except (TypeError, ValueError):
+        out = ()
+    if len(out) != 3 or not all(0 < x < 90 for x in out) or (hasattr(pm, "__len__") and len(pm) != 3):
+        raise ConfigError(f"phase_margins must be three numbers between 0 and 90 (current, velocity, position "
+                          f"loops, degrees), not {pm!r}", field="phase_margins")
+    return out
 
 
 # ----------------------------------------------------------------------------- simulation
