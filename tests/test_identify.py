@@ -233,3 +233,35 @@ def test_pure_noise_is_refused_not_identified():
             for _ in range(2)]
     with pytest.raises(LogError, match="holds no usable response to its input"):
         identify_fsm(logs)
+
+
+def test_logs_at_several_levels_that_one_linear_model_misses_get_the_scheduled_hint():
+    from apt_design.identify.fsm_result import level_hint
+    from apt_design.io import make_log
+
+    t = np.arange(2000) / 1e4
+    rng = np.random.default_rng(0)
+    logs = [make_log(t, u=a * rng.standard_normal(t.size), y=np.zeros(t.size)) for a in (0.1, 0.2, 0.3)]
+    bb = [True, True, True]
+    poor = [{"nrmse_pct": x} for x in (27.0, 9.0, 12.0)]
+    good = [{"nrmse_pct": x} for x in (0.3, 0.2, 0.2)]
+    hint = level_hint(logs, bb, poor)
+    assert hint and "apt-identify scheduled" in hint and "27.0 %" in hint and "x3.0" in hint
+    assert level_hint(logs, bb, good) is None  # a model that explains every level needs no hint
+    same = [make_log(t, u=0.2 * rng.standard_normal(t.size), y=np.zeros(t.size)) for _ in range(3)]
+    assert level_hint(same, bb, poor) is None  # one level: a poor fit is not the level's doing
+
+
+@pytest.mark.parametrize("gains,hinted", [((1.0, 1.2, 1.4), True), ((1.0, 1.0, 1.0), False)])
+def test_broadband_logs_whose_gain_changes_with_the_level_get_the_scheduled_hint(gains, hinted):
+    # three multisine levels of a plant whose gain rises with the level (as the real CubeSpec FSM's, by 7.5 %
+    # from 100 to 300 mV, here by 40 %): one linear model fits none of them well, and says which command can
+    from apt_design.models import FSMModel, paper_sim_fsm
+    from apt_design.sim import generate_fsm_log
+
+    G = control.ss(paper_sim_fsm().linear)
+    logs = [generate_fsm_log(FSMModel(g * G, ()), "multisine", duration=0.5, amplitude=a, f0=1, f1=1000,
+                             noise=0.02, seed=k)
+            for k, (a, g) in enumerate(zip((0.5, 1.0, 1.5), gains))]
+    res = identify_fsm(logs, hysteresis=False)
+    assert any("apt-identify scheduled" in w and "input levels" in w for w in res.warnings) == hinted, res.warnings

@@ -30,6 +30,10 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         json_out: bool = JSON) -> None:
     """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary.
 
+    For multisine logs at several excitation levels of a plant whose response changes with the level
+    (a real piezo FSM), use `apt-identify scheduled`: this command warns when one linear model
+    explains such logs poorly.
+
     Example: apt-identify fsm data/fsm_chirp_small.npz data/fsm_multisine_small.npz data/fsm_sine_1hz_50V.npz data/fsm_sine_10hz_50V.npz -o fsm.json
     """
     from ..identify.fsm import identify_fsm
@@ -71,7 +75,7 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
             echo(f"  figure: {f}")
     result({"model": str(path), "states": m.linear.nstates, "form": res.linear_form, "factors": res.factors,
             "hysteresis": [vars(h) for h in m.hysteresis], "per_log": res.per_log, "warnings": list(res.warnings),
-            "figures": figs, "band_median_pct": None if res.band is None else float(np.median(100 * res.band.rel))})
+            "figure_paths": figs, "band_median_pct": None if res.band is None else float(np.median(100 * res.band.rel))})
 
 
 @app.command()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..errors import LogError
 from ..models.fsm import FSMModel
 from ..models.hysteresis import BoucWen
@@ -12,7 +14,8 @@ from ..sim.predict import nrmse, predict
 from .frf import FRF
 from .oe_uncertainty import ResponseBand
 
-__all__ = ["FSMIdentification", "NO_RESPONSE_NRMSE_PCT", "NORMALISATION", "finish_identification"]
+__all__ = ["FSMIdentification", "NO_RESPONSE_NRMSE_PCT", "NORMALISATION", "finish_identification", "LEVEL_HINT_NRMSE_PCT",
+           "LEVEL_HINT_SPREAD", "level_hint"]
 
 NORMALISATION = ("small-signal: K is the DC gain seen by small-amplitude excitation (the slope right after a "
                  "reversal is d + alpha = 1); compare parameters to another model after scaling K by c and "
@@ -42,6 +45,28 @@ class FSMIdentification:
 NO_RESPONSE_NRMSE_PCT = 50.0
 """A broadband log the identified model predicts worse than this (NRMSE, %) holds no usable response."""
 
+LEVEL_HINT_NRMSE_PCT = 5.0
+"""A broadband log predicted worse than this (NRMSE, %), where the logs' input levels differ by
+:data:`LEVEL_HINT_SPREAD`, gets the hint that the response depends on the level (well above the noise
+floors of the class, 0.01–0.4 %, and far below :data:`NO_RESPONSE_NRMSE_PCT`)."""
+LEVEL_HINT_SPREAD = 1.5
+"""Ratio of the broadband logs' largest to smallest input RMS from which they count as several levels."""
+
+
+def level_hint(logs, is_bb, per_log) -> str | None:
+    """The warning for broadband logs at several input levels that one linear model explains poorly, or None."""
+    bb = [(lg, r) for lg, r, b in zip(logs, per_log, is_bb) if b]
+    rms = [float(np.sqrt(np.mean(np.asarray(lg.u, float) ** 2))) for lg, _ in bb]
+    if len(bb) < 2 or min(rms) <= 0:
+        return None
+    worst, spread = max(r["nrmse_pct"] for _, r in bb), max(rms) / min(rms)
+    if worst <= LEVEL_HINT_NRMSE_PCT or spread < LEVEL_HINT_SPREAD:
+        return None
+    return (f"one linear model leaves up to {worst:.1f} % of a broadband log unexplained (NRMSE), and the broadband "
+            f"logs span input levels from {min(rms):.4g} to {max(rms):.4g} RMS (x{spread:.1f}): the response may "
+            "change with the level; `apt-identify scheduled` fits one model across levels (shared modes, poles "
+            "moving with the input RMS)")
+
 
 def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records, warnings,
             band, progress) -> FSMIdentification:
@@ -54,11 +79,15 @@ def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, 
     model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only")
     per_log = [{"log": lg.name, "role": "linear" if b else "hysteresis",
                 "nrmse_pct": 100 * nrmse(lg.y, predict(model, lg.t, lg.u).y)} for lg, b in zip(logs, is_bb)]
+    hint = level_hint(logs, is_bb, per_log)
+    if hint:
+        warnings.append(hint)
     worst = max(((r["nrmse_pct"], lg) for r, lg, b in zip(per_log, logs, is_bb) if b), default=None, key=lambda x: x[0])
     if worst is not None and worst[0] > NO_RESPONSE_NRMSE_PCT:
+        why = (f"; {hint}, or raise --max-order (the model has {sys.nstates} states)" if hint else
+               "; check that y is the mirror's response to u (columns, units, sensor)")
         raise LogError(f"holds no usable response to its input: the best model leaves {worst[0]:.0f} % of the output "
-                       "unexplained (NRMSE); check that y is the mirror's response to u (columns, units, sensor)",
-                       path=worst[1].path or worst[1].name, field="y")
+                       f"unexplained (NRMSE){why}", path=worst[1].path or worst[1].name, field="y")
     fit = {"method": form, "n_poles": int(sys.nstates), "vf_order": n, "frf_rel_error": vf_err,
            "joint_refinement": joint,
            "order_table": [{"n": k, "fit": a, "validation": b} for k, a, b in table],
