@@ -51,6 +51,20 @@ def _pi(G, a, j, xi, e, ff, dt):
 
 
 @njit(cache=True)
+def _axis_substep(pp, o, decay, J, i, w, z, u, torque, h):
+    """One motor axis over ``h`` (GimbalPlant's step): the current's exact lag, the bristle state's exact
+    update and the rate by the trapezoid in the motor torque; ``torque`` is the external minus the coupling
+    torque, ``o`` the axis's block in ``pp``. Returns (i, ω, z) after the step."""
+    s0, s1, s2 = pp[o + _S0], pp[o + _S1], pp[o + _S2]
+    z1 = bristle_state(s0, pp[o + _TC], pp[o + _TS], pp[o + _WS], w, z, h)
+    zd = (z1 - z) / h
+    iss = (u - pp[o + _KE] * w) / pp[o + _RM]
+    i1 = iss + (i - iss) * decay
+    rhs = pp[o + _KT] * 0.5 * (i + i1) - s0 * 0.5 * (z + z1) - s1 * zd + torque
+    return i1, (J * w + h * rhs) / (J + h * s2), z1
+
+
+@njit(cache=True)
 def gimbal_cascade(pp, pm, G, use_ff, theta_ref, w_ff, td, dt, substeps):
     """Both gimbal axes under their cascades on the nonlinear gimbal.
 
@@ -90,29 +104,15 @@ def gimbal_cascade(pp, pm, G, use_ff, theta_ref, w_ff, td, dt, substeps):
         ia, wa, tha, za, ie, we, the, ze = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
         ua, ue = u_apply[0], u_apply[1]
         da, de = td[k, 0], td[k, 1]
-        Lma, Rma, kta, kea = pp[_LM], pp[_RM], pp[_KT], pp[_KE]
-        s0a, s1a, s2a, Tca, Tsa, wsa = pp[_S0], pp[_S1], pp[_S2], pp[_TC], pp[_TS], pp[_WS]
-        e = _AXIS
-        Lme, Rme, kte, kee = pp[e + _LM], pp[e + _RM], pp[e + _KT], pp[e + _KE]
-        s0e, s1e, s2e, Tce, Tse, wse = pp[e + _S0], pp[e + _S1], pp[e + _S2], pp[e + _TC], pp[e + _TS], pp[e + _WS]
-        ea, ee = math.exp(-Rma * h / Lma), math.exp(-Rme * h / Lme)
+        ea = math.exp(-pp[_RM] * h / pp[_LM])
+        ee = math.exp(-pp[_AXIS + _RM] * h / pp[_AXIS + _LM])
         for _ in range(substeps):
             sn, cs = math.sin(the), math.cos(the)
             t_exa = wa * wa * sn * cs * dI
             t_aze = -2.0 * dI * we * wa * sn * cs
             Ja = IAz + IEy * sn * sn + IEz * cs * cs
-            za1 = bristle_state(s0a, Tca, Tsa, wsa, wa, za, h)
-            zda = (za1 - za) / h
-            iss = (ua - kea * wa) / Rma
-            ia1 = iss + (ia - iss) * ea
-            rhs = kta * 0.5 * (ia + ia1) - s0a * 0.5 * (za + za1) - s1a * zda - t_aze + da
-            wa1 = (Ja * wa + h * rhs) / (Ja + h * s2a)
-            ze1 = bristle_state(s0e, Tce, Tse, wse, we, ze, h)
-            zde = (ze1 - ze) / h
-            iss = (ue - kee * we) / Rme
-            ie1 = iss + (ie - iss) * ee
-            rhs = kte * 0.5 * (ie + ie1) - s0e * 0.5 * (ze + ze1) - s1e * zde - t_exa + de
-            we1 = (IEx * we + h * rhs) / (IEx + h * s2e)
+            ia1, wa1, za1 = _axis_substep(pp, 0, ea, Ja, ia, wa, za, ua, da - t_aze, h)
+            ie1, we1, ze1 = _axis_substep(pp, _AXIS, ee, IEx, ie, we, ze, ue, de - t_exa, h)
             tha += 0.5 * h * (wa + wa1)
             the += 0.5 * h * (we + we1)
             ia, wa, za, ie, we, ze = ia1, wa1, za1, ie1, we1, ze1
