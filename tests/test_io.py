@@ -195,3 +195,25 @@ def test_mat_matrices_sample_time_and_iddata_structs(tmp_path):
 def test_mat_shapes_refused_with_one_line(tmp_path, vars_, msg):
     with pytest.raises(LogError, match=msg):
         load_log(_mat(tmp_path, "bad.mat", **vars_))
+
+
+@pytest.mark.parametrize("name", ["b" * 245 + ".npz", "é" * 120 + ".json", "x." + "y" * 200])
+def test_atomic_write_takes_any_name_the_file_system_takes(tmp_path, name):
+    # the temporary name keeps only a part of the target's: a 249-byte name is written, nothing is left beside it
+    from apt_design.io.atomic import write_text_atomic
+
+    write_text_atomic(tmp_path / name, "ok")
+    assert (tmp_path / name).read_text() == "ok" and len(list(tmp_path.iterdir())) == 1
+
+
+def test_a_name_too_long_is_one_line_naming_the_output_and_leaves_nothing(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / ("a" * 300 + ".npz")
+    log = Path(__file__).resolve().parents[1] / "data" / "fsm_chirp_small.npz"
+    exe = Path(sys.executable).parent / "apt-sim"
+    r = subprocess.run([str(exe), "predict", "paper-fsm", str(log), "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert r.stderr.startswith(f"error: {out}: ") and "too long" in r.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -13,7 +13,8 @@ from ..io.atomic import write_text_atomic
 from ..io.logs import load_log, make_log, save_log
 from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
 from ..models.gimbal import PAPER_GIMBAL
-from ..models.modelfile import FSM_SCHEMA, GIMBAL_SCHEMA, MAX_STATES, load_fsm_model, load_gimbal_model, read_json
+from ..models.modelfile import (BUILTIN_FSMS, FSM_SCHEMA, GIMBAL_SCHEMA, MAX_STATES, load_fsm_model, load_fsm_or_builtin,
+                               load_gimbal_model, read_json)
 from ..sim.excitation import EXCITATIONS
 from ..sim.generate import GIMBAL_EXCITATIONS, VELOCITY_LEVELS, generate_fsm_log, generate_gimbal_log
 from ..sim.predict import predict_log
@@ -27,7 +28,8 @@ BUILTIN_PLANTS = {"paper-fsm": "the paper's simulation FSM (Sec. V-A)",
 
 
 @app.command()
-def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm writes)."),
+def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm or scheduled writes), "
+                                                   "or paper-fsm | prototype-fsm."),
             log: Path = typer.Argument(..., help="Log whose inputs drive the model."),
             output: Path = typer.Option(..., "-o", "--output", help="Output NPZ with t and y (or y1..yp)."),
             oversample: int = typer.Option(1, help="Internal rate multiple for the hysteresis path."),
@@ -38,8 +40,9 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
     """
     from ..identify.scheduled import SCHEDULED_SCHEMA, load_scheduled_model
 
-    refuse_overwrite(output, model, log)
-    if read_json(model).get("schema") == SCHEDULED_SCHEMA:  # a level-scheduled model (apt-identify scheduled)
+    builtin = str(model) in BUILTIN_FSMS
+    refuse_overwrite(output, *([log] if builtin else [model, log]))
+    if not builtin and read_json(model).get("schema") == SCHEDULED_SCHEMA:  # a level-scheduled model (apt-identify scheduled)
         sm, d = load_scheduled_model(model)
         lg = load_log(log)
         if lg.u.shape[1] != sm.D.shape[1]:
@@ -51,7 +54,7 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
         save_log(output, out)
         echo(f"wrote {output} ({lg.n} samples, {y.shape[1]} output(s))")
         return
-    m = load_fsm_model(model, max_states=None if force else MAX_STATES)
+    m = load_fsm_or_builtin(model) if builtin else load_fsm_model(model, max_states=None if force else MAX_STATES)
     lg = load_log(log)
     pred = predict_log(m, lg, oversample=oversample)
     y = pred.y if m.noutputs > 1 else pred.y[:, 0]

@@ -24,6 +24,8 @@ def _umask() -> int:
 
 
 _FILE_MODE = 0o666 & ~_umask()
+_TMP_STEM_BYTES = 100  # of the target's name kept in the temporary's
+_TMP_SUFFIX_BYTES = 16  # a longer "extension" is part of a hostile name, not a format
 
 
 @contextmanager
@@ -49,14 +51,24 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix if suffix is not None else path.suffix,
-                               dir=path.parent)
+    if suffix is None:
+        suffix = path.suffix if len(path.suffix.encode()) <= _TMP_SUFFIX_BYTES else ".tmp"
+    # the temporary name starts with (a part of) the target's, short enough that any name the file
+    # system accepts for the target also fits its temporary (255 bytes on common file systems)
+    stem = path.name.encode()[:_TMP_STEM_BYTES].decode(errors="ignore")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=suffix, dir=path.parent)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
         yield tmp_path
         os.chmod(tmp_path, _FILE_MODE)  # mkstemp makes 0600; an artefact gets what the umask gives any file
-        os.replace(tmp_path, path)
+        try:
+            os.replace(tmp_path, path)
+        except OSError as exc:  # name the file asked for, not the temporary one
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
