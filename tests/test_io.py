@@ -217,3 +217,17 @@ def test_a_name_too_long_is_one_line_naming_the_output_and_leaves_nothing(tmp_pa
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert r.stderr.startswith(f"error: {out}: ") and "too long" in r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_or_device_given_as_a_log_or_model_says_what_it_is(tmp_path):
+    from apt_design.errors import ModelError
+    from apt_design.models.modelfile import load_fsm_model
+
+    d = tmp_path / "run.npz"
+    d.mkdir()
+    with pytest.raises(LogError, match="is a folder, not a file"):
+        load_log(d)
+    with pytest.raises(LogError, match="is not a regular file"):
+        load_log("/dev/null")
+    with pytest.raises(ModelError, match="is a folder, not a file"):
+        load_fsm_model(tmp_path)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LogError
+from .files import not_a_file
 
 __all__ = ["load_frf"]
 
@@ -77,7 +78,7 @@ def load_frf(path) -> tuple[np.ndarray, np.ndarray]:
     """
     path = Path(path)
     if not path.is_file():
-        raise LogError("file not found", path=path)
+        raise LogError(not_a_file(path), path=path)
     cols = _columns(path)
     if "f" not in cols:
         raise LogError("missing column (frequency in Hz)", path=path, field="f")

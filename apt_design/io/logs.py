@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import LogError
 from .atomic import atomic_path
+from .files import not_a_file
 from .log_readers import READERS
 from .log_units import DEFAULT_UNITS, GIMBAL_RE, INPUT_RE, OUTPUT_RE, convert_units, parse_units, signal_family
 
@@ -163,7 +164,7 @@ def load_log(path: str | Path, *, min_samples: int = 2, jitter_tol: float = 0.01
     """
     path = Path(path)
     if not path.is_file():
-        raise LogError("file not found", path=path)
+        raise LogError(not_a_file(path), path=path)
     reader = READERS.get(path.suffix.lower())
     if reader is None:
         raise LogError(f"unknown log format '{path.suffix}' (use .csv, .npz or .mat)", path=path)

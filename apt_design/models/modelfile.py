@@ -16,6 +16,7 @@ import numpy as np
 from .. import __version__
 from ..errors import ModelError
 from ..io.atomic import write_json_atomic
+from ..io.files import not_a_file
 from .fsm import FSMModel
 from .gimbal import GimbalParams
 from .hysteresis import BoucWen
@@ -170,7 +171,7 @@ def read_json(path) -> dict:
     """Read a JSON artefact, raising :class:`ModelError` with the file and line on failure."""
     path = Path(path)
     if not path.is_file():
-        raise ModelError("file not found", path=path)
+        raise ModelError(not_a_file(path), path=path)
     try:
         d = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:

@@ -30,6 +30,7 @@ from ..progress import reporter
 from .. import __version__
 from ..errors import AptError, ConfigError
 from ..io.atomic import json_safe, write_json_atomic
+from ..io.files import not_a_file
 from ..io.yaml_safe import load_yaml
 from .kinds import REGISTRY
 from .stages import run_stage
@@ -103,7 +104,7 @@ def load_recipe(path) -> Recipe:
     """Parse and validate a recipe; every problem names the file, the line and the key, all reported at once."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError("recipe file not found", path=path)
+        raise ConfigError(not_a_file(path, "recipe file"), path=path)
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
