@@ -22,16 +22,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import control
 import numpy as np
 
 from apt_design.export import discretize
 from apt_design.models import paper_sim_fsm
-from apt_design.models.fsm import FSMModel
-from apt_design.models.hysteresis import BoucWen
 from apt_design.sim.closed_loop import simulate_fsm_loop
 from apt_design.sim.composite import STRUCTURES, simulate_composite
 from apt_design.sim.excitation import pointing_reference, scanning_reference
+from apt_design.sim.perturb import perturbed_fsm
 from apt_design.stages.composite import step_response
 from apt_design.stages.robust import design_fsm_robust
 from apt_design.synth.composite import design_composite
@@ -39,15 +37,6 @@ from apt_design.synth.controller_file import load_controller
 from apt_design.threads import limit_blas_threads
 
 FS = 10_000.0
-
-
-def perturbed(m: FSMModel, rng, bw_err: float, lin_err: float) -> FSMModel:
-    bw = m.hysteresis[0]
-    s = lambda x, e: x * (1 + rng.uniform(-e, e))
-    G = control.ss(m.linear)
-    f = 1 + rng.uniform(-lin_err, lin_err)
-    lin = control.ss(np.asarray(G.A) * f, np.asarray(G.B) * f, G.C, np.asarray(G.D)) * s(1.0, lin_err)
-    return FSMModel(lin, (BoucWen(s(bw.d, bw_err), s(bw.alpha, bw_err), s(bw.beta, bw_err), s(bw.gamma, bw_err)),))
 
 
 def stats(x) -> str:
@@ -84,7 +73,7 @@ def main() -> None:
     print(f"{a.n} plants per spread (seed {a.seed}); median / 95th / worst")
     for bw_err, lin_err in ((0.05, 0.01), (0.15, 0.03)):
         rng = np.random.default_rng(a.seed)
-        plants = [perturbed(m, rng, bw_err, lin_err) for _ in range(a.n)]
+        plants = [perturbed_fsm(m, rng, bw_err, lin_err) for _ in range(a.n)]
         print(f"\nspread: Bouc-Wen ±{100 * bw_err:.0f} %, gain and modes ±{100 * lin_err:.0f} %")
         print(f"{'structure':14s} {'figure':22s} {'median':>8s} {'95th':>8s} {'worst':>8s}")
         for s, law in laws.items():

@@ -306,3 +306,24 @@ def test_the_default_law_steps_cleanly_on_fsms_of_other_shapes():
         assert sm.overshoot_pct <= 5.0 and sm.settling_time_s <= 3e-3, (seed, sm)
         done += 1
     assert done >= 6
+
+
+def test_the_design_reports_its_step_on_plants_around_the_model(feedback):
+    # the figure is the worst overshoot of the check's step on SPREAD_CHECK's seeded plants, recomputed here;
+    # a law that drives the hysteresis harder (more of the voltage range for a step) shows it
+    from apt_design.sim.perturb import perturbed_fsm
+    from apt_design.synth.composite import SPREAD_CHECK
+
+    m = paper_sim_fsm()
+    mild = design_composite(m, feedback[1])
+    hard = design_composite(m, feedback[1], damping=0.7, headroom=0.7)
+    t = np.arange(int(0.05 * FS)) / FS
+    r = np.where(t >= 0.005, 100.0, 0.0)
+    rng = np.random.default_rng(SPREAD_CHECK["seed"])
+    worst = 0.0
+    for _ in range(SPREAD_CHECK["n"]):
+        p = perturbed_fsm(m, rng, SPREAD_CHECK["bw_err"], SPREAD_CHECK["lin_err"])
+        y = simulate_composite(p, mild.law, t, r).y
+        worst = max(worst, 100 * (np.max(y[t >= 0.005]) / 100.0 - 1))
+    assert mild.figures["check_spread_overshoot_pct"] == pytest.approx(max(worst, 0.0), abs=1e-9)
+    assert hard.figures["check_spread_overshoot_pct"] > mild.figures["check_spread_overshoot_pct"]

@@ -232,6 +232,9 @@ def composite(model: Path = typer.Argument(..., help="FSM model file (JSON, as a
     echo(f"  check on the model, {f['check_step_urad']:g} µrad step: rise {1e3 * f['check_rise_s']:.3f} ms, "
          f"overshoot {f['check_overshoot_pct']:.2f} %, settling (2 %) {1e3 * f['check_settling_s']:.2f} ms, "
          f"peak {f['check_peak_u_V']:.4g} V")
+    if f.get("check_spread_overshoot_pct") is not None:
+        echo(f"  the same step on 8 plants around the model (Bouc-Wen ±5 %, gain and modes ±1 %): worst overshoot "
+             f"{f['check_spread_overshoot_pct']:.2f} %")
     echo(f"  digital loop gain·GL·K with one sample of delay: GM {f['gain_margin_db']:.2f} dB, "
          f"PM {f['phase_margin_deg']:.2f} deg")
     result({"composite": str(res.path), "structure": law.structure, "inverse": law.inverse, **f})

@@ -27,8 +27,9 @@ from ..analysis.margins import digital_loop, loop_margins, step_metrics
 from ..errors import ConfigError, SynthesisError
 from ..models.fsm import FSMModel, balance_ss
 from ..sim.composite import INVERSES, STRUCTURES, CompositeLaw, simulate_composite
+from ..sim.perturb import perturbed_fsm
 
-__all__ = ["CompositeDesign", "design_composite", "feedforward_filter", "reference_model", "DEFAULTS"]
+__all__ = ["CompositeDesign", "design_composite", "feedforward_filter", "reference_model", "DEFAULTS", "SPREAD_CHECK"]
 
 DEFAULTS = {"structure": "series", "inverse": "bouc-wen", "speedup": 3.0, "real_speedup": 2.0, "damping": 0.8,
             "headroom": 0.5, "u_limit": "auto", "range_urad": 1000.0, "step_rate": 2.0e4, "blend_s": 3.0e-4}
@@ -36,6 +37,12 @@ DEFAULTS = {"structure": "series", "inverse": "bouc-wen", "speedup": 3.0, "real_
 ``range_urad`` (the paper's S-330: 2 mrad closed-loop range, ±1000 µrad) through the model's DC gain and
 hysteresis slope; ``step_rate`` (µrad/s) sits above the tracking references of the recipes (≤ 5 000 µrad/s)
 and below a 2 µrad jump per sample at 10 kHz."""
+
+
+SPREAD_CHECK = {"n": 8, "bw_err": 0.05, "lin_err": 0.01, "seed": 0}
+"""The check's step is also run on ``n`` seeded plants around the model (Bouc-Wen parameters ±5 %, gain and
+modes ±1 %: an identification's error): the worst overshoot there is in the figures, because the feedforward's
+overdrive meets the model's error (``benchmarks/composite_class.py`` prints the distribution on 40)."""
 
 
 @dataclass(frozen=True)
@@ -244,7 +251,8 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
 
 
 def _check(model: FSMModel, law: CompositeLaw, check_step: float | None) -> dict:
-    """The law on its own model: a step must settle; the feedback's margins with the delay."""
+    """The law on its own model: a step must settle; the same step on plants around the model; the feedback's
+    margins with the delay."""
     fs = law.fs
     A = float(check_step) if check_step else min(100.0, 0.2 * abs(law.k_dc) * law.gain * min(-law.u_min, law.u_max))
     t = np.arange(int(0.05 * fs)) / fs
@@ -260,9 +268,28 @@ def _check(model: FSMModel, law: CompositeLaw, check_step: float | None) -> dict
     if not abs(np.mean(run.y[-int(0.005 * fs):]) - A) <= 0.02 * abs(A):
         raise SynthesisError(f"a {A:g} µrad step on the model does not settle (ends at {run.y[-1]:.4g}): lower "
                              "speedup, raise the voltage limits, or check the feedback's margins")
+    spread = _spread_overshoot(model, law, t, r, t0, A)
     K = control.ss(*[np.atleast_2d(x) for x in (law.K[0], law.K[1][:, None], law.K[2][None, :], law.K[3])], law.dt)
     mg = loop_margins(digital_loop(K, law.gain * control.ss(model.linear), 1), npts=40_000).figures()
     return {"check_step_urad": A, "check_rise_s": sm.rise_time_s, "check_overshoot_pct": sm.overshoot_pct,
             "check_settling_s": sm.settling_time_s, "check_peak_u_V": float(np.max(np.abs(run.u))),
+            "check_spread_overshoot_pct": spread,
             "rate_urad_per_s": law.rate, **mg}
 
+
+def _spread_overshoot(model: FSMModel, law: CompositeLaw, t, r, t0: float, A: float) -> float | None:
+    """The worst overshoot (%) of the check's step on :data:`SPREAD_CHECK`'s plants around the model (None
+    without a Bouc-Wen model to perturb; inf where a plant's loop does not settle)."""
+    if not model.hysteresis or model.hysteresis[0].n != 1:
+        return None
+    rng = np.random.default_rng(SPREAD_CHECK["seed"])
+    m = t >= t0
+    worst = 0.0
+    for _ in range(SPREAD_CHECK["n"]):
+        plant = perturbed_fsm(model, rng, SPREAD_CHECK["bw_err"], SPREAD_CHECK["lin_err"])
+        try:
+            y = simulate_composite(plant, law, t, r).y
+        except ConfigError:
+            return math.inf
+        worst = max(worst, step_metrics(t[m] - t0, y[m], final_value=A).overshoot_pct)
+    return float(worst)
