@@ -313,3 +313,11 @@ def test_no_silence_over_5_s_with_stderr_a_pipe(runs, which):
 def test_no_silence_over_5_s_with_stderr_a_terminal(runs, which):
     gap, after = _largest_gap(runs[which][1])
     assert gap <= SILENCE_S, f"{gap:.1f} s without output after {after!r}"
+
+
+def test_the_composite_spread_check_quoted_is_the_demo_law(runs):
+    f = json.loads((runs["dir"] / "demo" / "composite.json").read_text())["figures"]
+    m = re.search(r"records the worst overshoot\n?.*?: ([\d.]+) % for the paper\nrecipe's law.*?itself overshoots ([\d.]+) %",
+                  README, re.S)
+    assert m, "the README's sentence on the spread check moved"
+    assert _same(m.group(1), f["check_spread_overshoot_pct"]) and _same(m.group(2), f["check_overshoot_pct"])
