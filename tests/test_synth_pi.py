@@ -206,3 +206,17 @@ def test_synthesis_refuses_what_it_cannot_do_well(tmp_path):
         r = subprocess.run([str(exe), cmd, str(big), "-o", str(tmp_path / "k.json")], capture_output=True, text=True)
         assert r.returncode == 2 and "201 states is over the limit of 200" in r.stderr and "--force" in r.stderr
     assert not (tmp_path / "k.json").exists()
+
+
+@pytest.mark.parametrize("kw,msg", [({"limits": 5}, "limits must be a mapping"),
+                                    ({"limits": {"volts": 3}}, "limits must be a mapping"),
+                                    ({"limits": {"voltage": "abc"}}, "voltage limit must be a positive number"),
+                                    ({"phase_margins": "abc"}, "phase_margins must be three numbers"),
+                                    ({"phase_margins": [70, 60]}, "phase_margins must be three numbers"),
+                                    ({"phase_margins": [70, 60, 95]}, "phase_margins must be three numbers")])
+def test_cascade_stage_refuses_malformed_limits_and_margins(tmp_path, kw, msg):
+    from apt_design.stages.cascade import design_gimbal_cascade
+
+    with pytest.raises(ConfigError, match=msg):
+        design_gimbal_cascade("paper-gimbal", tmp_path / "c.json", figure=False, **kw)
+    assert not (tmp_path / "c.json").exists()

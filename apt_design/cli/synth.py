@@ -83,19 +83,16 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
 
     Example: apt-synth cascade paper-gimbal -o cascade.json
     """
-    from ..models.gimbal import PAPER_GIMBAL
-    from ..models.modelfile import load_gimbal_model
     from ..paper import PAPER_CASCADE_PROTO, PAPER_CASCADE_SIM
-    from ..synth.cascade import Limits, design_cascade
-    from ..synth.cascade_file import save_cascade
+    from ..stages.cascade import design_gimbal_cascade
+    from ..synth.cascade import Limits
 
-    params = PAPER_GIMBAL if str(model) == "paper-gimbal" else load_gimbal_model(model)
-    c = design_cascade(params, current_hz=current_hz, separation=separation,
-                       phase_margins=(pm_current, pm_velocity, pm_position), fs=fs, delay_samples=delay_samples,
-                       theta_el=theta_el, limits=Limits(voltage_limit, current_limit, rate_limit),
-                       friction_ff=friction_ff)
-    path = save_cascade(output, c)
-    echo(f"wrote {path}")
+    res = design_gimbal_cascade(model, output, current_hz=current_hz, separation=separation,
+                                phase_margins=(pm_current, pm_velocity, pm_position), fs=fs,
+                                delay_samples=delay_samples, theta_el=theta_el, friction_ff=friction_ff,
+                                limits=Limits(voltage_limit, current_limit, rate_limit), figure=figure)
+    c = res.design
+    echo(f"wrote {res.path}")
     echo(f"{'axis':<5}{'loop':<10}{'kp':>12}{'ki':>12}{'fc (Hz)':>10}{'PM':>8}{'GM (dB)':>9}{'BW (Hz)':>9}")
     for name, ax in c.axes.items():
         for ld in ax.loops:
@@ -105,11 +102,8 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
                 warn(w)
     for label, gains in (("simulation, Sec. V", PAPER_CASCADE_SIM), ("prototype, Sec. VI", PAPER_CASCADE_PROTO)):
         echo(f"paper ({label}): " + ", ".join(f"{k} kp={v[0]:g} ki={v[1]:.5g}" for k, v in gains.items()))
-    if figure:
-        from ..report.figures import cascade_figure
-
-        cascade_figure(c, Path(output).with_suffix(".png"))
-        echo(f"figure: {Path(output).with_suffix('.png')}")
+    for f in res.figure_paths:
+        echo(f"figure: {f}")
 
 
 def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=RIG_FS_HZ,

@@ -156,22 +156,12 @@ def _stage_synth_mu(recipe, st, done, out: Path, say, logs):
 
 @stage_kind("synth-cascade", inputs=("model",), options=CASCADE_OPTIONS)
 def _stage_synth_cascade(recipe, st, done, out: Path, say, logs):
-    from ..models.modelfile import load_gimbal_model
-    from ..synth.cascade import Limits, design_cascade
-    from ..synth.cascade_file import save_cascade
+    from ..stages.cascade import design_gimbal_cascade
 
     o = stage_options(st)
-    lim = o.pop("limits", {})
-    if not isinstance(lim, dict) or set(lim) - {"voltage", "current", "rate"}:
-        raise ConfigError(f"limits must be a mapping of voltage, current and rate, not {lim!r}",
-                          field=f"stages.{st.name}.options.limits")
-    lim = Limits(**lim)
-    c = design_cascade(load_gimbal_model(artefact_path(done, st.spec["model"], out)), fs=recipe.fs, limits=lim, **o)
-    p = save_cascade(out / f"{st.name}.json", c)
-    from ..report.figures import cascade_figure
-
-    cascade_figure(c, out / f"{st.name}.png")
-    return [p.name, f"{st.name}.png"], {"crossovers_hz": [ld.crossover_hz for ld in c.axes["el"].loops]}
+    r = design_gimbal_cascade(artefact_path(done, st.spec["model"], out), out / f"{st.name}.json", fs=recipe.fs, **o)
+    return [r.path.name] + [f.name for f in r.figure_paths], {
+        "crossovers_hz": [ld.crossover_hz for ld in r.design.axes["el"].loops]}
 
 
 @stage_kind("export", inputs=("artefact",), optional=("model",), options=EXPORT_OPTIONS)
