@@ -35,18 +35,13 @@ def test_continuous_margins_match_python_control(kp, ki):
 
 @pytest.mark.parametrize("kp,ki", [(0.0052, 23.0), (0.01, 60.0)])
 def test_discrete_margins_match_a_dense_unit_circle_grid(kp, ki):
-    # independent: 400 000 points on the unit circle, linear interpolation at the crossings
-    fs = 10_000.0
-    Ld = _pi_loop(kp, ki, fs)
-    f = np.logspace(-2, np.log10(0.4999 * fs), 400_000)
-    L = np.asarray(Ld(np.exp(2j * np.pi * f / fs))).ravel()
-    mag, ph = np.abs(L), np.degrees(np.unwrap(np.angle(L)))
-    k = np.flatnonzero((mag[:-1] >= 1) & (mag[1:] < 1))[0]
-    fc = np.interp(0.0, -np.log(mag[k:k + 2]), f[k:k + 2])
-    pm = 180 + np.interp(fc, f[k:k + 2], ph[k:k + 2])
-    j = np.flatnonzero((ph[:-1] > -180) & (ph[1:] <= -180))[0]
-    gm = -20 * np.log10(mag[j])
-    m = loop_margins(Ld)
+    # independent: the loop built again (python-control's c2d and z⁻¹) and read off 200 000 points of the
+    # unit circle by test_synth_pi.discrete_check
+    from test_synth_pi import discrete_check
+
+    fsm = paper_sim_fsm()
+    gm, pm, fc = discrete_check(fsm.hysteresis[0].d * control.ss(fsm.linear), kp, ki)
+    m = loop_margins(_pi_loop(kp, ki, 10_000.0))
     assert m.crossover_hz == pytest.approx(fc, rel=1e-4)
     assert m.phase_margin_deg == pytest.approx(pm, abs=1e-3)
     assert m.gain_margin_db == pytest.approx(gm, abs=1e-3)
