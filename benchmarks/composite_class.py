@@ -9,7 +9,8 @@ the composite laws of every structure, designed on the *nominal* plant (paper si
 on N true plants drawn around it (seeded): Bouc-Wen d, α, β, γ each ±BW %, DC gain and
 every mode's frequency ±LIN % (two spreads: identification-sized errors, and three times those). Prints
 median / 95th percentile / worst of the 100 µrad step's overshoot, 2 % settling and peak voltage, and of
-the scanning and pointing errors. Then the trade of the series law's rise time against its peak voltage
+the scanning and pointing errors. Then the trade of the series law's rise time against its peak voltage, and, with the recipe's
+damping, against the overshoot on the first spread's plants
 (feedforward speed-up and the share of the voltage range a shaped step may use). Then the cost: the law's closed loop (numba) per sample against the
 older loop (feedback plus precomputed feedforward, apt_design.sim.closed_loop.fsm_loop) on the same
 plant, as a ratio measured in the same run.
@@ -47,6 +48,19 @@ def stats(x) -> str:
     return s + (f"  ({bad} not settled)" if bad else "")
 
 
+def headroom_trade(m, dc, plants) -> None:
+    """The recipe's damping (0.7) with more of the voltage range for a step: rise on the nominal plant
+    against the overshoot on the first spread's plants."""
+    print("\nthe recipe's damping 0.7 against headroom, 100 µrad step: nominal plant, and overshoot on the "
+          f"{len(plants)} plants of the first spread (median / 95th / worst)")
+    print(f"{'headroom':>8s} {'rise ms':>8s} {'overshoot %':>11s} {'peak V':>7s}   {'spread overshoot %':s}")
+    for hr in (0.6, 0.65, 2 / 3):
+        law = design_composite(m, dc, damping=0.7, headroom=hr).law
+        _, _, u, sm = step_response(m, law)
+        spread = [step_response(p, law)[3].overshoot_pct for p in plants]
+        print(f"{hr:8.3f} {1e3 * sm.rise_time_s:8.3f} {sm.overshoot_pct:11.2f} {np.max(np.abs(u)):7.1f}   {stats(spread)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=40)
@@ -71,9 +85,11 @@ def main() -> None:
     t = np.arange(int(2.0 * FS)) / FS
     scan_r, point_r = scanning_reference(t), pointing_reference(t)
     print(f"{a.n} plants per spread (seed {a.seed}); median / 95th / worst")
+    first_spread = None
     for bw_err, lin_err in ((0.05, 0.01), (0.15, 0.03)):
         rng = np.random.default_rng(a.seed)
         plants = [perturbed_fsm(m, rng, bw_err, lin_err) for _ in range(a.n)]
+        first_spread = plants if first_spread is None else first_spread
         print(f"\nspread: Bouc-Wen ±{100 * bw_err:.0f} %, gain and modes ±{100 * lin_err:.0f} %")
         print(f"{'structure':14s} {'figure':22s} {'median':>8s} {'95th':>8s} {'worst':>8s}")
         for s, law in laws.items():
@@ -102,6 +118,7 @@ def main() -> None:
             _, _, u, sm = step_response(m, law)
             print(f"{sp:8.1f} {kr:5.1f} {hr:8.1f} {1e3 * sm.rise_time_s:8.3f} {sm.overshoot_pct:11.2f} "
                   f"{1e3 * sm.settling_time_s:11.2f} {np.max(np.abs(u)):7.1f}")
+    headroom_trade(m, dc, first_spread)
     law = laws["series"]
     k_dc = float(np.real(complex(m.linear(0))))
     r = scan_r
