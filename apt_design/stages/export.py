@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import control
 import numpy as np
 
 from .. import __version__

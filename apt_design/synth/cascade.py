@@ -25,7 +25,7 @@ import numpy as np
 from ..paper import RIG_FS_HZ
 from ..analysis.margins import LOOP_DELAY_SAMPLES, closed_loop_bandwidth, pade_delay
 from ..errors import ConfigError
-from ..models.gimbal import GimbalParams, GimbalPlant, LuGre
+from ..models.gimbal import GimbalParams, GimbalPlant
 from ..laws.lugre import LuGreFeedforward
 from ..laws.pi import AntiWindupPI
 from .pi import PIDesign, design_pi_margin
@@ -170,14 +170,12 @@ def design_cascade(params: GimbalParams, *, current_hz: float = 500.0, separatio
 
 def _phase_margins(pm) -> tuple[float, float, float]:
     """The three loops' phase-margin targets, checked: numbers between 0 and 90°."""
-    try:
-        out = tuple(float(x) for x in pm if not isinstance(x, bool))
-    except (TypeError, ValueError):
-        out = ()
-    if len(out) != 3 or not all(0 < x < 90 for x in out) or (hasattr(pm, "__len__") and len(pm) != 3):
+    vals = list(pm) if isinstance(pm, (list, tuple)) else []
+    ok = len(vals) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x < 90 for x in vals)
+    if not ok:
         raise ConfigError(f"phase_margins must be three numbers between 0 and 90 (current, velocity, position "
                           f"loops, degrees), not {pm!r}", field="phase_margins")
-    return out
+    return tuple(float(x) for x in vals)
 
 
 # ----------------------------------------------------------------------------- simulation

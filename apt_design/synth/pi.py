@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import control
 import numpy as np
-from scipy.optimize import brentq, least_squares
+from scipy.optimize import least_squares
 
 from ..analysis.margins import DiskMargin, Margins, closed_loop_bandwidth, disk_margin, loop_margins, pade_delay
 from ..errors import ConfigError
