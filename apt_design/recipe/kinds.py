@@ -30,6 +30,9 @@ class StageKind:
     optional: frozenset
     options: Mapping[str, str]
     summary: str = ""
+    gather: frozenset = frozenset()
+    """Keys whose references to per-trial stages of a sweep are gathered: the stage runs once and gets
+    every trial's record (``done[ref]["trials"]``)."""
 
     def unknown_options(self, options: dict) -> list:
         return sorted(set(options) - set(self.options))
@@ -81,14 +84,16 @@ REGISTRY: dict[str, StageKind] = {}
 """Every stage kind by name, in the order declared."""
 
 
-def stage_kind(name: str, *, inputs=(), optional=(), options=()):
+def stage_kind(name: str, *, inputs=(), optional=(), options=(), gather=()):
     """Declare the decorated runner as the stage kind ``name`` (see :class:`StageKind`); ``options`` maps each
-    option to its type (a sequence of names means untyped)."""
+    option to its type (a sequence of names means untyped); ``gather`` names the keys that gather a sweep's
+    trials."""
     opts = dict(options) if isinstance(options, Mapping) else {k: "" for k in options}
 
     def register(run):
         doc = (run.__doc__ or "").strip().splitlines()
-        REGISTRY[name] = StageKind(name, run, frozenset(inputs), frozenset(optional), opts, doc[0] if doc else "")
+        REGISTRY[name] = StageKind(name, run, frozenset(inputs), frozenset(optional), opts, doc[0] if doc else "",
+                                   frozenset(gather))
         return run
     return register
 

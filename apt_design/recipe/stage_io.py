@@ -6,12 +6,20 @@ from pathlib import Path
 
 from ..errors import ConfigError
 
-__all__ = ["artefact_path", "stage_law"]
+__all__ = ["artefact_path", "stage_law", "gathered"]
 
 
 def artefact_path(done: dict, ref: str, out: Path) -> Path:
     """The main artefact of the finished stage ``ref``."""
     return out / done[ref]["main"]
+
+
+def gathered(rec: dict) -> list:
+    """The per-trial entries of a gathered record (``done[name]`` of a sweep's per-trial stage, as a stage that
+    runs once sees it): each ``{"trial", "params", "ok", "error", "main", "summary"}``, ``main`` absolute."""
+    if "trials" not in rec:
+        raise ConfigError("this stage runs once, not per trial: there is nothing to gather")
+    return list(rec["trials"])
 
 
 def stage_law(st, done: dict, out: Path):

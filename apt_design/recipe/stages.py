@@ -12,6 +12,7 @@ from ..io.atomic import json_safe, write_json_atomic
 from .kinds import REGISTRY, stage_kind, stage_options
 from .stage_io import artefact_path, stage_law
 from .terminal_stage import TERMINAL_OPTIONS, simulate_terminal_stage
+from . import fleet_stages, summary_stage  # noqa: F401  (their stage kinds register on import)
 
 __all__ = ["run_stage", "REGISTRY"]
 
@@ -60,12 +61,16 @@ def _compare_models(recipe, st, res, ref: str) -> dict:
     return out
 
 
-@stage_kind("identify-fsm", inputs=("logs",), options=IDENTIFY_FSM_OPTIONS)
+@stage_kind("identify-fsm", optional=("logs", "logs_from"), options=IDENTIFY_FSM_OPTIONS)
 def _stage_identify_fsm(recipe, st, done, out: Path, say, logs):
+    """An FSM model identified from log files (``logs``) or from the logs an earlier stage wrote (``logs_from``)."""
     from ..report.figures import identification_figures
     from ..identify.fsm import identify_fsm
     from ..models.modelfile import save_fsm_model
 
+    if not logs:
+        raise ConfigError("an identify-fsm stage needs 'logs' (files) or 'logs_from' (a generate-logs stage)",
+                          field=f"stages.{st.name}")
     o = stage_options(st)
     ref = o.pop("compare_with", None)
     res = identify_fsm(logs, progress=say, **o)
@@ -189,7 +194,7 @@ def _stage_composite(recipe, st, done, out: Path, say, logs):
     return [r.path.name], json_safe({"structure": law.structure, "inverse": law.inverse, **r.design.figures})
 
 
-@stage_kind("simulate", inputs=("controller", "model"), optional=("feedforward",), options=SIMULATE_OPTIONS)
+@stage_kind("simulate", inputs=("controller", "model"), optional=("feedforward", "truth"), options=SIMULATE_OPTIONS)
 def _stage_simulate(recipe, st, done, out: Path, say, logs):
     return _simulate(recipe, st, done, out)
 
@@ -216,6 +221,10 @@ def run_stage(recipe, st, done, out: Path, say):
     if kind is None:
         raise ConfigError(f"unknown kind '{st.kind}'", field=f"stages.{st.name}.kind")
     logs = [load_log(recipe.resolve(p), min_samples=256) for p in st.spec.get("logs", [])]
+    if "logs_from" in st.spec:  # the logs an earlier stage wrote (a generate-logs stage: a unit's campaign)
+        src = done[st.spec["logs_from"]]
+        folder = artefact_path(done, st.spec["logs_from"], out).parent
+        logs += [load_log(folder / a, min_samples=256) for a in src.get("artefacts", {}) if a.endswith(".npz")]
     return kind.run(recipe, st, done, out, say, logs)
 
 
@@ -256,6 +265,12 @@ def _simulate(recipe, st, done, out):
     model = load_fsm_model(artefact_path(done, st.spec["model"], out))
     which = o.get("plant", "paper-fsm")
     plants = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm, "model": lambda: model}
+    if "truth" in st.spec:  # a true plant from an earlier stage (a fleet's unit): simulated, and its margins
+        if "plant" in o:
+            raise ConfigError("give the plant as 'truth' (a stage) or options.plant, not both",
+                              field=f"stages.{st.name}.truth")
+        which, truth = st.spec["truth"], load_fsm_model(artefact_path(done, st.spec["truth"], out))
+        plants = {which: lambda: truth}
     if which not in plants:
         raise ConfigError(f"plant '{which}' is not one of {', '.join(plants)}", field=f"stages.{st.name}.options.plant")
     plant = plants[which]()
@@ -267,14 +282,15 @@ def _simulate(recipe, st, done, out):
     step = run(np.where(t >= 0.01, 100.0, 0.0))
     m = t >= 0.01
     sm = step_metrics(t[m] - 0.01, step.y[m], final_value=100.0)
-    L = control.series(control.ss(K), model.nominal_slope[0] * control.ss(model.linear), loop_delay(fs))
+    on = plant if "truth" in st.spec else model  # the margins of the loop on the true unit when there is one
+    L = control.series(control.ss(K), on.nominal_slope[0] * control.ss(on.linear), loop_delay(fs))
     mg = loop_margins(L)
     scan = run(scanning_reference(t))
     point = run(pointing_reference(t))
     table2 = {name: run(excitation(kind, t, 100.0, seed=3, **kw)).rms_error(0.5) for name, kind, kw in TABLE2}
     res = {"label": o.get("label", st.name), "description": o.get("description", ""),
            "controller": kind, "feedforward": inv is not None or kind.startswith("composite ("),
-           "plant": o.get("plant", "paper-fsm"), "gain_margin_db": mg.gain_margin_db,
+           "plant": which, "gain_margin_db": mg.gain_margin_db,
            "phase_margin_deg": mg.phase_margin_deg, "rise_time_s": sm.rise_time_s, "overshoot_pct": sm.overshoot_pct,
            "settling_time_s": sm.settling_time_s, "peak_u_V": float(np.max(np.abs(step.u))),
            "scanning_rms_urad": scan.rms_error(0.5), "pointing_rms_urad": point.rms_error(0.5),

@@ -26,7 +26,8 @@ from ..models.hysteresis import BoucWen
 from .generate import generate_fsm_log
 from .predict import nrmse, predict
 
-__all__ = ["FSMDraw", "draw_fsm", "fsm_class", "ClassLogs", "standard_logs", "shape_error", "held_out_scores", "kdgl"]
+__all__ = ["FSMDraw", "draw_fsm", "fsm_class", "ClassLogs", "standard_logs", "campaign_logs", "shape_error",
+           "held_out_scores", "kdgl"]
 
 LARGE_V = 50.0   # the large sines' amplitude: half a 0-100 V piezo amplifier's swing
 SMALL_V = 0.5    # the broadband logs' amplitude: small signal, hysteresis barely opens
@@ -125,9 +126,15 @@ class ClassLogs:
 
 
 def standard_logs(draw: FSMDraw, *, fs: float = RIG_FS_HZ, oversample: int = 10, f1: float = 2000.0) -> ClassLogs:
+    """The campaign of :func:`campaign_logs` for a draw, seeded by the draw's seed at its noise."""
+    return campaign_logs(draw.model, seed=draw.seed, noise=draw.noise, fs=fs, oversample=oversample, f1=f1)
+
+
+def campaign_logs(m: FSMModel, *, seed: int, noise: float, fs: float = RIG_FS_HZ, oversample: int = 10,
+                  f1: float = 2000.0) -> ClassLogs:
     """Chirp and multisine (1 Hz-f1, small), sines at 1 and 10 Hz (large); held out: a 2 Hz triangle
-    and 0-10 Hz random noise at 60 % of the large amplitude."""
-    m, s, nz = draw.model, 100 * draw.seed, draw.noise
+    and 0-10 Hz random noise at 60 % of the large amplitude; ``noise`` µrad RMS on every output."""
+    s, nz = 100 * int(seed), noise
     kw = dict(fs=fs, noise=nz, oversample=oversample)
     train = [generate_fsm_log(m, "chirp", duration=2, amplitude=SMALL_V, f0=1, f1=f1, seed=s + 1, **kw),
              generate_fsm_log(m, "multisine", duration=2, amplitude=SMALL_V, f0=1, f1=f1, periods=4, seed=s + 2,

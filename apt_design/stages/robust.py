@@ -42,6 +42,8 @@ class RobustStageResult:
 
 def load_weights(spec) -> FSMWeights:
     """``paper-sim``, ``paper-prototype``, a YAML/JSON file, or a dict with w1, w2, wr, wu entries."""
+    if isinstance(spec, FSMWeights):
+        return spec
     if spec in (None, "paper-sim"):
         return PAPER_WEIGHTS_SIM
     if spec == "paper-prototype":

@@ -1,0 +1,134 @@
+"""Where a sweep's trials run: here, in local processes, or on a Dask distributed cluster.
+
+:func:`map_tasks` runs ``fn(task)`` for every task and returns the results in task order, calling
+``on_result`` as each finishes (for progress). Local processes are the default (no server:
+``concurrent.futures`` with the forkserver start method, so workers start from a clean, preloaded
+process); a pool broken by a killed worker is replaced and the unfinished tasks resubmitted. With a
+scheduler address the tasks go to that cluster's workers (``dask scheduler`` and ``dask worker``);
+Dask reruns a task whose worker died on another worker.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Callable, Sequence
+
+from ..errors import ConfigError
+
+__all__ = ["map_tasks", "default_jobs", "POOL_RESTARTS"]
+
+POOL_RESTARTS = 3
+"""How many times a local pool broken by a dead worker is replaced before the sweep gives up."""
+
+
+def default_jobs() -> int:
+    """The cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def map_tasks(fn: Callable, tasks: Sequence, *, jobs: int | None = None, scheduler: str | None = None,
+              on_result: Callable | None = None, on_error: Callable | None = None) -> list:
+    """``[fn(t) for t in tasks]``, run in parallel; ``on_result(i, result)`` as each finishes and
+    ``on_error(i, exc) -> result`` for a task that raised (default: re-raise).
+
+    Examples
+    --------
+    >>> map_tasks(abs, [-1, 2, -3], jobs=1)
+    [1, 2, 3]
+    """
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ConfigError(f"--jobs must be a positive integer, got {jobs!r}", field="--jobs")
+    if not tasks:
+        return []
+    done = on_result or (lambda i, r: None)
+    if scheduler:
+        return _on_dask(fn, tasks, scheduler, done, on_error)
+    jobs = min(jobs or default_jobs(), len(tasks))
+    if jobs == 1:
+        return _serial(fn, tasks, done, on_error)
+    return _in_processes(fn, tasks, jobs, done, on_error)
+
+
+def _settle(i, call, on_error):
+    try:
+        return call()
+    except (KeyboardInterrupt, SystemExit, BrokenProcessPool):
+        raise
+    except Exception as exc:
+        if on_error is None:
+            raise
+        return on_error(i, exc)
+
+
+def _serial(fn, tasks, done, on_error) -> list:
+    out = []
+    for i, t in enumerate(tasks):
+        out.append(_settle(i, lambda: fn(t), on_error))
+        done(i, out[-1])
+    return out
+
+
+def _context():
+    if sys.platform.startswith("linux"):
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["apt_design.recipe.trials"])  # workers fork from a process that imported it
+        return ctx
+    return multiprocessing.get_context("spawn")
+
+
+def _in_processes(fn, tasks, jobs, done, on_error) -> list:
+    results: dict = {}
+    for _attempt in range(POOL_RESTARTS + 1):
+        todo = [i for i in range(len(tasks)) if i not in results]
+        if not todo:
+            break
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=_context())
+        try:
+            futs = {pool.submit(fn, tasks[i]): i for i in todo}
+            pending = set(futs)
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    i = futs[f]
+                    results[i] = _settle(i, f.result, on_error)
+                    done(i, results[i])
+        except BrokenProcessPool:
+            continue  # a worker died (killed, out of memory): a new pool reruns what had not finished
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+    if len(results) < len(tasks):
+        raise ConfigError(f"the local worker processes died {POOL_RESTARTS + 1} times; {len(tasks) - len(results)} "
+                          "trials did not run (out of memory? try fewer --jobs)", field="--jobs")
+    return [results[i] for i in range(len(tasks))]
+
+
+def _on_dask(fn, tasks, scheduler, done, on_error) -> list:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:  # pragma: no cover - distributed is a dependency
+        raise ConfigError("--scheduler needs dask distributed (pip install 'dask[distributed]')",
+                          field="--scheduler") from None
+    try:
+        client = Client(scheduler, timeout="15s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}: {exc}); start "
+                          "one with `dask scheduler` and workers with `dask worker ADDRESS`",
+                          field="--scheduler") from None
+    results: dict = {}
+    try:
+        futs = client.map(fn, list(tasks), pure=False)
+        index = {f.key: i for i, f in enumerate(futs)}
+        for f in as_completed(futs):
+            i = index[f.key]
+            results[i] = _settle(i, f.result, on_error)
+            done(i, results[i])
+    finally:
+        client.close()
+    return [results[i] for i in range(len(tasks))]
