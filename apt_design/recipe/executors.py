@@ -116,7 +116,7 @@ def _on_dask(fn, tasks, scheduler, done, on_error) -> list:
         raise ConfigError("--scheduler needs dask distributed (pip install 'dask[distributed]')",
                           field="--scheduler") from None
     try:
-        client = Client(scheduler, timeout="15s", set_as_default=False)
+        client = Client(scheduler, timeout="15s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise ConfigError(f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}: {exc}); start "
                           "one with `dask scheduler` and workers with `dask worker ADDRESS`",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from .. import __version__
@@ -236,6 +238,28 @@ def _identification_section(L: list, done: dict) -> None:
             _img(L, a)
 
 
+def _sweep_section(L: list, recipe, st, done: dict, out) -> None:
+    """Each summary stage's table and distribution figure, and the sweep's failed trials."""
+    sums = st.spec.get("summaries", [])
+    sums = sums if isinstance(sums, list) else [sums]
+    if recipe.sweep is None and not sums:
+        return
+    L += ["## Sweep", ""]
+    if recipe.sweep is not None:
+        L += [f"{len(recipe.trials)} trials (seed {recipe.sweep.seed}); each trial's artefacts are in "
+              "`trials/<id>/`, its parameters in `manifest.json`.", ""]
+    for s in sums:
+        rec = done[s]
+        md = [a for a in rec["artefacts"] if a.endswith(".md")]
+        L += [f"### {rec['summary'].get('title', s)}", ""]
+        if md:
+            L += (Path(out) / md[0]).read_text(encoding="utf-8").splitlines()[2:] + [""]
+        for a in rec["artefacts"]:
+            if a.endswith(".png"):
+                _img(L, a, f"{s}: each figure's histogram and CDF over the trials; median, 95th percentile "
+                           "toward the bad side and the budget marked")
+
+
 def write_report(recipe, st, done, out, paper: str = "simulation"):
     """Collect the simulate, simulate-terminal and synthesis stages' results into the report.
 
@@ -281,8 +305,13 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     _robust_section(L, done)
     _terminal_section(L, term_res, terms, done)
     _identification_section(L, done)
+    _sweep_section(L, recipe, st, done, out)
     L += ["## Stages", ""]
     for name, rec in done.items():
+        if "trials" in rec:  # a sweep's per-trial stage: its artefacts are in each trial's folder
+            L.append(f"- **{name}** ({rec['kind']}, per trial: {rec['summary']['trials']} trials, "
+                     f"{rec['summary']['failed']} failed): `trials/<id>/`")
+            continue
         L.append(f"- **{name}** ({rec['kind']}, {rec.get('seconds', 0):.1f} s): "
                  + ", ".join(f"`{a}`" for a in rec["artefacts"]))
     write_text_atomic(out / "report.md", "\n".join(L) + "\n")
@@ -335,7 +364,7 @@ def _shown(path) -> str:
 def _provenance(recipe) -> Provenance:
     """Date, version, git commit and the SHA-256 of the recipe and of every file its stages name."""
     from datetime import datetime, timezone
-    from pathlib import Path
+
 
     files = {}
 

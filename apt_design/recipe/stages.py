@@ -199,13 +199,14 @@ def _stage_simulate(recipe, st, done, out: Path, say, logs):
     return _simulate(recipe, st, done, out)
 
 
-@stage_kind("simulate-terminal", inputs=("cascade", "controller", "model"), optional=("coupling_from", "feedforward"),
+@stage_kind("simulate-terminal", inputs=("cascade", "controller", "model"),
+            optional=("coupling_from", "feedforward", "truth"),
             options=TERMINAL_OPTIONS)
 def _stage_simulate_terminal(recipe, st, done, out: Path, say, logs):
     return simulate_terminal_stage(recipe, st, done, out, say)
 
 
-@stage_kind("report", optional=("controllers", "data", "simulations", "terminal"), options={"paper": "str"})
+@stage_kind("report", optional=("controllers", "data", "simulations", "terminal", "summaries"), options={"paper": "str"})
 def _stage_report(recipe, st, done, out: Path, say, logs):
     from .report import write_report
 

@@ -25,8 +25,8 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     from ..lssvm.inverse_file import load_inverse
     from ..models.modelfile import load_fsm_model
     from ..paper import PAPER_COUPLING_LOSS
-    from ..sim.studies import (calibrate_coupling, paper_terminal, prototype_terminal,
-                               terminal_study, with_disturbances)
+    from ..sim.studies import (calibrate_coupling, paper_terminal, prototype_terminal, terminal_study,
+                               unit_terminal, with_disturbances)
     from ..sim.terminal import Disturbances
     from ..synth.cascade_file import load_cascade
     from ..synth.controller_file import load_controller
@@ -36,6 +36,11 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     if plant not in PLANTS:
         raise ConfigError(f"plant '{plant}' is not one of {', '.join(PLANTS)}", field=f"stages.{st.name}.options.plant")
     make = paper_terminal if plant == "paper" else prototype_terminal
+    if "truth" in st.spec:  # a fleet's true unit on both axes of every target, on the paper's gimbal
+        if "plant" in o:
+            raise ConfigError("give the FSM as 'truth' (a stage) or options.plant, not both",
+                              field=f"stages.{st.name}.truth")
+        make, plant = unit_terminal(load_fsm_model(artefact_path(done, st.spec["truth"], out))), st.spec["truth"]
     n_fsm = o.get("n_fsm", [1, 2, 3])
     if not (isinstance(n_fsm, list) and n_fsm and all(isinstance(n, int) and 1 <= n <= 8 for n in n_fsm)):
         raise ConfigError("n_fsm must be a list of target counts between 1 and 8",

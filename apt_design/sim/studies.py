@@ -20,7 +20,7 @@ from ..models.terminal import Terminal
 from ..paper import PAPER_COUPLING_LOSS
 from .terminal import Disturbances, TerminalRun, pointing_references, scan_references, simulate_terminal
 
-__all__ = ["TerminalStudy", "terminal_study", "calibrate_coupling", "paper_terminal",
+__all__ = ["TerminalStudy", "terminal_study", "calibrate_coupling", "paper_terminal", "unit_terminal",
            "prototype_terminal", "with_disturbances"]
 
 
@@ -157,6 +157,16 @@ def prototype_terminal(n: int, coupling: float) -> Terminal:
 
     fsm = paper_prototype_fsm()
     return Terminal(PAPER_GIMBAL, tuple((fsm, fsm) for _ in range(n)), coupling)
+
+
+def unit_terminal(fsm):
+    """A ``make_terminal(n, coupling)`` with ``fsm`` (a fleet's unit) on both axes of every target, on the
+    paper's gimbal."""
+    from ..models.gimbal import PAPER_GIMBAL
+
+    def make(n: int, coupling: float) -> Terminal:
+        return Terminal(PAPER_GIMBAL, tuple((fsm, fsm) for _ in range(n)), coupling)
+    return make
 
 
 def paper_terminal(n: int, coupling: float) -> Terminal:

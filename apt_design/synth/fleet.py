@@ -55,9 +55,10 @@ def covering_weight(omega, target, *, low_fraction: float = 0.1) -> control.Tran
     """
     omega, target = np.asarray(omega, float), np.asarray(target, float)
     k = max(1, int(low_fraction * omega.size))
-    r0, rinf = float(target[:k].max()), float(target.max())
-    if rinf <= r0 * 1.001:
-        return control.tf([r0], [1.0])
+    # |W| only approaches r∞ from below: 2 % of headroom lets the corner sit where the target rises
+    r0, rinf = float(target[:k].max()), 1.02 * float(target.max())
+    if rinf <= r0 * 1.03:
+        return control.tf([rinf], [1.0])
 
     def covers(wb):
         W = rinf * (1j * omega + wb * r0 / rinf) / (1j * omega + wb)

@@ -1,0 +1,293 @@
+"""Sweeps in recipes (issue #14): parsing and substitution, runs in local processes and on a Dask cluster
+(scheduler and two workers started here on 127.0.0.1), a worker killed mid-sweep, failures recorded."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from apt_design.analysis.spread import spread
+from apt_design.errors import ConfigError
+from apt_design.recipe import load_recipe, run_recipe
+from apt_design.recipe.executors import map_tasks
+from apt_design.recipe.sweep import Sweep, expand_trials, substitute
+
+SMALL = Path(__file__).parent / "data" / "small_sweep.yaml"
+DASK = Path(sys.executable).parent / "dask"
+
+
+def _recipe(tmp_path, text: str) -> Path:
+    p = tmp_path / "r.yaml"
+    p.write_text(text)
+    return p
+
+
+HEAD = """name: t
+fs: 10000
+sweep:
+  seed: 1
+  trials: 2
+  matrix: {k: [1, 2]}
+stages:
+  model: {kind: fsm-model, source: paper-fsm}
+"""
+
+
+def _summary(out: Path) -> dict:
+    d = json.loads((out / "summary.json").read_text())
+    return {k: d[k] for k in ("fields", "values", "failed", "errors")}
+
+
+# ---- parsing ---------------------------------------------------------------------------------------------
+
+def test_trials_are_the_product_with_common_random_numbers():
+    s = Sweep(seed=5, trials=3, matrix={"a": [1, 2], "b": ["x", "y"]}, random={"g": ("uniform", 0.0, 1.0)})
+    ts = expand_trials(s, Path("."))
+    assert len(ts) == 12 and len({t.id for t in ts}) == 12
+    by_draw = {}
+    for t in ts:
+        by_draw.setdefault(t.params["draw"], set()).add(t.params["g"])
+    assert all(len(v) == 1 for v in by_draw.values())  # draw k is the same plant at every matrix point
+    assert len({next(iter(v)) for v in by_draw.values()}) == 3
+    assert expand_trials(s, Path("."))[7].params == ts[7].params  # seeded: the same trials every time
+
+
+def test_random_distributions_stay_in_their_ranges():
+    s = Sweep(seed=0, trials=400, random={"u": ("uniform", 2.0, 3.0), "l": ("loguniform", 1.0, 100.0),
+                                          "s": ("spread", 10.0, 0.2)})
+    ts = expand_trials(s, Path("."))
+    u, lg, sp = (np.array([t.params[k] for t in ts]) for k in ("u", "l", "s"))
+    assert 2 <= u.min() and u.max() <= 3 and 1 <= lg.min() and lg.max() <= 100 and 8 <= sp.min() and sp.max() <= 12
+    assert abs(np.median(np.log10(lg)) - 1) < 0.15  # log-uniform: half the draws below 10
+
+
+def test_substitution_keeps_types():
+    assert substitute({"a": "${x}", "b": "f_${x}.npz", "c": [1, "${y}"]}, {"x": 2.5, "y": True}) == {
+        "a": 2.5, "b": "f_2.5.npz", "c": [1, True]}
+
+
+def test_folders_make_one_trial_each(tmp_path):
+    for name in ("unit_b", "unit_a"):
+        (tmp_path / "units" / name).mkdir(parents=True)
+    (tmp_path / "units" / "notes.txt").write_text("not a unit")
+    ts = expand_trials(Sweep(folders="units/*"), tmp_path)
+    assert [t.params["folder_name"] for t in ts] == ["unit_a", "unit_b"]
+    assert ts[0].params["folder"] == os.path.join("units", "unit_a")
+
+
+def test_per_trial_stages_are_found_and_checked_per_trial(tmp_path):
+    r = load_recipe(SMALL)
+    assert [st.name for st in r.stages if st.per_trial] == ["unit", "pi", "sim"]
+    assert len(r.trials) == 12
+    bad = HEAD + """  pi: {kind: synth-pi, model: model, options: {method: target, crossover_hz: "${k}x"}}\n"""
+    with pytest.raises(ConfigError, match=r"crossover_hz: row 9: trial t0000 \(k=1, seed=1000\): must be a number"):
+        load_recipe(_recipe(tmp_path, bad))
+
+
+@pytest.mark.parametrize("stage, message", [
+    ("  pi: {kind: synth-pi, model: model, options: {crossover_hz: '${nope}'}}\n", r"\$\{nope\} is not a sweep parameter"),
+    ("  s: {kind: summary, fields: {g: model.source}}\n", "runs once, not per trial"),
+    ("  s: {kind: summary, fields: {g: later.x}}\n", "'later' is not an earlier stage"),
+])
+def test_recipe_errors_name_the_stage(tmp_path, stage, message):
+    with pytest.raises(ConfigError, match=message):
+        load_recipe(_recipe(tmp_path, HEAD + stage))
+
+
+@pytest.mark.parametrize("sweep, message", [
+    ("  matrix: {k: []}\n", "non-empty list"),
+    ("  random: {g: {gauss: [0, 1]}}\n", "one of"),
+    ("  random: {g: {uniform: [2, 1]}}\n", "lo < hi"),
+    ("  trials: 0\n", "positive integer"),
+    ("  matrix: {seed: [1]}\n", "built-in"),
+    ("  folders: nowhere/*\n", "no folder matches"),
+    ("  colour: red\n", "unknown key 'colour'"),
+])
+def test_bad_sweep_sections_are_refused_with_their_line(tmp_path, sweep, message):
+    text = f"name: t\nsweep:\n{sweep}stages:\n  model: {{kind: fsm-model, source: paper-fsm}}\n"
+    with pytest.raises(ConfigError, match=message) as exc:
+        load_recipe(_recipe(tmp_path, text))
+    assert exc.value.row == 3 and exc.value.field.startswith("sweep")
+
+
+def test_parameters_without_a_sweep_are_refused(tmp_path):
+    text = "name: t\nstages:\n  pi: {kind: fsm-model, source: '${x}'}\n"
+    with pytest.raises(ConfigError, match="no sweep section"):
+        load_recipe(_recipe(tmp_path, text))
+
+
+def test_spread_against_numpy():
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=101)
+    s = spread(list(x), [f"t{i}" for i in range(101)], budget=1.0)
+    assert s.median == np.median(x) and s.p95 == np.percentile(x, 95) and s.worst == x.max()
+    assert set(s.over_budget) == {f"t{i}" for i in np.flatnonzero(x > 1.0)}
+    low = spread(list(x), [f"t{i}" for i in range(101)], worse="low")
+    assert low.worst == x.min() and low.p95 == np.percentile(x, 5)
+
+
+def test_map_tasks_in_processes_matches_serial():
+    assert map_tasks(abs, list(range(-6, 6)), jobs=2) == [abs(i) for i in range(-6, 6)]
+
+
+# ---- runs ------------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "local"
+    lines = []
+    m = run_recipe(SMALL, out, progress=lines.append, jobs=2)
+    return out, m, lines
+
+
+def test_local_sweep_summarises_every_trial(local_run):
+    out, m, lines = local_run
+    s = json.loads((out / "summary.json").read_text())
+    assert s["trials"] == 12 and s["failed"] == 0 and len(s["values"]) == 12
+    assert s["fields"]["gm"]["n"] == 12 and s["fields"]["gm"]["worse"] == "low"
+    gms = [v["gm"] for v in s["values"]]
+    assert s["fields"]["gm"]["worst"] == min(gms) and s["fields"]["gm"]["median"] == float(np.median(gms))
+    # each trial simulated its own unit: the margins differ between units at one crossover
+    assert len({round(v["gm"], 6) for v in s["values"] if v["params"]["crossover"] == 80}) == 6
+    assert sum("ETA" in ln for ln in lines) == 11 and any("phase done" in ln for ln in lines)
+    assert m["sweep"]["trials"] == 12 and all(r["ok"] for r in m["sweep"]["results"])
+    for rec in m["stages"]["sim"]["trials"]:  # every trial's artefacts listed with their hashes
+        assert Path(rec["main"]).is_file()
+    assert all((out / a).is_file() for a in m["stages"]["sim"]["artefacts"])
+    assert (out / "summary.png").stat().st_size > 10_000
+
+
+def test_serial_run_and_resume_give_the_same_summary(local_run, tmp_path):
+    out, _, _ = local_run
+    serial = tmp_path / "serial"
+    run_recipe(SMALL, serial, jobs=1)
+    assert _summary(serial) == _summary(out)
+    lines = []
+    run_recipe(SMALL, serial, progress=lines.append, jobs=1)  # resumed: every trial's stages are cached
+    log = (serial / "trials" / "t0003" / "progress.log").read_text()
+    assert log.count("unchanged, cached") == 3 and _summary(serial) == _summary(out)
+
+
+def test_a_failing_trial_is_recorded_not_dropped(tmp_path):
+    text = SMALL.read_text().replace("crossover: [80, 120]", "crossover: [80, 20]")
+    r = tmp_path / "sweep.yaml"
+    r.write_text(text)
+    out = tmp_path / "out"
+    m = run_recipe(r, out, jobs=2)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["failed"] == 6 and s["fields"]["gm"]["n"] == 6
+    assert all("stage 'pi'" in e["error"] for e in s["errors"])
+    assert sum(not r["ok"] for r in m["sweep"]["results"]) == 6
+    assert "6 failed" in (out / "summary.md").read_text()
+
+
+# ---- the Dask path ---------------------------------------------------------------------------------------
+
+class _Cluster:
+    """A Dask scheduler and workers on 127.0.0.1, started as the README says, stopped at the end."""
+
+    def __init__(self, folder: Path, n_workers: int = 2):
+        self.folder, self.procs, self.workers = folder, [], []
+        self.file = folder / "scheduler.json"
+        env = os.environ | {"MPLBACKEND": "Agg", "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+        self.env = env
+        self._start([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                     "--scheduler-file", str(self.file)], "scheduler")
+        for i in range(n_workers):
+            self.workers.append(self.add_worker(i))
+        self.address = json.loads(self.file.read_text())["address"]
+        self.wait_for(n_workers)
+
+    def _start(self, cmd, name):
+        log = open(self.folder / f"{name}.log", "w")
+        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
+        self.procs.append(p)
+        if name == "scheduler":
+            t0 = time.time()
+            while not self.file.is_file():
+                assert time.time() - t0 < 60, (self.folder / "scheduler.log").read_text()
+                time.sleep(0.1)
+        return p
+
+    def add_worker(self, i):
+        return self._start([str(DASK), "worker", "--scheduler-file", str(self.file), "--nthreads", "1",
+                            "--nworkers", "1", "--no-dashboard", "--name", f"w{i}"], f"worker{i}")
+
+    def wait_for(self, n):
+        from distributed import Client
+
+        with Client(self.address, timeout="30s") as c:
+            c.wait_for_workers(n, timeout=90)
+
+    def kill(self, p):
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+
+    def stop(self):
+        for p in self.procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in self.procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    if not DASK.is_file():
+        pytest.fail(f"{DASK} missing: dask distributed is a dependency (pyproject.toml)")
+    c = _Cluster(tmp_path_factory.mktemp("dask"))
+    yield c
+    c.stop()
+
+
+def test_dask_cluster_gives_the_local_summary(local_run, cluster, tmp_path):
+    out = tmp_path / "dask"
+    m = run_recipe(SMALL, out, scheduler=cluster.address)
+    assert m["sweep"]["scheduler"] == cluster.address
+    assert _summary(out) == _summary(local_run[0])
+
+
+def test_killing_a_worker_mid_sweep_loses_no_trial(local_run, cluster, tmp_path):
+    out = tmp_path / "killed"
+    finished, result = [], {}
+
+    def go():
+        try:
+            result["m"] = run_recipe(SMALL, out, progress=lambda s: finished.append(s) if "trial " in s else None,
+                                     scheduler=cluster.address)
+        except BaseException as exc:  # re-raised in the test's thread below
+            result["error"] = exc
+
+    th = threading.Thread(target=go)
+    th.start()
+    t0 = time.time()
+    while len(finished) < 3 and th.is_alive():
+        assert time.time() - t0 < 300
+        time.sleep(0.05)
+    assert len(finished) < 12, "the sweep finished before a worker could be killed"
+    cluster.kill(cluster.workers[0])
+    th.join(600)
+    assert "error" not in result, result.get("error")
+    assert all(r["ok"] for r in result["m"]["sweep"]["results"])
+    assert _summary(out) == _summary(local_run[0])
+    cluster.workers[0] = cluster.add_worker(0)  # the cluster as it was, for any later test
+    cluster.wait_for(2)
+
+
+def test_unreachable_scheduler_is_one_clear_error(tmp_path):
+    with pytest.raises(ConfigError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
+        run_recipe(SMALL, tmp_path / "x", scheduler="tcp://127.0.0.1:9")
+    assert shutil.which("true")  # nothing else to clean: no trial ran
