@@ -104,9 +104,10 @@ def test_the_long_running_functions_limit_the_blas():
     from apt_design.sim.terminal import simulate_terminal
     from apt_design.synth.dk import dk_iteration
     from apt_design.synth.hinf import hinf
+    from apt_design.recipe.trials import run_trial
 
     for f in (identify_fsm, identify_gimbal, fit_level_scheduled, select_level_scheduled, train_inverse,
-              simulate_terminal, dk_iteration, hinf):
+              simulate_terminal, dk_iteration, hinf, run_trial):
         assert getattr(f, "blas_limited", False), f.__qualname__
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ..errors import AptError
 from ..io.atomic import write_json_atomic
+from ..threads import blas_limited
 from .loader import Recipe
 from .stage_loop import CACHE_NAME, read_cache, run_cached
 from .sweep import Trial
@@ -42,6 +43,7 @@ def trial_dir(out, trial: Trial) -> Path:
     return Path(out) / TRIALS_DIR / trial.id
 
 
+@blas_limited  # one BLAS thread per trial on every executor: two trials on two cores, not four threads
 def run_trial(task: TrialTask) -> dict:
     """Run the phase's stages for one trial; returns ``{"trial", "ok", "error", "failed_stage", "records",
     "seconds"}`` (records: stage name → cache record, artefacts relative to the trial's folder)."""
