@@ -124,7 +124,7 @@ def test_fleet_recipe_is_valid_with_fifty_units():
 @pytest.mark.slow
 def test_fleet_recipe_runs_on_two_units(tmp_path):
     text = (ROOT / "recipes" / "fleet.yaml").read_text().replace("trials: 50 ", "trials: 2 ")
-    text = text.replace("../data/", str(ROOT / "data") + "/").replace("max_iter: 6", "max_iter: 2")
+    text = text.replace("../data/", str(ROOT / "data") + "/")
     rp = tmp_path / "fleet2.yaml"
     rp.write_text(text)
     out = tmp_path / "out"

@@ -172,8 +172,11 @@ def test_declared_option_types_are_the_library_functions_annotations():
     from apt_design.identify.fsm import identify_fsm
     from apt_design.lssvm.training import train_inverse
     from apt_design.recipe import stages as S
+    from apt_design.recipe.fleet_stages import FLEET_OPTIONS, UNIT_OPTIONS
     from apt_design.recipe.terminal_stage import TERMINAL_OPTIONS
+    from apt_design.sim.fleet import UnitSpread
     from apt_design.stages.composite import COMPOSITE_OPTIONS
+    from apt_design.stages.fleet import design_fleet_robust
     from apt_design.stages.export import export_artefact
     from apt_design.stages.pi import design_fsm_pi
     from apt_design.stages.robust import design_fsm_robust
@@ -183,7 +186,10 @@ def test_declared_option_types_are_the_library_functions_annotations():
     checks = [(identify_fsm, S.IDENTIFY_FSM_OPTIONS, {}), (train_inverse, S.INVERSE_OPTIONS, {}),
               (design_fsm_pi, S.PI_OPTIONS, {}), (design_fsm_robust, S.ROBUST_OPTIONS, {}),
               (design_cascade, S.CASCADE_OPTIONS, {}), (export_artefact, S.EXPORT_OPTIONS, {"format": "fmt"}),
-              (design_composite, S.COMPOSITE_TYPES, {})]
+              (design_composite, S.COMPOSITE_TYPES, {}),
+              (design_fsm_robust, {k: v for k, v in FLEET_OPTIONS.items() if k != "cover"}, {}),
+              (design_fleet_robust, {"cover": FLEET_OPTIONS["cover"]}, {}),
+              (UnitSpread, {k: v for k, v in UNIT_OPTIONS.items() if k != "seed"}, {})]
     for f, declared, rename in checks:
         sig = inspect.signature(f).parameters
         for k, ann in declared.items():

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -191,6 +190,43 @@ def test_a_failing_trial_is_recorded_not_dropped(tmp_path):
     assert "6 failed" in (out / "summary.md").read_text()
 
 
+def _run_and_kill(out: Path, kill, after: int, **executor) -> dict:
+    """Run the small sweep in a thread; once ``after`` trials have finished call ``kill()``; the manifest."""
+    finished, result = [], {}
+
+    def go():
+        try:
+            result["m"] = run_recipe(SMALL, out, progress=lambda s: finished.append(s) if "trial " in s else None,
+                                     **executor)
+        except BaseException as exc:  # re-raised in the test's thread below
+            result["error"] = exc
+
+    th = threading.Thread(target=go)
+    th.start()
+    t0 = time.time()
+    while len(finished) < after and th.is_alive():
+        assert time.time() - t0 < 300
+        time.sleep(0.05)
+    assert len(finished) < 12, "the sweep finished before a worker could be killed"
+    kill()
+    th.join(600)
+    assert "error" not in result, result.get("error")
+    assert all(r["ok"] for r in result["m"]["sweep"]["results"])
+    return result["m"]
+
+
+def test_a_local_worker_killed_mid_sweep_loses_no_trial(local_run, tmp_path):
+    import psutil
+
+    def kill():  # the pool's workers are the forkserver's children (the forkserver is this process's child)
+        workers = [c for p in psutil.Process().children() for c in p.children()]
+        assert workers
+        workers[0].kill()
+
+    _run_and_kill(tmp_path / "killed_local", kill, 2, jobs=2)
+    assert _summary(tmp_path / "killed_local") == _summary(local_run[0])
+
+
 # ---- the Dask path ---------------------------------------------------------------------------------------
 
 class _Cluster:
@@ -261,33 +297,31 @@ def test_dask_cluster_gives_the_local_summary(local_run, cluster, tmp_path):
 
 
 def test_killing_a_worker_mid_sweep_loses_no_trial(local_run, cluster, tmp_path):
-    out = tmp_path / "killed"
-    finished, result = [], {}
-
-    def go():
-        try:
-            result["m"] = run_recipe(SMALL, out, progress=lambda s: finished.append(s) if "trial " in s else None,
-                                     scheduler=cluster.address)
-        except BaseException as exc:  # re-raised in the test's thread below
-            result["error"] = exc
-
-    th = threading.Thread(target=go)
-    th.start()
-    t0 = time.time()
-    while len(finished) < 3 and th.is_alive():
-        assert time.time() - t0 < 300
-        time.sleep(0.05)
-    assert len(finished) < 12, "the sweep finished before a worker could be killed"
-    cluster.kill(cluster.workers[0])
-    th.join(600)
-    assert "error" not in result, result.get("error")
-    assert all(r["ok"] for r in result["m"]["sweep"]["results"])
-    assert _summary(out) == _summary(local_run[0])
+    _run_and_kill(tmp_path / "killed", lambda: cluster.kill(cluster.workers[0]), 3, scheduler=cluster.address)
+    assert _summary(tmp_path / "killed") == _summary(local_run[0])
     cluster.workers[0] = cluster.add_worker(0)  # the cluster as it was, for any later test
     cluster.wait_for(2)
 
 
-def test_unreachable_scheduler_is_one_clear_error(tmp_path):
-    with pytest.raises(ConfigError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
-        run_recipe(SMALL, tmp_path / "x", scheduler="tcp://127.0.0.1:9")
-    assert shutil.which("true")  # nothing else to clean: no trial ran
+# ---- the command -----------------------------------------------------------------------------------------
+
+def test_apt_run_check_counts_the_trials(capsys):
+    from apt_design.cli.run import main
+    from cli_helpers import run_in_process
+
+    code, out, err = run_in_process(main, ["apt-run", str(SMALL), "--check"], capsys)
+    assert code == 0 and "valid, 5 stages, 12 trials" in out + err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--jobs", "2", "--scheduler", "tcp://127.0.0.1:9"], "--jobs: give --jobs (local processes) or --scheduler"),
+    (["--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
+])
+def test_apt_run_executor_options_fail_in_one_line(tmp_path, capsys, argv, message):
+    from apt_design.cli.run import main
+    from cli_helpers import run_in_process
+
+    code, out, err = run_in_process(main, ["apt-run", str(SMALL), "--out", str(tmp_path / "o"), *argv], capsys)
+    assert code == 2 and message in err and "Traceback" not in err
+    assert len([ln for ln in err.splitlines() if not ln.startswith("[")]) == 1
+    assert not (tmp_path / "o" / "trials").exists()

@@ -19,7 +19,7 @@ from typing import Callable, Sequence
 
 from ..errors import ConfigError
 
-__all__ = ["map_tasks", "default_jobs", "POOL_RESTARTS"]
+__all__ = ["map_tasks", "default_jobs", "check_scheduler", "POOL_RESTARTS"]
 
 POOL_RESTARTS = 3
 """How many times a local pool broken by a dead worker is replaced before the sweep gives up."""
@@ -100,27 +100,47 @@ def _in_processes(fn, tasks, jobs, done, on_error) -> list:
                     results[i] = _settle(i, f.result, on_error)
                     done(i, results[i])
         except BrokenProcessPool:
-            continue  # a worker died (killed, out of memory): a new pool reruns what had not finished
-        finally:
             pool.shutdown(wait=True, cancel_futures=True)
+            continue  # a worker died (killed, out of memory): a new pool reruns what had not finished
+        except BaseException:  # interrupted (Ctrl-C, SIGTERM): stop the workers now, the run resumes later
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
     if len(results) < len(tasks):
         raise ConfigError(f"the local worker processes died {POOL_RESTARTS + 1} times; {len(tasks) - len(results)} "
                           "trials did not run (out of memory? try fewer --jobs)", field="--jobs")
     return [results[i] for i in range(len(tasks))]
 
 
-def _on_dask(fn, tasks, scheduler, done, on_error) -> list:
+def _client(scheduler: str):
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:  # pragma: no cover - distributed is a dependency
         raise ConfigError("--scheduler needs dask distributed (pip install 'dask[distributed]')",
                           field="--scheduler") from None
     try:
-        client = Client(scheduler, timeout="15s")
+        return Client(scheduler, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise ConfigError(f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}: {exc}); start "
                           "one with `dask scheduler` and workers with `dask worker ADDRESS`",
                           field="--scheduler") from None
+
+
+def check_scheduler(scheduler: str) -> int:
+    """Connect to the scheduler (refused in one line when unreachable); returns its worker count."""
+    client = _client(scheduler)
+    try:
+        return len(client.scheduler_info().get("workers", {}))
+    finally:
+        client.close()
+
+
+def _on_dask(fn, tasks, scheduler, done, on_error) -> list:
+    from distributed import as_completed
+
+    client = _client(scheduler)
     results: dict = {}
     try:
         futs = client.map(fn, list(tasks), pure=False)

@@ -16,7 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..io.atomic import write_json_atomic
-from .executors import default_jobs, map_tasks
+from .executors import check_scheduler, default_jobs, map_tasks
 from .loader import Recipe
 from .stage_loop import CACHE_NAME, read_cache, run_cached
 from .trials import TRIALS_DIR, TrialTask, run_trial
@@ -60,7 +60,9 @@ def run_sweep(recipe: Recipe, out: Path, say, *, force: bool = False, jobs: int 
     failed: dict = {}
     phase: list = []
     n_once = sum(not st.per_trial for st in recipe.stages)
-    where = f"the Dask cluster at {scheduler}" if scheduler else (
+    if scheduler:  # before anything runs: an unreachable cluster is one line, not a half-done sweep
+        n_workers = check_scheduler(scheduler)
+    where = f"the Dask cluster at {scheduler} ({n_workers} workers now)" if scheduler else (
         f"{min(jobs or default_jobs(), len(recipe.trials))} local process(es)")
     say(f"sweep: {len(recipe.trials)} trials, on {where}")
     k = 0
@@ -89,7 +91,8 @@ def _run_phase(recipe, out_abs: Path, names: list, done: dict, per: dict, failed
     todo = [t for t in recipe.trials if t.id not in failed]
     say(f"per trial: {', '.join(names)} ({len(todo)} trials" +
         (f"; {len(failed)} skipped, failed earlier)" if failed else ")"))
-    tasks = [TrialTask(recipe, str(out_abs), t, tuple(names), once | per[t.id], force) for t in todo]
+    slim = replace(recipe, trials=())  # each task carries its own trial, not the list of all of them
+    tasks = [TrialTask(slim, str(out_abs), t, tuple(names), once | per[t.id], force) for t in todo]
 
     def lost(i, exc):  # the task itself failed (a worker died too often, the cluster went away)
         return {"trial": todo[i].id, "ok": False, "error": f"the task failed: {type(exc).__name__}: {exc}",

@@ -1,0 +1,49 @@
+"""The fleet study of recipes/fleet.yaml: 50 units, one robust controller against one per unit.
+
+Runs ``apt-run recipes/fleet.yaml`` into ``--out`` (default: a fresh temporary folder, so the time
+is a full run; an existing folder reuses its finished stages) and prints the wall time, the fleet
+controller's spread and μ, and the fleet summary table (median, 95th percentile toward the bad side,
+worst, the units over the budget).
+
+    python benchmarks/fleet_study.py [--out DIR] [--jobs N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+from apt_design.recipe import run_recipe
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--jobs", type=int, default=None)
+    a = ap.parse_args()
+    out = a.out or Path(tempfile.mkdtemp(prefix="apt-fleet-")) / "fleet"
+    t0 = time.perf_counter()
+    m = run_recipe(ROOT / "recipes" / "fleet.yaml", out, jobs=a.jobs)
+    wall = time.perf_counter() - t0
+    work = sum(r.get("seconds", 0.0) for r in m["stages"].values() if "trials" not in r)
+    for t in m["sweep"]["results"]:
+        cache = out / "trials" / t["trial"] / ".apt-cache.json"
+        if cache.is_file():
+            work += sum(r.get("seconds", 0.0) for r in json.loads(cache.read_text()).values())
+    f = m["stages"]["fleet_mu"]["summary"]
+    print(f"recipes/fleet.yaml: {m['sweep']['trials']} units, {m['sweep']['failed']} failed; this run {wall / 60:.1f} min "
+          f"wall; the stages' own time {work / 60:.1f} min (summed over the processes, first runs)")
+    print(f"fleet controller: designed on unit {f['nominal_trial']}, identified spread peak {f['fleet_spread_peak']:.3f}, "
+          f"mu {f['mu_peak']:.3f}, {f.get('order_reduced', f.get('order_full'))} states, GM/PM with the delay "
+          f"{f['gain_margin_db_with_delay']:.2f} dB / {f['phase_margin_deg_with_delay']:.1f} deg on its nominal unit")
+    print()
+    print((out / "fleet_summary.md").read_text().split("\n", 2)[2].strip())
+
+
+if __name__ == "__main__":
+    main()
