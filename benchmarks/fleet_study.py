@@ -36,8 +36,9 @@ def main() -> None:
         if cache.is_file():
             work += sum(r.get("seconds", 0.0) for r in json.loads(cache.read_text()).values())
     f = m["stages"]["fleet_mu"]["summary"]
-    print(f"recipes/fleet.yaml: {m['sweep']['trials']} units, {m['sweep']['failed']} failed; this run {wall / 60:.1f} min "
-          f"wall; the stages' own time {work / 60:.1f} min (summed over the processes, first runs)")
+    print(f"recipes/fleet.yaml: {m['sweep']['trials']} units, {m['sweep']['failed']} failed; the stages' own time "
+          f"{work / 60:.1f} min (summed over the processes, as first run); this invocation {wall / 60:.1f} min wall"
+          + (f" (reusing the finished stages in {a.out})" if a.out else ""))
     print(f"fleet controller: designed on unit {f['nominal_trial']}, identified spread peak {f['fleet_spread_peak']:.3f}, "
           f"mu {f['mu_peak']:.3f}, {f.get('order_reduced', f.get('order_full'))} states, GM/PM with the delay "
           f"{f['gain_margin_db_with_delay']:.2f} dB / {f['phase_margin_deg_with_delay']:.1f} deg on its nominal unit")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import control
 import numpy as np
 
 from ..errors import ConfigError
@@ -257,6 +256,8 @@ def _sim_runner(recipe, st, done, out, plant, k_dc: float, t):
 
 
 def _simulate(recipe, st, done, out):
+    import control  # here, not at the top: reading a recipe stays fast (its first line within a second)
+
     from ..analysis.margins import LOOP_DELAY_SAMPLES, loop_delay, loop_margins, step_metrics
     from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
     from ..models.modelfile import load_fsm_model

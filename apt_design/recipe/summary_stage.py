@@ -11,10 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..analysis.spread import spread
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
-from ..report.sweep_figures import distribution_figure
 from .kinds import stage_kind, stage_options
 from .stage_io import gathered
 
@@ -73,6 +71,9 @@ def summary_table(spreads: dict, n_trials: int, n_failed: int) -> list[str]:
 @stage_kind("summary", inputs=("fields",), options={"title": "str"}, gather=("fields",))
 def _stage_summary(recipe, st, done, out: Path, say, logs):
     """Percentiles of result fields over a sweep's trials, a table and a figure."""
+    from ..analysis.spread import spread
+    from ..report.sweep_figures import distribution_figure  # matplotlib: loaded when a summary runs
+
     o = stage_options(st)
     fields = parse_fields(st)
     trials = [t.id for t in recipe.trials]
