@@ -325,3 +325,46 @@ def test_apt_run_executor_options_fail_in_one_line(tmp_path, capsys, argv, messa
     assert code == 2 and message in err and "Traceback" not in err
     assert len([ln for ln in err.splitlines() if not ln.startswith("[")]) == 1
     assert not (tmp_path / "o" / "trials").exists()
+
+
+def test_a_terminal_shows_a_bar_under_the_trial_lines_and_a_pipe_does_not():
+    import io
+
+    from apt_design.cli.progress import Progress
+
+    lines = ["trial 1/4 t0000 ok (2.0 s); ETA 6 s", "trial 2/4 t0001 ok (2.0 s); ETA 4 s", "[2/2] summary ..."]
+    for tty in (True, False):
+        s = io.StringIO()
+        p = Progress(stream=s, tty=tty, level=0, heartbeat=None)
+        for ln in lines:
+            p(ln)
+        p.close()
+        text = s.getvalue()
+        assert all(ln in text for ln in lines)  # every finished trial keeps its line
+        assert ("[##############..............] 2/4 trials, ETA 4 s" in text) == tty
+        if tty:  # the bar is wiped, not left between the lines
+            assert text.endswith("\r" + " " * 72 + "\r[2/2] summary ...\n")
+
+
+def test_one_trial_per_unit_folder(tmp_path):
+    from apt_design.models.modelfile import save_fsm_model
+    from apt_design.sim.fleet import draw_unit
+    from apt_design.models import paper_sim_fsm
+
+    for i in (7, 3):
+        (tmp_path / "units" / f"sn{i:03d}").mkdir(parents=True)
+        save_fsm_model(tmp_path / "units" / f"sn{i:03d}" / "model.json", draw_unit(paper_sim_fsm(), i))
+    r = tmp_path / "units.yaml"
+    r.write_text("name: units\nsweep: {folders: 'units/*'}\nstages:\n"
+                 "  unit: {kind: fsm-model, source: '${folder}/model.json'}\n"
+                 "  pi: {kind: synth-pi, model: unit, options: {method: target, phase_margin: 60, crossover_hz: 110}}\n"
+                 "  summary: {kind: summary, fields: {kp: pi.kp}}\n")
+    run_recipe(r, tmp_path / "out", jobs=1)
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert [v["params"]["folder_name"] for v in s["values"]] == ["sn003", "sn007"]
+    assert s["failed"] == 0 and len({v["kp"] for v in s["values"]}) == 2  # each unit's own PI
+    (tmp_path / "units" / "sn003" / "model.json").unlink()  # a unit without its file: that trial fails, named
+    run_recipe(r, tmp_path / "out", jobs=1)
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["failed"] == 1 and s["errors"][0]["trial"] == "t0000" and "sn003" in s["errors"][0]["error"]
+    assert s["values"][1]["kp"] is not None  # the other unit's trial is untouched (cached)

@@ -11,6 +11,7 @@ progress (warnings and errors stay), ``-v`` writes every transient line.
 
 from __future__ import annotations
 
+import re
 import sys
 import threading
 import time
@@ -58,6 +59,7 @@ class Progress:
         self.level = verbosity() if level is None else level
         self._lock = threading.Lock()
         self._open = False
+        self._bar = False
         self._last_write = time.monotonic()
         self._step, self._step_t0 = "", time.monotonic()
         self._pending: str | None = None
@@ -75,9 +77,11 @@ class Progress:
             if transient and self.level < 1:
                 self.stream.write("\r" + text[:100].ljust(70))
                 self._open = True
-            else:
-                self.stream.write(("\n" if self._open else "") + text + "\n")
+            else:  # a sweep's bar is wiped (the next line replaces it), any other transient line is kept
+                end = ("\r" + " " * 72 + "\r" if self._bar else "\n") if self._open else ""
+                self.stream.write(end + text + "\n")
                 self._open = False
+            self._bar = transient and text.startswith("[") and " trials" in text
         else:
             self.stream.write(time.strftime("[%H:%M:%S] ") + text + "\n")
         self.stream.flush()
@@ -100,6 +104,10 @@ class Progress:
             self._pending = None
             self._write(text, transient)
             self._current = text if transient else None
+            bar = _trial_bar(text) if self.tty and not transient else None
+            if bar:  # a sweep's finished trial: the line stays, a bar below it shows the whole sweep
+                self._write(bar, transient=True)
+                self._current = bar
 
     def _beat(self, period: float) -> None:
         while not self._stop.wait(0.2):
@@ -127,6 +135,25 @@ class Progress:
                 self._open = False
         if self in _LIVE:
             _LIVE.remove(self)
+
+
+_TRIAL_RE = re.compile(r"trial (\d+)/(\d+) .*?(ETA [^;()]+?|phase done in [^;()]+?)?\s*$")
+
+
+def _trial_bar(text: str) -> str | None:
+    """The terminal's bar for a sweep's ``trial i/n ...`` line, or None for any other line.
+
+    Examples
+    --------
+    >>> _trial_bar("trial 5/20 t0004 ok (2.0 s); ETA 30 s")
+    '[#######.....................] 5/20 trials, ETA 30 s'
+    """
+    m = _TRIAL_RE.match(text)
+    if not m:
+        return None
+    i, n = int(m.group(1)), max(1, int(m.group(2)))
+    k = round(28 * min(i, n) / n)
+    return (f"[{'#' * k}{'.' * (28 - k)}] {i}/{n} trials" + (f", {m.group(3)}" if m.group(3) else ""))[:70]
 
 
 def current() -> "Progress":
