@@ -134,7 +134,8 @@ def _controllers_section(L: list, arts: list, results: dict, sims: list, done: d
 
 def _robust_section(L: list, done: dict) -> None:
     """The robust syntheses: γ, μ per D-K iteration, orders, margins with and without the delay."""
-    robust = [(n, d) for n, d in done.items() if d["kind"] in ("synth-hinf", "synth-mu")]
+    robust = [(n, d) for n, d in done.items() if d["kind"] in ("synth-hinf", "synth-mu", "synth-fleet")
+              and "trials" not in d]  # a sweep's per-trial designs are summarised by its summary stages
     if robust:
         L += ["## Robust synthesis", ""]
         for n, d in robust:
@@ -151,12 +152,19 @@ def _robust_section(L: list, done: dict) -> None:
                 txt += f"; designed with the sampling delay: {with_d} ({without}, which this design never runs)"
             else:
                 txt += f"; {without} (the design's loop), {with_d}"
-            txt += f"; design scale {s.get('design_scale')}"
+            if d["kind"] == "synth-fleet":
+                txt = (f"- **{n}** (one μ controller for {s.get('fleet_units')} units, designed on "
+                       f"{s.get('nominal_trial')}): identified relative spread peak {_fmt(s.get('fleet_spread_peak'))}, "
+                       f"covered {s.get('fleet_cover')}×; μ {_fmt(s.get('mu_peak'))}; {with_d} on that unit")
+            else:
+                txt += f"; design scale {s.get('design_scale')}"
             L.append(txt)
             for a in d["artefacts"]:
                 if a.endswith(".png"):
                     cap = ("D-scales and their fits" if a.endswith("_dscales.png") else
-                           "closed loop against the weights" if a.endswith("_weighted.png") else "μ per iteration")
+                           "closed loop against the weights" if a.endswith("_weighted.png") else
+                           "the units' spread and the weight covering it" if a.endswith("_spread.png") else
+                           "μ per iteration")
                     _img(L, a, cap)
 
 
@@ -212,6 +220,7 @@ def _terminal_section(L: list, term_res: dict, terms: list, done: dict) -> None:
 
 def _identification_section(L: list, done: dict) -> None:
     """The identification figures (with the comparison to a named reference model) and the other designs' figures."""
+    done = {n: d for n, d in done.items() if "trials" not in d}  # per-trial figures stay in trials/<id>/
     idents = [a for n, d in done.items() if d["kind"] in ("identify-fsm",) for a in d["artefacts"] if a.endswith(".png")]
     if idents:
         L += ["## Identification", ""]

@@ -62,7 +62,7 @@ def summary_table(spreads: dict, n_trials: int, n_failed: int) -> list[str]:
         over = "" if s.budget is None else f"{len(s.over_budget)}" + (
             f": {', '.join(s.over_budget[:8])}{' …' if len(s.over_budget) > 8 else ''}" if s.over_budget else "")
         miss = f" (+{s.missing} none)" if s.missing else ""
-        L.append(f"| {name} | {s.n}{miss} | {s.median:.4g} | {s.p95:.4g} | {s.worst:.4g} ({s.worst_trial}) | "
+        L.append(f"| {name.replace('|', '/')} | {s.n}{miss} | {s.median:.4g} | {s.p95:.4g} | {s.worst:.4g} ({s.worst_trial}) | "
                  f"{'' if s.budget is None else ('≤ ' if s.worse == 'high' else '≥ ') + format(s.budget, 'g')} | "
                  f"{over} |")
     return L

@@ -36,9 +36,9 @@ def distribution_figure(columns: dict, spreads: dict, path: Path, title: str = "
         ax_c.set_ylim(0, 1.02)
         ax_h.set_title(f"{name}: n {s.n}" + (f", {s.missing} missing" if s.missing else ""), fontsize=9)
     axes[0][1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / (2.3 * n)) if title else None)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
     return save_figure(fig, path)
 
 
