@@ -134,4 +134,5 @@ def test_fleet_recipe_runs_on_two_units(tmp_path):
     assert m["stages"]["fleet_mu"]["summary"]["fleet_units"] == 2
     report = (out / "report.md").read_text()
     assert "one robust controller against one per unit" in report and "fleet_summary.png" in report
+    assert "](trials/" not in report  # per-trial figures stay in their folders, not in the report
     assert all(v["GM fleet (dB)"] is not None for v in s["values"])
