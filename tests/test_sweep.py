@@ -368,3 +368,16 @@ def test_one_trial_per_unit_folder(tmp_path):
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["failed"] == 1 and s["errors"][0]["trial"] == "t0000" and "sn003" in s["errors"][0]["error"]
     assert s["values"][1]["kp"] is not None  # the other unit's trial is untouched (cached)
+
+
+def test_artefacts_a_worker_wrote_elsewhere_are_refused(tmp_path):
+    from apt_design.recipe.sweep_run import _check_shared
+
+    here = tmp_path / "m.json"
+    here.write_text("{}")
+    done = {"sim": {"trials": [{"trial": "t0000", "ok": True, "main": str(here)},
+                               {"trial": "t0001", "ok": False, "main": None}]}}
+    _check_shared(done, ["sim"], tmp_path, "tcp://h:1")  # present: fine; a failed trial has none
+    done["sim"]["trials"][0]["main"] = str(tmp_path / "on-the-worker.json")
+    with pytest.raises(ConfigError, match="must be a folder the workers share"):
+        _check_shared(done, ["sim"], tmp_path, "tcp://h:1")

@@ -15,6 +15,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from ..errors import ConfigError
 from ..io.atomic import write_json_atomic
 from .executors import check_scheduler, default_jobs, map_tasks
 from .loader import Recipe
@@ -106,6 +107,18 @@ def _run_phase(recipe, out_abs: Path, names: list, done: dict, per: dict, failed
                 f"stage '{r['failed_stage']}': {r['error']}")
     for name in names:
         done[name] = _gather(recipe, name, per, failed, out_abs)
+    if scheduler:
+        _check_shared(done, names, out_abs, scheduler)
+
+
+def _check_shared(done: dict, names: list, out_abs: Path, scheduler: str) -> None:
+    """The workers' artefacts must be where this process reads them: --out is a folder they share."""
+    for name in names:
+        for e in done[name]["trials"]:
+            if e["ok"] and e["main"] and not Path(e["main"]).is_file():
+                raise ConfigError(f"trial {e['trial']}'s {name} artefact {e['main']} was written by a worker of "
+                                  f"{scheduler} but is not on this machine: --out must be a folder the workers share, "
+                                  "at the same path", path=out_abs, field="--out")
 
 
 def _gather(recipe, name: str, per: dict, failed: dict, out_abs: Path) -> dict:
