@@ -2,7 +2,9 @@
 
 Each trial draws a unit around the paper plant, designs a PI on it and simulates the closed loop
 (``tests/data/small_sweep.yaml`` with 20 draws at each of its 2 crossovers). Prints wall times, the
-speed-ups against the serial run (goal >= 1.7x on 2 cores) and the Dask path's per-trial overhead,
+speed-ups against the serial run (goal >= 1.7x on 2 cores; this process and the cluster's workers are
+warmed by a 2-trial run first, the local pool's processes start fresh as they do in every run) and the
+Dask path's per-trial overhead,
 measured on a 40-trial sweep whose trials do almost nothing (one unit drawn): the worker time per
 trial beyond the serial run's, (2 * T_dask - T_serial) / 40 (goal <= 50 ms).
 
@@ -67,7 +69,10 @@ def main() -> None:
     triv.write_text(TRIVIAL)
     address, procs = _cluster(tmp)
     try:
-        _timed(triv, tmp / "warm", jobs=1)  # imports and first compilations, outside every timing
+        warm = tmp / "warm.yaml"  # imports and first compilations, outside every timing; a cluster's workers
+        warm.write_text(mc.read_text().replace("trials: 20", "trials: 1"))  # stay up, so they are warmed too
+        _timed(warm, tmp / "warm_serial", jobs=1)
+        _timed(warm, tmp / "warm_dask", scheduler=address)
         t1 = _timed(mc, tmp / "serial", jobs=1)
         t2 = _timed(mc, tmp / "local2", jobs=2)
         td = _timed(mc, tmp / "dask", scheduler=address)

@@ -110,7 +110,9 @@ def _in_processes(fn, tasks, jobs, done, on_error) -> list:
         pool.shutdown(wait=True)
     if len(results) < len(tasks):
         raise ConfigError(f"the local worker processes died {POOL_RESTARTS + 1} times; {len(tasks) - len(results)} "
-                          "trials did not run (out of memory? try fewer --jobs)", field="--jobs")
+                          "trials did not run: out of memory (try fewer --jobs), killed, or a script calling "
+                          "run_recipe without `if __name__ == \"__main__\":` (each worker imports the script)",
+                          field="--jobs")
     return [results[i] for i in range(len(tasks))]
 
 
