@@ -219,7 +219,8 @@ def test_a_local_worker_killed_mid_sweep_loses_no_trial(local_run, tmp_path):
     import psutil
 
     def kill():  # the pool's workers are the forkserver's children (the forkserver is this process's child)
-        workers = [c for p in psutil.Process().children() for c in p.children()]
+        workers = [c for p in psutil.Process().children() if "forkserver" in " ".join(p.cmdline())
+                   for c in p.children()]
         assert workers
         workers[0].kill()
 
