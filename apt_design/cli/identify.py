@@ -87,11 +87,21 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
               candidates: str = typer.Option("40,50,60,80", help="Orders tried when choosing."),
               validation: Optional[List[Path]] = typer.Option(None, "--validation",
                                                               help="Held-out logs for the order choice (default: "
-                                                                   "the last realization at each level).")) -> None:
+                                                                   "the last realization at each level)."),
+              states: Optional[str] = typer.Option(None, "--states",
+                                                   help="Compact model: state budget(s), e.g. 60 or 40,60 (chosen "
+                                                        "on the held-out logs with --candidates as poles). "
+                                                        "Default: the per-input modal form.")) -> None:
     """One model for all excitation levels: shared mode shapes, poles moving with the input RMS.
 
-    Example: apt-identify scheduled LOGS... -o scheduled.json
+    With --states the model is compact (one state per pole and rank of its residue, within the
+    budget): the form a controller is designed on.
+
+    Example: apt-identify scheduled LOGS... -o scheduled.json --states 60
     """
+    if states is not None:
+        _scheduled_compact(logs, output, poles, candidates, validation, states)
+        return
     from ..identify.frf import period_of
     from ..identify.scheduled import (fit_level_scheduled, input_level, save_scheduled_model,
                                       select_level_scheduled)
@@ -127,6 +137,33 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
     for lg in loaded:
         per = period_of(lg) or 0
         echo(f"  {lg.name:<32} level {input_level(lg):.4g}  NRMSE {100 * nrmse(lg.y[per:], model.simulate(lg)[per:]):.2f} %")
+
+
+def _int_list(text: str, option: str) -> tuple:
+    try:
+        return tuple(int(x) for x in text.split(","))
+    except ValueError:
+        from ..errors import ConfigError
+
+        raise ConfigError(f"'{text}' is not a comma-separated list of integers", field=option) from None
+
+
+def _scheduled_compact(logs, output, poles, candidates, validation, states) -> None:
+    from ..stages.scheduled import identify_compact_scheduled
+
+    cands = (poles,) if poles is not None else _int_list(candidates, "--candidates")
+    if poles is None and candidates == "40,50,60,80":
+        cands = (32, 40)  # the compact fit's own default candidates
+    res = identify_compact_scheduled(logs, output, validation=validation, poles=cands,
+                                     states=_int_list(states, "--states"), progress=progress_printer())
+    m = res.model
+    if res.table:
+        echo("structure chosen on held-out logs: " + ", ".join(f"{n} poles/{s} states: {100 * e:.2f} %"
+                                                              for n, s, e, _ in res.table))
+    echo(f"wrote {res.path}: {m.n_states} states, {m.info['modes']} modes ({m.info['moving_modes']} moving with the "
+         "level), levels " + ", ".join(f"{lv:.4g}" for lv in m.levels))
+    for name, e in res.per_log.items():
+        echo(f"  {name:<32} NRMSE {100 * e:.2f} %")
 
 
 @app.command()

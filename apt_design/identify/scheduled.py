@@ -32,7 +32,7 @@ from ..io.logs import Log
 from .frf import estimate_frf, period_of
 from .vectfit import pf_basis, pf_real_block, vector_fit
 
-__all__ = ["LevelScheduledModel", "fit_level_scheduled", "input_level", "select_level_scheduled",
+__all__ = ["LevelScheduledModel", "fit_level_scheduled", "group_by_level", "schedule_poles", "expand_poles", "input_level", "select_level_scheduled",
            "save_scheduled_model", "load_scheduled_model", "SCHEDULED_SCHEMA"]
 
 SCHEDULED_SCHEMA = "apt-design/level-scheduled-model/1"
@@ -50,7 +50,7 @@ def _reps(p: np.ndarray) -> np.ndarray:
     return p[p.imag > -1e-10]
 
 
-def _expand(z: np.ndarray) -> np.ndarray:
+def expand_poles(z: np.ndarray) -> np.ndarray:
     out = []
     for x in z:
         out += [complex(x.real)] if abs(x.imag) <= 1e-10 else [x, np.conj(x)]
@@ -76,7 +76,7 @@ class LevelScheduledModel:
     def poles_z(self, level: float) -> np.ndarray:
         s = self.s0 + self.c * level
         s = np.where(s.real >= -1.0, -1.0 + 1j * s.imag, s)  # stable at any level
-        return _expand(np.exp(s / self.fs))
+        return expand_poles(np.exp(s / self.fs))
 
     def at(self, level: float) -> control.StateSpace:
         """The linear model at one input level (discrete, dt = 1/fs)."""
@@ -100,18 +100,8 @@ class LevelScheduledModel:
         return np.asarray(r.outputs).reshape(self.D.shape[0], -1).T
 
 
-@blas_limited
-def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, max_shift: float = 0.03,
-                        progress: Callable[[str], None] | None = None) -> LevelScheduledModel:
-    """Fit :class:`LevelScheduledModel` to periodic multisine logs at two or more excitation levels.
-
-    Logs are grouped by level (their input RMS, rounded to 2 %); each group gives one FRF.
-
-    Examples
-    --------
-    See ``benchmarks/identify_cubespec.py`` (real data, three levels).
-    """
-    say = reporter(progress)
+def group_by_level(logs: Sequence[Log]) -> dict:
+    """Logs grouped by :func:`input_level` (levels within 2 % are one group), keyed by level, sorted."""
     groups: dict[float, list[Log]] = {}
     for lg in logs:
         lv = input_level(lg)
@@ -120,12 +110,21 @@ def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, m
     if len(groups) < 2:
         raise ConfigError("a level-scheduled model needs logs at two or more excitation levels "
                           f"(all {len(logs)} logs have input RMS ≈ {next(iter(groups)):.4g})", field="logs")
-    levels = sorted(groups)
-    fs = float(logs[0].fs)
-    frfs = {lv: estimate_frf(groups[lv], "uniform") for lv in levels}
+    return dict(sorted(groups.items()))
+
+
+def schedule_poles(frfs: dict, fs: float, n_poles: int, *, n_iter: int = 3, ref_iter: int = 15,
+                   max_shift: float = 0.03, say=None):
+    """Poles at each level's FRF (vector fits started from the reference level's) regressed on the level.
+
+    Returns ``(s0, c, frozen, ref)``: continuous poles (one per mode) at level 0, their sensitivity to
+    the level, which modes were frozen (implied shift above ``max_shift``) and the reference level.
+    """
+    levels = sorted(frfs)
     ref = levels[len(levels) // 2]
-    say(f"levels {', '.join(f'{lv:.4g}' for lv in levels)}; vector fitting {n_poles} poles at {ref:.4g}")
-    r0 = vector_fit(frfs[ref].f, frfs[ref].G, fs, n_poles, frfs[ref].weight)
+    if say:
+        say(f"levels {', '.join(f'{lv:.4g}' for lv in levels)}; vector fitting {n_poles} poles at {ref:.4g}")
+    r0 = vector_fit(frfs[ref].f, frfs[ref].G, fs, n_poles, frfs[ref].weight, n_iter=ref_iter)
     R0 = _reps(r0.poles)
     S = {ref: fs * np.log(R0.astype(complex))}
     for lv in levels:
@@ -143,8 +142,26 @@ def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, m
     s_ref = S[ref]
     shift = np.abs(coef[1]) * (lv_arr.max() - lv_arr.min()) / np.abs(s_ref)
     frozen = shift > max_shift
-    c = np.where(frozen, 0.0, coef[1])
-    s0 = np.where(frozen, s_ref, coef[0])
+    return np.where(frozen, s_ref, coef[0]), np.where(frozen, 0.0, coef[1]), frozen, ref
+
+
+@blas_limited
+def fit_level_scheduled(logs: Sequence[Log], n_poles: int, *, n_iter: int = 3, max_shift: float = 0.03,
+                        progress: Callable[[str], None] | None = None) -> LevelScheduledModel:
+    """Fit :class:`LevelScheduledModel` to periodic multisine logs at two or more excitation levels.
+
+    Logs are grouped by level (their input RMS, rounded to 2 %); each group gives one FRF.
+
+    Examples
+    --------
+    See ``benchmarks/identify_cubespec.py`` (real data, three levels).
+    """
+    say = reporter(progress)
+    groups = group_by_level(logs)
+    levels = list(groups)
+    fs = float(logs[0].fs)
+    frfs = {lv: estimate_frf(groups[lv], "uniform") for lv in levels}
+    s0, c, frozen, ref = schedule_poles(frfs, fs, n_poles, n_iter=n_iter, max_shift=max_shift, say=say)
     probe = LevelScheduledModel(s0, c, np.zeros((1, 1, 1)), np.zeros((1, 1)), fs)
     # shared residues: one least-squares fit over every level's FRF
     p, m = frfs[ref].G.shape[1:]

@@ -1,0 +1,242 @@
+"""A compact level-scheduled MIMO model: the modes' poles move with the input level, low-rank residues.
+
+:mod:`.scheduled` realises its modes input by input (m states per pole); a piezo mirror's modes each
+act through one mode shape, so the same poles hold in one state per pole and rank (see
+:mod:`.modal_mimo`). This model keeps the level schedule of the poles,
+
+    s_k(ℓ) = s_k0 + c_k ℓ,   G(z; ℓ) = D + Σ_t c_t b_tᵀ / (z − e^{s_k(t)(ℓ)/fs}) + conj,
+
+the equivalent linearisation of the piezo stacks' hysteretic stiffness under broadband excitation
+(softening and added damping growing with the level ℓ, the input RMS), with the rank-one terms
+(c_t, b_t) and D shared by all levels and chosen within a state budget.
+
+Fit: the pole schedule of :func:`.scheduled.schedule_poles`; the terms ranked at the reference
+level; the factors refined by alternating least squares on every level's FRF at once. The
+structure (number of poles, state budget) is chosen by the simulation error on logs the fit did not
+see (:func:`select_compact_scheduled`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import control
+import numpy as np
+from scipy.signal import lfilter
+
+from ..errors import ConfigError
+from ..io.logs import Log
+from ..progress import reporter
+from ..threads import blas_limited
+from .frf import estimate_frf, period_of
+from .modal_mimo import ModalFactors, factors_frf, factors_ss, rank_terms, refine_factors
+from .scheduled import group_by_level, input_level, schedule_poles
+
+__all__ = ["CompactScheduledModel", "fit_compact_scheduled", "select_compact_scheduled", "nrmse_periodic",
+           "simulate_terms", "save_compact_scheduled", "load_compact_scheduled", "COMPACT_SCHEMA"]
+
+
+def _poles_at(s0, c, fs: float, level: float):
+    """z-plane poles at a level: (complex members, zero at real modes), (real members, zero elsewhere)."""
+    s = s0 + c * level
+    s = np.where(s.real >= -1.0, -1.0 + 1j * s.imag, s)  # stable at any level
+    z = np.exp(s / fs)
+    real = np.abs(s0.imag) <= 1e-10
+    return np.where(real, 0, z), np.where(real, z.real, 0).real
+
+
+@dataclass(frozen=True)
+class CompactScheduledModel:
+    """Discrete-time MIMO model with level-dependent poles and low-rank residues (module docstring)."""
+
+    s0: np.ndarray  # (n_modes,) continuous poles at level 0 (rad/s): upper half-plane or real
+    c: np.ndarray  # (n_modes,) pole sensitivity to the level (rad/s per input unit)
+    factors: ModalFactors  # terms refer to modes by index into s0
+    fs: float
+    levels: tuple = ()
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_states(self) -> int:
+        return self.factors.n_states
+
+    def _poles(self, level: float):
+        return _poles_at(self.s0, self.c, self.fs, level)
+
+    def at(self, level: float) -> control.StateSpace:
+        """The linear model at input level ``level`` (discrete, dt = 1/fs, :attr:`n_states` states)."""
+        pc, pr = self._poles(level)
+        return factors_ss(self.factors, pc, pr, 1.0 / self.fs)
+
+    def frf(self, f, level: float) -> np.ndarray:
+        """(nf, p, m) response at level ``level``."""
+        pc, pr = self._poles(level)
+        return factors_frf(np.exp(2j * np.pi * np.asarray(f, float) / self.fs), self.factors, pc, pr)
+
+    def simulate(self, log: Log) -> np.ndarray:
+        """Outputs (n, p) for the log's inputs, from rest, at the log's :func:`.scheduled.input_level`."""
+        if abs(log.fs - self.fs) > 1e-9 * self.fs:
+            raise ConfigError(f"log sampled at {log.fs:g} Hz, model at {self.fs:g} Hz", path=log.path, field="fs")
+        return simulate_terms(self, log.u, input_level(log))
+
+
+def simulate_terms(model: CompactScheduledModel, u: np.ndarray, level: float) -> np.ndarray:
+    """Response to ``u`` (n, m) from rest: each term a first-order complex recursion (exact, O(n·K))."""
+    fac = model.factors
+    pc, pr = model._poles(level)
+    y = u @ fac.D.T
+    if fac.mode.size:
+        v = u @ fac.bc.T  # (n, K) complex drive of each term
+        xi = np.column_stack([lfilter([0.0, 1.0], [1.0, -pc[k]], v[:, t]) for t, k in enumerate(fac.mode)])
+        y = y + 2.0 * (xi @ fac.cc.T).real
+    if fac.mode_r.size:
+        v = u @ fac.br.T
+        xr = np.column_stack([lfilter([0.0, 1.0], [1.0, -pr[k]], v[:, t]) for t, k in enumerate(fac.mode_r)])
+        y = y + xr @ fac.cr.T
+    return y
+
+
+def nrmse_periodic(log: Log, y_model: np.ndarray) -> float:
+    """NRMSE of a simulated multisine log over its periods after the first (whole log if aperiodic)."""
+    from ..sim.predict import nrmse
+
+    per = period_of(log) or 0
+    return nrmse(log.y[per:], y_model[per:])
+
+
+@blas_limited
+def fit_compact_scheduled(logs: Sequence[Log], n_poles: int, states: int = 60, *, ref_iter: int = 40,
+                          n_iter: int = 8, als_iter: int = 8, max_shift: float = 0.03,
+                          progress: Callable[[str], None] | None = None, frfs: dict | None = None,
+                          schedule: tuple | None = None) -> CompactScheduledModel:
+    """Fit :class:`CompactScheduledModel` to periodic multisine logs at two or more levels.
+
+    Parameters
+    ----------
+    logs : sequence of Log
+        MIMO multisine realizations (at least m per level), grouped by input RMS.
+    n_poles : int
+        Poles of the vector fits that find the modes.
+    states : int
+        State budget of the compact model.
+    frfs : dict, optional
+        Per-level FRFs already estimated from ``logs`` (keyed by level), to save the estimation.
+    schedule : tuple, optional
+        The result of :func:`.scheduled.schedule_poles` on those FRFs with ``n_poles``, to reuse it.
+
+    Examples
+    --------
+    See ``benchmarks/identify_cubespec.py`` (real data, three levels).
+    """
+    say = reporter(progress)
+    fs = float(logs[0].fs)
+    if frfs is None:
+        frfs = {lv: estimate_frf(g, "uniform") for lv, g in group_by_level(logs).items()}
+    if schedule is None:
+        schedule = schedule_poles(frfs, fs, n_poles, n_iter=n_iter, ref_iter=ref_iter, max_shift=max_shift, say=say)
+    s0, c, frozen, ref = schedule
+    blocks = []
+    for lv, fr in frfs.items():
+        pc, pr = _poles_at(s0, c, fs, lv)
+        blocks.append((np.exp(2j * np.pi * fr.f / fs), fr.G, pc, pr))
+    z_ref, G_ref, pc_ref, pr_ref = blocks[list(frfs).index(ref)]
+    real = np.abs(s0.imag) <= 1e-10
+    idx_c, idx_r = np.flatnonzero(~real), np.flatnonzero(real)
+    fac0 = rank_terms(z_ref, G_ref, pc_ref[idx_c], pr_ref[idx_r], states)
+    fac0 = ModalFactors(idx_c[fac0.mode], fac0.cc, fac0.bc, idx_r[fac0.mode_r], fac0.cr, fac0.br, fac0.D)
+    say(f"{fac0.n_states} states in {fac0.mode.size} complex and {fac0.mode_r.size} real terms; refining the factors")
+    fac = refine_factors(blocks, fac0, als_iter)
+    model = CompactScheduledModel(s0, c, fac, fs, tuple(frfs))
+    err = [float(np.linalg.norm(model.frf(fr.f, lv) - fr.G) / np.linalg.norm(fr.G)) for lv, fr in frfs.items()]
+    info = {"n_poles": n_poles, "states": fac.n_states, "state_budget": states, "modes": int(s0.size),
+            "moving_modes": int((~frozen).sum()), "reference_level": ref, "frf_rel_error": err}
+    return CompactScheduledModel(s0, c, fac, fs, tuple(frfs), info)
+
+
+@blas_limited
+def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], poles=(32, 40), states=(40, 60),
+                             progress: Callable[[str], None] | None = None, **kw):
+    """Structure (poles × state budget) by the mean simulation NRMSE on ``validation`` logs the fit did not see.
+
+    Returns ``(best, table)``: ``best`` is ``(n_poles, states, nrmse, model fitted on logs)``, ``table``
+    one ``(n_poles, states, nrmse, error text)`` row per candidate.
+    """
+    say = reporter(progress)
+    frfs = {lv: estimate_frf(g, "uniform") for lv, g in group_by_level(logs).items()}
+    table, best = [], None
+    fs = float(logs[0].fs)
+    for n in poles:
+        try:
+            sched = schedule_poles(frfs, fs, n, n_iter=kw.get("n_iter", 8), ref_iter=kw.get("ref_iter", 40),
+                                   max_shift=kw.get("max_shift", 0.03), say=say)
+        except (ConfigError, np.linalg.LinAlgError) as exc:
+            table += [(n, ns, float("nan"), str(exc)[:60]) for ns in states]
+            continue
+        for ns in states:
+            t0 = time.perf_counter()
+            try:
+                mdl = fit_compact_scheduled(logs, n, ns, frfs=frfs, schedule=sched, progress=progress, **kw)
+            except (ConfigError, np.linalg.LinAlgError) as exc:
+                table.append((n, ns, float("nan"), str(exc)[:60]))
+                continue
+            e = float(np.mean([nrmse_periodic(lg, mdl.simulate(lg)) for lg in validation]))
+            e = e if np.isfinite(e) else float("inf")
+            table.append((n, ns, e, ""))
+            say(f"{n} poles, {mdl.n_states} states: validation NRMSE {100 * e:.2f} % "
+                f"({time.perf_counter() - t0:.1f} s)")
+            if best is None or e < best[2]:
+                best = (n, ns, e, mdl)
+    if best is None:
+        raise ConfigError("no candidate structure could be fitted", field="--poles")
+    return best, table
+
+
+COMPACT_SCHEMA = "apt-design/compact-scheduled-model/1"
+
+
+def _cplx(a) -> list:
+    return [[float(x.real), float(x.imag)] for x in np.asarray(a, complex).ravel()]
+
+
+def save_compact_scheduled(path, model: CompactScheduledModel, inputs=(), outputs=(), units=None, provenance=None):
+    """Write the model as JSON (``apt-design/compact-scheduled-model/1``), atomically."""
+    from ..io.atomic import json_safe, write_json_atomic
+
+    fac = model.factors
+    p, m = fac.D.shape
+    d = {"schema": COMPACT_SCHEMA, "inputs": list(inputs) or [f"u{j + 1}" for j in range(m)],
+         "outputs": list(outputs) or [f"y{i + 1}" for i in range(p)], "units": units or {"t": "s", "u": "V"},
+         "fs": model.fs, "level": "RMS of all inputs over the first period (whole record if aperiodic), mean removed",
+         "form": "G(z; l) = D + sum_t c_t b_t^T / (z - exp(s_k(t)(l)/fs)) + conj, s_k(l) = s_k0 + c_k l",
+         "poles_at_zero_level_rad_s": _cplx(model.s0), "pole_sensitivity_rad_s_per_unit": _cplx(model.c),
+         "terms": {"mode": fac.mode.tolist(), "c": [_cplx(col) for col in fac.cc.T], "b": [_cplx(r) for r in fac.bc],
+                   "mode_real": fac.mode_r.tolist(), "c_real": fac.cr.T.tolist(), "b_real": fac.br.tolist()},
+         "D": fac.D.tolist(), "states": model.n_states, "levels": list(model.levels), "fit": model.info,
+         "provenance": provenance or {}}
+    return write_json_atomic(path, json_safe(d))
+
+
+def load_compact_scheduled(path) -> tuple[CompactScheduledModel, dict]:
+    """Read a model written by :func:`save_compact_scheduled`; returns (model, the JSON mapping)."""
+    from ..errors import ModelError
+    from ..models.modelfile import read_json
+
+    d = read_json(path)
+    if d.get("schema") != COMPACT_SCHEMA:
+        raise ModelError(f"schema '{d.get('schema')}' is not '{COMPACT_SCHEMA}'", path=path, field="schema")
+    try:
+        cx = lambda rows: np.array([complex(a, b) for a, b in rows], complex)  # noqa: E731
+        s0, c = cx(d["poles_at_zero_level_rad_s"]), cx(d["pole_sensitivity_rad_s_per_unit"])
+        t, D = d["terms"], np.asarray(d["D"], float)
+        p, m = D.shape
+        fac = ModalFactors(np.asarray(t["mode"], int), np.array([cx(col) for col in t["c"]]).reshape(-1, p).T,
+                           np.array([cx(r) for r in t["b"]]).reshape(-1, m), np.asarray(t["mode_real"], int),
+                           np.asarray(t["c_real"], float).reshape(-1, p).T, np.asarray(t["b_real"], float).reshape(-1, m), D)
+        fs = float(d["fs"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelError(f"malformed compact scheduled model ({exc.__class__.__name__}: {exc})", path=path) from None
+    if s0.shape != c.shape or np.any(fac.mode >= s0.size) or np.any(fac.mode_r >= s0.size):
+        raise ModelError("terms refer to modes the model does not have", path=path, field="terms")
+    return CompactScheduledModel(s0, c, fac, fs, tuple(d.get("levels", ())), dict(d.get("fit", {}))), d

@@ -1,0 +1,76 @@
+"""The compact level-scheduled identification as a stage: logs in, structure chosen on held-out logs, model file out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+from ..errors import ConfigError
+from ..identify.scheduled import input_level
+from ..identify.scheduled_compact import (CompactScheduledModel, fit_compact_scheduled, nrmse_periodic,
+                                          save_compact_scheduled, select_compact_scheduled)
+from ..io.logs import load_log
+
+__all__ = ["CompactIdentification", "held_out_split", "identify_compact_scheduled"]
+
+
+@dataclass(frozen=True)
+class CompactIdentification:
+    """The model, its file, the structure table ``(poles, states, validation NRMSE, error)`` and per-log NRMSE."""
+
+    model: CompactScheduledModel
+    path: Path
+    table: tuple
+    per_log: dict
+
+
+def held_out_split(logs: Sequence) -> tuple[list, list]:
+    """(fit, validation): the last log of each level held out (levels with one log stay in the fit)."""
+    by: dict = {}
+    for lg in logs:
+        lv = input_level(lg)
+        key = next((k for k in by if abs(k - lv) <= 0.02 * max(k, lv)), lv)
+        by.setdefault(key, []).append(lg)
+    val = [g[-1] for g in by.values() if len(g) > 1]
+    fit = [lg for g in by.values() for lg in (g[:-1] if len(g) > 1 else g)]
+    return fit, val
+
+
+def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=None, states=None,
+                               progress: Callable[[str], None] | None = None) -> CompactIdentification:
+    """Fit the compact scheduled model of :mod:`apt_design.identify.scheduled_compact` and write it.
+
+    The structure (``poles`` × ``states``, either fixed by a single value or chosen from a list) is chosen
+    by the simulation error on ``validation`` logs (default: the last log of each level) with a fit on the
+    others; the chosen structure is then refitted on every log.
+
+    Examples
+    --------
+    ``identify_compact_scheduled(sorted(Path("logs").glob("train_*.npz")), "cubespec.json")``
+    """
+    loaded = [load_log(p, min_samples=256) for p in log_paths]
+    if not loaded:
+        raise ConfigError("no logs given", field="logs")
+    poles = (32, 40) if poles is None else tuple(poles) if isinstance(poles, (list, tuple)) else (int(poles),)
+    states = (40, 60) if states is None else tuple(states) if isinstance(states, (list, tuple)) else (int(states),)
+    table: tuple = ()
+    if len(poles) * len(states) > 1:
+        if validation:
+            fit_set, val = loaded, [load_log(p, min_samples=256) for p in validation]
+        else:
+            fit_set, val = held_out_split(loaded)
+        if not val:
+            raise ConfigError("choosing the structure needs held-out logs: give two or more logs per level or "
+                              "--validation", field="logs")
+        (n_p, n_s, _, _), rows = select_compact_scheduled(fit_set, val, poles, states, progress=progress)
+        table = tuple(rows)
+    else:
+        n_p, n_s = poles[0], states[0]
+    model = fit_compact_scheduled(loaded, n_p, n_s, progress=progress)
+    lg0 = loaded[0]
+    path = save_compact_scheduled(out_path, model, lg0.input_names, lg0.output_names,
+                                  {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")},
+                                  {"logs": [str(p) for p in log_paths], "structure_table": [list(r) for r in table]})
+    per_log = {lg.name: nrmse_periodic(lg, model.simulate(lg)) for lg in loaded}
+    return CompactIdentification(model, Path(path), table, per_log)
