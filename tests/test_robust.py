@@ -220,3 +220,23 @@ def test_weight_pole_shift_fallback_reports_the_original_weights_norm():
     orig = hinf_norm(lft_lower(fsm_generalized_plant(G, PAPER_WEIGHTS_SIM), r.K, 1, 1))
     assert orig == pytest.approx(r.info["gamma_original_weights"], rel=1e-3)
     assert orig > r.gamma  # the near-integrator weight is larger at low frequency than its shifted copy
+
+
+def test_a_plant_with_direct_feedthrough_to_the_measurement_is_solved_by_the_loop_shift():
+    # D22 ≠ 0 (a biproper plant seen by the measurement): K is designed for ỹ = y − D22 u and mapped
+    # back; the closed loop with the given P must be stable and its norm the returned γ
+    import control
+
+    from apt_design.analysis.norms import hinf_norm
+    from apt_design.synth.hinf import hinf
+    from apt_design.synth.lft import lft_lower
+    from apt_design.synth.mimo import MimoWeights, mimo_generalized_plant
+
+    G = control.ss(control.tf([0.5, 1.0, 20.0], [1.0, 2.0, 40.0]))  # D = 0.5
+    P = mimo_generalized_plant(G, MimoWeights(1.0, 2.0, 1e-3, 0.05, control.tf([0.2, 2.0], [1.0, 20.0]), 10.0))
+    assert np.any(np.asarray(P.D)[-1:, -1:])
+    res = hinf(P, 1, 1)
+    assert res.info["loop_shift_d22"]
+    CL = lft_lower(P, res.K, 1, 1)
+    assert np.all(np.real(control.poles(CL)) < 0)
+    assert hinf_norm(CL) == pytest.approx(res.gamma, rel=1e-6)

@@ -39,14 +39,17 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
     Example: apt-sim predict fsm.json data/fsm_triangle_2hz_30V_holdout.npz -o predicted.npz
     """
     from ..identify.scheduled import SCHEDULED_SCHEMA, load_scheduled_model
+    from ..identify.scheduled_compact import COMPACT_SCHEMA, load_compact_scheduled
 
     builtin = str(model) in BUILTIN_FSMS
     refuse_overwrite(output, *([log] if builtin else [model, log]))
-    if not builtin and read_json(model).get("schema") == SCHEDULED_SCHEMA:  # a level-scheduled model (apt-identify scheduled)
-        sm, d = load_scheduled_model(model)
+    schema = None if builtin else read_json(model).get("schema")
+    if schema in (SCHEDULED_SCHEMA, COMPACT_SCHEMA):  # a level-scheduled model (apt-identify scheduled)
+        sm, d = (load_scheduled_model if schema == SCHEDULED_SCHEMA else load_compact_scheduled)(model)
+        n_in = sm.D.shape[1] if schema == SCHEDULED_SCHEMA else sm.factors.D.shape[1]
         lg = load_log(log)
-        if lg.u.shape[1] != sm.D.shape[1]:
-            raise ConfigError(f"log has {lg.u.shape[1]} inputs but the model has {sm.D.shape[1]}", path=log, field="u")
+        if lg.u.shape[1] != n_in:
+            raise ConfigError(f"log has {lg.u.shape[1]} inputs but the model has {n_in}", path=log, field="u")
         y = sm.simulate(lg)
         out = make_log(lg.t, y=y if y.shape[1] > 1 else y[:, 0],
                        meta={"device": "fsm", "predicted_by": str(model), "inputs_from": str(log)},

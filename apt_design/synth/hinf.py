@@ -126,6 +126,14 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     if P.isdtime(strict=True):
         return _hinf_discrete(P, nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict, gamma0=gamma0,
                               thorough=thorough)
+    D22 = np.asarray(P.D, float)[P.noutputs - nmeas:, P.ninputs - ncon:]
+    if np.any(D22):  # loop shift: solve with ỹ = y − D22 u, then u = K̃ ỹ gives K = K̃ (I + D22 K̃)⁻¹
+        D0 = np.array(P.D, float)
+        D0[P.noutputs - nmeas:, P.ninputs - ncon:] = 0.0
+        res = hinf(control.ss(P.A, P.B, P.C, D0), nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict,
+                   gamma0=gamma0, thorough=thorough)
+        K = control.feedback(res.K, control.ss([], [], [], D22), sign=-1)
+        return replace(res, K=K, info={**res.info, "loop_shift_d22": True, "controller_states": K.nstates})
     _check(P, nmeas, ncon)
     attempts: list[Attempt] = []
     g_solver, lmi_info = None, {}
