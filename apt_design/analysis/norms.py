@@ -37,6 +37,31 @@ class NormResult:
     omega_peak: float
 
 
+def hessenberg_response(H, B, C, omega) -> np.ndarray:
+    """C (jωI − H)⁻¹ B for upper Hessenberg H on ``omega``: (nω, p, m), Gaussian elimination with partial
+    pivoting between neighbouring rows (O(n²) per frequency, all frequencies at once)."""
+    n = H.shape[0]
+    w = np.asarray(omega, float)
+    M = np.broadcast_to(-H.astype(complex), (w.size, n, n)).copy()
+    M[:, np.arange(n), np.arange(n)] += 1j * w[:, None]
+    R = np.broadcast_to(B.astype(complex), (w.size,) + B.shape).copy()
+    for k in range(n - 1):
+        swap = np.abs(M[:, k + 1, k]) > np.abs(M[:, k, k])
+        if np.any(swap):
+            rows_k, rows_k1 = M[swap, k, k:].copy(), M[swap, k + 1, k:].copy()
+            M[swap, k, k:], M[swap, k + 1, k:] = rows_k1, rows_k
+            rk, rk1 = R[swap, k].copy(), R[swap, k + 1].copy()
+            R[swap, k], R[swap, k + 1] = rk1, rk
+        lk = M[:, k + 1, k] / M[:, k, k]
+        M[:, k + 1, k:] -= lk[:, None] * M[:, k, k:]
+        R[:, k + 1] -= lk[:, None] * R[:, k]
+    X = np.empty_like(R)
+    for k in range(n - 1, -1, -1):
+        acc = R[:, k] - np.einsum("wj,wjm->wm", M[:, k, k + 1:], X[:, k + 1:]) if k < n - 1 else R[:, k]
+        X[:, k] = acc / M[:, k, k][:, None]
+    return np.einsum("pn,wnm->wpm", C, X)
+
+
 class ResponseEvaluator:
     """G(jω) and σ̄ of a continuous system: LU solves on the balanced realization, refined once.
 
@@ -96,6 +121,34 @@ class ResponseEvaluator:
             Xr, Xi = Xr + dX.real.astype(ldt), Xi + dX.imag.astype(ldt)
         D = self.D.astype(ldt)[None]
         return ((C @ Xr + D).astype(float) + 1j * (C @ Xi).astype(float))
+
+    FAST_MIN_STATES = 24
+
+    def _hess(self):
+        """(H, Qᵀ B, C Q) of the balanced realization's Hessenberg form, or None for a small system."""
+        if getattr(self, "_hess_form", 0) == 0:
+            self._hess_form = None
+            if self.n >= self.FAST_MIN_STATES:
+                H, Q = scipy.linalg.hessenberg(self.A_bal, calc_q=True)
+                self._hess_form = (H, Q.T @ self.B_bal, self.C_bal @ Q)
+        return self._hess_form
+
+    def fast_sigmas(self, omega) -> np.ndarray:
+        """σ̄(G(jω)) through the Hessenberg form, O(n²) per frequency, for locating peaks (:meth:`sigmas` for a
+        small system); values to report come from :meth:`sigmas`."""
+        hf = self._hess()
+        omega = np.atleast_1d(np.asarray(omega, float))
+        if hf is None:
+            return self.sigmas(omega)
+        out = np.empty(omega.size)
+        for k in range(0, omega.size, 48):
+            G = hessenberg_response(*hf, omega[k:k + 48]) + self.D[None]
+            out[k:k + 48] = np.linalg.svd(G, compute_uv=False)[:, 0] if G.shape[1] and G.shape[2] else 0.0
+        return out
+
+    def drop_fast(self) -> None:
+        """Use the accurate evaluation everywhere from now on."""
+        self._hess_form = None
 
     def response(self, w: float) -> np.ndarray:
         """G(jω), a (p, m) complex matrix."""
@@ -162,7 +215,7 @@ def _refine(ev: ResponseEvaluator, w: np.ndarray, s: np.ndarray, n_peaks: int) -
         a, b = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
         if b <= a:
             continue
-        r = minimize_scalar(lambda x: -ev.sigma_max(x), bounds=(a, b), method="bounded",
+        r = minimize_scalar(lambda x: -float(ev.fast_sigmas([x])[0]), bounds=(a, b), method="bounded",
                             options={"xatol": 1e-12 * max(b, 1e-300), "maxiter": 200})
         found.append((float(-r.fun), float(r.x)))
     return found
@@ -185,6 +238,48 @@ def _hamiltonian_crossings(ev: ResponseEvaluator, gamma: float) -> np.ndarray:
     scale = max(1.0, float(np.max(np.abs(lam)))) if lam.size else 1.0
     near = np.abs(lam.real) <= 1e-6 * scale + 1e-4 * np.abs(lam)
     return np.unique(np.abs(lam[near].imag))
+
+
+def _peak_search(ev: ResponseEvaluator, w0: np.ndarray, tol: float, n_peaks: int, d_norm: float):
+    """The peak (σ̄, ω): located with :meth:`ResponseEvaluator.fast_sigmas`, valued accurately; redone with the
+    accurate evaluation alone when the two disagree at the peaks (the modal form was not to be trusted)."""
+    for attempt in range(2):
+        w = w0
+        extended, ev.extended = ev.extended, min(ev.extended, 1)  # search with one extended refinement, values with all
+        s = ev.fast_sigmas(w)
+        peaks = _refine(ev, w, s, n_peaks)
+        best_s, best_w = max(peaks)
+        for _ in range(30):  # Bruinsma–Steinbuch: does σ̄ exceed the level anywhere else?
+            level = best_s * (1 + 2 * tol) if best_s > 0 else 1e-300
+            if level <= d_norm:
+                break
+            cross = _hamiltonian_crossings(ev, level)
+            if cross.size == 0:
+                break
+            pts = np.unique(np.r_[cross, 0.5 * (cross[1:] + cross[:-1])] if cross.size > 1 else cross)
+            sv = ev.fast_sigmas(pts)
+            if sv.max() <= best_s * (1 + tol):
+                break
+            grid = np.unique(np.r_[w, pts])
+            s2 = ev.fast_sigmas(grid)
+            found = _refine(ev, grid, s2, n_peaks)
+            peaks += found
+            new_s, new_w = max(found)
+            if new_s <= best_s * (1 + tol):
+                break
+            best_s, best_w, w = new_s, new_w, grid
+        ev.extended = extended
+        top = sorted(peaks, reverse=True)[:n_peaks]
+        vals = ev.sigmas(np.array([x[1] for x in top]))
+        k = int(np.argmax(vals))
+        best_s, best_w = float(vals[k]), top[k][1]
+        if attempt == 0 and ev._hess() is not None:
+            fast = ev.fast_sigmas(np.array([x[1] for x in top]))
+            if np.any(np.abs(fast - vals) > 1e-6 * np.maximum(vals, 1e-300)):
+                ev.drop_fast()
+                continue
+        return best_s, best_w
+    return best_s, best_w
 
 
 def hinf_norm_peak(sys, *, tol: float = 1e-10, n_grid: int = 400, n_peaks: int = 8) -> NormResult:
@@ -213,34 +308,7 @@ def hinf_norm_peak(sys, *, tol: float = 1e-10, n_grid: int = 400, n_peaks: int =
     if not ev.n:
         return NormResult(d_norm, math.inf)
     w = _candidates(ev, n_grid)
-    extended, ev.extended = ev.extended, min(ev.extended, 1)  # search with one extended refinement, values with all
-    s = ev.sigmas(w)
-    peaks = _refine(ev, w, s, n_peaks)
-    best_s, best_w = max(peaks)
-    for _ in range(30):  # Bruinsma–Steinbuch: does σ̄ exceed the level anywhere else?
-        level = best_s * (1 + 2 * tol) if best_s > 0 else 1e-300
-        if level <= d_norm:
-            break
-        cross = _hamiltonian_crossings(ev, level)
-        if cross.size == 0:
-            break
-        pts = np.unique(np.r_[cross, 0.5 * (cross[1:] + cross[:-1])] if cross.size > 1 else cross)
-        sv = ev.sigmas(pts)
-        if sv.max() <= best_s * (1 + tol):
-            break
-        grid = np.unique(np.r_[w, pts])
-        s2 = ev.sigmas(grid)
-        found = _refine(ev, grid, s2, n_peaks)
-        peaks += found
-        new_s, new_w = max(found)
-        if new_s <= best_s * (1 + tol):
-            break
-        best_s, best_w, w = new_s, new_w, grid
-    ev.extended = extended
-    top = sorted(peaks, reverse=True)[:n_peaks]
-    vals = ev.sigmas(np.array([x[1] for x in top]))
-    k = int(np.argmax(vals))
-    best_s, best_w = float(vals[k]), top[k][1]
+    best_s, best_w = _peak_search(ev, w, tol, n_peaks, d_norm)
     if d_norm > best_s:
         return NormResult(d_norm, math.inf)
     return NormResult(best_s, best_w)
