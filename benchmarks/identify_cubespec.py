@@ -8,8 +8,14 @@ Two kinds of one-model-for-all-amplitudes fits on realizations 1-5 of all three 
   linearly with the input RMS (equivalent linearisation of the softening hysteretic stiffness);
   its order chosen by the simulation error on realization 5 with realizations 1-4 fitted, then
   refitted on 1-5.
-Each is simulated on realization 6 of each amplitude; NRMSE over the second period, averaged
-over outputs. The published baselines are on the benchmark's separate test split.
+- compact level-scheduled (apt_design.identify.scheduled_compact, what `apt-identify scheduled
+  --states` and recipes/cubespec.yaml fit): the same pole schedule, each pole's residue of low rank
+  within a state budget; structure (poles x states) chosen the same way (fit 1-4, simulate 5),
+  then refitted on 1-5; with FRF lines below f_min left out (none, and 10 Hz: below it the
+  realizations disagree by 10-20 %, against 2-5 % in the band). Its CPU time includes the choice.
+Each is simulated on realization 6 of each amplitude (seen by no fit and no choice); NRMSE over
+the second period, averaged over outputs. The published baselines are on the benchmark's separate
+test split.
 Run: .venv/bin/python benchmarks/identify_cubespec.py [--orders 28,52]
 """
 
@@ -24,6 +30,8 @@ from pathlib import Path
 from apt_design.identify.frf import estimate_frf
 from apt_design.identify.order import continuous_from_vf
 from apt_design.identify.scheduled import fit_level_scheduled, select_level_scheduled
+from apt_design.identify.scheduled_compact import (fit_compact_scheduled, nrmse_periodic,
+                                                   select_compact_scheduled)
 from apt_design.io import load_log
 from apt_design.models import FSMModel
 from apt_design.sim import nrmse, predict
@@ -74,12 +82,27 @@ def main() -> None:
     print(f"| apt-design level-scheduled modal, {n_best} poles ({mdl.info['modes']} modes, "
           f"{mdl.info['moving_modes']} moving with the level) | {mdl.at(mdl.levels[0]).nstates} | {t_fit:.1f} s "
           f"(+ {t_sel:.0f} s order selection) | " + " | ".join(f"{v:.2f} %" for v in row) + " |")
+    compact_rows = []
+    for f_min in (0.0, 10.0):
+        c0 = time.process_time()
+        (n_p, n_s, _, _), tab = select_compact_scheduled(fit_part, val, f_min=f_min)
+        cm = fit_compact_scheduled(train, n_p, n_s, f_min=f_min)
+        cpu = time.process_time() - c0
+        t0 = time.perf_counter()
+        crow = [100 * nrmse_periodic(test[a], cm.simulate(test[a])) for a in AMPS]
+        t_pred = (time.perf_counter() - t0) / len(AMPS)
+        compact_rows.append((f_min, tab))
+        print(f"| apt-design compact level-scheduled, {n_p} poles, f_min {f_min:g} Hz | {cm.n_states} | {cpu:.0f} s CPU "
+              f"incl. choice; {1e3 * t_pred:.0f} ms to predict a log | " + " | ".join(f"{v:.2f} %" for v in crow) + " |")
     for name, b in (("published: one linear 28-state model, all amplitudes", BASELINE_ONE_LINEAR),
                     ("published: linear 28-state model per amplitude", BASELINE_PER_AMPLITUDE),
                     ("published: nonlinear LFR (neural network), all amplitudes", BASELINE_NN_LFR)):
         print(f"| {name} | 28 | – | " + " | ".join(f"{b[a]:.2f} %" for a in AMPS) + " |")
     print("\norder selection (fit on realizations 1-4, simulate realization 5): "
           + ", ".join(f"{n} poles {100 * e:.2f} %" for n, e, _ in table))
+    for f_min, tab in compact_rows:
+        print(f"compact structure choice (f_min {f_min:g} Hz; fit 1-4, simulate 5): "
+              + ", ".join(f"{n}/{ns} {100 * e:.2f} %" for n, ns, e, _ in tab))
     print("beats the one-linear baseline at every amplitude: "
           + str(all(v < BASELINE_ONE_LINEAR[a] for v, a in zip(row, AMPS))))
     k = np.argsort(-np.abs(mdl.c))[:4]

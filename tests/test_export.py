@@ -47,11 +47,11 @@ int main(void)
 """
 
 
-def run_header(tmp_path, header: Path, name: str, e: np.ndarray, mimo=False) -> np.ndarray:
+def run_header(tmp_path, header: Path, name: str, e: np.ndarray, mimo=False, nout: int | None = None) -> np.ndarray:
     """Compile an independent harness around the header and feed it ``e``; return its outputs."""
     e = np.asarray(e, float).reshape(len(e), -1)
     nin = e.shape[1]
-    nout = 2 if mimo else 1
+    nout = nout or (2 if mimo else 1)
     call = f"{name}_step_vec(&s, e, u);" if mimo else f"u[0] = {name}_step(&s, e[0]);"
     src = tmp_path / f"harness_{name}.c"
     src.write_text(HARNESS % {"hdr": header.name, "name": name, "nin": nin, "nout": nout, "call": call})

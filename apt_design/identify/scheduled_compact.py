@@ -35,7 +35,7 @@ from .modal_mimo import ModalFactors, factors_frf, factors_ss, rank_terms, refin
 from .scheduled import group_by_level, input_level, schedule_poles
 
 __all__ = ["CompactScheduledModel", "fit_compact_scheduled", "select_compact_scheduled", "nrmse_periodic",
-           "simulate_terms", "save_compact_scheduled", "load_compact_scheduled", "COMPACT_SCHEMA"]
+           "simulate_terms", "level_frfs", "save_compact_scheduled", "load_compact_scheduled", "COMPACT_SCHEMA"]
 
 
 def _poles_at(s0, c, fs: float, level: float):
@@ -106,11 +106,23 @@ def nrmse_periodic(log: Log, y_model: np.ndarray) -> float:
     return nrmse(log.y[per:], y_model[per:])
 
 
+def level_frfs(logs: Sequence[Log], f_min: float = 0.0) -> dict:
+    """One FRF per excitation level (uniform weights: the time-domain error's), lines below ``f_min`` dropped."""
+    out = {}
+    for lv, g in group_by_level(logs).items():
+        fr = estimate_frf(g, "uniform")
+        out[lv] = fr.select(fr.f >= f_min)
+        if out[lv].f.size < 8:
+            raise ConfigError(f"{out[lv].f.size} FRF lines above f_min = {f_min:g} Hz at level {lv:.4g}",
+                              field="f_min")
+    return out
+
+
 @blas_limited
 def fit_compact_scheduled(logs: Sequence[Log], n_poles: int, states: int = 60, *, ref_iter: int = 40,
                           n_iter: int = 8, als_iter: int = 8, max_shift: float = 0.03,
                           progress: Callable[[str], None] | None = None, frfs: dict | None = None,
-                          schedule: tuple | None = None) -> CompactScheduledModel:
+                          schedule: tuple | None = None, f_min: float = 0.0) -> CompactScheduledModel:
     """Fit :class:`CompactScheduledModel` to periodic multisine logs at two or more levels.
 
     Parameters
@@ -125,6 +137,9 @@ def fit_compact_scheduled(logs: Sequence[Log], n_poles: int, states: int = 60, *
         Per-level FRFs already estimated from ``logs`` (keyed by level), to save the estimation.
     schedule : tuple, optional
         The result of :func:`.scheduled.schedule_poles` on those FRFs with ``n_poles``, to reuse it.
+    f_min : float
+        Lines below this frequency (Hz) are left out of the fit (where drift and the start-up transient
+        make the realizations disagree; the fit then places no mode there).
 
     Examples
     --------
@@ -133,7 +148,7 @@ def fit_compact_scheduled(logs: Sequence[Log], n_poles: int, states: int = 60, *
     say = reporter(progress)
     fs = float(logs[0].fs)
     if frfs is None:
-        frfs = {lv: estimate_frf(g, "uniform") for lv, g in group_by_level(logs).items()}
+        frfs = level_frfs(logs, f_min)
     if schedule is None:
         schedule = schedule_poles(frfs, fs, n_poles, n_iter=n_iter, ref_iter=ref_iter, max_shift=max_shift, say=say)
     s0, c, frozen, ref = schedule
@@ -164,7 +179,7 @@ def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], pol
     one ``(n_poles, states, nrmse, error text)`` row per candidate.
     """
     say = reporter(progress)
-    frfs = {lv: estimate_frf(g, "uniform") for lv, g in group_by_level(logs).items()}
+    frfs = level_frfs(logs, kw.get("f_min", 0.0))
     table, best = [], None
     fs = float(logs[0].fs)
     for n in poles:

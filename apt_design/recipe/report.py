@@ -10,6 +10,7 @@ from .. import __version__
 from ..paper import PAPER_COUPLING_LOSS, PAPER_FIGURES, PAPER_FIGURES_PROTOTYPE, TABLE2_PAPER, TABLE3_PAPER
 from ..io.atomic import write_json_atomic, write_text_atomic
 from ..report.html import Check, Provenance, file_sha256, git_commit, markdown_to_html
+from .report_mimo import mimo_sections
 
 __all__ = ["write_report", "markdown_to_html", "report_checks", "MARGIN_TARGETS"]
 
@@ -315,6 +316,7 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     _terminal_section(L, term_res, terms, done)
     _identification_section(L, done)
     _sweep_section(L, recipe, st, done, out)
+    mimo_sections(L, done)
     L += ["## Stages", ""]
     for name, rec in done.items():
         if "trials" in rec:  # a sweep's per-trial stage: its artefacts are in each trial's folder

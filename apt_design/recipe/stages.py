@@ -11,7 +11,7 @@ from ..io.atomic import json_safe, write_json_atomic
 from .kinds import REGISTRY, stage_kind, stage_options
 from .stage_io import artefact_path, stage_law
 from .terminal_stage import TERMINAL_OPTIONS, simulate_terminal_stage
-from . import fleet_stages, summary_stage  # noqa: F401  (their stage kinds register on import)
+from . import fleet_stages, mimo_stages, summary_stage  # noqa: F401  (their stage kinds register on import)
 
 __all__ = ["run_stage", "REGISTRY"]
 

@@ -69,6 +69,12 @@ def _discretize_for_export(c, fs: float, method: str, prewarp_hz, realization, s
     """The discrete controller as exported: the PI form, or the method's, with the automatic prewarp."""
     figs = c.figures
     auto_prewarp = prewarp_hz is None
+    rate = figs.get("bilinear_rate_hz")
+    if rate is not None:  # designed in discrete time: the file is the bilinear image at that rate
+        if abs(float(rate) - fs) > 1e-9 * fs or method != "tustin" or prewarp_hz is not None:
+            raise ConfigError(f"this controller was designed at {float(rate):g} Hz as a bilinear image: export it "
+                              f"with --fs {float(rate):g}, method tustin and no prewarping", path=src, field="--fs")
+        auto_prewarp = False
     if prewarp_hz is None and method == "tustin" and figs.get("crossover_hz"):
         prewarp_hz = float(figs["crossover_hz"])
         if not (0 < prewarp_hz < 0.5 * fs):

@@ -10,7 +10,7 @@ from ..errors import ConfigError
 from ..identify.scheduled import input_level
 from ..identify.scheduled_compact import (CompactScheduledModel, fit_compact_scheduled, nrmse_periodic,
                                           save_compact_scheduled, select_compact_scheduled)
-from ..io.logs import load_log
+from ..io.logs import Log, load_log
 
 __all__ = ["CompactIdentification", "held_out_split", "identify_compact_scheduled"]
 
@@ -37,19 +37,19 @@ def held_out_split(logs: Sequence) -> tuple[list, list]:
     return fit, val
 
 
-def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=None, states=None,
+def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=None, states=None, f_min: float = 0.0,
                                progress: Callable[[str], None] | None = None) -> CompactIdentification:
     """Fit the compact scheduled model of :mod:`apt_design.identify.scheduled_compact` and write it.
 
     The structure (``poles`` × ``states``, either fixed by a single value or chosen from a list) is chosen
     by the simulation error on ``validation`` logs (default: the last log of each level) with a fit on the
-    others; the chosen structure is then refitted on every log.
+    others; the chosen structure is then refitted on every log. FRF lines below ``f_min`` (Hz) are left out.
 
     Examples
     --------
     ``identify_compact_scheduled(sorted(Path("logs").glob("train_*.npz")), "cubespec.json")``
     """
-    loaded = [load_log(p, min_samples=256) for p in log_paths]
+    loaded = [p if isinstance(p, Log) else load_log(p, min_samples=256) for p in log_paths]
     if not loaded:
         raise ConfigError("no logs given", field="logs")
     poles = (32, 40) if poles is None else tuple(poles) if isinstance(poles, (list, tuple)) else (int(poles),)
@@ -63,14 +63,15 @@ def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=No
         if not val:
             raise ConfigError("choosing the structure needs held-out logs: give two or more logs per level or "
                               "--validation", field="logs")
-        (n_p, n_s, _, _), rows = select_compact_scheduled(fit_set, val, poles, states, progress=progress)
+        (n_p, n_s, _, _), rows = select_compact_scheduled(fit_set, val, poles, states, progress=progress, f_min=f_min)
         table = tuple(rows)
     else:
         n_p, n_s = poles[0], states[0]
-    model = fit_compact_scheduled(loaded, n_p, n_s, progress=progress)
+    model = fit_compact_scheduled(loaded, n_p, n_s, progress=progress, f_min=f_min)
     lg0 = loaded[0]
     path = save_compact_scheduled(out_path, model, lg0.input_names, lg0.output_names,
                                   {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")},
-                                  {"logs": [str(p) for p in log_paths], "structure_table": [list(r) for r in table]})
+                                  {"logs": [str(getattr(p, "path", p)) for p in log_paths],
+                                   "structure_table": [list(r) for r in table]})
     per_log = {lg.name: nrmse_periodic(lg, model.simulate(lg)) for lg in loaded}
     return CompactIdentification(model, Path(path), table, per_log)

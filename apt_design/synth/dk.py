@@ -78,7 +78,7 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
     are loose away from the peak): every stabilising controller the K step produced is judged by μ
     on the original plant, as returned and with modes beyond 10³·ω_max residualised.
     """
-    max_d_order, d_tol, method, rel_tol = opts
+    max_d_order, d_tol, method, rel_tol, coarse = opts
     cands = []
     for expo in DFIT_EXPONENTS:
         dtfs, ords = [], []
@@ -88,7 +88,8 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
             ords.append(order)
         PD = _scaled_plant(P, dtfs, rows, cols, nmeas, ncon)
         try:
-            r = hinf(control.ss(PD), nmeas, ncon, method, strict=False, gamma0=10 * peak, thorough=False)
+            r = hinf(control.ss(PD), nmeas, ncon, method, strict=False, gamma0=10 * peak, thorough=False,
+                     coarse=coarse)
         except (ConfigError, SynthesisError) as exc:
             say(f"K step failed ({exc.message[:160]})")
             continue
@@ -107,7 +108,8 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
 @blas_limited
 def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int = 8, rel_tol: float = 0.002,
                  patience: int = 2, max_d_order: int = 4, d_tol: float = 0.02,
-                 progress: Callable[[str], None] | None = None, method: str = "riccati") -> DKResult:
+                 progress: Callable[[str], None] | None = None, method: str = "riccati",
+                 coarse_k: bool = False) -> DKResult:
     """μ-synthesis for the generalized plant P with uncertainty/performance ``blocks`` (mussv convention).
 
     Parameters
@@ -123,6 +125,8 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     max_iter, rel_tol, patience : stop after ``max_iter`` K steps, or when the best μ has not fallen
         by ``rel_tol`` (relative) for ``patience`` iterations in a row; the best controller is kept.
     max_d_order, d_tol : D-scale fit order cap and log-magnitude tolerance (lowest order within it).
+    coarse_k : K steps keep the first verified level of the Riccati back-off ladder (``hinf(coarse=True)``):
+        several times faster on large plants, μ still recomputed with every K.
 
     Returns
     -------
@@ -139,7 +143,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     omega = mu_band_grid(P, K, nmeas, ncon, blocks) if omega is None else np.asarray(omega, float)
     history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []
     best, stale = None, 0
-    opts = (max_d_order, d_tol, method, rel_tol)
+    opts = (max_d_order, d_tol, method, rel_tol, coarse_k)
     for it in range(max_iter + 1):
         mu, d = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
         omega2 = refine_peaks(omega, mu)

@@ -75,7 +75,8 @@ def _check(P, nmeas, ncon):
 
 @blas_limited
 def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", *, gamma: float | None = None,
-         tol: float = 1e-3, strict: bool = True, gamma0: float | None = None, thorough: bool = True) -> HinfResult:
+         tol: float = 1e-3, strict: bool = True, gamma0: float | None = None, thorough: bool = True,
+         coarse: bool = False) -> HinfResult:
     """H∞ controller for the generalized plant P (last ``nmeas`` outputs measured, last ``ncon`` inputs driven).
 
     Parameters
@@ -100,6 +101,9 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         Claim the optimum in every conditioning even when the first verifies at its own (default on
         problems with a pole spread over 10⁵, where a first claim can overstate the optimum by
         percents). ``False`` stops at the first verified optimum (the D-K iteration's K steps).
+    coarse : bool
+        Riccati route: keep the first verified level of the back-off ladder (within a factor two of the
+        smallest verified back-off) instead of bisecting to 0.02 %: for K steps whose result is judged by μ.
 
     Returns
     -------
@@ -131,7 +135,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         D0 = np.array(P.D, float)
         D0[P.noutputs - nmeas:, P.ninputs - ncon:] = 0.0
         res = hinf(control.ss(P.A, P.B, P.C, D0), nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict,
-                   gamma0=gamma0, thorough=thorough)
+                   gamma0=gamma0, thorough=thorough, coarse=coarse)
         K = control.feedback(res.K, control.ss([], [], [], D22), sign=-1)
         return replace(res, K=K, info={**res.info, "loop_shift_d22": True, "controller_states": K.nstates})
     _check(P, nmeas, ncon)
@@ -142,7 +146,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     Pu = mr.P  # the plant used: the given one, or its minimal realization when that one is non-minimal
     conds = list(conditionings(Pu))
     if method == "riccati":
-        g_solver = riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough)
+        g_solver = riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse)
     else:
         g_solver, solves = lmi_routes(Pu, conds, nmeas, ncon, gamma, tol, attempts, errors)
         lmi_info = {"gamma_lmi": g_solver, "lmi_passes": [(x.gamma, x.status) for x in solves]}

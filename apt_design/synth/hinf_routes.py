@@ -95,7 +95,8 @@ def _central(Ps, nmeas, ncon, gam):
     return control.ss(Ak, Bk, Ck, Dk)
 
 
-def _level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, attempts: list) -> None:
+def _level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, attempts: list,
+                  coarse: bool = False) -> None:
     """Back-off ladder from ``g_ref`` to the first verified level, then bisection towards the failing one.
 
     Past the ladder the level keeps rising (×1.3) up to the best stabilising controller's norm: a
@@ -120,7 +121,7 @@ def _level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, a
             if g_ref * (1 + nxt) <= ceiling and len(ladder) < 40:
                 ladder.append(nxt)
         k += 1
-    if hi is None:
+    if hi is None or coarse:
         return
     if k == 0:  # verified at once: the claim may overstate the optimum, so probe below it
         for d in DOWNWARD_PROBES:
@@ -192,7 +193,8 @@ def well_conditioned(P) -> bool:
     return bool(lam.size == 0 or lam.max() / lam.min() < POLE_SPREAD_EASY)
 
 
-def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough=True) -> float | None:
+def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough=True,
+                   coarse=False) -> float | None:
     """The Riccati route over every conditioning; controllers into ``attempts``, returns the best claimed γ.
 
     First SLICOT's optimum and its controller in each conditioning (a badly conditioned solve
@@ -239,7 +241,7 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
             continue
         if good(base * (1 + 2e-4)):
             break
-        _level_search(build, base, tol, attempts)
+        _level_search(build, base, tol, attempts, coarse)
         if good(base * (1 + 5e-4)):
             break
     return base

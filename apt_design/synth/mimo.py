@@ -29,7 +29,7 @@ from ..progress import reporter
 from .dk import dk_iteration
 from .fleet import covering_weight
 
-__all__ = ["MimoWeights", "MimoDesign", "input_uncertainty", "mimo_generalized_plant", "design_mimo_mu"]
+__all__ = ["MimoWeights", "MimoDesign", "input_uncertainty", "with_computation_delay", "mimo_generalized_plant", "design_mimo_mu"]
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ class MimoDesign:
     info: dict = field(default_factory=dict)
 
 
-def _delayed(Gd: control.StateSpace) -> control.StateSpace:
+def with_computation_delay(Gd: control.StateSpace) -> control.StateSpace:
     """G_d in series with one sample of delay on each input."""
     m = Gd.ninputs
     Z = control.ss(np.zeros((m, m)), np.eye(m), np.eye(m), np.zeros((m, m)), Gd.dt)
@@ -117,7 +117,7 @@ def mimo_generalized_plant(G: control.StateSpace, W: MimoWeights) -> control.Sta
 
 def design_mimo_mu(G_nominal: control.StateSpace, G_levels: Sequence[control.StateSpace], *, bandwidth_hz: float,
                    peak_sensitivity: float = 2.0, low_frequency_error: float = 1e-4, effort: float = 0.05,
-                   rolloff: float = 5.0, order: int = 30, max_iter: int = 4, progress: Callable[[str], None] | None = None) -> MimoDesign:
+                   rolloff: float = 5.0, order: int = 30, max_iter: int = 4, max_d_order: int = 4, progress: Callable[[str], None] | None = None) -> MimoDesign:
     """μ-synthesis of a p×p controller for the discrete identified plant ``G_nominal`` (module docstring).
 
     ``G_levels`` are the identified models at the other levels (discrete, same rate): the uncertainty
@@ -131,7 +131,7 @@ def design_mimo_mu(G_nominal: control.StateSpace, G_levels: Sequence[control.Sta
     if not G_nominal.isdtime(strict=True):
         raise SynthesisError("design_mimo_mu takes the identified discrete-time model")
     dt = float(G_nominal.dt)
-    Gc = to_continuous(_delayed(G_nominal))
+    Gc = to_continuous(with_computation_delay(G_nominal))
     order = min(order, Gc.nstates)
     G_red = control.balred(Gc, order, method="matchdc") if order < Gc.nstates else Gc
     # a strictly proper design model (the Riccati route needs D22 = 0 to be well posed here): a first-order
@@ -140,7 +140,7 @@ def design_mimo_mu(G_nominal: control.StateSpace, G_levels: Sequence[control.Sta
     G_red = control.series(roll, G_red)
     nyq = np.pi / dt
     omega = np.logspace(np.log10(2 * np.pi * 1.0), np.log10(2 / dt * np.tan(0.49 * np.pi)), 400)
-    target = input_uncertainty(G_red, [Gc] + [to_continuous(_delayed(G)) for G in G_levels], omega)
+    target = input_uncertainty(G_red, [Gc] + [to_continuous(with_computation_delay(G)) for G in G_levels], omega)
     W_I = covering_weight(omega, np.maximum(target, 0.02))
     W = MimoWeights(bandwidth_hz, peak_sensitivity, low_frequency_error, effort, W_I, rolloff * bandwidth_hz)
     P = mimo_generalized_plant(G_red, W)
@@ -148,7 +148,8 @@ def design_mimo_mu(G_nominal: control.StateSpace, G_levels: Sequence[control.Sta
     blocks = [[1, 1]] * m + [[p, p + m]]
     say(f"μ-synthesis on a {G_red.nstates}-state design model ({P.nstates}-state generalized plant), "
         f"bandwidth {bandwidth_hz:g} Hz")
-    dk = dk_iteration(P, p, m, blocks, max_iter=max_iter, progress=progress)
+    dk = dk_iteration(P, p, m, blocks, max_iter=max_iter, max_d_order=max_d_order, progress=progress,
+                      coarse_k=True)
     Kc = dk.K
     Kd = to_discrete(Kc, dt)
     info = {"mu_history": list(dk.history), "uncertainty_peak": float(target.max()),

@@ -1,0 +1,74 @@
+"""Stage kinds of a multi-level MIMO mirror: the scheduled identification, the MIMO μ controller, its loops."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..io.atomic import json_safe
+from .kinds import stage_kind, stage_options
+from .stage_io import artefact_path
+
+__all__ = ["SCHEDULED_OPTIONS", "MIMO_OPTIONS", "SIM_MIMO_OPTIONS"]
+
+SCHEDULED_OPTIONS = {"form": "str", "poles": "", "states": "", "f_min_hz": "float"}
+MIMO_OPTIONS = {"bandwidth_hz": "float", "peak_sensitivity": "float", "effort": "float", "rolloff": "float",
+                "order": "int", "max_iter": "int"}
+SIM_MIMO_OPTIONS = {"duration": "float"}
+
+
+@stage_kind("identify-scheduled", inputs=("logs",), options=SCHEDULED_OPTIONS)
+def _stage_identify_scheduled(recipe, st, done, out: Path, say, logs):
+    """One model for every excitation level (apt-identify scheduled): ``form: compact`` (default; the structure
+    chosen on the last log of each level) or ``per-input`` (the independent, larger form)."""
+    o = stage_options(st)
+    form = o.get("form", "compact")
+    path = out / f"{st.name}.json"
+    if form == "compact":
+        from ..stages.scheduled import identify_compact_scheduled
+
+        r = identify_compact_scheduled(logs, path, poles=o.get("poles"), states=o.get("states"),
+                                       f_min=float(o.get("f_min_hz", 0.0)), progress=say)
+        m = r.model
+        return [r.path.name], json_safe({"form": form, "states": m.n_states, "modes": m.info["modes"],
+                                         "moving_modes": m.info["moving_modes"], "levels": list(m.levels),
+                                         "structure_table": [list(x) for x in r.table], "per_log_nrmse": r.per_log,
+                                         "f_min_hz": float(o.get("f_min_hz", 0.0))})
+    if form == "per-input":
+        from ..identify.scheduled import fit_level_scheduled, save_scheduled_model
+        from ..identify.scheduled_compact import nrmse_periodic
+
+        poles = o.get("poles", 60)
+        if not isinstance(poles, int) or isinstance(poles, bool) or poles < 2:
+            raise ConfigError(f"poles must be an integer ≥ 2 for the per-input form, got {poles!r}",
+                              field=f"stages.{st.name}.options.poles")
+        m = fit_level_scheduled(logs, poles, progress=say)
+        lg0 = logs[0]
+        p = save_scheduled_model(path, m, lg0.input_names, lg0.output_names,
+                                 {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")})
+        return [Path(p).name], json_safe({"form": form, "states": m.at(m.levels[0]).nstates, "modes": m.n_modes,
+                                          "levels": list(m.levels),
+                                          "per_log_nrmse": {lg.name: nrmse_periodic(lg, m.simulate(lg)) for lg in logs}})
+    raise ConfigError(f"form '{form}' is not compact or per-input", field=f"stages.{st.name}.options.form")
+
+
+@stage_kind("synth-mimo", inputs=("model",), options=MIMO_OPTIONS)
+def _stage_synth_mimo(recipe, st, done, out: Path, say, logs):
+    """μ-synthesis of a p×p controller on a compact scheduled model, verified at every level."""
+    from ..stages.mimo import design_mimo_controller
+
+    o = stage_options(st)
+    r = design_mimo_controller(artefact_path(done, st.spec["model"], out), out / f"{st.name}.json", progress=say, **o)
+    return [r.path.name] + [Path(f).name for f in r.figure_paths], json_safe(r.figures)
+
+
+@stage_kind("simulate-mimo", inputs=("controller", "models"), options=SIM_MIMO_OPTIONS)
+def _stage_simulate_mimo(recipe, st, done, out: Path, say, logs):
+    """The controller's digital loop on every level of each scheduled model: margins, coupling, steps."""
+    from ..stages.mimo import plants_from_files, simulate_mimo
+
+    o = stage_options(st)
+    refs = st.spec["models"] if isinstance(st.spec["models"], list) else [st.spec["models"]]
+    plants = plants_from_files([artefact_path(done, r, out) for r in refs])
+    r = simulate_mimo(artefact_path(done, st.spec["controller"], out), plants, out, st.name, **o)
+    return [Path(f).name for f in r.figure_paths], json_safe({"loops": r.figures})

@@ -1,0 +1,172 @@
+"""The MIMO controller of an identified multi-level mirror as stages: design and verify, then the closed loops.
+
+``design_mimo_controller``: μ-synthesis on the compact level-scheduled model at its reference level
+(:mod:`apt_design.synth.mimo`), then the digital loop checked on the model at every identified level
+(stability, multi-loop disk margins at the plant input and output) and refused below the margins
+asked; the controller file is the continuous image whose Tustin map at the control rate is the
+designed discrete controller (``apt-export`` with ``method: tustin`` and no prewarping gives it back).
+
+``simulate_mimo``: the exported controller's digital loop on each plant given (the compact model at
+each level and any independent model): margins, bandwidth, cross-coupling, steps, figures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import control
+import numpy as np
+
+from ..analysis.mimo_loop import mimo_loop, step_matrix
+from ..errors import ConfigError, SynthesisError
+from ..identify.scheduled import LevelScheduledModel, SCHEDULED_SCHEMA, load_scheduled_model
+from ..identify.scheduled_compact import COMPACT_SCHEMA, load_compact_scheduled
+from ..models.bilinear import to_continuous
+from ..models.modelfile import read_json
+from ..report.mimo_figures import loop_shapes_figure, step_matrix_figure, uncertainty_figure
+from ..synth.controller_file import load_controller, save_controller
+from ..synth.mimo import design_mimo_mu, input_uncertainty, with_computation_delay
+
+__all__ = ["MimoStageResult", "design_mimo_controller", "simulate_mimo", "level_plants", "loop_figures"]
+
+MARGIN_FLOOR = (3.0, 30.0)
+"""Multi-loop disk margins (dB, °) at the plant input and output below which a design is refused."""
+
+
+@dataclass(frozen=True)
+class MimoStageResult:
+    """The file written, its figures (a flat mapping of numbers) and the figure files."""
+
+    path: Path | None
+    figures: dict
+    figure_paths: tuple
+
+
+def level_plants(path) -> dict:
+    """Discrete plants of a scheduled model file (compact or per-input) at each identified level: name → ss."""
+    schema = read_json(path).get("schema")
+    if schema == COMPACT_SCHEMA:
+        m, _ = load_compact_scheduled(path)
+    elif schema == SCHEDULED_SCHEMA:
+        m, _ = load_scheduled_model(path)
+    else:
+        raise ConfigError(f"schema '{schema}' is not a level-scheduled model (apt-identify scheduled)", path=path,
+                          field="schema")
+    tag = "per-input" if isinstance(m, LevelScheduledModel) else "compact"
+    return {f"{tag} {1e3 * lv:.0f} mV": m.at(lv) for lv in m.levels}
+
+
+def loop_figures(loops: dict) -> dict:
+    """The numbers of each loop, flattened: ``<plant>: <figure>``."""
+    out = {}
+    for name, lp in loops.items():
+        out[name] = {"stable": lp.stable, "spectral_radius": lp.spectral_radius,
+                     "input_disk_gm_db": lp.input_gm_db, "input_disk_pm_deg": lp.input_pm_deg,
+                     "output_disk_gm_db": lp.output_gm_db, "output_disk_pm_deg": lp.output_pm_deg,
+                     "bandwidth_hz": lp.bandwidth_hz, "coupling_peak": lp.coupling_peak}
+    return out
+
+
+def _refusal(loops: dict, floor) -> str | None:
+    for name, lp in loops.items():
+        if not lp.stable:
+            return f"the loop on {name} is unstable (spectral radius {lp.spectral_radius:.4f})"
+        worst = min((lp.input_gm_db, lp.input_pm_deg, "input"), (lp.output_gm_db, lp.output_pm_deg, "output"))
+        if worst[0] < floor[0] or worst[1] < floor[1]:
+            return (f"the loop on {name} has multi-loop disk margins {worst[0]:.2f} dB / {worst[1]:.1f}° at the "
+                    f"plant {worst[2]}, below {floor[0]:g} dB / {floor[1]:g}°")
+    return None
+
+
+def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float = 50.0, peak_sensitivity: float = 2.0,
+                           effort: float = 0.05, rolloff: float = 5.0, order: int = 30, max_iter: int = 2,
+                           margin_floor=MARGIN_FLOOR, progress: Callable[[str], None] | None = None
+                           ) -> MimoStageResult:
+    """μ-synthesis and verification of a p×p controller for a compact scheduled model file (module docstring).
+
+    Examples
+    --------
+    See ``recipes/cubespec.yaml``.
+    """
+    m, _ = load_compact_scheduled(model_path)
+    ref = float(m.info.get("reference_level", m.levels[len(m.levels) // 2]))
+    G0 = m.at(ref)
+    others = [m.at(lv) for lv in m.levels if abs(lv - ref) > 1e-12]
+    if not bandwidth_hz > 0 or bandwidth_hz >= 0.25 * m.fs:
+        raise ConfigError(f"bandwidth_hz must be in (0, {0.25 * m.fs:g}) Hz, got {bandwidth_hz!r}", field="bandwidth_hz")
+    d = design_mimo_mu(G0, others, bandwidth_hz=bandwidth_hz, peak_sensitivity=peak_sensitivity, effort=effort,
+                       rolloff=rolloff, order=order, max_iter=max_iter, progress=progress)
+    loops = {f"compact {1e3 * lv:.0f} mV": mimo_loop(m.at(lv), d.K) for lv in m.levels}
+    problem = _refusal(loops, margin_floor)
+    if problem:
+        raise SynthesisError(f"{problem} (μ = {d.mu:.3f}): lower bandwidth_hz or raise peak_sensitivity")
+    if not d.mu < 1.0:
+        raise SynthesisError(f"μ = {d.mu:.3f} ≥ 1: robust performance is not reached; lower bandwidth_hz, raise "
+                             "peak_sensitivity or effort")
+    figs = {"kind": "mu-mimo", "mu_peak": d.mu, "mu_history": d.info["mu_history"], "controller_states": d.K.nstates,
+            "design_states": d.design_states, "bandwidth_target_hz": bandwidth_hz,
+            "peak_sensitivity": peak_sensitivity, "effort": effort, "rolloff_hz": d.weights.rolloff_hz,
+            "control_rate_hz": m.fs, "bilinear_rate_hz": m.fs, "export": "tustin without prewarping at control_rate_hz",
+            "uncertainty_at_bandwidth": d.info["uncertainty_at_bandwidth"], "W_I": d.info["W_I"],
+            "loops": loop_figures(loops)}
+    path = save_controller(out_path, d.K_continuous, kind="mu-mimo", figures=figs,
+                           provenance={"model": str(model_path)})
+    omega = np.logspace(np.log10(2 * np.pi), np.log10(2 * m.fs * np.tan(0.49 * np.pi)), 300)
+    Gc = to_continuous(with_computation_delay(G0))
+    target = input_uncertainty(Gc, [to_continuous(with_computation_delay(G)) for G in others], omega)
+    f = np.arctan(omega / (2 * m.fs)) * m.fs / np.pi  # the bilinear image's frequencies, in Hz at the control rate
+    stem = Path(out_path).with_suffix("")
+    fig = uncertainty_figure(f, np.maximum(target, 1e-6), np.abs(d.weights.W_I(1j * omega)),
+                             stem.parent / f"{stem.name}_uncertainty.png")
+    return MimoStageResult(Path(path), figs, (fig,))
+
+
+def simulate_mimo(controller_path, plants: dict, out_dir, name: str, *, duration: float = 0.02,
+                  fs: float | None = None) -> MimoStageResult:
+    """The controller file's digital loop (Tustin at the plants' rate) on every plant: figures and steps.
+
+    ``plants`` maps a label to a discrete p×p model at the control rate.
+    """
+    if not plants:
+        raise ConfigError("no plant to simulate", field="plants")
+    dt = float(next(iter(plants.values())).dt)
+    c = load_controller(controller_path)
+    Kd = control.sample_system(c.K, dt, method="tustin")
+    loops = {k: mimo_loop(G, Kd) for k, G in plants.items()}
+    n = max(8, int(round(duration / dt)))
+    steps = {k: step_matrix(G, Kd, n) for k, G in plants.items()}
+    t = np.arange(n) * dt
+    figs = loop_figures(loops)
+    for k, Y in steps.items():
+        p = Y.shape[0]
+        diag = np.stack([Y[j, :, j] for j in range(p)])
+        off = max((np.max(np.abs(Y[j, :, i])) for j in range(p) for i in range(p) if i != j), default=0.0)
+        figs[k].update(step_overshoot_pct=float(100 * (np.max(diag) - 1)), step_cross_peak=float(off),
+                       step_rise_ms=_rise_ms(t, diag), step_final=float(np.min(diag[:, -1])))
+    out_dir = Path(out_dir)
+    bw = next(iter(loops.values())).bandwidth_hz
+    f1 = loop_shapes_figure(loops, out_dir / f"{name}_loop_shapes.png", bw if math.isfinite(bw) else None)
+    f2 = step_matrix_figure(t, steps, out_dir / f"{name}_steps.png")
+    return MimoStageResult(None, figs, (f1, f2))
+
+
+def _rise_ms(t: np.ndarray, diag: np.ndarray) -> float:
+    """The slowest axis's 10–90 % rise time (ms); nan if an axis never reaches 90 %."""
+    worst = 0.0
+    for y in diag:
+        a, b = np.flatnonzero(y >= 0.1), np.flatnonzero(y >= 0.9)
+        if not a.size or not b.size:
+            return float("nan")
+        worst = max(worst, t[b[0]] - t[a[0]])
+    return float(1e3 * worst)
+
+
+def plants_from_files(paths: Sequence) -> dict:
+    """Every level of every scheduled model file, labelled."""
+    out = {}
+    for p in paths:
+        out.update(level_plants(p))
+    return out

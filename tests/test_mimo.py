@@ -1,0 +1,146 @@
+"""The MIMO robust controller of a multi-level mirror: disk margins, the μ design, its header, the recipe."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+
+from apt_design.analysis.mimo_loop import mimo_loop, multiloop_disk_margin
+from test_compact_scheduled import _softening_mimo_logs
+from test_export import run_header
+
+
+def test_multiloop_disk_margin_of_one_loop_is_python_controls_disk_margin():
+    # independent reference: python-control's disk_margins (skew 0) of the same discrete SISO loop
+    dt = 1e-3
+    G = control.ss([[0.95, 0.1], [-0.1, 0.95]], [[0.0], [0.1]], [[1.0, 0.0]], [[0.0]], dt)
+    K = control.ss([[1.0]], [[1.0]], [[0.05]], [[0.2]], dt)  # PI: disk GM ≈ 6.3 dB
+    lp = mimo_loop(G, K, n_freq=4000)
+    Z = control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], dt)  # the loop's computation delay
+    L = control.series(K, Z, G)
+    w = 2 * np.pi * lp.f
+    dm = np.asarray(control.disk_margins(L, w, skew=0.0, returnall=True)[0], float).ravel()
+    assert lp.stable
+    assert lp.input_alpha == pytest.approx(float(dm.min()), rel=2e-3)
+    assert lp.output_alpha == pytest.approx(float(dm.min()), rel=2e-3)
+
+
+def test_multiloop_margin_is_below_each_loop_at_a_time():
+    # two loops perturbed at once cannot tolerate more than either one alone
+    rng = np.random.default_rng(3)
+    S = 0.5 * np.eye(2)[None] + 0.4 * (rng.standard_normal((50, 2, 2)) + 1j * rng.standard_normal((50, 2, 2)))
+    a, _, _ = multiloop_disk_margin(S)
+    for i in range(2):
+        ai, _, _ = multiloop_disk_margin(S[:, i:i + 1, i:i + 1])
+        assert a <= ai * (1 + 1e-6)
+
+
+@pytest.fixture(scope="module")
+def small_model(tmp_path_factory):
+    """A compact scheduled 2×2 model identified from generated multi-level logs."""
+    from apt_design.identify.scheduled_compact import fit_compact_scheduled, save_compact_scheduled
+
+    logs, _ = _softening_mimo_logs()
+    m = fit_compact_scheduled([lg for g in logs.values() for lg in g], 4, states=4)
+    path = tmp_path_factory.mktemp("mimo") / "model.json"
+    save_compact_scheduled(path, m)
+    return path, m
+
+
+def test_mimo_design_is_verified_at_every_level_and_exports_a_matching_header(small_model, tmp_path):
+    from apt_design.stages.export import export_artefact
+    from apt_design.stages.mimo import design_mimo_controller
+    from apt_design.synth.controller_file import load_controller
+
+    path, m = small_model
+    r = design_mimo_controller(path, tmp_path / "k.json", bandwidth_hz=40.0, peak_sensitivity=1.5, order=8, max_iter=2)
+    f = r.figures
+    assert f["mu_peak"] < 1.0
+    for lv, loop in f["loops"].items():
+        assert loop["stable"] and loop["input_disk_gm_db"] >= 3.0 and loop["output_disk_pm_deg"] >= 30.0, (lv, loop)
+    # the Tustin map of the file at the control rate is the discrete controller the margins were computed on
+    c = load_controller(r.path)
+    Kd = control.sample_system(c.K, 1 / m.fs, method="tustin")
+    for lv in m.levels:
+        assert mimo_loop(m.at(lv), Kd).stable
+    js = export_artefact(r.path, fs=m.fs, fmt="json", name="mimo", out=tmp_path / "k_d.json")
+    d = json.loads(js.path.read_text())
+    Ad, Bd, Cd, Dd = (np.array(d[k]) for k in ("Ad", "Bd", "Cd", "Dd"))
+    rng = np.random.default_rng(1)
+    e = rng.standard_normal((400, 2))
+    x, ref = np.zeros(Ad.shape[0]), []
+    for ek in e:
+        ref.append(Cd @ x + Dd @ ek)
+        x = Ad @ x + Bd @ ek
+    ref = np.array(ref)
+    # the exported realization is the designed discrete controller (same input-output map)
+    y_k = np.asarray(control.forced_response(Kd, U=e.T).outputs).T
+    assert np.max(np.abs(ref - y_k)) <= 1e-8 * np.max(np.abs(y_k))
+    h = export_artefact(r.path, fs=m.fs, fmt="c", name="mimo", out=tmp_path / "k.h")
+    yc = run_header(tmp_path, h.path, "mimo", e, mimo=True, nout=2)
+    assert np.max(np.abs(yc - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+def test_a_bandwidth_that_cannot_be_robust_is_refused(small_model, tmp_path):
+    from apt_design.errors import SynthesisError
+    from apt_design.stages.mimo import design_mimo_controller
+
+    path, _ = small_model
+    with pytest.raises(SynthesisError, match="lower bandwidth_hz"):
+        design_mimo_controller(path, tmp_path / "k.json", bandwidth_hz=1200.0, order=8, max_iter=1)
+    assert not (tmp_path / "k.json").exists()
+
+
+RECIPE = """
+name: small-mimo
+fs: 6400
+stages:
+  identified:
+    kind: identify-scheduled
+    logs: [{logs}]
+    options: {{form: compact, poles: 4, states: [4, 6]}}
+  independent:
+    kind: identify-scheduled
+    logs: [{logs}]
+    options: {{form: per-input, poles: 4}}
+  controller:
+    kind: synth-mimo
+    model: identified
+    options: {{bandwidth_hz: 40.0, peak_sensitivity: 1.5, order: 8, max_iter: 2}}
+  header:
+    kind: export
+    artefact: controller
+    options: {{format: c, name: small, method: tustin}}
+  loops:
+    kind: simulate-mimo
+    controller: controller
+    models: [identified, independent]
+    options: {{duration: 0.02}}
+  report:
+    kind: report
+"""
+
+
+def test_the_mimo_recipe_runs_end_to_end(tmp_path):
+    from apt_design.io import save_log
+
+    logs, _ = _softening_mimo_logs()
+    paths = [save_log(tmp_path / f"l{int(1000 * lv)}_{k}.npz", lg) for lv, g in logs.items() for k, lg in enumerate(g)]
+    (tmp_path / "r.yaml").write_text(RECIPE.format(logs=", ".join(p.name for p in paths)))
+    exe = Path(sys.executable).parent
+    r = subprocess.run([str(exe / "apt-run"), str(tmp_path / "r.yaml"), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rep = (tmp_path / "out" / "report.md").read_text()
+    for head in ("## Identification: one model for every excitation level", "## MIMO controller `controller`",
+                 "## Closed loops `loops`", "compact 300 mV", "per-input 100 mV"):
+        assert head in rep
+    res = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert res
+    assert (tmp_path / "out" / "header.h").exists() and (tmp_path / "out" / "loops_steps.png").exists()
