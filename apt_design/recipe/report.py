@@ -10,7 +10,9 @@ from .. import __version__
 from ..paper import PAPER_COUPLING_LOSS, PAPER_FIGURES, PAPER_FIGURES_PROTOTYPE, TABLE2_PAPER, TABLE3_PAPER
 from ..io.atomic import write_json_atomic, write_text_atomic
 from ..report.html import Check, Provenance, file_sha256, git_commit, markdown_to_html
+from .report_images import image_lines as _img
 from .report_mimo import mimo_sections
+from .report_sweep import sweep_section
 
 __all__ = ["write_report", "markdown_to_html", "report_checks", "MARGIN_TARGETS"]
 
@@ -23,38 +25,6 @@ FIELDS = (("gain_margin_db", "gain margin", "dB", 1.0), ("phase_margin_deg", "ph
 
 def _fmt(v, scale=1.0):
     return "–" if v is None else f"{v * scale:.4g}"
-
-
-CAPTIONS = (("_bode.png", "measured FRF (dots) against the identified model (lines), its ±3σ band, and the "
-                          "coherence"),
-            ("_hysteresis.png", "hysteresis loops: measured (GL⁻¹ applied to y) against the identified Bouc-Wen"),
-            ("_residuals.png", "output-error residual of the identified model on each log"),
-            ("_loop.png", "loop d·GL·K with the 1.5-sample delay: Bode with the margins, and the closed-loop step"),
-            ("_compensation.png", "hysteresis before and after the LS-SVM inverse (1 Hz sine)"),
-            ("_dscales.png", "D-scales per D-K iteration (points) and their rational fits (lines)"),
-            ("_weighted.png", "closed loop |S|, |KS|, |T| against the bounds the weights set"),
-            ("_los.png", "line-of-sight error of each target, scanning and pointing"),
-            ("_spots.png", "CCD spot positions of each target"),
-            ("mu.png", "μ upper bound per D-K iteration, and with the reduced controller"),
-            ("cascade.png", "gimbal cascade: position step and the response to a torque disturbance"),
-            (".png", "figure"))
-"""Figure captions by artefact suffix (first match): what the figure shows, not its file name."""
-
-
-def caption_for(name: str) -> str:
-    """What a report figure shows, from its file name.
-
-    Examples
-    --------
-    >>> caption_for("fsm_model_bode.png").startswith("measured FRF")
-    True
-    """
-    return next(c for suffix, c in CAPTIONS if name.endswith(suffix))
-
-
-def _img(lines, name, caption=""):
-    text = f"{caption or caption_for(name)} (`{name}`)"
-    lines += ([] if lines and lines[-1] == "" else [""]) + [f"![{text}]({name})", ""]
 
 
 def _structures_text(results: dict) -> list[str]:
@@ -248,28 +218,6 @@ def _identification_section(L: list, done: dict) -> None:
             _img(L, a)
 
 
-def _sweep_section(L: list, recipe, st, done: dict, out) -> None:
-    """Each summary stage's table and distribution figure, and the sweep's failed trials."""
-    sums = st.spec.get("summaries", [])
-    sums = sums if isinstance(sums, list) else [sums]
-    if recipe.sweep is None and not sums:
-        return
-    L += ["## Sweep", ""]
-    if recipe.sweep is not None:
-        L += [f"{len(recipe.trials)} trials (seed {recipe.sweep.seed}); each trial's artefacts are in "
-              "`trials/<id>/`, its parameters in `manifest.json`.", ""]
-    for s in sums:
-        rec = done[s]
-        md = [a for a in rec["artefacts"] if a.endswith(".md")]
-        L += [f"### {rec['summary'].get('title', s)}", ""]
-        if md:
-            L += (Path(out) / md[0]).read_text(encoding="utf-8").splitlines()[2:] + [""]
-        for a in rec["artefacts"]:
-            if a.endswith(".png"):
-                _img(L, a, f"{s}: each figure's histogram and CDF over the trials; median, 95th percentile "
-                           "toward the bad side and the budget marked")
-
-
 def write_report(recipe, st, done, out, paper: str = "simulation"):
     """Collect the simulate, simulate-terminal and synthesis stages' results into the report.
 
@@ -315,7 +263,7 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     _robust_section(L, done)
     _terminal_section(L, term_res, terms, done)
     _identification_section(L, done)
-    _sweep_section(L, recipe, st, done, out)
+    sweep_section(L, recipe, st, done, out)
     mimo_sections(L, done)
     L += ["## Stages", ""]
     for name, rec in done.items():

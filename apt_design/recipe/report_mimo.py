@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
+from .report_images import image_lines as _img
+
 __all__ = ["mimo_sections"]
-
-
-def _img(lines, name, caption):
-    lines += [f"![{caption}]({name})", "", f"*{caption}*", ""]
 
 
 def _identification(L: list, done: dict) -> None:
