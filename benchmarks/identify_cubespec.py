@@ -43,6 +43,25 @@ BASELINE_PER_AMPLITUDE = {100: 8.38, 200: 7.95, 300: 5.63}
 BASELINE_NN_LFR = {100: 6.37, 200: 4.84, 300: 4.19}
 
 
+def per_level_floor(train, test) -> dict:
+    """NRMSE on realization 6 of the nonparametric FRF of realizations 1-5 at the same level (G = Y U⁺ per
+    line): what a perfect linear model fitted per level could reach with these realizations."""
+    from apt_design.identify.frf import frf_periodic
+
+    out = {}
+    for a in AMPS:
+        fr = frf_periodic([lg for lg in train if lg.meta.get("amplitude_mV") == a], 8192)
+        lg = test[a]
+        U, Y = np.fft.rfft(lg.u[8192:], axis=0), np.fft.rfft(lg.y[8192:], axis=0)
+        f = np.fft.rfftfreq(8192, 1 / lg.fs)
+        k = np.searchsorted(f, fr.f)
+        Yp = np.zeros_like(Y)
+        Yp[k] = np.einsum("kij,kj->ki", fr.G, U[k])
+        Yp[0] = Y[0]
+        out[a] = 100 * nrmse(lg.y[8192:], np.fft.irfft(Yp, n=8192, axis=0))
+    return out
+
+
 def main() -> None:
     if not DATA.is_dir():
         sys.exit(f"CubeSpec data not found at {DATA}")
@@ -94,6 +113,9 @@ def main() -> None:
         compact_rows.append((f_min, tab))
         print(f"| apt-design compact level-scheduled, {n_p} poles, f_min {f_min:g} Hz | {cm.n_states} | {cpu:.0f} s CPU "
               f"incl. choice; {1e3 * t_pred:.0f} ms to predict a log | " + " | ".join(f"{v:.2f} %" for v in crow) + " |")
+    fl = per_level_floor(train, test)
+    print("| nonparametric FRF per level (realizations 1-5 of that level; three FRFs) | – | – | "
+          + " | ".join(f"{fl[a]:.2f} %" for a in AMPS) + " |")
     for name, b in (("published: one linear 28-state model, all amplitudes", BASELINE_ONE_LINEAR),
                     ("published: linear 28-state model per amplitude", BASELINE_PER_AMPLITUDE),
                     ("published: nonlinear LFR (neural network), all amplitudes", BASELINE_NN_LFR)):

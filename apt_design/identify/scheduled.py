@@ -32,7 +32,8 @@ from ..io.logs import Log
 from .frf import estimate_frf, period_of
 from .vectfit import pf_basis, pf_real_block, vector_fit
 
-__all__ = ["LevelScheduledModel", "fit_level_scheduled", "group_by_level", "schedule_poles", "expand_poles", "input_level", "select_level_scheduled",
+__all__ = ["LevelScheduledModel", "fit_level_scheduled", "group_by_level", "schedule_poles", "expand_poles",
+           "complex_pairs", "input_level", "select_level_scheduled",
            "save_scheduled_model", "load_scheduled_model", "SCHEDULED_SCHEMA"]
 
 SCHEDULED_SCHEMA = "apt-design/level-scheduled-model/1"
@@ -218,7 +219,8 @@ def select_level_scheduled(logs: Sequence[Log], validation: Sequence[Log], candi
     return best, table
 
 
-def _cplx(a) -> list:
+def complex_pairs(a) -> list:
+    """Complex numbers as JSON-ready [re, im] pairs."""
     return [[float(x.real), float(x.imag)] for x in np.asarray(a, complex).ravel()]
 
 
@@ -230,7 +232,7 @@ def save_scheduled_model(path, model: LevelScheduledModel, inputs=(), outputs=()
     d = {"schema": SCHEDULED_SCHEMA, "inputs": list(inputs) or [f"u{j + 1}" for j in range(m)],
          "outputs": list(outputs) or [f"y{i + 1}" for i in range(p)], "units": units or {"t": "s", "u": "V"},
          "fs": model.fs, "level": "RMS of all inputs over the first period (whole record if aperiodic), mean removed",
-         "poles_at_zero_level_rad_s": _cplx(model.s0), "pole_sensitivity_rad_s_per_unit": _cplx(model.c),
+         "poles_at_zero_level_rad_s": complex_pairs(model.s0), "pole_sensitivity_rad_s_per_unit": complex_pairs(model.c),
          "residues": np.asarray(model.C).tolist(), "D": np.asarray(model.D).tolist(),
          "form": "G(z; l) = D + sum_k partial fractions of exp(s_k(l)/fs), s_k(l) = s_k0 + c_k l",
          "levels": list(model.levels), "fit": model.info, "provenance": provenance or {}}

@@ -32,7 +32,7 @@ from ..progress import reporter
 from ..threads import blas_limited
 from .frf import estimate_frf, period_of
 from .modal_mimo import ModalFactors, factors_frf, factors_ss, rank_terms, refine_factors
-from .scheduled import group_by_level, input_level, schedule_poles
+from .scheduled import complex_pairs, group_by_level, input_level, schedule_poles
 
 __all__ = ["CompactScheduledModel", "fit_compact_scheduled", "select_compact_scheduled", "nrmse_periodic",
            "simulate_terms", "level_frfs", "save_compact_scheduled", "load_compact_scheduled", "COMPACT_SCHEMA"]
@@ -211,10 +211,6 @@ def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], pol
 COMPACT_SCHEMA = "apt-design/compact-scheduled-model/1"
 
 
-def _cplx(a) -> list:
-    return [[float(x.real), float(x.imag)] for x in np.asarray(a, complex).ravel()]
-
-
 def save_compact_scheduled(path, model: CompactScheduledModel, inputs=(), outputs=(), units=None, provenance=None):
     """Write the model as JSON (``apt-design/compact-scheduled-model/1``), atomically."""
     from ..io.atomic import json_safe, write_json_atomic
@@ -225,8 +221,8 @@ def save_compact_scheduled(path, model: CompactScheduledModel, inputs=(), output
          "outputs": list(outputs) or [f"y{i + 1}" for i in range(p)], "units": units or {"t": "s", "u": "V"},
          "fs": model.fs, "level": "RMS of all inputs over the first period (whole record if aperiodic), mean removed",
          "form": "G(z; l) = D + sum_t c_t b_t^T / (z - exp(s_k(t)(l)/fs)) + conj, s_k(l) = s_k0 + c_k l",
-         "poles_at_zero_level_rad_s": _cplx(model.s0), "pole_sensitivity_rad_s_per_unit": _cplx(model.c),
-         "terms": {"mode": fac.mode.tolist(), "c": [_cplx(col) for col in fac.cc.T], "b": [_cplx(r) for r in fac.bc],
+         "poles_at_zero_level_rad_s": complex_pairs(model.s0), "pole_sensitivity_rad_s_per_unit": complex_pairs(model.c),
+         "terms": {"mode": fac.mode.tolist(), "c": [complex_pairs(col) for col in fac.cc.T], "b": [complex_pairs(r) for r in fac.bc],
                    "mode_real": fac.mode_r.tolist(), "c_real": fac.cr.T.tolist(), "b_real": fac.br.tolist()},
          "D": fac.D.tolist(), "states": model.n_states, "levels": list(model.levels), "fit": model.info,
          "provenance": provenance or {}}

@@ -30,7 +30,8 @@ from ..report.mimo_figures import loop_shapes_figure, step_matrix_figure, uncert
 from ..synth.controller_file import load_controller, save_controller
 from ..synth.mimo import design_mimo_mu, input_uncertainty, with_computation_delay
 
-__all__ = ["MimoStageResult", "design_mimo_controller", "simulate_mimo", "level_plants", "loop_figures"]
+__all__ = ["MimoStageResult", "design_mimo_controller", "simulate_mimo", "level_plants", "loop_figures",
+           "plants_from_files", "MARGIN_FLOOR"]
 
 MARGIN_FLOOR = (3.0, 30.0)
 """Multi-loop disk margins (dB, °) at the plant input and output below which a design is refused."""

@@ -90,7 +90,8 @@ def mimo_generalized_plant(G: control.StateSpace, W: MimoWeights) -> control.Sta
     p, m = G.noutputs, G.ninputs
     wb = 2 * np.pi * W.bandwidth_hz
     wh = 2 * np.pi * W.rolloff_hz
-    Wp_tf = control.tf([1 / W.peak_sensitivity, wb], [1.0, wb * W.low_frequency_error]) * control.tf([wh ** 2], [1.0, 2 * wh, wh ** 2])
+    Wp_tf = (control.tf([1 / W.peak_sensitivity, wb], [1.0, wb * W.low_frequency_error])
+             * control.tf([wh ** 2], [1.0, 2 * wh, wh ** 2]))
     Wp = _diag_tf(Wp_tf, p)
     WI = _diag_tf(W.W_I, m)
     A, B, C, D = (np.asarray(x, float) for x in (G.A, G.B, G.C, G.D))
@@ -117,7 +118,8 @@ def mimo_generalized_plant(G: control.StateSpace, W: MimoWeights) -> control.Sta
 
 def design_mimo_mu(G_nominal: control.StateSpace, G_levels: Sequence[control.StateSpace], *, bandwidth_hz: float,
                    peak_sensitivity: float = 2.0, low_frequency_error: float = 1e-4, effort: float = 0.05,
-                   rolloff: float = 5.0, order: int = 30, max_iter: int = 4, max_d_order: int = 4, progress: Callable[[str], None] | None = None) -> MimoDesign:
+                   rolloff: float = 5.0, order: int = 30, max_iter: int = 4, max_d_order: int = 4,
+                   progress: Callable[[str], None] | None = None) -> MimoDesign:
     """μ-synthesis of a p×p controller for the discrete identified plant ``G_nominal`` (module docstring).
 
     ``G_levels`` are the identified models at the other levels (discrete, same rate): the uncertainty
@@ -154,5 +156,6 @@ def design_mimo_mu(G_nominal: control.StateSpace, G_levels: Sequence[control.Sta
     Kd = to_discrete(Kc, dt)
     info = {"mu_history": list(dk.history), "uncertainty_peak": float(target.max()),
             "uncertainty_at_bandwidth": float(np.interp(2 * np.pi * bandwidth_hz, omega, target)),
-            "nyquist_rad_s": nyq, "W_I": {"num": np.ravel(W_I.num[0][0]).tolist(), "den": np.ravel(W_I.den[0][0]).tolist()}}
+            "nyquist_rad_s": nyq,
+            "W_I": {"num": np.ravel(W_I.num[0][0]).tolist(), "den": np.ravel(W_I.den[0][0]).tolist()}}
     return MimoDesign(Kd, Kc, float(dk.mu_peak), W, int(G_red.nstates), info)
