@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from ..errors import ConfigError
-from ..identify.scheduled import input_level
+from ..identify.scheduled import group_by_level
 from ..identify.scheduled_compact import (CompactScheduledModel, fit_compact_scheduled, nrmse_periodic,
                                           save_compact_scheduled, select_compact_scheduled)
 from ..io.logs import Log, load_log
@@ -27,13 +27,9 @@ class CompactIdentification:
 
 def held_out_split(logs: Sequence) -> tuple[list, list]:
     """(fit, validation): the last log of each level held out (levels with one log stay in the fit)."""
-    by: dict = {}
-    for lg in logs:
-        lv = input_level(lg)
-        key = next((k for k in by if abs(k - lv) <= 0.02 * max(k, lv)), lv)
-        by.setdefault(key, []).append(lg)
-    val = [g[-1] for g in by.values() if len(g) > 1]
-    fit = [lg for g in by.values() for lg in (g[:-1] if len(g) > 1 else g)]
+    groups = group_by_level(logs)
+    val = [g[-1] for g in groups.values() if len(g) > 1]
+    fit = [lg for g in groups.values() for lg in (g[:-1] if len(g) > 1 else g)]
     return fit, val
 
 
