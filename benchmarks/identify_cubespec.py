@@ -62,6 +62,22 @@ def per_level_floor(train, test) -> dict:
     return out
 
 
+def realization_scatter(train) -> list[str]:
+    """Per level and band: the median relative scatter of the FRF between realizations 1-5 (the least-squares
+    residual of G = Y U⁺ over five realizations and three inputs): where the data are informative."""
+    from apt_design.identify.frf import frf_periodic
+
+    bands = ((0, 5), (5, 10), (10, 50), (50, 600), (600, 3000))
+    rows = []
+    for a in AMPS:
+        fr = frf_periodic([lg for lg in train if lg.meta.get("amplitude_mV") == a], 8192)
+        n = fr.f.size
+        rel = np.linalg.norm(fr.distortion_std.reshape(n, -1), axis=1) / np.linalg.norm(fr.G.reshape(n, -1), axis=1)
+        rows.append(f"{a} mV: " + ", ".join(f"{lo}-{hi} Hz {100 * np.median(rel[(fr.f >= lo) & (fr.f < hi)]):.1f} %"
+                                            for lo, hi in bands))
+    return rows
+
+
 def main() -> None:
     if not DATA.is_dir():
         sys.exit(f"CubeSpec data not found at {DATA}")
@@ -122,6 +138,8 @@ def main() -> None:
         print(f"| {name} | 28 | – | " + " | ".join(f"{b[a]:.2f} %" for a in AMPS) + " |")
     print("\norder selection (fit on realizations 1-4, simulate realization 5): "
           + ", ".join(f"{n} poles {100 * e:.2f} %" for n, e, _ in table))
+    print("FRF scatter between realizations 1-5 (median relative, per band): "
+          + "; ".join(realization_scatter(train)))
     for f_min, tab in compact_rows:
         print(f"compact structure choice (f_min {f_min:g} Hz; fit 1-4, simulate 5): "
               + ", ".join(f"{n}/{ns} {100 * e:.2f} %" for n, ns, e, _ in tab))

@@ -20,8 +20,8 @@ stages:
            ../data/cubespec-fsm/train_300mV_r1.npz, ../data/cubespec-fsm/train_300mV_r2.npz,
            ../data/cubespec-fsm/train_300mV_r3.npz, ../data/cubespec-fsm/train_300mV_r4.npz,
            ../data/cubespec-fsm/train_300mV_r5.npz, ../data/cubespec-fsm/train_300mV_r6.npz]
-    # FRF lines below 10 Hz left out: there the six realizations disagree by 10-20 % (drift, start-up transient),
-    # against 2-5 % in the band, and a fit places spurious lightly damped modes on them
+    # FRF lines below 10 Hz left out: there realizations 1-5 disagree by a median 9.5-23 % (drift, start-up
+    # transient), against 1.8-6.2 % above (benchmarks/identify_cubespec.py), and a fit places spurious lightly damped modes on them
     options: {form: compact, states: [40, 60], f_min_hz: 10.0}
   # an independent plant for the closed loop: the per-input scheduled form (180 states), fitted separately
   independent:

@@ -24,11 +24,10 @@ from ..analysis.mimo_loop import mimo_loop, step_matrix
 from ..errors import ConfigError, SynthesisError
 from ..identify.scheduled import LevelScheduledModel, SCHEDULED_SCHEMA, load_scheduled_model
 from ..identify.scheduled_compact import COMPACT_SCHEMA, load_compact_scheduled
-from ..models.bilinear import to_continuous
 from ..models.modelfile import read_json
 from ..report.mimo_figures import loop_shapes_figure, step_matrix_figure, uncertainty_figure
 from ..synth.controller_file import load_controller, save_controller
-from ..synth.mimo import design_mimo_mu, input_uncertainty, with_computation_delay
+from ..synth.mimo import design_mimo_mu
 
 __all__ = ["MimoStageResult", "design_mimo_controller", "simulate_mimo", "level_plants", "loop_figures",
            "plants_from_files", "MARGIN_FLOOR"]
@@ -115,12 +114,10 @@ def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float = 50.0, 
             "loops": loop_figures(loops)}
     path = save_controller(out_path, d.K_continuous, kind="mu-mimo", figures=figs,
                            provenance={"model": str(model_path)})
-    omega = np.logspace(np.log10(2 * np.pi), np.log10(2 * m.fs * np.tan(0.49 * np.pi)), 300)
-    Gc = to_continuous(with_computation_delay(G0))
-    target = input_uncertainty(Gc, [to_continuous(with_computation_delay(G)) for G in others], omega)
+    omega = d.omega
     f = np.arctan(omega / (2 * m.fs)) * m.fs / np.pi  # the bilinear image's frequencies, in Hz at the control rate
     stem = Path(out_path).with_suffix("")
-    fig = uncertainty_figure(f, np.maximum(target, 1e-6), np.abs(d.weights.W_I(1j * omega)),
+    fig = uncertainty_figure(f, np.maximum(d.uncertainty, 1e-6), np.abs(d.weights.W_I(1j * omega)),
                              stem.parent / f"{stem.name}_uncertainty.png")
     return MimoStageResult(Path(path), figs, (fig,))
 

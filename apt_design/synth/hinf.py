@@ -136,8 +136,13 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         D0[P.noutputs - nmeas:, P.ninputs - ncon:] = 0.0
         res = hinf(control.ss(P.A, P.B, P.C, D0), nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict,
                    gamma0=gamma0, thorough=thorough, coarse=coarse)
-        K = control.feedback(res.K, control.ss([], [], [], D22), sign=-1)
-        return replace(res, K=K, info={**res.info, "loop_shift_d22": True, "controller_states": K.nstates})
+        def shifted(Kt):
+            return control.feedback(Kt, control.ss([], [], [], D22), sign=-1)
+
+        K = shifted(res.K)
+        cands = [(lab, shifted(Kc), g) for lab, Kc, g in res.info["candidates"]]
+        return replace(res, K=K, info={**res.info, "loop_shift_d22": True, "controller_states": K.nstates,
+                                       "candidates": cands})
     _check(P, nmeas, ncon)
     attempts: list[Attempt] = []
     g_solver, lmi_info = None, {}

@@ -60,6 +60,9 @@ class MimoDesign:
     weights: MimoWeights
     design_states: int
     info: dict = field(default_factory=dict)
+    omega: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    uncertainty: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The grid (rad/s, bilinear domain) and the relative spread W_I was fitted to cover."""
 
 
 def with_computation_delay(Gd: control.StateSpace) -> control.StateSpace:
@@ -158,4 +161,4 @@ def design_mimo_mu(G_nominal: control.StateSpace, G_levels: Sequence[control.Sta
             "uncertainty_at_bandwidth": float(np.interp(2 * np.pi * bandwidth_hz, omega, target)),
             "nyquist_rad_s": nyq,
             "W_I": {"num": np.ravel(W_I.num[0][0]).tolist(), "den": np.ravel(W_I.den[0][0]).tolist()}}
-    return MimoDesign(Kd, Kc, float(dk.mu_peak), W, int(G_red.nstates), info)
+    return MimoDesign(Kd, Kc, float(dk.mu_peak), W, int(G_red.nstates), info, omega, target)
