@@ -130,19 +130,9 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     if P.isdtime(strict=True):
         return _hinf_discrete(P, nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict, gamma0=gamma0,
                               thorough=thorough)
-    D22 = np.asarray(P.D, float)[P.noutputs - nmeas:, P.ninputs - ncon:]
-    if np.any(D22):  # loop shift: solve with ỹ = y − D22 u, then u = K̃ ỹ gives K = K̃ (I + D22 K̃)⁻¹
-        D0 = np.array(P.D, float)
-        D0[P.noutputs - nmeas:, P.ninputs - ncon:] = 0.0
-        res = hinf(control.ss(P.A, P.B, P.C, D0), nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict,
-                   gamma0=gamma0, thorough=thorough, coarse=coarse)
-        def shifted(Kt):
-            return control.feedback(Kt, control.ss([], [], [], D22), sign=-1)
-
-        K = shifted(res.K)
-        cands = [(lab, shifted(Kc), g) for lab, Kc, g in res.info["candidates"]]
-        return replace(res, K=K, info={**res.info, "loop_shift_d22": True, "controller_states": K.nstates,
-                                       "candidates": cands})
+    if np.any(np.asarray(P.D, float)[P.noutputs - nmeas:, P.ninputs - ncon:]):
+        return _loop_shifted(P, nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict, gamma0=gamma0,
+                             thorough=thorough, coarse=coarse)
     _check(P, nmeas, ncon)
     attempts: list[Attempt] = []
     g_solver, lmi_info = None, {}
@@ -157,6 +147,22 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
         lmi_info = {"gamma_lmi": g_solver, "lmi_passes": [(x.gamma, x.status) for x in solves]}
     lmi_info["realization"] = {"states_given": mr.n_given, "states_used": mr.n_kept, "mismatch": mr.mismatch}
     return _result(Pu, nmeas, ncon, method, attempts, g_solver, gamma, tol, strict, errors, lmi_info)
+
+
+def _loop_shifted(P, nmeas, ncon, method, **kw) -> HinfResult:
+    """D22 ≠ 0: solve with ỹ = y − D22 u, then u = K̃ ỹ gives K = K̃ (I + D22 K̃)⁻¹ (every candidate mapped)."""
+    D0 = np.array(P.D, float)
+    D22 = D0[P.noutputs - nmeas:, P.ninputs - ncon:].copy()
+    D0[P.noutputs - nmeas:, P.ninputs - ncon:] = 0.0
+    res = hinf(control.ss(P.A, P.B, P.C, D0), nmeas, ncon, method, **kw)
+
+    def shifted(Kt):
+        return control.feedback(Kt, control.ss([], [], [], D22), sign=-1)
+
+    K = shifted(res.K)
+    cands = [(lab, shifted(Kc), g) for lab, Kc, g in res.info["candidates"]]
+    return replace(res, K=K, info={**res.info, "loop_shift_d22": True, "controller_states": K.nstates,
+                                   "candidates": cands})
 
 
 def _result(P, nmeas, ncon, method, attempts, g_solver, gamma, tol, strict, errors, extra) -> HinfResult:
