@@ -16,6 +16,7 @@ from apt_design.analysis.norms import freq_response, hinf_norm_peak
 from apt_design.errors import ConfigError, GammaNotAchievable
 from apt_design.models import paper_sim_fsm
 from apt_design.synth.dk import dk_iteration
+from apt_design.synth.conditioning import gramian_balanced
 from apt_design.synth.hinf import hinf, lft_lower
 from apt_design.synth.weights import PAPER_WEIGHTS_SIM, fsm_generalized_plant
 
@@ -104,25 +105,30 @@ def _scaled(P, decades, seed):
 PAPER_OPT = 2.51683
 
 
-@pytest.mark.parametrize("realization", ["as built", "tf-built", "scaled 1e±6"])
+def _realization(P, which):
+    """The paper problem in another realization: the same transfer functions, other states."""
+    if which.startswith("scaled"):
+        return _scaled(P, 6, int(which.split("seed ")[1]))
+    return {"as built": P, "tf-built": control.ss(control.tf(P)), "tf-built, minreal": control.ss(control.tf(P)).minreal(),
+            "gramian-balanced": gramian_balanced(P)}[which]
+
+
+LMI_REALIZATIONS = ["as built", "tf-built", "tf-built, minreal", "gramian-balanced"] + \
+    [f"scaled 1e±6, seed {k}" for k in range(4)]
+
+
+@pytest.mark.parametrize("realization", LMI_REALIZATIONS)
 def test_paper_problem_in_any_realization_riccati(realization):
-    P = _paper_problem()
-    P = {"as built": P, "tf-built": control.ss(control.tf(P)), "scaled 1e±6": _scaled(P, 6, 0)}[realization]
-    r = hinf(P, 1, 1)
-    assert r.gamma <= PAPER_OPT * 1.0005
+    r = hinf(_realization(_paper_problem(), realization), 1, 1)
+    assert r.info["stable"] and r.gamma <= PAPER_OPT * 1.0005
 
 
-@pytest.mark.parametrize("realization", [
-    "as built", "scaled 1e±6",
-    pytest.param("tf-built", marks=pytest.mark.xfail(
-        strict=True, reason="known limitation of the LMI route: Clarabel cannot solve the LMIs of the 32-state "
-                            "realization control.ss(control.tf(P)) in any coordinates tried, so it reaches 2.5623 "
-                            "(+1.8 %); use method='riccati' there (2.51733, tested above)"))])
+@pytest.mark.parametrize("realization", LMI_REALIZATIONS)
 def test_paper_problem_in_any_realization_lmi(realization):
-    P = _paper_problem()
-    P = {"as built": P, "tf-built": control.ss(control.tf(P)), "scaled 1e±6": _scaled(P, 6, 0)}[realization]
-    r = hinf(P, 1, 1, "lmi")
-    assert r.gamma <= PAPER_OPT * 1.005
+    r = hinf(_realization(_paper_problem(), realization), 1, 1, "lmi")
+    assert r.info["stable"] and r.gamma <= PAPER_OPT * 1.005
+    # the LMI's own optimum is a lower bound within the solver's accuracy, never a 1 % overstatement
+    assert PAPER_OPT * (1 - 1e-3) <= r.info["gamma_lmi"] <= PAPER_OPT * 1.005
 
 
 def _random_problem(seed):

@@ -22,9 +22,10 @@ import scipy.linalg
 
 from ..analysis.norms import freq_response
 from ..models.fsm import balance_ss
+from .io_scaling import controller_unscaled, io_scaled
 
-__all__ = ["Conditioning", "MinimalRealization", "conditionings", "gramian_balanced", "minimal_realization",
-           "slow_poles_shifted", "unscale_controller"]
+__all__ = ["Conditioning", "MinimalRealization", "conditionings", "gramian_balanced", "lmi_conditionings",
+           "minimal_realization", "slow_poles_shifted", "unscale_controller"]
 
 MINIMAL_TOL = 1e-10
 """Rank tolerance of the staircase reduction (relative, on the equilibrated system)."""
@@ -49,11 +50,19 @@ class MinimalRealization:
 
 @dataclass(frozen=True)
 class Conditioning:
-    """The plant the solver sees (``Ps``) and the time scale ``w0`` (rad/s) to map K back."""
+    """The plant the solver sees (``Ps``), the time scale ``w0`` (rad/s) and, when its signals are
+    scaled too, ``u_scale`` and ``y_scale``: what :meth:`controller` needs to map K back."""
 
     label: str
     Ps: control.StateSpace
     w0: float
+    u_scale: np.ndarray | None = None
+    y_scale: np.ndarray | None = None
+
+    def controller(self, Ks) -> control.StateSpace:
+        """The controller of the given plant from the controller ``Ks`` of ``Ps``."""
+        K = unscale_controller(Ks, self.w0)
+        return K if self.u_scale is None else controller_unscaled(K, self.u_scale, self.y_scale)
 
 
 def _grid(P, n: int = 300) -> np.ndarray:
@@ -164,6 +173,21 @@ def conditionings(P) -> Iterator[Conditioning]:
         yield Conditioning("gramian-balanced", Pg, 1.0)
         yield Conditioning("gramian- and diagonally balanced", balance_ss(Pg), 1.0)
         yield Conditioning("time-normalised, gramian-balanced", gramian_balanced(Pt), w0)
+
+
+def lmi_conditionings(P, nmeas: int, ncon: int) -> Iterator[Conditioning]:
+    """The coordinates tried by the LMI route: time-normalised with states and signals balanced
+    (:func:`~apt_design.synth.io_scaling.io_scaled`), then those of :func:`conditionings`.
+
+    An interior-point solver needs the entries balanced, not only the states: on the paper's
+    problem built from transfer functions only the signal-scaled coordinates reach the optimum.
+    """
+    lam = np.linalg.eigvals(np.asarray(P.A, float)) if P.nstates else np.array([])
+    mags = np.abs(lam[np.abs(lam) > 0])
+    w0 = float(np.exp(np.mean(np.log(mags)))) if mags.size else 1.0
+    s = io_scaled(control.ss(np.asarray(P.A) / w0, np.asarray(P.B) / w0, P.C, P.D), nmeas, ncon)
+    yield Conditioning("time-normalised, signals scaled", s.P, w0, s.u_scale, s.y_scale)
+    yield from conditionings(P)
 
 
 def slow_poles_shifted(P, rel: float = SLOW_POLE_REL) -> tuple[control.StateSpace, int]:

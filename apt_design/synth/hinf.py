@@ -35,7 +35,7 @@ from ..threads import blas_limited
 from ..models.bilinear import to_continuous, to_discrete
 from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
-from .conditioning import conditionings, minimal_realization
+from .conditioning import conditionings, lmi_conditionings, minimal_realization
 from .hinf_routes import BACKOFF_LADDER, Attempt, lmi_routes, riccati_routes
 from .lft import lft_lower
 from .weights import fsm_generalized_plant
@@ -139,7 +139,7 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     errors = []
     mr = minimal_realization(P)
     Pu = mr.P  # the plant used: the given one, or its minimal realization when that one is non-minimal
-    conds = list(conditionings(Pu))
+    conds = list(conditionings(Pu) if method == "riccati" else lmi_conditionings(Pu, nmeas, ncon))
     if method == "riccati":
         g_solver = riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse)
     else:

@@ -2,8 +2,8 @@
 
 Both steps are semidefinite programs solved by Clarabel through cvxpy, on a plant that the caller
 has balanced and time-normalised (the LMIs are not invariant to the realization's scaling, the
-problem is). The optimal γ comes from the projection-lemma LMIs in R, S; with the states rescaled
-between solves by the previous solution's diagonals (x̃ = diag((S_ii/R_ii)^¼) x) the interior-point
+problem is). The optimal γ comes from the projection-lemma LMIs in R, S; with the states rebalanced
+between solves on the previous solution (x̃ = T x with T R Tᵀ = T⁻ᵀ S T⁻¹ diagonal) the interior-point
 method stays accurate on badly scaled problems. A controller at a level γ̄ above the optimum is
 then built from a strictly feasible (R, S) at γ̄: X_cl = [[S, S − R⁻¹], [S − R⁻¹, S − R⁻¹]] (whose
 inverse has R as its (1,1) block), and the bounded-real LMI, affine in the controller matrices Θ
@@ -20,6 +20,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import SynthesisError
+from ..models.fsm import balance_ss
 
 __all__ = ["LMIOptimum", "LMISolve", "lmi_gamma", "lmi_controller"]
 
@@ -55,11 +56,18 @@ def _rs_blocks(P, nmeas, ncon, R, S, g, cp):
     return T1.T @ M1 @ T1, T2.T @ M2 @ T2, bmat([[R, np.eye(n)], [np.eye(n), S]])
 
 
-def _solve(prob, cp):
+REGULARIZATION = (1e-8, 1e-10)
+"""Clarabel's static KKT regularization, both tried on every γ solve: its default and a hundred times less
+(on the paper's problem built from transfer functions only the smaller one reaches the optimum, on
+others only the default converges); the better re-checked solve counts."""
+
+
+def _solve(prob, cp, reg: float | None = None):
+    opts = {} if reg is None else {"static_regularization_constant": reg}
     with warnings.catch_warnings():  # "inaccurate" is reported through the status
         warnings.simplefilter("ignore", UserWarning)
         try:
-            prob.solve(solver=cp.CLARABEL)
+            prob.solve(solver=cp.CLARABEL, **opts)
         except cp.error.SolverError as exc:
             raise SynthesisError(f"the LMI solver failed: {exc}") from exc
     return prob.status
@@ -90,61 +98,98 @@ def _rescale(P, R, S):
                       np.asarray(P.C) / t[None, :], P.D)
 
 
+STALL_REL = 1e-4
+"""A pass counts as a gain when it lowers the best re-checked γ by more than this fraction."""
+
+
+def _rebalanced(P, R, S):
+    """The plant in the coordinates where the previous solution's R and S are equal and diagonal.
+
+    x̃ = T x with T R Tᵀ = T⁻ᵀ S T⁻¹ = Σ (the balancing of R against S, as a balanced realization
+    balances its Gramians); γ is invariant. Where R or S is not positive definite, the diagonal
+    rescaling of :func:`_rescale`.
+    """
+    try:
+        Lr = np.linalg.cholesky(0.5 * (R + R.T))
+        Ls = np.linalg.cholesky(0.5 * (S + S.T))
+        U, sv, Vt = np.linalg.svd(Ls.T @ Lr)
+    except np.linalg.LinAlgError:
+        return _rescale(P, R, S)
+    if not (np.all(np.isfinite(sv)) and sv[-1] > 1e-14 * sv[0]):
+        return _rescale(P, R, S)
+    T, Ti = (U / np.sqrt(sv)).T @ Ls.T, Lr @ Vt.T / np.sqrt(sv)
+    return control.ss(T @ np.asarray(P.A) @ Ti, T @ np.asarray(P.B), np.asarray(P.C) @ Ti, P.D)
+
+
 @dataclass(frozen=True)
 class LMIOptimum:
     """The LMI optimum: ``gamma``, every solve, and the coordinates of the best one (``P``: the plant
-    with its states rescaled, ``scale``: the largest eigenvalue of its R and S) for the reconstruction."""
+    with its states rescaled, ``scale``: the largest eigenvalue of its R and S, ``reg``: the solver's
+    regularization) for the reconstruction."""
 
     gamma: float
     solves: tuple[LMISolve, ...]
     P: control.StateSpace
     scale: float
+    reg: float | None = None
+
+
+def _min_gamma(Pc, nmeas, ncon, reg, cp):
+    """One γ-minimising solve: (LMISolve, R, S), R and S None when the solver returned nothing."""
+    n = Pc.nstates
+    R = cp.Variable((n, n), symmetric=True)
+    S = cp.Variable((n, n), symmetric=True)
+    g = cp.Variable()
+    L1, L2, Cpl = _rs_blocks(Pc, nmeas, ncon, R, S, g, cp)
+    cons = [L1 << -1e-9 * np.eye(L1.shape[0]), L2 << -1e-9 * np.eye(L2.shape[0]), Cpl >> 0]
+    try:
+        status = _solve(cp.Problem(cp.Minimize(g), cons), cp, reg)
+    except SynthesisError:
+        status = "solver_error"
+    if status not in ("optimal", "optimal_inaccurate") or g.value is None:
+        return LMISolve(np.inf, status, False), None, None
+    Rv, Sv, gv = np.asarray(R.value), np.asarray(S.value), float(g.value)
+    return LMISolve(gv, status, _feasible(Pc, nmeas, ncon, Rv, Sv, gv * (1 + 1e-6))), Rv, Sv
+
+
+def _rank(s: LMISolve):
+    return (s.feasible, -s.gamma)
 
 
 def lmi_gamma(P, nmeas: int, ncon: int, passes: int = 12) -> LMIOptimum:
-    """The optimal γ from the LMIs, states rescaled between solves; the smallest re-checked feasible γ.
+    """The optimal γ from the LMIs, states rebalanced between solves; the smallest re-checked feasible γ.
 
     A solve counts when its R, S pass :func:`_feasible` at its γ (a solver's "optimal" at a far too
     large γ, or an "inaccurate" at the right one, are judged by the same check); when none passes,
-    the smallest γ any solve returned.
+    the smallest γ any solve returned. Each pass tries each of :data:`REGULARIZATION`; between
+    passes the states are rebalanced on the solution (:func:`_rebalanced`) and then diagonally.
     """
     import cvxpy as cp
 
-    n = P.nstates
-    solves, Pc, best = [], control.ss(P), None
+    solves, Pc, best, stall = [], control.ss(P), None, 0
     for _ in range(passes):
-        R = cp.Variable((n, n), symmetric=True)
-        S = cp.Variable((n, n), symmetric=True)
-        g = cp.Variable()
-        L1, L2, Cpl = _rs_blocks(Pc, nmeas, ncon, R, S, g, cp)
-        cons = [L1 << -1e-9 * np.eye(L1.shape[0]), L2 << -1e-9 * np.eye(L2.shape[0]), Cpl >> 0]
-        try:
-            status = _solve(cp.Problem(cp.Minimize(g), cons), cp)
-        except SynthesisError:
-            status = "solver_error"
-        if status not in ("optimal", "optimal_inaccurate") or g.value is None:
-            solves.append(LMISolve(np.inf, status, False))
-            break
-        Rv, Sv, gv = np.asarray(R.value), np.asarray(S.value), float(g.value)
-        s = LMISolve(gv, status, _feasible(Pc, nmeas, ncon, Rv, Sv, gv * (1 + 1e-6)))
+        tries = [(r,) + _min_gamma(Pc, nmeas, ncon, r, cp) for r in REGULARIZATION]
+        reg, s, Rv, Sv = max(tries, key=lambda t: _rank(t[1]))
         solves.append(s)
+        if Rv is None:
+            break
         scale = float(max(np.max(np.linalg.eigvalsh(Rv)), np.max(np.linalg.eigvalsh(Sv))))
-        if best is None or (s.feasible, -s.gamma) > (best[0].feasible, -best[0].gamma):
-            best = (s, Pc, scale)
-        nxt = _rescale(Pc, Rv, Sv)
-        if nxt is None:
+        gain = best is None or (s.feasible and not best[0].feasible) or \
+            (s.feasible and s.gamma < best[0].gamma * (1 - STALL_REL))
+        stall = 0 if gain else stall + 1
+        if best is None or _rank(s) > _rank(best[0]):
+            best = (s, Pc, scale, reg)
+        nxt = _rebalanced(Pc, Rv, Sv)
+        if nxt is None or stall >= 2:  # two passes without a gain: the solver's accuracy is reached
             break
-        if len(solves) > 1 and solves[-1].feasible and solves[-2].feasible and \
-                abs(solves[-1].gamma - solves[-2].gamma) <= 1e-5 * solves[-2].gamma:
-            break
-        Pc = nxt
+        Pc = balance_ss(nxt)
     if best is None:
         raise SynthesisError(f"the H-infinity LMIs are {solves[-1].status if solves else 'unsolved'}; "
                              "check the weights and the rank conditions")
-    return LMIOptimum(best[0].gamma, tuple(solves), best[1], best[2])
+    return LMIOptimum(best[0].gamma, tuple(solves), *best[1:])
 
 
-def _strict_rs(P, nmeas, ncon, gamma, cp, scale: float = 1.0):
+def _strict_rs(P, nmeas, ncon, gamma, cp, scale: float = 1.0, reg: float | None = None):
     """A strictly feasible (R, S) at γ, as far from the coupling's singularity as a bound on R, S allows.
 
     The bound κ (R, S ⪯ κI) is tried from tight to loose: a loose one lets the interior-point
@@ -159,7 +204,7 @@ def _strict_rs(P, nmeas, ncon, gamma, cp, scale: float = 1.0):
         cons = [L1 << -t * np.eye(L1.shape[0]), L2 << -t * np.eye(L2.shape[0]), Cpl >> t * np.eye(2 * n),
                 R << kappa * np.eye(n), S << kappa * np.eye(n), t <= 1.0]
         try:
-            status = _solve(cp.Problem(cp.Maximize(t), cons), cp)
+            status = _solve(cp.Problem(cp.Maximize(t), cons), cp, reg)
         except SynthesisError:
             continue
         if status in ("optimal", "optimal_inaccurate") and t.value is not None and t.value > 0:
@@ -171,7 +216,7 @@ RS_BOUNDS = (3.0, 30.0, 1e3)
 """Bounds κ on R and S, relative to the optimum's largest eigenvalue, tried in turn by :func:`_strict_rs`."""
 
 
-def _theta(P, nmeas, ncon, X, gamma, cp):
+def _theta(P, nmeas, ncon, X, gamma, cp, reg: float | None = None):
     """Controller matrices Θ = [[Ak, Bk], [Ck, Dk]] (n states) from the bounded-real LMI at fixed X.
 
     Solved in the closed-loop coordinates x̃ = X^½ x, where X becomes I: the LMI is then scaled
@@ -195,7 +240,7 @@ def _theta(P, nmeas, ncon, X, gamma, cp):
     L = cp.bmat([[Acl + Acl.T, Bcl, Ccl.T], [Bcl.T, -gamma * np.eye(nw), Dcl.T], [Ccl, Dcl, -gamma * np.eye(nz)]])
     scale = max(1.0, float(np.linalg.norm(Ab, 2)), float(np.linalg.norm(Bb, 2)), float(np.linalg.norm(Cb, 2)))
     cons = [0.5 * (L + L.T) << s * np.eye(L.shape[0]), cp.norm(Th, "fro") <= 1e6 * scale, s >= -gamma]
-    status = _solve(cp.Problem(cp.Minimize(s), cons), cp)
+    status = _solve(cp.Problem(cp.Minimize(s), cons), cp, reg)
     # s slightly above 0 is the solver's accuracy near the optimum: the caller verifies the norm anyway
     if status not in ("optimal", "optimal_inaccurate") or Th.value is None or s.value > 1e-3 * gamma:
         return None
@@ -203,7 +248,8 @@ def _theta(P, nmeas, ncon, X, gamma, cp):
     return control.ss(T[:n, :n], T[:n, n:], T[n:, :n], T[n:, n:])
 
 
-def lmi_controller(P, nmeas: int, ncon: int, gamma: float, scale: float = 1.0) -> control.StateSpace | None:
+def lmi_controller(P, nmeas: int, ncon: int, gamma: float, scale: float = 1.0,
+                   reg: float | None = None) -> control.StateSpace | None:
     """A full-order controller with closed-loop norm below ``gamma`` from the LMIs, or None.
 
     Examples
@@ -222,7 +268,7 @@ def lmi_controller(P, nmeas: int, ncon: int, gamma: float, scale: float = 1.0) -
         D = np.asarray(P.D, float).copy()
         D[P.noutputs - nmeas:, P.ninputs - ncon:] = 0.0
         P0 = control.ss(P.A, P.B, P.C, D)
-    rs = _strict_rs(P0, nmeas, ncon, gamma, cp, scale)
+    rs = _strict_rs(P0, nmeas, ncon, gamma, cp, scale, reg)
     if rs is None:
         return None
     R, S = rs
@@ -234,7 +280,7 @@ def lmi_controller(P, nmeas: int, ncon: int, gamma: float, scale: float = 1.0) -
             return None
     except np.linalg.LinAlgError:
         return None
-    K = _theta(P0, nmeas, ncon, X, gamma, cp)
+    K = _theta(P0, nmeas, ncon, X, gamma, cp, reg)
     if K is None:
         return None
     if np.any(D22):  # u = K̃ (y − D22 u)

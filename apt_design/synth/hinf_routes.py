@@ -20,7 +20,7 @@ import numpy as np
 
 from ..analysis.norms import hinf_norm
 from ..errors import GammaNotAchievable, SynthesisError
-from .conditioning import conditionings, slow_poles_shifted, unscale_controller
+from .conditioning import lmi_conditionings, slow_poles_shifted
 from .hinf_lmi import lmi_controller, lmi_gamma
 from .lft import lft_lower
 
@@ -214,7 +214,7 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
             continue
         solved.append((cond, g_opt))
         if gamma is None:
-            attempts.append(_verify(P, unscale_controller(Ks, cond.w0), nmeas, ncon, f"riccati, {cond.label}", g_opt))
+            attempts.append(_verify(P, cond.controller(Ks), nmeas, ncon, f"riccati, {cond.label}", g_opt))
     if not solved:
         return None
     base = min(g for _, g in solved)
@@ -232,7 +232,7 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
                 Kc = _central(cond.Ps, nmeas, ncon, level)
             except Exception as exc:  # sb10fd refuses levels it finds infeasible in floating point
                 return Attempt(label, level, math.inf, None, f"{exc.__class__.__name__}: {str(exc)[:80]}")
-            return _verify(P, unscale_controller(Kc, cond.w0), nmeas, ncon, label, level)
+            return _verify(P, cond.controller(Kc), nmeas, ncon, label, level)
 
         if gamma is not None:
             attempts.append(build(gamma))
@@ -262,8 +262,8 @@ def lmi_routes(P, conds, nmeas, ncon, gamma, tol, attempts, errors):
             opts.append((cond, lmi_gamma(cond.Ps, nmeas, ncon)))
         except SynthesisError as exc:
             errors.append(f"lmi, {cond.label}: {exc.message}")
-    settled = opts and all(_converged(o) for _, o in opts[:1])
-    estimate = None if well_conditioned(P) and settled else _shifted_estimate(P, nmeas, ncon, errors)
+    feasible = any(s.feasible for _, o in opts for s in o.solves)
+    estimate = None if feasible else _shifted_estimate(P, nmeas, ncon, errors)
     if not opts and estimate is None:
         return None, ()
     opts.sort(key=lambda co: (not any(s.feasible for s in co[1].solves), co[1].gamma))
@@ -275,24 +275,7 @@ def lmi_routes(P, conds, nmeas, ncon, gamma, tol, attempts, errors):
                                  optimum=base, field="--gamma")
     for cond, opt in opts:
         def build(level, cond=cond, opt=opt):
-            label = f"lmi, {cond.label}"
-            try:
-                Kc = lmi_controller(opt.P, nmeas, ncon, level, opt.scale) if opt is not None else None
-            except SynthesisError as exc:
-                Kc, note = None, exc.message[:80]
-            else:
-                note = "no strictly feasible LMI solution at this level"
-            a = Attempt(label, level, math.inf, None, note) if Kc is None else \
-                _verify(P, unscale_controller(Kc, cond.w0), nmeas, ncon, label, level)
-            if a.verified(tol):
-                return a
-            try:
-                Kc = _central(cond.Ps, nmeas, ncon, level)
-            except Exception:  # sb10fd refuses levels it finds infeasible in floating point
-                return a
-            b = _verify(P, unscale_controller(Kc, cond.w0), nmeas, ncon,
-                        f"lmi level, central controller, {cond.label}", level)
-            return b if b.verified(tol) or not a.stable else a
+            return _lmi_attempt(P, cond, opt, nmeas, ncon, level, tol)
 
         if gamma is not None:
             attempts.append(build(gamma))
@@ -301,6 +284,30 @@ def lmi_routes(P, conds, nmeas, ncon, gamma, tol, attempts, errors):
         if any(a.verified(tol) and a.gamma_level <= (gamma or base) * (1 + 2e-3) for a in attempts):
             break
     return base, (estimate.solves if estimate is not None and base == estimate.gamma else opts[0][1].solves)
+
+
+def _lmi_attempt(P, cond, opt, nmeas, ncon, level, tol) -> Attempt:
+    """A controller at ``level``: reconstructed from the LMI solution, else the central controller at the
+    same level in the conditioning's coordinates and then in those of the LMI's best solve (labelled)."""
+    label = f"lmi, {cond.label}"
+    try:
+        Kc = lmi_controller(opt.P, nmeas, ncon, level, opt.scale, opt.reg) if opt is not None else None
+    except SynthesisError as exc:
+        Kc, note = None, exc.message[:80]
+    else:
+        note = "no strictly feasible LMI solution at this level"
+    a = Attempt(label, level, math.inf, None, note) if Kc is None else \
+        _verify(P, cond.controller(Kc), nmeas, ncon, label, level)
+    for where, Ps in (("", cond.Ps), ("LMI coordinates, ", None if opt is None else opt.P)):
+        if a.verified(tol) or Ps is None:
+            break
+        try:
+            Kc = _central(Ps, nmeas, ncon, level)
+        except Exception:  # sb10fd refuses levels it finds infeasible in floating point
+            continue
+        b = _verify(P, cond.controller(Kc), nmeas, ncon, f"lmi level, central controller, {where}{cond.label}", level)
+        a = b if b.verified(tol) or not a.stable else a
+    return a
 
 
 def _converged(opt) -> bool:
@@ -321,7 +328,7 @@ def _shifted_estimate(P, nmeas, ncon, errors):
         Ps, moved = slow_poles_shifted(P, rel)
         if not moved:
             continue
-        for cond in conditionings(Ps):
+        for cond in lmi_conditionings(Ps, nmeas, ncon):
             try:
                 o = lmi_gamma(cond.Ps, nmeas, ncon)
             except SynthesisError as exc:
