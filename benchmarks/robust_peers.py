@@ -4,8 +4,9 @@ Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk | --only-dk]
 Per H∞ problem: γ and time of apt riccati, apt lmi and python-control hinfsyn, each closed loop's
 stability, and the gap to the best 40-digit verified norm any tool reached (tests/peer/). Then the
 distribution over 30 seeded random plants in realizations scaled over 1e±6, the paper's FSM
-problem in three realizations, and D-K with default options on dkpy's examples 1 and 6 against
-dkpy 0.1.9 itself (3 iterations, 4th-order fits, its example grid) run in the same process.
+problem in eight realizations, and D-K with default options on dkpy's examples 1 and 6 and on
+Skogestad & Postlethwaite's distillation problem against dkpy 0.1.9 itself (3 iterations, 4th-order
+fits, the example's grid or its default 61 points) run in the same process.
 """
 
 from __future__ import annotations
@@ -23,12 +24,13 @@ from apt_design.analysis.mu import mu_upper
 from apt_design.analysis.norms import freq_response, hinf_norm
 from apt_design.models import paper_sim_fsm
 from apt_design.synth.dk import dk_iteration
+from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
 from apt_design.synth.hinf import hinf, lft_lower
 from apt_design.synth.weights import PAPER_WEIGHTS_SIM, fsm_generalized_plant
 
 PEER = Path(__file__).resolve().parents[1] / "tests" / "peer"
 sys.path.insert(0, str(PEER.parent))
-from test_robust_peers import _random_problem, _scaled  # noqa: E402  (the tests' seeded generator)
+from test_robust_peers import LMI_REALIZATIONS, _random_problem, _realization, _scaled  # noqa: E402  (the tests' generators)
 
 
 def _timed(fn):
@@ -102,10 +104,11 @@ def random_plants(n: int = 30) -> None:
 def paper_realizations() -> None:
     fsm = paper_sim_fsm()
     P = fsm_generalized_plant(fsm.hysteresis[0].d * control.ss(fsm.linear), PAPER_WEIGHTS_SIM)
-    print("\n## The paper's FSM problem in three realizations (optimum 2.51683)\n")
+    print(f"\n## The paper's FSM problem in {len(LMI_REALIZATIONS)} realizations (optimum 2.51683)\n")
     print("| realization | states | riccati γ | time | lmi γ | time | hinfsyn γ (CL norm) |")
     print("|---|---|---|---|---|---|---|")
-    for name, Pr in (("as built", P), ("tf-built", control.ss(control.tf(P))), ("scaled 1e±6", _scaled(P, 6, 0))):
+    for name in LMI_REALIZATIONS:
+        Pr = _realization(P, name)
         r, tr = _timed(lambda: hinf(Pr, 1, 1))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -117,16 +120,26 @@ def paper_realizations() -> None:
         print(f"| {name} | {Pr.nstates} | {rt} | {tr:.2f} s | {lt} | {tl:.2f} s | {htxt} |")
 
 
+def _dk_problem(name):
+    """dkpy's example files, or Skogestad & Postlethwaite's distillation problem on dkpy's default 61-point grid."""
+    if name != "distillation":
+        return json.loads((PEER / f"{name}.json").read_text())
+    P = distillation_rp_plant()
+    return {"A": P.A, "B": P.B, "C": P.C, "D": P.D, "nmeas": 2, "ncon": 2, "blocks": DISTILLATION_BLOCKS,
+            "omega": np.logspace(-3, 3, 61), "reference": {"dkpy_mu_3_iterations": "-", "dkpy_K_states": "-"}}
+
+
 def dk_examples() -> None:
     try:
         import dkpy
     except ImportError:
         dkpy = None
-    print("\n## D-K with default options on dkpy's examples (μ on the example grid, 4x denser)\n")
+    print("\n## D-K with default options on dkpy's examples and S&P's distillation problem "
+          "(μ on the example grid, 4x denser)\n")
     print("| example | apt μ | apt order | apt time | dkpy μ | dkpy order | dkpy time | time ratio |")
     print("|---|---|---|---|---|---|---|---|")
-    for name in ("dk_ex1", "dk_ex6"):
-        d = json.loads((PEER / f"{name}.json").read_text())
+    for name in ("dk_ex1", "dk_ex6", "distillation"):
+        d = _dk_problem(name)
         P = control.ss(*(np.array(d[k], float) for k in "ABCD"))
         om = np.array(d["omega"])
         wd = np.logspace(np.log10(om.min()), np.log10(om.max()), 4 * len(om))

@@ -59,3 +59,14 @@ def test_the_first_lmi_conditioning_maps_its_controller_back():
     F0 = freq_response(lft_lower(P, cond.controller(Kt), ny, nu), w)
     F1 = freq_response(lft_lower(cond.Ps, Kt, ny, nu), w / cond.w0)
     assert np.allclose(F0, F1, rtol=1e-7, atol=1e-10 * np.abs(F0).max())
+
+
+def test_the_hessenberg_path_equals_the_lu_path_and_routes_by_work():
+    # the fast peak-location path against the LU solve it stands in for, on a 40-state loop
+    from apt_design.analysis.norms import ResponseEvaluator
+
+    np.random.seed(7)  # control.rss draws from numpy's global generator
+    ev = ResponseEvaluator(control.rss(40, 3, 2, strictly_proper=True))
+    w = np.logspace(-2, 2, 200)
+    assert np.allclose(ev.hessenberg_sigmas(w), ev.sigmas(w), rtol=1e-9, atol=0)
+    assert np.array_equal(ev.fast_sigmas(w[:3]), ev.sigmas(w[:3]))  # a few frequencies: the LU path itself

@@ -53,13 +53,22 @@ def small_model(tmp_path_factory):
     return path, m
 
 
-def test_mimo_design_is_verified_at_every_level_and_exports_a_matching_header(small_model, tmp_path):
-    from apt_design.stages.export import export_artefact
+@pytest.fixture(scope="module")
+def small_controller(small_model, tmp_path_factory):
     from apt_design.stages.mimo import design_mimo_controller
+
+    path, _ = small_model
+    out = tmp_path_factory.mktemp("mimo_k") / "k.json"
+    return design_mimo_controller(path, out, bandwidth_hz=40.0, peak_sensitivity=1.5, order=8, max_iter=2)
+
+
+def test_mimo_design_is_verified_at_every_level_and_exports_a_matching_header(small_model, small_controller,
+                                                                              tmp_path):
+    from apt_design.stages.export import export_artefact
     from apt_design.synth.controller_file import load_controller
 
-    path, m = small_model
-    r = design_mimo_controller(path, tmp_path / "k.json", bandwidth_hz=40.0, peak_sensitivity=1.5, order=8, max_iter=2)
+    _, m = small_model
+    r = small_controller
     f = r.figures
     assert f["mu_peak"] < 1.0
     for lv, loop in f["loops"].items():
@@ -95,6 +104,21 @@ def test_a_bandwidth_that_cannot_be_robust_is_refused(small_model, tmp_path):
     with pytest.raises(SynthesisError, match="lower bandwidth_hz"):
         design_mimo_controller(path, tmp_path / "k.json", bandwidth_hz=1200.0, order=8, max_iter=1)
     assert not (tmp_path / "k.json").exists()
+
+
+def test_a_plant_the_controller_does_not_hold_is_refused_unless_allowed(small_model, small_controller, tmp_path):
+    from apt_design.errors import SynthesisError
+    from apt_design.stages.mimo import simulate_mimo
+
+    _, m = small_model
+    lv = m.levels[0]
+    plants = {"nominal": m.at(lv), "sign flipped": -m.at(lv)}  # positive feedback: the loop must be unstable
+    with pytest.raises(SynthesisError, match="sign flipped is unstable"):
+        simulate_mimo(small_controller.path, plants, tmp_path, "loops")
+    assert not list(tmp_path.glob("loops_*.png"))
+    r = simulate_mimo(small_controller.path, plants, tmp_path, "loops", allow_unstable=True)
+    assert "sign flipped is unstable" in r.refusal and not r.figures["sign flipped"]["stable"]
+    assert r.figures["nominal"]["stable"] and (tmp_path / "loops_steps.png").exists()
 
 
 RECIPE = """

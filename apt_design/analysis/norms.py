@@ -133,13 +133,22 @@ class ResponseEvaluator:
                 self._hess_form = (H, Q.T @ self.B_bal, self.C_bal @ Q)
         return self._hess_form
 
+    FAST_MIN_WORK = 480
+    """The Hessenberg path pays when frequencies × states reach this (its per-call setup is a Python loop over
+    the states: one frequency of a 40-state loop costs 0.8 ms there against 0.15 ms by LU; 72 cost 4 against 9)."""
+
     def fast_sigmas(self, omega) -> np.ndarray:
         """σ̄(G(jω)) through the Hessenberg form, O(n²) per frequency, for locating peaks (:meth:`sigmas` for a
-        small system); values to report come from :meth:`sigmas`."""
+        small system or a few frequencies); values to report come from :meth:`sigmas`."""
+        omega = np.atleast_1d(np.asarray(omega, float))
+        if self._hess() is None or omega.size * self.n < self.FAST_MIN_WORK:
+            return self.sigmas(omega)
+        return self.hessenberg_sigmas(omega)
+
+    def hessenberg_sigmas(self, omega) -> np.ndarray:
+        """σ̄(G(jω)) through the Hessenberg form (a large system only; see :meth:`fast_sigmas`)."""
         hf = self._hess()
         omega = np.atleast_1d(np.asarray(omega, float))
-        if hf is None:
-            return self.sigmas(omega)
         out = np.empty(omega.size)
         for k in range(0, omega.size, 48):
             G = hessenberg_response(*hf, omega[k:k + 48]) + self.D[None]
@@ -274,7 +283,7 @@ def _peak_search(ev: ResponseEvaluator, w0: np.ndarray, tol: float, n_peaks: int
         k = int(np.argmax(vals))
         best_s, best_w = float(vals[k]), top[k][1]
         if attempt == 0 and ev._hess() is not None:
-            fast = ev.fast_sigmas(np.array([x[1] for x in top]))
+            fast = ev.hessenberg_sigmas(np.array([x[1] for x in top]))
             if np.any(np.abs(fast - vals) > 1e-6 * np.maximum(vals, 1e-300)):
                 ev.drop_fast()
                 continue

@@ -14,7 +14,7 @@ __all__ = ["SCHEDULED_OPTIONS", "MIMO_OPTIONS", "SIM_MIMO_OPTIONS"]
 SCHEDULED_OPTIONS = {"form": "str", "poles": "", "states": "", "f_min_hz": "float"}
 MIMO_OPTIONS = {"bandwidth_hz": "float", "peak_sensitivity": "float", "effort": "float", "rolloff": "float",
                 "order": "int", "max_iter": "int"}
-SIM_MIMO_OPTIONS = {"duration": "float"}
+SIM_MIMO_OPTIONS = {"duration": "float", "allow_unstable": "bool"}
 
 
 @stage_kind("identify-scheduled", inputs=("logs",), options=SCHEDULED_OPTIONS)
@@ -71,4 +71,6 @@ def _stage_simulate_mimo(recipe, st, done, out: Path, say, logs):
     refs = st.spec["models"] if isinstance(st.spec["models"], list) else [st.spec["models"]]
     plants = plants_from_files([artefact_path(done, r, out) for r in refs])
     r = simulate_mimo(artefact_path(done, st.spec["controller"], out), plants, out, st.name, **o)
-    return [Path(f).name for f in r.figure_paths], json_safe({"loops": r.figures})
+    if r.refusal:
+        say(f"warning: {r.refusal} (reported because allow_unstable is set)")
+    return [Path(f).name for f in r.figure_paths], json_safe({"loops": r.figures, "refusal": r.refusal})

@@ -63,6 +63,8 @@ def _loops(L: list, done: dict) -> None:
                      f"{v['bandwidth_hz']:.1f} Hz | {v['coupling_peak']:.3f} | {v['step_overshoot_pct']:.1f} % | "
                      f"{v['step_rise_ms']:.2f} ms | {v['step_cross_peak']:.3f} |")
         L.append("")
+        if d["summary"].get("refusal"):
+            L += [f"**Not accepted:** {d['summary']['refusal']} (simulated because `allow_unstable` is set).", ""]
         for a in d["artefacts"]:
             if a.endswith("_loop_shapes.png"):
                 _img(L, a, "singular values of L, S and T at the plant output on every plant")

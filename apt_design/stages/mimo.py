@@ -7,7 +7,8 @@ asked; the controller file is the continuous image whose Tustin map at the contr
 designed discrete controller (``apt-export`` with ``method: tustin`` and no prewarping gives it back).
 
 ``simulate_mimo``: the exported controller's digital loop on each plant given (the compact model at
-each level and any independent model): margins, bandwidth, cross-coupling, steps, figures.
+each level and any independent model): margins, bandwidth, cross-coupling, steps, figures; a loop that
+is unstable or below the margins is refused there too, unless `allow_unstable` is set.
 """
 
 from __future__ import annotations
@@ -38,11 +39,13 @@ MARGIN_FLOOR = (3.0, 30.0)
 
 @dataclass(frozen=True)
 class MimoStageResult:
-    """The file written, its figures (a flat mapping of numbers) and the figure files."""
+    """The file written, its figures (a flat mapping of numbers), the figure files and, for a loop
+    simulated with ``allow_unstable``, why it would have been refused."""
 
     path: Path | None
     figures: dict
     figure_paths: tuple
+    refusal: str | None = None
 
 
 def level_plants(path) -> dict:
@@ -123,10 +126,14 @@ def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float = 50.0, 
 
 
 def simulate_mimo(controller_path, plants: dict, out_dir, name: str, *, duration: float = 0.02,
-                  fs: float | None = None) -> MimoStageResult:
+                  fs: float | None = None, allow_unstable: bool = False,
+                  margin_floor=MARGIN_FLOOR) -> MimoStageResult:
     """The controller file's digital loop (Tustin at the plants' rate) on every plant: figures and steps.
 
-    ``plants`` maps a label to a discrete p×p model at the control rate.
+    ``plants`` maps a label to a discrete p×p model at the control rate. A loop that is unstable, or
+    whose multi-loop disk margins fall below ``margin_floor``, is refused (:class:`SynthesisError`,
+    nothing written) unless ``allow_unstable``: then it is simulated and reported, its problem in
+    the result's ``refusal``.
     """
     if not plants:
         raise ConfigError("no plant to simulate", field="plants")
@@ -134,6 +141,10 @@ def simulate_mimo(controller_path, plants: dict, out_dir, name: str, *, duration
     c = load_controller(controller_path)
     Kd = control.sample_system(c.K, dt, method="tustin")
     loops = {k: mimo_loop(G, Kd) for k, G in plants.items()}
+    problem = _refusal(loops, margin_floor)
+    if problem and not allow_unstable:
+        raise SynthesisError(f"{problem}: the controller {Path(controller_path).name} does not hold on every plant; "
+                             "redesign on a model that covers it, or set allow_unstable: true to report the loop")
     n = max(8, int(round(duration / dt)))
     steps = {k: step_matrix(G, Kd, n) for k, G in plants.items()}
     t = np.arange(n) * dt
@@ -148,7 +159,7 @@ def simulate_mimo(controller_path, plants: dict, out_dir, name: str, *, duration
     bw = next(iter(loops.values())).bandwidth_hz
     f1 = loop_shapes_figure(loops, out_dir / f"{name}_loop_shapes.png", bw if math.isfinite(bw) else None)
     f2 = step_matrix_figure(t, steps, out_dir / f"{name}_steps.png")
-    return MimoStageResult(None, figs, (f1, f2))
+    return MimoStageResult(None, figs, (f1, f2), problem)
 
 
 def _rise_ms(t: np.ndarray, diag: np.ndarray) -> float:
