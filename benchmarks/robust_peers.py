@@ -129,6 +129,24 @@ def _dk_problem(name):
             "omega": np.logspace(-3, 3, 61), "reference": {"dkpy_mu_3_iterations": "-", "dkpy_K_states": "-"}}
 
 
+def _dkpy_iteration(dkpy, n_iterations=3):
+    return dkpy.DkIterFixedOrder(controller_synthesis=dkpy.HinfSynSlicot(),
+                                 structured_singular_value=dkpy.SsvLmiBisection(),
+                                 d_scale_fit=dkpy.DScaleFitSlicot(), n_iterations=n_iterations, fit_order=4)
+
+
+def _warm_up(dkpy) -> None:
+    """One untimed D-K iteration of each tool on the distillation problem: first calls (solver setup, caches)
+    are not charged to whichever example comes first."""
+    d = _dk_problem("distillation")
+    P = control.ss(d["A"], d["B"], d["C"], d["D"])
+    dk_iteration(P, 2, 2, d["blocks"], max_iter=1)
+    if dkpy is not None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _dkpy_iteration(dkpy, 1).synthesize(P, 2, 2, d["omega"], d["blocks"])
+
+
 def dk_examples() -> None:
     try:
         import dkpy
@@ -138,6 +156,7 @@ def dk_examples() -> None:
           "(μ on the example grid, 4x denser)\n")
     print("| example | apt μ | apt order | apt time | dkpy μ | dkpy order | dkpy time | time ratio |")
     print("|---|---|---|---|---|---|---|---|")
+    _warm_up(dkpy)
     for name in ("dk_ex1", "dk_ex6", "distillation"):
         d = _dk_problem(name)
         P = control.ss(*(np.array(d[k], float) for k in "ABCD"))
@@ -150,9 +169,7 @@ def dk_examples() -> None:
             row += f" {d['reference']['dkpy_mu_3_iterations']} (reference file) | {d['reference']['dkpy_K_states']} | " \
                    "not installed | |"
         else:
-            it = dkpy.DkIterFixedOrder(controller_synthesis=dkpy.HinfSynSlicot(),
-                                       structured_singular_value=dkpy.SsvLmiBisection(),
-                                       d_scale_fit=dkpy.DScaleFitSlicot(), n_iterations=3, fit_order=4)
+            it = _dkpy_iteration(dkpy)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 out, td = _timed(lambda: it.synthesize(P, d["nmeas"], d["ncon"], om, d["blocks"]))
