@@ -52,7 +52,7 @@ def hinf_suite() -> None:
     print("| problem | best 40-digit | apt riccati γ (gap) | time | apt lmi γ (gap) | time | hinfsyn γ | "
           "hinfsyn CL norm | stable | time |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    gaps_r, gaps_l, t_r, t_l, t_h, n_unstable = [], [], [], [], [], 0
+    gaps_r, gaps_l, t_r, t_l, t_h, n_unstable, n_rebuilt = [], [], [], [], [], 0, 0
     for p in probs:
         P = control.ss(*(np.array(p[k], float) for k in "ABCD"))
         ny, nu, ref = p["nmeas"], p["ncon"], p["reference"]["best_verified_norm_40_digits"]
@@ -74,6 +74,7 @@ def hinf_suite() -> None:
         t_r.append(tr)
         t_l.append(tl)
         t_h.append(th)
+        n_rebuilt += not isinstance(lm, Exception) and not lm.info["conditioning"].startswith("lmi level")
         lm_txt = f"{lm.gamma:.6g} ({gl:+.3f} %)" if not isinstance(lm, Exception) else "failed"
         print(f"| {p['name']} | {ref:.6g} | {r.gamma:.6g} ({gr:+.3f} %) | {tr * 1e3:.0f} ms | {lm_txt} | "
               f"{tl * 1e3:.0f} ms | {h[2]:.6g} | {hn:.6g} | {'yes' if hs else 'NO'} | {th * 1e3:.0f} ms |")
@@ -83,7 +84,9 @@ def hinf_suite() -> None:
           f"{np.sum(t_r) / np.sum(t_h):.1f}x hinfsyn's over the suite")
     ok = np.isfinite(gl)
     print(f"apt lmi: median {np.median(gl[ok]):+.4f} %, worst {np.max(gl[ok]):+.4f} % "
-          f"({int(np.sum(gl[ok] > 0.5))} of {ok.sum()} above +0.5 %); time {np.sum(t_l) / np.sum(t_h):.0f}x hinfsyn's")
+          f"({int(np.sum(gl[ok] > 0.5))} of {ok.sum()} above +0.5 %); time {np.sum(t_l) / np.sum(t_h):.0f}x hinfsyn's; "
+          f"controller reconstructed from the LMI solution on {n_rebuilt} of {ok.sum()} (else the central "
+          "controller at the LMI's level)")
     print(f"python-control hinfsyn: {n_unstable} of {len(probs)} closed loops unstable")
 
 
