@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
+    "printable",
     "AptError",
     "Interrupted",
     "LogError",
@@ -20,6 +21,20 @@ __all__ = [
     "GammaNotAchievable",
     "SynthesisError",
 ]
+
+
+def printable(text: str) -> str:
+    """``text`` with every non-printable character (newline, tab, terminal escapes) written as its escape:
+    a hostile file name stays on the error's one line and cannot drive the terminal.
+
+    Examples
+    --------
+    >>> printable("run\\n2.npz")
+    'run\\\\n2.npz'
+    >>> printable("ü ok.npz")
+    'ü ok.npz'
+    """
+    return text if text.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class AptError(Exception):
@@ -50,9 +65,9 @@ class AptError(Exception):
     def __str__(self) -> str:
         parts = []
         if self.path is not None:
-            parts.append(self.path)
+            parts.append(printable(self.path))
         if self.field is not None:
-            parts.append(self._field_label(self.field))
+            parts.append(printable(self._field_label(self.field)))
         if self.row is not None:
             parts.append(f"row {self.row}")
         parts.append(self.message)

@@ -50,3 +50,15 @@ def test_a_corrupt_stage_cache_only_reruns(tmp_path):
     said = []
     run_recipe(r, out, progress=said.append)
     assert any("unreadable" in s for s in said) and (out / "m.json").is_file()
+
+
+@pytest.mark.parametrize("name", ["two\nlines.json", "esc\x1b[31mred.json", "tab\tand ü $(x).json"])
+def test_a_hostile_file_name_stays_on_one_escaped_line(tmp_path, name):
+    (tmp_path / name).write_text("not json")
+    missing = tmp_path / ("missing " + name)
+    for target in (tmp_path / name, missing):
+        r = _run("apt-export", str(target), "--fs", "1e4", "--name", "k", "-o", str(tmp_path / "k.h"))
+        assert r.returncode == 2 and "Traceback" not in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and "\x1b" not in r.stderr, repr(r.stderr)
+        assert repr(name)[1:-1] in r.stderr  # the name, escaped
+    assert not (tmp_path / "k.h").exists()

@@ -10,7 +10,7 @@ from typing import Callable
 import typer
 
 from .. import __version__
-from ..errors import AptError, ConfigError, Interrupted
+from ..errors import AptError, ConfigError, Interrupted, printable
 from ..threads import limit_blas_threads
 from .progress import close_all, current, set_verbosity, verbosity
 
@@ -94,7 +94,7 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
                 typer.echo(f"error: {line}", err=True)
             sys.exit(getattr(exc, "exit_code", EXIT_USER_ERROR))
         except OSError as exc:
-            where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+            where = f"{printable(str(exc.filename))}: " if getattr(exc, "filename", None) else ""
             typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
             sys.exit(EXIT_USER_ERROR)
         except (ArithmeticError, AttributeError, IndexError, KeyError, LookupError, TypeError, ValueError) as exc:
