@@ -4,7 +4,7 @@ Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk | --only-dk]
 Per H∞ problem: γ and time of apt riccati, apt lmi and python-control hinfsyn, each closed loop's
 stability, and the gap to the best 40-digit verified norm any tool reached (tests/peer/). Then the
 distribution over 30 seeded random plants in realizations scaled over 1e±6, the paper's FSM
-problem in eight realizations, and D-K with default options on dkpy's examples 1 and 6 and on
+problem in 14 realizations (8 structured, 6 dense), and D-K with default options on dkpy's examples 1 and 6 and on
 Skogestad & Postlethwaite's distillation problem against dkpy 0.1.9 itself (3 iterations, 4th-order
 fits, the example's grid or its default 61 points) run in the same process.
 """
@@ -30,7 +30,7 @@ from apt_design.synth.weights import PAPER_WEIGHTS_SIM, fsm_generalized_plant
 
 PEER = Path(__file__).resolve().parents[1] / "tests" / "peer"
 sys.path.insert(0, str(PEER.parent))
-from test_robust_peers import LMI_REALIZATIONS, _random_problem, _realization, _scaled  # noqa: E402  (the tests' generators)
+from test_robust_peers import DENSE, LMI_REALIZATIONS, _dense, _random_problem, _realization, _scaled  # noqa: E402  (the tests' generators)
 
 
 def _timed(fn):
@@ -107,11 +107,12 @@ def random_plants(n: int = 30) -> None:
 def paper_realizations() -> None:
     fsm = paper_sim_fsm()
     P = fsm_generalized_plant(fsm.hysteresis[0].d * control.ss(fsm.linear), PAPER_WEIGHTS_SIM)
-    print(f"\n## The paper's FSM problem in {len(LMI_REALIZATIONS)} realizations (optimum 2.51683)\n")
+    cases = [(name, _realization(P, name)) for name in LMI_REALIZATIONS] + \
+        [(f"dense, cond(T) {c:g}, seed {k}", _dense(P, c, k)) for c, k in DENSE]
+    print(f"\n## The paper's FSM problem in {len(cases)} realizations (optimum 2.51683)\n")
     print("| realization | states | riccati γ | time | lmi γ | time | hinfsyn γ (CL norm) |")
     print("|---|---|---|---|---|---|---|")
-    for name in LMI_REALIZATIONS:
-        Pr = _realization(P, name)
+    for name, Pr in cases:
         r, tr = _timed(lambda: hinf(Pr, 1, 1))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -117,6 +117,29 @@ LMI_REALIZATIONS = ["as built", "tf-built", "tf-built, minreal", "gramian-balanc
     [f"scaled 1e±6, seed {k}" for k in range(4)]
 
 
+def _dense(P, cond, seed):
+    """P in the states x = T x̃, T = U·diag(1 … cond)·Vᵀ with random orthogonal U, V: every state mixed."""
+    rng = np.random.default_rng(seed)
+    n = P.nstates
+    U, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    T = U @ np.diag(np.logspace(0, np.log10(cond), n)) @ V.T
+    Ti = np.linalg.inv(T)
+    return control.ss(Ti @ P.A @ T, Ti @ P.B, P.C @ T, P.D)
+
+
+DENSE = [(c, s) for c in (1.0, 1e3) for s in range(3)]
+
+
+@pytest.mark.parametrize("method", ["riccati", "lmi"])
+@pytest.mark.parametrize("cond,seed", DENSE, ids=[f"cond {c:g}, seed {s}" for c, s in DENSE])
+def test_paper_problem_in_dense_realizations(method, cond, seed):
+    # a similarity with cond(T) ≤ 1e3 perturbs the problem by ~1e-13 relative: the optimum is the paper's.
+    # Before the Riccati route's LMI cross-check, SLICOT's coordinates gave up to +78 % here.
+    r = hinf(_dense(_paper_problem(), cond, seed), 1, 1, method)
+    assert r.info["stable"] and r.gamma <= PAPER_OPT * 1.005
+
+
 @pytest.mark.parametrize("realization", LMI_REALIZATIONS)
 def test_paper_problem_in_any_realization_riccati(realization):
     r = hinf(_realization(_paper_problem(), realization), 1, 1)

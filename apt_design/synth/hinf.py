@@ -36,7 +36,7 @@ from ..models.bilinear import to_continuous, to_discrete
 from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
 from .conditioning import conditionings, lmi_conditionings, minimal_realization
-from .hinf_routes import BACKOFF_LADDER, Attempt, lmi_routes, riccati_routes
+from .hinf_routes import BACKOFF_LADDER, Attempt, lmi_cross_check, lmi_routes, riccati_routes, well_conditioned
 from .lft import lft_lower
 from .weights import fsm_generalized_plant
 
@@ -142,6 +142,9 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     conds = list(conditionings(Pu) if method == "riccati" else lmi_conditionings(Pu, nmeas, ncon))
     if method == "riccati":
         g_solver = riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse)
+        if gamma is None and thorough and not coarse and g_solver is not None and not well_conditioned(Pu):
+            g_lmi = lmi_cross_check(Pu, conds, nmeas, ncon, tol, attempts, errors)
+            lmi_info = {"gamma_lmi_check": g_lmi}
     else:
         g_solver, solves = lmi_routes(Pu, conds, nmeas, ncon, gamma, tol, attempts, errors)
         lmi_info = {"gamma_lmi": g_solver, "lmi_passes": [(x.gamma, x.status) for x in solves]}

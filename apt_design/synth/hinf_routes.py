@@ -24,7 +24,7 @@ from .conditioning import lmi_conditionings, slow_poles_shifted
 from .hinf_lmi import lmi_controller, lmi_gamma
 from .lft import lft_lower
 
-__all__ = ["Attempt", "BACKOFF_LADDER", "riccati_routes", "lmi_routes", "well_conditioned"]
+__all__ = ["Attempt", "BACKOFF_LADDER", "riccati_routes", "lmi_routes", "lmi_cross_check", "well_conditioned"]
 
 
 @dataclass(frozen=True)
@@ -308,6 +308,59 @@ def _lmi_attempt(P, cond, opt, nmeas, ncon, level, tol) -> Attempt:
         b = _verify(P, cond.controller(Kc), nmeas, ncon, f"lmi level, central controller, {where}{cond.label}", level)
         a = b if b.verified(tol) or not a.stable else a
     return a
+
+
+CROSS_CHECK_GAP = 5e-4
+"""A Riccati result this far above the LMI optimum is searched again in the LMI's coordinates."""
+
+
+def lmi_cross_check(P, conds, nmeas, ncon, tol, attempts, errors) -> float | None:
+    """The Riccati route's result checked against the LMI optimum, on a plant whose pole spread makes
+    SLICOT depend on the realization (the paper's problem in a dense orthogonal realization: +2 %).
+
+    The LMI optimum in every LMI conditioning (:func:`lmi_gamma`; where none solves, the estimate with
+    the slowest poles moved); while the best verified Riccati controller is more than
+    :data:`CROSS_CHECK_GAP` above it, the central controller's level is searched from the LMI optimum,
+    first in the coordinates of the LMI solutions (balanced on their R and S, where the Riccati
+    equations are well conditioned), then in the Riccati route's ``conds``. Returns the LMI optimum,
+    or None when no LMI solved.
+    """
+    opts = []
+    for cond in lmi_conditionings(P, nmeas, ncon):
+        try:
+            opt = lmi_gamma(cond.Ps, nmeas, ncon)
+        except SynthesisError as exc:
+            errors.append(f"lmi cross-check, {cond.label}: {exc.message}")
+            continue
+        if any(x.feasible for x in opt.solves):
+            opts.append((opt.gamma, cond, opt.P))
+    opts.sort(key=lambda o: o[0])
+    estimate = None if opts else _shifted_estimate(P, nmeas, ncon, errors)
+    if not opts and estimate is None:
+        return None
+    g_lmi = opts[0][0] if opts else estimate.gamma
+    where = [(c, Ps) for _, c, Ps in opts] + [(c, c.Ps) for c in conds]
+    for cond, Ps in where[:CROSS_CHECK_TRIES]:
+        ok = [a.gamma_verified for a in attempts if a.verified(tol)]
+        if ok and min(ok) <= g_lmi * (1 + CROSS_CHECK_GAP):
+            break
+        _level_search(lambda level, cond=cond, Ps=Ps: _central_attempt(P, cond, Ps, nmeas, ncon, level),
+                      g_lmi, tol, attempts)
+    return g_lmi
+
+
+CROSS_CHECK_TRIES = 8
+"""At most this many LMI solutions' coordinates are searched by :func:`lmi_cross_check`."""
+
+
+def _central_attempt(P, cond, Ps, nmeas, ncon, level) -> Attempt:
+    """The central controller at ``level`` built on ``Ps`` (``cond``'s plant in other states), verified on P."""
+    label = f"riccati at the LMI's level, {'its coordinates, ' if Ps is not cond.Ps else ''}{cond.label}"
+    try:
+        Kc = _central(Ps, nmeas, ncon, level)
+    except Exception as exc:  # sb10fd refuses levels it finds infeasible in floating point
+        return Attempt(label, level, math.inf, None, f"{exc.__class__.__name__}: {str(exc)[:80]}")
+    return _verify(P, cond.controller(Kc), nmeas, ncon, label, level)
 
 
 def _converged(opt) -> bool:
