@@ -138,7 +138,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     nz, nw = P.noutputs - nmeas, P.ninputs - ncon
     rows, cols = block_indices(blocks, nz, nw)
     say = reporter(progress)
-    res0 = hinf(P, nmeas, ncon, method)
+    res0 = hinf(P, nmeas, ncon, method, cross_check=False)  # the start: μ judges what follows
     K = res0.K
     omega = mu_band_grid(P, K, nmeas, ncon, blocks) if omega is None else np.asarray(omega, float)
     history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []

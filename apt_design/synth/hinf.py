@@ -36,7 +36,8 @@ from ..models.bilinear import to_continuous, to_discrete
 from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
 from .conditioning import conditionings, lmi_conditionings, minimal_realization
-from .hinf_routes import BACKOFF_LADDER, Attempt, lmi_cross_check, lmi_routes, riccati_routes, well_conditioned
+from .hinf_lmi_routes import lmi_cross_check, lmi_routes
+from .hinf_routes import BACKOFF_LADDER, Attempt, riccati_routes, well_conditioned
 from .lft import lft_lower
 from .weights import fsm_generalized_plant
 
@@ -76,7 +77,7 @@ def _check(P, nmeas, ncon):
 @blas_limited
 def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", *, gamma: float | None = None,
          tol: float = 1e-3, strict: bool = True, gamma0: float | None = None, thorough: bool = True,
-         coarse: bool = False) -> HinfResult:
+         coarse: bool = False, cross_check: bool = True) -> HinfResult:
     """H∞ controller for the generalized plant P (last ``nmeas`` outputs measured, last ``ncon`` inputs driven).
 
     Parameters
@@ -104,6 +105,9 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     coarse : bool
         Riccati route: keep the first verified level of the back-off ladder (within a factor two of the
         smallest verified back-off) instead of bisecting to 0.02 %: for K steps whose result is judged by μ.
+    cross_check : bool
+        Riccati route on a plant with poles over five decades: check the result against the LMI optimum
+        and search again from it when it is 0.05 % above (default; ``thorough`` and not ``coarse`` only).
 
     Returns
     -------
@@ -129,10 +133,10 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     P = control.ss(P)
     if P.isdtime(strict=True):
         return _hinf_discrete(P, nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict, gamma0=gamma0,
-                              thorough=thorough)
+                              thorough=thorough, cross_check=cross_check)
     if np.any(np.asarray(P.D, float)[P.noutputs - nmeas:, P.ninputs - ncon:]):
         return _loop_shifted(P, nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict, gamma0=gamma0,
-                             thorough=thorough, coarse=coarse)
+                             thorough=thorough, coarse=coarse, cross_check=cross_check)
     _check(P, nmeas, ncon)
     attempts: list[Attempt] = []
     g_solver, lmi_info = None, {}
@@ -142,7 +146,8 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     conds = list(conditionings(Pu) if method == "riccati" else lmi_conditionings(Pu, nmeas, ncon))
     if method == "riccati":
         g_solver = riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse)
-        if gamma is None and thorough and not coarse and g_solver is not None and not well_conditioned(Pu):
+        if gamma is None and cross_check and thorough and not coarse and g_solver is not None and \
+                not well_conditioned(Pu):
             g_lmi = lmi_cross_check(Pu, conds, nmeas, ncon, tol, attempts, errors)
             lmi_info = {"gamma_lmi_check": g_lmi}
     else:

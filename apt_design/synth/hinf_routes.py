@@ -4,9 +4,8 @@ Every controller is recorded as an :class:`Attempt` (where it came from, the lev
 for, what verification found). The Riccati route takes SLICOT sb10ad's optimum in each
 conditioning and, when none verifies there, searches the level of the central controller
 (sb10fd): a ladder of back-offs, a bisection, probes below an optimum that verifies at once, and a
-search below a verified norm far under its level. The LMI route takes γ from the
-Gahinet–Apkarian LMIs and builds its controllers from their solution, the central controller at
-the same level standing in where that does not verify.
+search below a verified norm far under its level. The LMI route and the Riccati route's
+cross-check against the LMI optimum are in :mod:`apt_design.synth.hinf_lmi_routes`.
 """
 
 from __future__ import annotations
@@ -20,11 +19,10 @@ import numpy as np
 
 from ..analysis.norms import hinf_norm
 from ..errors import GammaNotAchievable, SynthesisError
-from .conditioning import lmi_conditionings, slow_poles_shifted
-from .hinf_lmi import lmi_controller, lmi_gamma
 from .lft import lft_lower
 
-__all__ = ["Attempt", "BACKOFF_LADDER", "riccati_routes", "lmi_routes", "lmi_cross_check", "well_conditioned"]
+__all__ = ["Attempt", "BACKOFF_LADDER", "central_controller", "level_search", "riccati_routes", "verify_controller",
+           "well_conditioned"]
 
 
 @dataclass(frozen=True)
@@ -58,7 +56,7 @@ BISECTION_STEPS = 10
 """At most this many bisections between the last failing and the first verified level (to 0.02 %)."""
 
 
-def _verify(P, K, nmeas, ncon, label, level) -> Attempt:
+def verify_controller(P, K, nmeas, ncon, label, level) -> Attempt:
     CL = lft_lower(P, K, nmeas, ncon)
     if CL.nstates and not np.all(np.real(np.linalg.eigvals(CL.A)) < 0):
         return Attempt(label, level, math.inf, K)
@@ -86,7 +84,7 @@ def _sb10ad(Ps, nmeas, ncon, gamma0):
     raise SynthesisError(f"SLICOT sb10ad failed: {err}")
 
 
-def _central(Ps, nmeas, ncon, gam):
+def central_controller(Ps, nmeas, ncon, gam):
     """The central suboptimal controller at level γ (SLICOT sb10fd, Glover–Doyle formulas)."""
     import slycot
 
@@ -95,7 +93,7 @@ def _central(Ps, nmeas, ncon, gam):
     return control.ss(Ak, Bk, Ck, Dk)
 
 
-def _level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, attempts: list,
+def level_search(build: Callable[[float], Attempt], g_ref: float, tol: float, attempts: list,
                   coarse: bool = False) -> None:
     """Back-off ladder from ``g_ref`` to the first verified level, then bisection towards the failing one.
 
@@ -214,7 +212,7 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
             continue
         solved.append((cond, g_opt))
         if gamma is None:
-            attempts.append(_verify(P, cond.controller(Ks), nmeas, ncon, f"riccati, {cond.label}", g_opt))
+            attempts.append(verify_controller(P, cond.controller(Ks), nmeas, ncon, f"riccati, {cond.label}", g_opt))
     if not solved:
         return None
     base = min(g for _, g in solved)
@@ -229,10 +227,10 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
         def build(level, cond=cond):
             label = f"riccati, {cond.label}"
             try:
-                Kc = _central(cond.Ps, nmeas, ncon, level)
+                Kc = central_controller(cond.Ps, nmeas, ncon, level)
             except Exception as exc:  # sb10fd refuses levels it finds infeasible in floating point
                 return Attempt(label, level, math.inf, None, f"{exc.__class__.__name__}: {str(exc)[:80]}")
-            return _verify(P, cond.controller(Kc), nmeas, ncon, label, level)
+            return verify_controller(P, cond.controller(Kc), nmeas, ncon, label, level)
 
         if gamma is not None:
             attempts.append(build(gamma))
@@ -241,154 +239,7 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
             continue
         if good(base * (1 + 2e-4)):
             break
-        _level_search(build, base, tol, attempts, coarse)
+        level_search(build, base, tol, attempts, coarse)
         if good(base * (1 + 5e-4)):
             break
     return base
-
-
-def lmi_routes(P, conds, nmeas, ncon, gamma, tol, attempts, errors):
-    """The LMI route: γ from the LMIs in every conditioning (the smallest re-checked one counts), then
-    controllers reconstructed from the LMI solution at levels above it; returns (γ_lmi, its solves).
-
-    Where no reconstruction verifies at a level (the LMIs' conditioning near the optimum), the
-    central controller at the same level is tried, labelled as such.
-    """
-    opts = []
-    for k, cond in enumerate(conds):
-        if k and well_conditioned(P) and opts and any(s.feasible for s in opts[0][1].solves):
-            break  # well-conditioned: the first coordinates' LMI γ is accurate
-        try:
-            opts.append((cond, lmi_gamma(cond.Ps, nmeas, ncon)))
-        except SynthesisError as exc:
-            errors.append(f"lmi, {cond.label}: {exc.message}")
-    feasible = any(s.feasible for _, o in opts for s in o.solves)
-    estimate = None if feasible else _shifted_estimate(P, nmeas, ncon, errors)
-    if not opts and estimate is None:
-        return None, ()
-    opts.sort(key=lambda co: (not any(s.feasible for s in co[1].solves), co[1].gamma))
-    base = min([o.gamma for _, o in opts] + ([estimate.gamma] if estimate else []))
-    if not opts:
-        opts = [(c, None) for c in conds]
-    if gamma is not None and gamma < base * (1 - 1e-6):
-        raise GammaNotAchievable(f"γ = {gamma:g} is not achievable: the LMI optimum is {base:.6g}",
-                                 optimum=base, field="--gamma")
-    for cond, opt in opts:
-        def build(level, cond=cond, opt=opt):
-            return _lmi_attempt(P, cond, opt, nmeas, ncon, level, tol)
-
-        if gamma is not None:
-            attempts.append(build(gamma))
-        else:
-            _level_search(build, base, tol, attempts)
-        if any(a.verified(tol) and a.gamma_level <= (gamma or base) * (1 + 2e-3) for a in attempts):
-            break
-    return base, (estimate.solves if estimate is not None and base == estimate.gamma else opts[0][1].solves)
-
-
-def _lmi_attempt(P, cond, opt, nmeas, ncon, level, tol) -> Attempt:
-    """A controller at ``level``: reconstructed from the LMI solution, else the central controller at the
-    same level in the conditioning's coordinates and then in those of the LMI's best solve (labelled)."""
-    label = f"lmi, {cond.label}"
-    try:
-        Kc = lmi_controller(opt.P, nmeas, ncon, level, opt.scale, opt.reg) if opt is not None else None
-    except SynthesisError as exc:
-        Kc, note = None, exc.message[:80]
-    else:
-        note = "no strictly feasible LMI solution at this level"
-    a = Attempt(label, level, math.inf, None, note) if Kc is None else \
-        _verify(P, cond.controller(Kc), nmeas, ncon, label, level)
-    for where, Ps in (("", cond.Ps), ("LMI coordinates, ", None if opt is None else opt.P)):
-        if a.verified(tol) or Ps is None:
-            break
-        try:
-            Kc = _central(Ps, nmeas, ncon, level)
-        except Exception:  # sb10fd refuses levels it finds infeasible in floating point
-            continue
-        b = _verify(P, cond.controller(Kc), nmeas, ncon, f"lmi level, central controller, {where}{cond.label}", level)
-        a = b if b.verified(tol) or not a.stable else a
-    return a
-
-
-CROSS_CHECK_GAP = 5e-4
-"""A Riccati result this far above the LMI optimum is searched again in the LMI's coordinates."""
-
-
-def lmi_cross_check(P, conds, nmeas, ncon, tol, attempts, errors) -> float | None:
-    """The Riccati route's result checked against the LMI optimum, on a plant whose pole spread makes
-    SLICOT depend on the realization (the paper's problem in a dense orthogonal realization: +2 %).
-
-    The LMI optimum in every LMI conditioning (:func:`lmi_gamma`; where none solves, the estimate with
-    the slowest poles moved); while the best verified Riccati controller is more than
-    :data:`CROSS_CHECK_GAP` above it, the central controller's level is searched from the LMI optimum,
-    first in the coordinates of the LMI solutions (balanced on their R and S, where the Riccati
-    equations are well conditioned), then in the Riccati route's ``conds``. Returns the LMI optimum,
-    or None when no LMI solved.
-    """
-    opts = []
-    for cond in lmi_conditionings(P, nmeas, ncon):
-        try:
-            opt = lmi_gamma(cond.Ps, nmeas, ncon)
-        except SynthesisError as exc:
-            errors.append(f"lmi cross-check, {cond.label}: {exc.message}")
-            continue
-        if any(x.feasible for x in opt.solves):
-            opts.append((opt.gamma, cond, opt.P))
-    opts.sort(key=lambda o: o[0])
-    estimate = None if opts else _shifted_estimate(P, nmeas, ncon, errors)
-    if not opts and estimate is None:
-        return None
-    g_lmi = opts[0][0] if opts else estimate.gamma
-    where = [(c, Ps) for _, c, Ps in opts] + [(c, c.Ps) for c in conds]
-    for cond, Ps in where[:CROSS_CHECK_TRIES]:
-        ok = [a.gamma_verified for a in attempts if a.verified(tol)]
-        if ok and min(ok) <= g_lmi * (1 + CROSS_CHECK_GAP):
-            break
-        _level_search(lambda level, cond=cond, Ps=Ps: _central_attempt(P, cond, Ps, nmeas, ncon, level),
-                      g_lmi, tol, attempts)
-    return g_lmi
-
-
-CROSS_CHECK_TRIES = 8
-"""At most this many LMI solutions' coordinates are searched by :func:`lmi_cross_check`."""
-
-
-def _central_attempt(P, cond, Ps, nmeas, ncon, level) -> Attempt:
-    """The central controller at ``level`` built on ``Ps`` (``cond``'s plant in other states), verified on P."""
-    label = f"riccati at the LMI's level, {'its coordinates, ' if Ps is not cond.Ps else ''}{cond.label}"
-    try:
-        Kc = _central(Ps, nmeas, ncon, level)
-    except Exception as exc:  # sb10fd refuses levels it finds infeasible in floating point
-        return Attempt(label, level, math.inf, None, f"{exc.__class__.__name__}: {str(exc)[:80]}")
-    return _verify(P, cond.controller(Kc), nmeas, ncon, label, level)
-
-
-def _converged(opt) -> bool:
-    """The state-rescaled LMI solves settled: the last two re-checked feasible and within 10⁻⁴."""
-    ok = [x.gamma for x in opt.solves if x.feasible]
-    return len(ok) >= 2 and abs(ok[-1] - ok[-2]) <= 1e-4 * ok[-2]
-
-
-SHIFT_LEVELS = (1e-5, 1e-4, 1e-3)
-"""Slow-pole thresholds (fractions of the fastest pole) tried in turn for the LMI estimate."""
-
-
-def _shifted_estimate(P, nmeas, ncon, errors):
-    """The LMI optimum of P with its slowest poles moved up: an estimate (moving a weight pole off the axis
-    lowers the weight's gain, so it is typically below the optimum; the level search climbs from it)."""
-    best = None
-    for rel in SHIFT_LEVELS:
-        Ps, moved = slow_poles_shifted(P, rel)
-        if not moved:
-            continue
-        for cond in lmi_conditionings(Ps, nmeas, ncon):
-            try:
-                o = lmi_gamma(cond.Ps, nmeas, ncon)
-            except SynthesisError as exc:
-                errors.append(f"lmi, slow poles shifted ({rel:g}), {cond.label}: {exc.message}")
-                continue
-            if any(x.feasible for x in o.solves) and (best is None or o.gamma < best.gamma):
-                best = o
-        if best is not None and _converged(best):
-            break
-    return best
