@@ -1,6 +1,6 @@
 """Robust synthesis on peer problems, side by side with python-control hinfsyn and (when installed) dkpy.
 
-Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk | --only-dk]
+Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk | --only-dk | --only-paper]
 Per H∞ problem: γ and time of apt riccati, apt lmi and python-control hinfsyn, each closed loop's
 stability, and the gap to the best 40-digit verified norm any tool reached (tests/peer/). Then the
 distribution over 30 seeded random plants in realizations scaled over 1e±6, the paper's FSM
@@ -110,10 +110,12 @@ def paper_realizations() -> None:
     cases = [(name, _realization(P, name)) for name in LMI_REALIZATIONS] + \
         [(f"dense, cond(T) {c:g}, seed {k}", _dense(P, c, k)) for c, k in DENSE]
     print(f"\n## The paper's FSM problem in {len(cases)} realizations (optimum 2.51683)\n")
-    print("| realization | states | riccati γ | time | lmi γ | time | hinfsyn γ (CL norm) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| realization | states | riccati γ | time | riccati without the LMI cross-check | lmi γ | time | "
+          "hinfsyn γ (CL norm) |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, Pr in cases:
         r, tr = _timed(lambda: hinf(Pr, 1, 1))
+        r0, _ = _timed(lambda: hinf(Pr, 1, 1, cross_check=False))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             lm, tl = _timed(lambda: hinf(Pr, 1, 1, "lmi"))
@@ -121,7 +123,8 @@ def paper_realizations() -> None:
         htxt = f"{h[2]:.5g} ({hinf_norm(lft_lower(Pr, h[0], 1, 1)):.5g})" if not isinstance(h, Exception) else "failed"
         rt = f"{r.gamma:.5f}" if not isinstance(r, Exception) else "failed"
         lt = f"{lm.gamma:.5f}" if not isinstance(lm, Exception) else "failed"
-        print(f"| {name} | {Pr.nstates} | {rt} | {tr:.2f} s | {lt} | {tl:.2f} s | {htxt} |")
+        r0t = f"{r0.gamma:.5f}" if not isinstance(r0, Exception) else "failed"
+        print(f"| {name} | {Pr.nstates} | {rt} | {tr:.2f} s | {r0t} | {lt} | {tl:.2f} s | {htxt} |")
 
 
 def _dk_problem(name):
@@ -184,7 +187,9 @@ def dk_examples() -> None:
 
 
 if __name__ == "__main__":
-    if "--only-dk" not in sys.argv:
+    if "--only-paper" in sys.argv:
+        paper_realizations()
+    elif "--only-dk" not in sys.argv:
         hinf_suite()
         random_plants()
         paper_realizations()
