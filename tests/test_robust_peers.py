@@ -303,3 +303,13 @@ def test_frequency_response_matches_40_digit_evaluation_on_graded_systems(seed):
             for i in range(2):
                 for j in range(2):
                     assert abs(complex(ref[i, j]) - G[k, i, j]) <= 1e-10 * max(abs(complex(ref[i, j])), 1e-12)
+
+
+def test_lmi_route_stands_in_with_riccati_where_no_lmi_solves():
+    # robust_siso design 2 (a double weight pole at 1e-3) with every state mixed: Clarabel solves no LMI in
+    # any coordinates; the route says so and returns the Riccati route's verified controller
+    p = next(q for q in SUITE if q["name"] == "robust_siso d2")
+    r = hinf(_dense(_plant(p), 1.0, 0), p["nmeas"], p["ncon"], "lmi")
+    assert r.info["stable"] and r.info["conditioning"].startswith("riccati")
+    assert r.gamma <= p["reference"]["best_verified_norm_40_digits"] * 1.005
+    assert any("the Riccati route stood in" in a for a in r.info["attempts"])

@@ -139,10 +139,18 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
                              thorough=thorough, coarse=coarse, cross_check=cross_check)
     _check(P, nmeas, ncon)
     attempts: list[Attempt] = []
-    g_solver, lmi_info = None, {}
     errors = []
     mr = minimal_realization(P)
     Pu = mr.P  # the plant used: the given one, or its minimal realization when that one is non-minimal
+    g_solver, lmi_info = _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thorough, coarse,
+                                 cross_check)
+    lmi_info["realization"] = {"states_given": mr.n_given, "states_used": mr.n_kept, "mismatch": mr.mismatch}
+    return _result(Pu, nmeas, ncon, method, attempts, g_solver, gamma, tol, strict, errors, lmi_info)
+
+
+def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thorough, coarse, cross_check):
+    """The route asked for over its conditionings (attempts and errors appended): (γ claimed, info)."""
+    lmi_info = {}
     conds = list(conditionings(Pu) if method == "riccati" else lmi_conditionings(Pu, nmeas, ncon))
     if method == "riccati":
         g_solver = riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse)
@@ -153,8 +161,10 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     else:
         g_solver, solves = lmi_routes(Pu, conds, nmeas, ncon, gamma, tol, attempts, errors)
         lmi_info = {"gamma_lmi": g_solver, "lmi_passes": [(x.gamma, x.status) for x in solves]}
-    lmi_info["realization"] = {"states_given": mr.n_given, "states_used": mr.n_kept, "mismatch": mr.mismatch}
-    return _result(Pu, nmeas, ncon, method, attempts, g_solver, gamma, tol, strict, errors, lmi_info)
+        if not any(a.stable for a in attempts):  # no LMI solved in any coordinates: say so, and stand in
+            errors.append("lmi: no LMI solved in any coordinates, the Riccati route stood in")
+            g_solver = riccati_routes(Pu, list(conditionings(Pu)), nmeas, ncon, gamma, tol, gamma0, attempts, errors)
+    return g_solver, lmi_info
 
 
 def _loop_shifted(P, nmeas, ncon, method, **kw) -> HinfResult:
