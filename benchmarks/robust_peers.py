@@ -1,6 +1,6 @@
 """Robust synthesis on peer problems, side by side with python-control hinfsyn and (when installed) dkpy.
 
-Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk | --only-dk | --only-paper]
+Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk | --only-dk | --only-paper | --only-dense]
 Per H∞ problem: γ and time of apt riccati, apt lmi and python-control hinfsyn, each closed loop's
 stability, and the gap to the best 40-digit verified norm any tool reached (tests/peer/). Then the
 distribution over 30 seeded random plants in realizations scaled over 1e±6, the paper's FSM
@@ -12,6 +12,7 @@ fits, the example's grid or its default 61 points) run in the same process.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 import warnings
@@ -88,6 +89,33 @@ def hinf_suite() -> None:
           f"controller reconstructed from the LMI solution on {n_rebuilt} of {ok.sum()} (else the central "
           "controller at the LMI's level)")
     print(f"python-control hinfsyn: {n_unstable} of {len(probs)} closed loops unstable")
+
+
+def dense_suite() -> None:
+    """Every peer problem with its states mixed (x = T x̃, T = U·diag(1 … c)·Vᵀ, c = 1 and 1e3): the gap of
+    each route to the best verified norm of the problem as given, and the distribution."""
+    probs = json.loads((PEER / "hinf_suite.json").read_text())["problems"]
+    print("\n## The peer suite in dense realizations (cond(T) 1 and 1e3, seed 0)\n")
+    gaps = {"riccati": [], "lmi": []}
+    bad = []
+    for p in probs:
+        P = control.ss(*(np.array(p[k], float) for k in "ABCD"))
+        ref = p["reference"]["best_verified_norm_40_digits"]
+        for c in (1.0, 1e3):
+            for m in gaps:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    r, _ = _timed(lambda: hinf(_dense(P, c, 0), p["nmeas"], p["ncon"], m))
+                g = math.inf if isinstance(r, Exception) else ((r.gamma / ref - 1) * 100 if ref > 1e-8 else 0.0)
+                gaps[m].append(g)
+                if g > 0.5:
+                    bad.append(f"{p['name']}, cond {c:g}, {m}: " + ("failed" if isinstance(r, Exception) else f"{g:+.2f} %"))
+    for m, g in gaps.items():
+        g = np.array(g)
+        print(f"{m}: gap median {np.median(g):+.4f} %, 95th {np.percentile(g, 95):+.4f} %, worst {g.max():+.4f} % "
+              f"over {g.size} cases; above +0.5 %: {int(np.sum(g > 0.5))}")
+    for b in bad:
+        print(f"- {b}")
 
 
 def random_plants(n: int = 30) -> None:
@@ -187,6 +215,9 @@ def dk_examples() -> None:
 
 
 if __name__ == "__main__":
+    if "--only-dense" in sys.argv:
+        dense_suite()
+        sys.exit(0)
     if "--only-paper" in sys.argv:
         paper_realizations()
     elif "--only-dk" not in sys.argv:
