@@ -65,6 +65,12 @@ class Conditioning:
         return K if self.u_scale is None else controller_unscaled(K, self.u_scale, self.y_scale)
 
 
+def _mean_pole_magnitude(lam) -> float:
+    """Geometric mean of the nonzero pole magnitudes (1 when there are none): the time scale to normalise to."""
+    mags = np.abs(lam[np.abs(lam) > 0])
+    return float(np.exp(np.mean(np.log(mags)))) if mags.size else 1.0
+
+
 def _grid(P, n: int = 300) -> np.ndarray:
     lam = np.linalg.eigvals(np.asarray(P.A, float)) if P.nstates else np.array([1.0])
     mags = np.abs(lam[np.abs(lam) > 0]) if np.any(np.abs(lam) > 0) else np.array([1.0])
@@ -129,8 +135,7 @@ def gramian_balanced(P) -> control.StateSpace:
     if not n:
         return P
     lam = np.linalg.eigvals(A)
-    mags = np.abs(lam[np.abs(lam) > 0])
-    w = float(np.exp(np.mean(np.log(mags)))) if mags.size else 1.0
+    w = _mean_pole_magnitude(lam)
     shift = max(0.0, float(np.max(lam.real))) + 1e-3 * w if np.max(lam.real) > -1e-3 * w else 0.0
     As = A - shift * np.eye(n)
     try:
@@ -161,9 +166,7 @@ def conditionings(P) -> Iterator[Conditioning]:
     on the plant itself, so trying more coordinates costs time, never correctness.
     """
     A, B = np.asarray(P.A, float), np.asarray(P.B, float)
-    lam = np.linalg.eigvals(A) if P.nstates else np.array([])
-    mags = np.abs(lam[np.abs(lam) > 0])
-    w0 = float(np.exp(np.mean(np.log(mags)))) if mags.size else 1.0
+    w0 = _mean_pole_magnitude(np.linalg.eigvals(A) if P.nstates else np.array([]))
     yield Conditioning("balanced", balance_ss(P), 1.0)
     Pt = control.ss(A / w0, B / w0, P.C, P.D)
     if not 0.5 < w0 < 2.0:
@@ -182,9 +185,7 @@ def lmi_conditionings(P, nmeas: int, ncon: int) -> Iterator[Conditioning]:
     An interior-point solver needs the entries balanced, not only the states: on the paper's
     problem built from transfer functions only the signal-scaled coordinates reach the optimum.
     """
-    lam = np.linalg.eigvals(np.asarray(P.A, float)) if P.nstates else np.array([])
-    mags = np.abs(lam[np.abs(lam) > 0])
-    w0 = float(np.exp(np.mean(np.log(mags)))) if mags.size else 1.0
+    w0 = _mean_pole_magnitude(np.linalg.eigvals(np.asarray(P.A, float)) if P.nstates else np.array([]))
     s = io_scaled(control.ss(np.asarray(P.A) / w0, np.asarray(P.B) / w0, P.C, P.D), nmeas, ncon)
     yield Conditioning("time-normalised, signals scaled", s.P, w0, s.u_scale, s.y_scale)
     yield from conditionings(P)

@@ -124,7 +124,7 @@ def _rebalanced(P, R, S):
 @dataclass(frozen=True)
 class LMIOptimum:
     """The LMI optimum: ``gamma``, every solve, and the coordinates of the best one (``P``: the plant
-    with its states rescaled, ``scale``: the largest eigenvalue of its R and S, ``reg``: the solver's
+    with its states rebalanced, ``scale``: the largest eigenvalue of its R and S, ``reg``: the solver's
     regularization) for the reconstruction."""
 
     gamma: float

@@ -74,12 +74,9 @@ def _lmi_attempt(P, cond, opt, nmeas, ncon, level, tol) -> Attempt:
     for where, Ps in (("", cond.Ps), ("LMI coordinates, ", None if opt is None else opt.P)):
         if a.verified(tol) or Ps is None:
             break
-        try:
-            Kc = central_controller(Ps, nmeas, ncon, level)
-        except Exception:  # sb10fd refuses levels it finds infeasible in floating point
-            continue
-        b = verify_controller(P, cond.controller(Kc), nmeas, ncon, f"lmi level, central controller, {where}{cond.label}", level)
-        a = b if b.verified(tol) or not a.stable else a
+        b = _central_attempt(P, cond, Ps, nmeas, ncon, level, f"lmi level, central controller, {where}{cond.label}")
+        if b.K is not None:  # sb10fd refuses levels it finds infeasible in floating point
+            a = b if b.verified(tol) or not a.stable else a
     return a
 
 
@@ -91,8 +88,9 @@ def lmi_cross_check(P, conds, nmeas, ncon, tol, attempts, errors) -> float | Non
     """The Riccati route's result checked against the LMI optimum, on a plant whose pole spread makes
     SLICOT depend on the realization (the paper's problem in a dense orthogonal realization: +2 %).
 
-    The LMI conditionings are solved in turn (:func:`lmi_gamma`), those that settled counting, until one confirms the best verified
-    Riccati controller (within :data:`CROSS_CHECK_GAP` of its optimum, or below it). One that does not
+    The LMI conditionings are solved in turn (:func:`lmi_gamma`), those that settled counting, until
+    one confirms the best verified Riccati controller (within :data:`CROSS_CHECK_GAP` of its optimum,
+    or below it). One that does not
     gets the central controller's level searched from its optimum in the coordinates of its solution
     (balanced on R and S, where the Riccati equations are well conditioned). Where no LMI solves, the
     estimate with the slowest poles moved is the level, searched in the Riccati route's ``conds``;
@@ -104,7 +102,8 @@ def lmi_cross_check(P, conds, nmeas, ncon, tol, attempts, errors) -> float | Non
         return bool(ok) and min(ok) <= g * (1 + CROSS_CHECK_GAP)
 
     def search(g, cond, Ps):
-        level_search(lambda level: _central_attempt(P, cond, Ps, nmeas, ncon, level), g, tol, attempts)
+        label = f"riccati at the LMI's level, {'its coordinates, ' if Ps is not cond.Ps else ''}{cond.label}"
+        level_search(lambda level: _central_attempt(P, cond, Ps, nmeas, ncon, level, label), g, tol, attempts)
 
     g_lmi = None
     for cond in lmi_conditionings(P, nmeas, ncon):
@@ -137,9 +136,8 @@ CROSS_CHECK_PASSES = 4
 """Rebalanced LMI solves per conditioning in the cross-check (the optimum settles within two or three)."""
 
 
-def _central_attempt(P, cond, Ps, nmeas, ncon, level) -> Attempt:
+def _central_attempt(P, cond, Ps, nmeas, ncon, level, label) -> Attempt:
     """The central controller at ``level`` built on ``Ps`` (``cond``'s plant in other states), verified on P."""
-    label = f"riccati at the LMI's level, {'its coordinates, ' if Ps is not cond.Ps else ''}{cond.label}"
     try:
         Kc = central_controller(Ps, nmeas, ncon, level)
     except Exception as exc:  # sb10fd refuses levels it finds infeasible in floating point

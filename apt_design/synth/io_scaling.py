@@ -74,7 +74,8 @@ def io_scaled(P, nmeas: int, ncon: int, signals: bool = True) -> IOScaled:
     if not signals:  # every signal's exponent in the slot of a, held at 0
         row_var[n:], col_var[n:] = i_a, i_a
     v = _exponents(np.block([[A, B], [C, D]]), row_var, col_var, nv, None if signals else i_a)
-    v[n:] = v[n:] if signals else 0.0
+    if not signals:
+        v[n:] = 0.0
     t, su, sy, a = np.exp(v[:n]), np.exp(v[i_u:i_y]), np.exp(v[i_y:i_a]), float(np.exp(v[i_a]))
     At = A * t[None, :] / t[:, None]
     Bt = np.hstack([B[:, :nw] * a, B[:, nw:] * su[None, :]]) / t[:, None]
