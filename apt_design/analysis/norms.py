@@ -25,6 +25,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 from ..errors import ConfigError
+from .peaks import maximise_brackets
 
 __all__ = ["NormResult", "ResponseEvaluator", "freq_response", "hinf_norm", "hinf_norm_peak"]
 
@@ -215,15 +216,25 @@ def _candidates(ev: ResponseEvaluator, n_grid: int) -> np.ndarray:
     return w[np.isfinite(w) & (w >= 0)]
 
 
+PEAK_FLAT = 1e-11
+"""A refined peak is done when σ̄ at its bracket's ends is within this (relative) of its middle: ten times below
+the norm's default tolerance and above the evaluation's rounding (σ̄ of a flat D-K closed loop scatters by ~2e-12)."""
+
+
 def _refine(ev: ResponseEvaluator, w: np.ndarray, s: np.ndarray, n_peaks: int) -> list[tuple[float, float]]:
-    """The ``n_peaks`` largest local maxima of σ̄ on the sorted grid ``w``, each refined by bounded Brent
-    on ω: a list of (σ̄, ω), the grid's best point included."""
+    """The ``n_peaks`` largest local maxima of σ̄ on the sorted grid ``w``, refined together
+    (:func:`~apt_design.analysis.peaks.maximise_brackets`, to 1e-12 relative in ω; a maximum at the
+    grid's end by bounded Brent): a list of (σ̄, ω), the grid's best point included."""
     found = [(float(s.max()), float(w[int(np.argmax(s))]))]
     interior = [i for i in range(len(w)) if (i == 0 or s[i] >= s[i - 1]) and (i == len(w) - 1 or s[i] >= s[i + 1])]
-    for i in sorted(interior, key=lambda i: -s[i])[:n_peaks]:
+    top = sorted(interior, key=lambda i: -s[i])[:n_peaks]
+    inner = np.array([i for i in top if 0 < i < len(w) - 1], int)
+    if inner.size:
+        r = maximise_brackets(ev.fast_sigmas, w[inner - 1], w[inner], w[inner + 1], s[inner - 1], s[inner],
+                              s[inner + 1], xtol=1e-12 * w[inner + 1], ftol=PEAK_FLAT)
+        found += [(float(v), float(x)) for v, x in zip(r.f, r.x)]
+    for i in (i for i in top if i in (0, len(w) - 1) and len(w) > 1):
         a, b = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
-        if b <= a:
-            continue
         r = minimize_scalar(lambda x: -float(ev.fast_sigmas([x])[0]), bounds=(a, b), method="bounded",
                             options={"xatol": 1e-12 * max(b, 1e-300), "maxiter": 200})
         found.append((float(-r.fun), float(r.x)))

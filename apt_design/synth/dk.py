@@ -70,8 +70,21 @@ def _scaled_plant(P, dtfs, rows, cols, nmeas, ncon):
     return control.series(R, P, L)
 
 
+def _with_peaks(P, K, nmeas, ncon, blocks, omega, mu, d):
+    """(ω, μ, D-scales) with points added around μ's peaks (:func:`refine_peaks`), evaluated there only:
+    the bound is computed frequency by frequency, so the merged curve is the one a full evaluation gives."""
+    omega2 = refine_peaks(omega, mu)
+    new = np.setdiff1d(omega2, omega)
+    if not new.size:
+        return omega, mu, d
+    mu_n, d_n = mu_upper(closed_loop_frf(P, K, nmeas, ncon, new), blocks, return_scales=True)
+    order = np.argsort(np.r_[omega, new], kind="stable")
+    return np.r_[omega, new][order], np.r_[mu, mu_n][order], np.vstack([d, d_n])[order]
+
+
 def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
-    """Candidate controllers from the D-scales ``d``: (μ on the original plant, K, γ, orders, (d, fits)).
+    """Candidate controllers from the D-scales ``d``: (μ on the original plant, K, γ, orders, (d, fits), (μ, D-scales)
+    on ``omega``).
 
     Two fits per step, one weighted to the μ peak and one uniform: where μ is flat over decades the
     peak-weighted fit neglects the resonances. The scaled plant's γ is not the criterion (the fits
@@ -98,8 +111,8 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
             for Kc in ((K0, Kr) if Kr.nstates < K0.nstates else (K0,)):
                 if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
                     continue
-                m_c = float(np.max(mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega, extended=0), blocks)))
-                cands.append((m_c, Kc, g_c, tuple(ords), (d, dtfs)))
+                curve = mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks, return_scales=True)
+                cands.append((float(np.max(curve[0])), Kc, g_c, tuple(ords), (d, dtfs), curve))
         if cands and min(c[0] for c in cands) < peak * (1 - rel_tol):
             break  # the peak-weighted fit already improves μ: no second K step needed
     return cands
@@ -144,12 +157,9 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []
     best, stale = None, 0
     opts = (max_d_order, d_tol, method, rel_tol, coarse_k)
+    curve = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
     for it in range(max_iter + 1):
-        mu, d = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
-        omega2 = refine_peaks(omega, mu)
-        if omega2.size > omega.size:  # the peaks on a finer grid: the D-fit sees them
-            omega = omega2
-            mu, d = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
+        omega, mu, d = _with_peaks(P, K, nmeas, ncon, blocks, omega, *curve)  # the D-fit sees the peaks
         peak = float(mu.max())
         history.append(peak)
         curves.append((omega.copy(), mu))
@@ -167,7 +177,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         if not cands:
             say("no K step improved on the current controller; keeping the best")
             break
-        _, K, g_k, ords, dfit = min(cands, key=lambda c: c[0])
+        _, K, g_k, ords, dfit, curve = min(cands, key=lambda c: c[0])
         orders.append(ords)
         gammas.append(g_k)
         dscales.append(dfit)

@@ -13,10 +13,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from ..analysis.mu import mu_upper
 from ..analysis.norms import freq_response
+from ..analysis.peaks import maximise_brackets
 from .hinf import lft_lower
 
 __all__ = ["mu_band_grid", "refine_peaks", "dense_mu_peak", "POINTS_PER_DECADE"]
@@ -91,18 +91,20 @@ def refine_peaks(omega, mu, n_peaks: int = 3, span: float = 0.15) -> np.ndarray:
 
 
 def dense_mu_peak(P, K, nmeas: int, ncon: int, blocks, omega) -> tuple[float, float]:
-    """μ peak (upper bound) of F_l(P, K) on a grid four times denser than ``omega``, each local peak
-    refined by a bounded scalar search; returns (μ, ω at the peak)."""
+    """μ peak (upper bound) of F_l(P, K) on a grid four times denser than ``omega``, its three largest local
+    peaks refined together (:func:`~apt_design.analysis.peaks.maximise_brackets`); returns (μ, ω at the peak)."""
     CL = lft_lower(P, K, nmeas, ncon)
     omega = np.asarray(omega, float)
     w = np.logspace(math.log10(omega.min()), math.log10(omega.max()), 4 * len(omega))
     mu = _mu_of(CL, w, blocks)
     best, wbest = float(mu.max()), float(w[int(np.argmax(mu))])
-    idx = [i for i in range(1, len(mu) - 1) if mu[i] >= mu[i - 1] and mu[i] >= mu[i + 1]]
-    for i in sorted(idx, key=lambda i: -mu[i])[:3]:
-        r = minimize_scalar(lambda lx: -float(_mu_of(CL, np.array([10.0 ** lx]), blocks)[0]),
-                            bounds=(math.log10(w[i - 1]), math.log10(w[i + 1])), method="bounded",
-                            options={"xatol": 1e-6})
-        if -r.fun > best:
-            best, wbest = float(-r.fun), float(10.0 ** r.x)
+    idx = np.array(sorted((i for i in range(1, len(mu) - 1) if mu[i] >= mu[i - 1] and mu[i] >= mu[i + 1]),
+                          key=lambda i: -mu[i])[:3], int)
+    if idx.size:  # the three largest local peaks refined together in log ω, to 1e-6 decades
+        lw = np.log10(w)
+        r = maximise_brackets(lambda lx: _mu_of(CL, 10.0 ** lx, blocks), lw[idx - 1], lw[idx], lw[idx + 1],
+                              mu[idx - 1], mu[idx], mu[idx + 1], xtol=1e-6)
+        k = int(np.argmax(r.f))
+        if r.f[k] > best:
+            best, wbest = float(r.f[k]), float(10.0 ** r.x[k])
     return best, wbest
