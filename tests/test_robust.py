@@ -146,6 +146,26 @@ def test_paper_fsm_problem_is_verified_at_the_optimum():
     assert fsm_res.info["weight_eps"] == 0 and fsm_res.gamma == pytest.approx(res.gamma, rel=1e-6)
 
 
+@pytest.mark.parametrize("problem", ["mimo", "paper"])
+def test_unverified_k_step_is_the_verified_controller_where_the_optimum_verifies(problem):
+    # hinf(verify=False) (the D-K K steps, judged by μ) skips only the norm's recomputation: where SLICOT's
+    # optimum verifies, the controller is the same one, and the claim is flagged as not recomputed
+    if problem == "mimo":
+        P, n = mimo_problem(), 2
+    else:
+        fsm = paper_sim_fsm()
+        P, n = fsm_generalized_plant(fsm.hysteresis[0].d * control.ss(fsm.linear), PAPER_WEIGHTS_SIM), 1
+    ver = hinf(P, n, n, strict=False, thorough=False)
+    fast = hinf(P, n, n, strict=False, thorough=False, verify=False)
+    assert ver.info["gamma_backoff"] == 0 and ver.info["verified"]
+    assert not fast.info["verified"] and "norm not recomputed" in " ".join(fast.info["attempts"])
+    assert fast.gamma == pytest.approx(fast.gamma_solver, rel=1e-12)
+    assert np.allclose(fast.K.A, ver.K.A) and np.allclose(fast.K.B, ver.K.B) and np.allclose(fast.K.C, ver.K.C)
+    assert fast.gamma == pytest.approx(ver.gamma, rel=1e-3)  # the claim is what the recomputation found
+    with pytest.raises(ConfigError, match="verify=False"):
+        hinf(P, n, n, verify=False)  # strict: a claim must be verified
+
+
 def test_rank_conditions_explained():
     G = control.tf([1.0], [1.0, 1.0])
     W = FSMWeights(makeweight(100, 1.0, 0.5), control.tf([0.0], [1.0]), control.tf([1.0], [1.0]),
@@ -175,6 +195,33 @@ def test_dk_iteration_on_skogestad_distillation():
             best = min(best, np.linalg.norm(D @ M[k] @ np.linalg.inv(D), 2))
     assert res.mu_curve[k] <= best * (1 + 1e-6)  # the optimiser is no worse than the grid
     assert res.mu_lower_curve[k] >= 0.98 * res.mu_curve[k]  # and the lower bound closes the gap
+
+
+def test_dk_k_step_recomputes_the_norm_when_the_claimed_optimum_makes_mu_worse(monkeypatch):
+    # the K step trusts SLICOT's claim only while μ on the original plant says it is no worse: a claimed
+    # controller that degrades μ (here: the claim replaced by a detuned controller) is redone verified
+    import dataclasses
+
+    import apt_design.synth.dk as dk
+    from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
+
+    P = distillation_rp_plant()
+    calls, real = [], dk.hinf
+
+    def claimed_badly(Pd, *a, verify=True, **kw):
+        calls.append(verify)
+        r = real(Pd, *a, verify=verify, **kw)
+        if verify:
+            return r
+        K = 0.3 * r.K
+        return dataclasses.replace(r, K=K, info={**r.info, "candidates": [("detuned", K, r.gamma)]})
+
+    monkeypatch.setattr(dk, "hinf", claimed_badly)
+    res = dk.dk_iteration(P, 2, 2, DISTILLATION_BLOCKS, max_iter=1)
+    monkeypatch.setattr(dk, "hinf", real)
+    ref = dk.dk_iteration(P, 2, 2, DISTILLATION_BLOCKS, max_iter=1)
+    assert True in calls[1:]  # the K step was redone with the norm recomputed
+    assert res.history[-1] == pytest.approx(ref.history[-1], rel=1e-9)  # and reached what the trusted claim does
 
 
 def test_synth_hinf_command(tmp_path):

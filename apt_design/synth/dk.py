@@ -82,6 +82,20 @@ def _with_peaks(P, K, nmeas, ncon, blocks, omega, mu, d):
     return np.r_[omega, new][order], np.r_[mu, mu_n][order], np.vstack([d, d_n])[order]
 
 
+def _judged(P, nmeas, ncon, blocks, omega, found, extra) -> list:
+    """Every stabilising controller in ``found`` ((label, K, γ) triples), as returned and with modes beyond
+    10³·ω_max residualised, with its μ curve on the original plant: (μ peak, K, γ, *extra, (μ, D-scales))."""
+    out = []
+    for _, K0, g_c in found:
+        Kr = residualise_fast(K0, 1e3 * omega.max())
+        for Kc in ((K0, Kr) if Kr.nstates < K0.nstates else (K0,)):
+            if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
+                continue
+            curve = mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks, return_scales=True)
+            out.append((float(np.max(curve[0])), Kc, g_c, *extra, curve))
+    return out
+
+
 def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
     """Candidate controllers from the D-scales ``d``: (μ on the original plant, K, γ, orders, (d, fits), (μ, D-scales)
     on ``omega``).
@@ -89,7 +103,9 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
     Two fits per step, one weighted to the μ peak and one uniform: where μ is flat over decades the
     peak-weighted fit neglects the resonances. The scaled plant's γ is not the criterion (the fits
     are loose away from the peak): every stabilising controller the K step produced is judged by μ
-    on the original plant, as returned and with modes beyond 10³·ω_max residualised.
+    on the original plant (:func:`_judged`). The Riccati K step first takes SLICOT's optimum with its
+    stability checked only (``hinf(verify=False)``: μ is the verification); only when that controller makes μ
+    worse than ``peak`` is the step redone with each controller's norm recomputed (and the back-off search).
     """
     max_d_order, d_tol, method, rel_tol, coarse = opts
     cands = []
@@ -99,20 +115,18 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
             tf, order, _ = fit_dscale(omega, d[:, k], max_d_order, d_tol, weight=(mu / mu.max()) ** expo)
             dtfs.append(tf)
             ords.append(order)
-        PD = _scaled_plant(P, dtfs, rows, cols, nmeas, ncon)
-        try:
-            r = hinf(control.ss(PD), nmeas, ncon, method, strict=False, gamma0=10 * peak, thorough=False,
-                     coarse=coarse)
-        except (ConfigError, SynthesisError) as exc:
-            say(f"K step failed ({exc.message[:160]})")
-            continue
-        for _, K0, g_c in r.info.get("candidates", [(None, r.K, r.gamma)]):
-            Kr = residualise_fast(K0, 1e3 * omega.max())
-            for Kc in ((K0, Kr) if Kr.nstates < K0.nstates else (K0,)):
-                if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
-                    continue
-                curve = mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks, return_scales=True)
-                cands.append((float(np.max(curve[0])), Kc, g_c, tuple(ords), (d, dtfs), curve))
+        PD = control.ss(_scaled_plant(P, dtfs, rows, cols, nmeas, ncon))
+        for verify in ((False, True) if method == "riccati" else (True,)):
+            try:
+                r = hinf(PD, nmeas, ncon, method, strict=False, gamma0=10 * peak, thorough=False, coarse=coarse,
+                         verify=verify)
+            except (ConfigError, SynthesisError) as exc:
+                say(f"K step failed ({exc.message[:160]})")
+                continue
+            new = _judged(P, nmeas, ncon, blocks, omega, r.info["candidates"], (tuple(ords), (d, dtfs)))
+            cands += new
+            if new and min(c[0] for c in new) <= peak:
+                break  # the claimed optimum does not make μ worse: recomputing its norm cannot change the choice
         if cands and min(c[0] for c in cands) < peak * (1 - rel_tol):
             break  # the peak-weighted fit already improves μ: no second K step needed
     return cands

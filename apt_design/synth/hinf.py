@@ -37,7 +37,7 @@ from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
 from .conditioning import conditionings, lmi_conditionings, minimal_realization
 from .hinf_lmi_routes import lmi_cross_check, lmi_routes
-from .hinf_routes import BACKOFF_LADDER, Attempt, riccati_routes, well_conditioned
+from .hinf_routes import BACKOFF_LADDER, NOT_RECOMPUTED, Attempt, riccati_routes, well_conditioned
 from .lft import lft_lower
 from .weights import fsm_generalized_plant
 
@@ -77,7 +77,7 @@ def _check(P, nmeas, ncon):
 @blas_limited
 def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", *, gamma: float | None = None,
          tol: float = 1e-3, strict: bool = True, gamma0: float | None = None, thorough: bool = True,
-         coarse: bool = False, cross_check: bool = True) -> HinfResult:
+         coarse: bool = False, cross_check: bool = True, verify: bool = True) -> HinfResult:
     """H∞ controller for the generalized plant P (last ``nmeas`` outputs measured, last ``ncon`` inputs driven).
 
     Parameters
@@ -108,6 +108,10 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     cross_check : bool
         Riccati route on a plant with poles over five decades: check the result against the LMI optimum
         and search again from it when it is 0.05 % above (default; ``thorough`` and not ``coarse`` only).
+    verify : bool
+        Recompute each controller's closed-loop norm (default). ``False`` (Riccati route, with ``strict=False``
+        only): closed-loop stability alone, γ as SLICOT claims it, ``info["verified"]`` False; for callers that
+        judge the controller by another measure (the D-K iteration's K steps, judged by μ).
 
     Returns
     -------
@@ -128,32 +132,36 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     """
     if method not in ("riccati", "lmi"):
         raise ConfigError(f"method '{method}' is not riccati or lmi", field="--method")
+    if not verify and (strict or method != "riccati"):
+        raise ConfigError("verify=False is for the riccati method with strict=False (a claim judged elsewhere)",
+                          field="verify")
     if not (tol > 0 and math.isfinite(tol)):
         raise ConfigError(f"tol must be a positive number, got {tol!r}", field="tol")
     P = control.ss(P)
     if P.isdtime(strict=True):
         return _hinf_discrete(P, nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict, gamma0=gamma0,
-                              thorough=thorough, cross_check=cross_check)
+                              thorough=thorough, cross_check=cross_check, verify=verify)
     if np.any(np.asarray(P.D, float)[P.noutputs - nmeas:, P.ninputs - ncon:]):
         return _loop_shifted(P, nmeas, ncon, method, gamma=gamma, tol=tol, strict=strict, gamma0=gamma0,
-                             thorough=thorough, coarse=coarse, cross_check=cross_check)
+                             thorough=thorough, coarse=coarse, cross_check=cross_check, verify=verify)
     _check(P, nmeas, ncon)
     attempts: list[Attempt] = []
     errors = []
     mr = minimal_realization(P)
     Pu = mr.P  # the plant used: the given one, or its minimal realization when that one is non-minimal
     g_solver, lmi_info = _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thorough, coarse,
-                                 cross_check)
+                                 cross_check and verify, verify)
     lmi_info["realization"] = {"states_given": mr.n_given, "states_used": mr.n_kept, "mismatch": mr.mismatch}
     return _result(Pu, nmeas, ncon, method, attempts, g_solver, gamma, tol, strict, errors, lmi_info)
 
 
-def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thorough, coarse, cross_check):
+def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thorough, coarse, cross_check, verify):
     """The route asked for over its conditionings (attempts and errors appended): (γ claimed, info)."""
     lmi_info = {}
     conds = list(conditionings(Pu) if method == "riccati" else lmi_conditionings(Pu, nmeas, ncon))
     if method == "riccati":
-        g_solver = riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse)
+        g_solver = riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse,
+                                  verify)
         if gamma is None and cross_check and thorough and not coarse and g_solver is not None and \
                 not well_conditioned(Pu):
             g_lmi = lmi_cross_check(Pu, conds, nmeas, ncon, tol, attempts, errors)
@@ -202,7 +210,7 @@ def _result(P, nmeas, ncon, method, attempts, g_solver, gamma, tol, strict, erro
         raise SynthesisError(f"verified γ {best.gamma_verified:.6g} misses the target {gamma:g}")
     CL = lft_lower(P, best.K, nmeas, ncon)
     ref = gamma if gamma is not None else g_solver
-    info = {"stable": True, "verified": best.verified(tol), "conditioning": best.label, "gamma_level": best.gamma_level,
+    info = {"stable": True, "verified": best.verified(tol) and best.note != NOT_RECOMPUTED, "conditioning": best.label, "gamma_level": best.gamma_level,
             "gamma_backoff": best.gamma_level / ref - 1, "controller_states": best.K.nstates,
             "attempts": text, "candidates": [(a.label, a.K, a.gamma_verified) for a in stable],
             "gamma_lmi": None, "lmi_passes": [], **extra}

@@ -21,8 +21,8 @@ from ..analysis.norms import hinf_norm
 from ..errors import GammaNotAchievable, SynthesisError
 from .lft import lft_lower
 
-__all__ = ["Attempt", "BACKOFF_LADDER", "central_controller", "level_search", "riccati_routes", "verify_controller",
-           "well_conditioned"]
+__all__ = ["Attempt", "BACKOFF_LADDER", "NOT_RECOMPUTED", "central_controller", "level_search", "riccati_routes", "stability_checked",
+           "verify_controller", "well_conditioned"]
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,7 @@ class Attempt:
         if self.K is None:
             return f"{self.label}, γ = {self.gamma_level:.6g}: {self.note}"
         what = f"verified γ = {self.gamma_verified:.6g}" if self.stable else "the closed loop is unstable"
+        what = f"stable, {self.note}" if self.stable and self.note else what
         return f"{self.label}, γ = {self.gamma_level:.6g}: {what}"
 
 
@@ -61,6 +62,18 @@ def verify_controller(P, K, nmeas, ncon, label, level) -> Attempt:
     if CL.nstates and not np.all(np.real(np.linalg.eigvals(CL.A)) < 0):
         return Attempt(label, level, math.inf, K)
     return Attempt(label, level, hinf_norm(CL), K)
+
+
+NOT_RECOMPUTED = "norm not recomputed"
+
+
+def stability_checked(P, K, nmeas, ncon, label, level) -> Attempt:
+    """The controller with its closed loop's stability checked and its level taken as claimed (``hinf(verify=False)``:
+    for callers that judge the controller by another measure, as the D-K iteration by μ on the unscaled plant)."""
+    CL = lft_lower(P, K, nmeas, ncon)
+    if CL.nstates and not np.all(np.real(np.linalg.eigvals(CL.A)) < 0):
+        return Attempt(label, level, math.inf, K)
+    return Attempt(label, level, level, K, NOT_RECOMPUTED)
 
 
 SB10AD_JOB = 1
@@ -192,14 +205,16 @@ def well_conditioned(P) -> bool:
 
 
 def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough=True,
-                   coarse=False) -> float | None:
+                   coarse=False, verify=True) -> float | None:
     """The Riccati route over every conditioning; controllers into ``attempts``, returns the best claimed γ.
 
     First SLICOT's optimum and its controller in each conditioning (a badly conditioned solve
     overstates the optimum: on the paper's problem built from transfer functions one claims 2.78,
     another 2.5168); then, when none verifies at the lowest claim, the back-off search from that
-    claim in each conditioning until one verifies within 0.05 % of it.
+    claim in each conditioning until one verifies within 0.05 % of it. ``verify=False``: closed-loop
+    stability only (:func:`stability_checked`).
     """
+    check = verify_controller if verify else stability_checked
     solved = []
     for k, cond in enumerate(conds):
         if k == 1 and gamma is None and (well_conditioned(P) or not thorough) and any(a.verified(tol) for a in attempts):
@@ -212,7 +227,7 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
             continue
         solved.append((cond, g_opt))
         if gamma is None:
-            attempts.append(verify_controller(P, cond.controller(Ks), nmeas, ncon, f"riccati, {cond.label}", g_opt))
+            attempts.append(check(P, cond.controller(Ks), nmeas, ncon, f"riccati, {cond.label}", g_opt))
     if not solved:
         return None
     base = min(g for _, g in solved)
@@ -230,7 +245,7 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
                 Kc = central_controller(cond.Ps, nmeas, ncon, level)
             except Exception as exc:  # sb10fd refuses levels it finds infeasible in floating point
                 return Attempt(label, level, math.inf, None, f"{exc.__class__.__name__}: {str(exc)[:80]}")
-            return verify_controller(P, cond.controller(Kc), nmeas, ncon, label, level)
+            return check(P, cond.controller(Kc), nmeas, ncon, label, level)
 
         if gamma is not None:
             attempts.append(build(gamma))
