@@ -313,3 +313,26 @@ def test_lmi_route_stands_in_with_riccati_where_no_lmi_solves():
     assert r.info["stable"] and r.info["conditioning"].startswith("riccati")
     assert r.gamma <= p["reference"]["best_verified_norm_40_digits"] * 1.005
     assert any("the Riccati route stood in" in a for a in r.info["attempts"])
+
+
+@pytest.mark.parametrize("method", ["riccati", "lmi"])
+@pytest.mark.parametrize("p", SUITE, ids=[q["name"] for q in SUITE])
+def test_suite_in_mixed_coordinates(p, method):
+    # every peer problem with its states mixed by T = U·diag(1 … 1e3)·Vᵀ (benchmarks/robust_peers.py
+    # --only-dense): the transfer functions are the same to ~1e-13, so the optimum is the problem's own
+    P = _dense(_plant(p), 1e3, 0)
+    ref = p["reference"]["best_verified_norm_40_digits"]
+    r = hinf(P, p["nmeas"], p["ncon"], method)
+    assert r.info["stable"] and r.gamma <= max(ref * 1.005, 1e-8)
+
+
+def test_lmi_result_checked_against_the_riccati_route():
+    # robust_siso design 2 with its states mixed (cond 1e3): the LMI claims γ ≈ 1.3e4 for an optimum of 2.208 and
+    # its best controller verifies 1.2 % above it; the Riccati route, the independent check, stands in
+    p = next(q for q in SUITE if q["name"] == "robust_siso d2")
+    r = hinf(_dense(_plant(p), 1e3, 0), p["nmeas"], p["ncon"], "lmi")
+    ref = p["reference"]["best_verified_norm_40_digits"]
+    assert r.info["gamma_lmi"] > 2 * ref  # the LMI's own claim is far off here
+    assert r.info["conditioning"].startswith("riccati") and r.gamma <= ref * 1.0005
+    assert r.info["gamma_riccati_check"] == pytest.approx(r.gamma)
+    assert any("the Riccati controller stood in" in a for a in r.info["attempts"])

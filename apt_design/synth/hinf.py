@@ -36,7 +36,7 @@ from ..models.bilinear import to_continuous, to_discrete
 from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
 from .conditioning import conditionings, lmi_conditionings, minimal_realization
-from .hinf_lmi_routes import lmi_cross_check, lmi_routes
+from .hinf_lmi_routes import CROSS_CHECK_GAP, lmi_cross_check, lmi_routes
 from .hinf_routes import BACKOFF_LADDER, NOT_RECOMPUTED, Attempt, riccati_routes, well_conditioned
 from .lft import lft_lower
 from .weights import fsm_generalized_plant
@@ -108,6 +108,8 @@ def hinf(P: control.StateSpace, nmeas: int, ncon: int, method: str = "riccati", 
     cross_check : bool
         Riccati route on a plant with poles over five decades: check the result against the LMI optimum
         and search again from it when it is 0.05 % above (default; ``thorough`` and not ``coarse`` only).
+        LMI route: check the result against the Riccati route's, which stands in when its verified γ is 0.05 %
+        lower (``info["gamma_riccati_check"]``; the attempts say so).
     verify : bool
         Recompute each controller's closed-loop norm (default). ``False`` (Riccati route, with ``strict=False``
         only): closed-loop stability alone, γ as SLICOT claims it, ``info["verified"]`` False; for callers that
@@ -172,7 +174,26 @@ def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thoro
         if not any(a.stable for a in attempts):  # no LMI solved in any coordinates: say so, and stand in
             errors.append("lmi: no LMI solved in any coordinates, the Riccati route stood in")
             g_solver = riccati_routes(Pu, list(conditionings(Pu)), nmeas, ncon, gamma, tol, gamma0, attempts, errors)
+        elif gamma is None and cross_check:
+            lmi_info["gamma_riccati_check"] = _riccati_check(Pu, nmeas, ncon, tol, gamma0, attempts, errors)
     return g_solver, lmi_info
+
+
+def _riccati_check(P, nmeas, ncon, tol, gamma0, attempts, errors) -> float | None:
+    """The LMI route's result checked against the Riccati route's (the independent bound; a badly conditioned
+    LMI solve overstates the optimum: robust_siso design 2 in mixed coordinates claimed 13 221 against 2.208):
+    when the best verified Riccati controller is more than :data:`CROSS_CHECK_GAP` below the best verified LMI
+    one, it stands in (said in the attempts). Returns the Riccati verified γ (None when that route failed)."""
+    ric: list[Attempt] = []
+    if riccati_routes(P, list(conditionings(P)), nmeas, ncon, None, tol, gamma0, ric, errors) is None:
+        return None
+    g_ric = min((a.gamma_verified for a in ric if a.verified(tol)), default=math.inf)
+    g_lmi = min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)
+    if g_ric < g_lmi * (1 - CROSS_CHECK_GAP):
+        attempts += ric
+        errors.append(f"lmi: the best verified LMI controller (γ = {g_lmi:.6g}) is above the Riccati route's "
+                      f"(γ = {g_ric:.6g}), the independent check: the Riccati controller stood in")
+    return g_ric if math.isfinite(g_ric) else None
 
 
 def _loop_shifted(P, nmeas, ncon, method, **kw) -> HinfResult:
