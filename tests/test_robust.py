@@ -287,3 +287,18 @@ def test_a_plant_with_direct_feedthrough_to_the_measurement_is_solved_by_the_loo
     CL = lft_lower(P, res.K, 1, 1)
     assert np.all(np.real(control.poles(CL)) < 0)
     assert hinf_norm(CL) == pytest.approx(res.gamma, rel=1e-6)
+
+
+def test_sb10ad_memo_returns_the_solve_it_stands_for():
+    # the memo (a D-K step redone with verification repeats SLICOT's questions) gives what a fresh solve gives,
+    # as a new system each time: a caller that changes it cannot change the next answer
+    from apt_design.synth import hinf_routes as hr
+
+    P = mimo_problem()
+    hr._SB10AD_MEMO.clear()
+    K1, g1 = hr._sb10ad(P, 2, 2, None)
+    K1.A[:] = 0.0
+    K2, g2 = hr._sb10ad(P, 2, 2, None)
+    hr._SB10AD_MEMO.clear()
+    K3, g3 = hr._sb10ad(P, 2, 2, None)
+    assert g1 == g2 == g3 and np.array_equal(K2.A, K3.A) and np.array_equal(K2.C, K3.C) and np.any(K3.A)

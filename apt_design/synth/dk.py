@@ -82,6 +82,13 @@ def _with_peaks(P, K, nmeas, ncon, blocks, omega, mu, d):
     return np.r_[omega, new][order], np.r_[mu, mu_n][order], np.vstack([d, d_n])[order]
 
 
+CLAIM_TOL = 1e-3
+"""An unverified K step is kept when μ with it is at most its claimed γ(1 + this) (hinf's verification
+tolerance): μ on the grid is the infimum over D-scales, the fitted ones among them, so it never exceeds the
+scaled loop's true norm; μ above the claim proves the claim false (on the paper problem at design scale 2e-4
+SLICOT's optimum claimed 0.6682 where μ with its controller was 0.6855)."""
+
+
 def _judged(P, nmeas, ncon, blocks, omega, found, extra) -> list:
     """Every stabilising controller in ``found`` ((label, K, γ) triples), as returned and with modes beyond
     10³·ω_max residualised, with its μ curve on the original plant: (μ peak, K, γ, *extra, (μ, D-scales))."""
@@ -96,7 +103,7 @@ def _judged(P, nmeas, ncon, blocks, omega, found, extra) -> list:
     return out
 
 
-def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
+def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, trust):
     """Candidate controllers from the D-scales ``d``: (μ on the original plant, K, γ, orders, (d, fits), (μ, D-scales)
     on ``omega``).
 
@@ -104,8 +111,9 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
     peak-weighted fit neglects the resonances. The scaled plant's γ is not the criterion (the fits
     are loose away from the peak): every stabilising controller the K step produced is judged by μ
     on the original plant (:func:`_judged`). The Riccati K step first takes SLICOT's optimum with its
-    stability checked only (``hinf(verify=False)``: μ is the verification); only when that controller makes μ
-    worse than ``peak`` is the step redone with each controller's norm recomputed (and the back-off search).
+    stability checked only (``hinf(verify=False)``: μ is the verification); when μ with that controller exceeds
+    the claimed γ, the claim is false and the step is redone with each controller's norm recomputed (and the
+    back-off search), as every later step of the iteration (``trust`` returned False).
     """
     max_d_order, d_tol, method, rel_tol, coarse = opts
     cands = []
@@ -116,7 +124,7 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
             dtfs.append(tf)
             ords.append(order)
         PD = control.ss(_scaled_plant(P, dtfs, rows, cols, nmeas, ncon))
-        for verify in ((False, True) if method == "riccati" else (True,)):
+        for verify in ((False, True) if trust else (True,)):
             try:
                 r = hinf(PD, nmeas, ncon, method, strict=False, gamma0=10 * peak, thorough=False, coarse=coarse,
                          verify=verify)
@@ -125,11 +133,14 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say):
                 continue
             new = _judged(P, nmeas, ncon, blocks, omega, r.info["candidates"], (tuple(ords), (d, dtfs)))
             cands += new
-            if new and min(c[0] for c in new) <= peak:
-                break  # the claimed optimum does not make μ worse: recomputing its norm cannot change the choice
+            own = {id(K0) for _, K0, _ in r.info["candidates"]}
+            as_claimed = [c for c in new if id(c[1]) in own]  # SLICOT's controllers, not residualised
+            if verify or any(c[0] <= c[2] * (1 + CLAIM_TOL) for c in as_claimed):
+                break  # μ within the claim: the claim holds where μ can tell (see CLAIM_TOL)
+            trust = not as_claimed  # a false claim: this problem's K steps are verified from now on
         if cands and min(c[0] for c in cands) < peak * (1 - rel_tol):
             break  # the peak-weighted fit already improves μ: no second K step needed
-    return cands
+    return cands, trust
 
 
 @blas_limited
@@ -169,7 +180,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     K = res0.K
     omega = mu_band_grid(P, K, nmeas, ncon, blocks) if omega is None else np.asarray(omega, float)
     history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []
-    best, stale = None, 0
+    best, stale, trust = None, 0, method == "riccati"
     opts = (max_d_order, d_tol, method, rel_tol, coarse_k)
     curve = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
     for it in range(max_iter + 1):
@@ -187,7 +198,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
             best = (peak, K)
         if it == max_iter or stale >= patience:
             break
-        cands = _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say)
+        cands, trust = _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, trust)
         if not cands:
             say("no K step improved on the current controller; keeping the best")
             break

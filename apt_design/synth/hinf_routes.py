@@ -81,19 +81,35 @@ SB10AD_JOB = 1
 takes seconds at large γ (8 s for one 6-state plant at γ ≈ 4300) and changed no optimum on the peer suite."""
 
 
+_SB10AD_MEMO: dict = {}
+SB10AD_MEMO_SIZE = 12
+"""The last sb10ad results by plant matrices and start (more than one plant's conditionings): a D-K step redone
+with verification asks SLICOT the same questions again (on a 16-state plant with weight poles at 1e-4 rad/s,
+0.4 s each: the start is refused and the bisection runs from 10¹⁰⁰)."""
+
+
 def _sb10ad(Ps, nmeas, ncon, gamma0):
     """Optimal γ and its controller from SLICOT sb10ad (γ bisection), started at ``gamma0`` when given."""
     import slycot
 
-    A, B, C, D = (np.asarray(x, float) for x in (Ps.A, Ps.B, Ps.C, Ps.D))
+    A, B, C, D = (np.ascontiguousarray(x, float) for x in (Ps.A, Ps.B, Ps.C, Ps.D))
+    key = (A.shape, B.shape, C.shape, A.tobytes(), B.tobytes(), C.tobytes(), D.tobytes(), nmeas, ncon, gamma0)
+    if key in _SB10AD_MEMO:
+        Ks, g = _SB10AD_MEMO[key]
+        return control.ss(Ks.A, Ks.B, Ks.C, Ks.D), g
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     err = None
     for g0 in ((gamma0, 1e100) if gamma0 else (1e100,)):
         try:
             out = slycot.sb10ad(n, m, p, ncon, nmeas, g0, A, B, C, D, job=SB10AD_JOB)
-            return control.ss(out[1], out[2], out[3], out[4]), float(out[0])
         except Exception as exc:  # γ0 not admissible, or a genuine failure reported below
             err = exc
+            continue
+        res = control.ss(out[1], out[2], out[3], out[4]), float(out[0])
+        while len(_SB10AD_MEMO) >= SB10AD_MEMO_SIZE:
+            _SB10AD_MEMO.pop(next(iter(_SB10AD_MEMO)))
+        _SB10AD_MEMO[key] = res
+        return control.ss(res[0].A, res[0].B, res[0].C, res[0].D), res[1]
     raise SynthesisError(f"SLICOT sb10ad failed: {err}")
 
 
