@@ -224,6 +224,20 @@ def test_dk_k_step_recomputes_the_norm_when_the_claimed_optimum_makes_mu_worse(m
     assert res.history[-1] == pytest.approx(ref.history[-1], rel=1e-9)  # and reached what the trusted claim does
 
 
+@pytest.mark.parametrize("seed", [0, 4])
+def test_dk_default_k_steps_match_verified_ones_across_a_class(seed):
+    # the default K step (SLICOT's claim, μ judging it) against every K step's norm recomputed, on seeded
+    # problems of the distillation problem's structure (benchmarks/dk_class.py: equal on 11 of 12, better on 1)
+    from apt_design.synth.dk import dk_iteration
+    from apt_design.synth.examples import DISTILLATION_BLOCKS, random_rp_plant
+
+    P = random_rp_plant(seed)
+    a = dk_iteration(P, 2, 2, DISTILLATION_BLOCKS, max_iter=3)
+    b = dk_iteration(P, 2, 2, DISTILLATION_BLOCKS, max_iter=3, verified_k=True)
+    assert a.info["stable"] and b.info["stable"]
+    assert a.mu_peak <= b.mu_peak * 1.005 and a.mu_peak < a.history[0]
+
+
 def test_synth_hinf_command(tmp_path):
     import subprocess
     import sys

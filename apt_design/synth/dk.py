@@ -147,7 +147,7 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, t
 def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int = 8, rel_tol: float = 0.002,
                  patience: int = 2, max_d_order: int = 4, d_tol: float = 0.02,
                  progress: Callable[[str], None] | None = None, method: str = "riccati",
-                 coarse_k: bool = False) -> DKResult:
+                 coarse_k: bool = False, verified_k: bool = False) -> DKResult:
     """μ-synthesis for the generalized plant P with uncertainty/performance ``blocks`` (mussv convention).
 
     Parameters
@@ -165,6 +165,9 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     max_d_order, d_tol : D-scale fit order cap and log-magnitude tolerance (lowest order within it).
     coarse_k : K steps keep the first verified level of the Riccati back-off ladder (``hinf(coarse=True)``):
         several times faster on large plants, μ still recomputed with every K.
+    verified_k : every K step's controllers with their scaled closed-loop norm recomputed. Default: SLICOT's
+        optimum with its stability checked, μ judging it (and a step whose μ exceeds its claim redone verified,
+        see :data:`CLAIM_TOL`); ``benchmarks/dk_class.py`` compares the two on a class of problems.
 
     Returns
     -------
@@ -180,7 +183,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     K = res0.K
     omega = mu_band_grid(P, K, nmeas, ncon, blocks) if omega is None else np.asarray(omega, float)
     history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []
-    best, stale, trust = None, 0, method == "riccati"
+    best, stale, trust = None, 0, method == "riccati" and not verified_k
     opts = (max_d_order, d_tol, method, rel_tol, coarse_k)
     curve = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
     for it in range(max_iter + 1):
