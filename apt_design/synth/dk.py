@@ -147,7 +147,7 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, t
 def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int = 8, rel_tol: float = 0.002,
                  patience: int = 2, max_d_order: int = 4, d_tol: float = 0.02,
                  progress: Callable[[str], None] | None = None, method: str = "riccati",
-                 coarse_k: bool = False, verified_k: bool = False) -> DKResult:
+                 coarse_k: bool = True, verified_k: bool = False) -> DKResult:
     """μ-synthesis for the generalized plant P with uncertainty/performance ``blocks`` (mussv convention).
 
     Parameters
@@ -163,8 +163,10 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     max_iter, rel_tol, patience : stop after ``max_iter`` K steps, or when the best μ has not fallen
         by ``rel_tol`` (relative) for ``patience`` iterations in a row; the best controller is kept.
     max_d_order, d_tol : D-scale fit order cap and log-magnitude tolerance (lowest order within it).
-    coarse_k : K steps keep the first verified level of the Riccati back-off ladder (``hinf(coarse=True)``):
-        several times faster on large plants, μ still recomputed with every K.
+    coarse_k : K steps keep the first verified level of the Riccati back-off ladder (``hinf(coarse=True)``,
+        default) instead of bisecting to 0.02 %, and stop at the first conditioning that verifies: the D-scale
+        fits are looser than that, and μ judges every K (on ``benchmarks/dk_class.py``'s slowest problems
+        2–4× faster, μ equal within 0.03 % or lower).
     verified_k : every K step's controllers with their scaled closed-loop norm recomputed. Default: SLICOT's
         optimum with its stability checked, μ judging it (and a step whose μ exceeds its claim redone verified,
         see :data:`CLAIM_TOL`); ``benchmarks/dk_class.py`` compares the two on a class of problems.

@@ -271,6 +271,6 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
         if good(base * (1 + 2e-4)):
             break
         level_search(build, base, tol, attempts, coarse)
-        if good(base * (1 + 5e-4)):
-            break
+        if good(base * (1 + 5e-4)) or (not thorough and any(a.verified(tol) for a in attempts)):
+            break  # near the optimum; or, for a K step judged by μ (not thorough), verified at all
     return base
