@@ -238,6 +238,18 @@ def test_dk_default_k_steps_match_verified_ones_across_a_class(seed):
     assert a.mu_peak <= b.mu_peak * 1.005 and a.mu_peak < a.history[0]
 
 
+def test_dk_backs_off_when_the_optimal_controller_cannot_be_judged():
+    # random_rp_plant(105): SLICOT's K-step controller carries a 1.4e8 rad/s mode; double-precision eigenvalues
+    # call its loop unstable (50 digits: stable) and D-K used to stop at its H∞ start (μ 1.3138). The central
+    # controller 0.1 % above the optimum is well conditioned and the iteration proceeds
+    from apt_design.synth.dk import dk_iteration
+    from apt_design.synth.examples import DISTILLATION_BLOCKS, random_rp_plant
+
+    r = dk_iteration(random_rp_plant(105), 2, 2, DISTILLATION_BLOCKS, max_iter=1)
+    assert r.history[0] == pytest.approx(1.3138, abs=1e-3)
+    assert len(r.history) == 2 and r.mu_peak <= 0.98 and r.info["stable"]
+
+
 def test_synth_hinf_command(tmp_path):
     import subprocess
     import sys

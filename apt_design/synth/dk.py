@@ -103,6 +103,27 @@ def _judged(P, nmeas, ncon, blocks, omega, found, extra) -> list:
     return out
 
 
+K_BACKOFF = 1e-3
+"""Relative γ step above the K step's optimum for the central controller tried when no controller at the optimum
+stabilises the unscaled plant."""
+
+
+def _backed_off(P, PD, nmeas, ncon, blocks, omega, method, g_opt, extra, say) -> list:
+    """Judged candidates of the central controller at γ_opt(1 + :data:`K_BACKOFF`) on the scaled plant ``PD``.
+
+    SLICOT's controller at the optimum can carry a mode far above every other (1.4e8 rad/s on a seeded class
+    problem, `random_rp_plant(105)`), and then double-precision eigenvalues of the unscaled closed loop call it
+    unstable (Re +0.76) where 50-digit arithmetic finds it stable (Re −5.8e-6); 0.1 % above the optimum the
+    central controller's fastest pole is at 1.9e4 rad/s and its loop is judged correctly.
+    """
+    try:
+        rb = hinf(PD, nmeas, ncon, method, gamma=g_opt * (1 + K_BACKOFF), strict=False, thorough=False)
+    except (ConfigError, SynthesisError) as exc:
+        say(f"K step backed off by {K_BACKOFF:g} failed ({exc.message[:160]})")
+        return []
+    return _judged(P, nmeas, ncon, blocks, omega, rb.info["candidates"], extra)
+
+
 def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, trust):
     """Candidate controllers from the D-scales ``d``: (μ on the original plant, K, γ, orders, (d, fits), (μ, D-scales)
     on ``omega``).
@@ -113,7 +134,8 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, t
     on the original plant (:func:`_judged`). The Riccati K step first takes SLICOT's optimum with its
     stability checked only (``hinf(verify=False)``: μ is the verification); when μ with that controller exceeds
     the claimed γ, the claim is false and the step is redone with each controller's norm recomputed (and the
-    back-off search), as every later step of the iteration (``trust`` returned False).
+    back-off search), as every later step of the iteration (``trust`` returned False). When no controller of a
+    fit stabilises the unscaled plant, the central controller just above the optimum is tried (:func:`_backed_off`).
     """
     max_d_order, d_tol, method, rel_tol, coarse = opts
     cands = []
@@ -124,6 +146,7 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, t
             dtfs.append(tf)
             ords.append(order)
         PD = control.ss(_scaled_plant(P, dtfs, rows, cols, nmeas, ncon))
+        r, n_before = None, len(cands)
         for verify in ((False, True) if trust else (True,)):
             try:
                 r = hinf(PD, nmeas, ncon, method, strict=False, gamma0=10 * peak, thorough=False, coarse=coarse,
@@ -138,6 +161,9 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, t
             if verify or any(c[0] <= c[2] * (1 + CLAIM_TOL) for c in as_claimed):
                 break  # μ within the claim: the claim holds where μ can tell (see CLAIM_TOL)
             trust = not as_claimed  # a false claim: this problem's K steps are verified from now on
+        if r is not None and len(cands) == n_before:  # nothing stabilises the plant itself
+            cands += _backed_off(P, PD, nmeas, ncon, blocks, omega, method, r.gamma_solver, (tuple(ords), (d, dtfs)),
+                                 say)
         if cands and min(c[0] for c in cands) < peak * (1 - rel_tol):
             break  # the peak-weighted fit already improves μ: no second K step needed
     return cands, trust
