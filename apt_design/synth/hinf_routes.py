@@ -21,8 +21,8 @@ from ..analysis.norms import hinf_norm
 from ..errors import GammaNotAchievable, SynthesisError
 from .lft import lft_lower
 
-__all__ = ["Attempt", "BACKOFF_LADDER", "NOT_RECOMPUTED", "central_controller", "level_search", "riccati_routes", "stability_checked",
-           "verify_controller", "well_conditioned"]
+__all__ = ["Attempt", "BACKOFF_LADDER", "NOT_RECOMPUTED", "central_controller", "level_search", "riccati_routes",
+           "stability_checked", "verify_controller", "well_conditioned"]
 
 
 @dataclass(frozen=True)
@@ -96,7 +96,7 @@ def _sb10ad(Ps, nmeas, ncon, gamma0):
     key = (A.shape, B.shape, C.shape, A.tobytes(), B.tobytes(), C.tobytes(), D.tobytes(), nmeas, ncon, gamma0)
     if key in _SB10AD_MEMO:
         Ks, g = _SB10AD_MEMO[key]
-        return control.ss(Ks.A, Ks.B, Ks.C, Ks.D), g
+        return control.ss(Ks.A, Ks.B, Ks.C, Ks.D), g  # a new system: the caller may change it
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     err = None
     for g0 in ((gamma0, 1e100) if gamma0 else (1e100,)):
@@ -105,11 +105,10 @@ def _sb10ad(Ps, nmeas, ncon, gamma0):
         except Exception as exc:  # γ0 not admissible, or a genuine failure reported below
             err = exc
             continue
-        res = control.ss(out[1], out[2], out[3], out[4]), float(out[0])
         while len(_SB10AD_MEMO) >= SB10AD_MEMO_SIZE:
             _SB10AD_MEMO.pop(next(iter(_SB10AD_MEMO)))
-        _SB10AD_MEMO[key] = res
-        return control.ss(res[0].A, res[0].B, res[0].C, res[0].D), res[1]
+        _SB10AD_MEMO[key] = (control.ss(out[1], out[2], out[3], out[4]), float(out[0]))
+        return control.ss(out[1], out[2], out[3], out[4]), float(out[0])
     raise SynthesisError(f"SLICOT sb10ad failed: {err}")
 
 
