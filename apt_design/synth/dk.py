@@ -191,8 +191,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     max_d_order, d_tol : D-scale fit order cap and log-magnitude tolerance (lowest order within it).
     coarse_k : K steps keep the first verified level of the Riccati back-off ladder (``hinf(coarse=True)``,
         default) instead of bisecting to 0.02 %, and stop at the first conditioning that verifies: the D-scale
-        fits are looser than that, and μ judges every K (on ``benchmarks/dk_class.py``'s slowest problems
-        2–4× faster, μ equal within 0.03 % or lower).
+        fits are looser than that, and μ judges every K (``benchmarks/dk_class.py`` runs the default).
     verified_k : every K step's controllers with their scaled closed-loop norm recomputed. Default: SLICOT's
         optimum with its stability checked, μ judging it (and a step whose μ exceeds its claim redone verified,
         see :data:`CLAIM_TOL`); ``benchmarks/dk_class.py`` compares the two on a class of problems.

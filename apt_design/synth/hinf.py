@@ -181,7 +181,7 @@ def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thoro
 
 def _riccati_check(P, nmeas, ncon, tol, gamma0, attempts, errors) -> float | None:
     """The LMI route's result checked against the Riccati route's (the independent bound; a badly conditioned
-    LMI solve overstates the optimum: robust_siso design 2 in mixed coordinates claimed 13 221 against 2.208):
+    LMI solve overstates the optimum: robust_siso design 2 in mixed coordinates claimed over twice its 2.208):
     when the best verified Riccati controller is more than :data:`CROSS_CHECK_GAP` below the best verified LMI
     one, it stands in (said in the attempts). Returns the Riccati verified γ (None when that route failed)."""
     ric: list[Attempt] = []
