@@ -199,3 +199,39 @@ def test_declared_option_types_are_the_library_functions_annotations():
             assert p.annotation == ann, f"{f.__name__}.{k}: declared {ann!r}, annotated {p.annotation!r}"
     assert set(S.COMPOSITE_TYPES) == set(COMPOSITE_OPTIONS)
     assert set(TERMINAL_OPTIONS) >= {"label", "plant", "n_fsm"}
+
+
+SWALLOWED = '''
+import os, signal, sys, time, weakref
+from apt_design.cli.common import entry_point, make_app
+app = make_app("t")
+@app.command()
+def run() -> None:
+    class O:
+        pass
+    o = O()
+    def cb(_):
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(100000):  # the handler runs here, in a weakref callback, where Python swallows exceptions
+            pass
+    r = weakref.ref(o, cb)
+    del o
+    time.sleep(5)
+    print("finished")
+@app.command()
+def other() -> None:
+    pass
+sys.argv = ["t", "run"]
+entry_point(app)()
+'''
+
+
+def test_a_signal_swallowed_by_a_weakref_callback_still_interrupts(tmp_path):
+    # CI saw SIGTERM land in importlib's module-lock callback: the Interrupted raised there was printed as
+    # "Exception ignored" and the stage ran on to exit 0
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", SWALLOWED], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 130, r.stderr
+    assert "finished" not in r.stdout
+    assert r.stderr.strip() == "error: interrupted by SIGTERM: no partial artefact was left; rerun to resume"

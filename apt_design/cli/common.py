@@ -62,8 +62,33 @@ def single_command_app(help_text: str) -> typer.Typer:
     return typer.Typer(help=help_text, pretty_exceptions_enable=False)
 
 
+_SIGNAL = {"name": ""}
+
+
 def _terminate(signum, frame):
-    raise Interrupted(f"interrupted by {signal.Signals(signum).name}: no partial artefact was left; rerun to resume")
+    if signum != signal.SIGALRM:
+        _SIGNAL["name"] = signal.Signals(signum).name
+    raise Interrupted(f"interrupted by {_SIGNAL['name']}: no partial artefact was left; rerun to resume")
+
+
+def _unraisable(hook):
+    """A signal landing in a weakref callback or ``__del__`` raises where Python swallows the exception:
+    say nothing, and deliver it again from ordinary code a moment later (SIGALRM)."""
+
+    def catch(args) -> None:
+        if isinstance(args.exc_value, Interrupted):
+            signal.setitimer(signal.ITIMER_REAL, 0.02)
+        else:
+            hook(args)
+
+    return catch
+
+
+def _install_handlers() -> None:
+    for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGALRM):  # unwinds like an error: atomic writes remove
+        signal.signal(sig, _terminate)                          # their temp files
+    if getattr(sys.unraisablehook, "__name__", "") != "catch":
+        sys.unraisablehook = _unraisable(sys.unraisablehook)
 
 
 def entry_point(app: typer.Typer) -> Callable[[], None]:
@@ -71,8 +96,7 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
     (2 for the user's input, 1 for a numerical failure, :class:`~apt_design.errors.SynthesisError`)."""
 
     def main() -> None:
-        for sig in (signal.SIGTERM, signal.SIGINT):  # unwinds like an error: atomic writes remove their temp files
-            signal.signal(sig, _terminate)
+        _install_handlers()
         set_verbosity(False, False)  # a command starts from the defaults (in-process callers run several)
         set_json(False)
         try:
