@@ -133,9 +133,12 @@ def test_paper_fsm_problem_is_verified_at_the_optimum():
     G = fsm.hysteresis[0].d * control.ss(fsm.linear)
     P = fsm_generalized_plant(G, PAPER_WEIGHTS_SIM)
     res = hinf(P, 1, 1)
-    # SLICOT's controller at the optimum verifies once the closed-loop norm is evaluated accurately:
-    # its closed loop has the norm 2.51683 (40-digit evaluation, tests/test_robust_peers.py), not thousands
-    assert res.info["gamma_backoff"] == 0 and res.gamma == pytest.approx(2.51683, rel=2e-5)
+    # the optimum is 2.51683 (the closed-loop norm of SLICOT's controller in 40-digit arithmetic,
+    # tests/test_robust_peers.py). Whether that controller itself verifies depends on the machine: the BLAS
+    # kernels OpenBLAS picks for the CPU round differently (on AVX-512 it did; on an AMD EPYC with the Haswell
+    # kernels its loop is unstable in double precision and the first back-off, +0.01 %, verifies): within 0.05 %
+    assert res.info["verified"] and res.info["gamma_backoff"] <= 5e-4
+    assert 2.51683 * (1 - 2e-5) <= res.gamma <= 2.51683 * (1 + 5e-4)
     CL = lft_lower(P, res.K, 1, 1)
     assert np.all(np.real(np.linalg.eigvals(CL.A)) < 0)
     assert hinf_norm(CL) == pytest.approx(res.gamma, rel=1e-9)
@@ -148,8 +151,9 @@ def test_paper_fsm_problem_is_verified_at_the_optimum():
 
 @pytest.mark.parametrize("problem", ["mimo", "paper"])
 def test_unverified_k_step_is_the_verified_controller_where_the_optimum_verifies(problem):
-    # hinf(verify=False) (the D-K K steps, judged by μ) skips only the norm's recomputation: where SLICOT's
-    # optimum verifies, the controller is the same one, and the claim is flagged as not recomputed
+    # hinf(verify=False) (the D-K K steps, judged by μ) skips only the norm's recomputation: where the first
+    # stable level verifies (SLICOT's optimum, or on some machines its first back-off), the controller is the
+    # same one, and the claim is flagged as not recomputed
     if problem == "mimo":
         P, n = mimo_problem(), 2
     else:
@@ -157,9 +161,10 @@ def test_unverified_k_step_is_the_verified_controller_where_the_optimum_verifies
         P, n = fsm_generalized_plant(fsm.hysteresis[0].d * control.ss(fsm.linear), PAPER_WEIGHTS_SIM), 1
     ver = hinf(P, n, n, strict=False, thorough=False)
     fast = hinf(P, n, n, strict=False, thorough=False, verify=False)
-    assert ver.info["gamma_backoff"] == 0 and ver.info["verified"]
+    assert ver.info["gamma_backoff"] <= 5e-4 and ver.info["verified"]
+    assert fast.info["gamma_backoff"] == ver.info["gamma_backoff"]
     assert not fast.info["verified"] and "norm not recomputed" in " ".join(fast.info["attempts"])
-    assert fast.gamma == pytest.approx(fast.gamma_solver, rel=1e-12)
+    assert fast.gamma == pytest.approx(fast.info["gamma_level"], rel=1e-12)  # the level claimed, not recomputed
     assert np.allclose(fast.K.A, ver.K.A) and np.allclose(fast.K.B, ver.K.B) and np.allclose(fast.K.C, ver.K.C)
     assert fast.gamma == pytest.approx(ver.gamma, rel=1e-3)  # the claim is what the recomputation found
     with pytest.raises(ConfigError, match="verify=False"):

@@ -327,12 +327,13 @@ def test_suite_in_mixed_coordinates(p, method):
 
 
 def test_lmi_result_checked_against_the_riccati_route():
-    # robust_siso design 2 with its states mixed (cond 1e3): the LMI claims γ ≈ 1.3e4 for an optimum of 2.208 and
-    # its best controller verifies 1.2 % above it; the Riccati route, the independent check, stands in
+    # robust_siso design 2 with its states mixed (cond 1e3): the LMI's claim is far off the optimum of 2.208 (γ ≈ 1.3e4
+    # on one machine, 0.72, an impossible bound, on another: the solver's rounding differs by CPU) and its best
+    # controller verifies above it; the Riccati route, the independent check, stands in
     p = next(q for q in SUITE if q["name"] == "robust_siso d2")
     r = hinf(_dense(_plant(p), 1e3, 0), p["nmeas"], p["ncon"], "lmi")
     ref = p["reference"]["best_verified_norm_40_digits"]
-    assert r.info["gamma_lmi"] > 2 * ref  # the LMI's own claim is far off here
+    assert not ref / 2 < r.info["gamma_lmi"] < 2 * ref  # the LMI's own claim is far off here
     assert r.info["conditioning"].startswith("riccati") and r.gamma <= ref * 1.0005
     assert r.info["gamma_riccati_check"] == pytest.approx(r.gamma)
     assert any("the Riccati controller stood in" in a for a in r.info["attempts"])

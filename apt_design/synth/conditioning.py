@@ -30,8 +30,9 @@ __all__ = ["Conditioning", "MinimalRealization", "conditionings", "gramian_balan
 MINIMAL_TOL = 1e-10
 """Rank tolerance of the staircase reduction (relative, on the equilibrated system)."""
 
-MINIMAL_MATCH = 1e-4
-"""Largest relative frequency-response difference for which a reduced realization is accepted."""
+MINIMAL_MATCH = 1e-3
+"""Largest frequency-response difference, relative to the response's size at each frequency, for which a
+reduced realization is accepted (from the slowest kept pole to three decades above the fastest)."""
 
 SLOW_POLE_REL = 1e-5
 """Poles slower than this fraction of the fastest are moved there for the LMI γ estimate only."""
@@ -72,9 +73,12 @@ def _mean_pole_magnitude(lam) -> float:
 
 
 def _grid(P, n: int = 300) -> np.ndarray:
+    """From the slowest pole to three decades above the fastest: below its slowest pole a realization's response
+    is its DC gain, which a realization with a cluster of near-integrator poles (a weight's pole repeated by a
+    conversion from transfer functions) does not determine."""
     lam = np.linalg.eigvals(np.asarray(P.A, float)) if P.nstates else np.array([1.0])
     mags = np.abs(lam[np.abs(lam) > 0]) if np.any(np.abs(lam) > 0) else np.array([1.0])
-    return np.logspace(math.log10(mags.min()) - 3, math.log10(mags.max()) + 3, n)
+    return np.logspace(math.log10(mags.min()), math.log10(mags.max()) + 3, n)
 
 
 def _response_unsafe(P, w):
@@ -115,8 +119,8 @@ def minimal_realization(P, tol: float = MINIMAL_TOL) -> MinimalRealization:
     w = _grid(Pm)
     F0 = _response_unsafe(P, w)
     F1 = freq_response(Pm, w) if nr else np.broadcast_to(D, F0.shape)
-    scale = max(float(np.max(np.abs(F0))), 1e-300)
-    mismatch = float(np.max(np.abs(F1 - F0))) / scale
+    scale = np.maximum(np.max(np.abs(F0), axis=(1, 2)), np.max(np.abs(F1), axis=(1, 2)))
+    mismatch = float(np.max(np.max(np.abs(F1 - F0), axis=(1, 2)) / np.maximum(scale, 1e-300)))
     if not math.isfinite(mismatch) or mismatch > MINIMAL_MATCH:
         return MinimalRealization(P, n, n, 0.0)
     return MinimalRealization(Pm, n, nr, mismatch)
@@ -176,6 +180,23 @@ def conditionings(P) -> Iterator[Conditioning]:
         yield Conditioning("gramian-balanced", Pg, 1.0)
         yield Conditioning("gramian- and diagonally balanced", balance_ss(Pg), 1.0)
         yield Conditioning("time-normalised, gramian-balanced", gramian_balanced(Pt), w0)
+
+
+def rotated(cond: Conditioning, seed: int) -> Conditioning:
+    """``cond`` in other coordinates: a seeded random orthogonal similarity of its plant, then diagonal balancing.
+
+    For a plant whose pole spread leaves SLICOT's Riccati solutions at the mercy of rounding (the paper's
+    problem, a weight pole seven decades below the plant, in mixed states), another rotation is another draw
+    of that rounding: the controller is mapped back by the same :meth:`Conditioning.controller`.
+    """
+    Ps = cond.Ps
+    n = Ps.nstates
+    if n < 2:
+        return cond
+    Q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((n, n)))
+    A, B, C = (np.asarray(x, float) for x in (Ps.A, Ps.B, Ps.C))
+    Pr = balance_ss(control.ss(Q.T @ A @ Q, Q.T @ B, C @ Q, Ps.D))
+    return Conditioning(f"{cond.label}, rotated (seed {seed})", Pr, cond.w0, cond.u_scale, cond.y_scale)
 
 
 def lmi_conditionings(P, nmeas: int, ncon: int) -> Iterator[Conditioning]:

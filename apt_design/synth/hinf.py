@@ -37,7 +37,7 @@ from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
 from .conditioning import conditionings, lmi_conditionings, minimal_realization
 from .hinf_lmi_routes import CROSS_CHECK_GAP, lmi_cross_check, lmi_routes
-from .hinf_routes import BACKOFF_LADDER, NOT_RECOMPUTED, Attempt, riccati_routes, well_conditioned
+from .hinf_routes import BACKOFF_LADDER, NOT_RECOMPUTED, Attempt, rerolled, riccati_routes, well_conditioned
 from .lft import lft_lower
 from .weights import fsm_generalized_plant
 
@@ -162,8 +162,7 @@ def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thoro
     lmi_info = {}
     conds = list(conditionings(Pu) if method == "riccati" else lmi_conditionings(Pu, nmeas, ncon))
     if method == "riccati":
-        g_solver = riccati_routes(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse,
-                                  verify)
+        g_solver = _riccati(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse, verify)
         if gamma is None and cross_check and thorough and not coarse and g_solver is not None and \
                 not well_conditioned(Pu):
             g_lmi = lmi_cross_check(Pu, conds, nmeas, ncon, tol, attempts, errors)
@@ -173,10 +172,22 @@ def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thoro
         lmi_info = {"gamma_lmi": g_solver, "lmi_passes": [(x.gamma, x.status) for x in solves]}
         if not any(a.stable for a in attempts):  # no LMI solved in any coordinates: say so, and stand in
             errors.append("lmi: no LMI solved in any coordinates, the Riccati route stood in")
-            g_solver = riccati_routes(Pu, list(conditionings(Pu)), nmeas, ncon, gamma, tol, gamma0, attempts, errors)
+            g_solver = _riccati(Pu, list(conditionings(Pu)), nmeas, ncon, gamma, tol, gamma0, attempts, errors)
         elif gamma is None and cross_check:
             lmi_info["gamma_riccati_check"] = _riccati_check(Pu, nmeas, ncon, tol, gamma0, attempts, errors)
     return g_solver, lmi_info
+
+
+def _riccati(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough=True, coarse=False,
+             verify=True) -> float | None:
+    """The Riccati route, re-tried in rotated coordinates (:func:`~apt_design.synth.hinf_routes.rerolled`) when
+    it searches the optimum (no ``gamma``), thoroughly and verified; returns the lowest claimed optimum."""
+    claims: list = []
+    g = riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse, verify, claims)
+    if gamma is None and thorough and not coarse and verify and g is not None:
+        rerolled(P, conds, nmeas, ncon, claims, tol, attempts, errors, CROSS_CHECK_GAP)
+        g = min(claims)
+    return g
 
 
 def _riccati_check(P, nmeas, ncon, tol, gamma0, attempts, errors) -> float | None:
@@ -185,7 +196,7 @@ def _riccati_check(P, nmeas, ncon, tol, gamma0, attempts, errors) -> float | Non
     when the best verified Riccati controller is more than :data:`CROSS_CHECK_GAP` below the best verified LMI
     one, it stands in (said in the attempts). Returns the Riccati verified γ (None when that route failed)."""
     ric: list[Attempt] = []
-    if riccati_routes(P, list(conditionings(P)), nmeas, ncon, None, tol, gamma0, ric, errors) is None:
+    if _riccati(P, list(conditionings(P)), nmeas, ncon, None, tol, gamma0, ric, errors) is None:
         return None
     g_ric = min((a.gamma_verified for a in ric if a.verified(tol)), default=math.inf)
     g_lmi = min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)

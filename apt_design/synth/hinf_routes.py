@@ -19,10 +19,11 @@ import numpy as np
 
 from ..analysis.norms import hinf_norm
 from ..errors import GammaNotAchievable, SynthesisError
+from .conditioning import rotated
 from .lft import lft_lower
 
 __all__ = ["Attempt", "BACKOFF_LADDER", "NOT_RECOMPUTED", "central_controller", "level_search", "riccati_routes",
-           "stability_checked", "verify_controller", "well_conditioned"]
+           "rerolled", "stability_checked", "verify_controller", "well_conditioned", "REROLLS"]
 
 
 @dataclass(frozen=True)
@@ -220,14 +221,14 @@ def well_conditioned(P) -> bool:
 
 
 def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough=True,
-                   coarse=False, verify=True) -> float | None:
+                   coarse=False, verify=True, claims: list | None = None) -> float | None:
     """The Riccati route over every conditioning; controllers into ``attempts``, returns the best claimed γ.
 
     First SLICOT's optimum and its controller in each conditioning (a badly conditioned solve
     overstates the optimum: on the paper's problem built from transfer functions one claims 2.78,
     another 2.5168); then, when none verifies at the lowest claim, the back-off search from that
     claim in each conditioning until one verifies within 0.05 % of it. ``verify=False``: closed-loop
-    stability only (:func:`stability_checked`).
+    stability only (:func:`stability_checked`). ``claims`` collects each conditioning's optimum.
     """
     check = verify_controller if verify else stability_checked
     solved = []
@@ -241,6 +242,8 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
             errors.append(f"riccati, {cond.label}: {exc.message}")
             continue
         solved.append((cond, g_opt))
+        if claims is not None:
+            claims.append(g_opt)
         if gamma is None:
             attempts.append(check(P, cond.controller(Ks), nmeas, ncon, f"riccati, {cond.label}", g_opt))
     if not solved:
@@ -273,3 +276,26 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
         if good(base * (1 + 5e-4)) or (not thorough and any(a.verified(tol) for a in attempts)):
             break  # near the optimum; or, for a K step judged by μ (not thorough), verified at all
     return base
+
+
+REROLLS = 3
+"""Rotations tried (each over every conditioning) when no controller verifies near the claimed optimum."""
+
+
+def rerolled(P, conds, nmeas, ncon, claims: list, tol: float, attempts: list, errors: list,
+             gap: float = 5e-4) -> None:
+    """The Riccati route again in rotated coordinates (:func:`~apt_design.synth.conditioning.rotated`, seeds
+    0, 1, …, :data:`REROLLS` − 1) while the best verified controller is more than ``gap`` above the lowest optimum
+    SLICOT claimed (``claims``, extended by each round), or no second conditioning confirms that claim within
+    ``gap``. On an ill-conditioned problem whether a conditioning verifies near the optimum is decided by
+    rounding (by the CPU's BLAS kernels): on the paper's problem in mixed states one machine verified within
+    0.05 % in the given coordinates, another only 7.5 % above, with every claim there overstating the optimum."""
+    for seed in range(REROLLS):
+        if not claims:
+            return
+        g = min(claims)
+        best = min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)
+        if best <= g * (1 + gap) and sum(c <= g * (1 + gap) for c in claims) >= 2:
+            return
+        riccati_routes(P, [rotated(c, seed) for c in conds], nmeas, ncon, None, tol, None, attempts, errors,
+                       claims=claims)
