@@ -150,8 +150,11 @@ def test_paper_problem_in_any_realization_riccati(realization):
 def test_paper_problem_in_any_realization_lmi(realization):
     r = hinf(_realization(_paper_problem(), realization), 1, 1, "lmi")
     assert r.info["stable"] and r.gamma <= PAPER_OPT * 1.005
-    # the LMI's own optimum is a lower bound within the solver's accuracy, never a 1 % overstatement
-    assert PAPER_OPT * (1 - 1e-3) <= r.info["gamma_lmi"] <= PAPER_OPT * 1.005
+    # where the LMI's controller is returned, its own optimum is a lower bound within the solver's accuracy,
+    # never a 1 % overstatement (where the solver fails, which depends on the CPU's BLAS kernels: Clarabel
+    # claimed 4937 in Gramian-balanced coordinates under OpenBLAS's Nehalem kernels, the Riccati route stands in)
+    if r.info["conditioning"].startswith("lmi"):
+        assert PAPER_OPT * (1 - 1e-3) <= r.info["gamma_lmi"] <= PAPER_OPT * 1.005
 
 
 def _random_problem(seed):
@@ -326,14 +329,32 @@ def test_suite_in_mixed_coordinates(p, method):
     assert r.info["stable"] and r.gamma <= max(ref * 1.005, 1e-8)
 
 
-def test_lmi_result_checked_against_the_riccati_route():
-    # robust_siso design 2 with its states mixed (cond 1e3): the LMI's claim is far off the optimum of 2.208 (γ ≈ 1.3e4
-    # on one machine, 0.72, an impossible bound, on another: the solver's rounding differs by CPU) and its best
-    # controller verifies above it; the Riccati route, the independent check, stands in
+def test_lmi_result_checked_against_the_riccati_route(monkeypatch):
+    # robust_siso design 2 with its states mixed (cond 1e3): whatever the LMI reaches (its claim here depends on
+    # the CPU: γ ≈ 1.3e4, 0.72, 2.24 or 2.97 for an optimum of 2.208 on four BLAS kernels), the result is within
+    # 0.05 % of the optimum, and a Riccati controller stands in exactly when the LMI's was worse
+    import dataclasses
+    import importlib
+
+    hinf_module = importlib.import_module("apt_design.synth.hinf")  # the module (the package exports the function)
+
     p = next(q for q in SUITE if q["name"] == "robust_siso d2")
-    r = hinf(_dense(_plant(p), 1e3, 0), p["nmeas"], p["ncon"], "lmi")
+    P = _dense(_plant(p), 1e3, 0)
     ref = p["reference"]["best_verified_norm_40_digits"]
-    assert not ref / 2 < r.info["gamma_lmi"] < 2 * ref  # the LMI's own claim is far off here
+    r = hinf(P, p["nmeas"], p["ncon"], "lmi")
+    stood_in = any("the Riccati controller stood in" in a for a in r.info["attempts"])
+    assert r.gamma <= ref * 1.0005 and stood_in == r.info["conditioning"].startswith("riccati")
+    # the mechanism on every machine: LMI controllers that verify 30 % above what they did are replaced
+    real = hinf_module.lmi_routes
+
+    def overstated(Pu, conds, nmeas, ncon, gamma, tol, attempts, errors):
+        out = real(Pu, conds, nmeas, ncon, gamma, tol, attempts, errors)
+        attempts[:] = [dataclasses.replace(a, gamma_level=max(a.gamma_level, 1.3 * a.gamma_verified),
+                                           gamma_verified=1.3 * a.gamma_verified) if a.stable else a for a in attempts]
+        return out
+
+    monkeypatch.setattr(hinf_module, "lmi_routes", overstated)
+    r = hinf(P, p["nmeas"], p["ncon"], "lmi")
     assert r.info["conditioning"].startswith("riccati") and r.gamma <= ref * 1.0005
     assert r.info["gamma_riccati_check"] == pytest.approx(r.gamma)
     assert any("the Riccati controller stood in" in a for a in r.info["attempts"])

@@ -37,7 +37,8 @@ from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
 from .conditioning import conditionings, lmi_conditionings, minimal_realization
 from .hinf_lmi_routes import CROSS_CHECK_GAP, lmi_cross_check, lmi_routes
-from .hinf_routes import BACKOFF_LADDER, NOT_RECOMPUTED, Attempt, rerolled, riccati_routes, well_conditioned
+from .hinf_routes import (BACKOFF_LADDER, NOT_RECOMPUTED, QUICK_GAP, Attempt, rerolled, riccati_routes,
+                          well_conditioned)
 from .lft import lft_lower
 from .weights import fsm_generalized_plant
 
@@ -181,11 +182,14 @@ def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thoro
 def _riccati(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough=True, coarse=False,
              verify=True) -> float | None:
     """The Riccati route, re-tried in rotated coordinates (:func:`~apt_design.synth.hinf_routes.rerolled`) when
-    it searches the optimum (no ``gamma``), thoroughly and verified; returns the lowest claimed optimum."""
+    it searches the optimum (no ``gamma``) and none came near it; returns the lowest claimed optimum."""
     claims: list = []
     g = riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse, verify, claims)
-    if gamma is None and thorough and not coarse and verify and g is not None:
-        rerolled(P, conds, nmeas, ncon, claims, tol, attempts, errors, CROSS_CHECK_GAP)
+    if gamma is None and g is not None:
+        if thorough and not coarse and verify:
+            rerolled(P, conds, nmeas, ncon, claims, tol, attempts, errors, CROSS_CHECK_GAP)
+        else:  # a K step: rotations only when no conditioning came within QUICK_GAP of the claim
+            rerolled(P, conds, nmeas, ncon, claims, tol, attempts, errors, QUICK_GAP, False, coarse, verify)
         g = min(claims)
     return g
 

@@ -23,7 +23,7 @@ from .conditioning import rotated
 from .lft import lft_lower
 
 __all__ = ["Attempt", "BACKOFF_LADDER", "NOT_RECOMPUTED", "central_controller", "level_search", "riccati_routes",
-           "rerolled", "stability_checked", "verify_controller", "well_conditioned", "REROLLS"]
+           "rerolled", "stability_checked", "verify_controller", "well_conditioned", "REROLLS", "QUICK_GAP"]
 
 
 @dataclass(frozen=True)
@@ -210,6 +210,11 @@ DOWNWARD_PROBES = (1e-3, 3e-3, 0.01, 0.03, 0.1)
 """Relative steps below a claimed optimum tried when its first back-off verifies at once."""
 
 
+QUICK_GAP = 0.01
+"""``thorough=False`` (a D-K K step): the conditionings are searched until one verifies within this of the claimed
+optimum (the first that verifies at all was 150 % above it on the paper's problem under one BLAS kernel)."""
+
+
 POLE_SPREAD_EASY = 1e5
 """Pole magnitude spread below which a problem verified at the first conditioning's optimum is done."""
 
@@ -273,8 +278,8 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
         if good(base * (1 + 2e-4)):
             break
         level_search(build, base, tol, attempts, coarse)
-        if good(base * (1 + 5e-4)) or (not thorough and any(a.verified(tol) for a in attempts)):
-            break  # near the optimum; or, for a K step judged by μ (not thorough), verified at all
+        if good(base * (1 + 5e-4)) or (not thorough and good(base * (1 + QUICK_GAP))):
+            break  # near the optimum; or, for a K step judged by μ (not thorough), within QUICK_GAP of it
     return base
 
 
@@ -283,11 +288,13 @@ REROLLS = 3
 
 
 def rerolled(P, conds, nmeas, ncon, claims: list, tol: float, attempts: list, errors: list,
-             gap: float = 5e-4) -> None:
+             gap: float = 5e-4, thorough: bool = True, coarse: bool = False, verify: bool = True) -> None:
     """The Riccati route again in rotated coordinates (:func:`~apt_design.synth.conditioning.rotated`, seeds
     0, 1, …, :data:`REROLLS` − 1) while the best verified controller is more than ``gap`` above the lowest optimum
     SLICOT claimed (``claims``, extended by each round), or no second conditioning confirms that claim within
-    ``gap``. On an ill-conditioned problem whether a conditioning verifies near the optimum is decided by
+    ``gap``, or a verified norm more than ``gap`` below the claim proves it wrong (``thorough``; otherwise the
+    claim alone decides, and the rounds are run as the first was). On an
+    ill-conditioned problem whether a conditioning verifies near the optimum is decided by
     rounding (by the CPU's BLAS kernels): on the paper's problem in mixed states one machine verified within
     0.05 % in the given coordinates, another only 7.5 % above, with every claim there overstating the optimum."""
     for seed in range(REROLLS):
@@ -295,7 +302,8 @@ def rerolled(P, conds, nmeas, ncon, claims: list, tol: float, attempts: list, er
             return
         g = min(claims)
         best = min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)
-        if best <= g * (1 + gap) and sum(c <= g * (1 + gap) for c in claims) >= 2:
+        near = best <= g * (1 + gap) if not thorough else g * (1 - gap) <= best <= g * (1 + gap)
+        if near and (not thorough or sum(c <= g * (1 + gap) for c in claims) >= 2):
             return
         riccati_routes(P, [rotated(c, seed) for c in conds], nmeas, ncon, None, tol, None, attempts, errors,
-                       claims=claims)
+                       thorough, coarse, verify, claims)
