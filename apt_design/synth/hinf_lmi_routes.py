@@ -13,9 +13,9 @@ from __future__ import annotations
 import math
 
 from ..errors import GammaNotAchievable, SynthesisError
-from .conditioning import lmi_conditionings, slow_poles_shifted
+from .conditioning import lmi_conditionings, rotated, slow_poles_shifted
 from .hinf_lmi import lmi_controller, lmi_gamma
-from .hinf_routes import Attempt, central_controller, level_search, verify_controller, well_conditioned
+from .hinf_routes import REROLLS, Attempt, central_controller, level_search, verify_controller, well_conditioned
 
 __all__ = ["lmi_routes", "lmi_cross_check", "CROSS_CHECK_GAP"]
 
@@ -125,7 +125,7 @@ def lmi_cross_check(P, conds, nmeas, ncon, tol, attempts, errors) -> float | Non
         if estimate is None:
             return None
         g_lmi = estimate.gamma
-    for cond in conds:
+    for cond in conds + [rotated(c, seed) for seed in range(REROLLS) for c in conds]:  # rotations: other rounding
         if confirmed(g_lmi):
             break
         search(g_lmi, cond, cond.Ps)
