@@ -175,7 +175,7 @@ def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thoro
             errors.append("lmi: no LMI solved in any coordinates, the Riccati route stood in")
             g_solver = _riccati(Pu, list(conditionings(Pu)), nmeas, ncon, gamma, tol, gamma0, attempts, errors)
         elif gamma is None and cross_check:
-            lmi_info["gamma_riccati_check"] = _riccati_check(Pu, nmeas, ncon, tol, gamma0, attempts, errors)
+            lmi_info["gamma_riccati_check"] = _riccati_check(Pu, nmeas, ncon, tol, gamma0, attempts, errors, g_solver)
     return g_solver, lmi_info
 
 
@@ -194,16 +194,24 @@ def _riccati(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorou
     return g
 
 
-def _riccati_check(P, nmeas, ncon, tol, gamma0, attempts, errors) -> float | None:
+def _riccati_check(P, nmeas, ncon, tol, gamma0, attempts, errors, claim: float | None = None) -> float | None:
     """The LMI route's result checked against the Riccati route's (the independent bound; a badly conditioned
     LMI solve overstates the optimum: robust_siso design 2 in mixed coordinates claimed over twice its 2.208):
     when the best verified Riccati controller is more than :data:`CROSS_CHECK_GAP` below the best verified LMI
-    one, it stands in (said in the attempts). Returns the Riccati verified γ (None when that route failed)."""
+    one, it stands in (said in the attempts). Where neither route verifies within that gap of the LMI's ``claim``
+    (on a plant with poles over five decades), the Riccati route is searched at the LMI conditionings' levels too
+    (:func:`~apt_design.synth.hinf_lmi_routes.lmi_cross_check`). Returns the Riccati verified γ (None when that
+    route failed)."""
     ric: list[Attempt] = []
-    if _riccati(P, list(conditionings(P)), nmeas, ncon, None, tol, gamma0, ric, errors) is None:
+    conds = list(conditionings(P))
+    if _riccati(P, conds, nmeas, ncon, None, tol, gamma0, ric, errors) is None:
         return None
     g_ric = min((a.gamma_verified for a in ric if a.verified(tol)), default=math.inf)
     g_lmi = min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)
+    if claim is not None and not claim * (1 - CROSS_CHECK_GAP) <= min(g_ric, g_lmi) <= claim * (1 + CROSS_CHECK_GAP) \
+            and not well_conditioned(P):  # neither route confirms the LMI's claim: the Riccati route's own LMI check
+        lmi_cross_check(P, conds, nmeas, ncon, tol, ric, errors)
+        g_ric = min((a.gamma_verified for a in ric if a.verified(tol)), default=math.inf)
     if g_ric < g_lmi * (1 - CROSS_CHECK_GAP):
         attempts += ric
         errors.append(f"lmi: the best verified LMI controller (γ = {g_lmi:.6g}) is above the Riccati route's "
