@@ -139,11 +139,11 @@ def paper_check_cmd(out: Path = typer.Option(Path("out/paper-check"), "--out", h
 
     Example: apt-sim paper-check --out out/paper-check
     """
+    say = progress_printer()  # before matplotlib loads: the first line comes at once
+    say("paper check: margins, steps and loops of the paper's plants" + (f", predictions of {data}" if data else ""))
     from ..report.figures import paper_check_figures
     from ..analysis.paper import paper_check, render_markdown
 
-    say = progress_printer()
-    say("paper check: margins, steps and loops of the paper's plants" + (f", predictions of {data}" if data else ""))
     pc = paper_check(data)
     say("figures")
     figs = paper_check_figures(pc, out)
