@@ -1,6 +1,6 @@
 """apt-identify fsm across the FSM class: seeded generated FSMs, each identified from its own logs.
 
-Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0] [--jobs CORES]
+Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0] [--jobs CORES] [--compare]
 
 Each draw (:func:`apt_design.sim.fsm_class.draw_fsm`: 1-2 lags, 1-4 modes 100 Hz-4.5 kHz with
 ζ 0.01-0.6, up to two zero pairs, Bouc-Wen with n = 1 or not, noise 0.01-0.2 µrad) is simulated
@@ -9,7 +9,9 @@ at 50 V for identification; a 2 Hz triangle and 0-10 Hz random log at 30 V held 
 the distribution (median, 95th percentile, worst) of the held-out NRMSE, of its ratio to the
 noise floor (the NRMSE of the noise-free truth), of the K·d·GL shape error over the band where
 the chirp's coherence exceeds 0.99, of that error in units of the model's own 1σ band, and of
-the CPU time per plant.
+the CPU time per plant. ``--compare`` identifies every plant a second time with the output-error
+fit's previous Jacobian (finite differences of the whole residual, ``jac="2-point"``) and prints
+both distributions and the ratio of CPU times, plant by plant, measured in the same run.
 """
 
 from __future__ import annotations
@@ -22,11 +24,13 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from apt_design.identify import output_error
 from apt_design.identify.fsm import identify_fsm
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
 
 
-def one(seed: int) -> dict:
+def one(seed: int, jac: str = "varpro") -> dict:
+    output_error.JACOBIAN = jac  # this worker process's default
     d = draw_fsm(seed)
     logs = standard_logs(d)
     t0 = time.process_time()
@@ -47,23 +51,9 @@ def _row(name, x, fmt):
     return f"| {name} | {fmt(np.median(x))} | {fmt(np.percentile(x, 95))} | {fmt(x.max())} |"
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=100)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
-    a = ap.parse_args()
-    rows = []
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=a.jobs, mp_context=mp.get_context("fork")) as ex:
-        results = list(ex.map(one, range(a.seed, a.seed + a.n)))
-    wall = time.perf_counter() - t0
-    for s, r in zip(range(a.seed, a.seed + a.n), results):
-        rows.append(r)
-        print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
-              f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}", flush=True)
+def _report(title: str, rows: list, a) -> None:
     pct = lambda v: f"{100 * v:.3f} %"  # noqa: E731
-    print(f"\n## Identification across the FSM class ({a.n} generated FSMs, seeds {a.seed}-{a.seed + a.n - 1}; "
+    print(f"\n## {title} ({a.n} generated FSMs, seeds {a.seed}-{a.seed + a.n - 1}; "
           f"{sum(r['zeros'] for r in rows)} with zero pairs, {sum(not r['n1'] for r in rows)} with n != 1)\n")
     print("| figure | median | 95th percentile | worst |")
     print("|---|---|---|---|")
@@ -76,7 +66,32 @@ def main() -> None:
     print(f"\nheld-out NRMSE within max(0.2 %, 2x floor): {ok_held}/{a.n}; shape error <= 1 %: "
           f"{sum(r['shape'] <= 0.01 for r in rows)}/{a.n}; within max(1 %, 3 sigma): "
           f"{sum(r['ok_shape'] for r in rows)}/{a.n} (at every frequency)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--compare", action="store_true", help="also identify with the previous Jacobian")
+    a = ap.parse_args()
+    seeds = list(range(a.seed, a.seed + a.n))
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=a.jobs, mp_context=mp.get_context("fork")) as ex:
+        rows = list(ex.map(one, seeds))
+        wall = time.perf_counter() - t0
+        ref = list(ex.map(one, seeds, ["2-point"] * a.n)) if a.compare else None
+    for s, r in zip(seeds, rows):
+        print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
+              f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}", flush=True)
+    _report("Identification across the FSM class", rows, a)
     print(f"{a.n} plants in {wall:.0f} s wall on {a.jobs} process(es)")
+    if ref is not None:
+        _report("The same plants with the previous Jacobian (finite differences of the whole residual)", ref, a)
+        q = np.array([r["cpu"] / max(b["cpu"], 1e-9) for r, b in zip(rows, ref)])
+        print(f"\nCPU time per plant, this Jacobian / the previous one: median {np.median(q):.2f}, "
+              f"95th percentile {np.percentile(q, 95):.2f}, worst {q.max():.2f} "
+              f"(total {sum(r['cpu'] for r in rows):.0f} s against {sum(b['cpu'] for b in ref):.0f} s)")
 
 
 if __name__ == "__main__":

@@ -30,12 +30,12 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..io.logs import Log
-from ..laws.jit import njit
 from ..models.fsm import balance_ss
 from ..models.hysteresis import BoucWen
 from ..sim.predict import discretize_foh
+from .oe_jacobian import block_states, fd_jacobian, fd_step, modal_blocks, projector
 
-__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error"]
+__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN"]
 
 
 @dataclass(frozen=True)
@@ -59,47 +59,13 @@ def modal_from_poles(poles) -> Modal:
 
 
 def _blocks(m: Modal):
-    n = m.n_states
-    A, B = np.zeros((n, n)), np.zeros((n, 1))
-    k = 0
-    for a in m.reals:
-        A[k, k], B[k, 0] = -a, a
-        k += 1
-    for w, z in m.pairs:
-        A[k:k + 2, k:k + 2] = [[0.0, w], [-w, -2 * z * w]]
-        B[k + 1, 0] = w
-        k += 2
-    return A, B
+    return modal_blocks(m.reals, m.pairs)
 
 
 def modal_ss(m: Modal, c, d: float) -> control.StateSpace:
     """State space of the modal form with output weights ``c`` and direct term ``d``, balanced."""
     A, B = _blocks(m)
     return balance_ss(control.ss(A, B, np.reshape(c, (1, -1)), [[float(d)]]))
-
-
-@njit(cache=True)
-def _block_states(Ad, bd, v, x0, starts, sizes):
-    """States of a block-diagonal x_{k+1} = Ad x_k + bd v_k (blocks of size 1 or 2), from x0."""
-    n, nx = v.size, x0.size
-    X = np.empty((n, nx))
-    for b in range(starts.size):
-        i = starts[b]
-        if sizes[b] == 1:
-            a, g, x = Ad[i, i], bd[i], x0[i]
-            for k in range(n):
-                X[k, i] = x
-                x = a * x + g * v[k]
-        else:
-            a11, a12, a21, a22 = Ad[i, i], Ad[i, i + 1], Ad[i + 1, i], Ad[i + 1, i + 1]
-            g1, g2, x1, x2 = bd[i], bd[i + 1], x0[i], x0[i + 1]
-            for k in range(n):
-                X[k, i] = x1
-                X[k, i + 1] = x2
-                y1 = a11 * x1 + a12 * x2 + g1 * v[k]
-                x2 = a21 * x1 + a22 * x2 + g2 * v[k]
-                x1 = y1
-    return X
 
 
 @dataclass(frozen=True)
@@ -117,6 +83,10 @@ class OEFit:
     x: np.ndarray = field(repr=False, default=None)
     c: np.ndarray = field(repr=False, default=None)
     problem: "OEProblem" = field(repr=False, default=None, compare=False)
+
+
+JACOBIAN = "varpro"
+"""Default Jacobian of :func:`fit_output_error` (``benchmarks/identify_class.py --compare`` times the other)."""
 
 
 class _Budget(Exception):
@@ -147,6 +117,7 @@ class OEProblem:
         self.best = (np.inf, None)
         self._v_cache = (None, None)
         self._d_cache = (None, None)
+        self._last = (None, None)
 
     def pack(self, m: Modal) -> np.ndarray:
         x = [np.log(a) for a in m.reals]
@@ -198,13 +169,22 @@ class OEProblem:
         return self._d_cache[1]
 
     def regressors(self, m: Modal, bw: BoucWen | None) -> np.ndarray:
-        Ad, bd, g2 = self._discrete(m)
-        rows = []
-        for v, w in zip(self._hysteresis_outputs(bw), self.w):
-            X = _block_states(Ad, bd, v, -g2 * v[0], self.starts, self.sizes)
-            X += np.outer(v, g2)  # the physical state x = ξ + Γ2 v
-            rows.append(X * w)  # no direct term: a mirror does not move within the sample it is driven
-        return np.vstack(rows)
+        return self.regressors_of(m, self._hysteresis_outputs(bw))
+
+    def regressors_of(self, m: Modal, vs, block: int | None = None) -> np.ndarray:
+        """Weighted regressors of the hysteresis outputs ``vs`` (one per log; Φ is linear in them); with
+        ``block``, only that block's columns, discretised on their own."""
+        if block is None:
+            (Ad, bd, g2), starts, sizes = self._discrete(m), self.starts, self.sizes
+        else:
+            i, k = int(self.starts[block]), int(self.sizes[block])
+            A, B = _blocks(m)
+            Ad, Bd, _, _, G2 = discretize_foh(A[i:i + k, i:i + k], B[i:i + k], np.zeros((1, k)), [[0.0]], self.dt,
+                                              return_gamma2=True)
+            bd, g2 = np.ascontiguousarray(Bd[:, 0]), G2[:, 0].copy()
+            starts, sizes = np.zeros(1, np.int64), self.sizes[block:block + 1]
+        # no direct term: a mirror does not move within the sample it is driven
+        return np.vstack([block_states(Ad, bd, g2, v, w, starts, sizes) for v, w in zip(vs, self.w)])
 
     def solve(self, x):
         m, bw = self.unpack(x)
@@ -212,17 +192,62 @@ class OEProblem:
             Phi = self.regressors(m, bw)
             ok = np.all(np.isfinite(Phi))
         if not ok:  # a diverging hysteresis: as bad as predicting nothing, tenfold
+            self._last = (None, None)
             return m, bw, np.zeros(Phi.shape[1]), -10.0 * self.ys
         # normal equations on unit-norm columns (a handful of columns, ~1e5 rows)
         sc = np.maximum(np.sqrt(np.einsum("ij,ij->j", Phi, Phi)), 1e-300)
         Ps = Phi / sc
         c = np.linalg.lstsq(Ps.T @ Ps, Ps.T @ self.ys, rcond=1e-13)[0] / sc
-        return m, bw, c, Phi @ c - self.ys
+        r = Phi @ c - self.ys
+        self._last = (np.array(x, float).tobytes(), (Phi, m, bw, c, r))
+        return m, bw, c, r
+
+    def jacobian(self, x, lo, hi) -> np.ndarray | None:
+        """The residual's Jacobian at ``x`` (:mod:`~apt_design.identify.oe_jacobian`); None where the
+        hysteresis diverges at ``x`` (no projection to build)."""
+        x = np.array(x, float)
+        if self._last[0] != x.tobytes():
+            self.solve(x)
+        if self._last[0] is None:
+            return None
+        Phi, m, bw, c, r = self._last[1]
+        P = projector(Phi)
+        p = Phi.shape[1]
+        dc, dr = np.zeros((r.size, x.size)), np.zeros((p, x.size))  # ∂Φ·c and ∂Φᵀ·r per parameter
+        vs, saved = self._hysteresis_outputs(bw), self._v_cache
+        for b in range(self.starts.size):  # a pole: its block's columns only
+            cols = slice(int(self.starts[b]), int(self.starts[b] + self.sizes[b]))
+            base = self.regressors_of(m, vs, block=b)
+            for j in range(cols.start, cols.stop):  # a block's parameters are its columns' indices
+                h = fd_step(x, j, lo, hi)
+                xp = x.copy()
+                xp[j] += h
+                d = (self.regressors_of(self.unpack(xp)[0], vs, block=b) - base) / h
+                dc[:, j], dr[cols, j] = d @ c[cols], d.T @ r
+        for j in range(p, x.size):  # a Bouc-Wen parameter: every column, through v
+            D = self._hysteresis_derivative(x, j, lo, hi, m, vs)
+            if D is not None:
+                dc[:, j], dr[:, j] = D @ c, D.T @ r
+        self._v_cache = saved  # x's paths, for the next step's evaluations
+        return P.columns(dc, dr)
+
+    def _hysteresis_derivative(self, x, j, lo, hi, m, vs) -> np.ndarray | None:
+        """∂Φ/∂θⱼ for a Bouc-Wen parameter, forward (backward where forward diverges); None where both do."""
+        for h in (fd_step(x, j, lo, hi), -fd_step(x, j, lo, hi)):
+            if not lo[j] <= x[j] + h <= hi[j]:
+                continue
+            xp = x.copy()
+            xp[j] += h
+            with np.errstate(over="ignore", invalid="ignore"):
+                dv = [(vp - v) / h for vp, v in zip(self._hysteresis_outputs(self.unpack(xp)[1]), vs)]
+                if all(np.all(np.isfinite(d)) for d in dv):
+                    return self.regressors_of(m, dv)
+        return None
 
 
 def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *, fit_n: bool = True,
                      f_lo: float = 1.0, max_nfev: int | None = None, ftol: float = 1e-6, time_budget: float = 60.0,
-                     progress: Callable[[str], None] | None = None) -> OEFit:
+                     progress: Callable[[str], None] | None = None, jac: str | None = None) -> OEFit:
     """Output-error fit of GL (modal form, starting at ``poles0``) and Bouc-Wen (from ``bw0``) on SISO logs.
 
     Parameters
@@ -242,6 +267,12 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
         BIC of 1e5 samples by 0.1, far below any choice it makes.
     time_budget : float
         Seconds of wall time after which the best point so far is returned (``stopped_by_budget``).
+    progress : callable, optional
+        Called with a line at most every 5 s.
+    jac : {"varpro", "2-point"}, optional
+        The Gauss-Newton Jacobian (default :data:`JACOBIAN`): the variable-projection one built block by block
+        (:mod:`~apt_design.identify.oe_jacobian`), or forward differences of the whole residual (the
+        reference it is tested against: the same steps, 3-10 times the work).
 
     Returns
     -------
@@ -278,12 +309,21 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
             progress(f"output error: {count[0]} evaluations, cost {prob.best[0]:.3e}")
         return r
 
+    def jacobian(x):
+        if time.monotonic() - t0 > time_budget:
+            raise _Budget
+        J = prob.jacobian(x, lo, hi)
+        return J if J is not None else fd_jacobian(resid, np.array(x, float), resid(x), lo, hi)
+
+    jac = JACOBIAN if jac is None else jac
+    if jac not in ("varpro", "2-point"):
+        raise ValueError(f"jac {jac!r} is not 'varpro' or '2-point'")
     r0 = resid(x0)
     c0 = float(r0 @ r0)
     budget = False
     try:
-        least_squares(resid, x0, bounds=(lo, hi), method="trf", x_scale="jac", ftol=ftol, xtol=1e-8,
-                      max_nfev=max_nfev or 30 * x0.size)
+        least_squares(resid, x0, jac=jacobian if jac == "varpro" else "2-point", bounds=(lo, hi), method="trf",
+                      x_scale="jac", ftol=ftol, xtol=1e-8, max_nfev=max_nfev or 30 * x0.size)
     except _Budget:
         budget = True
     m, bw, c, r = prob.solve(prob.best[1])
