@@ -7,7 +7,7 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "apt_design"
 
 # bottom to top; a package may import only packages listed before it (and itself)
-LAYERS = ["errors", "paper", "threads", "progress", "io", "laws", "models", "sim", "lssvm", "identify", "analysis", "synth", "export", "report",
+LAYERS = ["errors", "paper", "signals", "threads", "progress", "io", "laws", "models", "sim", "lssvm", "identify", "analysis", "synth", "export", "report",
           "stages", "recipe", "cli"]
 
 # functions still over the limit, to be split; this list may only shrink

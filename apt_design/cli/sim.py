@@ -11,14 +11,11 @@ from ..paper import RIG_FS_HZ
 from ..errors import ConfigError
 from ..io.atomic import write_text_atomic
 from ..io.logs import load_log, make_log, save_log
-from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
-from ..models.gimbal import PAPER_GIMBAL
-from ..models.modelfile import (BUILTIN_FSMS, FSM_SCHEMA, GIMBAL_SCHEMA, MAX_STATES, load_fsm_model, load_fsm_or_builtin,
-                               load_gimbal_model, read_json)
-from ..sim.excitation import EXCITATIONS
-from ..sim.generate import GIMBAL_EXCITATIONS, VELOCITY_LEVELS, generate_fsm_log, generate_gimbal_log
-from ..sim.predict import predict_log
+from ..signals import EXCITATIONS, GIMBAL_EXCITATIONS, VELOCITY_LEVELS
 from .common import echo, entry_point, make_app, progress_printer, refuse_overwrite
+
+# The models and simulators load inside each command: they bring numpy, scipy and python-control (seconds on
+# a busy machine), and paper-check must say its first line before that. This module itself loads light.
 
 app = make_app("Simulate models: predict logs, generate synthetic rig logs, check the paper's figures.")
 
@@ -40,6 +37,8 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
     """
     from ..identify.scheduled import SCHEDULED_SCHEMA, load_scheduled_model
     from ..identify.scheduled_compact import COMPACT_SCHEMA, load_compact_scheduled
+    from ..models.modelfile import BUILTIN_FSMS, MAX_STATES, load_fsm_model, load_fsm_or_builtin, read_json
+    from ..sim.predict import predict_log
 
     builtin = str(model) in BUILTIN_FSMS
     refuse_overwrite(output, *([log] if builtin else [model, log]))
@@ -68,6 +67,10 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
 
 
 def _plant(plant: str):
+    from ..models.fsm import paper_prototype_fsm, paper_sim_fsm
+    from ..models.gimbal import PAPER_GIMBAL
+    from ..models.modelfile import FSM_SCHEMA, GIMBAL_SCHEMA, load_fsm_model, load_gimbal_model, read_json
+
     if plant == "paper-fsm":
         return "fsm", paper_sim_fsm()
     if plant == "prototype-fsm":
@@ -107,6 +110,8 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
 
     Example: apt-sim generate paper-fsm -e chirp -o chirp.npz --seed 1
     """
+    from ..sim.generate import generate_fsm_log, generate_gimbal_log
+
     kind, obj = _plant(plant)
     exc_kw = {"freq": freq, "f0": f0, "f1": f1}
     if excitation == "multisine":

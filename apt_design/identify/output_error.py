@@ -202,6 +202,14 @@ class OEProblem:
         self._last = (np.array(x, float).tobytes(), (Phi, m, bw, c, r))
         return m, bw, c, r
 
+    def rms_per_log(self, r) -> tuple:
+        """RMS of the residual ``r`` relative to each log's output standard deviation."""
+        out, k = [], 0
+        for lg, w in zip(self.logs, self.w):
+            out.append(float(np.sqrt(np.mean((r[k:k + lg.n] / w) ** 2)) / max(np.std(lg.y[:, 0]), 1e-300)))
+            k += lg.n
+        return tuple(out)
+
     def jacobian(self, x, lo, hi) -> np.ndarray | None:
         """The residual's Jacobian at ``x`` (:mod:`~apt_design.identify.oe_jacobian`); None where the
         hysteresis diverges at ``x`` (no projection to build)."""
@@ -245,6 +253,35 @@ class OEProblem:
         return None
 
 
+class _Run:
+    """One fit's residual and Jacobian for ``least_squares``: the best point kept, the time budget enforced,
+    progress said every 5 s."""
+
+    def __init__(self, prob: OEProblem, lo, hi, time_budget: float, progress):
+        self.prob, self.lo, self.hi, self.budget, self.progress = prob, lo, hi, time_budget, progress
+        self.t0 = self.last = time.monotonic()
+        self.n = 0
+
+    def resid(self, x):
+        if time.monotonic() - self.t0 > self.budget:
+            raise _Budget
+        r = self.prob.solve(x)[3]
+        cost = float(r @ r)
+        self.n += 1
+        if cost < self.prob.best[0]:
+            self.prob.best = (cost, np.array(x))
+        if self.progress is not None and time.monotonic() - self.last > 5.0:
+            self.last = time.monotonic()
+            self.progress(f"output error: {self.n} evaluations, cost {self.prob.best[0]:.3e}")
+        return r
+
+    def jacobian(self, x):
+        if time.monotonic() - self.t0 > self.budget:
+            raise _Budget
+        J = self.prob.jacobian(x, self.lo, self.hi)
+        return J if J is not None else fd_jacobian(self.resid, np.array(x, float), self.resid(x), self.lo, self.hi)
+
+
 def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *, fit_n: bool = True,
                      f_lo: float = 1.0, max_nfev: int | None = None, ftol: float = 1e-6, time_budget: float = 60.0,
                      progress: Callable[[str], None] | None = None, jac: str | None = None) -> OEFit:
@@ -270,9 +307,8 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     progress : callable, optional
         Called with a line at most every 5 s.
     jac : {"varpro", "2-point"}, optional
-        The Gauss-Newton Jacobian (default :data:`JACOBIAN`): the variable-projection one built block by block
-        (:mod:`~apt_design.identify.oe_jacobian`), or forward differences of the whole residual (the
-        reference it is tested against: the same steps, 3-10 times the work).
+        Default :data:`JACOBIAN`: the variable-projection Jacobian built block by block (:mod:`.oe_jacobian`);
+        ``"2-point"``, differences of the whole residual (its tested reference).
 
     Returns
     -------
@@ -292,44 +328,18 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     prob = OEProblem(logs, modal_from_poles(poles0), bw0, fit_n)
     lo, hi = prob.bounds(f_lo)
     x0 = np.clip(prob.pack(modal_from_poles(poles0)), lo + 1e-9, hi - 1e-9)
-    t0 = last = time.monotonic()
-    count = [0]
-
-    def resid(x):
-        nonlocal last
-        if time.monotonic() - t0 > time_budget:
-            raise _Budget
-        r = prob.solve(x)[3]
-        cost = float(r @ r)
-        count[0] += 1
-        if cost < prob.best[0]:
-            prob.best = (cost, np.array(x))
-        if progress is not None and time.monotonic() - last > 5.0:
-            last = time.monotonic()
-            progress(f"output error: {count[0]} evaluations, cost {prob.best[0]:.3e}")
-        return r
-
-    def jacobian(x):
-        if time.monotonic() - t0 > time_budget:
-            raise _Budget
-        J = prob.jacobian(x, lo, hi)
-        return J if J is not None else fd_jacobian(resid, np.array(x, float), resid(x), lo, hi)
-
-    jac = JACOBIAN if jac is None else jac
+    run = _Run(prob, lo, hi, time_budget, progress)
+    jac = jac or JACOBIAN
     if jac not in ("varpro", "2-point"):
         raise ValueError(f"jac {jac!r} is not 'varpro' or '2-point'")
-    r0 = resid(x0)
+    r0 = run.resid(x0)
     c0 = float(r0 @ r0)
     budget = False
     try:
-        least_squares(resid, x0, jac=jacobian if jac == "varpro" else "2-point", bounds=(lo, hi), method="trf",
-                      x_scale="jac", ftol=ftol, xtol=1e-8, max_nfev=max_nfev or 30 * x0.size)
+        least_squares(run.resid, x0, jac=run.jacobian if jac == "varpro" else "2-point", bounds=(lo, hi),
+                      method="trf", x_scale="jac", ftol=ftol, xtol=1e-8, max_nfev=max_nfev or 30 * x0.size)
     except _Budget:
         budget = True
     m, bw, c, r = prob.solve(prob.best[1])
-    rms, k = [], 0
-    for lg, w in zip(prob.logs, prob.w):
-        rms.append(float(np.sqrt(np.mean((r[k:k + lg.n] / w) ** 2)) / max(np.std(lg.y[:, 0]), 1e-300)))
-        k += lg.n
-    return OEFit(modal_ss(m, c, 0.0), bw, m, float(r @ r), c0, tuple(rms), count[0], budget,
+    return OEFit(modal_ss(m, c, 0.0), bw, m, float(r @ r), c0, prob.rms_per_log(r), run.n, budget,
                  np.array(prob.best[1]), c, prob)

@@ -6,10 +6,9 @@ import numpy as np
 import scipy.signal
 
 from ..errors import ConfigError
+from ..signals import EXCITATIONS
 
 __all__ = ["EXCITATIONS", "excitation", "SCANNING", "POINTING", "scanning_reference", "pointing_reference"]
-
-EXCITATIONS = ("chirp", "multisine", "sine", "am-sine", "triangle", "square", "random", "step")
 
 SCANNING = {"kind": "triangle", "amplitude": 200.0, "freq": 1.0}
 """The paper's micro-scan (Fig. 10, Table I): a ±200 µrad triangle at 1 Hz."""

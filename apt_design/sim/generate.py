@@ -13,6 +13,7 @@ from ..paper import RIG_FS_HZ
 from .. import __version__
 from ..errors import ConfigError
 from ..io.logs import Log, make_log
+from ..signals import GIMBAL_EXCITATIONS, VELOCITY_LEVELS
 from ..models.fsm import FSMModel
 from ..models.gimbal import GimbalParams, GimbalPlant
 from .excitation import excitation
@@ -20,8 +21,6 @@ from .predict import predict
 
 __all__ = ["generate_fsm_log", "generate_gimbal_log", "GIMBAL_EXCITATIONS", "VELOCITY_LEVELS"]
 
-GIMBAL_EXCITATIONS = ("step", "velocity", "chirp", "multisine", "sine", "triangle", "square", "random")
-VELOCITY_LEVELS = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 
 
 def _time(duration: float, fs: float) -> np.ndarray:
