@@ -188,6 +188,17 @@ def rotated(cond: Conditioning, seed: int) -> Conditioning:
     For a plant whose pole spread leaves SLICOT's Riccati solutions at the mercy of rounding (the paper's
     problem, a weight pole seven decades below the plant, in mixed states), another rotation is another draw
     of that rounding: the controller is mapped back by the same :meth:`Conditioning.controller`.
+
+    Examples
+    --------
+    >>> P = control.ss([[-1.0, 0.5], [0.0, -20.0]], [[1.0], [1.0]], [[1.0, 0.0]], [[0.0]])
+    >>> c = next(conditionings(P))
+    >>> r = rotated(c, 0)
+    >>> np.allclose(np.sort(np.linalg.eigvals(r.Ps.A).real), np.sort(np.linalg.eigvals(c.Ps.A).real))
+    True
+    >>> f = 2j * np.pi * np.array([0.1, 1.0, 10.0])
+    >>> bool(np.allclose([complex(r.Ps(x)) for x in f], [complex(c.Ps(x)) for x in f]))
+    True
     """
     Ps = cond.Ps
     n = Ps.nstates

@@ -37,8 +37,8 @@ from ..analysis.norms import hinf_norm
 from ..errors import ConfigError, SynthesisError
 from .conditioning import conditionings, lmi_conditionings, minimal_realization
 from .hinf_lmi_routes import CROSS_CHECK_GAP, lmi_cross_check, lmi_routes
-from .hinf_routes import (BACKOFF_LADDER, NOT_RECOMPUTED, QUICK_GAP, Attempt, rerolled, riccati_routes,
-                          well_conditioned)
+from .hinf_routes import (BACKOFF_LADDER, NOT_RECOMPUTED, QUICK_GAP, Attempt, best_verified, rerolled,
+                          riccati_routes, well_conditioned)
 from .lft import lft_lower
 from .weights import fsm_generalized_plant
 
@@ -206,12 +206,12 @@ def _riccati_check(P, nmeas, ncon, tol, gamma0, attempts, errors, claim: float |
     conds = list(conditionings(P))
     if _riccati(P, conds, nmeas, ncon, None, tol, gamma0, ric, errors) is None:
         return None
-    g_ric = min((a.gamma_verified for a in ric if a.verified(tol)), default=math.inf)
-    g_lmi = min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)
+    g_ric = best_verified(ric, tol)
+    g_lmi = best_verified(attempts, tol)
     if claim is not None and not claim * (1 - CROSS_CHECK_GAP) <= min(g_ric, g_lmi) <= claim * (1 + CROSS_CHECK_GAP) \
             and not well_conditioned(P):  # neither route confirms the LMI's claim: the Riccati route's own LMI check
         lmi_cross_check(P, conds, nmeas, ncon, tol, ric, errors)
-        g_ric = min((a.gamma_verified for a in ric if a.verified(tol)), default=math.inf)
+        g_ric = best_verified(ric, tol)
     if g_ric < g_lmi * (1 - CROSS_CHECK_GAP):
         attempts += ric
         errors.append(f"lmi: the best verified LMI controller (γ = {g_lmi:.6g}) is above the Riccati route's "

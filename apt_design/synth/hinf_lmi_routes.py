@@ -15,7 +15,8 @@ import math
 from ..errors import GammaNotAchievable, SynthesisError
 from .conditioning import lmi_conditionings, rotated, slow_poles_shifted
 from .hinf_lmi import lmi_controller, lmi_gamma
-from .hinf_routes import REROLLS, Attempt, central_controller, level_search, verify_controller, well_conditioned
+from .hinf_routes import (REROLLS, Attempt, best_verified, central_controller, level_search, verify_controller,
+                          well_conditioned)
 
 __all__ = ["lmi_routes", "lmi_cross_check", "CROSS_CHECK_GAP"]
 
@@ -98,8 +99,7 @@ def lmi_cross_check(P, conds, nmeas, ncon, tol, attempts, errors) -> float | Non
     or None when no LMI solved.
     """
     def confirmed(g):
-        ok = [a.gamma_verified for a in attempts if a.verified(tol)]
-        return bool(ok) and min(ok) <= g * (1 + CROSS_CHECK_GAP)
+        return best_verified(attempts, tol) <= g * (1 + CROSS_CHECK_GAP)
 
     def search(g, cond, Ps):
         label = f"riccati at the LMI's level, {'its coordinates, ' if Ps is not cond.Ps else ''}{cond.label}"

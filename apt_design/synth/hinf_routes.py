@@ -22,7 +22,7 @@ from ..errors import GammaNotAchievable, SynthesisError
 from .conditioning import rotated
 from .lft import lft_lower
 
-__all__ = ["Attempt", "BACKOFF_LADDER", "NOT_RECOMPUTED", "central_controller", "level_search", "riccati_routes",
+__all__ = ["Attempt", "best_verified", "BACKOFF_LADDER", "NOT_RECOMPUTED", "central_controller", "level_search", "riccati_routes",
            "rerolled", "stability_checked", "verify_controller", "well_conditioned", "REROLLS", "QUICK_GAP"]
 
 
@@ -49,6 +49,17 @@ class Attempt:
         what = f"verified γ = {self.gamma_verified:.6g}" if self.stable else "the closed loop is unstable"
         what = f"stable, {self.note}" if self.stable and self.note else what
         return f"{self.label}, γ = {self.gamma_level:.6g}: {what}"
+
+
+def best_verified(attempts, tol: float) -> float:
+    """The lowest verified γ among ``attempts`` (inf when none verified within ``tol`` of its level).
+
+    Examples
+    --------
+    >>> best_verified([Attempt("a", 2.0, 2.0), Attempt("b", 1.5, 1.9), Attempt("c", 2.2, 2.1)], 1e-3)
+    2.0
+    """
+    return min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)
 
 
 BACKOFF_LADDER = (1e-4, 2e-4, 4e-4, 8e-4, 1.5e-3, 3e-3, 5e-3, 0.01, 0.02, 0.05, 0.1, 0.3)
@@ -179,7 +190,7 @@ def _search_below_verified(build, level, tol, attempts, rounds: int = 3) -> None
 
     (The LMI γ of a badly conditioned problem can overstate the optimum several times over.)"""
     for _ in range(rounds):
-        best = min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)
+        best = best_verified(attempts, tol)
         if not best < level * (1 - 1e-3):
             return
         level, lo = best, None
@@ -296,12 +307,26 @@ def rerolled(P, conds, nmeas, ncon, claims: list, tol: float, attempts: list, er
     claim alone decides, and the rounds are run as the first was). On an
     ill-conditioned problem whether a conditioning verifies near the optimum is decided by
     rounding (by the CPU's BLAS kernels): on the paper's problem in mixed states one machine verified within
-    0.05 % in the given coordinates, another only 7.5 % above, with every claim there overstating the optimum."""
+    0.05 % in the given coordinates, another only 7.5 % above, with every claim there overstating the optimum.
+
+    Examples
+    --------
+    >>> from apt_design.synth.conditioning import conditionings
+    >>> from apt_design.synth.weights import fsm_generalized_plant, FSMWeights, makeweight
+    >>> W = FSMWeights(makeweight(100, 1.0, 0.5), control.tf([0.1], [1.0]), control.tf([1.0], [1.0]),
+    ...                control.tf([1.0], [1.0]))
+    >>> P = fsm_generalized_plant(control.tf([1.0], [1.0, 1.0]), W)
+    >>> conds, claims, attempts = list(conditionings(P)), [], []
+    >>> g = riccati_routes(P, conds, 1, 1, None, 1e-3, None, attempts, [], claims=claims)
+    >>> rerolled(P, conds, 1, 1, claims, 1e-3, attempts, [])
+    >>> bool(best_verified(attempts, 1e-3) <= min(claims) * (1 + 5e-4))
+    True
+    """
     for seed in range(REROLLS):
         if not claims:
             return
         g = min(claims)
-        best = min((a.gamma_verified for a in attempts if a.verified(tol)), default=math.inf)
+        best = best_verified(attempts, tol)
         near = best <= g * (1 + gap) if not thorough else g * (1 - gap) <= best <= g * (1 + gap)
         if near and (not thorough or sum(c <= g * (1 + gap) for c in claims) >= 2):
             return
