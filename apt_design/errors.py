@@ -120,10 +120,31 @@ class SynthesisError(AptError):
     exit_code = 1
 
 
-class Interrupted(AptError):
+class Interrupted(BaseException):
     """The run was stopped by a signal (SIGINT, SIGTERM); atomic writes left no partial artefact.
 
-    Exits 130 (128 + SIGINT), as shells report an interrupted command.
+    Exits 130 (128 + SIGINT), as shells report an interrupted command. A ``BaseException``, as
+    ``KeyboardInterrupt`` is: code that catches ``Exception`` to try another route (ours, around a
+    solver that refuses a level) or to log and go on (matplotlib, reading a style file when the signal
+    landed) must not swallow it, or the stage runs on to exit 0.
+
+    Examples
+    --------
+    >>> try:
+    ...     try:
+    ...         raise Interrupted("interrupted by SIGTERM")
+    ...     except Exception:
+    ...         print("swallowed")
+    ... except Interrupted as exc:
+    ...     print(exc, exc.exit_code)
+    interrupted by SIGTERM 130
     """
 
     exit_code = 130
+
+    def __init__(self, message: str):
+        self.message = message
+        super().__init__(message)
+
+    def __str__(self) -> str:
+        return self.message

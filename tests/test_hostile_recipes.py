@@ -235,3 +235,34 @@ def test_a_signal_swallowed_by_a_weakref_callback_still_interrupts(tmp_path):
     assert r.returncode == 130, r.stderr
     assert "finished" not in r.stdout
     assert r.stderr.strip() == "error: interrupted by SIGTERM: no partial artefact was left; rerun to resume"
+
+
+CAUGHT = '''
+import os, signal, sys, time
+from apt_design.cli.common import entry_point, make_app
+app = make_app("t")
+@app.command()
+def run() -> None:
+    try:  # a library that catches Exception to log and go on (matplotlib reading a style file did)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(2)
+    except Exception:
+        pass
+    print("finished")
+@app.command()
+def other() -> None:
+    pass
+sys.argv = ["t", "run"]
+entry_point(app)()
+'''
+
+
+def test_a_signal_inside_a_librarys_except_exception_still_interrupts():
+    # CI saw SIGTERM land while matplotlib parsed a style file: it caught the Interrupted as an Exception,
+    # logged "Bad value in file ...: interrupted by SIGTERM" and the identification ran on to exit 0
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", CAUGHT], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 130, r.stderr
+    assert "finished" not in r.stdout
+    assert r.stderr.strip() == "error: interrupted by SIGTERM: no partial artefact was left; rerun to resume"

@@ -113,6 +113,9 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
         except typer.Abort:
             typer.echo("error: aborted", err=True)
             sys.exit(1)
+        except Interrupted as exc:  # not an Exception: no library's ``except Exception`` swallowed it on the way
+            typer.echo(f"error: {exc}", err=True)
+            sys.exit(exc.exit_code)
         except AptError as exc:
             for line in str(exc).splitlines() or [""]:  # several problems (a recipe's): one line each
                 typer.echo(f"error: {line}", err=True)

@@ -9,7 +9,8 @@ least-squares output weights for the regressors Φ(θ) (one column per modal sta
 and ∂Φ/∂θⱼ is sparse: a pole moves only its own block's one or two columns, so its derivative costs one
 block's simulation; a Bouc-Wen parameter moves the hysteresis output v, and Φ is linear in v, so its
 derivative is the regressors of ∂v/∂θⱼ. Finite differences of the whole residual (``least_squares``'s
-``"2-point"``) re-simulate every block and re-solve the weights once per parameter: 3-10 times the work.
+``"2-point"``) re-simulate every block and re-solve the weights once per parameter (on the FSM class the whole
+identification takes a median 0.85× the CPU time with this Jacobian, ``benchmarks/identify_class.py --compare``).
 The column derivatives here are forward differences with scipy's step, so both agree to the difference
 error (tests/test_oe_jacobian.py checks them against each other and against central differences).
 """
