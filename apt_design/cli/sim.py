@@ -151,7 +151,7 @@ def paper_check_cmd(out: Path = typer.Option(Path("out/paper-check"), "--out", h
 
     pc = paper_check(data)
     say("figures")
-    figs = paper_check_figures(pc, out)
+    figs = paper_check_figures(pc, out, progress=say)
     report = write_text_atomic(out / "report.md", render_markdown(pc, figs))
     width = max(len(c.name) for c in pc.checks + pc.log_checks)
     echo(f"{'figure':<{width}}  {'apt-design':>11}  {'paper':>10}  unit")

@@ -38,8 +38,10 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
-def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
-    """Bode of GL, PI step responses and Bouc-Wen loops; returns {title: file name}."""
+def paper_check_figures(pc, out_dir: str | Path, progress=None) -> dict[str, str]:
+    """Bode of GL, PI step responses and Bouc-Wen loops; returns {title: file name}. ``progress`` is called with
+    a line as each figure is written (each takes seconds on a busy machine)."""
+    say = progress or (lambda msg: None)
     out_dir = Path(out_dir)
     out = {}
     fig, (a1, a2) = subplots(2, 1, figsize=(7, 5), sharex=True)
@@ -53,6 +55,7 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     for a in (a1, a2):
         a.grid(True, which="both", alpha=0.3)
     out["Bode of GL"] = save_figure(fig, out_dir / "bode_gl.png").name
+    say(f"figure {out['Bode of GL']}")
 
     fig, ax = subplots(figsize=(7, 3.5))
     for label, (t, y) in pc.step.items():
@@ -64,6 +67,7 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     ax.legend()
     ax.grid(alpha=0.3)
     out["PI step responses"] = save_figure(fig, out_dir / "pi_step.png").name
+    say(f"figure {out['PI step responses']}")
 
     fig, ax = subplots(figsize=(5, 4))
     for amp, (u, v) in pc.loops.items():
@@ -74,6 +78,7 @@ def paper_check_figures(pc, out_dir: str | Path) -> dict[str, str]:
     ax.legend()
     ax.grid(alpha=0.3)
     out["Bouc-Wen loops"] = save_figure(fig, out_dir / "bouc_wen_loops.png").name
+    say(f"figure {out['Bouc-Wen loops']}")
     return out
 
 
