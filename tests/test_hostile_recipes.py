@@ -201,6 +201,15 @@ def test_declared_option_types_are_the_library_functions_annotations():
     assert set(TERMINAL_OPTIONS) >= {"label", "plant", "n_fsm"}
 
 
+_APP_TAIL = '''
+@app.command()
+def other() -> None:
+    pass
+sys.argv = ["t", "run"]
+entry_point(app)()
+'''
+"""The end of each subprocess script below: a second command (so ``run`` is a subcommand) and the entry point."""
+
 SWALLOWED = '''
 import os, signal, sys, time, weakref
 from apt_design.cli.common import entry_point, make_app
@@ -218,12 +227,7 @@ def run() -> None:
     del o
     time.sleep(5)
     print("finished")
-@app.command()
-def other() -> None:
-    pass
-sys.argv = ["t", "run"]
-entry_point(app)()
-'''
+''' + _APP_TAIL
 
 
 def test_a_signal_swallowed_by_a_weakref_callback_still_interrupts(tmp_path):
@@ -249,12 +253,7 @@ def run() -> None:
     except Exception:
         pass
     print("finished")
-@app.command()
-def other() -> None:
-    pass
-sys.argv = ["t", "run"]
-entry_point(app)()
-'''
+''' + _APP_TAIL
 
 
 def test_a_signal_inside_a_librarys_except_exception_still_interrupts():
