@@ -124,7 +124,7 @@ def projector(Phi: np.ndarray) -> Projector:
     return Projector(Ps @ (V / s), s, V, sc)
 
 
-def fd_step(x: np.ndarray, j: int, lo: np.ndarray, hi: np.ndarray) -> float:
+def fd_step(x: np.ndarray, j: int, hi: np.ndarray) -> float:
     """scipy's ``"2-point"`` step for parameter ``j``, turned backward where forward leaves the bounds."""
     h = EPS_STEP * max(1.0, abs(float(x[j])))
     return -h if x[j] + h > hi[j] else h
@@ -135,7 +135,7 @@ def fd_jacobian(resid, x: np.ndarray, r0: np.ndarray, lo: np.ndarray, hi: np.nda
     fallback where the hysteresis diverges at ``x``)."""
     J = np.empty((r0.size, x.size))
     for j in range(x.size):
-        h = fd_step(x, j, lo, hi)
+        h = fd_step(x, j, hi)
         xp = x.copy()
         xp[j] += h
         J[:, j] = (resid(xp) - r0) / h

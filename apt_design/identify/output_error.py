@@ -227,7 +227,7 @@ class OEProblem:
             cols = slice(int(self.starts[b]), int(self.starts[b] + self.sizes[b]))
             base = self.regressors_of(m, vs, block=b)
             for j in range(cols.start, cols.stop):  # a block's parameters are its columns' indices
-                h = fd_step(x, j, lo, hi)
+                h = fd_step(x, j, hi)
                 xp = x.copy()
                 xp[j] += h
                 d = (self.regressors_of(self.unpack(xp)[0], vs, block=b) - base) / h
@@ -241,7 +241,8 @@ class OEProblem:
 
     def _hysteresis_derivative(self, x, j, lo, hi, m, vs) -> np.ndarray | None:
         """∂Φ/∂θⱼ for a Bouc-Wen parameter, forward (backward where forward diverges); None where both do."""
-        for h in (fd_step(x, j, lo, hi), -fd_step(x, j, lo, hi)):
+        h0 = fd_step(x, j, hi)
+        for h in (h0, -h0):
             if not lo[j] <= x[j] + h <= hi[j]:
                 continue
             xp = x.copy()
