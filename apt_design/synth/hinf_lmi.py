@@ -1,6 +1,7 @@
 """The H∞ LMI route (Gahinet & Apkarian 1994): optimal γ and a controller reconstructed from R, S.
 
-Both steps are semidefinite programs solved by Clarabel through cvxpy, on a plant that the caller
+Both steps are semidefinite programs solved by Clarabel: the γ LMIs and the strictly feasible (R, S)
+assembled directly (:mod:`apt_design.synth.lmi_conic`), the controller's LMI through cvxpy, on a plant that the caller
 has balanced and time-normalised (the LMIs are not invariant to the realization's scaling, the
 problem is). The optimal γ comes from the projection-lemma LMIs in R, S; with the states rebalanced
 between solves on the previous solution (x̃ = T x with T R Tᵀ = T⁻ᵀ S T⁻¹ diagonal) the interior-point
@@ -21,6 +22,7 @@ import scipy.linalg
 
 from ..errors import SynthesisError
 from ..models.fsm import balance_ss
+from .lmi_conic import LMIProgram
 
 __all__ = ["LMIOptimum", "LMISolve", "lmi_gamma", "lmi_controller"]
 
@@ -41,19 +43,53 @@ def _parts(P, nmeas, ncon):
     return (A, B[:, :nw], B[:, nw:], C[:nz], C[nz:], D[:nz, :nw], D[:nz, nw:], D[nz:, :nw], D[nz:, nw:], nw, nz)
 
 
-def _rs_blocks(P, nmeas, ncon, R, S, g, cp):
-    """The two projected LMIs and the coupling as expressions (cvxpy when R, S, g are variables)."""
+def _rs_terms(P, nmeas, ncon):
+    """The two projected LMIs as congruences: L1 = F1 + P1 R Q1ᵀ + Q1 R P1ᵀ + γ G1, L2 likewise in S;
+    returns ((F1, P1, Q1, G1), (F2, P2, Q2, G2))."""
     A, B1, B2, C1, C2, D11, D12, D21, _, nw, nz = _parts(P, nmeas, ncon)
     n = A.shape[0]
+    Z, I_n = np.zeros, np.eye(n)
     NR = scipy.linalg.null_space(np.hstack([B2.T, D12.T]))
     NS = scipy.linalg.null_space(np.hstack([C2, D21]))
-    bmat = cp.bmat if cp is not None else np.block
-    I_w, I_z = np.eye(nw), np.eye(nz)
-    M1 = bmat([[A @ R + R @ A.T, R @ C1.T, B1], [C1 @ R, -g * I_z, D11], [B1.T, D11.T, -g * I_w]])
-    M2 = bmat([[A.T @ S + S @ A, S @ B1, C1.T], [B1.T @ S, -g * I_w, D11.T], [C1, D11, -g * I_z]])
-    T1 = scipy.linalg.block_diag(NR, I_w)
-    T2 = scipy.linalg.block_diag(NS, I_z)
-    return T1.T @ M1 @ T1, T2.T @ M2 @ T2, bmat([[R, np.eye(n)], [np.eye(n), S]])
+    out = []
+    for N, Ax, Bx, Cx, Dx, ni, no in ((NR, A, B1, C1, D11, nw, nz), (NS, A.T, C1.T, B1.T, D11.T, nz, nw)):
+        # M = [[Ax X + X Axᵀ, X Cxᵀ, Bx], [Cx X, −γ I, Dx], [Bxᵀ, Dxᵀ, −γ I]] (M1: X = R; M2: X = S, transposed data)
+        T = scipy.linalg.block_diag(N, np.eye(ni))
+        U, V = np.vstack([Ax, Cx, Z((ni, n))]), np.vstack([I_n, Z((no + ni, n))])
+        K = np.block([[Z((n, n)), Z((n, no)), Bx], [Z((no, n)), Z((no, no)), Dx], [Bx.T, Dx.T, Z((ni, ni))]])
+        G = scipy.linalg.block_diag(Z((n, n)), -np.eye(no), -np.eye(ni))
+        out.append((T.T @ K @ T, T.T @ U, T.T @ V, T.T @ G @ T))
+    return tuple(out)
+
+
+def _rs_blocks(P, nmeas, ncon, R, S, g):
+    """The two projected LMIs and the coupling at (R, S, γ), as matrices."""
+    (F1, P1, Q1, G1), (F2, P2, Q2, G2) = _rs_terms(P, nmeas, ncon)
+    n = R.shape[0]
+    return (F1 + P1 @ R @ Q1.T + Q1 @ R @ P1.T + g * G1, F2 + P2 @ S @ Q2.T + Q2 @ S @ P2.T + g * G2,
+            np.block([[R, np.eye(n)], [np.eye(n), S]]))
+
+
+def _rs_program(P, nmeas, ncon, gamma=None, margin: float = 1e-9):
+    """The LMIs in R, S as a conic program: L1, L2 ⪯ −(margin or t)·I and [[R, I], [I, S]] ⪰ (0 or t)·I.
+
+    With ``gamma`` None γ is a variable (``margin`` fixed); with a level, γ is fixed and the margin is the
+    variable t. Returns (program, R, S, γ or t handles).
+    """
+    (F1, P1, Q1, G1), (F2, P2, Q2, G2) = _rs_terms(P, nmeas, ncon)
+    n = P.nstates
+    lp = LMIProgram()
+    R, S, x = lp.sym(n), lp.sym(n), lp.scalar()
+    E1, E2 = np.vstack([np.eye(n), np.zeros((n, n))]), np.vstack([np.zeros((n, n)), np.eye(n)])
+    for F, Pm, Qm, G, X in ((F1, P1, Q1, G1, R), (F2, P2, Q2, G2, S)):
+        I = np.eye(F.shape[0])
+        if gamma is None:
+            lp.psd(-F - margin * I, mats=[(X, -Pm, Qm)], scalars=[(x, -G)])
+        else:
+            lp.psd(-F - gamma * G, mats=[(X, -Pm, Qm)], scalars=[(x, -I)])
+    J = np.block([[np.zeros((n, n)), np.eye(n)], [np.eye(n), np.zeros((n, n))]])
+    lp.psd(J, mats=[(R, E1, E1 / 2), (S, E2, E2 / 2)], scalars=[] if gamma is None else [(x, -np.eye(2 * n))])
+    return lp, R, S, x
 
 
 REGULARIZATION = (1e-8, 1e-10)
@@ -75,7 +111,7 @@ def _solve(prob, cp, reg: float | None = None):
 
 def _feasible(P, nmeas, ncon, R, S, g, rel: float = 1e-7) -> bool:
     """The γ LMIs at (R, S, γ) re-checked by eigenvalues (a margin relative to the blocks' size)."""
-    L1, L2, Cpl = _rs_blocks(P, nmeas, ncon, R, S, g, None)
+    L1, L2, Cpl = _rs_blocks(P, nmeas, ncon, R, S, g)
     ok = True
     for Mx, sign in ((L1, -1), (L2, -1), (Cpl, 1)):
         Mx = 0.5 * (Mx + Mx.T)
@@ -134,22 +170,14 @@ class LMIOptimum:
     reg: float | None = None
 
 
-def _min_gamma(Pc, nmeas, ncon, reg, cp):
+def _min_gamma(Pc, nmeas, ncon, reg):
     """One γ-minimising solve: (LMISolve, R, S), R and S None when the solver returned nothing."""
-    n = Pc.nstates
-    R = cp.Variable((n, n), symmetric=True)
-    S = cp.Variable((n, n), symmetric=True)
-    g = cp.Variable()
-    L1, L2, Cpl = _rs_blocks(Pc, nmeas, ncon, R, S, g, cp)
-    cons = [L1 << -1e-9 * np.eye(L1.shape[0]), L2 << -1e-9 * np.eye(L2.shape[0]), Cpl >> 0]
-    try:
-        status = _solve(cp.Problem(cp.Minimize(g), cons), cp, reg)
-    except SynthesisError:
-        status = "solver_error"
-    if status not in ("optimal", "optimal_inaccurate") or g.value is None:
-        return LMISolve(np.inf, status, False), None, None
-    Rv, Sv, gv = np.asarray(R.value), np.asarray(S.value), float(g.value)
-    return LMISolve(gv, status, _feasible(Pc, nmeas, ncon, Rv, Sv, gv * (1 + 1e-6))), Rv, Sv
+    lp, R, S, g = _rs_program(Pc, nmeas, ncon)
+    sol = lp.solve(minimize=g, reg=reg)
+    if not sol.solved:
+        return LMISolve(np.inf, sol.status, False), None, None
+    Rv, Sv, gv = sol.values[R], sol.values[S], sol.values[g]
+    return LMISolve(gv, sol.status, _feasible(Pc, nmeas, ncon, Rv, Sv, gv * (1 + 1e-6))), Rv, Sv
 
 
 def _rank(s: LMISolve):
@@ -164,11 +192,9 @@ def lmi_gamma(P, nmeas: int, ncon: int, passes: int = 12) -> LMIOptimum:
     the smallest γ any solve returned. Each pass tries each of :data:`REGULARIZATION`; between
     passes the states are rebalanced on the solution (:func:`_rebalanced`) and then diagonally.
     """
-    import cvxpy as cp
-
     solves, Pc, best, stall = [], control.ss(P), None, 0
     for _ in range(passes):
-        tries = [(r,) + _min_gamma(Pc, nmeas, ncon, r, cp) for r in REGULARIZATION]
+        tries = [(r,) + _min_gamma(Pc, nmeas, ncon, r) for r in REGULARIZATION]
         reg, s, Rv, Sv = max(tries, key=lambda t: _rank(t[1]))
         solves.append(s)
         if Rv is None:
@@ -189,7 +215,7 @@ def lmi_gamma(P, nmeas: int, ncon: int, passes: int = 12) -> LMIOptimum:
     return LMIOptimum(best[0].gamma, tuple(solves), *best[1:])
 
 
-def _strict_rs(P, nmeas, ncon, gamma, cp, scale: float = 1.0, reg: float | None = None):
+def _strict_rs(P, nmeas, ncon, gamma, scale: float = 1.0, reg: float | None = None):
     """A strictly feasible (R, S) at γ, as far from the coupling's singularity as a bound on R, S allows.
 
     The bound κ (R, S ⪯ κI) is tried from tight to loose: a loose one lets the interior-point
@@ -197,18 +223,13 @@ def _strict_rs(P, nmeas, ncon, gamma, cp, scale: float = 1.0, reg: float | None 
     """
     n = P.nstates
     for kappa in (scale * k for k in RS_BOUNDS):
-        R = cp.Variable((n, n), symmetric=True)
-        S = cp.Variable((n, n), symmetric=True)
-        t = cp.Variable()
-        L1, L2, Cpl = _rs_blocks(P, nmeas, ncon, R, S, gamma, cp)
-        cons = [L1 << -t * np.eye(L1.shape[0]), L2 << -t * np.eye(L2.shape[0]), Cpl >> t * np.eye(2 * n),
-                R << kappa * np.eye(n), S << kappa * np.eye(n), t <= 1.0]
-        try:
-            status = _solve(cp.Problem(cp.Maximize(t), cons), cp, reg)
-        except SynthesisError:
-            continue
-        if status in ("optimal", "optimal_inaccurate") and t.value is not None and t.value > 0:
-            return np.asarray(R.value), np.asarray(S.value)
+        lp, R, S, t = _rs_program(P, nmeas, ncon, gamma)
+        for X in (R, S):
+            lp.psd(kappa * np.eye(n), mats=[(X, -np.eye(n), np.eye(n) / 2)])
+        lp.psd(np.ones((1, 1)), scalars=[(t, -np.ones((1, 1)))])
+        sol = lp.solve(maximize=t, reg=reg)
+        if sol.solved and sol.values[t] > 0:
+            return sol.values[R], sol.values[S]
     return None
 
 
@@ -268,7 +289,7 @@ def lmi_controller(P, nmeas: int, ncon: int, gamma: float, scale: float = 1.0,
         D = np.asarray(P.D, float).copy()
         D[P.noutputs - nmeas:, P.ninputs - ncon:] = 0.0
         P0 = control.ss(P.A, P.B, P.C, D)
-    rs = _strict_rs(P0, nmeas, ncon, gamma, cp, scale, reg)
+    rs = _strict_rs(P0, nmeas, ncon, gamma, scale, reg)
     if rs is None:
         return None
     R, S = rs
