@@ -20,7 +20,7 @@ demo: $(STAMP)
 	$(VENV)/bin/apt-run recipes/paper-simulation.yaml --out $(DEMO)
 
 test: $(STAMP)
-	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadfile --durations=15
+	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadgroup --no-loadscope-reorder --durations=15
 
 # Regenerate the shipped simulated logs (see data/README.md).
 data: $(STAMP)
