@@ -9,7 +9,6 @@ at any point, and the same optimum.
 import warnings
 
 import control
-import cvxpy as cp
 import numpy as np
 import pytest
 import scipy.linalg
@@ -17,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from apt_design.synth.hinf import hinf
-from apt_design.synth.hinf_lmi import _rs_program, lmi_gamma
+from apt_design.synth.hinf_lmi import _rs_program, gamma_problem_cvxpy, lmi_gamma
 from apt_design.synth.lmi_conic import LMIProgram, svec
 
 
@@ -34,8 +33,8 @@ def _problem(seed):
     return control.ss(A, B, C, D)
 
 
-def _reference_blocks(P, R, S, g, bmat):
-    """L1, L2 and the coupling from the block matrices, written out as the papers do."""
+def _blocks(P, R, S, g):
+    """L1, L2 and the coupling at a point, from the block matrices written out as the papers do."""
     nw, nz = P.ninputs - 1, P.noutputs - 1
     A, B, C, D = (np.asarray(x, float) for x in (P.A, P.B, P.C, P.D))
     B1, B2, C1, C2 = B[:, :nw], B[:, nw:], C[:nz], C[nz:]
@@ -43,10 +42,10 @@ def _reference_blocks(P, R, S, g, bmat):
     NR = scipy.linalg.null_space(np.hstack([B2.T, D12.T]))
     NS = scipy.linalg.null_space(np.hstack([C2, D21]))
     Iw, Iz, n = np.eye(nw), np.eye(nz), A.shape[0]
-    M1 = bmat([[A @ R + R @ A.T, R @ C1.T, B1], [C1 @ R, -g * Iz, D11], [B1.T, D11.T, -g * Iw]])
-    M2 = bmat([[A.T @ S + S @ A, S @ B1, C1.T], [B1.T @ S, -g * Iw, D11.T], [C1, D11, -g * Iz]])
+    M1 = np.block([[A @ R + R @ A.T, R @ C1.T, B1], [C1 @ R, -g * Iz, D11], [B1.T, D11.T, -g * Iw]])
+    M2 = np.block([[A.T @ S + S @ A, S @ B1, C1.T], [B1.T @ S, -g * Iw, D11.T], [C1, D11, -g * Iz]])
     T1, T2 = scipy.linalg.block_diag(NR, Iw), scipy.linalg.block_diag(NS, Iz)
-    return T1.T @ M1 @ T1, T2.T @ M2 @ T2, bmat([[R, np.eye(n)], [np.eye(n), S]])
+    return T1.T @ M1 @ T1, T2.T @ M2 @ T2, np.block([[R, np.eye(n)], [np.eye(n), S]])
 
 
 def _program(P):
@@ -63,7 +62,7 @@ def test_the_assembled_rows_are_the_block_matrices_at_any_point(seed, point):
     Rv, Sv = (lambda X: X + X.T)(rng.standard_normal((n, n))), (lambda X: X + X.T)(rng.standard_normal((n, n)))
     gv = float(rng.uniform(0.1, 10.0))
     got = lp.matrices({R: Rv, S: Sv, g: gv})
-    L1, L2, Cpl = _reference_blocks(P, Rv, Sv, gv, np.block)
+    L1, L2, Cpl = _blocks(P, Rv, Sv, gv)
     # the program states −L1 − εI ⪰ 0, −L2 − εI ⪰ 0, coupling ⪰ 0 (ε = 1e-9)
     for a, b in zip(got, (-L1 - 1e-9 * np.eye(len(L1)), -L2 - 1e-9 * np.eye(len(L2)), Cpl)):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))
@@ -72,14 +71,10 @@ def test_the_assembled_rows_are_the_block_matrices_at_any_point(seed, point):
 @pytest.mark.parametrize("seed", range(8))
 def test_the_optimum_is_cvxpys_and_the_verified_riccati_routes(seed):
     P = _problem(seed)
-    n = P.nstates
-    R, S, g = cp.Variable((n, n), symmetric=True), cp.Variable((n, n), symmetric=True), cp.Variable()
-    L1, L2, Cpl = _reference_blocks(P, R, S, g, cp.bmat)
-    prob = cp.Problem(cp.Minimize(g), [L1 << -1e-9 * np.eye(L1.shape[0]), L2 << -1e-9 * np.eye(L2.shape[0]),
-                                       Cpl >> 0])
+    prob, _, _, g = gamma_problem_cvxpy(P, 1, 1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        prob.solve(solver=cp.CLARABEL)
+        prob.solve(solver="CLARABEL")
     lp, Rh, Sh, gh = _program(P)
     sol = lp.solve(minimize=gh)
     # one interior-point solve of the same program each: equal to the solver's accuracy ("inaccurate" at 1e-4)

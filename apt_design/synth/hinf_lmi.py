@@ -24,7 +24,7 @@ from ..errors import SynthesisError
 from ..models.fsm import balance_ss
 from .lmi_conic import LMIProgram
 
-__all__ = ["LMIOptimum", "LMISolve", "lmi_gamma", "lmi_controller"]
+__all__ = ["LMIOptimum", "LMISolve", "lmi_gamma", "lmi_controller", "gamma_problem_cvxpy"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,36 @@ def _rs_program(P, nmeas, ncon, gamma=None, margin: float = 1e-9):
     J = np.block([[np.zeros((n, n)), np.eye(n)], [np.eye(n), np.zeros((n, n))]])
     lp.psd(J, mats=[(R, E1, E1 / 2), (S, E2, E2 / 2)], scalars=[] if gamma is None else [(x, -np.eye(2 * n))])
     return lp, R, S, x
+
+
+def gamma_problem_cvxpy(P, nmeas: int, ncon: int):
+    """The γ-minimising LMIs built the textbook way, as cvxpy block matrices (Gahinet & Apkarian 1994, (4.1)–(4.3)):
+    the reference the direct assembly (:func:`_rs_program`) is tested and benchmarked against.
+    Returns (problem, R, S, γ) as cvxpy objects.
+
+    Examples
+    --------
+    >>> P = control.ss([[-1.0]], [[1.0, 1.0]], [[1.0], [0.0], [1.0]], [[0, 0], [0, 1.0], [1.0, 0]])
+    >>> prob, R, S, g = gamma_problem_cvxpy(P, 1, 1)
+    >>> _ = prob.solve(solver="CLARABEL")
+    >>> abs(float(g.value) - lmi_gamma(P, 1, 1).gamma) < 1e-5
+    True
+    """
+    import cvxpy as cp
+
+    A, B1, B2, C1, C2, D11, D12, D21, _, nw, nz = _parts(P, nmeas, ncon)
+    n = A.shape[0]
+    R, S, g = cp.Variable((n, n), symmetric=True), cp.Variable((n, n), symmetric=True), cp.Variable()
+    NR = scipy.linalg.null_space(np.hstack([B2.T, D12.T]))
+    NS = scipy.linalg.null_space(np.hstack([C2, D21]))
+    Iw, Iz = np.eye(nw), np.eye(nz)
+    M1 = cp.bmat([[A @ R + R @ A.T, R @ C1.T, B1], [C1 @ R, -g * Iz, D11], [B1.T, D11.T, -g * Iw]])
+    M2 = cp.bmat([[A.T @ S + S @ A, S @ B1, C1.T], [B1.T @ S, -g * Iw, D11.T], [C1, D11, -g * Iz]])
+    T1, T2 = scipy.linalg.block_diag(NR, Iw), scipy.linalg.block_diag(NS, Iz)
+    L1, L2 = T1.T @ M1 @ T1, T2.T @ M2 @ T2
+    cons = [L1 << -1e-9 * np.eye(L1.shape[0]), L2 << -1e-9 * np.eye(L2.shape[0]),
+            cp.bmat([[R, np.eye(n)], [np.eye(n), S]]) >> 0]
+    return cp.Problem(cp.Minimize(g), cons), R, S, g
 
 
 REGULARIZATION = (1e-8, 1e-10)
