@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from apt_design.errors import ConfigError
 from apt_design.export import discretize
 from apt_design.models import paper_sim_fsm
-from apt_design.models.gimbal import PAPER_GIMBAL
+from apt_design.models.gimbal import PAPER_GIMBAL, GimbalPlant
 from apt_design.models.terminal import Terminal, spot_pixels
 from apt_design.sim import gimbal_kernel, kernels
 from apt_design.sim.closed_loop import simulate_fsm_loop
@@ -88,6 +88,20 @@ def test_gimbal_kernel_equals_python(cascade):
                                     1 / FS, 4)
     assert np.max(np.abs(Xk - Xp), axis=0) == pytest.approx(np.zeros(8), abs=1e-10)
     assert np.max(np.abs(Vk - Vp)) < 1e-9
+
+
+@pytest.mark.parametrize("substeps", [2, 4])
+def test_gimbal_open_loop_kernel_equals_the_python_plant(substeps):
+    # both axes driven through break-away and reversal, a coupling torque and a non-uniform sample grid
+    rng = np.random.default_rng(substeps)
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.5e-4, 1.5e-4, 2999)])
+    u = np.stack([3.0 * np.sin(2 * np.pi * 5 * t), 2.0 * np.sign(np.sin(2 * np.pi * 3 * t))], axis=1)
+    td = np.stack([np.zeros(t.size), 0.005 * np.sin(2 * np.pi * 40 * t)], axis=1)
+    x0 = GimbalPlant.initial_state(0.01, 0.3)
+    Xp = GimbalPlant(PAPER_GIMBAL, substeps=substeps).simulate(t, u, x0=x0, torque_dist=td)
+    Xk = gimbal_kernel.gimbal_open_loop(PAPER_GIMBAL, t, u, x0=x0, torque_dist=td, substeps=substeps)
+    scale = np.maximum(np.max(np.abs(Xp), axis=0), 1e-12)
+    assert np.all(np.max(np.abs(Xk - Xp), axis=0) <= 1e-10 * scale)
 
 
 def test_terminal_without_disturbance_or_coupling_is_each_fsm_alone(cascade):

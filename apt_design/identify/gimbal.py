@@ -27,7 +27,8 @@ from ..progress import reporter
 from ..threads import blas_limited
 from ..errors import ConfigError, LogError
 from ..io.logs import Log
-from ..models.gimbal import GimbalParams, GimbalPlant, LuGre, Motor
+from ..models.gimbal import GimbalParams, LuGre, Motor
+from ..sim.gimbal_kernel import gimbal_open_loop
 
 __all__ = ["AxisFit", "GimbalIdentification", "identify_gimbal", "fit_electrical", "fit_static_friction"]
 
@@ -169,12 +170,12 @@ def _fit_dynamic(logs: Sequence[Log], axis: str, motor: Motor, fr: LuGre, J: flo
     def resid(x):
         s0, s1 = np.exp(x)
         f = LuGre(s0, s1, fr.sigma2, fr.Tc, fr.Ts, fr.ws)
-        plant = GimbalPlant(_axis_params(base, axis, motor, f, J), substeps=2)
+        params = _axis_params(base, axis, motor, f, J)
         out = []
         for (u, _, w, th), lg in sig:
             uu = np.zeros((lg.n, 2))
             uu[:, j] = u
-            X = plant.simulate(lg.t, uu)
+            X = gimbal_open_loop(params, lg.t, uu, substeps=2)  # GimbalPlant(params, substeps=2).simulate
             out += [(X[:, 1 + 4 * j] - w) / scale_w, (X[:, 2 + 4 * j] - th) / scale_t]
         return np.concatenate(out)
 

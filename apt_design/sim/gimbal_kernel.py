@@ -13,7 +13,7 @@ from ..laws.jit import njit
 from ..laws.lugre import bristle_state, friction_current
 from ..laws.pi import pi_step, tracking_gain
 
-__all__ = ["gimbal_cascade", "gimbal_param_array", "cascade_gain_array", "GIMBAL_AXIS_FIELDS"]
+__all__ = ["gimbal_cascade", "gimbal_open_loop", "gimbal_param_array", "cascade_gain_array", "GIMBAL_AXIS_FIELDS"]
 
 
 GIMBAL_AXIS_FIELDS = ("Lm", "Rm", "kt", "ke", "sigma0", "sigma1", "sigma2", "Tc", "Ts", "ws")
@@ -81,9 +81,6 @@ def gimbal_cascade(pp, pm, G, use_ff, theta_ref, w_ff, td, dt, substeps):
     zff = np.zeros(2)
     u_apply = np.zeros(2)
     u_next = np.zeros(2)
-    h = dt / substeps
-    IEx, IEy, IEz, IAz = pp[_IEX], pp[_IEY], pp[_IEZ], pp[_IAZ]
-    dI = IEz - IEy
     for k in range(n):
         for i in range(8):
             X[k, i] = x[i]
@@ -100,22 +97,60 @@ def gimbal_cascade(pp, pm, G, use_ff, theta_ref, w_ff, td, dt, substeps):
                                                 pm[o + _WS], pm[o + _KT], wf, zff[a], dt)
             ir = _pi(G, a, 1, xi, wr - w, i_ff, dt)
             u_next[a] = _pi(G, a, 2, xi, ir - cur, 0.0, dt)
-        # plant (GimbalPlant.step)
-        ia, wa, tha, za, ie, we, the, ze = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
-        ua, ue = u_apply[0], u_apply[1]
-        da, de = td[k, 0], td[k, 1]
-        ea = math.exp(-pp[_RM] * h / pp[_LM])
-        ee = math.exp(-pp[_AXIS + _RM] * h / pp[_AXIS + _LM])
-        for _ in range(substeps):
-            sn, cs = math.sin(the), math.cos(the)
-            t_exa = wa * wa * sn * cs * dI
-            t_aze = -2.0 * dI * we * wa * sn * cs
-            Ja = IAz + IEy * sn * sn + IEz * cs * cs
-            ia1, wa1, za1 = _axis_substep(pp, 0, ea, Ja, ia, wa, za, ua, da - t_aze, h)
-            ie1, we1, ze1 = _axis_substep(pp, _AXIS, ee, IEx, ie, we, ze, ue, de - t_exa, h)
-            tha += 0.5 * h * (wa + wa1)
-            the += 0.5 * h * (we + we1)
-            ia, wa, za, ie, we, ze = ia1, wa1, za1, ie1, we1, ze1
-        x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7] = ia, wa, tha, za, ie, we, the, ze
+        _plant_step(pp, x, u_apply[0], u_apply[1], td[k, 0], td[k, 1], dt, substeps)
         u_apply[0], u_apply[1] = u_next[0], u_next[1]
     return X, V
+
+
+@njit(cache=True)
+def _plant_step(pp, x, ua, ue, da, de, dt, substeps):
+    """GimbalPlant.step in place on ``x``: voltages (ua, ue) and torques (da, de) held over ``dt``."""
+    h = dt / substeps
+    IEx, IEy, IEz, IAz = pp[_IEX], pp[_IEY], pp[_IEZ], pp[_IAZ]
+    dI = IEz - IEy
+    ia, wa, tha, za, ie, we, the, ze = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
+    ea = math.exp(-pp[_RM] * h / pp[_LM])
+    ee = math.exp(-pp[_AXIS + _RM] * h / pp[_AXIS + _LM])
+    for _ in range(substeps):
+        sn, cs = math.sin(the), math.cos(the)
+        t_exa = wa * wa * sn * cs * dI
+        t_aze = -2.0 * dI * we * wa * sn * cs
+        Ja = IAz + IEy * sn * sn + IEz * cs * cs
+        ia1, wa1, za1 = _axis_substep(pp, 0, ea, Ja, ia, wa, za, ua, da - t_aze, h)
+        ie1, we1, ze1 = _axis_substep(pp, _AXIS, ee, IEx, ie, we, ze, ue, de - t_exa, h)
+        tha += 0.5 * h * (wa + wa1)
+        the += 0.5 * h * (we + we1)
+        ia, wa, za, ie, we, ze = ia1, wa1, za1, ie1, we1, ze1
+    x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7] = ia, wa, tha, za, ie, we, the, ze
+
+
+@njit(cache=True)
+def _open_loop(pp, t, u, td, x0, substeps):
+    n = t.shape[0]
+    X = np.empty((n, 8))
+    x = x0.copy()
+    for k in range(n):
+        for i in range(8):
+            X[k, i] = x[i]
+        if k < n - 1:
+            _plant_step(pp, x, u[k, 0], u[k, 1], td[k, 0], td[k, 1], t[k + 1] - t[k], substeps)
+    return X
+
+
+def gimbal_open_loop(params, t, u, x0=None, torque_dist=None, substeps: int = 4) -> np.ndarray:
+    """:meth:`apt_design.models.gimbal.GimbalPlant.simulate` compiled: the states (n, 8) at the sample times
+    ``t`` for voltages ``u`` (n, 2) held over each sample (tested equal to the Python step).
+
+    Examples
+    --------
+    >>> from apt_design.models.gimbal import PAPER_GIMBAL
+    >>> t = np.arange(1000) * 1e-4
+    >>> X = gimbal_open_loop(PAPER_GIMBAL, t, np.tile([2.0, 0.0], (1000, 1)))
+    >>> bool(X[-1, 1] > 0)   # azimuth has broken away and turns
+    True
+    """
+    t = np.ascontiguousarray(np.asarray(t, float))
+    u = np.ascontiguousarray(np.asarray(u, float).reshape(t.size, 2))
+    td = np.zeros((t.size, 2)) if torque_dist is None else np.ascontiguousarray(np.asarray(torque_dist, float))
+    x = np.zeros(8) if x0 is None else np.asarray(x0, float).copy()
+    return _open_loop(gimbal_param_array(params), t, u, td, x, int(substeps))
