@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from apt_design.analysis import margins as margins_module
+from apt_design.analysis.siso_eval import siso_values
 from apt_design.analysis.margins import digital_loop, disk_margin, loop_delay, loop_margins
 from apt_design.models import paper_sim_fsm
 from apt_design.synth.lft import lft_lower
@@ -111,9 +112,10 @@ def test_lower_lft_matches_the_closed_loop_formulas(seed, static):
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.integers(0, 10_000), st.integers(1, 12), st.booleans())
-def test_the_batched_evaluation_is_python_controls(seed, n, discrete):
-    # the fast path of loop_margins (batched LU, refined) against python-control's SLICOT evaluation
+@given(st.integers(0, 10_000), st.integers(1, 30), st.booleans())
+def test_the_fast_evaluation_is_python_controls(seed, n, discrete):
+    # loop_margins' evaluation (compiled Hessenberg, refined) against
+    # python-control's SLICOT evaluation
     rng = np.random.default_rng(seed)
     np.random.seed(seed)  # python-control draws from numpy's global generator
     S = control.drss(n, 1, 1) if discrete else control.rss(n, 1, 1)
@@ -121,7 +123,7 @@ def test_the_batched_evaluation_is_python_controls(seed, n, discrete):
     w = np.logspace(-1, np.log10(0.49 * 2 * np.pi / 1e-4), 200) * rng.uniform(0.5, 1.0)
     x = np.exp(1j * w * 1e-4) if discrete else 1j * w
     ref = np.asarray(S(x)).ravel()
-    got = margins_module._ss_values(S, x)
+    got = siso_values(S, x)
     assert np.all(np.abs(got - ref) <= 1e-8 * np.maximum(np.abs(ref), 1e-12 * np.abs(ref).max()))
 
 
@@ -129,10 +131,10 @@ def test_the_batched_evaluation_is_python_controls(seed, n, discrete):
 def test_margins_do_not_depend_on_the_evaluation_path(seed, monkeypatch):
     rng = np.random.default_rng(seed)
     np.random.seed(seed)
-    G = control.ss(control.rss(int(rng.integers(2, 7)), 1, 1))
-    L = control.series(control.tf([float(rng.uniform(0.5, 5)), 1.0], [1.0, 0.0]), G)
-    fast = loop_margins(control.ss(L))
-    monkeypatch.setattr(margins_module, "BATCH_MAX_STATES", 0)
-    slow = loop_margins(control.ss(L))
+    G = control.ss(control.rss(int(rng.integers(2, 25)), 1, 1))
+    L = control.ss(control.series(control.tf([float(rng.uniform(0.5, 5)), 1.0], [1.0, 0.0]), G))
+    fast = loop_margins(L)
+    monkeypatch.setattr(margins_module, "siso_values", lambda S, x: np.asarray(S(x), complex).ravel())
+    slow = loop_margins(L)
     for a, b in ((fast.gain_margin_db, slow.gain_margin_db), (fast.phase_margin_deg, slow.phase_margin_deg)):
         assert (a == b) or abs(a - b) <= 1e-6 * max(1.0, abs(b))

@@ -8,13 +8,13 @@ figures do not depend on a state-space margin routine (python-control's
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import control
 import numpy as np
-import scipy.linalg
 from scipy.optimize import brentq
+
+from .siso_eval import siso_values
 
 __all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "pade_delay", "loop_delay",
            "digital_loop", "LOOP_DELAY_SAMPLES", "disk_margin", "closed_loop_bandwidth",
@@ -58,36 +58,9 @@ def _freq(L, w):
     """L at s = jω, or at z = e^{jωT} for a discrete loop (ω in rad/s either way)."""
     w = np.asarray(w, float)
     x = np.exp(1j * w * L.dt) if _is_discrete(L) else 1j * w
-    if isinstance(L, control.StateSpace) and 0 < L.nstates <= BATCH_MAX_STATES and L.ninputs == L.noutputs == 1:
-        return _ss_values(L, np.ravel(x)).reshape(np.shape(w))
+    if isinstance(L, control.StateSpace) and L.ninputs == L.noutputs == 1:
+        return siso_values(L, np.ravel(x)).reshape(np.shape(w))
     return np.asarray(L(x), complex).reshape(np.shape(w))
-
-
-_CHUNK = 512
-BATCH_MAX_STATES = 12
-"""Loops up to this many states are evaluated by batched LU (:func:`_ss_values`), larger ones by python-control
-(SLICOT's Hessenberg method, O(n²) per point): on 20 000 points the batch took 0.045 s against 0.34 s at 4
-states, and the two were equal at 14."""
-
-
-def _ss_values(L, x) -> np.ndarray:
-    """C (xI − A)⁻¹ B + D of a SISO state space at the points ``x``: batched LU solves on the diagonally
-    balanced realization, refined once (python-control's evaluation calls SLICOT once per point: on a
-    20 000-point margin grid it was most of a simulate stage's time)."""
-    A, B, C, D = (np.asarray(m, float) for m in (L.A, L.B, L.C, L.D))
-    with warnings.catch_warnings():  # scipy casts its (unused) permutation of huge scalings to int and warns
-        warnings.simplefilter("ignore", RuntimeWarning)
-        _, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    A, b, c = A * (1 / sc)[:, None] * sc[None, :], B[:, 0] / sc, C[0] * sc
-    n = A.shape[0]
-    out = np.empty(x.size, complex)
-    for k in range(0, x.size, _CHUNK):
-        M = x[k:k + _CHUNK, None, None] * np.eye(n)[None] - A[None]
-        rhs = np.broadcast_to(b.astype(complex), (M.shape[0], n))[..., None]
-        X = np.linalg.solve(M, rhs)
-        X = X + np.linalg.solve(M, rhs - M @ X)  # one refinement step
-        out[k:k + _CHUNK] = X[..., 0] @ c + D[0, 0]
-    return out
 
 
 def loop_margins(L, wmin: float | None = None, wmax: float | None = None, npts: int = 20000) -> Margins:
