@@ -114,7 +114,7 @@ def test_lower_lft_matches_the_closed_loop_formulas(seed, static):
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 10_000), st.integers(1, 30), st.booleans())
 def test_the_fast_evaluation_is_python_controls(seed, n, discrete):
-    # loop_margins' evaluation (compiled Hessenberg, refined) against
+    # loop_margins' evaluation (batched LU up to 12 states, refined; python-control above) against
     # python-control's SLICOT evaluation
     rng = np.random.default_rng(seed)
     np.random.seed(seed)  # python-control draws from numpy's global generator
@@ -131,8 +131,11 @@ def test_the_fast_evaluation_is_python_controls(seed, n, discrete):
 def test_margins_do_not_depend_on_the_evaluation_path(seed, monkeypatch):
     rng = np.random.default_rng(seed)
     np.random.seed(seed)
-    G = control.ss(control.rss(int(rng.integers(2, 25)), 1, 1))
+    G = control.ss(control.rss(int(rng.integers(2, 5)), 1, 1))
     L = control.ss(control.series(control.tf([float(rng.uniform(0.5, 5)), 1.0], [1.0, 0.0]), G))
+    if seed % 2:  # a Padé delay too: high relative degree, the gain 1e-10 and below at the grid's top
+        L = control.series(L, loop_delay(1e4))
+    assert L.nstates <= 12  # the batched path
     fast = loop_margins(L)
     monkeypatch.setattr(margins_module, "siso_values", lambda S, x: np.asarray(S(x), complex).ravel())
     slow = loop_margins(L)
