@@ -3,7 +3,7 @@
 Run: .venv/bin/python benchmarks/lmi_assembly.py [--repeat 3]
 
 On the paper's H∞ problem (SPEC 4.3 weights on d·GL) in the realizations the tests use, and on
-random problems of 4-30 states, each γ-minimising program is built and solved both ways
+random problems of 4-16 states, each γ-minimising program is built and solved both ways
 (:func:`apt_design.synth.hinf_lmi.gamma_problem_cvxpy`, the textbook block matrices, against
 the congruence assembly of :mod:`apt_design.synth.lmi_conic`), in the coordinates the LMI route
 starts from (balanced, time-normalised). Printed per problem: states, the best time of each over
@@ -46,7 +46,7 @@ def _cases():
     yield "paper, as built", P
     yield "paper, from transfer functions", control.ss(control.tf(P))
     yield "paper, from transfer functions, minreal", control.ss(control.tf(P)).minreal()
-    for n in (4, 8, 16, 30):
+    for n in (4, 8, 16):
         yield f"random, {n} states", _random(n, n)
 
 
