@@ -34,6 +34,11 @@ def _triu(d: int) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
+def _side(m: int) -> int:
+    """The side d of a symmetric matrix whose triangle has m = d(d + 1)/2 entries."""
+    return int(round((math.sqrt(8 * m + 1) - 1) / 2))
+
+
 def svec(M: np.ndarray) -> np.ndarray:
     """The scaled upper-triangle vector of a symmetric matrix, in Clarabel's PSD-triangle order.
 
@@ -131,8 +136,7 @@ class LMIProgram:
         A = sp.vstack([self._block_matrix(const.size, cols) for const, cols in self._blocks]).tocsc()
         A.eliminate_zeros()
         b = np.concatenate([const for const, _ in self._blocks])
-        cones = [clarabel.PSDTriangleConeT(int(round((math.sqrt(8 * const.size + 1) - 1) / 2)))
-                 for const, _ in self._blocks]
+        cones = [clarabel.PSDTriangleConeT(_side(const.size)) for const, _ in self._blocks]
         q = np.zeros(self._nv)
         target = minimize if minimize is not None else maximize
         if target is not None:
@@ -171,7 +175,7 @@ class LMIProgram:
         out = []
         for const, cols in self._blocks:
             v = const - self._block_matrix(const.size, cols) @ x
-            d = int(round((math.sqrt(8 * const.size + 1) - 1) / 2))
+            d = _side(const.size)
             r, c = _triu(d)
             v = v / np.where(r == c, 1.0, math.sqrt(2.0))
             M = np.zeros((d, d))
