@@ -18,9 +18,10 @@ import time
 
 __all__ = ["HEARTBEAT_S", "THROTTLE_S", "Progress", "close_all", "current", "set_verbosity", "verbosity"]
 
-HEARTBEAT_S = 3.0
+HEARTBEAT_S = 2.0
 """Longest time without a line while a command works (the promise is 5 s; the margin is for a loaded
-machine, where the heartbeat thread waits for the interpreter)."""
+machine, where the heartbeat thread waits for the interpreter: SLICOT's calls hold it for their whole
+run, and at 3.0 a D-K step on a busy machine left 5.06 s without a line)."""
 
 THROTTLE_S = 2.0
 """Shortest time between two transient lines written to a pipe."""
