@@ -29,20 +29,21 @@ stages:
     options: {design_scale: 2.0e-4, design_delay: true, max_iter: 6}
   # the composite law around mu (apt_design.sim.composite): the three structures, designed with the same
   # limits (u_limit auto: 3x the voltage that holds the mirror at +-1 mrad) and simulated side by side below;
-  # series is the default (the report says why). This rig trades 1 % of overshoot for 0.1 ms of rise: a
-  # feedforward filter damped to 0.7 (library default 0.8) and 60 % of the voltage range for a step's
-  # overdrive (default 50 %); benchmarks/composite_class.py prints both settings across plants.
+  # series is the default (the report says why). The library's defaults throughout: shaping auto takes the
+  # optimal step profile (linear programs over the model's error corners, apt_design.synth.step_profile)
+  # where it rises faster than the moved-pole filter without overshooting more on plants around the model;
+  # benchmarks/composite_class.py prints both across plants.
   composite:
     kind: composite
     model: fsm_model
     controller: mu
-    options: {structure: series, damping: 0.7, headroom: 0.6}
+    options: {structure: series}
   composite_two_dof:
     kind: composite
     model: fsm_model
     controller: mu
     feedforward: inverse
-    options: {structure: two-dof, damping: 0.7, headroom: 0.6}
+    options: {structure: two-dof}
   composite_additive:
     kind: composite
     model: fsm_model

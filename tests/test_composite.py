@@ -127,9 +127,11 @@ def test_default_series_law_steps_without_overshoot_and_tracks(feedback):
     m = paper_sim_fsm()
     des = design_composite(m, dc)
     assert des.law.structure == "series" and des.law.inverse == "bouc-wen"
+    assert des.law.info["shaping"] == "optimal" and des.figures["shaping_choice"].startswith("optimal")
     for A in (10.0, 100.0, 1000.0):  # the hold makes the step's shape independent of its size
         _, y, u, sm = step_response(m, des.law, amplitude=A)
         assert sm.overshoot_pct <= 5.0, (A, sm)
+        assert sm.rise_time_s <= 0.6e-3 or A >= 1000, (A, sm)  # issue 13: rise ≤ 0.6 ms
         assert sm.settling_time_s <= 3e-3 or A >= 1000, (A, sm)
         assert np.max(np.abs(u)) <= des.law.u_max + 1e-12
     t = np.arange(int(2 * FS)) / FS
@@ -292,7 +294,7 @@ def test_the_default_law_steps_cleanly_on_fsms_of_other_shapes():
     from apt_design.sim.fsm_class import draw_fsm
     from apt_design.synth.pi import design_pi_margin
 
-    done = 0
+    done, chosen = 0, []
     for seed in range(300, 316):
         m = draw_fsm(seed).model
         if m.hysteresis[0].n != 1:
@@ -302,10 +304,15 @@ def test_the_default_law_steps_cleanly_on_fsms_of_other_shapes():
         except ConfigError:  # no PI of that shape for this plant: not the law's business
             continue
         dc = discretize(control.ss(control.tf([pi.kp, pi.ki], [1, 0])), FS)
-        _, _, _, sm = step_response(m, design_composite(m, dc).law)
+        des = design_composite(m, dc)
+        _, _, _, sm = step_response(m, des.law)
         assert sm.overshoot_pct <= 5.0 and sm.settling_time_s <= 3e-3, (seed, sm)
+        # shaping auto never rises slower than the moved-pole filter alone
+        filt = design_composite(m, dc, shaping="filter").figures["check_rise_s"]
+        assert des.figures["check_rise_s"] <= filt, (seed, des.figures["shaping_choice"])
+        chosen.append(des.law.info["shaping"])
         done += 1
-    assert done >= 6
+    assert done >= 6 and "optimal" in chosen, chosen
 
 
 def test_the_design_reports_its_step_on_plants_around_the_model(feedback):

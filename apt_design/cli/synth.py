@@ -205,6 +205,9 @@ def composite(model: Path = typer.Argument(..., help="FSM model file (JSON, as a
               rate: Optional[float] = typer.Option(None, help="Reference rate limit (µrad/s; default: from the "
                                                               "voltage headroom)."),
               headroom: float = typer.Option(0.5, help="Share of the voltage range a shaped step's overdrive may use."),
+              shaping: Literal["auto", "optimal", "filter"] = typer.Option(
+                  "auto", help="Feedforward F: optimal (the fastest step robust to the model's error, by linear "
+                               "programs), filter (the model's slow poles moved), auto (optimal where it is better)."),
               speedup: float = typer.Option(3.0, help="Feedforward filter: resonances made this much faster."),
               fs: float = typer.Option(RIG_FS_HZ, help="Control rate (Hz)."),
               json_out: bool = JSON) -> None:
@@ -216,13 +219,15 @@ def composite(model: Path = typer.Argument(..., help="FSM model file (JSON, as a
 
     set_json(json_out)
     opts = {"structure": structure, "inverse": inverse, "range_urad": range_urad, "rate": rate,
-            "headroom": headroom, "speedup": speedup}
+            "headroom": headroom, "shaping": shaping, "speedup": speedup}
     if u_limit is not None:
         opts["u_limit"] = u_limit
     res = design_fsm_composite(model, controller, output, fs=fs, feedforward_path=feedforward, **opts)
     law, f = res.design.law, res.design.figures
     echo(f"wrote {res.path}: composite law, {law.structure}, {law.inverse} inverse, limits ±{law.u_max:.4g} V, "
          f"reference rate {law.rate:.4g} µrad/s, step hold {law.hold} samples")
+    if f.get("shaping_choice"):
+        echo(f"  feedforward F: {f['shaping_choice']}")
     echo(f"  check on the model, {f['check_step_urad']:g} µrad step: rise {1e3 * f['check_rise_s']:.3f} ms, "
          f"overshoot {f['check_overshoot_pct']:.2f} %, settling (2 %) {1e3 * f['check_settling_s']:.2f} ms, "
          f"peak {f['check_peak_u_V']:.4g} V")

@@ -30,7 +30,7 @@ CASCADE_OPTIONS = {"current_hz": "float", "separation": "float", "phase_margins"
                    "theta_el": "float", "limits": ""}
 EXPORT_OPTIONS = {"format": "str", "name": "str", "method": "str", "prewarp_hz": "float | None", "precision": "str",
                   "realization": "str | None", "umin": "float", "umax": "float"}
-COMPOSITE_TYPES = {"structure": "str", "inverse": "str | None", "speedup": "float", "real_speedup": "float",
+COMPOSITE_TYPES = {"structure": "str", "inverse": "str | None", "shaping": "str", "speedup": "float", "real_speedup": "float",
                    "damping": "float", "u_limit": "", "range_urad": "float", "rate": "float | None",
                    "headroom": "float", "step_rate": "float", "blend_s": "float", "hold_s": "float | None"}
 SIMULATE_OPTIONS = {"plant": "str", "label": "str", "duration": "float", "description": "str"}

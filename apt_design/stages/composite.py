@@ -20,7 +20,7 @@ from ..synth.controller_file import load_controller
 
 __all__ = ["CompositeStageResult", "design_fsm_composite", "COMPOSITE_OPTIONS", "step_response"]
 
-COMPOSITE_OPTIONS = ("structure", "inverse", "speedup", "real_speedup", "damping", "u_limit", "range_urad", "rate",
+COMPOSITE_OPTIONS = ("structure", "inverse", "shaping", "speedup", "real_speedup", "damping", "u_limit", "range_urad", "rate",
                      "headroom",
                      "step_rate", "blend_s", "hold_s")
 

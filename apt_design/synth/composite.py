@@ -18,7 +18,7 @@ margins with the 1.5-sample delay are recomputed. A law that fails is refused wi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import control
 import numpy as np
@@ -28,10 +28,14 @@ from ..errors import ConfigError, SynthesisError
 from ..models.fsm import FSMModel, balance_ss
 from ..sim.composite import INVERSES, STRUCTURES, CompositeLaw, simulate_composite
 from ..sim.perturb import perturbed_fsm
+from .step_profile import optimal_step_filter, reference_model
 
-__all__ = ["CompositeDesign", "design_composite", "feedforward_filter", "reference_model", "DEFAULTS", "SPREAD_CHECK"]
+__all__ = ["CompositeDesign", "design_composite", "feedforward_filter", "reference_model", "DEFAULTS", "SPREAD_CHECK",
+           "SHAPINGS"]
 
-DEFAULTS = {"structure": "series", "inverse": "bouc-wen", "speedup": 3.0, "real_speedup": 2.0, "damping": 0.8,
+SHAPINGS = ("auto", "optimal", "filter")
+
+DEFAULTS = {"structure": "series", "inverse": "bouc-wen", "shaping": "auto", "speedup": 3.0, "real_speedup": 2.0, "damping": 0.8,
             "headroom": 0.5, "u_limit": "auto", "range_urad": 1000.0, "step_rate": 2.0e4, "blend_s": 3.0e-4}
 """Defaults of :func:`design_composite`. ``u_limit="auto"`` is ±3 times the voltage that holds the mirror at
 ``range_urad`` (the paper's S-330: 2 mrad closed-loop range, ±1000 µrad) through the model's DC gain and
@@ -106,13 +110,6 @@ def feedforward_filter(model: FSMModel, fs: float, *, speedup: float = 3.0, real
     return balance_ss(F) if F.nstates else F
 
 
-def reference_model(model: FSMModel, fs: float) -> control.StateSpace:
-    """M(z) = z⁻¹·GL_zoh(z): the measured angle a hysteresis output produces one sample after it is computed."""
-    Gd = control.c2d(control.ss(model.linear), 1.0 / fs, "zoh")
-    delay = control.ss(control.tf([1.0], [1.0, 0.0], 1.0 / fs))
-    return control.series(delay, Gd)
-
-
 def _matched(F: control.StateSpace, dt: float) -> control.StateSpace:
     """F discretised by the matched pole-zero map z = exp(s·dt), unit DC gain kept, built section by section.
 
@@ -176,6 +173,7 @@ def _check_bouc_wen(bw) -> None:
 
 
 def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAULTS["structure"],
+                     shaping: str = DEFAULTS["shaping"],
                      inverse: str | None = None, speedup: float = DEFAULTS["speedup"],
                      real_speedup: float = DEFAULTS["real_speedup"], damping: float = DEFAULTS["damping"],
                      u_limit=DEFAULTS["u_limit"], range_urad: float = DEFAULTS["range_urad"],
@@ -188,6 +186,11 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
     ``lssvm`` for the other structures when one is given. ``u_limit`` is ``"auto"`` (:data:`DEFAULTS`), a
     voltage V (±V) or a pair (lo, hi). ``rate`` (µrad/s) defaults to the rate at which F's overdrive on a ramp uses
     ``headroom`` of the hysteresis output the limits allow; ``float('inf')`` turns shaping off.
+    ``shaping`` chooses F: ``"auto"`` (default) is ``"optimal"`` where its programs are feasible, else
+    ``"filter"`` (the figures say which and why); ``"optimal"`` the fastest step that is robust to the model's error
+    (:func:`apt_design.synth.step_profile.optimal_step_filter`, a check-size step spending ``headroom`` of the
+    hysteresis range on its overdrive), ``"filter"`` GL's slow poles moved (``speedup``, ``real_speedup``,
+    ``damping``: :func:`feedforward_filter`).
 
     Examples
     --------
@@ -203,6 +206,13 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
     """
     if structure not in STRUCTURES:
         raise ConfigError(f"structure '{structure}' is not one of {', '.join(STRUCTURES)}", field="structure")
+    if shaping not in SHAPINGS:
+        raise ConfigError(f"shaping '{shaping}' is not one of {', '.join(SHAPINGS)}", field="shaping")
+    if shaping == "auto" and structure != "additive":
+        return _auto_shaping(model, kd, lssvm=lssvm, structure=structure, inverse=inverse, speedup=speedup,
+                             real_speedup=real_speedup, damping=damping, u_limit=u_limit, range_urad=range_urad,
+                             rate=rate, headroom=headroom, step_rate=step_rate, blend_s=blend_s, hold_s=hold_s,
+                             check_step=check_step)
     inverse = inverse or ("lssvm" if (structure != "series" and lssvm is not None) else "bouc-wen")
     if inverse not in INVERSES:
         raise ConfigError(f"inverse '{inverse}' is not one of {', '.join(INVERSES)}", field="inverse")
@@ -230,31 +240,78 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
         r_lim, hold, blend, step_rate_, w_max = math.inf, 0, 1.0, math.inf, math.inf
         extra = {}
     else:
-        Fd = _matched(feedforward_filter(model, fs, speedup=speedup, real_speedup=real_speedup, damping=damping),
-                      1.0 / fs)
-        Md = reference_model(model, fs)
-        n_set = int(0.05 * fs)
-        hold = _settling_samples(Fd, Md, k_dc, n_set) if hold_s is None else max(1, int(math.ceil(hold_s * fs)))
-        over = _ramp_overdrive(Fd, max(hold, 10))
-        r_lim = float(rate) if rate is not None else (headroom * w_max * k_dc / over if over > 0 else math.inf)
-        if not r_lim > 0:
-            raise ConfigError(f"reference rate {r_lim} must be positive", field="rate")
-        F, M = _as_siso(Fd), _as_siso(Md)
-        blend = 1.0 / (1.0 + blend_s * fs) if blend_s > 0 else 1.0
+        F, M, r_lim, hold, blend, extra = _feedforward(model, fs, shaping, (speedup, real_speedup, damping), headroom,
+                                                       w_max, _check_amplitude(k_dc, g, lo, hi, check_step), rate,
+                                                       hold_s, blend_s)
         step_rate_ = float(step_rate)
-        extra = {"ramp_overdrive_s": over, "hold_s": hold / fs}
     law = CompositeLaw(structure, inverse, fs, K, F, M, k_dc, g, r_lim, step_rate_, int(hold), blend, lo, hi, w_max,
                        bouc_wen=(bw.d, bw.alpha, bw.beta, bw.gamma) if bw is not None else None, lssvm=lssvm,
-                       info={"speedup": speedup, "real_speedup": real_speedup, "damping": damping,
+                       info={"shaping": shaping, "speedup": speedup, "real_speedup": real_speedup, "damping": damping,
                              "headroom": headroom, "blend_s": blend_s, **extra})
     return CompositeDesign(law, {**extra, **_check(model, law, check_step)})
+
+
+def _auto_shaping(model: FSMModel, kd, **options) -> CompositeDesign:
+    """Both shapings designed and checked; the optimal profile where it is feasible, its check's step rises
+    faster and overshoots ≤ 5 % on the model and ≤ 1 point more than the filter's on the spread plants."""
+    filt = design_composite(model, kd, shaping="filter", **options)
+    try:
+        opt = design_composite(model, kd, shaping="optimal", **options)
+    except SynthesisError as exc:
+        return _chosen(filt, f"filter: the optimal profile failed ({exc.message})")
+    fo, ff = opt.figures, filt.figures
+    so, sf = fo.get("check_spread_overshoot_pct"), ff.get("check_spread_overshoot_pct")
+    if (fo["check_rise_s"] < ff["check_rise_s"] and fo["check_overshoot_pct"] <= 5.0
+            and (so is None or sf is None or so <= sf + 1.0)):
+        return _chosen(opt, f"optimal: rise {1e3 * fo['check_rise_s']:.3f} ms against the filter's "
+                            f"{1e3 * ff['check_rise_s']:.3f} ms")
+    return _chosen(filt, f"filter: the optimal profile's check (rise {1e3 * fo['check_rise_s']:.3f} ms, overshoot "
+                         f"{fo['check_overshoot_pct']:.2f} %, spread {so} %) is not better")
+
+
+def _chosen(des: CompositeDesign, why: str) -> CompositeDesign:
+    law = replace(des.law, info={**des.law.info, "shaping_choice": why})
+    return CompositeDesign(law, {**des.figures, "shaping_choice": why})
+
+
+def _check_amplitude(k_dc: float, g: float, lo: float, hi: float, check_step: float | None) -> float:
+    """The check's step: ``check_step``, else 100 µrad or a fifth of the range the limits allow if smaller."""
+    return float(check_step) if check_step else min(100.0, 0.2 * abs(k_dc) * g * min(-lo, hi))
+
+
+def _feedforward(model: FSMModel, fs: float, shaping: str, filt: tuple, headroom: float, w_max: float,
+                 A: float, rate, hold_s, blend_s) -> tuple:
+    """F, M, the reference rate, the step hold, the blend and the design's figures (non-additive structures).
+
+    ``shaping="optimal"``: F is :func:`optimal_step_filter`'s, a step of the check's size ``A`` spending at most
+    ``headroom`` of the hysteresis range on its overdrive; ``"filter"``: :func:`feedforward_filter` (``filt`` =
+    speedup, real_speedup, damping) discretised by the matched map.
+    """
+    k_dc = float(np.real(complex(model.linear(0))))
+    if shaping == "optimal":
+        budget = (headroom * w_max + A / abs(k_dc)) / A
+        prof = optimal_step_filter(model.linear, fs, budget=budget, lin_err=SPREAD_CHECK["lin_err"])
+        Fd = prof.F
+        extra = {"profile_budget_per_urad": budget, "profile_reach_s": prof.reach_samples / fs,
+                 "profile_samples": Fd.nstates}
+    else:
+        Fd = _matched(feedforward_filter(model, fs, speedup=filt[0], real_speedup=filt[1], damping=filt[2]), 1.0 / fs)
+        extra = {}
+    Md = reference_model(model.linear, fs)
+    hold = _settling_samples(Fd, Md, k_dc, int(0.05 * fs)) if hold_s is None else max(1, int(math.ceil(hold_s * fs)))
+    over = _ramp_overdrive(Fd, max(hold, 10))
+    r_lim = float(rate) if rate is not None else (headroom * w_max * k_dc / over if over > 0 else math.inf)
+    if not r_lim > 0:
+        raise ConfigError(f"reference rate {r_lim} must be positive", field="rate")
+    blend = 1.0 / (1.0 + blend_s * fs) if blend_s > 0 else 1.0
+    return _as_siso(Fd), _as_siso(Md), r_lim, hold, blend, {**extra, "ramp_overdrive_s": over, "hold_s": hold / fs}
 
 
 def _check(model: FSMModel, law: CompositeLaw, check_step: float | None) -> dict:
     """The law on its own model: a step must settle; the same step on plants around the model; the feedback's
     margins with the delay."""
     fs = law.fs
-    A = float(check_step) if check_step else min(100.0, 0.2 * abs(law.k_dc) * law.gain * min(-law.u_min, law.u_max))
+    A = _check_amplitude(law.k_dc, law.gain, law.u_min, law.u_max, check_step)
     t = np.arange(int(0.05 * fs)) / fs
     t0 = 0.005
     r = np.where(t >= t0, A, 0.0)
