@@ -5,13 +5,13 @@ Run: .venv/bin/python benchmarks/composite_class.py [--n 40] [--seed 1]
 The recipe's μ feedback (SPEC 4.3 weights, D-K on the paper plant with the loop's delay, as
 recipes/paper-simulation.yaml) and LS-SVM inverse (trained on the shipped logs with the recipe's defaults), and around them
 the composite laws of every structure, designed on the *nominal* plant (paper simulation FSM, SPEC 2);
-(and the series law with recipes/paper-simulation.yaml's options, damping 0.7 and headroom 0.6) each is then run
+(and the previous recipe's series law: shaping filter, damping 0.7, headroom 0.6) each is then run
 on N true plants drawn around it (seeded): Bouc-Wen d, α, β, γ each ±BW %, DC gain and
 every mode's frequency ±LIN % (two spreads: identification-sized errors, and three times those). Prints
 median / 95th percentile / worst of the 100 µrad step's overshoot, 2 % settling and peak voltage, and of
-the scanning and pointing errors. Then the trade of the series law's rise time against its peak voltage, and, with the recipe's
-damping, against the overshoot on the first spread's plants
-(feedforward speed-up and the share of the voltage range a shaped step may use). Then the cost: the law's closed loop (numba) per sample against the
+the scanning and pointing errors. Then the filter's rise time against its peak voltage (feedforward speed-up
+and the share of the voltage range a shaped step may use), and the optimal step profile's rise against
+headroom with the overshoot on the first spread's plants. Then the cost: the law's closed loop (numba) per sample against the
 older loop (feedback plus precomputed feedforward, apt_design.sim.closed_loop.fsm_loop) on the same
 plant, as a ratio measured in the same run.
 """
@@ -49,16 +49,17 @@ def stats(x) -> str:
 
 
 def headroom_trade(m, dc, plants) -> None:
-    """The recipe's damping (0.7) with more of the voltage range for a step: rise on the nominal plant
-    against the overshoot on the first spread's plants."""
-    print("\nthe recipe's damping 0.7 against headroom, 100 µrad step: nominal plant, and overshoot on the "
+    """The optimal step profile (the default's shaping) against headroom: rise and peak voltage on the nominal
+    plant, overshoot on the first spread's plants; and the previous recipe's filter law (damping 0.7)."""
+    print("\nstep profile against headroom, 100 µrad step: nominal plant, and overshoot on the "
           f"{len(plants)} plants of the first spread (median / 95th / worst)")
-    print(f"{'headroom':>8s} {'rise ms':>8s} {'overshoot %':>11s} {'peak V':>7s}   {'spread overshoot %':s}")
-    for hr in (0.6, 0.65, 2 / 3):
-        law = design_composite(m, dc, damping=0.7, headroom=hr).law
+    print(f"{'shaping':>8s} {'headroom':>8s} {'rise ms':>8s} {'overshoot %':>11s} {'peak V':>7s}   spread overshoot %")
+    for shaping, hr in (("optimal", 0.4), ("optimal", 0.5), ("optimal", 0.6), ("filter", 0.6), ("filter", 0.65)):
+        law = design_composite(m, dc, shaping=shaping, damping=0.7, headroom=hr).law
         _, _, u, sm = step_response(m, law)
         spread = [step_response(p, law)[3].overshoot_pct for p in plants]
-        print(f"{hr:8.3f} {1e3 * sm.rise_time_s:8.3f} {sm.overshoot_pct:11.2f} {np.max(np.abs(u)):7.1f}   {stats(spread)}")
+        print(f"{shaping:>8s} {hr:8.3f} {1e3 * sm.rise_time_s:8.3f} {sm.overshoot_pct:11.2f} {np.max(np.abs(u)):7.1f}   "
+              f"{stats(spread)}")
 
 
 def main() -> None:
@@ -81,7 +82,8 @@ def main() -> None:
     inv = train_inverse(m, [load_log(root / "data" / f) for f in
                             ("fsm_sine_1hz_50V.npz", "fsm_sine_10hz_50V.npz", "fsm_amsine_2hz_50V.npz")]).inverse
     laws = {s: design_composite(m, dc, lssvm=inv, structure=s).law for s in STRUCTURES}
-    laws["series, recipe"] = design_composite(m, dc, structure="series", damping=0.7, headroom=0.6).law
+    laws["series, filter"] = design_composite(m, dc, structure="series", shaping="filter", damping=0.7,
+                                              headroom=0.6).law  # the previous recipe's law
     t = np.arange(int(2.0 * FS)) / FS
     scan_r, point_r = scanning_reference(t), pointing_reference(t)
     print(f"{a.n} plants per spread (seed {a.seed}); median / 95th / worst")
@@ -114,7 +116,7 @@ def main() -> None:
           f"{'peak V':>7s}")
     for sp, kr in ((3.0, 2.0), (3.0, 3.0), (4.0, 2.0)):
         for hr in (0.5, 0.7, 0.9):
-            law = design_composite(m, dc, speedup=sp, real_speedup=kr, headroom=hr).law
+            law = design_composite(m, dc, shaping="filter", speedup=sp, real_speedup=kr, headroom=hr).law
             _, _, u, sm = step_response(m, law)
             print(f"{sp:8.1f} {kr:5.1f} {hr:8.1f} {1e3 * sm.rise_time_s:8.3f} {sm.overshoot_pct:11.2f} "
                   f"{1e3 * sm.settling_time_s:11.2f} {np.max(np.abs(u)):7.1f}")

@@ -136,7 +136,8 @@ def main() -> None:
     print("|---|---|---|---|---|")
     labels = {"pi": "PI with anti-windup", "k8sos": "8-state controller, second-order sections (integrator alone)",
               "k8ss": "8-state controller, dense state space", "ff": "LS-SVM feedforward, 300 SV, nh=2",
-              "law": "composite law (series, Bouc-Wen inverse's Newton, F 5 + M 6 states, PI feedback)"}
+              "law": f"composite law (series, Bouc-Wen inverse's Newton, F {law.F[0].shape[0]} + M {law.M[0].shape[0]} "
+                     f"states, shaping {law.info['shaping']}, PI feedback)"}
     for name, prec, ops, ns in rows:
         print(f"| {labels[name]} | {prec} | {ops['mul']} / {ops['add']} / {ops.get('exp', 0)} | {ns:.1f} | "
               f"{ns / 1e5:.3%} |")
