@@ -25,7 +25,7 @@ from apt_design.models import paper_prototype_fsm, paper_sim_fsm
 from apt_design.models.fsm import FSMModel
 from apt_design.models.hysteresis import BoucWen
 from apt_design.sim.closed_loop import simulate_fsm_loop
-from apt_design.sim.composite import law_replay, simulate_composite
+from apt_design.sim.composite import is_delay_line, law_replay, simulate_composite
 from apt_design.sim.excitation import pointing_reference, scanning_reference
 from apt_design.stages.composite import step_response
 from apt_design.stages.robust import design_fsm_robust
@@ -224,11 +224,13 @@ def _run_c(tmp_path, header: Path, name: str, r, y) -> np.ndarray:
                     float)
 
 
-@pytest.mark.parametrize("structure", ["series", "two-dof"])
-def test_composite_header_matches_the_python_law_through_saturation(tmp_path, feedback, lssvm, structure):
+@pytest.mark.parametrize("structure, shaping", [("series", "optimal"), ("series", "filter"), ("two-dof", "auto")])
+def test_composite_header_matches_the_python_law_through_saturation(tmp_path, feedback, lssvm, structure, shaping):
+    # the optimal profile's F is a delay line (a shift in the kernel and the header), the filter's a dense update
     ctrl, dc = feedback
     m = paper_sim_fsm()
-    law = design_composite(m, dc, lssvm=lssvm, structure=structure, u_limit=40.0).law
+    law = design_composite(m, dc, lssvm=lssvm, structure=structure, shaping=shaping, u_limit=40.0).law
+    assert is_delay_line(law.F) == (law.info["shaping"] == "optimal")
     src = save_composite(tmp_path / "law.json", law, feedback_continuous=ctrl.K)
     t = np.arange(5000) / FS
     r = np.where(t > 0.01, 600.0, 0.0) + np.where(t > 0.25, -1500.0, 0.0) + 200 * np.sin(2 * np.pi * 3 * t)
@@ -237,6 +239,7 @@ def test_composite_header_matches_the_python_law_through_saturation(tmp_path, fe
     assert np.array_equal(u[:-1], run.u[1:])
     assert np.sum(np.abs(u) >= 40.0 - 1e-12) > 100  # the limits are exercised
     h = export_artefact(src, fs=FS, fmt="c", name="law", out=tmp_path / "law.h")
+    assert ("law_shift_(s->xf" in h.path.read_text()) == is_delay_line(law.F)
     uc = _run_c(tmp_path, h.path, "law", r, run.y)
     assert np.max(np.abs(uc - u)) <= 1e-9 * np.max(np.abs(u))
     hf = export_artefact(src, fs=FS, fmt="c", name="lawf", out=tmp_path / "lawf.h", precision="float")
@@ -334,3 +337,18 @@ def test_the_design_reports_its_step_on_plants_around_the_model(feedback):
         worst = max(worst, 100 * (np.max(y[t >= 0.005]) / 100.0 - 1))
     assert mild.figures["check_spread_overshoot_pct"] == pytest.approx(max(worst, 0.0), abs=1e-9)
     assert hard.figures["check_spread_overshoot_pct"] > mild.figures["check_spread_overshoot_pct"]
+
+
+def test_the_delay_line_shift_is_the_dense_update(feedback):
+    # F scaled by a power of two inside (B·2, C/2: exact) is no longer a delay line and runs the dense update;
+    # the two loops must agree to the last bit
+    from dataclasses import replace
+
+    law = design_composite(paper_sim_fsm(), feedback[1], shaping="optimal").law
+    A, B, C, D = law.F
+    dense = replace(law, F=(A, 2.0 * np.asarray(B), 0.5 * np.asarray(C), D))
+    assert is_delay_line(law.F) and not is_delay_line(dense.F)
+    t = np.arange(3000) / FS
+    r = np.where(t > 0.01, 100.0, 0.0) + 50 * np.sin(2 * np.pi * 5 * t)
+    a, b = simulate_composite(paper_sim_fsm(), law, t, r), simulate_composite(paper_sim_fsm(), dense, t, r)
+    assert np.array_equal(a.y, b.y) and np.array_equal(a.u, b.u)

@@ -12,6 +12,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import ConfigError
+from ..sim.composite import is_delay_line
 from .discretize import DiscreteController
 
 __all__ = ["render_sos", "render_ss", "render_pi", "render_lssvm", "render_cascade", "render_composite", "c_literal", "check_name",
@@ -238,8 +239,15 @@ def render_composite(name: str, law, precision: str, source=None) -> str:
     tol = INVERSE_TOL if precision == "double" else 1e-6
     math_fns = {"exp": "exp", "log": "log", "fabs": "fabs"} if precision == "double" else {
         "exp": "expf", "log": "logf", "fabs": "fabsf"}
+    if is_delay_line(law.F):  # an FIR: F's state update is a shift, A and B need no table
+        f_arrays = f"/* F is a delay line of {blocks['nf']} taps: its state update is a shift */\n"
+        f_update = f"    {name}_shift_(s->xf, {name.upper()}_NF, s->rs);"
+    else:
+        f_arrays = (f"static const {name}_real_t {name}_FA[{blocks['faa']}] = {{ {blocks['FA']} }};\n"
+                    f"static const {name}_real_t {name}_FB[{blocks['fbb']}] = {{ {blocks['FB']} }};\n")
+        f_update = f"    {name}_ss_x_({name}_FA, {name}_FB, s->xf, {name.upper()}_NF, s->rs);"
     return _template("composite.h.in").substitute(
-        v, **blocks, **math_fns, lssvm=ls, lssvm_state=ls_state, lssvm_init=ls_init, inverse_call=call,
+        v, **blocks, **math_fns, f_arrays=f_arrays, f_update=f_update, lssvm=ls, lssvm_state=ls_state, lssvm_init=ls_init, inverse_call=call,
         structure=law.structure, structure_text=_STRUCTURE_TEXT[law.structure],
         structure_code=("series", "two-dof", "additive").index(law.structure),
         inverse_code=("bouc-wen", "lssvm").index(law.inverse), has_m=0 if law.M is None else 1,

@@ -38,13 +38,14 @@ from .closed_loop import ClosedLoopRun, plant_kernel_arrays
 from ..laws.path_memory import lssvm_step
 from .kernels import fsm_plant_output, ss_next
 
-__all__ = ["CompositeLaw", "STRUCTURES", "INVERSES", "simulate_composite", "law_replay", "law_arrays"]
+__all__ = ["CompositeLaw", "STRUCTURES", "INVERSES", "simulate_composite", "law_replay", "law_arrays",
+           "is_delay_line"]
 
 STRUCTURES = ("series", "two-dof", "additive")
 INVERSES = ("bouc-wen", "lssvm")
 _P = {"structure": 0, "inverse": 1, "k_dc": 2, "gain": 3, "lim": 4, "step_lim": 5, "hold": 6, "blend": 7,
       "u_min": 8, "u_max": 9, "w_max": 10, "d": 11, "alpha": 12, "beta": 13, "gamma": 14, "has_m": 15,
-      "b": 16, "inv_s2": 17, "nh": 18, "delta": 19, "rev": 20, "time_mode": 21, "lag": 22}
+      "b": 16, "inv_s2": 17, "nh": 18, "delta": 19, "rev": 20, "time_mode": 21, "lag": 22, "f_shift": 23}
 _NSTATE = 6  # r_prev, r_s, hold count, z, Bouc-Wen h of the inverse, last applied u
 
 
@@ -103,6 +104,14 @@ def _siso(sys) -> tuple:
             float(np.ravel(D)[0]))
 
 
+def is_delay_line(sys) -> bool:
+    """Whether the SISO ``(A, B, C, D)`` is a delay line (A the shift, B the first unit vector): an FIR whose
+    state update is a shift, computed as one (n moves instead of n² products, the same numbers)."""
+    A, B = np.asarray(sys[0], float), np.ravel(sys[1])
+    n = B.size
+    return n > 0 and A.shape == (n, n) and np.array_equal(A, np.eye(n, k=-1)) and np.array_equal(B, np.eye(n)[0])
+
+
 def law_arrays(law: CompositeLaw) -> tuple:
     """The law as the kernel's arguments: (par, K…, F…, M…, LS-SVM arrays)."""
     par = np.zeros(len(_P))
@@ -111,7 +120,8 @@ def law_arrays(law: CompositeLaw) -> tuple:
     T = law.dt
     for k, v in (("k_dc", law.k_dc), ("gain", law.gain), ("lim", law.rate * T), ("step_lim", law.step_rate * T),
                  ("hold", law.hold), ("blend", law.blend), ("u_min", law.u_min), ("u_max", law.u_max),
-                 ("w_max", law.w_max), ("has_m", 0.0 if law.M is None else 1.0)):
+                 ("w_max", law.w_max), ("has_m", 0.0 if law.M is None else 1.0),
+                 ("f_shift", 1.0 if is_delay_line(law.F) else 0.0)):
         par[_P[k]] = v
     if law.bouc_wen is not None:
         par[[_P["d"], _P["alpha"], _P["beta"], _P["gamma"]]] = law.bouc_wen
@@ -165,7 +175,12 @@ def _law_step(r, y, par, Ak, Bk, Ck, Dk, Af, Bf, Cf, Df, Am, Bm, Cm, Dm, Xs, al,
     if jump:
         st[2] = par[6]
     w = _ss_y(Cf, Df, xf, rs)
-    _ss_x(Af, Bf, xf, rs)
+    if par[23] != 0.0:  # F is a delay line
+        for i in range(xf.size - 1, 0, -1):
+            xf[i] = xf[i - 1]
+        xf[0] = rs
+    else:
+        _ss_x(Af, Bf, xf, rs)
     wv = min(max(w / par[2], -par[10]), par[10])
     has_m = par[15] != 0.0
     if has_m:

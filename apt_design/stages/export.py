@@ -25,6 +25,7 @@ from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
 from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict, composite_to_dict
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
 from ..export.c_header import check_name, render_cascade, render_composite, render_lssvm, render_pi, render_sos, render_ss, source_hash
+from ..sim.composite import is_delay_line
 from ..export.discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
 
 __all__ = ["ExportResult", "export_artefact", "discrete_loop_margins", "DISCRETE_SCHEMA", "FREQ_ERROR_WARN",
@@ -267,7 +268,10 @@ def _export_composite(d: dict, src, fs: float, fmt: str, name: str, out, precisi
         path = write_text_atomic(out, render_composite(name, law, precision, src))
     nk, nf = law.K[1].size, law.F[1].size
     nm = 0 if law.M is None else law.M[1].size
-    ops = {"mul": sum(n * n + 2 * n + 1 for n in (nk, nf, nm)) + 8, "add": sum(n * n + 2 * n for n in (nk, nf, nm)) + 10,
+    dense = (nk, nm) if is_delay_line(law.F) else (nk, nf, nm)  # a delay line's update is a shift: C x + D u only
+    fir = (nf + 1, nf) if len(dense) == 2 else (0, 0)
+    ops = {"mul": sum(n * n + 2 * n + 1 for n in dense) + fir[0] + 8,
+           "add": sum(n * n + 2 * n for n in dense) + fir[1] + 10,
            "exp": "1-2 per Newton iteration" if law.inverse == "bouc-wen" else law.lssvm.model.n_support,
            "form": f"composite law ({law.structure}, {law.inverse} inverse): feedback, F, M, shaping, limits"}
     return ExportResult(Path(path), "composite", {"ops_per_sample": ops, "precision": precision, "fs": fs})
