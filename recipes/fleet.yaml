@@ -37,7 +37,7 @@ stages:
   cascade:
     kind: synth-cascade
     model: gimbal_model
-  composite_fleet:    # the default series law (identified Bouc-Wen inverse, feedforward filter) around each
+  composite_fleet:    # the default series law (identified Bouc-Wen inverse, shaping auto) around each
     kind: composite   # feedback, on the unit's own identified model
     model: unit_model
     controller: fleet_mu

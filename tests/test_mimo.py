@@ -42,24 +42,39 @@ def test_multiloop_margin_is_below_each_loop_at_a_time():
 
 
 @pytest.fixture(scope="module")
-def small_model(tmp_path_factory):
-    """A compact scheduled 2×2 model identified from generated multi-level logs."""
-    from apt_design.identify.scheduled_compact import fit_compact_scheduled, save_compact_scheduled
+def recipe_run(tmp_path_factory):
+    """The small MIMO recipe (RECIPE) run once on generated multi-level logs: its outputs feed every test here."""
+    from apt_design.io import save_log
 
+    tmp = tmp_path_factory.mktemp("mimo")
     logs, _ = _softening_mimo_logs()
-    m = fit_compact_scheduled([lg for g in logs.values() for lg in g], 4, states=4)
-    path = tmp_path_factory.mktemp("mimo") / "model.json"
-    save_compact_scheduled(path, m)
-    return path, m
+    paths = [save_log(tmp / f"l{int(1000 * lv)}_{k}.npz", lg) for lv, g in logs.items() for k, lg in enumerate(g)]
+    (tmp / "r.yaml").write_text(RECIPE.format(logs=", ".join(p.name for p in paths)))
+    exe = Path(sys.executable).parent
+    r = subprocess.run([str(exe / "apt-run"), str(tmp / "r.yaml"), "--out", str(tmp / "out")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return tmp / "out"
 
 
 @pytest.fixture(scope="module")
-def small_controller(small_model, tmp_path_factory):
-    from apt_design.stages.mimo import design_mimo_controller
+def small_model(recipe_run):
+    """The recipe's compact scheduled 2×2 model (identified from the generated logs)."""
+    from apt_design.identify.scheduled_compact import load_compact_scheduled
 
-    path, _ = small_model
-    out = tmp_path_factory.mktemp("mimo_k") / "k.json"
-    return design_mimo_controller(path, out, bandwidth_hz=40.0, peak_sensitivity=1.5, order=8, max_iter=2)
+    path = recipe_run / "identified.json"
+    return path, load_compact_scheduled(path)[0]
+
+
+@pytest.fixture(scope="module")
+def small_controller(recipe_run):
+    """The recipe's μ controller file and the figures its design recorded."""
+    from types import SimpleNamespace
+
+    from apt_design.synth.controller_file import load_controller
+
+    path = recipe_run / "controller.json"
+    return SimpleNamespace(path=path, figures=load_controller(path).figures)
 
 
 def test_mimo_design_is_verified_at_every_level_and_exports_a_matching_header(small_model, small_controller,
@@ -151,20 +166,11 @@ stages:
 """
 
 
-def test_the_mimo_recipe_runs_end_to_end(tmp_path):
-    from apt_design.io import save_log
-
-    logs, _ = _softening_mimo_logs()
-    paths = [save_log(tmp_path / f"l{int(1000 * lv)}_{k}.npz", lg) for lv, g in logs.items() for k, lg in enumerate(g)]
-    (tmp_path / "r.yaml").write_text(RECIPE.format(logs=", ".join(p.name for p in paths)))
-    exe = Path(sys.executable).parent
-    r = subprocess.run([str(exe / "apt-run"), str(tmp_path / "r.yaml"), "--out", str(tmp_path / "out")],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr[-2000:]
-    rep = (tmp_path / "out" / "report.md").read_text()
+def test_the_mimo_recipe_runs_end_to_end(recipe_run):
+    rep = (recipe_run / "report.md").read_text()
     for head in ("## Identification: one model for every excitation level", "## MIMO controller `controller`",
                  "## Closed loops `loops`", "compact 300 mV", "per-input 100 mV"):
         assert head in rep
-    res = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    res = json.loads((recipe_run / "manifest.json").read_text())
     assert res
-    assert (tmp_path / "out" / "header.h").exists() and (tmp_path / "out" / "loops_steps.png").exists()
+    assert (recipe_run / "header.h").exists() and (recipe_run / "loops_steps.png").exists()
