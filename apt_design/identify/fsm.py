@@ -104,6 +104,8 @@ def _oe_params(fit: OEFit, fit_n: bool) -> int:
     return k + (0 if fit.hysteresis is None else 3 + int(fit_n))
 
 
+BIC_WINDOW = 10.0   # an order must beat every lower one by this much BIC to be chosen (Kass & Raftery 1995:
+                    # ΔBIC > 10 is "very strong" evidence); a smaller gain is a mode fitted to the noise
 SCREEN_STEPS = 40   # Gauss-Newton steps of each candidate order's fit
 POLISH_STEPS = 150   # and of the chosen one's, with the Bouc-Wen exponent free
 
@@ -181,6 +183,7 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
     best = min(fits, key=bic)
     if fits[best] is None:
         return None, [], None
+    best = min(k for k in fits if bic(k) <= bic(best) + BIC_WINDOW)  # the most parsimonious of the near-best
     fit, b = fits[best]
     table = [{"n": k, "bic": v[1], "rms_rel": list(v[0].rms_rel)} for k, v in sorted(fits.items()) if v]
     others = [k for k in fits if k != best and fits[k] is not None]
