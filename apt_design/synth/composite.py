@@ -35,8 +35,8 @@ __all__ = ["CompositeDesign", "design_composite", "feedforward_filter", "referen
 
 SHAPINGS = ("auto", "optimal", "filter")
 
-DEFAULTS = {"structure": "series", "inverse": "bouc-wen", "shaping": "auto", "speedup": 3.0, "real_speedup": 2.0, "damping": 0.8,
-            "headroom": 0.5, "u_limit": "auto", "range_urad": 1000.0, "step_rate": 2.0e4, "blend_s": 3.0e-4}
+DEFAULTS = {"structure": "series", "inverse": "bouc-wen", "shaping": "auto", "speedup": 3.0, "real_speedup": 2.0,
+            "damping": 0.8, "headroom": 0.5, "u_limit": "auto", "range_urad": 1000.0, "step_rate": 2.0e4, "blend_s": 3.0e-4}
 """Defaults of :func:`design_composite`. ``u_limit="auto"`` is ±3 times the voltage that holds the mirror at
 ``range_urad`` (the paper's S-330: 2 mrad closed-loop range, ±1000 µrad) through the model's DC gain and
 hysteresis slope; ``step_rate`` (µrad/s) sits above the tracking references of the recipes (≤ 5 000 µrad/s)

@@ -2,7 +2,7 @@
 
 A step of the reference enters the composite law's feedforward as w = F·step, and the model says the mirror
 then moves as M·w/k_dc (M = z⁻¹·GL_zoh, :func:`reference_model`). :func:`optimal_step_filter` chooses F's step
-response, sample by sample, by linear programs (Clarabel), on the model *and* on the plants at the
+response, sample by sample, by linear programs (HiGHS; the final QP Clarabel), on the model *and* the plants at the
 corners of the identification's error (DC gain and every mode's frequency ±``lin_err``):
 
 - every plant's step stays below 1 + ``overshoot`` and is within ±2 % from twice the reach time on;
@@ -12,8 +12,8 @@ corners of the identification's error (DC gain and every mode's frequency ±``li
 - among those profiles, the smoothest one (least squared sample-to-sample change).
 
 F is the finite impulse response whose step response is that profile (``length`` samples, constant after).
-A budget too small for any profile within half the length is refused with a remedy. The recursive filter of :func:`apt_design.synth.composite.feedforward_filter` is the
-alternative (``shaping: filter``).
+A budget too small for any profile within half the length is refused with a remedy. The recursive filter
+of :func:`apt_design.synth.composite.feedforward_filter` is the alternative (``shaping: filter``).
 """
 
 from __future__ import annotations
