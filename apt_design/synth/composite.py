@@ -186,8 +186,9 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
     ``lssvm`` for the other structures when one is given. ``u_limit`` is ``"auto"`` (:data:`DEFAULTS`), a
     voltage V (±V) or a pair (lo, hi). ``rate`` (µrad/s) defaults to the rate at which F's overdrive on a ramp uses
     ``headroom`` of the hysteresis output the limits allow; ``float('inf')`` turns shaping off.
-    ``shaping`` chooses F: ``"auto"`` (default) is ``"optimal"`` where its programs are feasible, else
-    ``"filter"`` (the figures say which and why); ``"optimal"`` the fastest step that is robust to the model's error
+    ``shaping`` chooses F: ``"auto"`` (default) designs both and keeps ``"optimal"`` where it is feasible and its
+    check rises faster without overshooting more (:func:`_auto_shaping`; ``shaping_choice`` says why), else
+    ``"filter"``; ``"optimal"`` the fastest step that is robust to the model's error
     (:func:`apt_design.synth.step_profile.optimal_step_filter`, a check-size step spending ``headroom`` of the
     hysteresis range on its overdrive), ``"filter"`` GL's slow poles moved (``speedup``, ``real_speedup``,
     ``damping``: :func:`feedforward_filter`).
