@@ -16,7 +16,10 @@ Two kinds of one-model-for-all-amplitudes fits on realizations 1-5 of all three 
 Each is simulated on realization 6 of each amplitude (seen by no fit and no choice); NRMSE over
 the second period, averaged over outputs. The published baselines are on the benchmark's separate
 test split.
-Run: .venv/bin/python benchmarks/identify_cubespec.py [--orders 28,52]
+- ``--refined``: only the compact model (40 poles, 60 states, f_min 10 Hz) with and without the
+  output-error refinement of its pole schedule (``refine=80``) and level-affine input factors
+  (``slopes``), each fitted on realizations 1-5 and simulated on 6, CPU time of each fit.
+Run: .venv/bin/python benchmarks/identify_cubespec.py [--orders 28,52] [--refined]
 """
 
 from __future__ import annotations
@@ -78,9 +81,32 @@ def realization_scatter(train) -> list[str]:
     return rows
 
 
+def refined_rows() -> None:
+    """The compact model at the recipe's structure, as fitted before and with the refinement and slopes."""
+    train = [load_log(DATA / f"train_{a}mV_r{k}.npz") for a in AMPS for k in range(1, 6)]
+    test = {a: load_log(DATA / f"train_{a}mV_r6.npz") for a in AMPS}
+    print("## CubeSpec compact model, 40 poles, 60 states, f_min 10 Hz: NRMSE on realization 6, second period")
+    print("| fit | states | CPU | 100 mV | 200 mV | 300 mV | FRF error after/before refinement |")
+    print("|---|---|---|---|---|---|---|")
+    for name, kw in (("vector-fit poles, shared factors", {}),
+                     ("refined schedule (80 evaluations), level-affine input factors", {"refine": 80, "slopes": True})):
+        c0 = time.process_time()
+        cm = fit_compact_scheduled(train, 40, 60, f_min=10.0, **kw)
+        cpu = time.process_time() - c0
+        pr = cm.info.get("pole_refinement") or {}
+        fe = f"{100 * pr['rel_error']:.2f} % / {100 * pr['rel_error_start']:.2f} %" if pr else "–"
+        print(f"| {name} | {cm.n_states} | {cpu:.0f} s | "
+              + " | ".join(f"{100 * nrmse_periodic(test[a], cm.simulate(test[a])):.2f} %" for a in AMPS) + f" | {fe} |")
+    print("| published: nonlinear LFR (neural network), all amplitudes | 28 | – | "
+          + " | ".join(f"{BASELINE_NN_LFR[a]:.2f} %" for a in AMPS) + " | – |")
+
+
 def main() -> None:
     if not DATA.is_dir():
         sys.exit(f"CubeSpec data not found at {DATA}")
+    if "--refined" in sys.argv:
+        refined_rows()
+        return
     orders = [28, 52]
     if "--orders" in sys.argv:
         orders = [int(x) for x in sys.argv[sys.argv.index("--orders") + 1].split(",")]

@@ -94,7 +94,12 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
                                                         "Default: the per-input modal form."),
               f_min: float = typer.Option(0.0, "--f-min", help="Compact model: leave out FRF lines below this "
                                                                 "frequency (Hz), where the realizations disagree "
-                                                                "(drift, start-up transient).")) -> None:
+                                                                "(drift, start-up transient)."),
+              refine: int = typer.Option(0, "--refine", help="Compact model: at most this many evaluations of the "
+                                                             "output-error refinement of the pole schedule on every "
+                                                             "level's FRF (0: the vector fits' poles)."),
+              slopes: bool = typer.Option(False, "--slopes", help="Compact model: input factors and D affine in the "
+                                                                  "level (the actuators' gain grows with it).")) -> None:
     """One model for all excitation levels: shared mode shapes, poles moving with the input RMS.
 
     With --states the model is compact (one state per pole and rank of its residue, within the
@@ -103,7 +108,7 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
     Example: apt-identify scheduled LOGS... -o scheduled.json --states 60
     """
     if states is not None:
-        _scheduled_compact(logs, output, poles, candidates, validation, states, f_min)
+        _scheduled_compact(logs, output, poles, candidates, validation, states, f_min, refine, slopes)
         return
     from ..identify.frf import period_of
     from ..identify.scheduled import (fit_level_scheduled, input_level, save_scheduled_model,
@@ -151,14 +156,16 @@ def _int_list(text: str, option: str) -> tuple:
         raise ConfigError(f"'{text}' is not a comma-separated list of integers", field=option) from None
 
 
-def _scheduled_compact(logs, output, poles, candidates, validation, states, f_min: float) -> None:
+def _scheduled_compact(logs, output, poles, candidates, validation, states, f_min: float, refine: int = 0,
+                       slopes: bool = False) -> None:
     from ..stages.scheduled import identify_compact_scheduled
 
     cands = (poles,) if poles is not None else _int_list(candidates, "--candidates")
     if poles is None and candidates == "40,50,60,80":
         cands = (32, 40)  # the compact fit's own default candidates
     res = identify_compact_scheduled(logs, output, validation=validation, poles=cands,
-                                     states=_int_list(states, "--states"), f_min=f_min, progress=progress_printer())
+                                     states=_int_list(states, "--states"), f_min=f_min, refine=refine, slopes=slopes,
+                                     progress=progress_printer())
     m = res.model
     if res.table:
         echo("structure chosen on held-out logs: " + ", ".join(f"{n} poles/{s} states: {100 * e:.2f} %"

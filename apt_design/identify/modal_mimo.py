@@ -35,6 +35,8 @@ class ModalFactors:
 
     ``cc`` (p, K) and ``bc`` (K, m) are complex (one state pair per term, its conjugate implied);
     ``cr`` (p, Kr) and ``br`` (Kr, m) are real terms on the real poles ``mode_r``; ``D`` is (p, m).
+    ``bc1``, ``br1`` and ``D1``, where given, are the input factors' and D's slopes in a scheduling
+    level ℓ (the factors at ℓ are ``bc + ℓ·bc1``, ...; :meth:`at_level`).
     """
 
     mode: np.ndarray
@@ -44,10 +46,24 @@ class ModalFactors:
     cr: np.ndarray
     br: np.ndarray
     D: np.ndarray
+    bc1: np.ndarray | None = None
+    br1: np.ndarray | None = None
+    D1: np.ndarray | None = None
 
     @property
     def n_states(self) -> int:
         return 2 * int(self.mode.size) + int(self.mode_r.size)
+
+    @property
+    def has_slopes(self) -> bool:
+        return self.bc1 is not None
+
+    def at_level(self, level: float) -> "ModalFactors":
+        """The factors at scheduling level ``level`` (themselves when they have no slopes)."""
+        if not self.has_slopes:
+            return self
+        return ModalFactors(self.mode, self.cc, self.bc + level * self.bc1, self.mode_r, self.cr,
+                            self.br + level * self.br1, self.D + level * self.D1)
 
 
 def _bases(z, pc, pr):
@@ -111,29 +127,49 @@ def _solve(Mc, rhs):
     return X
 
 
-def refine_factors(blocks: Sequence[tuple], fac: ModalFactors, n_iter: int = 8) -> ModalFactors:
+def refine_factors(blocks: Sequence[tuple], fac: ModalFactors, n_iter: int = 8,
+                   levels: Sequence[float] | None = None) -> ModalFactors:
     """Alternating least squares on the factors over FRF blocks ``(z, G, poles_c, poles_r)``.
 
     Each block has its own poles (aligned with the pole indices that ``fac.mode``/``fac.mode_r`` refer
-    to); factors and D are shared by all blocks.
+    to); the output factors are shared by all blocks. With ``levels`` (one scheduling level per block),
+    the input factors and D are affine in the level (the result has slopes, :meth:`ModalFactors.at_level`);
+    without, they are shared too.
     """
-    cc, bc, cr, br, D = fac.cc.copy(), fac.bc.copy(), fac.cr.copy(), fac.br.copy(), fac.D.copy()
-    K, Kr = cc.shape[1], cr.shape[1]
-    p, m = D.shape
+    sl = levels is not None
+    lv = np.asarray(levels if sl else np.zeros(len(blocks)), float)
+    K, Kr = fac.cc.shape[1], fac.cr.shape[1]
+    p, m = fac.D.shape
+    cur = fac if fac.has_slopes or not sl else ModalFactors(
+        fac.mode, fac.cc, fac.bc, fac.mode_r, fac.cr, fac.br, fac.D, 0 * fac.bc, 0 * fac.br, 0 * fac.D)
     bases = [_bases(z, pc[fac.mode], pr[fac.mode_r]) for z, _, pc, pr in blocks]
     # right-hand sides: output i's row over (block, input j, f) and input j's column over (block, output i, f)
     rhs_out = np.vstack([G[:, :, j] for _, G, _, _ in blocks for j in range(m)])  # (Σ nf·m, p)
     rhs_in = np.vstack([G[:, i, :] for _, G, _, _ in blocks for i in range(p)])  # (Σ nf·p, m)
+    n_c = 2 * K + Kr
     for _ in range(n_iter):
-        X = _solve(_design(bases, bc, br, m), rhs_out)  # solves every output row at once
-        cc = (X[:K] + 1j * X[K:2 * K]).T
-        cr = X[2 * K:2 * K + Kr].T
-        D = X[2 * K + Kr:].T
-        X = _solve(_design(bases, cc.T, cr.T, p), rhs_in)
-        bc = X[:K] + 1j * X[K:2 * K]
-        br = X[2 * K:2 * K + Kr]
-        D = X[2 * K + Kr:]
-    return ModalFactors(fac.mode, cc, bc, fac.mode_r, cr, br, D)
+        rows = []
+        for b, ell in zip(bases, lv):
+            f = cur.at_level(ell)
+            r = _design([b], f.bc, f.br, m)
+            rows.append(np.hstack([r, ell * r[:, n_c:]]) if sl else r)
+        X = _solve(np.vstack(rows), rhs_out)  # solves every output row at once
+        cc, cr = (X[:K] + 1j * X[K:2 * K]).T, X[2 * K:n_c].T
+        rows = []
+        for b in bases:
+            rows.append(_design([b], cc.T, cr.T, p))
+        if sl:
+            rows = [np.hstack([r, ell * r]) for r, ell in zip(rows, lv)]
+        X = _solve(np.vstack(rows), rhs_in)
+        n_x = n_c + p
+        bc, br, D = X[:K] + 1j * X[K:2 * K], X[2 * K:n_c], X[n_c:n_x]
+        if sl:
+            X1 = X[n_x:]
+            cur = ModalFactors(fac.mode, cc, bc, fac.mode_r, cr, br, D,
+                               X1[:K] + 1j * X1[K:2 * K], X1[2 * K:n_c], X1[n_c:n_x])
+        else:
+            cur = ModalFactors(fac.mode, cc, bc, fac.mode_r, cr, br, D)
+    return cur
 
 
 def factors_frf(z, fac: ModalFactors, poles_c, poles_r) -> np.ndarray:

@@ -32,9 +32,10 @@ from ..progress import reporter
 from ..threads import blas_limited
 from .frf import estimate_frf, period_of
 from .modal_mimo import ModalFactors, factors_frf, factors_ss, rank_terms, refine_factors
+from .pole_refine import refine_schedule
 from .scheduled import complex_pairs, group_by_level, input_level, schedule_poles
 
-__all__ = ["CompactScheduledModel", "fit_compact_scheduled", "select_compact_scheduled", "nrmse_periodic",
+__all__ = ["CompactScheduledModel", "fit_compact_scheduled", "refined_schedule", "select_compact_scheduled", "nrmse_periodic",
            "simulate_terms", "level_frfs", "save_compact_scheduled", "load_compact_scheduled", "COMPACT_SCHEMA"]
 
 
@@ -68,12 +69,12 @@ class CompactScheduledModel:
     def at(self, level: float) -> control.StateSpace:
         """The linear model at input level ``level`` (discrete, dt = 1/fs, :attr:`n_states` states)."""
         pc, pr = self._poles(level)
-        return factors_ss(self.factors, pc, pr, 1.0 / self.fs)
+        return factors_ss(self.factors.at_level(level), pc, pr, 1.0 / self.fs)
 
     def frf(self, f, level: float) -> np.ndarray:
         """(nf, p, m) response at level ``level``."""
         pc, pr = self._poles(level)
-        return factors_frf(np.exp(2j * np.pi * np.asarray(f, float) / self.fs), self.factors, pc, pr)
+        return factors_frf(np.exp(2j * np.pi * np.asarray(f, float) / self.fs), self.factors.at_level(level), pc, pr)
 
     def simulate(self, log: Log) -> np.ndarray:
         """Outputs (n, p) for the log's inputs, from rest, at the log's :func:`.scheduled.input_level`."""
@@ -84,7 +85,7 @@ class CompactScheduledModel:
 
 def simulate_terms(model: CompactScheduledModel, u: np.ndarray, level: float) -> np.ndarray:
     """Response to ``u`` (n, m) from rest: each term a first-order complex recursion (exact, O(n·K))."""
-    fac = model.factors
+    fac = model.factors.at_level(level)
     pc, pr = model._poles(level)
     y = u @ fac.D.T
     if fac.mode.size:
@@ -118,11 +119,32 @@ def level_frfs(logs: Sequence[Log], f_min: float = 0.0) -> dict:
     return out
 
 
+def refined_schedule(frfs: dict, fs: float, n_poles: int, *, n_iter: int = 8, ref_iter: int = 40,
+                     max_shift: float = 0.03, refine: int = 0, slopes: bool = False, say=None) -> tuple:
+    """:func:`.scheduled.schedule_poles`, then its output-error refinement on every level's FRF.
+
+    Returns ``(s0, c, frozen, ref, info)``; ``info`` has the relative FRF error before and after.
+    """
+    s0, c, frozen, ref = schedule_poles(frfs, fs, n_poles, n_iter=n_iter, ref_iter=ref_iter, max_shift=max_shift,
+                                        say=say)
+    if refine <= 0:
+        return s0, c, frozen, ref, {}
+    if say:
+        say(f"refining {s0.size} modes' schedule by output error on {len(frfs)} levels (at most {refine} evaluations)")
+    blocks = [(np.exp(2j * np.pi * fr.f / fs), fr.G, lv) for lv, fr in frfs.items()]
+    pf = refine_schedule(blocks, s0, c, fs, moving=~frozen, max_nfev=refine, level_residues=slopes)
+    if not pf.rel_error < pf.rel_error_start:
+        return s0, c, frozen, ref, {"rel_error_start": pf.rel_error_start, "rel_error": pf.rel_error, "kept": "start"}
+    return pf.s0, pf.c, frozen, ref, {"rel_error_start": pf.rel_error_start, "rel_error": pf.rel_error,
+                                      "evaluations": pf.n_eval}
+
+
 @blas_limited
 def fit_compact_scheduled(logs: Sequence[Log], n_poles: int, states: int = 60, *, ref_iter: int = 40,
                           n_iter: int = 8, als_iter: int = 8, max_shift: float = 0.03,
                           progress: Callable[[str], None] | None = None, frfs: dict | None = None,
-                          schedule: tuple | None = None, f_min: float = 0.0) -> CompactScheduledModel:
+                          schedule: tuple | None = None, f_min: float = 0.0, refine: int = 0,
+                          slopes: bool = False) -> CompactScheduledModel:
     """Fit :class:`CompactScheduledModel` to periodic multisine logs at two or more levels.
 
     Parameters
@@ -140,6 +162,11 @@ def fit_compact_scheduled(logs: Sequence[Log], n_poles: int, states: int = 60, *
     f_min : float
         Lines below this frequency (Hz) are left out of the fit (where drift and the start-up transient
         make the realizations disagree; the fit then places no mode there).
+    refine : int
+        Evaluations of the output-error refinement of the pole schedule on every level's FRF
+        (:func:`.pole_refine.refine_schedule`; 0: the vector fits' poles as they are).
+    slopes : bool
+        Input factors and D affine in the level (the piezo stacks' gain grows with the level), else shared.
 
     Examples
     --------
@@ -150,8 +177,9 @@ def fit_compact_scheduled(logs: Sequence[Log], n_poles: int, states: int = 60, *
     if frfs is None:
         frfs = level_frfs(logs, f_min)
     if schedule is None:
-        schedule = schedule_poles(frfs, fs, n_poles, n_iter=n_iter, ref_iter=ref_iter, max_shift=max_shift, say=say)
-    s0, c, frozen, ref = schedule
+        schedule = refined_schedule(frfs, fs, n_poles, n_iter=n_iter, ref_iter=ref_iter, max_shift=max_shift,
+                                    refine=refine, slopes=slopes, say=say)
+    s0, c, frozen, ref = schedule[:4]
     blocks = []
     for lv, fr in frfs.items():
         pc, pr = _poles_at(s0, c, fs, lv)
@@ -162,11 +190,12 @@ def fit_compact_scheduled(logs: Sequence[Log], n_poles: int, states: int = 60, *
     fac0 = rank_terms(z_ref, G_ref, pc_ref[idx_c], pr_ref[idx_r], states)
     fac0 = ModalFactors(idx_c[fac0.mode], fac0.cc, fac0.bc, idx_r[fac0.mode_r], fac0.cr, fac0.br, fac0.D)
     say(f"{fac0.n_states} states in {fac0.mode.size} complex and {fac0.mode_r.size} real terms; refining the factors")
-    fac = refine_factors(blocks, fac0, als_iter)
+    fac = refine_factors(blocks, fac0, als_iter, levels=list(frfs) if slopes else None)
     model = CompactScheduledModel(s0, c, fac, fs, tuple(frfs))
     err = [float(np.linalg.norm(model.frf(fr.f, lv) - fr.G) / np.linalg.norm(fr.G)) for lv, fr in frfs.items()]
     info = {"n_poles": n_poles, "states": fac.n_states, "state_budget": states, "modes": int(s0.size),
-            "moving_modes": int((~frozen).sum()), "reference_level": ref, "frf_rel_error": err}
+            "moving_modes": int((~frozen).sum()), "reference_level": ref, "frf_rel_error": err,
+            "level_slopes": bool(slopes), "pole_refinement": schedule[4] if len(schedule) > 4 else {}}
     return CompactScheduledModel(s0, c, fac, fs, tuple(frfs), info)
 
 
@@ -184,8 +213,9 @@ def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], pol
     fs = float(logs[0].fs)
     for n in poles:
         try:
-            sched = schedule_poles(frfs, fs, n, n_iter=kw.get("n_iter", 8), ref_iter=kw.get("ref_iter", 40),
-                                   max_shift=kw.get("max_shift", 0.03), say=say)
+            sched = refined_schedule(frfs, fs, n, n_iter=kw.get("n_iter", 8), ref_iter=kw.get("ref_iter", 40),
+                                     max_shift=kw.get("max_shift", 0.03), refine=kw.get("refine", 0),
+                                     slopes=kw.get("slopes", False), say=say)
         except (ConfigError, np.linalg.LinAlgError) as exc:
             table += [(n, ns, float("nan"), str(exc)[:60]) for ns in states]
             continue
@@ -211,6 +241,15 @@ def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], pol
 COMPACT_SCHEMA = "apt-design/compact-scheduled-model/1"
 
 
+def _slopes_json(fac: ModalFactors) -> dict:
+    """The input factors' and D's slopes in the level (keys absent when the model has none)."""
+    if not fac.has_slopes:
+        return {}
+    return {"slopes": {"form": "b_t(l) = b_t + l b_slope_t, D(l) = D + l D_slope",
+                       "b_slope": [complex_pairs(r) for r in fac.bc1], "b_real_slope": fac.br1.tolist(),
+                       "D_slope": fac.D1.tolist()}}
+
+
 def save_compact_scheduled(path, model: CompactScheduledModel, inputs=(), outputs=(), units=None, provenance=None):
     """Write the model as JSON (``apt-design/compact-scheduled-model/1``), atomically."""
     from ..io.atomic import json_safe, write_json_atomic
@@ -224,7 +263,7 @@ def save_compact_scheduled(path, model: CompactScheduledModel, inputs=(), output
          "poles_at_zero_level_rad_s": complex_pairs(model.s0), "pole_sensitivity_rad_s_per_unit": complex_pairs(model.c),
          "terms": {"mode": fac.mode.tolist(), "c": [complex_pairs(col) for col in fac.cc.T], "b": [complex_pairs(r) for r in fac.bc],
                    "mode_real": fac.mode_r.tolist(), "c_real": fac.cr.T.tolist(), "b_real": fac.br.tolist()},
-         "D": fac.D.tolist(), "states": model.n_states, "levels": list(model.levels), "fit": model.info,
+         "D": fac.D.tolist(), **_slopes_json(fac), "states": model.n_states, "levels": list(model.levels), "fit": model.info,
          "provenance": provenance or {}}
     return write_json_atomic(path, json_safe(d))
 
@@ -245,6 +284,12 @@ def load_compact_scheduled(path) -> tuple[CompactScheduledModel, dict]:
         fac = ModalFactors(np.asarray(t["mode"], int), np.array([cx(col) for col in t["c"]]).reshape(-1, p).T,
                            np.array([cx(r) for r in t["b"]]).reshape(-1, m), np.asarray(t["mode_real"], int),
                            np.asarray(t["c_real"], float).reshape(-1, p).T, np.asarray(t["b_real"], float).reshape(-1, m), D)
+        if "slopes" in d:
+            sl = d["slopes"]
+            fac = ModalFactors(fac.mode, fac.cc, fac.bc, fac.mode_r, fac.cr, fac.br, D,
+                               np.array([cx(r) for r in sl["b_slope"]]).reshape(fac.bc.shape),
+                               np.asarray(sl["b_real_slope"], float).reshape(fac.br.shape),
+                               np.asarray(sl["D_slope"], float).reshape(D.shape))
         fs = float(d["fs"])
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelError(f"malformed compact scheduled model ({exc.__class__.__name__}: {exc})", path=path) from None

@@ -11,7 +11,8 @@ from .stage_io import artefact_path
 
 __all__ = ["SCHEDULED_OPTIONS", "MIMO_OPTIONS", "SIM_MIMO_OPTIONS"]
 
-SCHEDULED_OPTIONS = {"form": "str", "poles": "", "states": "", "f_min_hz": "float"}
+SCHEDULED_OPTIONS = {"form": "str", "poles": "", "states": "", "f_min_hz": "float", "refine": "int",
+                     "level_slopes": "bool"}
 MIMO_OPTIONS = {"bandwidth_hz": "float", "peak_sensitivity": "float", "effort": "float", "rolloff": "float",
                 "order": "int", "max_iter": "int"}
 SIM_MIMO_OPTIONS = {"duration": "float", "allow_unstable": "bool"}
@@ -28,7 +29,8 @@ def _stage_identify_scheduled(recipe, st, done, out: Path, say, logs):
         from ..stages.scheduled import identify_compact_scheduled
 
         r = identify_compact_scheduled(logs, path, poles=o.get("poles"), states=o.get("states"),
-                                       f_min=float(o.get("f_min_hz", 0.0)), progress=say)
+                                       f_min=float(o.get("f_min_hz", 0.0)), refine=int(o.get("refine", 0)),
+                                       slopes=bool(o.get("level_slopes", False)), progress=say)
         m = r.model
         return [r.path.name], json_safe({"form": form, "states": m.n_states, "modes": m.info["modes"],
                                          "moving_modes": m.info["moving_modes"], "levels": list(m.levels),

@@ -34,12 +34,14 @@ def held_out_split(logs: Sequence) -> tuple[list, list]:
 
 
 def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=None, states=None, f_min: float = 0.0,
+                               refine: int = 0, slopes: bool = False,
                                progress: Callable[[str], None] | None = None) -> CompactIdentification:
     """Fit the compact scheduled model of :mod:`apt_design.identify.scheduled_compact` and write it.
 
     The structure (``poles`` × ``states``, either fixed by a single value or chosen from a list) is chosen
     by the simulation error on ``validation`` logs (default: the last log of each level) with a fit on the
     others; the chosen structure is then refitted on every log. FRF lines below ``f_min`` (Hz) are left out.
+    ``refine`` (evaluations) and ``slopes`` are :func:`~apt_design.identify.scheduled_compact.fit_compact_scheduled`'s.
 
     Examples
     --------
@@ -59,11 +61,12 @@ def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=No
         if not val:
             raise ConfigError("choosing the structure needs held-out logs: give two or more logs per level or "
                               "--validation", field="logs")
-        (n_p, n_s, _, _), rows = select_compact_scheduled(fit_set, val, poles, states, progress=progress, f_min=f_min)
+        (n_p, n_s, _, _), rows = select_compact_scheduled(fit_set, val, poles, states, progress=progress, f_min=f_min,
+                                                       refine=refine, slopes=slopes)
         table = tuple(rows)
     else:
         n_p, n_s = poles[0], states[0]
-    model = fit_compact_scheduled(loaded, n_p, n_s, progress=progress, f_min=f_min)
+    model = fit_compact_scheduled(loaded, n_p, n_s, progress=progress, f_min=f_min, refine=refine, slopes=slopes)
     lg0 = loaded[0]
     path = save_compact_scheduled(out_path, model, lg0.input_names, lg0.output_names,
                                   {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")},

@@ -1,0 +1,180 @@
+"""Output-error refinement of a scheduled modal model's poles on its FRFs (variable projection).
+
+A vector fit's poles come from a linearised (Sanathanan-Koerner) iteration: they minimise a weighted
+equation error, not the error of the model itself, and on a dense, noisy MIMO FRF they stop short of
+the output-error optimum. This module minimises the model's own FRF error over every level at once,
+
+    Σ_ℓ Σ_f ‖G(z_f; ℓ) − Ĝ_ℓ(f)‖²_F,   G(z; ℓ) = D + Σ_k R_k/(z − p_k(ℓ)) + conj,
+    p_k(ℓ) = exp((s_k0 + c_k ℓ)/fs),
+
+with the residues R_k (full p×m, shared by the levels) and D eliminated by linear least squares at
+every step (Golub & Pereyra's variable projection, Kaufman's Jacobian): the Gauss-Newton search runs
+over the poles' schedule only (four real numbers per complex mode, two per real one). Each residue
+and D solve is one QR of the basis, shared by the p·m elements; a pole moves only its own columns, so
+its Jacobian column is two rank-one products, projected once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy.optimize import least_squares
+
+__all__ = ["PoleFit", "refine_schedule"]
+
+
+@dataclass(frozen=True)
+class PoleFit:
+    """Refined schedule: ``s0`` and ``c`` as :func:`.scheduled.schedule_poles` returns them."""
+
+    s0: np.ndarray
+    c: np.ndarray
+    rel_error: float  # relative FRF error over every level, after
+    rel_error_start: float  # the same, before
+    n_eval: int
+
+
+def _basis(z, p, real):
+    """Columns per mode: complex modes (a, b) with a = g + ḡ, b = j(g − ḡ); real modes one column."""
+    g = 1.0 / (z[:, None] - p[None, :])
+    gc = 1.0 / (z[:, None] - np.conj(p)[None, :])
+    cols = []
+    for k in range(p.size):
+        cols.append(g[:, k] if real[k] else g[:, k] + gc[:, k])
+        if not real[k]:
+            cols.append(1j * (g[:, k] - gc[:, k]))
+    return np.column_stack(cols + [np.ones(z.size)]), g, gc
+
+
+class _Problem:
+    """Residual and Kaufman Jacobian in the parameters θ = (σ_lo, ω_lo, σ_hi, ω_hi) per mode: the
+    continuous pole at the lowest and the highest level, linear in the level between them."""
+
+    def __init__(self, blocks, real, moving, fs, weight, level_residues):
+        self.blocks, self.real, self.moving, self.fs = blocks, real, moving, fs
+        self.weight, self.level_residues = weight, level_residues
+        lvs = [b[2] for b in blocks]
+        self.lo, self.hi = min(lvs), max(lvs)
+        self.ci = np.cumsum([0] + [1 if r else 2 for r in real])[:-1]
+        self.n_eval = 0
+
+    def t_of(self, lv):
+        return 0.0 if self.hi == self.lo else (lv - self.lo) / (self.hi - self.lo)
+
+    def poles(self, theta, lv):
+        nm = self.real.size
+        s_lo = theta[:nm] + 1j * theta[nm:2 * nm]
+        s_hi = theta[2 * nm:3 * nm] + 1j * theta[3 * nm:]
+        t = self.t_of(lv)
+        s = np.where(self.moving, (1 - t) * s_lo + t * s_hi, s_lo)
+        return np.exp(np.minimum(s.real, 0.5 * self.fs) / self.fs + 1j * s.imag / self.fs)  # trial steps may overshoot
+
+    def solve(self, theta):
+        rows, rhs, parts = [], [], []
+        for (z, G, lv), w in zip(self.blocks, self.weight):
+            p = self.poles(theta, lv)
+            Phi, g, gc = _basis(z, p, self.real)
+            if self.level_residues:
+                Phi = np.hstack([Phi, lv * Phi])
+            Y = G.reshape(z.size, -1)
+            rows.append(np.vstack([(Phi * w[:, None]).real, (Phi * w[:, None]).imag]))
+            rhs.append(np.vstack([(Y * w[:, None]).real, (Y * w[:, None]).imag]))
+            parts.append((p, g, gc, w, lv))
+        M, B = np.vstack(rows), np.vstack(rhs)
+        Q, R = np.linalg.qr(M)
+        X = np.linalg.lstsq(R, Q.T @ B, rcond=None)[0]  # colliding poles leave R singular
+        return M, B, Q, X, parts
+
+    def residual(self, theta):
+        self.n_eval += 1
+        M, B, Q, X, _ = self.solve(theta)
+        return (B - M @ X).ravel()
+
+    def jacobian(self, theta):
+        """∂residual/∂θ (rows·p·m, 4·modes), projected on the residues' complement in one product."""
+        M, B, Q, X, parts = self.solve(theta)
+        nm, pm = self.real.size, X.shape[1]
+        n_lin = X.shape[0] // 2 if self.level_residues else X.shape[0]
+        blocks = []
+        for p, g, gc, w, lv in parts:
+            Xl = X[:n_lin] + lv * X[n_lin:] if self.level_residues else X
+            r = Xl[self.ci] + 1j * np.where(self.real[:, None], 0.0, Xl[np.minimum(self.ci + 1, n_lin - 1)])
+            dT = (g ** 2 * p / self.fs)[:, :, None] * r[None] * w[:, None, None]  # ∂(r g)/∂s
+            dTc = (gc ** 2 * np.conj(p) / self.fs)[:, :, None] * np.conj(r)[None] * w[:, None, None]
+            t = self.t_of(lv)
+            sides = np.stack([np.where(self.moving, 1 - t, 1.0), np.where(self.moving, t, 0.0)])  # (2, nm)
+            V = np.zeros((dT.shape[0], pm, 2, 2, nm), complex)  # (f, pm, side, σ/ω, mode)
+            for si in range(2):
+                for di, fac in enumerate((1.0, 1j)):
+                    V[:, :, si, di, :] = (fac * dT + np.conj(fac) * np.where(self.real[None, :, None], 0.0, dTc)
+                                          ).transpose(0, 2, 1) * sides[si][None, None, :]
+            blocks.append(np.concatenate([V.real, V.imag]).reshape(2 * dT.shape[0], -1))
+        V = np.vstack(blocks)
+        V -= Q @ (Q.T @ V)
+        return -V.reshape(-1, 4 * nm)
+
+
+def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: float, *,
+                    moving: np.ndarray | None = None, weights: Sequence[np.ndarray] | None = None,
+                    max_nfev: int = 30, level_residues: bool = False, method: str = "trf") -> PoleFit:
+    """Refine the pole schedule ``s0 + c·ℓ`` by output error on FRFs at several levels.
+
+    Parameters
+    ----------
+    blocks : sequence of (z, G, level)
+        Per level: unit-circle points ``exp(2jπf/fs)``, the FRF (nf, p, m) and the level ℓ.
+    s0, c : ndarray
+        Continuous poles at level 0 (upper half-plane or real) and their sensitivity to the level.
+    moving : ndarray of bool, optional
+        Modes whose pole moves with the level (default: those with ``c != 0``).
+    weights : sequence of ndarray (nf,), optional
+        Per-line weights per level (default uniform: the periodic time-domain error's).
+    level_residues : bool
+        Residues and D affine in the level (else shared by every level).
+    method : str
+        :func:`scipy.optimize.least_squares`'s method ("trf" or "lm").
+
+    Examples
+    --------
+    >>> fs = 1000.0
+    >>> f = np.linspace(5, 450, 300); z = np.exp(2j * np.pi * f / fs)
+    >>> s = np.array([-30 + 2j * np.pi * 120])
+    >>> p = np.exp(s / fs)
+    >>> G = (2 / (z - p) + 2 / (z - p.conj()))[:, None, None]
+    >>> fit = refine_schedule([(z, G, 0.0)], s * 1.05, np.zeros(1), fs)
+    >>> bool(abs(fit.s0[0] - s[0]) < 1e-6 * abs(s[0])), fit.rel_error < 1e-9
+    (True, True)
+    """
+    s0, c = np.asarray(s0, complex), np.asarray(c, complex)
+    real = np.abs(s0.imag) <= 1e-10
+    moving = (np.abs(c) > 0) if moving is None else np.asarray(moving, bool)
+    if weights is None:
+        weights = [np.ones(b[0].size) for b in blocks]
+    pb = _Problem(list(blocks), real, moving, fs, list(weights), level_residues)
+    s_lo, s_hi = s0 + c * pb.lo, s0 + c * pb.hi
+    theta0 = np.concatenate([s_lo.real, s_lo.imag, s_hi.real, s_hi.imag])
+    free = np.concatenate([np.ones(real.size, bool), ~real, moving, moving & ~real])
+    tot = np.sqrt(sum(np.sum(np.abs(G * w[:, None, None]) ** 2) for (_, G, _), w in zip(blocks, weights)))
+    r0 = pb.residual(theta0)
+    nm = real.size
+
+    def full(x):
+        th = theta0.copy()
+        th[free] = x
+        return th
+
+    scale = np.maximum(np.abs(np.concatenate([s_lo, s_lo, s_hi, s_hi]))[free], 1.0)
+    sol = least_squares(lambda x: pb.residual(full(x)), theta0[free], jac=lambda x: pb.jacobian(full(x))[:, free],
+                        method=method, x_scale=scale, max_nfev=max_nfev)
+    th = full(sol.x)
+    s_lo, s_hi = th[:nm] + 1j * th[nm:2 * nm], th[2 * nm:3 * nm] + 1j * th[3 * nm:]
+    if pb.hi > pb.lo:
+        cn = np.where(moving, (s_hi - s_lo) / (pb.hi - pb.lo), 0.0)
+    else:
+        cn = np.zeros(nm, complex)
+    s0n = s_lo - cn * pb.lo
+    s0n = np.where(real, s0n.real, s0n)  # the model keeps poles stable at any level (σ ≤ −1 rad/s)
+    return PoleFit(s0n, np.where(real, cn.real, cn), float(np.linalg.norm(sol.fun) / tot),
+                   float(np.linalg.norm(r0) / tot), pb.n_eval)

@@ -1,0 +1,110 @@
+"""Output-error refinement of a scheduled modal model's poles, and level-affine factors.
+
+References: the Jacobian is Kaufman's variable-projection one (Golub & Pereyra, Inverse Problems 19,
+2003, section 3), exact where the residual vanishes: checked here against central differences; the
+refinement must recover a synthetic schedule from perturbed poles to the noise level.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from apt_design.identify.modal_mimo import ModalFactors, factors_frf, rank_terms, refine_factors
+from apt_design.identify.pole_refine import _basis, _Problem, refine_schedule
+from apt_design.identify.scheduled_compact import (CompactScheduledModel, load_compact_scheduled,
+                                                   save_compact_scheduled)
+
+FS = 1000.0
+LEVELS = (0.1, 0.2, 0.3)
+
+
+def _synthetic(seed: int, level_residues: bool, noise: float = 0.0):
+    """Two complex modes (one moving with the level) and a real one; 2x2 residues, shared or affine in ℓ."""
+    rng = np.random.default_rng(seed)
+    real = np.array([False, False, True])
+    moving = np.array([True, False, True])
+    s0 = np.array([-20 + 2j * np.pi * 90, -60 + 2j * np.pi * 260, -150.0])
+    c = np.where(moving, np.array([-40 - 2j * np.pi * 30, 0, -100.0]), 0)
+    f = np.linspace(5, 450, 120)
+    z = np.exp(2j * np.pi * f / FS)
+    n_col = 2 + 2 + 1 + 1
+    X0, X1 = rng.normal(size=(n_col, 4)), rng.normal(size=(n_col, 4))
+    blocks = []
+    for lv in LEVELS:
+        Phi, _, _ = _basis(z, np.exp((s0 + c * lv) / FS), real)
+        X = X0 + lv * X1 if level_residues else X0
+        G = (Phi @ X).reshape(f.size, 2, 2)
+        G = G + noise * (rng.normal(size=G.shape) + 1j * rng.normal(size=G.shape))
+        blocks.append((z, G, lv))
+    return blocks, s0, c, real, moving
+
+
+@pytest.mark.parametrize("level_residues", [False, True])
+def test_jacobian_matches_central_differences_at_zero_residual(level_residues):
+    blocks, s0, c, real, moving = _synthetic(1, level_residues)
+    pb = _Problem(blocks, real, moving, FS, [np.ones(b[0].size) for b in blocks], level_residues)
+    s_lo, s_hi = s0 + c * LEVELS[0], s0 + c * LEVELS[-1]
+    th = np.concatenate([s_lo.real, s_lo.imag, s_hi.real, s_hi.imag])
+    J = pb.jacobian(th)
+    assert np.linalg.norm(pb.residual(th)) < 1e-9
+    for i in range(th.size):
+        if (i % 3 == 2 and i // 3 in (1, 3)) or (i >= 6 and not moving[i % 3]):
+            continue  # a real mode's frequency, a frozen mode's high-level pole: not parameters
+        h = 1e-6 * max(1.0, abs(th[i]))
+        a, b = th.copy(), th.copy()
+        a[i] += h
+        b[i] -= h
+        Jn = (pb.residual(a) - pb.residual(b)) / (2 * h)
+        assert np.linalg.norm(J[:, i] - Jn) <= 1e-6 * np.linalg.norm(Jn) + 1e-12, i
+
+
+@pytest.mark.parametrize("level_residues", [False, True])
+def test_refinement_recovers_the_schedule(level_residues):
+    blocks, s0, c, real, moving = _synthetic(2, level_residues)
+    start = s0 * (1 + 0.01 * np.array([1, -1, 1])) + 0.5j * np.abs(s0.imag) * 0.01
+    fit = refine_schedule(blocks, start, c * 0.8, FS, moving=moving, max_nfev=60, level_residues=level_residues)
+    assert fit.rel_error_start > 1e-3
+    assert fit.rel_error < 1e-8
+    for lv in LEVELS:
+        assert np.allclose(fit.s0 + fit.c * lv, s0 + c * lv, rtol=1e-7, atol=1e-6)
+
+
+def test_refinement_on_noisy_data_lowers_the_error_to_the_noise():
+    blocks, s0, c, real, moving = _synthetic(3, True, noise=1e-3)
+    fit = refine_schedule(blocks, s0 * 1.02, c, FS, moving=moving, max_nfev=60, level_residues=True)
+    tot = np.sqrt(sum(np.sum(np.abs(G) ** 2) for _, G, _ in blocks))
+    floor = 1e-3 * np.sqrt(2 * sum(G.size for _, G, _ in blocks)) / tot
+    assert fit.rel_error < 1.2 * floor < fit.rel_error_start
+
+
+def test_level_affine_factors_fit_an_affine_system_exactly_and_round_trip(tmp_path):
+    """Rank-one terms whose input factors and D are affine in the level: ALS with levels fits them to
+    rounding; without levels it cannot; the model file keeps the slopes."""
+    rng = np.random.default_rng(4)
+    pc = np.exp(np.array([-20 + 2j * np.pi * 90, -60 + 2j * np.pi * 260]) / FS)
+    pr = np.zeros(0)
+    cc = rng.normal(size=(3, 2)) + 1j * rng.normal(size=(3, 2))
+    b0, b1 = rng.normal(size=(2, 3)) + 1j * rng.normal(size=(2, 3)), rng.normal(size=(2, 3)) + 1j * rng.normal(size=(2, 3))
+    D0, D1 = rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+    truth = ModalFactors(np.arange(2), cc, b0, np.zeros(0, int), np.zeros((3, 0)), np.zeros((0, 3)), D0,
+                         b1, np.zeros((0, 3)), D1)
+    z = np.exp(2j * np.pi * np.linspace(5, 450, 150) / FS)
+    blocks = [(z, factors_frf(z, truth.at_level(lv), pc, pr), pc, pr) for lv in LEVELS]
+    start = rank_terms(z, blocks[1][1], pc, pr, 4)
+    fit = refine_factors(blocks, start, 30, levels=list(LEVELS))
+    shared = refine_factors(blocks, start, 30)
+    for lv, (_, G, _, _) in zip(LEVELS, blocks):
+        assert np.linalg.norm(factors_frf(z, fit.at_level(lv), pc, pr) - G) < 1e-8 * np.linalg.norm(G)
+        if lv != LEVELS[1]:  # shared factors fit the middle level, the mean of an affine system
+            assert np.linalg.norm(factors_frf(z, shared.at_level(lv), pc, pr) - G) > 1e-3 * np.linalg.norm(G)
+    s = np.log(pc) * FS
+    model = CompactScheduledModel(s, np.zeros(2, complex), fit, FS, LEVELS)
+    path = save_compact_scheduled(tmp_path / "m.json", model)
+    back, _ = load_compact_scheduled(path)
+    u = rng.normal(size=(200, 3))
+    from apt_design.identify.scheduled_compact import simulate_terms
+
+    for lv in LEVELS:
+        assert np.allclose(simulate_terms(back, u, lv), simulate_terms(model, u, lv), rtol=0, atol=1e-12)
+        assert np.allclose(back.at(lv)(z[7]), factors_frf(z[7:8], fit.at_level(lv), pc, pr)[0], atol=1e-9)
