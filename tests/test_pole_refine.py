@@ -108,3 +108,60 @@ def test_level_affine_factors_fit_an_affine_system_exactly_and_round_trip(tmp_pa
     for lv in LEVELS:
         assert np.allclose(simulate_terms(back, u, lv), simulate_terms(model, u, lv), rtol=0, atol=1e-12)
         assert np.allclose(back.at(lv)(z[7]), factors_frf(z[7:8], fit.at_level(lv), pc, pr)[0], atol=1e-9)
+
+
+def _stiffening_class_logs(seed: int, fs=6400.0, per=2048, levels=(0.1, 0.2, 0.3), reals=4):
+    """A seeded 2×2 two-mode plant whose first mode softens and whose actuator gain grows with the level
+    (as a piezo stack's under broadband drive), measured with noise; multisine logs per level."""
+    import control
+
+    from apt_design.io import make_log
+    from apt_design.sim import excitation
+
+    rng = np.random.default_rng(seed)
+    f1, f2 = rng.uniform(200, 900), rng.uniform(1000, 2500)
+    soften, gain, zetas = rng.uniform(0.05, 0.2), rng.uniform(0.1, 0.5), rng.uniform(0.01, 0.05, 2)
+    phis = [rng.normal(size=(2, 1)) for _ in range(2)]
+    t = np.arange(2 * per) / fs
+
+    def plant(level):
+        out = 0
+        for f0, zeta, phi in ((f1 * (1 - soften * level), zetas[0], phis[0]), (f2, zetas[1], phis[1])):
+            wn = 2 * np.pi * f0
+            mode = control.ss(control.tf([wn ** 2], [1, 2 * zeta * wn, wn ** 2]))
+            out = out + control.series(control.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
+                                                  phi.T * (1 + gain * level)), mode,
+                                       control.ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((2, 0)), phi))
+        return control.c2d(out, 1 / fs, "zoh")
+
+    logs, clean = {}, {}
+    for lv in levels:
+        logs[lv], clean[lv] = [], []
+        for r in range(reals):
+            u = np.stack([excitation("multisine", t, 1.0, f0=5, f1=2500, periods=2, seed=1000 * seed + 100 * r + k)
+                          for k in range(2)], axis=1)
+            u *= lv / np.sqrt(np.mean(u[:per] ** 2))
+            y = np.asarray(control.forced_response(plant(lv), U=u.T).outputs).T
+            noisy = y + 0.003 * np.std(y) * rng.normal(size=y.shape)
+            logs[lv].append(make_log(t, u, noisy, meta={"fs": fs, "period_samples": per}))
+            clean[lv].append(y)
+    return logs, clean, per
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_refined_schedule_with_slopes_predicts_held_out_logs_at_the_noise_floor(seed):
+    """Across seeded plants whose gain grows with the level: shared factors cannot follow the gain (their
+    held-out error is far above the noise), the refined schedule with level-affine factors reaches it."""
+    from apt_design.identify.scheduled_compact import fit_compact_scheduled, nrmse_periodic
+    from apt_design.sim import nrmse
+
+    logs, clean, per = _stiffening_class_logs(seed)
+    train = [lg for lv in logs for lg in logs[lv][:3]]
+    held = [(logs[lv][3], clean[lv][3]) for lv in logs]
+    floor = max(nrmse(lg.y[per:], y[per:]) for lg, y in held)
+    plain = fit_compact_scheduled(train, 4, states=4)
+    best = fit_compact_scheduled(train, 4, states=4, refine=40, slopes=True)
+    e_plain = max(nrmse_periodic(lg, plain.simulate(lg)) for lg, _ in held)
+    e_best = max(nrmse_periodic(lg, best.simulate(lg)) for lg, _ in held)
+    assert best.info["pole_refinement"]["rel_error"] <= best.info["pole_refinement"]["rel_error_start"]
+    assert e_best <= 2.0 * floor < e_plain

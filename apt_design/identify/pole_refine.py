@@ -118,7 +118,7 @@ class _Problem:
 
 def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: float, *,
                     moving: np.ndarray | None = None, weights: Sequence[np.ndarray] | None = None,
-                    max_nfev: int = 30, level_residues: bool = False, method: str = "trf") -> PoleFit:
+                    max_nfev: int = 30, level_residues: bool = False, method: str = "lm") -> PoleFit:
     """Refine the pole schedule ``s0 + c·ℓ`` by output error on FRFs at several levels.
 
     Parameters
@@ -134,7 +134,7 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
     level_residues : bool
         Residues and D affine in the level (else shared by every level).
     method : str
-        :func:`scipy.optimize.least_squares`'s method ("trf" or "lm").
+        :func:`scipy.optimize.least_squares`'s method ("lm", MINPACK's Levenberg-Marquardt, or "trf").
 
     Examples
     --------

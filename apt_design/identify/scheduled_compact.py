@@ -132,7 +132,7 @@ def refined_schedule(frfs: dict, fs: float, n_poles: int, *, n_iter: int = 8, re
     if say:
         say(f"refining {s0.size} modes' schedule by output error on {len(frfs)} levels (at most {refine} evaluations)")
     blocks = [(np.exp(2j * np.pi * fr.f / fs), fr.G, lv) for lv, fr in frfs.items()]
-    pf = refine_schedule(blocks, s0, c, fs, moving=~frozen, max_nfev=refine, level_residues=slopes)
+    pf = refine_schedule(blocks, s0, c, fs, moving=np.ones(s0.size, bool), max_nfev=refine, level_residues=slopes)
     if not pf.rel_error < pf.rel_error_start:
         return s0, c, frozen, ref, {"rel_error_start": pf.rel_error_start, "rel_error": pf.rel_error, "kept": "start"}
     return pf.s0, pf.c, frozen, ref, {"rel_error_start": pf.rel_error_start, "rel_error": pf.rel_error,
