@@ -17,7 +17,7 @@ Each is simulated on realization 6 of each amplitude (seen by no fit and no choi
 the second period, averaged over outputs. The published baselines are on the benchmark's separate
 test split.
 - ``--refined``: only the compact model (40 poles, 60 states, f_min 10 Hz) with and without the
-  output-error refinement of its pole schedule (``refine=80``) and level-affine input factors
+  output-error refinement of its pole schedule (``refine=40``) and level-affine input factors
   (``slopes``), each fitted on realizations 1-5 and simulated on 6, CPU time of each fit.
 Run: .venv/bin/python benchmarks/identify_cubespec.py [--orders 28,52] [--refined]
 """
@@ -89,7 +89,7 @@ def refined_rows() -> None:
     print("| fit | states | CPU | 100 mV | 200 mV | 300 mV | FRF error after/before refinement |")
     print("|---|---|---|---|---|---|---|")
     for name, kw in (("vector-fit poles, shared factors", {}),
-                     ("refined schedule (80 evaluations), level-affine input factors", {"refine": 80, "slopes": True})):
+                     ("refined schedule (40 evaluations), level-affine input factors", {"refine": 40, "slopes": True})):
         c0 = time.process_time()
         cm = fit_compact_scheduled(train, 40, 60, f_min=10.0, **kw)
         cpu = time.process_time() - c0

@@ -21,8 +21,10 @@ stages:
            ../data/cubespec-fsm/train_300mV_r3.npz, ../data/cubespec-fsm/train_300mV_r4.npz,
            ../data/cubespec-fsm/train_300mV_r5.npz, ../data/cubespec-fsm/train_300mV_r6.npz]
     # FRF lines below 10 Hz left out: there realizations 1-5 disagree by a median 9.5-23 % (drift, start-up
-    # transient), against 1.8-6.2 % above (benchmarks/identify_cubespec.py), and a fit places spurious lightly damped modes on them
-    options: {form: compact, states: [40, 60], f_min_hz: 10.0}
+    # transient), against 1.8-6.2 % above (benchmarks/identify_cubespec.py), and a fit places spurious lightly damped modes on them.
+    # refine: the pole schedule refined by output error on every level's FRF (at most 40 evaluations), kept only where
+    # the held-out logs prefer it; level_slopes: the actuators' input factors (and D) affine in the level
+    options: {form: compact, states: [40, 60], f_min_hz: 10.0, refine: 40, level_slopes: true}
   # an independent plant for the closed loop: the per-input scheduled form (180 states), fitted separately
   independent:
     kind: identify-scheduled

@@ -168,8 +168,8 @@ def _scheduled_compact(logs, output, poles, candidates, validation, states, f_mi
                                      progress=progress_printer())
     m = res.model
     if res.table:
-        echo("structure chosen on held-out logs: " + ", ".join(f"{n} poles/{s} states: {100 * e:.2f} %"
-                                                              for n, s, e, _ in res.table))
+        echo("structure chosen on held-out logs: " + ", ".join(f"{n} poles/{s} states{' (' + t + ')' if t else ''}: "
+                                                              f"{100 * e:.2f} %" for n, s, e, t in res.table))
     echo(f"wrote {res.path}: {m.n_states} states, {m.info['modes']} modes ({m.info['moving_modes']} moving with the "
          "level), levels " + ", ".join(f"{lv:.4g}" for lv in m.levels))
     for name, e in res.per_log.items():

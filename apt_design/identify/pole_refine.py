@@ -17,7 +17,7 @@ its Jacobian column is two rank-one products, projected once.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -118,7 +118,8 @@ class _Problem:
 
 def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: float, *,
                     moving: np.ndarray | None = None, weights: Sequence[np.ndarray] | None = None,
-                    max_nfev: int = 30, level_residues: bool = False, method: str = "lm") -> PoleFit:
+                    max_nfev: int = 30, level_residues: bool = False, method: str = "lm",
+                    say: Callable[[str], None] | None = None, sigma_min: float | None = None) -> PoleFit:
     """Refine the pole schedule ``s0 + c·ℓ`` by output error on FRFs at several levels.
 
     Parameters
@@ -128,13 +129,21 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
     s0, c : ndarray
         Continuous poles at level 0 (upper half-plane or real) and their sensitivity to the level.
     moving : ndarray of bool, optional
-        Modes whose pole moves with the level (default: those with ``c != 0``).
+        Modes whose pole moves with the level (default: ``c != 0``).
     weights : sequence of ndarray (nf,), optional
         Per-line weights per level (default uniform: the periodic time-domain error's).
     level_residues : bool
         Residues and D affine in the level (else shared by every level).
+
+    With ``sigma_min``, every pole stays stable (σ ≤ −``sigma_min`` rad/s) at every level from the
+    lowest to the highest: the damping is searched as σ = −σ_min − e^ρ. Without, the search is free
+    (an FRF fit may place a pole outside the unit circle, an anticausal term on the data's lines).
     method : str
-        :func:`scipy.optimize.least_squares`'s method ("lm", MINPACK's Levenberg-Marquardt, or "trf").
+        :func:`scipy.optimize.least_squares`'s ("lm", MINPACK's Levenberg-Marquardt, or "trf").
+    say : callable, optional
+        Progress every third evaluation (about every 5 s at CubeSpec's size).
+    sigma_min : float, optional
+        Least damping (rad/s) of any pole (none: unconstrained).
 
     Examples
     --------
@@ -150,31 +159,48 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
     s0, c = np.asarray(s0, complex), np.asarray(c, complex)
     real = np.abs(s0.imag) <= 1e-10
     moving = (np.abs(c) > 0) if moving is None else np.asarray(moving, bool)
-    if weights is None:
-        weights = [np.ones(b[0].size) for b in blocks]
-    pb = _Problem(list(blocks), real, moving, fs, list(weights), level_residues)
+    weights = [np.ones(b[0].size) for b in blocks] if weights is None else list(weights)
+    pb = _Problem(list(blocks), real, moving, fs, weights, level_residues)
     s_lo, s_hi = s0 + c * pb.lo, s0 + c * pb.hi
     theta0 = np.concatenate([s_lo.real, s_lo.imag, s_hi.real, s_hi.imag])
     free = np.concatenate([np.ones(real.size, bool), ~real, moving, moving & ~real])
     tot = np.sqrt(sum(np.sum(np.abs(G * w[:, None, None]) ** 2) for (_, G, _), w in zip(blocks, weights)))
     r0 = pb.residual(theta0)
     nm = real.size
+    # σ = −σ_min − e^ρ, ρ at most where |z| = 1e-3 (a pole at the origin is a delay term: no further damping)
+    damp = np.concatenate([np.ones(nm, bool), np.zeros(nm, bool)] * 2)[free] & (sigma_min is not None)
+    sigma_min = 1.0 if sigma_min is None else sigma_min
+    rho_max = np.log(fs * np.log(1e3))
 
     def full(x):
         th = theta0.copy()
-        th[free] = x
+        th[free] = np.where(damp, -sigma_min - np.exp(np.minimum(x, rho_max)), x)
         return th
 
-    scale = np.maximum(np.abs(np.concatenate([s_lo, s_lo, s_hi, s_hi]))[free], 1.0)
-    sol = least_squares(lambda x: pb.residual(full(x)), theta0[free], jac=lambda x: pb.jacobian(full(x))[:, free],
-                        method=method, x_scale=scale, max_nfev=max_nfev)
-    th = full(sol.x)
+    def fun(x):
+        r = pb.residual(full(x))
+        if say and pb.n_eval % 3 == 0:
+            say(f"  pole refinement: evaluation {pb.n_eval} of at most {max_nfev}, "
+                f"relative FRF error {np.linalg.norm(r) / tot:.4%}")
+        return r
+
+    def jac(x):
+        return pb.jacobian(full(x))[:, free] * np.where(damp, -np.exp(np.minimum(x, rho_max)) * (x < rho_max),
+                                                        1.0)[None, :]
+
+    x0 = np.where(damp, np.log(np.clip(-sigma_min - theta0[free], 1e-3 * sigma_min, np.exp(rho_max))), theta0[free])
+    scale = np.where(damp, 1.0, np.maximum(np.abs(np.concatenate([s_lo, s_lo, s_hi, s_hi]))[free], 1.0))
+    if not np.allclose(full(x0), theta0):
+        r0 = pb.residual(full(x0))  # a start pole at σ > −σ_min moved onto the stable side
+    sol = least_squares(fun, x0, jac=jac, method=method, x_scale=scale, max_nfev=max_nfev)
+    s0n, cn = _schedule_of(full(sol.x), real, moving, pb.lo, pb.hi)
+    return PoleFit(s0n, cn, float(np.linalg.norm(sol.fun) / tot), float(np.linalg.norm(r0) / tot), pb.n_eval)
+
+
+def _schedule_of(th, real, moving, lo: float, hi: float):
+    """(s0, c) of the poles θ = (σ_lo, ω_lo, σ_hi, ω_hi) at the lowest and the highest level."""
+    nm = real.size
     s_lo, s_hi = th[:nm] + 1j * th[nm:2 * nm], th[2 * nm:3 * nm] + 1j * th[3 * nm:]
-    if pb.hi > pb.lo:
-        cn = np.where(moving, (s_hi - s_lo) / (pb.hi - pb.lo), 0.0)
-    else:
-        cn = np.zeros(nm, complex)
-    s0n = s_lo - cn * pb.lo
-    s0n = np.where(real, s0n.real, s0n)  # the model keeps poles stable at any level (σ ≤ −1 rad/s)
-    return PoleFit(s0n, np.where(real, cn.real, cn), float(np.linalg.norm(sol.fun) / tot),
-                   float(np.linalg.norm(r0) / tot), pb.n_eval)
+    cn = np.where(moving, (s_hi - s_lo) / (hi - lo), 0.0) if hi > lo else np.zeros(nm, complex)
+    s0n = s_lo - cn * lo
+    return np.where(real, s0n.real, s0n), np.where(real, cn.real, cn)

@@ -35,7 +35,7 @@ from .modal_mimo import ModalFactors, factors_frf, factors_ss, rank_terms, refin
 from .pole_refine import refine_schedule
 from .scheduled import complex_pairs, group_by_level, input_level, schedule_poles
 
-__all__ = ["CompactScheduledModel", "fit_compact_scheduled", "refined_schedule", "select_compact_scheduled", "nrmse_periodic",
+__all__ = ["CompactScheduledModel", "fit_compact_scheduled", "refined_schedule", "refine_existing", "select_compact_scheduled", "nrmse_periodic",
            "simulate_terms", "level_frfs", "save_compact_scheduled", "load_compact_scheduled", "COMPACT_SCHEMA"]
 
 
@@ -121,22 +121,31 @@ def level_frfs(logs: Sequence[Log], f_min: float = 0.0) -> dict:
 
 def refined_schedule(frfs: dict, fs: float, n_poles: int, *, n_iter: int = 8, ref_iter: int = 40,
                      max_shift: float = 0.03, refine: int = 0, slopes: bool = False, say=None) -> tuple:
-    """:func:`.scheduled.schedule_poles`, then its output-error refinement on every level's FRF.
+    """:func:`.scheduled.schedule_poles`, then (``refine`` > 0) :func:`refine_existing`.
 
     Returns ``(s0, c, frozen, ref, info)``; ``info`` has the relative FRF error before and after.
     """
-    s0, c, frozen, ref = schedule_poles(frfs, fs, n_poles, n_iter=n_iter, ref_iter=ref_iter, max_shift=max_shift,
-                                        say=say)
-    if refine <= 0:
-        return s0, c, frozen, ref, {}
+    sched = schedule_poles(frfs, fs, n_poles, n_iter=n_iter, ref_iter=ref_iter, max_shift=max_shift, say=say)
+    return refine_existing(frfs, fs, sched, refine, slopes, say) if refine > 0 else (*sched, {})
+
+
+def refine_existing(frfs: dict, fs: float, schedule: tuple, refine: int, slopes: bool = False, say=None) -> tuple:
+    """The output-error refinement of a schedule ``(s0, c, frozen, ref)`` on every level's FRF.
+
+    The modes the vector fits froze (implied shift above ``max_shift``) stay frozen. Poles the
+    refinement moves across the stability boundary are kept there in the search (the FRF does not
+    mind) and clipped by the model (``_poles_at``), whose factors are then fitted with them; which of the
+    refined and the plain schedules predicts better is for held-out logs to say (:func:`select_compact_scheduled`).
+    """
+    s0, c, frozen, ref = schedule[:4]
     if say:
         say(f"refining {s0.size} modes' schedule by output error on {len(frfs)} levels (at most {refine} evaluations)")
     blocks = [(np.exp(2j * np.pi * fr.f / fs), fr.G, lv) for lv, fr in frfs.items()]
-    pf = refine_schedule(blocks, s0, c, fs, moving=np.ones(s0.size, bool), max_nfev=refine, level_residues=slopes)
+    pf = refine_schedule(blocks, s0, c, fs, moving=~frozen, max_nfev=refine, level_residues=slopes, say=say)
+    info = {"rel_error_start": pf.rel_error_start, "rel_error": pf.rel_error, "evaluations": pf.n_eval}
     if not pf.rel_error < pf.rel_error_start:
-        return s0, c, frozen, ref, {"rel_error_start": pf.rel_error_start, "rel_error": pf.rel_error, "kept": "start"}
-    return pf.s0, pf.c, frozen, ref, {"rel_error_start": pf.rel_error_start, "rel_error": pf.rel_error,
-                                      "evaluations": pf.n_eval}
+        return s0, c, frozen, ref, {**info, "kept": "start"}
+    return pf.s0, pf.c, frozen, ref, info
 
 
 @blas_limited
@@ -202,40 +211,49 @@ def fit_compact_scheduled(logs: Sequence[Log], n_poles: int, states: int = 60, *
 @blas_limited
 def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], poles=(32, 40), states=(40, 60),
                              progress: Callable[[str], None] | None = None, **kw):
-    """Structure (poles × state budget) by the mean simulation NRMSE on ``validation`` logs the fit did not see.
+    """Structure (poles × state budget, and with ``refine`` > 0 the plain or the refined pole schedule) by
+    the mean simulation NRMSE on ``validation`` logs the fit did not see.
 
     Returns ``(best, table)``: ``best`` is ``(n_poles, states, nrmse, model fitted on logs)``, ``table``
-    one ``(n_poles, states, nrmse, error text)`` row per candidate.
+    one ``(n_poles, states, nrmse, note)`` row per candidate (note: "refined schedule", or why it failed).
     """
     say = reporter(progress)
     frfs = level_frfs(logs, kw.get("f_min", 0.0))
+    refine = int(kw.pop("refine", 0))
     table, best = [], None
     fs = float(logs[0].fs)
     for n in poles:
         try:
-            sched = refined_schedule(frfs, fs, n, n_iter=kw.get("n_iter", 8), ref_iter=kw.get("ref_iter", 40),
-                                     max_shift=kw.get("max_shift", 0.03), refine=kw.get("refine", 0),
-                                     slopes=kw.get("slopes", False), say=say)
+            plain = refined_schedule(frfs, fs, n, n_iter=kw.get("n_iter", 8), ref_iter=kw.get("ref_iter", 40),
+                                     max_shift=kw.get("max_shift", 0.03), say=say)
+            scheds = [(plain, "")]
+            if refine > 0:
+                scheds.append((refine_existing(frfs, fs, plain, refine, kw.get("slopes", False), say), "refined schedule"))
         except (ConfigError, np.linalg.LinAlgError) as exc:
             table += [(n, ns, float("nan"), str(exc)[:60]) for ns in states]
             continue
-        for ns in states:
-            t0 = time.perf_counter()
-            try:
-                mdl = fit_compact_scheduled(logs, n, ns, frfs=frfs, schedule=sched, progress=progress, **kw)
-            except (ConfigError, np.linalg.LinAlgError) as exc:
-                table.append((n, ns, float("nan"), str(exc)[:60]))
-                continue
-            e = float(np.mean([nrmse_periodic(lg, mdl.simulate(lg)) for lg in validation]))
-            e = e if np.isfinite(e) else float("inf")
-            table.append((n, ns, e, ""))
-            say(f"{n} poles, {mdl.n_states} states: validation NRMSE {100 * e:.2f} % "
-                f"({time.perf_counter() - t0:.1f} s)")
-            if best is None or e < best[2]:
-                best = (n, ns, e, mdl)
+        for sched, note in scheds:
+            for ns in states:
+                best = _try_structure(logs, validation, frfs, n, ns, sched, note, table, best, say, progress, kw)
     if best is None:
         raise ConfigError("no candidate structure could be fitted", field="--poles")
     return best, table
+
+
+def _try_structure(logs, validation, frfs, n, ns, sched, note, table, best, say, progress, kw):
+    """Fit one candidate, append its row to ``table``; the better of it and ``best``."""
+    t0 = time.perf_counter()
+    try:
+        mdl = fit_compact_scheduled(logs, n, ns, frfs=frfs, schedule=sched, progress=progress, **kw)
+    except (ConfigError, np.linalg.LinAlgError) as exc:
+        table.append((n, ns, float("nan"), str(exc)[:60]))
+        return best
+    e = float(np.mean([nrmse_periodic(lg, mdl.simulate(lg)) for lg in validation]))
+    e = e if np.isfinite(e) else float("inf")
+    table.append((n, ns, e, note))
+    say(f"{n} poles, {mdl.n_states} states{', ' + note if note else ''}: validation NRMSE {100 * e:.2f} % "
+        f"({time.perf_counter() - t0:.1f} s)")
+    return (n, ns, e, mdl) if best is None or e < best[2] else best
 
 
 COMPACT_SCHEMA = "apt-design/compact-scheduled-model/1"

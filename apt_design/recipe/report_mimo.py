@@ -25,7 +25,8 @@ def _identification(L: list, done: dict) -> None:
         tab = d["summary"].get("structure_table") or []
         if tab:
             L += [f"{n}: structure chosen by the simulation NRMSE on the last log of each level, fitted on the "
-                  "others: " + ", ".join(f"{p} poles / {s} states {100 * e:.2f} %" for p, s, e, *_ in tab), ""]
+                  "others: " + ", ".join(f"{p} poles / {s} states{' (' + t + ')' if t else ''} {100 * e:.2f} %"
+                                          for p, s, e, t, *_ in tab), ""]
 
 
 def _controller(L: list, done: dict) -> None:

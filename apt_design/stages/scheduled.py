@@ -61,9 +61,10 @@ def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=No
         if not val:
             raise ConfigError("choosing the structure needs held-out logs: give two or more logs per level or "
                               "--validation", field="logs")
-        (n_p, n_s, _, _), rows = select_compact_scheduled(fit_set, val, poles, states, progress=progress, f_min=f_min,
+        (n_p, n_s, _, chosen), rows = select_compact_scheduled(fit_set, val, poles, states, progress=progress, f_min=f_min,
                                                        refine=refine, slopes=slopes)
         table = tuple(rows)
+        refine = refine if chosen.info.get("pole_refinement") else 0  # held-out logs preferred the plain schedule
     else:
         n_p, n_s = poles[0], states[0]
     model = fit_compact_scheduled(loaded, n_p, n_s, progress=progress, f_min=f_min, refine=refine, slopes=slopes)
