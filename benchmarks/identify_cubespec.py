@@ -81,6 +81,25 @@ def realization_scatter(train) -> list[str]:
     return rows
 
 
+def bla_floor() -> dict:
+    """Per level: the error a linear model per level could not get below with these data, the residual of
+    G = Y U⁺ over all six realizations per line (dof-corrected, n/(n − m)), relative to the output, mean over
+    outputs: noise plus the nonlinear distortion a best linear approximation leaves."""
+    out = {}
+    for a in AMPS:
+        lgs = [load_log(DATA / f"train_{a}mV_r{k}.npz") for k in range(1, 7)]
+        U = np.stack([np.fft.rfft(lg.u[8192:], axis=0) for lg in lgs])
+        Y = np.stack([np.fft.rfft(lg.y[8192:] - lg.y[8192:].mean(axis=0), axis=0) for lg in lgs])
+        n, m = U.shape[0], U.shape[2]
+        res, tot = 0.0, 0.0
+        for k in range(1, U.shape[1]):
+            G = np.linalg.lstsq(U[:, k], Y[:, k], rcond=None)[0]
+            res = res + np.sum(np.abs(Y[:, k] - U[:, k] @ G) ** 2, axis=0) / (n - m)
+            tot = tot + np.sum(np.abs(Y[:, k]) ** 2, axis=0) / n
+        out[a] = 100 * float(np.mean(np.sqrt(res / tot)))
+    return out
+
+
 def refined_rows() -> None:
     """The compact model at the recipe's structure, as fitted before and with the refinement and slopes."""
     train = [load_log(DATA / f"train_{a}mV_r{k}.npz") for a in AMPS for k in range(1, 6)]
@@ -99,6 +118,9 @@ def refined_rows() -> None:
               + " | ".join(f"{100 * nrmse_periodic(test[a], cm.simulate(test[a])):.2f} %" for a in AMPS) + f" | {fe} |")
     print("| published: nonlinear LFR (neural network), all amplitudes | 28 | – | "
           + " | ".join(f"{BASELINE_NN_LFR[a]:.2f} %" for a in AMPS) + " | – |")
+    fl = bla_floor()
+    print("| floor of a linear model per level (residual of G = Y U⁺ over realizations 1-6) | – | – | "
+          + " | ".join(f"{fl[a]:.2f} %" for a in AMPS) + " | – |")
 
 
 def main() -> None:

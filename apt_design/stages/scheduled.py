@@ -41,7 +41,8 @@ def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=No
     The structure (``poles`` × ``states``, either fixed by a single value or chosen from a list) is chosen
     by the simulation error on ``validation`` logs (default: the last log of each level) with a fit on the
     others; the chosen structure is then refitted on every log. FRF lines below ``f_min`` (Hz) are left out.
-    ``refine`` (evaluations) and ``slopes`` are :func:`~apt_design.identify.scheduled_compact.fit_compact_scheduled`'s.
+    ``refine`` (evaluations) and ``slopes`` are :func:`~apt_design.identify.scheduled_compact.fit_compact_scheduled`'s;
+    where the held-out logs choose a refined schedule, its poles are kept and the factors refitted on every log.
 
     Examples
     --------
@@ -64,10 +65,21 @@ def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=No
         (n_p, n_s, _, chosen), rows = select_compact_scheduled(fit_set, val, poles, states, progress=progress, f_min=f_min,
                                                        refine=refine, slopes=slopes)
         table = tuple(rows)
-        refine = refine if chosen.info.get("pole_refinement") else 0  # held-out logs preferred the plain schedule
+        if chosen.info.get("pole_refinement"):  # the poles the held-out logs validated, factors fitted on every log
+            schedule = (chosen.s0, chosen.c, chosen.c == 0, chosen.info["reference_level"],
+                        chosen.info["pole_refinement"])
+            model = fit_compact_scheduled(loaded, n_p, n_s, progress=progress, f_min=f_min, schedule=schedule,
+                                          slopes=slopes)
+            return _written(model, loaded, log_paths, out_path, table)
+        refine = 0  # the held-out logs preferred the plain schedule
     else:
         n_p, n_s = poles[0], states[0]
     model = fit_compact_scheduled(loaded, n_p, n_s, progress=progress, f_min=f_min, refine=refine, slopes=slopes)
+    return _written(model, loaded, log_paths, out_path, table)
+
+
+def _written(model, loaded, log_paths, out_path, table) -> CompactIdentification:
+    """Write the model with its provenance; the result with the NRMSE of every log."""
     lg0 = loaded[0]
     path = save_compact_scheduled(out_path, model, lg0.input_names, lg0.output_names,
                                   {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")},
