@@ -7,11 +7,11 @@ the output-error optimum. This module minimises the model's own FRF error over e
     Σ_ℓ Σ_f ‖G(z_f; ℓ) − Ĝ_ℓ(f)‖²_F,   G(z; ℓ) = D + Σ_k R_k/(z − p_k(ℓ)) + conj,
     p_k(ℓ) = exp((s_k0 + c_k ℓ)/fs),
 
-with the residues R_k (full p×m, shared by the levels) and D eliminated by linear least squares at
-every step (Golub & Pereyra's variable projection, Kaufman's Jacobian): the Gauss-Newton search runs
-over the poles' schedule only (four real numbers per complex mode, two per real one). Each residue
-and D solve is one QR of the basis, shared by the p·m elements; a pole moves only its own columns, so
-its Jacobian column is two rank-one products, projected once.
+with the residues R_k (full p×m, shared by the levels or affine in the level) and D eliminated by
+linear least squares at every step (Golub & Pereyra's variable projection, Kaufman's Jacobian): the
+Levenberg-Marquardt search runs over the poles' schedule only (four real numbers per complex mode,
+two per real one). Each residue and D solve is one QR of the basis, shared by the p·m elements; a
+pole moves only its own columns, so its Jacobian column is two rank-one products, projected once.
 """
 
 from __future__ import annotations

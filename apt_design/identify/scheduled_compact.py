@@ -8,12 +8,14 @@ act through one mode shape, so the same poles hold in one state per pole and ran
 
 the equivalent linearisation of the piezo stacks' hysteretic stiffness under broadband excitation
 (softening and added damping growing with the level ℓ, the input RMS), with the rank-one terms
-(c_t, b_t) and D shared by all levels and chosen within a state budget.
+(c_t, b_t) and D shared by all levels and chosen within a state budget. With ``slopes`` the input
+factors and D are affine in the level, b_t(ℓ) = b_t + ℓ b'_t (the stacks' gain grows with it).
 
-Fit: the pole schedule of :func:`.scheduled.schedule_poles`; the terms ranked at the reference
+Fit: the pole schedule of :func:`.scheduled.schedule_poles`, optionally refined by output error on
+every level's FRF (:func:`refine_existing`, :mod:`.pole_refine`); the terms ranked at the reference
 level; the factors refined by alternating least squares on every level's FRF at once. The
-structure (number of poles, state budget) is chosen by the simulation error on logs the fit did not
-see (:func:`select_compact_scheduled`).
+structure (number of poles, state budget, plain or refined schedule) is chosen by the simulation
+error on logs the fit did not see (:func:`select_compact_scheduled`).
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ from .modal_mimo import ModalFactors, factors_frf, factors_ss, rank_terms, refin
 from .pole_refine import refine_schedule
 from .scheduled import complex_pairs, group_by_level, input_level, schedule_poles
 
-__all__ = ["CompactScheduledModel", "fit_compact_scheduled", "refined_schedule", "refine_existing", "select_compact_scheduled", "nrmse_periodic",
+__all__ = ["CompactScheduledModel", "fit_compact_scheduled", "refined_schedule", "refine_existing",
+           "select_compact_scheduled", "nrmse_periodic",
            "simulate_terms", "level_frfs", "save_compact_scheduled", "load_compact_scheduled", "COMPACT_SCHEMA"]
 
 
@@ -228,7 +231,8 @@ def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], pol
                                      max_shift=kw.get("max_shift", 0.03), say=say)
             scheds = [(plain, "")]
             if refine > 0:
-                scheds.append((refine_existing(frfs, fs, plain, refine, kw.get("slopes", False), say), "refined schedule"))
+                scheds.append((refine_existing(frfs, fs, plain, refine, kw.get("slopes", False), say),
+                               "refined schedule"))
         except (ConfigError, np.linalg.LinAlgError) as exc:
             table += [(n, ns, float("nan"), str(exc)[:60]) for ns in states]
             continue
