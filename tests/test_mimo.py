@@ -151,7 +151,7 @@ stages:
   controller:
     kind: synth-mimo
     model: identified
-    options: {{bandwidth_hz: 40.0, peak_sensitivity: 1.5, order: 8, max_iter: 2}}
+    options: {{bandwidth_hz: 40.0, peak_sensitivity: 1.5, order: 8, max_iter: 1}}
   header:
     kind: export
     artefact: controller
