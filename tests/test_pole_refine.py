@@ -187,3 +187,15 @@ def test_held_out_logs_choose_between_the_plain_and_the_refined_schedule(tmp_pat
     assert back.factors.has_slopes
     for lg in flat[:2]:
         assert np.allclose(back.simulate(lg), res.model.simulate(lg), rtol=0, atol=1e-9 * np.abs(lg.y).max())
+
+
+def test_sigma_min_keeps_every_pole_damped_at_every_level_between():
+    """With ``sigma_min`` the damping is searched as σ = −σ_min − e^ρ: from a start with a pole past the bound,
+    every pole ends at σ ≤ −σ_min at the lowest, the highest and every level between."""
+    blocks, s0, c, real, moving = _synthetic(5, True, noise=1e-3)
+    start = s0.copy()
+    start[0] = 0.5 + 1j * s0[0].imag  # unstable at level 0 and beyond
+    fit = refine_schedule(blocks, start, c, FS, moving=moving, max_nfev=40, level_residues=True, sigma_min=5.0)
+    for lv in np.linspace(LEVELS[0], LEVELS[-1], 11):
+        assert np.all((fit.s0 + fit.c * lv).real <= -5.0 * (1 - 1e-9))
+    assert fit.rel_error < fit.rel_error_start
