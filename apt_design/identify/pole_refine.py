@@ -59,6 +59,7 @@ class _Problem:
         self.lo, self.hi = min(lvs), max(lvs)
         self.ci = np.cumsum([0] + [1 if r else 2 for r in real])[:-1]
         self.n_eval = 0
+        self._last = (None, None)
 
     def t_of(self, lv):
         return 0.0 if self.hi == self.lo else (lv - self.lo) / (self.hi - self.lo)
@@ -72,6 +73,15 @@ class _Problem:
         return np.exp(np.minimum(s.real, 0.5 * self.fs) / self.fs + 1j * s.imag / self.fs)  # trial steps may overshoot
 
     def solve(self, theta):
+        """The residue solve at θ; the last one is kept (the search asks for the Jacobian at the point it
+        has just evaluated)."""
+        key = theta.tobytes()
+        if self._last[0] == key:
+            return self._last[1]
+        self._last = (key, self._solve(theta))
+        return self._last[1]
+
+    def _solve(self, theta):
         rows, rhs, parts = [], [], []
         for (z, G, lv), w in zip(self.blocks, self.weight):
             p = self.poles(theta, lv)
@@ -122,6 +132,10 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
                     say: Callable[[str], None] | None = None, sigma_min: float | None = None) -> PoleFit:
     """Refine the pole schedule ``s0 + c·ℓ`` by output error on FRFs at several levels.
 
+    With ``sigma_min``, every pole stays stable (σ ≤ −``sigma_min`` rad/s) at every level from the
+    lowest to the highest: the damping is searched as σ = −σ_min − e^ρ. Without, the search is free
+    (an FRF fit may place a pole outside the unit circle, an anticausal term on the data's lines).
+
     Parameters
     ----------
     blocks : sequence of (z, G, level)
@@ -134,10 +148,6 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
         Per-line weights per level (default uniform: the periodic time-domain error's).
     level_residues : bool
         Residues and D affine in the level (else shared by every level).
-
-    With ``sigma_min``, every pole stays stable (σ ≤ −``sigma_min`` rad/s) at every level from the
-    lowest to the highest: the damping is searched as σ = −σ_min − e^ρ. Without, the search is free
-    (an FRF fit may place a pole outside the unit circle, an anticausal term on the data's lines).
     method : str
         :func:`scipy.optimize.least_squares`'s ("lm", MINPACK's Levenberg-Marquardt, or "trf").
     say : callable, optional
