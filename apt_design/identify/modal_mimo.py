@@ -25,6 +25,7 @@ import control
 import numpy as np
 
 from ..errors import ConfigError
+from .linsolve import lstsq_tall
 
 __all__ = ["ModalFactors", "rank_terms", "refine_factors", "factors_frf", "factors_ss"]
 
@@ -123,8 +124,7 @@ def _design(bases, fac_c, fac_r, ndir):
 
 
 def _solve(Mc, rhs):
-    X = np.linalg.lstsq(np.vstack([Mc.real, Mc.imag]), np.vstack([rhs.real, rhs.imag]), rcond=None)[0]
-    return X
+    return lstsq_tall(np.vstack([Mc.real, Mc.imag]), np.vstack([rhs.real, rhs.imag]))
 
 
 def refine_factors(blocks: Sequence[tuple], fac: ModalFactors, n_iter: int = 8,

@@ -182,12 +182,13 @@ def vector_fit(f, G, fs: float, n_poles: int, weight=None, n_iter: int = 15,
                 g, w = G[:, i, j], W[:, i, j]
                 Ael = np.column_stack([Phi, np.ones(nf)]) * w[:, None]
                 Asig = -(Phi * g[:, None]) * w[:, None]
-                M = np.vstack([np.hstack([Ael.real, Asig.real]), np.hstack([Ael.imag, Asig.imag])])
                 rhs = np.concatenate([(g * w).real, (g * w).imag])
-                Q, R = np.linalg.qr(M)
-                k = n + 1
-                rows_c.append(R[k:, k:])
-                rhs_c.append((Q.T @ rhs)[k:])
+                M = np.vstack([np.hstack([Ael.real, Asig.real, rhs[:nf, None]]),
+                               np.hstack([Ael.imag, Asig.imag, rhs[nf:, None]])])
+                R = np.linalg.qr(M, mode="r")  # of [M | rhs]: its last column is Qᵀrhs, Q never formed
+                k, e = n + 1, 2 * n + 1
+                rows_c.append(R[k:e, k:e])
+                rhs_c.append(R[k:e, e])
         c = np.linalg.lstsq(np.vstack(rows_c), np.concatenate(rhs_c), rcond=None)[0]
         A, b = pf_real_block(poles)
         new = np.linalg.eigvals(A - np.outer(b, c))
