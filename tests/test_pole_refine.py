@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from apt_design.identify.modal_mimo import ModalFactors, factors_frf, rank_terms, refine_factors
-from apt_design.identify.pole_refine import _basis, _Problem, refine_schedule
+from apt_design.identify.pole_refine import ScheduleProblem, modal_basis, refine_schedule
 from apt_design.identify.scheduled_compact import (CompactScheduledModel, load_compact_scheduled,
                                                    save_compact_scheduled)
 
@@ -32,7 +32,7 @@ def _synthetic(seed: int, level_residues: bool, noise: float = 0.0):
     X0, X1 = rng.normal(size=(n_col, 4)), rng.normal(size=(n_col, 4))
     blocks = []
     for lv in LEVELS:
-        Phi, _, _ = _basis(z, np.exp((s0 + c * lv) / FS), real)
+        Phi, _, _ = modal_basis(z, np.exp((s0 + c * lv) / FS), real)
         X = X0 + lv * X1 if level_residues else X0
         G = (Phi @ X).reshape(f.size, 2, 2)
         G = G + noise * (rng.normal(size=G.shape) + 1j * rng.normal(size=G.shape))
@@ -43,7 +43,7 @@ def _synthetic(seed: int, level_residues: bool, noise: float = 0.0):
 @pytest.mark.parametrize("level_residues", [False, True])
 def test_jacobian_matches_central_differences_at_zero_residual(level_residues):
     blocks, s0, c, real, moving = _synthetic(1, level_residues)
-    pb = _Problem(blocks, real, moving, FS, [np.ones(b[0].size) for b in blocks], level_residues)
+    pb = ScheduleProblem(blocks, real, moving, FS, [np.ones(b[0].size) for b in blocks], level_residues)
     s_lo, s_hi = s0 + c * LEVELS[0], s0 + c * LEVELS[-1]
     th = np.concatenate([s_lo.real, s_lo.imag, s_hi.real, s_hi.imag])
     J = pb.jacobian(th)
@@ -189,6 +189,23 @@ def test_held_out_logs_choose_between_the_plain_and_the_refined_schedule(tmp_pat
         assert np.allclose(back.simulate(lg), res.model.simulate(lg), rtol=0, atol=1e-9 * np.abs(lg.y).max())
 
 
+def test_the_refinement_runs_once_on_the_best_plain_pole_count(tmp_path, monkeypatch):
+    """The structure choice refines one schedule, the best plain structure's, and tries it at every budget."""
+    import apt_design.identify.scheduled_compact as sc
+    from apt_design.stages.scheduled import identify_compact_scheduled
+
+    calls = []
+    orig = sc.refine_existing
+    monkeypatch.setattr(sc, "refine_existing", lambda *a, **k: calls.append(a[2][0].size) or orig(*a, **k))
+    logs, _, _ = _stiffening_class_logs(2)
+    flat = [lg for lv in logs for lg in logs[lv]]
+    res = identify_compact_scheduled(flat, tmp_path / "m.json", poles=(4, 6), states=(4, 6), refine=10, slopes=True)
+    plain = [r for r in res.table if r[3] == ""]
+    refined = [r for r in res.table if r[3] == "refined schedule"]
+    assert len(plain) == 4 and len(calls) == 1
+    assert len(refined) == 2 and {r[0] for r in refined} == {min(plain, key=lambda r: r[2])[0]}
+
+
 def test_sigma_min_keeps_every_pole_damped_at_every_level_between():
     """With ``sigma_min`` the damping is searched as σ = −σ_min − e^ρ: from a start with a pole past the bound,
     every pole ends at σ ≤ −σ_min at the lowest, the highest and every level between."""
@@ -199,3 +216,40 @@ def test_sigma_min_keeps_every_pole_damped_at_every_level_between():
     for lv in np.linspace(LEVELS[0], LEVELS[-1], 11):
         assert np.all((fit.s0 + fit.c * lv).real <= -5.0 * (1 - 1e-9))
     assert fit.rel_error < fit.rel_error_start
+
+
+def _misplaced_start(seed: int):
+    """A seeded SISO-per-element 2×2 FRF of three modes, noisy, and a start schedule with the last mode
+    misplaced at a low, lightly damped frequency (as a vector fit leaves spare poles on the first lines)."""
+    rng = np.random.default_rng(seed)
+    fr = np.sort(rng.uniform(60, 420, 3))
+    while np.min(np.diff(fr)) < 40:
+        fr = np.sort(rng.uniform(60, 420, 3))
+    s = 2 * np.pi * fr * (-rng.uniform(0.01, 0.05, 3) + 1j)
+    f = np.linspace(2, 480, 600)
+    z = np.exp(2j * np.pi * f / FS)
+    Phi, _, _ = modal_basis(z, np.exp(s / FS), np.zeros(3, bool))
+    X = rng.normal(size=(Phi.shape[1], 4))
+    G = (Phi @ X).reshape(f.size, 2, 2)
+    G = G + 1e-3 * np.abs(G).mean() * (rng.normal(size=G.shape) + 1j * rng.normal(size=G.shape))
+    miss = int(rng.integers(3))
+    start = s * (1 + 0.003 * rng.normal(size=3))
+    start[miss] = -1.0 + 2j * np.pi * rng.uniform(3, 8)
+    return [(z, G, 0.0)], s, start, miss
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_misplaced_mode_is_found_spare_and_put_where_the_error_is(seed):
+    """Relocation finds the misplaced mode spare and puts it within 5 % of the missing one; refinement
+    from there reaches the noise (against a start error of tens of percent)."""
+    from apt_design.identify.pole_relocate import relocate_spare_modes
+
+    blocks, s, start, miss = _misplaced_start(seed)
+    rl = relocate_spare_modes(blocks, start, np.zeros(3), FS, np.zeros(3, bool))
+    assert len(rl.spare_hz) >= 1 and abs(rl.spare_hz[0] - abs(start[miss].imag) / (2 * np.pi)) < 0.2
+    assert abs(rl.placed_hz[0] - abs(s[miss].imag) / (2 * np.pi)) < 0.05 * abs(s[miss].imag) / (2 * np.pi)
+    assert rl.rel_error_after < 0.5 * rl.rel_error_before
+    fit = refine_schedule(blocks, rl.s0, rl.c, FS, moving=np.zeros(3, bool), max_nfev=40)
+    G = blocks[0][1]
+    floor = 1e-3 * np.abs(G).mean() * np.sqrt(2 * G.size) / np.linalg.norm(G)
+    assert fit.rel_error < 1.5 * floor < 0.1 * rl.rel_error_before

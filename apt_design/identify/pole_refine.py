@@ -22,7 +22,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-__all__ = ["PoleFit", "refine_schedule"]
+__all__ = ["PoleFit", "refine_schedule", "ScheduleProblem", "modal_basis"]
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ class PoleFit:
     n_eval: int
 
 
-def _basis(z, p, real):
+def modal_basis(z, p, real):
     """Columns per mode: complex modes (a, b) with a = g + ḡ, b = j(g − ḡ); real modes one column."""
     g = 1.0 / (z[:, None] - p[None, :])
     gc = 1.0 / (z[:, None] - np.conj(p)[None, :])
@@ -48,7 +48,7 @@ def _basis(z, p, real):
     return np.column_stack(cols + [np.ones(z.size)]), g, gc
 
 
-class _Problem:
+class ScheduleProblem:
     """Residual and Kaufman Jacobian in the parameters θ = (σ_lo, ω_lo, σ_hi, ω_hi) per mode: the
     continuous pole at the lowest and the highest level, linear in the level between them."""
 
@@ -85,7 +85,7 @@ class _Problem:
         rows, rhs, parts = [], [], []
         for (z, G, lv), w in zip(self.blocks, self.weight):
             p = self.poles(theta, lv)
-            Phi, g, gc = _basis(z, p, self.real)
+            Phi, g, gc = modal_basis(z, p, self.real)
             if self.level_residues:
                 Phi = np.hstack([Phi, lv * Phi])
             Y = G.reshape(z.size, -1)
@@ -93,37 +93,55 @@ class _Problem:
             rhs.append(np.vstack([(Y * w[:, None]).real, (Y * w[:, None]).imag]))
             parts.append((p, g, gc, w, lv))
         M, B = np.vstack(rows), np.vstack(rhs)
+        if not np.all(np.isfinite(M)):
+            raise np.linalg.LinAlgError("non-finite basis")
         Q, R = np.linalg.qr(M)
         X = np.linalg.lstsq(R, Q.T @ B, rcond=None)[0]  # colliding poles leave R singular
         return M, B, Q, X, parts
 
     def residual(self, theta):
+        """The residual at θ; a trial point where the solve breaks down (a pole on a data line, a step
+        to non-finite θ) gets a residual far above any other, so the search rejects it."""
         self.n_eval += 1
-        M, B, Q, X, _ = self.solve(theta)
-        return (B - M @ X).ravel()
+        n = sum(G.size for _, G, _ in self.blocks) * 2
+        if not np.all(np.isfinite(theta)):
+            return np.full(n, 1e100 / np.sqrt(n))
+        try:
+            M, B, Q, X, _ = self.solve(theta)
+        except np.linalg.LinAlgError:
+            return np.full(n, 1e100 / np.sqrt(n))
+        r = (B - M @ X).ravel()
+        return r if np.all(np.isfinite(r)) else np.full(n, 1e100 / np.sqrt(n))
 
     def jacobian(self, theta):
         """∂residual/∂θ (rows·p·m, 4·modes), projected on the residues' complement in one product."""
+        V = self._projected(theta)
+        return np.negative(V, out=V)
+
+    def _projected(self, theta):
         M, B, Q, X, parts = self.solve(theta)
         nm, pm = self.real.size, X.shape[1]
         n_lin = X.shape[0] // 2 if self.level_residues else X.shape[0]
-        blocks = []
+        V = np.empty((M.shape[0], pm, 2, 2, nm))  # (rows, pm, side, σ/ω, mode)
+        row = 0
         for p, g, gc, w, lv in parts:
             Xl = X[:n_lin] + lv * X[n_lin:] if self.level_residues else X
             r = Xl[self.ci] + 1j * np.where(self.real[:, None], 0.0, Xl[np.minimum(self.ci + 1, n_lin - 1)])
             dT = (g ** 2 * p / self.fs)[:, :, None] * r[None] * w[:, None, None]  # ∂(r g)/∂s
-            dTc = (gc ** 2 * np.conj(p) / self.fs)[:, :, None] * np.conj(r)[None] * w[:, None, None]
+            dTc = np.where(self.real[None, :, None], 0.0,
+                           (gc ** 2 * np.conj(p) / self.fs)[:, :, None] * np.conj(r)[None] * w[:, None, None])
             t = self.t_of(lv)
             sides = np.stack([np.where(self.moving, 1 - t, 1.0), np.where(self.moving, t, 0.0)])  # (2, nm)
-            V = np.zeros((dT.shape[0], pm, 2, 2, nm), complex)  # (f, pm, side, σ/ω, mode)
-            for si in range(2):
-                for di, fac in enumerate((1.0, 1j)):
-                    V[:, :, si, di, :] = (fac * dT + np.conj(fac) * np.where(self.real[None, :, None], 0.0, dTc)
-                                          ).transpose(0, 2, 1) * sides[si][None, None, :]
-            blocks.append(np.concatenate([V.real, V.imag]).reshape(2 * dT.shape[0], -1))
-        V = np.vstack(blocks)
+            nf = dT.shape[0]
+            for di, fac in enumerate((1.0, 1j)):
+                D = (fac * dT + np.conj(fac) * dTc).transpose(0, 2, 1)  # (f, pm, mode)
+                for si in range(2):
+                    V[row:row + nf, :, si, di, :] = D.real * sides[si]
+                    V[row + nf:row + 2 * nf, :, si, di, :] = D.imag * sides[si]
+            row += 2 * nf
+        V = V.reshape(M.shape[0], -1)
         V -= Q @ (Q.T @ V)
-        return -V.reshape(-1, 4 * nm)
+        return V.reshape(-1, 4 * nm)
 
 
 def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: float, *,
@@ -149,7 +167,9 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
     level_residues : bool
         Residues and D affine in the level (else shared by every level).
     method : str
-        :func:`scipy.optimize.least_squares`'s ("lm", MINPACK's Levenberg-Marquardt, or "trf").
+        "lm": MINPACK's Levenberg-Marquardt on the compressed problem (see ``_search``); "lm-full": the same
+        on the whole Jacobian (a QR of rows × parameters at every iteration, about twice the time);
+        "trf": :func:`scipy.optimize.least_squares`'s trust-region reflective.
     say : callable, optional
         Progress every third evaluation (about every 5 s at CubeSpec's size).
     sigma_min : float, optional
@@ -170,7 +190,7 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
     real = np.abs(s0.imag) <= 1e-10
     moving = (np.abs(c) > 0) if moving is None else np.asarray(moving, bool)
     weights = [np.ones(b[0].size) for b in blocks] if weights is None else list(weights)
-    pb = _Problem(list(blocks), real, moving, fs, weights, level_residues)
+    pb = ScheduleProblem(list(blocks), real, moving, fs, weights, level_residues)
     s_lo, s_hi = s0 + c * pb.lo, s0 + c * pb.hi
     theta0 = np.concatenate([s_lo.real, s_lo.imag, s_hi.real, s_hi.imag])
     free = np.concatenate([np.ones(real.size, bool), ~real, moving, moving & ~real])
@@ -187,6 +207,25 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
         th[free] = np.where(damp, -sigma_min - np.exp(np.minimum(x, rho_max)), x)
         return th
 
+    def dfull(x):  # ∂θ[free]/∂x, diagonal
+        return np.where(damp, -np.exp(np.minimum(x, rho_max)) * (x < rho_max), 1.0)
+
+    x0 = np.where(damp, np.log(np.clip(-sigma_min - theta0[free], 1e-3 * sigma_min, np.exp(rho_max))), theta0[free])
+    scale = np.where(damp, 1.0, np.maximum(np.abs(np.concatenate([s_lo, s_lo, s_hi, s_hi]))[free], 1.0))
+    if not np.allclose(full(x0), theta0):
+        r0 = pb.residual(full(x0))  # a start pole at σ > −σ_min moved onto the stable side
+    x, r = _search(pb, full, dfull, free, x0, scale, method, max_nfev, say, tot)
+    s0n, cn = _schedule_of(full(x), real, moving, pb.lo, pb.hi)
+    return PoleFit(s0n, cn, float(np.linalg.norm(r) / tot), float(np.linalg.norm(r0) / tot), pb.n_eval)
+
+
+def _search(pb, full, dfull, free, x0, scale, method, max_nfev, say, tot):
+    """The search over the free parameters x (θ = full(x)): the refined x and its residual.
+
+    With ``method="lm"`` MINPACK works on an equivalent problem of n + 1 rows, (J̃, r̃) with
+    ‖J̃δ + r̃‖ = ‖Jδ + r‖ for every step δ (:func:`_compress`): its steps are those on the whole Jacobian,
+    its own (unblocked) QR is of an (n + 1) × n matrix, and the tall factorization is LAPACK's blocked one.
+    """
     def fun(x):
         r = pb.residual(full(x))
         if say and pb.n_eval % 3 == 0:
@@ -194,17 +233,58 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
                 f"relative FRF error {np.linalg.norm(r) / tot:.4%}")
         return r
 
-    def jac(x):
-        return pb.jacobian(full(x))[:, free] * np.where(damp, -np.exp(np.minimum(x, rho_max)) * (x < rho_max),
-                                                        1.0)[None, :]
+    if method == "lm-full" or method == "trf":
+        def jac(x):
+            J, d = pb.jacobian(full(x))[:, free], dfull(x)
+            return J if np.all(d == 1.0) else J * d[None, :]
 
-    x0 = np.where(damp, np.log(np.clip(-sigma_min - theta0[free], 1e-3 * sigma_min, np.exp(rho_max))), theta0[free])
-    scale = np.where(damp, 1.0, np.maximum(np.abs(np.concatenate([s_lo, s_lo, s_hi, s_hi]))[free], 1.0))
-    if not np.allclose(full(x0), theta0):
-        r0 = pb.residual(full(x0))  # a start pole at σ > −σ_min moved onto the stable side
-    sol = least_squares(fun, x0, jac=jac, method=method, x_scale=scale, max_nfev=max_nfev)
-    s0n, cn = _schedule_of(full(sol.x), real, moving, pb.lo, pb.hi)
-    return PoleFit(s0n, cn, float(np.linalg.norm(sol.fun) / tot), float(np.linalg.norm(r0) / tot), pb.n_eval)
+        sol = least_squares(fun, x0, jac=jac, method="lm" if method == "lm-full" else method, x_scale=scale,
+                            max_nfev=max_nfev)
+        return sol.x, sol.fun
+    last = {}
+
+    def compressed(x):
+        if last.get("key") != x.tobytes():
+            r = fun(x)
+            try:
+                J = pb.jacobian(full(x))[:, free] * dfull(x)[None, :]
+            except np.linalg.LinAlgError:  # a rejected trial point (see ScheduleProblem.residual): no step from it
+                J = np.zeros((r.size, x.size))
+            last.update(key=x.tobytes(), r=r, c=_compress(J, r))
+        return last["c"]
+
+    sol = least_squares(lambda x: compressed(x)[0], x0, jac=lambda x: compressed(x)[1], method="lm",
+                        x_scale=scale, max_nfev=max_nfev)
+    compressed(sol.x)
+    return sol.x, last["r"]
+
+
+def _compress(J, r):
+    """(r̃, J̃) of n + 1 rows with ‖J̃δ + r̃‖ = ‖Jδ + r‖ for every δ: the R factor of [J | r].
+
+    R comes from the Cholesky factor of the column-equilibrated Gram matrix of [J | r] (one blocked
+    product; the equilibrated Jacobian of a pole schedule is well conditioned, cond ≈ 40 on CubeSpec,
+    so this is accurate to about cond²·ε), zero columns (a parameter the residual does not see) left
+    zero; where the factor is poorly conditioned, R comes from LAPACK's QR.
+    """
+    n = J.shape[1]
+    G = np.empty((n + 1, n + 1))
+    G[:n, :n] = J.T @ J
+    G[:n, n] = G[n, :n] = J.T @ r
+    G[n, n] = r @ r
+    d = np.sqrt(np.diag(G))
+    cols = np.flatnonzero(d > 1e-150 + 1e-13 * d.max())
+    R = np.zeros((n + 1, n + 1))
+    try:
+        L = np.linalg.cholesky(G[np.ix_(cols, cols)] / np.outer(d[cols], d[cols]))
+        ok = np.diag(L).min() > 1e-5 * np.diag(L).max()
+    except np.linalg.LinAlgError:
+        ok = False
+    if ok:
+        R[:cols.size, cols] = L.T * d[cols][None, :]
+    else:
+        R = np.linalg.qr(np.column_stack([J, r]), mode="r")
+    return R[:, -1], R[:, :-1]
 
 
 def _schedule_of(th, real, moving, lo: float, hi: float):

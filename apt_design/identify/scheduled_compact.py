@@ -35,6 +35,7 @@ from ..threads import blas_limited
 from .frf import estimate_frf, period_of
 from .modal_mimo import ModalFactors, factors_frf, factors_ss, rank_terms, refine_factors
 from .pole_refine import refine_schedule
+from .pole_relocate import relocate_spare_modes
 from .scheduled import complex_pairs, group_by_level, input_level, schedule_poles
 
 __all__ = ["CompactScheduledModel", "fit_compact_scheduled", "refined_schedule", "refine_existing",
@@ -45,7 +46,7 @@ __all__ = ["CompactScheduledModel", "fit_compact_scheduled", "refined_schedule",
 def _poles_at(s0, c, fs: float, level: float):
     """z-plane poles at a level: (complex members, zero at real modes), (real members, zero elsewhere)."""
     s = s0 + c * level
-    s = np.where(s.real >= -1.0, -1.0 + 1j * s.imag, s)  # stable at any level
+    s = np.where(s.real > -1.0, np.minimum(-np.abs(s.real), -1.0) + 1j * s.imag, s)  # reflected: stable at any level
     z = np.exp(s / fs)
     real = np.abs(s0.imag) <= 1e-10
     return np.where(real, 0, z), np.where(real, z.real, 0).real
@@ -135,20 +136,30 @@ def refined_schedule(frfs: dict, fs: float, n_poles: int, *, n_iter: int = 8, re
 def refine_existing(frfs: dict, fs: float, schedule: tuple, refine: int, slopes: bool = False, say=None) -> tuple:
     """The output-error refinement of a schedule ``(s0, c, frozen, ref)`` on every level's FRF.
 
-    The modes the vector fits froze (implied shift above ``max_shift``) stay frozen. Poles the
-    refinement moves across the stability boundary are kept there in the search (the FRF does not
-    mind) and clipped by the model (``_poles_at``), whose factors are then fitted with them; which of the
-    refined and the plain schedules predicts better is for held-out logs to say (:func:`select_compact_scheduled`).
+    First the spare modes (:func:`.pole_relocate.relocate_spare_modes`) are moved to where the error is
+    and may then move with the level; the modes the vector fits froze (implied shift above
+    ``max_shift``) stay frozen. Poles the refinement moves across the stability boundary are kept there in
+    the search (the FRF does not mind) and reflected by the model (``_poles_at``), whose factors are then
+    fitted with them; which of the refined and the plain schedules predicts better is for held-out logs to
+    say (:func:`select_compact_scheduled`).
     """
     s0, c, frozen, ref = schedule[:4]
-    if say:
-        say(f"refining {s0.size} modes' schedule by output error on {len(frfs)} levels (at most {refine} evaluations)")
+    say = say or (lambda msg: None)
     blocks = [(np.exp(2j * np.pi * fr.f / fs), fr.G, lv) for lv, fr in frfs.items()]
-    pf = refine_schedule(blocks, s0, c, fs, moving=~frozen, max_nfev=refine, level_residues=slopes, say=say)
-    info = {"rel_error_start": pf.rel_error_start, "rel_error": pf.rel_error, "evaluations": pf.n_eval}
-    if not pf.rel_error < pf.rel_error_start:
+    rl = relocate_spare_modes(blocks, s0, c, fs, ~frozen, level_residues=slopes)
+    start = (rl.s0, rl.c, rl.moving) if rl.rel_error_after < rl.rel_error_before else (s0, c, ~frozen)
+    if rl.spare_hz:
+        say(f"{len(rl.spare_hz)} spare modes (at {', '.join(f'{v:g}' for v in rl.spare_hz)} Hz) moved to "
+            f"{', '.join(f'{v:g}' for v in rl.placed_hz)} Hz: relative FRF error {rl.rel_error_before:.2%} -> "
+            f"{rl.rel_error_after:.2%}{'' if start[0] is rl.s0 else ', not kept'}")
+    say(f"refining {s0.size} modes' schedule by output error on {len(frfs)} levels (at most {refine} evaluations)")
+    pf = refine_schedule(blocks, start[0], start[1], fs, moving=start[2], max_nfev=refine, level_residues=slopes,
+                         say=say)
+    info = {"rel_error_start": rl.rel_error_before, "rel_error": pf.rel_error, "evaluations": pf.n_eval,
+            "spare_hz": list(rl.spare_hz), "relocated_hz": list(rl.placed_hz) if start[0] is rl.s0 else []}
+    if not pf.rel_error < rl.rel_error_before:
         return s0, c, frozen, ref, {**info, "kept": "start"}
-    return pf.s0, pf.c, frozen, ref, info
+    return pf.s0, pf.c, ~start[2], ref, info
 
 
 @blas_limited
@@ -217,28 +228,36 @@ def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], pol
     """Structure (poles × state budget, and with ``refine`` > 0 the plain or the refined pole schedule) by
     the mean simulation NRMSE on ``validation`` logs the fit did not see.
 
+    The refinement, the costly step, runs once: on the pole schedule of the best plain structure, whose
+    refined schedule is then tried at every state budget.
+
     Returns ``(best, table)``: ``best`` is ``(n_poles, states, nrmse, model fitted on logs)``, ``table``
     one ``(n_poles, states, nrmse, note)`` row per candidate (note: "refined schedule", or why it failed).
     """
     say = reporter(progress)
     frfs = level_frfs(logs, kw.get("f_min", 0.0))
     refine = int(kw.pop("refine", 0))
-    table, best = [], None
+    table, best, plain = [], None, {}
     fs = float(logs[0].fs)
     for n in poles:
         try:
-            plain = refined_schedule(frfs, fs, n, n_iter=kw.get("n_iter", 8), ref_iter=kw.get("ref_iter", 40),
-                                     max_shift=kw.get("max_shift", 0.03), say=say)
-            scheds = [(plain, "")]
-            if refine > 0:
-                scheds.append((refine_existing(frfs, fs, plain, refine, kw.get("slopes", False), say),
-                               "refined schedule"))
+            plain[n] = refined_schedule(frfs, fs, n, n_iter=kw.get("n_iter", 8), ref_iter=kw.get("ref_iter", 40),
+                                        max_shift=kw.get("max_shift", 0.03), say=say)
         except (ConfigError, np.linalg.LinAlgError) as exc:
             table += [(n, ns, float("nan"), str(exc)[:60]) for ns in states]
             continue
-        for sched, note in scheds:
+        for ns in states:
+            best = _try_structure(logs, validation, frfs, n, ns, plain[n], "", table, best, say, progress, kw)
+    if refine > 0 and best is not None:  # the best plain structure's poles, refined, at every state budget
+        n = best[0]
+        try:
+            sched = refine_existing(frfs, fs, plain[n], refine, kw.get("slopes", False), say)
+        except (ConfigError, np.linalg.LinAlgError) as exc:
+            table += [(n, ns, float("nan"), "refined schedule: " + str(exc)[:40]) for ns in states]
+        else:
             for ns in states:
-                best = _try_structure(logs, validation, frfs, n, ns, sched, note, table, best, say, progress, kw)
+                best = _try_structure(logs, validation, frfs, n, ns, sched, "refined schedule", table, best, say,
+                                      progress, kw)
     if best is None:
         raise ConfigError("no candidate structure could be fitted", field="--poles")
     return best, table

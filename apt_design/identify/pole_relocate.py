@@ -1,0 +1,112 @@
+"""Spare modes of a pole schedule moved to where the fit's error is, before the output-error refinement.
+
+A vector fit on a dense, noisy FRF places some of its poles where they do almost nothing: lightly
+damped modes on the low-frequency lines, or clusters hugging a strong resonance. They are not
+harmless to the refinement that follows (:mod:`.pole_refine`): a local search must drag such a pole
+across the band to use it, and whether it does depends on rounding. On CubeSpec's 40-pole schedule
+four modes at 9–26 Hz decided between relative FRF errors of 4.1 % and 5.2 % by the last bits of the
+Jacobian.
+
+Here a mode is *spare* when leaving it out (the other residues refitted) raises the relative FRF
+error by less than ``tol`` of itself. Spare modes are taken out, then put back one at a time at the
+frequency where the remaining error is largest (a moving average over 2 % of the lines, away from
+the frequencies already chosen), damped at ``zeta``, with a schedule that the refinement may move.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .pole_refine import ScheduleProblem
+
+__all__ = ["Relocation", "relocate_spare_modes"]
+
+
+@dataclass(frozen=True)
+class Relocation:
+    """Schedule after :func:`relocate_spare_modes` (``s0``, ``c``, ``moving`` as given, spare modes moved)."""
+
+    s0: np.ndarray
+    c: np.ndarray
+    moving: np.ndarray
+    spare_hz: tuple  # where the spare modes were
+    placed_hz: tuple  # where they were put
+    rel_error_before: float
+    rel_error_after: float
+
+
+def _problem(blocks, s0, c, fs, moving, level_residues, keep):
+    real = np.abs(s0.imag) <= 1e-10
+    pb = ScheduleProblem(blocks, real[keep], moving[keep], fs, [np.ones(b[0].size) for b in blocks], level_residues)
+    s_lo, s_hi = (s0 + c * pb.lo)[keep], (s0 + c * pb.hi)[keep]
+    M, B, _, X, _ = pb.solve(np.concatenate([s_lo.real, s_lo.imag, s_hi.real, s_hi.imag]))
+    return B - M @ X, np.linalg.norm(B)
+
+
+def _error_spectrum(E, blocks):
+    """Squared error per line, summed over levels, elements and real/imaginary parts."""
+    e2, row = 0.0, 0
+    for z, _, _ in blocks:
+        nf = z.size
+        e2 = e2 + np.sum(E[row:row + nf] ** 2, axis=1) + np.sum(E[row + nf:row + 2 * nf] ** 2, axis=1)
+        row += 2 * nf
+    return e2
+
+
+def relocate_spare_modes(blocks, s0: np.ndarray, c: np.ndarray, fs: float, moving: np.ndarray, *,
+                         level_residues: bool = False, tol: float = 0.01, zeta: float = 0.05) -> Relocation:
+    """Move the schedule's spare complex modes to where the fit's error is largest (module docstring).
+
+    Parameters
+    ----------
+    blocks : sequence of (z, G, level)
+        As :func:`.pole_refine.refine_schedule`'s; every level must have the same lines.
+    s0, c, moving : ndarray
+        The schedule (continuous poles at level 0, their slopes, which modes move with the level).
+    tol : float
+        A mode is spare when the fit without it is worse by less than this fraction of its error.
+    zeta : float
+        Damping ratio of a relocated mode's start.
+
+    Examples
+    --------
+    >>> fs = 1000.0
+    >>> f = np.linspace(5, 450, 400); z = np.exp(2j * np.pi * f / fs)
+    >>> s = np.array([-30 + 2j * np.pi * 120, -20 + 2j * np.pi * 300])
+    >>> p = np.exp(s / fs)
+    >>> G = sum(1 / (z - q) + 1 / (z - q.conj()) for q in p)[:, None, None]
+    >>> start = np.array([s[0], -1 + 2j * np.pi * 8])  # the second mode misplaced at 8 Hz
+    >>> out = relocate_spare_modes([(z, G, 0.0)], start, np.zeros(2), fs, np.zeros(2, bool))
+    >>> out.spare_hz, abs(out.placed_hz[0] - 300) < 10
+    ((8.0,), True)
+    """
+    s0, c, moving = np.array(s0, complex), np.array(c, complex), np.array(moving, bool)
+    real = np.abs(s0.imag) <= 1e-10
+    everything = np.ones(s0.size, bool)
+    E, tot = _problem(blocks, s0, c, fs, moving, level_residues, everything)
+    err0 = float(np.linalg.norm(E)) / tot
+    spare = []
+    for k in np.flatnonzero(~real):
+        keep = everything.copy()
+        keep[k] = False
+        if np.linalg.norm(_problem(blocks, s0, c, fs, moving, level_residues, keep)[0]) / tot < (1 + tol) * err0:
+            spare.append(k)
+    f = np.angle(blocks[0][0]) * fs / (2 * np.pi)
+    spare_hz = tuple(round(float(abs(s0[k].imag)) / (2 * np.pi), 1) for k in spare)
+    keep = everything.copy()
+    keep[spare] = False
+    w = max(5, int(0.02 * f.size))
+    blocked = np.zeros(f.size, bool)
+    placed = []
+    for k in spare:
+        E, _ = _problem(blocks, s0, c, fs, moving, level_residues, keep)
+        sm = np.convolve(_error_spectrum(E, blocks), np.ones(w) / w, mode="same")
+        sm[blocked] = -1.0
+        fk = float(f[int(np.argmax(sm))])
+        blocked |= np.abs(f - fk) <= 0.03 * fk
+        s0[k], c[k], moving[k], keep[k] = 2 * np.pi * fk * (-zeta + 1j), 0.0, True, True
+        placed.append(round(fk, 1))
+    E, _ = _problem(blocks, s0, c, fs, moving, level_residues, everything)
+    return Relocation(s0, c, moving, spare_hz, tuple(placed), err0, float(np.linalg.norm(E)) / tot)
