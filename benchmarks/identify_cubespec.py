@@ -16,15 +16,22 @@ Two kinds of one-model-for-all-amplitudes fits on realizations 1-5 of all three 
 Each is simulated on realization 6 of each amplitude (seen by no fit and no choice); NRMSE over
 the second period, averaged over outputs. The published baselines are on the benchmark's separate
 test split.
-- ``--refined``: only the compact model (40 poles, 60 states, f_min 10 Hz) with and without the
-  output-error refinement of its pole schedule (``refine=40``) and level-affine input factors
-  (``slopes``), each fitted on realizations 1-5 and simulated on 6, CPU time of each fit.
-Run: .venv/bin/python benchmarks/identify_cubespec.py [--orders 28,52] [--refined]
+- ``--refined``: only the compact model (40 poles, 60 states) with and without the output-error
+  refinement of its pole schedule (``refine=40``, spare modes relocated first) and level-affine input
+  factors (``slopes``), each fitted on realizations 1-5 and simulated on 6, CPU time of each fit; then
+  the stage as a user runs it on realizations 1-5 (structure chosen on 5, fit on 1-4), at f_min 10
+  and 0 Hz, simulated on 6.
+- ``--sensitivity``: the pole refinement from the vector fits' poles and from the relocated ones, by two
+  rounding-different but equivalent forms of the same MINPACK search (see apt_design.identify.pole_relocate).
+- ``--distortion``: whether a hysteresis operator per actuator (play operators, odd powers) passed through the
+  model's own dynamics explains what the refined compact model leaves on realization 6.
+Run: .venv/bin/python benchmarks/identify_cubespec.py [--orders 28,52] [--refined] [--sensitivity] [--distortion]
 """
 
 from __future__ import annotations
 
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -100,27 +107,151 @@ def bla_floor() -> dict:
     return out
 
 
+def repeatability() -> str:
+    """Per level, per realization: the difference between the second halves of the two periods, /√2, relative to
+    the output (mean over outputs): the noise, which repeats nothing; the rest of a linear model's residual repeats
+    period after period (the excitation's nonlinear distortion)."""
+    per = 8192
+    rows = []
+    for a in AMPS:
+        vals = []
+        for k in range(1, 7):
+            lg = load_log(DATA / f"train_{a}mV_r{k}.npz")
+            d = (lg.y[per + per // 2:2 * per] - lg.y[per // 2:per]) / np.sqrt(2)
+            y = lg.y[per + per // 2:2 * per] - lg.y[per + per // 2:2 * per].mean(axis=0)
+            vals.append(100 * float(np.mean(np.std(d, axis=0) / np.std(y, axis=0))))
+        rows.append(f"{a} mV: " + ", ".join(f"{v:.2f}" for v in vals) + " %")
+    return "period-to-period noise, realizations 1-6: " + "; ".join(rows)
+
+
 def refined_rows() -> None:
     """The compact model at the recipe's structure, as fitted before and with the refinement and slopes."""
     train = [load_log(DATA / f"train_{a}mV_r{k}.npz") for a in AMPS for k in range(1, 6)]
     test = {a: load_log(DATA / f"train_{a}mV_r6.npz") for a in AMPS}
-    print("## CubeSpec compact model, 40 poles, 60 states, f_min 10 Hz: NRMSE on realization 6, second period")
-    print("| fit | states | CPU | 100 mV | 200 mV | 300 mV | FRF error after/before refinement |")
-    print("|---|---|---|---|---|---|---|")
-    for name, kw in (("vector-fit poles, shared factors", {}),
-                     ("refined schedule (40 evaluations), level-affine input factors", {"refine": 40, "slopes": True})):
+    print("## CubeSpec compact model, 40 poles, 60 states: NRMSE on realization 6, second period")
+    print("| fit | f_min | states | CPU | 100 mV | 200 mV | 300 mV | FRF error after/before refinement |")
+    print("|---|---|---|---|---|---|---|---|")
+    rows = (("vector-fit poles, shared factors", 10.0, {}),
+            ("refined schedule (spare modes relocated, 40 evaluations), level-affine input factors", 10.0,
+             {"refine": 40, "slopes": True}),
+            ("the same", 0.0, {"refine": 40, "slopes": True}))
+    for name, f_min, kw in rows:
         c0 = time.process_time()
-        cm = fit_compact_scheduled(train, 40, 60, f_min=10.0, **kw)
+        cm = fit_compact_scheduled(train, 40, 60, f_min=f_min, **kw)
         cpu = time.process_time() - c0
         pr = cm.info.get("pole_refinement") or {}
         fe = f"{100 * pr['rel_error']:.2f} % / {100 * pr['rel_error_start']:.2f} %" if pr else "–"
-        print(f"| {name} | {cm.n_states} | {cpu:.0f} s | "
+        print(f"| {name} | {f_min:g} Hz | {cm.n_states} | {cpu:.0f} s | "
               + " | ".join(f"{100 * nrmse_periodic(test[a], cm.simulate(test[a])):.2f} %" for a in AMPS) + f" | {fe} |")
-    print("| published: nonlinear LFR (neural network), all amplitudes | 28 | – | "
+    print("| published: nonlinear LFR (neural network), all amplitudes | – | 28 | – | "
           + " | ".join(f"{BASELINE_NN_LFR[a]:.2f} %" for a in AMPS) + " | – |")
     fl = bla_floor()
-    print("| floor of a linear model per level (residual of G = Y U⁺ over realizations 1-6) | – | – | "
+    print("| floor of a linear model per level (residual of G = Y U⁺ over realizations 1-6) | – | – | – | "
           + " | ".join(f"{fl[a]:.2f} %" for a in AMPS) + " | – |")
+    print(repeatability())
+    stage_rows(test)
+
+
+def stage_rows(test) -> None:
+    """What ``apt-identify scheduled`` (and the recipe's stage) gives when handed realizations 1-5: the structure
+    chosen on realization 5 with 1-4 fitted, the validated poles kept, the factors refitted on 1-5."""
+    from apt_design.stages.scheduled import identify_compact_scheduled
+
+    print("\n## The stage on realizations 1-5 (poles 32/40 x states 40/60, plain or refined, chosen on realization 5)")
+    print("| f_min | chosen | CPU incl. choice | 100 mV | 200 mV | 300 mV |")
+    print("|---|---|---|---|---|---|")
+    paths = [DATA / f"train_{a}mV_r{k}.npz" for a in AMPS for k in range(1, 6)]
+    for f_min in (10.0, 0.0):
+        c0 = time.process_time()
+        with tempfile.TemporaryDirectory() as tmp:
+            res = identify_compact_scheduled(paths, Path(tmp) / "m.json", states=[40, 60], f_min=f_min, refine=40,
+                                             slopes=True)
+        cpu = time.process_time() - c0
+        m = res.model
+        chosen = f"{m.info['n_poles']} poles, {m.n_states} states" + (", refined" if m.info["pole_refinement"] else "")
+        print(f"| {f_min:g} Hz | {chosen} | {cpu:.0f} s | "
+              + " | ".join(f"{100 * nrmse_periodic(test[a], m.simulate(test[a])):.2f} %" for a in AMPS) + " |")
+
+
+def sensitivity_rows() -> None:
+    """The refinement of the 40-pole schedule (realizations 1-5, f_min 10 Hz) from the vector fits' poles and from
+    the poles with the spare modes relocated, each by MINPACK on the whole Jacobian and on the equivalent
+    (n + 1)-row problem: the same steps in exact arithmetic, different rounding."""
+    from apt_design.identify.pole_refine import refine_schedule
+    from apt_design.identify.pole_relocate import relocate_spare_modes
+    from apt_design.identify.scheduled_compact import level_frfs, refined_schedule
+
+    train = [load_log(DATA / f"train_{a}mV_r{k}.npz") for a in AMPS for k in range(1, 6)]
+    frfs = level_frfs(train, 10.0)
+    fs = float(train[0].fs)
+    s0, c, frozen = refined_schedule(frfs, fs, 40)[:3]
+    blocks = [(np.exp(2j * np.pi * fr.f / fs), fr.G, lv) for lv, fr in frfs.items()]
+    rl = relocate_spare_modes(blocks, s0, c, fs, ~frozen, level_residues=True)
+    print("## Pole refinement of the 40-pole schedule: relative FRF error after 40 evaluations")
+    print(f"spare modes at {rl.spare_hz} Hz, relocated to {rl.placed_hz} Hz "
+          f"(FRF error {100 * rl.rel_error_before:.2f} % -> {100 * rl.rel_error_after:.2f} %)")
+    print("| start | whole Jacobian (lm-full) | (n + 1)-row problem (lm) |")
+    print("|---|---|---|")
+    for name, (s_, c_, mv) in (("vector fits' poles", (s0, c, ~frozen)), ("spare modes relocated", (rl.s0, rl.c, rl.moving))):
+        out = []
+        for method in ("lm-full", "lm"):
+            c0 = time.process_time()
+            pf = refine_schedule(blocks, s_, c_, fs, moving=mv, max_nfev=40, level_residues=True, method=method)
+            out.append(f"{100 * pf.rel_error:.2f} % ({time.process_time() - c0:.0f} s)")
+        print(f"| {name} | " + " | ".join(out) + " |")
+
+
+def _play(u: np.ndarray, w: float) -> np.ndarray:
+    """Play (backlash) operator of width ``w`` on each column, over the period twice (its periodic orbit)."""
+    out = np.empty_like(u)
+    x = u[0].copy()
+    for _ in range(2):
+        for i in range(u.shape[0]):
+            x = np.minimum(np.maximum(x, u[i] - w), u[i] + w)
+            out[i] = x
+    return out
+
+
+def distortion_rows() -> None:
+    """Whether a hysteresis operator per actuator explains what the compact model leaves: the residual of the
+    refined model (fitted on realizations 1-5) regressed, on 1-5, on features of each input passed through the
+    model's own dynamics, y ≈ G(ℓ)(u + K φ(u) + L u) with K, L real; then simulated on realization 6."""
+    train = [load_log(DATA / f"train_{a}mV_r{k}.npz") for a in AMPS for k in range(1, 6)]
+    test = [load_log(DATA / f"train_{a}mV_r6.npz") for a in AMPS]
+    cm = fit_compact_scheduled(train, 40, 60, f_min=10.0, refine=40, slopes=True)
+    per = 8192
+    f = np.fft.rfftfreq(per, 1 / train[0].fs)
+    from apt_design.identify.scheduled import input_level
+
+    def regressors(lg, phi):
+        u = lg.u[per:2 * per]
+        G = cm.frf(f[1:], input_level(lg))
+        F = np.fft.rfft(np.column_stack([phi(u), u]), axis=0)[1:]
+        Z = np.stack([G[:, :, l] * F[:, j][:, None] for l in range(3) for j in range(F.shape[1])], axis=-1)
+        E = np.fft.rfft(lg.y[per:2 * per] - cm.simulate(lg)[per:2 * per], axis=0)[1:]
+        return Z.reshape(-1, Z.shape[-1]), E.ravel()
+
+    feats = (("none", None), ("u³ and |u|u", lambda u: np.column_stack([u ** 3, np.abs(u) * u])),
+             ("play operators, widths 5, 10, 20, 40 mV", lambda u: np.column_stack([_play(u, w) for w in
+                                                                                  (0.005, 0.01, 0.02, 0.04)])))
+    print("## A hysteresis operator per actuator, through the model's dynamics: NRMSE on realization 6")
+    print("| features | 100 mV | 200 mV | 300 mV |")
+    print("|---|---|---|---|")
+    for name, phi in feats:
+        row = []
+        if phi is not None:
+            parts = [regressors(lg, phi) for lg in train]
+            A = np.vstack([np.vstack([Z.real, Z.imag]) for Z, _ in parts])
+            th = np.linalg.lstsq(A, np.concatenate([np.concatenate([E.real, E.imag]) for _, E in parts]), rcond=None)[0]
+        for lg in test:
+            y = cm.simulate(lg)[per:2 * per]
+            if phi is not None:
+                Z, _ = regressors(lg, phi)
+                Yc = np.zeros((f.size, 3), complex)
+                Yc[1:] = (Z @ th).reshape(-1, 3)
+                y = y + np.fft.irfft(Yc, n=per, axis=0)
+            row.append(100 * nrmse(lg.y[per:2 * per], y))
+        print(f"| {name} | " + " | ".join(f"{v:.2f} %" for v in row) + " |")
 
 
 def main() -> None:
@@ -128,6 +259,12 @@ def main() -> None:
         sys.exit(f"CubeSpec data not found at {DATA}")
     if "--refined" in sys.argv:
         refined_rows()
+        return
+    if "--sensitivity" in sys.argv:
+        sensitivity_rows()
+        return
+    if "--distortion" in sys.argv:
+        distortion_rows()
         return
     orders = [28, 52]
     if "--orders" in sys.argv:

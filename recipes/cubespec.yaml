@@ -38,11 +38,12 @@ stages:
            ../data/cubespec-fsm/train_300mV_r3.npz, ../data/cubespec-fsm/train_300mV_r4.npz,
            ../data/cubespec-fsm/train_300mV_r5.npz, ../data/cubespec-fsm/train_300mV_r6.npz]
     options: {form: per-input, poles: 60}
-  # targets: 50 Hz bandwidth on every axis, peak sensitivity 2, decoupled by the 3x3 design (coupling in the report)
+  # targets: 45 Hz bandwidth on every axis, peak sensitivity 2, decoupled by the 3x3 design (coupling in the report);
+  # at 50 Hz the design on the refined model leaves 27.6-29.7 deg of output disk margin, under the stage's 30 deg floor
   controller:
     kind: synth-mimo
     model: identified
-    options: {bandwidth_hz: 50.0, peak_sensitivity: 2.0, effort: 0.05, rolloff: 5.0, order: 30, max_iter: 2}
+    options: {bandwidth_hz: 45.0, peak_sensitivity: 2.0, effort: 0.05, rolloff: 5.0, order: 30, max_iter: 2}
   header:
     kind: export
     artefact: controller

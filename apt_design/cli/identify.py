@@ -97,7 +97,8 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
                                                                 "(drift, start-up transient)."),
               refine: int = typer.Option(0, "--refine", help="Compact model: at most this many evaluations of the "
                                                              "output-error refinement of the pole schedule on every "
-                                                             "level's FRF (0: the vector fits' poles)."),
+                                                             "level's FRF, spare modes first moved to where the error "
+                                                             "is (0: the vector fits' poles)."),
               slopes: bool = typer.Option(False, "--slopes", help="Compact model: input factors and D affine in the "
                                                                   "level (the actuators' gain grows with it).")) -> None:
     """One model for all excitation levels: shared mode shapes, poles moving with the input RMS.

@@ -16,8 +16,10 @@ from dataclasses import dataclass, field
 
 import control
 import numpy as np
+import scipy.linalg
 import scipy.signal
 
+from ..analysis.norms import freq_response
 from ..errors import ConfigError
 from ..models.fsm import balance_ss
 
@@ -233,17 +235,35 @@ def check_sensitivity(kd: DiscreteController, precision: str, pole_tol: float = 
     return SensitivityReport(precision, float(shifts.max()), rq, True)
 
 
+def _circle_response(sys: control.StateSpace, z: np.ndarray) -> np.ndarray:
+    """Kd(z) (nz, p, m) by LU solves on the balanced realization with one refinement step (as
+    :class:`~apt_design.analysis.norms.ResponseEvaluator` on the imaginary axis)."""
+    A, B, C, D = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
+    if not A.size:
+        return np.broadcast_to(D.astype(complex), (z.size,) + D.shape).copy()
+    _, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    A, B, C = A * (1 / sc)[:, None] * sc[None, :], B / sc[:, None], C * sc[None, :]
+    M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
+    Bc = np.broadcast_to(B.astype(complex), (z.size,) + B.shape)
+    X = np.linalg.solve(M, Bc)
+    X = X + np.linalg.solve(M, Bc - M @ X)
+    return C[None] @ X + D[None]
+
+
 def discrete_frequency_error(K: control.StateSpace, kd: DiscreteController, f_max_hz: float, n: int = 400) -> float:
-    """Largest relative error |Kd(e^{jωT}) − K(jω)| / |K(jω)| for f up to ``f_max_hz`` (from 0.1 Hz)."""
+    """Largest relative error |Kd(e^{jωT}) − K(jω)| / |K(jω)| for f up to ``f_max_hz`` (from 0.1 Hz).
+
+    Both responses are evaluated on balanced realizations by refined LU solves
+    (:func:`~apt_design.analysis.norms.freq_response`): the continuous image of a controller designed in
+    discrete time has poles up to 10¹¹ rad/s (the bilinear pre-images of poles near z = −1), where an
+    orthogonal-reduction evaluation (python-control's) errs by percents.
+    """
     f = np.logspace(-1, np.log10(f_max_hz), n)
     w = 2 * np.pi * f
-    Kd = kd.ss
-    err = 0.0
-    for wi in w:
-        gc = np.atleast_2d(np.asarray(K(1j * wi)))
-        gd = np.atleast_2d(np.asarray(Kd(np.exp(1j * wi * kd.dt))))
-        err = max(err, float(np.linalg.norm(gd - gc, 2) / max(np.linalg.norm(gc, 2), 1e-300)))
-    return err
+    gc = freq_response(K, w)
+    gd = _circle_response(kd.ss, np.exp(1j * w * kd.dt))
+    num = np.linalg.norm(gd - gc, 2, axis=(1, 2))
+    return float(np.max(num / np.maximum(np.linalg.norm(gc, 2, axis=(1, 2)), 1e-300)))
 
 
 def ops_per_sample(kd: DiscreteController) -> dict:

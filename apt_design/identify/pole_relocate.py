@@ -3,9 +3,10 @@
 A vector fit on a dense, noisy FRF places some of its poles where they do almost nothing: lightly
 damped modes on the low-frequency lines, or clusters hugging a strong resonance. They are not
 harmless to the refinement that follows (:mod:`.pole_refine`): a local search must drag such a pole
-across the band to use it, and whether it does depends on rounding. On CubeSpec's 40-pole schedule
-four modes at 9–26 Hz decided between relative FRF errors of 4.1 % and 5.2 % by the last bits of the
-Jacobian.
+across the band to use it, and whether it does can depend on rounding: on CubeSpec's 40-pole schedule
+two equivalent forms of the same MINPACK search ended at relative FRF errors of 4.1 % and 5.2 %
+(``benchmarks/identify_cubespec.py --sensitivity``), by whether four modes at 9–26 Hz were dragged
+to where they were needed.
 
 Here a mode is *spare* when leaving it out (the other residues refitted) raises the relative FRF
 error by less than ``tol`` of itself. Spare modes are taken out, then put back one at a time at the

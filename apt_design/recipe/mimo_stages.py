@@ -35,7 +35,8 @@ def _stage_identify_scheduled(recipe, st, done, out: Path, say, logs):
         return [r.path.name], json_safe({"form": form, "states": m.n_states, "modes": m.info["modes"],
                                          "moving_modes": m.info["moving_modes"], "levels": list(m.levels),
                                          "structure_table": [list(x) for x in r.table], "per_log_nrmse": r.per_log,
-                                         "f_min_hz": float(o.get("f_min_hz", 0.0))})
+                                         "f_min_hz": float(o.get("f_min_hz", 0.0)),
+                                         "pole_refinement": m.info.get("pole_refinement") or {}})
     if form == "per-input":
         from ..identify.scheduled import fit_level_scheduled, save_scheduled_model
         from ..identify.scheduled_compact import nrmse_periodic

@@ -27,6 +27,13 @@ def _identification(L: list, done: dict) -> None:
             L += [f"{n}: structure chosen by the simulation NRMSE on the last log of each level, fitted on the "
                   "others: " + ", ".join(f"{p} poles / {s} states{' (' + t + ')' if t else ''} {100 * e:.2f} %"
                                           for p, s, e, t, *_ in tab), ""]
+        pr = d["summary"].get("pole_refinement") or {}
+        if pr.get("evaluations"):
+            moved = (f"its spare modes (at {', '.join(f'{v:g}' for v in pr['spare_hz'])} Hz) first moved to "
+                     f"{', '.join(f'{v:g}' for v in pr['relocated_hz'])} Hz, then " if pr.get("relocated_hz") else "")
+            L += [f"{n}: the chosen pole schedule: {moved}refined by output error on every level's FRF "
+                  f"({pr['evaluations']} evaluations): relative FRF error {100 * pr['rel_error_start']:.2f} % -> "
+                  f"{100 * pr['rel_error']:.2f} %.", ""]
 
 
 def _controller(L: list, done: dict) -> None:
