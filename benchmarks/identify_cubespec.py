@@ -231,7 +231,7 @@ def distortion_rows() -> None:
         E = np.fft.rfft(lg.y[per:2 * per] - cm.simulate(lg)[per:2 * per], axis=0)[1:]
         return Z.reshape(-1, Z.shape[-1]), E.ravel()
 
-    feats = (("none", None), ("u³ and |u|u", lambda u: np.column_stack([u ** 3, np.abs(u) * u])),
+    feats = (("none", None), ("u³ and u·abs(u)", lambda u: np.column_stack([u ** 3, np.abs(u) * u])),
              ("play operators, widths 5, 10, 20, 40 mV", lambda u: np.column_stack([_play(u, w) for w in
                                                                                   (0.005, 0.01, 0.02, 0.04)])))
     print("## A hysteresis operator per actuator, through the model's dynamics: NRMSE on realization 6")

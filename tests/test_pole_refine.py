@@ -253,3 +253,17 @@ def test_a_misplaced_mode_is_found_spare_and_put_where_the_error_is(seed):
     G = blocks[0][1]
     floor = 1e-3 * np.abs(G).mean() * np.sqrt(2 * G.size) / np.linalg.norm(G)
     assert fit.rel_error < 1.5 * floor < 0.1 * rl.rel_error_before
+
+
+@pytest.mark.parametrize("level_residues", [False, True])
+def test_errors_without_each_mode_from_one_qr_equal_the_refits(level_residues):
+    """The fast path (Frisch-Waugh on one QR) against refitting without each mode, the naive way."""
+    from apt_design.identify.pole_relocate import _errors_without_each, _problem
+
+    blocks, s0, c, real, moving = _synthetic(6, level_residues, noise=1e-2)
+    modes = np.flatnonzero(~real)
+    fast = _errors_without_each(blocks, s0, c, FS, moving, level_residues, modes)
+    for k, e in zip(modes, fast):
+        keep = np.ones(s0.size, bool)
+        keep[k] = False
+        assert np.isclose(e, np.linalg.norm(_problem(blocks, s0, c, FS, moving, level_residues, keep)[0]), rtol=1e-9)
