@@ -133,11 +133,9 @@ class ScheduleProblem:
             t = self.t_of(lv)
             sides = np.stack([np.where(self.moving, 1 - t, 1.0), np.where(self.moving, t, 0.0)])  # (2, nm)
             nf = dT.shape[0]
-            for di, fac in enumerate((1.0, 1j)):
-                D = (fac * dT + np.conj(fac) * dTc).transpose(0, 2, 1)  # (f, pm, mode)
-                for si in range(2):
-                    V[row:row + nf, :, si, di, :] = D.real * sides[si]
-                    V[row + nf:row + 2 * nf, :, si, di, :] = D.imag * sides[si]
+            D = np.stack([dT + dTc, 1j * (dT - dTc)]).transpose(1, 3, 0, 2)  # (f, pm, σ/ω, mode): ∂/∂σ, ∂/∂ω
+            D = D[:, :, None] * sides[None, None, :, None, :]  # (f, pm, side, σ/ω, mode)
+            V[row:row + nf], V[row + nf:row + 2 * nf] = D.real, D.imag
             row += 2 * nf
         V = V.reshape(M.shape[0], -1)
         V -= Q @ (Q.T @ V)
