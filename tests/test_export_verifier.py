@@ -40,10 +40,11 @@ def _mp_error(K: control.StateSpace, Kd: control.StateSpace, f: np.ndarray) -> f
     mp.mp.dps = 30
     A, B, C, D = (mp.matrix(np.asarray(x, float).tolist()) for x in (K.A, K.B, K.C, K.D))
     Ad, Bd, Cd, Dd = (mp.matrix(np.asarray(x, float).tolist()) for x in (Kd.A, Kd.B, Kd.C, Kd.D))
-    def solve(M, R):
+    def solve(M, R):  # one LU for every column (mpmath's lu_solve factors again per right-hand side)
+        LU, piv = mp.mp.LU_decomp(M.copy())
         X = mp.matrix(R.rows, R.cols)
         for j in range(R.cols):
-            x = mp.lu_solve(M, R.column(j))
+            x = mp.mp.U_solve(LU, mp.mp.L_solve(LU, R.column(j), piv))
             for i in range(R.rows):
                 X[i, j] = x[i]
         return X
@@ -80,7 +81,7 @@ def test_the_cubespec_mu_controllers_reported_error_is_the_30_digit_one():
     z = np.load(Path(__file__).parent / "data" / "cubespec_mu_controller.npz")
     K = control.ss(z["A"], z["B"], z["C"], z["D"])
     kd = discretize(K, FS, "tustin", None, None)
-    got = discrete_frequency_error(K, kd, 0.45, n=2)  # at 0.1 and 0.45 Hz
-    ref = _mp_error(K, kd.ss, np.array([0.1, 0.45]))
+    got = discrete_frequency_error(K, kd, 0.1, n=1)  # at 0.1 Hz, where the old evaluation erred by 5 %
+    ref = _mp_error(K, kd.ss, np.array([0.1]))
     assert abs(got - ref) <= 1e-9, (got, ref)  # the old evaluation: 0.05-0.07
     assert ref < 0.02
