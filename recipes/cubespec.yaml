@@ -39,7 +39,7 @@ stages:
            ../data/cubespec-fsm/train_300mV_r5.npz, ../data/cubespec-fsm/train_300mV_r6.npz]
     options: {form: per-input, poles: 60}
   # targets: 45 Hz bandwidth on every axis, peak sensitivity 2, decoupled by the 3x3 design (coupling in the report);
-  # at 50 Hz the design on the refined model leaves 27.6-29.7 deg of output disk margin, under the stage's 30 deg floor
+  # at 50 Hz the stage refused the design on the refined model: 4.35 dB / 27.6 deg of output disk margin at 99 mV (floor 30 deg)
   controller:
     kind: synth-mimo
     model: identified

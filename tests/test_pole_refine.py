@@ -267,3 +267,11 @@ def test_errors_without_each_mode_from_one_qr_equal_the_refits(level_residues):
         keep = np.ones(s0.size, bool)
         keep[k] = False
         assert np.isclose(e, np.linalg.norm(_problem(blocks, s0, c, FS, moving, level_residues, keep)[0]), rtol=1e-9)
+
+
+def test_an_unknown_search_method_is_refused():
+    from apt_design.errors import ConfigError
+
+    blocks, s0, c, real, moving = _synthetic(1, False)
+    with pytest.raises(ConfigError, match="unknown method"):
+        refine_schedule(blocks, s0, c, FS, moving=moving, method="newton")

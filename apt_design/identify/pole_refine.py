@@ -22,6 +22,8 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..errors import ConfigError
+
 __all__ = ["PoleFit", "refine_schedule", "ScheduleProblem", "modal_basis"]
 
 
@@ -184,6 +186,8 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
     >>> bool(abs(fit.s0[0] - s[0]) < 1e-6 * abs(s[0])), fit.rel_error < 1e-9
     (True, True)
     """
+    if method not in ("lm", "lm-full", "trf"):
+        raise ConfigError(f"unknown method {method!r}: lm, lm-full or trf", field="method")
     s0, c = np.asarray(s0, complex), np.asarray(c, complex)
     real = np.abs(s0.imag) <= 1e-10
     moving = (np.abs(c) > 0) if moving is None else np.asarray(moving, bool)
@@ -261,7 +265,7 @@ def _compress(J, r):
     """(r̃, J̃) of n + 1 rows with ‖J̃δ + r̃‖ = ‖Jδ + r‖ for every δ: the R factor of [J | r].
 
     R comes from the Cholesky factor of the column-equilibrated Gram matrix of [J | r] (one blocked
-    product; the equilibrated Jacobian of a pole schedule is well conditioned, cond ≈ 40 on CubeSpec,
+    product; the equilibrated Jacobian of a pole schedule is well conditioned (on CubeSpec's, a few tens),
     so this is accurate to about cond²·ε), zero columns (a parameter the residual does not see) left
     zero; where the factor is poorly conditioned, R comes from LAPACK's QR.
     """
