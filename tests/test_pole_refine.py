@@ -262,7 +262,9 @@ def test_errors_without_each_mode_from_one_qr_equal_the_refits(level_residues):
 
     blocks, s0, c, real, moving = _synthetic(6, level_residues, noise=1e-2)
     modes = np.flatnonzero(~real)
-    fast = _errors_without_each(blocks, s0, c, FS, moving, level_residues, modes)
+    whole, _, fast = _errors_without_each(blocks, s0, c, FS, moving, level_residues, modes)
+    everything = np.ones(s0.size, bool)
+    assert np.isclose(whole, np.linalg.norm(_problem(blocks, s0, c, FS, moving, level_residues, everything)[0]))
     for k, e in zip(modes, fast):
         keep = np.ones(s0.size, bool)
         keep[k] = False

@@ -47,14 +47,15 @@ def _problem(blocks, s0, c, fs, moving, level_residues, keep):
 
 
 def _errors_without_each(blocks, s0, c, fs, moving, level_residues, modes):
-    """‖residual‖ of the fit without each of ``modes`` (the other residues refitted), all from one QR: leaving
-    out the column group J raises the residual sum of squares by tr(X_Jᵀ (S_JJ)⁻¹ X_J), S = (MᵀM)⁻¹ = R⁻¹R⁻ᵀ
-    (Frisch-Waugh); with an ill-conditioned R each fit is solved again instead."""
+    """(‖residual‖ of the whole fit, ‖B‖, ‖residual‖ without each of ``modes``), the refits all from one QR:
+    leaving out the column group J raises the residual sum of squares by tr(X_Jᵀ (S_JJ)⁻¹ X_J),
+    S = (MᵀM)⁻¹ = R⁻¹R⁻ᵀ (Frisch-Waugh); with an ill-conditioned R each fit is solved again instead."""
     real = np.abs(s0.imag) <= 1e-10
     pb = ScheduleProblem(blocks, real, moving, fs, [np.ones(b[0].size) for b in blocks], level_residues)
     s_lo, s_hi = s0 + c * pb.lo, s0 + c * pb.hi
     M, B, Q, X, _ = pb.solve(np.concatenate([s_lo.real, s_lo.imag, s_hi.real, s_hi.imag]))
     rss = float(np.sum((B - M @ X) ** 2))
+    whole, tot = np.sqrt(rss), float(np.linalg.norm(B))
     R = Q.T @ M
     if np.linalg.cond(R) > 1e8:
         out = []
@@ -62,7 +63,7 @@ def _errors_without_each(blocks, s0, c, fs, moving, level_residues, modes):
             keep = np.ones(s0.size, bool)
             keep[k] = False
             out.append(float(np.linalg.norm(_problem(blocks, s0, c, fs, moving, level_residues, keep)[0])))
-        return np.array(out)
+        return whole, tot, np.array(out)
     Ri = np.linalg.inv(R)
     S = Ri @ Ri.T
     n_lin = X.shape[0] // 2 if level_residues else X.shape[0]
@@ -72,7 +73,7 @@ def _errors_without_each(blocks, s0, c, fs, moving, level_residues, modes):
         J = J + [j + n_lin for j in J] if level_residues else J
         XJ = X[J]
         out.append(np.sqrt(rss + float(np.sum(XJ * np.linalg.solve(S[np.ix_(J, J)], XJ)))))
-    return np.array(out)
+    return whole, tot, np.array(out)
 
 
 def _error_spectrum(E, blocks):
@@ -115,10 +116,9 @@ def relocate_spare_modes(blocks, s0: np.ndarray, c: np.ndarray, fs: float, movin
     s0, c, moving = np.array(s0, complex), np.array(c, complex), np.array(moving, bool)
     real = np.abs(s0.imag) <= 1e-10
     everything = np.ones(s0.size, bool)
-    E, tot = _problem(blocks, s0, c, fs, moving, level_residues, everything)
-    err0 = float(np.linalg.norm(E)) / tot
     cand = np.flatnonzero(~real)
-    without = _errors_without_each(blocks, s0, c, fs, moving, level_residues, cand) / tot
+    whole, tot, without = _errors_without_each(blocks, s0, c, fs, moving, level_residues, cand)
+    err0, without = whole / tot, without / tot
     spare = [int(k) for k, e in zip(cand, without) if e < (1 + tol) * err0]
     f = np.angle(blocks[0][0]) * fs / (2 * np.pi)
     spare_hz = tuple(round(float(abs(s0[k].imag)) / (2 * np.pi), 1) for k in spare)
