@@ -73,9 +73,10 @@ def test_the_reported_error_is_the_30_digit_one(seed):
 
 
 def test_the_cubespec_mu_controllers_reported_error_is_the_30_digit_one():
-    """The real case: the μ controller recipes/cubespec.yaml designed (69 states, poles from 0.028 to 1.9e11 rad/s;
+    """The real case: the μ controller recipes/cubespec.yaml designed (69 states, from near-integrators to the
+    bilinear pre-images of poles near z = −1;
     tests/data/cubespec_mu_controller.npz, derived from the CubeSpec logs, CC BY 4.0, M. Floren, KU Leuven).
-    python-control's evaluation of it errs by 5-7 % at 0.1-10 Hz, which made the export report 10.7 %."""
+    python-control's evaluation of it is off by percents at low frequency, which made the export refuse it at 10.7 %."""
     from pathlib import Path
 
     z = np.load(Path(__file__).parent / "data" / "cubespec_mu_controller.npz")
