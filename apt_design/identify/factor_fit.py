@@ -20,6 +20,7 @@ from ..models.hysteresis import BoucWen
 from ..sim.predict import predict
 from .frf import FRF
 from .order import continuous_from_vf
+from .output_error import log_weights
 from .structured import bounds, factors_from_poles_zeros, factors_to_ss, fit_factors, pack, unpack
 
 __all__ = ["structured_candidates", "refine_through_gl", "refine_joint", "bic"]
@@ -89,18 +90,21 @@ def refine_through_gl(linear: FSMModel, bw: BoucWen, logs: Sequence[Log]) -> Bou
     return BoucWen(*map(float, sol.x))
 
 
-def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1e-8, max_steps: int | None = None):
-    """Output error of the whole model (factors + Bouc-Wen) on every log, each log weighted equally.
+def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1e-8, max_steps: int | None = None,
+                 sigma=None):
+    """Output error of the whole model (factors + Bouc-Wen) on every log, weighted by
+    :func:`~apt_design.identify.output_error.log_weights` (``sigma``: each log's residual level).
 
     The separate fits are biased by each other's leftovers (the chirp's small-signal FRF still carries
     a little hysteresis; the hysteresis fit sees GL's errors). The small-signal gain normalisation is
     kept: d + α stays at its value, and so does the exponent n. Returns (factors, Bouc-Wen, report),
     or (None, None, report) when the output error does not fall; the report's costs are the
-    weighted sums of squares of :func:`apt_design.identify.output_error.fit_output_error`.
+    weighted sums of squares of :func:`apt_design.identify.output_error.fit_output_error`, and
+    ``rms`` the RMS of each log's raw residual at the end.
     """
     s_slope = bw.d + bw.alpha
     nf = pack(fa).size
-    weights = [1.0 / (max(float(np.std(lg.y[:, 0])), 1e-12) * np.sqrt(lg.n)) for lg in logs]
+    weights = log_weights(logs, sigma)
 
     def model_of(x):
         a, b, g = x[nf:]
@@ -120,7 +124,9 @@ def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1
     sol = least_squares(resid, x0, bounds=(lo, hi), method="trf", x_scale="jac", ftol=ftol,
                         max_nfev=max_steps or 40 * x0.size)
     c1 = float(np.sum(sol.fun ** 2))
-    report = {"cost_before": c0, "cost_after": c1, "evaluations": int(sol.nfev)}
+    ends = np.cumsum([0] + [lg.n for lg in logs])
+    rms = [float(np.sqrt(np.mean((sol.fun[a:b] / w) ** 2))) for a, b, w in zip(ends[:-1], ends[1:], weights)]
+    report = {"cost_before": c0, "cost_after": c1, "evaluations": int(sol.nfev), "rms": rms}
     if not c1 < c0:
         return None, None, report
     a, b, g = map(float, sol.x[nf:])

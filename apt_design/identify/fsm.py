@@ -44,7 +44,7 @@ from .fsm_result import NORMALISATION, FSMIdentification, finish_identification
 from .hysteresis import fit_bouc_wen
 from .order import continuous_from_vf, select_order
 from .oe_uncertainty import response_band
-from .output_error import OEFit, fit_output_error
+from .output_error import OEFit, fit_output_error, log_likelihood_bic, residual_levels
 from .structured import factors_from_poles_zeros, factors_to_ss
 
 __all__ = ["FSMIdentification", "identify_fsm", "estimate_frf", "select_order", "NORMALISATION"]
@@ -95,8 +95,8 @@ def _initial_bouc_wen(linear: FSMModel, other: Sequence[Log]) -> tuple[BoucWen, 
     return min(fits, key=lambda f: f.rms_error).params, list(zip(us, vs))
 
 
-def _oe_bic(fit: OEFit, n_samples: int, n_params: int) -> float:
-    return n_samples * np.log(max(fit.cost, 1e-300)) + n_params * np.log(n_samples)
+def _oe_bic(fit: OEFit, n_params: int) -> float:
+    return log_likelihood_bic(residual_levels(fit, 0.0), [lg.n for lg in fit.problem.logs], n_params)
 
 
 def _oe_params(fit: OEFit, fit_n: bool) -> int:
@@ -110,18 +110,28 @@ SCREEN_STEPS = 40   # Gauss-Newton steps of each candidate order's fit
 POLISH_STEPS = 150   # and of the chosen one's, with the Bouc-Wen exponent free
 
 
-def _choose_exponent(logs, frf: FRF, n0: int, bw0: BoucWen, f_lo: float, budget: float, progress) -> BoucWen:
-    """The exponent from GL⁻¹·y is noisy: choose between it and n = 1 by the simulation error at order n0."""
+def _choose_exponent(logs, frf: FRF, n0: int, bw0: BoucWen, f_lo: float, budget: float, progress):
+    """The exponent from GL⁻¹·y is noisy: choose between it and n = 1 by the simulation error at order n0.
+
+    A first fit (every log's relative error weighing the same) gives each log's residual level; both
+    exponents are then fitted with those levels as noise (the likelihood's weights) and compared by BIC.
+    Returns (Bouc-Wen, residual levels)."""
+    kw = dict(fit_n=False, f_lo=f_lo, max_nfev=SCREEN_STEPS)
+    first = fit_output_error(logs, _vf_poles(frf, n0), bw0, time_budget=budget, **kw)
+    sigma = residual_levels(first)
     starts = []
     for n_exp in sorted({1.0, bw0.n}):
-        bw_try = bw0 if n_exp == bw0.n else BoucWen(bw0.d, bw0.alpha, bw0.beta * abs(bw0.alpha) ** (bw0.n - 1),
+        if n_exp == bw0.n:
+            p0, bw_try = _modal_poles(first), first.hysteresis
+        else:
+            p0, bw_try = _vf_poles(frf, n0), BoucWen(bw0.d, bw0.alpha, bw0.beta * abs(bw0.alpha) ** (bw0.n - 1),
                                                      bw0.gamma * abs(bw0.alpha) ** (bw0.n - 1), 1.0)
-        starts.append((bw_try, fit_output_error(logs, _vf_poles(frf, n0), bw_try, fit_n=False, f_lo=f_lo,
-                                                max_nfev=SCREEN_STEPS, time_budget=budget)))
-    best, _ = min(starts, key=lambda s: s[1].cost)
-    _say(progress, f"Bouc-Wen exponent {best.n:g} (simulation error " +
-         ", ".join(f"n = {b.n:g}: {f.cost:.3e}" for b, f in starts) + ")")
-    return best
+        fit = fit_output_error(logs, p0, bw_try, time_budget=budget, sigma=sigma, **kw)
+        starts.append((fit.hysteresis, _oe_bic(fit, _oe_params(fit, False)), fit))
+    best, _, fit = min(starts, key=lambda s: s[1])
+    _say(progress, f"Bouc-Wen exponent {best.n:g} (BIC " + ", ".join(f"n = {b.n:g}: {v:.1f}" for b, v, _ in starts)
+         + "; residual levels " + ", ".join(f"{s:.3g}" for s in residual_levels(fit)) + ")")
+    return best, residual_levels(fit)
 
 
 def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order: int, bw0: BoucWen | None,
@@ -129,7 +139,6 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
     """Output-error fits for the vector-fit orders around ``n0`` (Bouc-Wen exponent held at bw0's), the best
     by BIC on the simulation error of every log; then that one polished with the exponent free, kept when
     BIC says so."""
-    N = sum(lg.n for lg in logs)
     f_lo = float(frf.f.min())
     t_end = time.monotonic() + time_budget
     fits: dict = {}
@@ -156,12 +165,12 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
         if order in fits or order < 1 or time.monotonic() > t_end:
             return fits.get(order)
         cands = [fit_output_error(logs, p0, bw0, fit_n=False, f_lo=f_lo, max_nfev=SCREEN_STEPS, time_budget=left(),
-                                  progress=progress) for p0 in start_points(order)]
+                                  progress=progress, sigma=sigma) for p0 in start_points(order)]
         if not cands:
             fits[order] = None
             return None
         fit = min(cands, key=lambda c: c.cost)
-        fits[order] = (fit, _oe_bic(fit, N, _oe_params(fit, False)))
+        fits[order] = (fit, _oe_bic(fit, _oe_params(fit, False)))
         _say(progress, f"output error, {fit.modal.n_states} poles: residual " +
              ", ".join(f"{100 * r:.3f}" for r in fit.rms_rel) + f" % of each log; BIC {fits[order][1]:.1f}")
         return fits[order]
@@ -170,8 +179,12 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
         r = fits.get(order)
         return np.inf if r is None else r[1]
 
+    sigma = None
     if bw0 is not None:
-        bw0 = _choose_exponent(logs, frf, n0, bw0, f_lo, left(), progress)
+        bw0, sigma = _choose_exponent(logs, frf, n0, bw0, f_lo, left(), progress)
+    else:  # a first fit for each log's residual level
+        sigma = residual_levels(fit_output_error(logs, _vf_poles(frf, n0), None, fit_n=False, f_lo=f_lo,
+                                                 max_nfev=SCREEN_STEPS, time_budget=left()))
     run(n0)
     if not orders_fixed:
         for step in (1, -1):
@@ -191,8 +204,8 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
     if time.monotonic() < t_end:
         free = fit.hysteresis is not None
         pol = fit_output_error(logs, _modal_poles(fit), fit.hysteresis, fit_n=free, f_lo=f_lo, max_nfev=POLISH_STEPS,
-                               time_budget=left(), progress=progress)
-        b_p = _oe_bic(pol, N, _oe_params(pol, free))
+                               time_budget=left(), progress=progress, sigma=residual_levels(fit))
+        b_p = _oe_bic(pol, _oe_params(pol, free))
         if free:
             _say(progress, f"Bouc-Wen exponent free: n = {pol.hysteresis.n:.3f}, BIC {b_p:.1f} "
                            f"(n = {fit.hysteresis.n:g}: {b:.1f})")
@@ -234,12 +247,11 @@ def _output_error_route(logs, frf: FRF, n: int, orders_fixed: bool, max_order: i
                                   float(frf.f.max()))
     factors = fa.to_dict()
     if bw is not None:
-        fa_new, bw_new, rep = refine_joint(fa, bw, logs, frf, ftol=1e-6, max_steps=SCREEN_STEPS)
-        n_samples = sum(lg.n for lg in logs)
+        fa_new, bw_new, rep = refine_joint(fa, bw, logs, frf, ftol=1e-6, max_steps=SCREEN_STEPS,
+                                           sigma=residual_levels(oe))
         k_fa = 1 + len(fa.taus) + 2 * len(fa.pairs) + fa.n_zeros + 3
-        k_oe = 2 * sys.nstates + 3
-        b_fa = n_samples * np.log(max(rep["cost_after"], 1e-300)) + k_fa * np.log(n_samples)
-        b_oe = n_samples * np.log(max(oe.cost, 1e-300)) + k_oe * np.log(n_samples)
+        b_fa = log_likelihood_bic(rep["rms"], [lg.n for lg in logs], k_fa)
+        b_oe = _oe_bic(oe, 2 * sys.nstates + 3)
         _say(progress, f"factor form from these poles: BIC {b_fa:.1f} (modal {b_oe:.1f})")
         if fa_new is not None and b_fa < b_oe:
             sys, bw, form = factors_to_ss(fa_new), bw_new, "factor form (SPEC 2.1), output error"

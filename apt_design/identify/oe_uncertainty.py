@@ -2,8 +2,9 @@
 
 At the optimum of a weighted least-squares fit, with J the Jacobian of the weighted residual in
 every parameter (the searched poles and Bouc-Wen parameters, and the linear output weights),
-the covariance is the sandwich σ² (JᵀJ)⁻¹ (Jᵀ W² J) (JᵀJ)⁻¹, σ² the sensor-noise variance
-estimated from the raw residuals (every log shares the sensor) and W the per-log weights. The
+the covariance is the sandwich (JᵀJ)⁻¹ (Jᵀ V J) (JᵀJ)⁻¹, V the variance of the weighted residual:
+each log's weight squared times its noise variance, estimated from that log's raw residual (a log
+the model misses more counts as noisier). The
 band on d·GL(jω) follows by linearisation: var G = g C gᴴ with g = ∂G/∂θ. That is what the data
 say about the model when its structure is right; the difference to the runner-up structure of the
 order choice is added to cover the choice itself.
@@ -95,11 +96,12 @@ def response_band(fit: OEFit, f, alternative: OEFit | None = None) -> ResponseBa
     J = _jacobian(fit, resid, x, c, resid(x, c))
     if not np.all(np.isfinite(J)):
         raise ValueError("the output-error Jacobian is not finite at the optimum")
-    w = np.concatenate([np.full(lg.n, wl) for lg, wl in zip(prob.logs, prob.w)])
     N, p = J.shape
-    sigma2 = float(np.sum((r / w) ** 2) / max(N - p, 1))
+    ends = np.cumsum([0] + [lg.n for lg in prob.logs])
+    dof = N / max(N - p, 1)
+    V = np.concatenate([np.full(b - a, dof * np.mean(r[a:b] ** 2)) for a, b in zip(ends[:-1], ends[1:])])
     JtJ_inv = np.linalg.pinv(J.T @ J, rcond=1e-12)
-    cov = sigma2 * JtJ_inv @ (J.T @ (J * (w ** 2)[:, None])) @ JtJ_inv
+    cov = JtJ_inv @ (J.T @ (J * V[:, None])) @ JtJ_inv
     G = _kdgl(fit, x, c, f)
     g = _jacobian(fit, lambda xx, cc: _kdgl(fit, xx, cc, f), x, c, G)
     var = np.maximum(np.real(np.einsum("ij,jk,ik->i", g, cov, np.conj(g))), 0.0)

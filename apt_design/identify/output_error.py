@@ -35,7 +35,8 @@ from ..models.hysteresis import BoucWen
 from ..sim.predict import discretize_foh
 from .oe_jacobian import block_states, fd_jacobian, fd_step, modal_blocks, projector
 
-__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN"]
+__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN", "log_weights",
+           "residual_levels", "log_likelihood_bic"]
 
 
 @dataclass(frozen=True)
@@ -93,16 +94,44 @@ class _Budget(Exception):
     pass
 
 
+def log_weights(logs: Sequence[Log], sigma=None) -> list:
+    """Residual weight of each log: 1/(σᵢ·√N) for residual levels ``sigma`` (one per log, the units of y;
+    N all samples), so that the weighted cost is the Gaussian likelihood's; without ``sigma``, 1/(std(yᵢ)·√nᵢ)
+    (every log's relative error counts the same), the start before any residual level is known."""
+    if sigma is None:
+        return [1.0 / (max(float(np.std(lg.y[:, 0])), 1e-12) * np.sqrt(lg.n)) for lg in logs]
+    sigma = np.asarray(sigma, float)
+    if sigma.shape != (len(logs),) or not np.all(np.isfinite(sigma)) or np.any(sigma <= 0):
+        raise ValueError(f"sigma must be one positive residual level per log ({len(logs)}), got {sigma!r}")
+    n_all = sum(lg.n for lg in logs)
+    return [1.0 / (float(s) * np.sqrt(n_all)) for s in sigma]
+
+
+def residual_levels(fit: "OEFit", rel_floor: float = 1e-7) -> np.ndarray:
+    """RMS of each log's raw residual (the units of y), at least ``rel_floor`` times the log's std: the
+    per-log noise levels that weight the next fit as the likelihood does (a log the model misses
+    weighs less, as its residual says)."""
+    std = np.array([max(float(np.std(lg.y[:, 0])), 1e-12) for lg in fit.problem.logs])
+    return np.maximum(np.asarray(fit.rms_rel, float) * std, rel_floor * std)
+
+
+def log_likelihood_bic(rms: Sequence[float], n_samples: Sequence[int], n_params: int) -> float:
+    """BIC of a fit whose logs each have their own unknown noise variance (estimated by the residual's):
+    Σᵢ nᵢ·log(rmsᵢ²) + k·log N. It does not depend on how the fit weighted the logs."""
+    rms, n_samples = np.asarray(rms, float), np.asarray(n_samples, float)
+    return float(np.sum(n_samples * np.log(np.maximum(rms, 1e-300) ** 2)) + n_params * np.log(n_samples.sum()))
+
+
 class OEProblem:
     """The residual of one output-error fit, with the best point seen (for the time budget)."""
 
-    def __init__(self, logs, modal0: Modal, bw0: BoucWen | None, fit_n: bool):
+    def __init__(self, logs, modal0: Modal, bw0: BoucWen | None, fit_n: bool, sigma=None):
         self.logs = list(logs)
         self.nr, self.np_ = len(modal0.reals), len(modal0.pairs)
         self.hyst = bw0 is not None
         self.fit_n = fit_n and self.hyst
         self.dt = 1.0 / self.logs[0].fs
-        self.w = [1.0 / (max(float(np.std(lg.y[:, 0])), 1e-12) * np.sqrt(lg.n)) for lg in self.logs]
+        self.w = log_weights(self.logs, sigma)
         self.ys = np.concatenate([lg.y[:, 0] * w for lg, w in zip(self.logs, self.w)])
         self.u = [np.ascontiguousarray(lg.u[:, 0]) for lg in self.logs]
         sizes = [1] * self.nr + [2] * self.np_
@@ -285,13 +314,13 @@ class _Run:
 
 def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *, fit_n: bool = True,
                      f_lo: float = 1.0, max_nfev: int | None = None, ftol: float = 1e-6, time_budget: float = 60.0,
-                     progress: Callable[[str], None] | None = None, jac: str | None = None) -> OEFit:
+                     progress: Callable[[str], None] | None = None, jac: str | None = None, sigma=None) -> OEFit:
     """Output-error fit of GL (modal form, starting at ``poles0``) and Bouc-Wen (from ``bw0``) on SISO logs.
 
     Parameters
     ----------
     logs : sequence of Log
-        SISO logs from rest, one sample rate; each weighs equally (residual / (std(y)·√n)).
+        SISO logs from rest, one sample rate; weighted by :func:`log_weights` (``sigma``).
     poles0 : array of complex
         Starting continuous poles of GL (stable).
     bw0 : BoucWen, optional
@@ -310,6 +339,9 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     jac : {"varpro", "2-point"}, optional
         Default :data:`JACOBIAN`: the variable-projection Jacobian built block by block (:mod:`.oe_jacobian`);
         ``"2-point"``, differences of the whole residual (its tested reference).
+    sigma : array, optional
+        Each log's residual level (units of y), e.g. :func:`residual_levels` of an earlier fit: the
+        fit is then maximum likelihood for that noise; default, every log's relative error weighs the same.
 
     Returns
     -------
@@ -326,7 +358,7 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     >>> fit.cost < 1e-10
     True
     """
-    prob = OEProblem(logs, modal_from_poles(poles0), bw0, fit_n)
+    prob = OEProblem(logs, modal_from_poles(poles0), bw0, fit_n, sigma)
     lo, hi = prob.bounds(f_lo)
     x0 = np.clip(prob.pack(modal_from_poles(poles0)), lo + 1e-9, hi - 1e-9)
     run = _Run(prob, lo, hi, time_budget, progress)
