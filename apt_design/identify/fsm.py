@@ -149,16 +149,18 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
     w_top = 2 * np.pi * float(frf.f.max())
 
     def start_points(order):
-        # the vector fit of this order; and the fit two orders below with a lightly damped pair added near the
-        # top of the band, where the FRF cannot place a mode but the logs still see it (nested: cost can only fall)
+        # the vector fit of this order; and the fits one and two orders below with a real pole or a lightly damped
+        # pair added near the top of the band, where the FRF cannot place them but the logs still see them
+        # (nested: the cost can only fall)
         out = []
         try:
             out.append(_vf_poles(frf, order))
         except ConfigError:
             pass
-        below = fits.get(order - 2)
-        if below is not None:
-            out.append(np.r_[_modal_poles(below[0]), np.roots([1.0, 2 * 0.05 * 0.7 * w_top, (0.7 * w_top) ** 2])])
+        for k, added in ((1, [-w_top]), (2, np.roots([1.0, 2 * 0.05 * 0.7 * w_top, (0.7 * w_top) ** 2]))):
+            below = fits.get(order - k)
+            if below is not None:
+                out.append(np.r_[_modal_poles(below[0]), added])
         return out
 
     def run(order):
