@@ -12,6 +12,9 @@ the chirp's coherence exceeds 0.99, of that error in units of the model's own 1Ï
 the CPU time per plant. ``--compare`` identifies every plant a second time with the output-error
 fit's previous Jacobian (finite differences of the whole residual, ``jac="2-point"``) and prints
 both distributions and the ratio of CPU times, plant by plant, measured in the same run.
+``--oracle`` refits every plant whose shape error exceeds 1 % from its truth (the true poles and
+Bouc-Wen as the start, the true noise as the weights): the error that the maximum-likelihood fit of
+the right structure leaves on these logs, i.e. what the logs allow at all.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numpy as np
 
 from apt_design.identify import output_error
 from apt_design.identify.fsm import identify_fsm
+from apt_design.models import FSMModel
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
 
 
@@ -44,6 +48,15 @@ def one(seed: int, jac: str = "varpro") -> dict:
     return {"seed": seed, "held": max(a for a, _ in sc), "ratio": max(a / b for a, b in sc), "shape": se,
             "z": float(np.max(err / rel)), "ok_shape": bool(np.all(err <= np.maximum(0.01, 3 * rel))), "cpu": cpu, "zeros": d.n_zero_pairs > 0,
             "n1": d.model.hysteresis[0].n == 1, "form": res.linear_form}
+
+
+def oracle(seed: int) -> float:
+    """Shape error of the output-error fit started at the truth and weighted by the true noise."""
+    d = draw_fsm(seed)
+    logs = standard_logs(d)
+    fit = output_error.fit_output_error(logs.train, np.linalg.eigvals(d.model.linear.A), d.model.hysteresis[0],
+                                        fit_n=False, f_lo=1.0, max_nfev=200, sigma=[d.noise] * len(logs.train))
+    return shape_error(FSMModel(fit.linear, (fit.hysteresis,)), d.model, logs.train[0])[0]
 
 
 def _row(name, x, fmt):
@@ -74,6 +87,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--compare", action="store_true", help="also identify with the previous Jacobian")
+    ap.add_argument("--oracle", action="store_true", help="refit the plants over 1 %% from their truth")
     a = ap.parse_args()
     seeds = list(range(a.seed, a.seed + a.n))
     t0 = time.perf_counter()
@@ -81,11 +95,16 @@ def main() -> None:
         rows = list(ex.map(one, seeds))
         wall = time.perf_counter() - t0
         ref = list(ex.map(one, seeds, ["2-point"] * a.n)) if a.compare else None
+        over = [s for s, r in zip(seeds, rows) if r["shape"] > 0.01] if a.oracle else []
+        best = dict(zip(over, ex.map(oracle, over)))
     for s, r in zip(seeds, rows):
         print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
               f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}", flush=True)
     _report("Identification across the FSM class", rows, a)
     print(f"{a.n} plants in {wall:.0f} s wall on {a.jobs} process(es)")
+    for s, e in best.items():
+        print(f"seed {s}: shape {100 * rows[seeds.index(s)]['shape']:.3f} %; the fit from the truth, weighted by the "
+              f"true noise: {100 * e:.3f} %")
     if ref is not None:
         _report("The same plants with the previous Jacobian (finite differences of the whole residual)", ref, a)
         q = np.array([r["cpu"] / max(b["cpu"], 1e-9) for r, b in zip(rows, ref)])

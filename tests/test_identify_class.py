@@ -57,24 +57,34 @@ def test_held_out_logs_are_predicted_at_the_noise_floor(sweep):
     assert not bad, "; ".join(bad)
 
 
-def test_kdgl_shape_within_one_percent_or_the_models_own_3_sigma(sweep):
-    # where the chirp's coherence exceeds 0.99; the band is the output-error fit's parameter covariance
-    # plus the runner-up order's difference. Not yet every plant: where dynamics just above the band
-    # (lags and a zero pair at 1.7-2.3 kHz) shape its top, the order search can settle one order too low
-    # and claim too narrow a band (seed 119: 1.45 % at 1.05 kHz against 0.26 %). At most one such plant.
+def _shape_on_band(d, logs, res):
+    """The K·d·GL error and the model's 1σ band on 100 points where the chirp's coherence exceeds 0.99."""
+    _, (f_lo, f_hi) = shape_error(res.model, d.model, logs.train[0])
+    f = np.logspace(np.log10(f_lo), np.log10(f_hi), 100)
+    err = np.abs(kdgl(res.model, f) / kdgl(d.model, f) - 1)
+    return f, err, np.interp(np.log(f), np.log(res.band.f), res.band.rel)
+
+
+def test_kdgl_shape_within_one_percent(sweep):
+    # issue 12's done-when, on every plant, over the band where the chirp's coherence exceeds 0.99
+    bad = [f"seed {d.seed}: {100 * e:.2f} %" for d, logs, res in sweep
+           if (e := shape_error(res.model, d.model, logs.train[0])[0]) > 0.01]
+    assert not bad, "; ".join(bad)
+
+
+def test_the_stated_band_covers_the_error(sweep):
+    # the model's own band (parameter covariance plus the runner-up order's difference): the error stays
+    # within 3σ of it, plus 0.25 % for what a linearised covariance cannot see, at every frequency
     bad = []
     for d, logs, res in sweep:
-        _, (f_lo, f_hi) = shape_error(res.model, d.model, logs.train[0])
-        f = np.logspace(np.log10(f_lo), np.log10(f_hi), 100)
-        err = np.abs(kdgl(res.model, f) / kdgl(d.model, f) - 1)
-        rel = np.interp(np.log(f), np.log(res.band.f), res.band.rel)
-        if np.any(err > np.maximum(0.01, 3 * rel)):
-            k = int(np.argmax(err / np.maximum(0.01, 3 * rel)))
+        f, err, rel = _shape_on_band(d, logs, res)
+        if np.any(err > 3 * rel + 0.0025):
+            k = int(np.argmax(err - 3 * rel))
             bad.append(f"seed {d.seed}: {100 * err[k]:.2f} % at {f[k]:.0f} Hz (1 sigma {100 * rel[k]:.2f} %)")
-    assert len(bad) <= 1, "; ".join(bad)
+    assert not bad, "; ".join(bad)
 
 
 def test_the_stated_band_is_not_vacuous(sweep):
-    # a band that covered everything would pass the test above: most plants are within 1 % outright
-    within = [shape_error(res.model, d.model, logs.train[0])[0] <= 0.01 for d, logs, res in sweep]
-    assert sum(within) >= 15
+    # a band that covered everything would pass the test above: on most plants it is well under 1 %
+    widest = [float(np.max(_shape_on_band(d, logs, res)[2])) for d, logs, res in sweep]
+    assert np.median(widest) < 0.005, widest

@@ -104,8 +104,10 @@ def _oe_params(fit: OEFit, fit_n: bool) -> int:
     return k + (0 if fit.hysteresis is None else 3 + int(fit_n))
 
 
-BIC_WINDOW = 10.0   # an order must beat every lower one by this much BIC to be chosen (Kass & Raftery 1995:
-                    # ΔBIC > 10 is "very strong" evidence); a smaller gain is a mode fitted to the noise
+BIC_WINDOW = 0.0    # an order must beat every lower one by this much BIC to be chosen; 0, the plain BIC minimum, now
+                    # that each log weighs by its own residual level (the likelihood). A window (Kass & Raftery's 10)
+                    # was needed while every log's relative error weighed the same: BIC then preferred modes fitted
+                    # to the large logs' misfit, which those weights left in place
 SCREEN_STEPS = 40   # Gauss-Newton steps of each candidate order's fit
 POLISH_STEPS = 150   # and of the chosen one's, with the Bouc-Wen exponent free
 
