@@ -14,10 +14,11 @@ Pipeline:
 4. Bouc-Wen per input from the other logs: h from the angle through GL⁻¹, the linear
    initialiser, output error on h;
 5. (SISO) the whole chain u → H → GL → y fitted by output error on every log at once
-   (:mod:`apt_design.identify.output_error`), for the vector-fit orders around the chosen one;
-   the order and the Bouc-Wen exponent are chosen by the simulation error (BIC over all samples),
-   not by the FRF, since the FRF of a small log is biased by the hysteresis. The factor form
-   (physical parameters) is reported from the result's poles and zeros.
+   (:mod:`apt_design.identify.output_error`), for the vector-fit orders around the chosen one,
+   each log weighted by its residual level in a first fit (the likelihood with a noise variance
+   per log); the order and the Bouc-Wen exponent are chosen by the BIC of that likelihood on the
+   simulation error, not by the FRF, since the FRF of a small log is biased by the hysteresis.
+   The factor form (physical parameters) is reported from the result's poles and zeros.
 
 Normalisation: the linear part is what small-amplitude logs see, so its DC gain K is the
 small-signal gain around a reversal and the hysteresis parameters come out with d + α ≈ 1.
