@@ -47,7 +47,8 @@ def one(seed: int, jac: str = "varpro") -> dict:
     sc = held_out_scores(res.model, logs)
     return {"seed": seed, "held": max(a for a, _ in sc), "ratio": max(a / b for a, b in sc), "shape": se,
             "z": float(np.max(err / rel)), "ok_shape": bool(np.all(err <= np.maximum(0.01, 3 * rel))), "cpu": cpu, "zeros": d.n_zero_pairs > 0,
-            "n1": d.model.hysteresis[0].n == 1, "form": res.linear_form}
+            "n1": d.model.hysteresis[0].n == 1, "form": res.linear_form,
+            "states": (res.model.linear.nstates, d.model.linear.nstates)}
 
 
 def oracle(seed: int) -> float:
@@ -103,8 +104,9 @@ def main() -> None:
     _report("Identification across the FSM class", rows, a)
     print(f"{a.n} plants in {wall:.0f} s wall on {a.jobs} process(es)")
     for s, e in best.items():
-        print(f"seed {s}: shape {100 * rows[seeds.index(s)]['shape']:.3f} %; the fit from the truth, weighted by the "
-              f"true noise: {100 * e:.3f} %")
+        r = rows[seeds.index(s)]
+        print(f"seed {s}: shape {100 * r['shape']:.3f} % with {r['states'][0]} states (the truth has {r['states'][1]}); "
+              f"the fit from the truth, weighted by the true noise: {100 * e:.3f} %")
     if ref is not None:
         _report("The same plants with the previous Jacobian (finite differences of the whole residual)", ref, a)
         q = np.array([r["cpu"] / max(b["cpu"], 1e-9) for r, b in zip(rows, ref)])
