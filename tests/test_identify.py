@@ -265,3 +265,20 @@ def test_broadband_logs_whose_gain_changes_with_the_level_get_the_scheduled_hint
             for k, (a, g) in enumerate(zip((0.5, 1.0, 1.5), gains))]
     res = identify_fsm(logs, hysteresis=False)
     assert any("apt-identify scheduled" in w and "input levels" in w for w in res.warnings) == hinted, res.warnings
+
+
+def test_prototype_shaped_fsm_of_issue_12():
+    # issue 12's first case: the prototype's GL (SPEC 2.1) scaled to 20 µrad/V with its Bouc-Wen, 0.05 µrad of
+    # noise, the standard campaign; the identification of the time missed K·d·GL by 11.6 % (complex) between
+    # 20 Hz and 1 kHz and the held-out logs by 1.6 % NRMSE
+    from apt_design.models import paper_prototype_fsm
+    from apt_design.sim.fsm_class import campaign_logs, held_out_scores, kdgl
+
+    p = paper_prototype_fsm()
+    k = 20.0 / float(np.real(p.linear(0)))
+    m = FSMModel(control.ss(p.linear.A, p.linear.B, k * p.linear.C, k * p.linear.D), p.hysteresis)
+    logs = campaign_logs(m, seed=7, noise=0.05)
+    res = identify_fsm(logs.train)
+    f = np.logspace(np.log10(20), 3, 200)
+    assert np.max(np.abs(kdgl(res.model, f) / kdgl(m, f) - 1)) < 0.01
+    assert all(got <= 2 * floor for got, floor in held_out_scores(res.model, logs))
