@@ -195,7 +195,8 @@ def test_lssvm_header_matches_python(tmp_path):
 def test_header_hygiene(tmp_path):
     src = write_hand_controller(tmp_path / "k8.json", hinf_like_8_states())
     text = export_artefact(src, fs=FS, fmt="c", name="k8", out=tmp_path / "k8.h").path.read_text()
-    assert "#ifndef K8_H_APT_DESIGN" in text and text.rstrip().endswith("#endif /* K8_H_APT_DESIGN */")
+    guard = re.search(r"#ifndef (APT_DESIGN_K8_[0-9A-F]{8}_H)\n#define \1\n", text).group(1)
+    assert text.rstrip().endswith(f"#endif /* {guard} */")
     assert f"apt-design {apt_design.__version__}" in text and "sample rate 10000 Hz" in text
     import hashlib
 
@@ -259,7 +260,7 @@ int main(void)
     for (k = 0; k < n; ++k) {
         double r, w, th, om, i;
         if (scanf("%%lf %%lf %%lf %%lf %%lf", &r, &w, &th, &om, &i) != 5) return 2;
-        printf("%%.17g\n", (double)%(name)s_%(ax)s_step(&s, r, w, th, om, i, %(vm)d));
+        printf("%%.17g\n", (double)%(name)s_step_%(ax)s(&s, r, w, th, om, i, %(vm)d));
     }
     return 0;
 }

@@ -165,12 +165,12 @@ def result(summary: dict) -> None:
         typer.echo(json.dumps(json_safe(summary), indent=1, allow_nan=False))
 
 
-def refuse_overwrite(output, *inputs) -> None:
-    """An output that would replace one of the command's inputs is refused (one line, exit 2)."""
-    out = Path(output).expanduser().resolve()
-    for p in inputs:
-        if p is not None and Path(p).expanduser().resolve() == out:
-            raise ConfigError("the output would overwrite this input; write it elsewhere", path=p, field="--output")
+def refuse_overwrite(output, *inputs, extra=()) -> None:
+    """Refuse (one line, exit 2) an output that would replace one of the command's inputs, another of its
+    outputs (``extra``: ``(path, what)`` pairs such as a figure beside it) or a non-regular file."""
+    from ..io.files import check_outputs
+
+    check_outputs([output, *extra], inputs)
 
 
 def warn(msg: str) -> None:

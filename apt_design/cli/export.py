@@ -17,9 +17,11 @@ app = single_command_app("Export a controller file (or an LS-SVM inverse) as a d
 @app.command()
 def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as apt-synth writes) or LS-SVM inverse artefact."),
            fs: float = typer.Option(..., "--fs", help="Sample rate (Hz)."),
-           format: Literal["c", "json", "mat"] = typer.Option("c", "--format", help="C99 header, discrete JSON system, "
-                                                                                "or MAT (continuous and discrete A..D, Ts)."),
-           name: str = typer.Option("ctrl", "--name", help="C identifier prefix (NAME_step, NAME_state_t)."),
+           format: Optional[Literal["c", "json", "mat"]] = typer.Option(
+               None, "--format", help="C99 header, discrete JSON system, or MAT (continuous and discrete A..D, Ts); "
+                                      "default: from the output's suffix (.json, .mat), else C."),
+           name: Optional[str] = typer.Option(None, "--name", help="C identifier prefix, lower case (NAME_step, "
+                                                                  "NAME_state_t); default: the output's file name."),
            output: Path = typer.Option(..., "-o", "--output", help="File to write."),
            method: Literal["tustin", "zoh", "matched"] = typer.Option("tustin", help="Discretisation."),
            prewarp_hz: Optional[float] = typer.Option(None, help="Tustin prewarp (default: the crossover)."),
@@ -36,6 +38,8 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
                                                                    "continuous one below fs/50 (default: refuse "
                                                                    "beyond 2 %)."),
            force: bool = typer.Option(False, "--force", help="Go past the 2000-state limit on the controller."),
+           allow_unstable: bool = typer.Option(False, "--allow-unstable", help="Export an unstable controller, or a PI "
+                                               "whose anti-windup would diverge in saturation (refused by default)."),
            version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE, json_out: bool = JSON) -> None:
     """Discretise ARTEFACT at --fs and write it as a C99 header or a discrete JSON system.
 
@@ -51,7 +55,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
                           precision=precision, realization=realization, umin=umin, umax=umax,
                           antiwindup=antiwindup, model=model, pole_tol=pole_tol,
                           accept_error=None if accept_error is None else accept_error / 100.0,
-                          max_states=None if force else MAX_STATES)
+                          max_states=None if force else MAX_STATES, allow_unstable=allow_unstable)
     ops = res.info.get("ops_per_sample", {})
     echo(f"wrote {res.path}: {res.kind}, {res.info.get('realization', ops.get('form', ''))}, "
          f"{res.info.get('precision')} at {fs:g} Hz; {ops.get('mul', '?')} multiplies per sample")

@@ -41,7 +41,9 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     from ..models.modelfile import save_fsm_model
 
     set_json(json_out)
-    refuse_overwrite(output, *logs)
+    stem = Path(output).with_suffix("")
+    refuse_overwrite(output, *logs, extra=[(stem.with_name(f"{stem.name}_{k}.png"), f"the {k} figure")
+                                           for k in ("bode", "hysteresis", "residuals")] if figures else [])
     loaded = [load_log(p, min_samples=256) for p in logs]
     say = progress_printer()
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
@@ -108,6 +110,7 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
 
     Example: apt-identify scheduled LOGS... -o scheduled.json --states 60
     """
+    refuse_overwrite(output, *logs, *(validation or []))
     if states is not None:
         _scheduled_compact(logs, output, poles, candidates, validation, states, f_min, refine, slopes)
         return
@@ -189,6 +192,7 @@ def gimbal(logs: List[Path] = typer.Argument(..., help="Gimbal logs: voltage ste
     from ..io.logs import load_log
     from ..models.modelfile import save_gimbal_model
 
+    refuse_overwrite(output, *logs)
     loaded = [load_log(p, min_samples=256) for p in logs]
     res = identify_gimbal(loaded, progress=progress_printer())
     fit = {ax: {"J": f.J, "motor": vars(f.motor), "friction": vars(f.friction), **f.report}
@@ -232,6 +236,7 @@ def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (J
     from ..lssvm.training import train_inverse
     from ..models.modelfile import load_fsm_model
 
+    refuse_overwrite(output, model, *logs)
     m = load_fsm_model(model)
     loaded = [load_log(p, min_samples=100) for p in logs]
     res = train_inverse(m, loaded, nh=nh, delta=delta, mode=regressor, lag=lag, gamma=gamma, sigma=sigma,

@@ -112,6 +112,7 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
     """
     from ..sim.generate import generate_fsm_log, generate_gimbal_log
 
+    refuse_overwrite(output, plant if Path(plant).exists() else None)
     kind, obj = _plant(plant)
     exc_kw = {"freq": freq, "f0": f0, "f1": f1}
     if excitation == "multisine":

@@ -16,11 +16,11 @@ from ..sim.composite import is_delay_line
 from .discretize import DiscreteController
 
 __all__ = ["render_sos", "render_ss", "render_pi", "render_lssvm", "render_cascade", "render_composite", "c_literal", "check_name",
-           "comment_text",
-           "source_hash"]
+           "comment_text", "source_hash", "name_from_path", "saturated_integrator_problem"]
 
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-NAME_MAX = 40  # the longest derived symbol (NAME_step_vec, NAME_H_APT_DESIGN) stays under C99's 63
+NAME_MAX = 40  # the longest derived symbol (APT_DESIGN_NAME_<hash>_H, NAME__ff_...) stays under C99's 63
+PART_SEP = "__"  # between a header's name and an embedded part's: no user name contains it, so no clash
 C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if inline int long "
     "register restrict return short signed sizeof static struct switch typedef union unsigned void volatile while "
@@ -42,7 +42,52 @@ def check_name(name: str) -> str:
         raise ConfigError(f"{name!r} is reserved in C (a keyword or a leading double underscore)", field="--name")
     if len(name) > NAME_MAX:
         raise ConfigError(f"name of {len(name)} characters; at most {NAME_MAX}", field="--name")
+    if name != name.lower():
+        raise ConfigError(f"{name!r} has upper-case letters: a header's macros are its name in upper case "
+                          f"({name.upper()}_FS_HZ), so names differing only in case would clash; use "
+                          f"{name.lower()!r}", field="--name")
+    if PART_SEP in name or name.endswith("_"):
+        raise ConfigError(f"{name!r} holds a double underscore or ends with one: headers name their embedded "
+                          "parts NAME__part, which another header's name must not reach", field="--name")
     return name
+
+
+def name_from_path(path) -> str:
+    """The default C name of a header written to ``path``: its file name made a valid lower-case name, so two
+    headers of one build (different files) get different symbols and include guards.
+
+    Examples
+    --------
+    >>> name_from_path("out/fsm-mu.h"), name_from_path("2nd loop.h"), name_from_path("int.h")
+    ('fsm_mu', 'h_2nd_loop', 'int_h')
+    """
+    stem = re.sub(r"[^a-z0-9]+", "_", Path(str(path)).name.split(".")[0].lower()).strip("_")
+    stem = re.sub(r"_+", "_", stem) or "ctrl"
+    if not stem[0].isalpha():
+        stem = f"h_{stem}"
+    stem = stem[:NAME_MAX].rstrip("_")
+    return f"{stem}_h" if stem in C_KEYWORDS else stem
+
+
+def saturated_integrator_problem(kp: float, ki: float, fs: float, antiwindup: bool = True) -> str | None:
+    """Why a PI's back-calculation anti-windup makes its integrator diverge in saturation, or None.
+
+    Saturated, the integrator obeys x ← (1 − kaw)·x + …, kaw = T·ki/kp: it diverges (alternating) when kaw > 2.
+
+    Examples
+    --------
+    >>> saturated_integrator_problem(0.0052, 23.0, 1e4) is None
+    True
+    >>> saturated_integrator_problem(1e-4, 10.0, 1e3)[:40]
+    'anti-windup gain T*ki/kp = 100 > 2: the '
+    """
+    if not (antiwindup and kp > 0 and ki > 0):
+        return None
+    kaw = ki / (kp * fs)
+    if kaw <= 2.0:
+        return None
+    return (f"anti-windup gain T*ki/kp = {kaw:.4g} > 2: the saturated integrator would diverge (x <- (1 - kaw) x); export "
+            "without anti-windup, at a higher --fs, or with a smaller ki/kp")
 
 
 def comment_text(text) -> str:
@@ -75,6 +120,9 @@ def c_literal(x: float, precision: str) -> str:
     if not np.isfinite(x):
         raise ConfigError(f"non-finite coefficient {x}", field="coefficients")
     if precision == "float":
+        if abs(x) > float(np.finfo(np.float32).max):
+            raise ConfigError(f"coefficient {x:.6g} overflows a float (largest {np.finfo(np.float32).max:.4g}); "
+                              "export with --precision double or rescale the controller", field="--precision")
         s = f"{np.float32(x):.9g}"
         if "e" not in s and "." not in s:
             s += ".0"
@@ -102,8 +150,18 @@ def _common(name: str, precision: str, fs: float, source, what: str) -> dict:
                                                source=comment_text(source or "(in memory)"),
                                                sha=source_hash(source), what=comment_text(what), fs=f"{fs:g}",
                                                dt=f"{1 / fs:.9g}", ctype=precision)
-    return {"banner": banner.rstrip(), "GUARD": f"{name.upper()}_H_APT_DESIGN", "name": name,
+    return {"banner": banner.rstrip(), "GUARD": _GUARD_SLOT, "name": name,
             "NAME": name.upper(), "ctype": precision, "fs": f"{fs:g}"}
+
+
+_GUARD_SLOT = "APT_DESIGN_GUARD_SLOT_"
+
+
+def _guarded(name: str, text: str) -> str:
+    """``text`` with its include guard: the name and a hash of the header, so two different headers never share
+    one (a second header of the same name is a compile error, not silently skipped)."""
+    digest = hashlib.sha256(text.encode()).hexdigest()[:8].upper()
+    return text.replace(_GUARD_SLOT, f"APT_DESIGN_{name.upper()}_{digest}_H")
 
 
 def render_sos(name: str, kd: DiscreteController, precision: str, source=None) -> str:
@@ -114,7 +172,7 @@ def render_sos(name: str, kd: DiscreteController, precision: str, source=None) -
     what = f"SISO controller, {sos.shape[0]} second-order sections, {kd.method}" + (
         f" prewarped at {kd.prewarp_hz:g} Hz" if kd.prewarp_hz else "")
     v = _common(name, precision, 1 / kd.dt, source, what)
-    return _template("sos.h.in").substitute(v, nsec=sos.shape[0], coeffs=_rows(coeffs, precision))
+    return _guarded(name, _template("sos.h.in").substitute(v, nsec=sos.shape[0], coeffs=_rows(coeffs, precision)))
 
 
 def render_ss(name: str, kd: DiscreteController, precision: str, source=None) -> str:
@@ -131,9 +189,9 @@ def render_ss(name: str, kd: DiscreteController, precision: str, source=None) ->
         siso = (f"\n/* SISO convenience form. */\n"
                 f"static inline {name}_real_t {name}_step({name}_state_t *s, {name}_real_t e)\n"
                 f"{{\n    {name}_real_t u;\n    {name}_step_vec(s, &e, &u);\n    return u;\n}}\n")
-    return _template("ss.h.in").substitute(v, nx=nx, nin=nin, nout=nout, A=_rows(A, precision),
-                                           B=_rows(B, precision), C=_rows(C, precision), D=_rows(D, precision),
-                                           siso_step=siso)
+    return _guarded(name, _template("ss.h.in").substitute(v, nx=nx, nin=nin, nout=nout, A=_rows(A, precision),
+                                                          B=_rows(B, precision), C=_rows(C, precision),
+                                                          D=_rows(D, precision), siso_step=siso))
 
 
 def render_pi(name: str, kp: float, ki: float, fs: float, precision: str, umin: float, umax: float,
@@ -153,22 +211,25 @@ def render_pi(name: str, kp: float, ki: float, fs: float, precision: str, umin: 
                                            umin=lim(umin), umax=lim(umax))
     if not (np.isfinite(umin) and np.isfinite(umax)):
         text = text.replace(f"typedef {precision} {name}_real_t;", f"#include <math.h>\n\ntypedef {precision} {name}_real_t;")
-    return text
+    return _guarded(name, text)
 
 
 def render_lssvm(name: str, inv, fs: float, precision: str, source=None) -> str:
     """The LS-SVM inverse-hysteresis feedforward with its own regressor memory."""
-    check_name(name)
+    return _render_lssvm(check_name(name), inv, fs, precision, source)
+
+
+def _render_lssvm(name: str, inv, fs: float, precision: str, source=None) -> str:
     m = inv.model
     what = (f"LS-SVM inverse hysteresis, {m.n_support} support vectors, nh={inv.nh}, regressor {inv.mode}, "
             f"sigma={m.sigma:g}")
     v = _common(name, precision, fs, source, what)
-    return _template("lssvm.h.in").substitute(
+    return _guarded(name, _template("lssvm.h.in").substitute(
         v, nsv=m.n_support, nh=inv.nh, time_mode=1 if inv.mode == "time" else 0, lag=int(inv.lag),
         delta=c_literal(inv.delta, precision), rev=c_literal(inv.rev, precision), b=c_literal(m.b, precision),
         inv_s2=c_literal(1.0 / m.sigma ** 2, precision), sv=_rows(m.X_support, precision),
         alpha="    " + _vec(m.alpha, precision), mean=_vec(inv.mean, precision),
-        inv_std=_vec(1.0 / inv.std, precision), exp="exp" if precision == "double" else "expf")
+        inv_std=_vec(1.0 / inv.std, precision), exp="exp" if precision == "double" else "expf"))
 
 
 def render_cascade(name: str, c, precision: str, antiwindup: bool = True, source=None) -> str:
@@ -195,7 +256,7 @@ def render_cascade(name: str, c, precision: str, antiwindup: bool = True, source
     what = (f"gimbal cascade (az, el): limits {c.limits.voltage:g} V, {c.limits.current:g} A, {c.limits.rate:g} rad/s; "
             f"friction feedforward {'on' if c.friction_ff else 'off'}")
     v = _common(name, precision, c.fs, source, what)
-    return _template("cascade.h.in").substitute(v, axes="".join(blocks))
+    return _guarded(name, _template("cascade.h.in").substitute(v, axes="".join(blocks)))
 
 
 _STRUCTURE_TEXT = {"series": "u = H^-1(w_v + GAIN v), the inverse linearises the actuator",
@@ -205,14 +266,14 @@ _STRUCTURE_TEXT = {"series": "u = H^-1(w_v + GAIN v), the inverse linearises the
 def render_composite(name: str, law, precision: str, source=None) -> str:
     """The whole composite law (:class:`apt_design.sim.composite.CompositeLaw`) as ``NAME_step(state, r, y)``.
 
-    An LS-SVM inverse is embedded as its own header section (``NAME_ff_*``); the Bouc-Wen inverse runs the
+    An LS-SVM inverse is embedded as its own header section (``NAME__ff_*``); the Bouc-Wen inverse runs the
     same safeguarded Newton as :func:`apt_design.laws.bouc_wen.bw_inverse_step`.
     """
     from ..laws.bouc_wen import INVERSE_MAX_ITER, INVERSE_TOL
 
     check_name(name)
-    if len(name) + 3 > NAME_MAX:
-        raise ConfigError(f"name of {len(name)} characters; a composite law takes at most {NAME_MAX - 3}",
+    if len(name) + len(PART_SEP) + 2 > NAME_MAX:  # its LS-SVM part is NAME__ff
+        raise ConfigError(f"name of {len(name)} characters; a composite law takes at most {NAME_MAX - 4}",
                           field="--name")
     lit = lambda x: c_literal(x, precision)
     big = "HUGE_VAL" if precision == "double" else "HUGE_VALF"
@@ -231,9 +292,10 @@ def render_composite(name: str, law, precision: str, source=None) -> str:
     v = _common(name, precision, law.fs, source, what)
     ls, ls_state, ls_init = "", "", ""
     if law.inverse == "lssvm":
-        ls = "\n" + render_lssvm(f"{name}_ff", law.lssvm, law.fs, precision, source) + "\n"
-        ls_state, ls_init = f"    {name}_ff_state_t ff;\n", f"    {name}_ff_init(&s->ff);\n"
-        call = f"    u = {name}_ff_step(&s->ff, target);"
+        ff = f"{name}{PART_SEP}ff"
+        ls = "\n" + _render_lssvm(ff, law.lssvm, law.fs, precision, source) + "\n"
+        ls_state, ls_init = f"    {ff}_state_t ff;\n", f"    {ff}_init(&s->ff);\n"
+        call = f"    u = {ff}_step(&s->ff, target);"
     else:
         call = f"    u = {name}_bw_inv_(s->h, s->u, target);"
     tol = INVERSE_TOL if precision == "double" else 1e-6
@@ -246,7 +308,7 @@ def render_composite(name: str, law, precision: str, source=None) -> str:
         f_arrays = (f"static const {name}_real_t {name}_FA[{blocks['faa']}] = {{ {blocks['FA']} }};\n"
                     f"static const {name}_real_t {name}_FB[{blocks['fbb']}] = {{ {blocks['FB']} }};\n")
         f_update = f"    {name}_ss_x_({name}_FA, {name}_FB, s->xf, {name.upper()}_NF, s->rs);"
-    return _template("composite.h.in").substitute(
+    return _guarded(name, _template("composite.h.in").substitute(
         v, **blocks, **math_fns, f_arrays=f_arrays, f_update=f_update, lssvm=ls, lssvm_state=ls_state, lssvm_init=ls_init, inverse_call=call,
         structure=law.structure, structure_text=_STRUCTURE_TEXT[law.structure],
         structure_code=("series", "two-dof", "additive").index(law.structure),
@@ -254,4 +316,4 @@ def render_composite(name: str, law, precision: str, source=None) -> str:
         k_dc=lit(law.k_dc), gain=lit(law.gain), lim=lim(law.rate * T), step_lim=lim(law.step_rate * T),
         hold=int(law.hold), blend=lit(law.blend), u_min=lim(law.u_min), u_max=lim(law.u_max), w_max=lim(law.w_max),
         bw_d=lit(bw[0]), bw_alpha=lit(bw[1]), bw_beta=lit(bw[2]), bw_gamma=lit(bw[3]), inv_tol=lit(tol),
-        inv_iter=INVERSE_MAX_ITER, huge=big, nmax=max(1, blocks["nk"], blocks["nf"], blocks["nm"]))
+        inv_iter=INVERSE_MAX_ITER, huge=big, nmax=max(1, blocks["nk"], blocks["nf"], blocks["nm"])))

@@ -14,6 +14,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
+from ..errors import ConfigError
+from .files import special_file_problem
+
 __all__ = ["atomic_path", "write_text_atomic", "write_json_atomic", "json_safe"]
 
 
@@ -50,6 +53,9 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     'hello'
     """
     path = Path(path)
+    problem = special_file_problem(path)  # a rename would replace a device node, FIFO or folder's name
+    if problem:
+        raise ConfigError(problem, path=path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if suffix is None:
         suffix = path.suffix if len(path.suffix.encode()) <= _TMP_SUFFIX_BYTES else ".tmp"

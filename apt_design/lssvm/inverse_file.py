@@ -15,6 +15,9 @@ from .inverse import InverseHysteresis
 
 __all__ = ["INVERSE_SCHEMA", "inverse_to_dict", "inverse_from_dict", "save_inverse", "load_inverse"]
 
+MAX_LAG = 1_000_000  # samples between time-mode memory points (100 s at 10 kHz); the C counter is an int
+MAX_NH = 64  # regressor depth; the trained inverses use 1 or 2
+
 INVERSE_SCHEMA = "apt-design/inverse-hysteresis/1"
 
 
@@ -52,6 +55,9 @@ def inverse_from_dict(d: dict, path=None) -> InverseHysteresis:
         raise ModelError(f"invalid value ({exc})", path=path) from None
     if inv.mode not in ("path", "time"):
         raise ModelError(f"regressor {inv.mode!r} is not path or time", path=path, field="regressor")
+    for key, v, top in (("lag", inv.lag, MAX_LAG), ("nh", inv.nh, MAX_NH)):
+        if not 1 <= v <= top and (key != "lag" or inv.mode == "time" or v > top):
+            raise ModelError(f"{key} = {v} is outside 1..{top}", path=path, field=key)
     nums = [model.alpha, model.X_support, inv.mean, inv.std, [model.b, model.sigma, inv.delta, inv.rev]]
     if not all(np.all(np.isfinite(np.asarray(v, float))) for v in nums) or inv.nh < 1 or (inv.mode == "time" and inv.lag < 1):
         raise ModelError("non-finite or out-of-range number (alpha, support vectors, scaling, nh, lag)",

@@ -9,6 +9,7 @@ lists every artefact with its SHA-256; a ``report`` stage writes ``report.md`` a
 
 from __future__ import annotations
 
+import fcntl
 import os
 from contextlib import contextmanager
 from pathlib import Path
@@ -42,6 +43,7 @@ def run_recipe(path, out, *, progress: Callable[[str], None] | None = None, forc
     say = reporter(progress)
     recipe = load_recipe(path)
     out = check_out_dir(out)
+    check_out_holds_no_input(recipe, out)
     out.mkdir(parents=True, exist_ok=True)
     with out_dir_lock(out):
         if recipe.sweep is not None:
@@ -68,38 +70,83 @@ def check_out_dir(out) -> Path:
     return p
 
 
+INPUT_FILE_KEYS = ("logs", "weights", "source", "data")
+"""Stage keys whose values are paths of the user's files (relative to the recipe)."""
+
+
+def recipe_inputs(recipe: Recipe) -> list[Path]:
+    """The user's files a recipe reads: the recipe itself, and every stage's logs, weights, model and data paths."""
+    paths = [recipe.path]
+    for st in recipe.stages:
+        for key in INPUT_FILE_KEYS:
+            v = st.spec.get(key)
+            for p in (v if isinstance(v, list) else [v]):
+                if isinstance(p, str) and "${" not in p and (key != "source" or recipe.resolve(p).exists()):
+                    paths.append(recipe.resolve(p))
+    return paths
+
+
+def check_out_holds_no_input(recipe: Recipe, out: Path) -> None:
+    """Refuse an output folder that holds (or is) one of the recipe's inputs: a stage's artefact could replace it."""
+    r = out.expanduser().resolve()
+    for p in recipe_inputs(recipe):
+        q = p.resolve()
+        if q == r or r in q.parents:
+            raise ConfigError(f"the output folder holds the recipe's input {p}: an artefact could overwrite it; give "
+                              "--out a folder of its own (for example out/<recipe name>)", path=out, field="--out")
+
+
+LOCK_NAME = ".apt-lock"
+_LOCK_TRIES = 20  # each try loses only to a holder that released and removed the lock in between
+
+
+def _take_lock(lock: Path) -> int | None:
+    """An open descriptor of ``lock`` holding its exclusive ``flock``, or None when another process holds it."""
+    for _ in range(_LOCK_TRIES):
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o644)
+        except OSError as exc:
+            raise ConfigError(f"cannot take the run lock {lock.name} ({exc.strerror})", path=lock.parent,
+                              field="--out") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            return None
+        try:  # the holder before us may have removed the file after we opened it: lock the file at the path
+            same = os.fstat(fd).st_ino == os.stat(lock, follow_symlinks=False).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)
+    raise ConfigError(f"could not take the run lock {lock.name}: other runs keep taking it", path=lock.parent,
+                      field="--out")
+
+
 @contextmanager
 def out_dir_lock(out: Path):
     """Hold ``out/.apt-lock`` for a run: a second run on the same folder is refused, not interleaved.
-    A lock left by a process that no longer exists is taken over."""
-    lock = out / ".apt-lock"
-    for _ in range(2):
+
+    The lock is the kernel's ``flock`` on that file, so it is held exactly as long as the holding process
+    lives: a lock file left by a process that died is free, whatever process now has its pid. The file
+    names the holder's pid for the message.
+    """
+    lock = Path(out) / LOCK_NAME
+    fd = _take_lock(lock)
+    if fd is None:
         try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            try:
-                pid = int(lock.read_text().strip() or 0)
-            except (OSError, ValueError):
-                pid = 0
-            if pid and _alive(pid):
-                raise ConfigError(f"another apt-run (pid {pid}) is writing this folder; wait for it or use another "
-                                  "--out", path=out, field="--out") from None
-            lock.unlink(missing_ok=True)
-            continue
-        with os.fdopen(fd, "w") as fh:
-            fh.write(str(os.getpid()))
-        break
+            pid = lock.read_text().strip() or "?"
+        except OSError:
+            pid = "?"
+        raise ConfigError(f"another apt-run (pid {pid}) is writing this folder; wait for it or use another --out",
+                          path=out, field="--out")
     try:
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
         yield
     finally:
-        lock.unlink(missing_ok=True)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+        try:
+            lock.unlink(missing_ok=True)  # while still holding it: a waiter that opened it retries on the path
+        finally:
+            os.close(fd)

@@ -19,7 +19,7 @@ from typing import Callable, Sequence
 
 from ..errors import ConfigError
 
-__all__ = ["map_tasks", "default_jobs", "check_scheduler", "POOL_RESTARTS"]
+__all__ = ["map_tasks", "default_jobs", "check_scheduler", "probe_scheduler", "POOL_RESTARTS", "HANDSHAKE_TIMEOUT_S"]
 
 POOL_RESTARTS = 3
 """How many times a local pool broken by a dead worker is replaced before the sweep gives up."""
@@ -116,7 +116,51 @@ def _in_processes(fn, tasks, jobs, done, on_error) -> list:
     return [results[i] for i in range(len(tasks))]
 
 
+HANDSHAKE_TIMEOUT_S = 5.0  # a Dask scheduler greets a new connection at once; 5 s covers a slow network
+_DASK_GREETING = b"pickle-protocol"  # a key of the handshake a Dask comm sends first (msgpack, distributed >= 2021)
+
+
+def probe_scheduler(address: str, timeout: float = HANDSHAKE_TIMEOUT_S) -> None:
+    """Refuse (one line) a ``tcp://HOST:PORT`` whose peer is unreachable or does not greet like a Dask scheduler.
+
+    A scheduler sends its handshake as soon as a connection opens; anything else (an HTTP server, a listener
+    that never answers) is refused within ``timeout`` instead of letting the client wait forever.
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    if not address.startswith("tcp://"):
+        return  # tls:// and in-process addresses: the client's own timeout applies
+    try:
+        u = urlsplit(address)
+        host, port = u.hostname, u.port
+    except ValueError:
+        host = port = None
+    if not host or not port:
+        raise ConfigError(f"{address!r} is not tcp://HOST:PORT", field="--scheduler")
+    hint = "start one with `dask scheduler` and give its tcp://HOST:PORT"
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            sock.settimeout(timeout)
+            greeting = b""
+            while _DASK_GREETING not in greeting and len(greeting) < 4096:
+                chunk = sock.recv(4096)
+                if not chunk:
+                    break
+                greeting += chunk
+    except socket.timeout:
+        raise ConfigError(f"the peer at {address} accepted but sent no Dask handshake in {timeout:g} s: it is not a "
+                          f"Dask scheduler; {hint}", field="--scheduler") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler at {address} ({exc.strerror or exc}); {hint}",
+                          field="--scheduler") from None
+    if _DASK_GREETING not in greeting:
+        raise ConfigError(f"the peer at {address} is not a Dask scheduler (it answered {greeting[:24]!r}); {hint}",
+                          field="--scheduler")
+
+
 def _client(scheduler: str):
+    probe_scheduler(scheduler)
     try:
         from distributed import Client
     except ImportError:  # pragma: no cover - distributed is a dependency

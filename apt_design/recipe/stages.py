@@ -28,7 +28,7 @@ ROBUST_OPTIONS = {"method": "str", "eps": "float | None", "max_iter": "int", "de
                   "design_delay": "bool", "allow_unstable_digital": "bool"}
 CASCADE_OPTIONS = {"current_hz": "float", "separation": "float", "phase_margins": "", "delay_samples": "float",
                    "theta_el": "float", "limits": ""}
-EXPORT_OPTIONS = {"format": "str", "name": "str", "method": "str", "prewarp_hz": "float | None", "precision": "str",
+EXPORT_OPTIONS = {"format": "str | None", "name": "str | None", "method": "str", "prewarp_hz": "float | None", "precision": "str",
                   "realization": "str | None", "umin": "float", "umax": "float"}
 COMPOSITE_TYPES = {"structure": "str", "inverse": "str | None", "shaping": "str", "speedup": "float", "real_speedup": "float",
                    "damping": "float", "u_limit": "", "range_urad": "float", "rate": "float | None",
@@ -173,11 +173,11 @@ def _stage_export(recipe, st, done, out: Path, say, logs):
     from ..stages.export import export_artefact
 
     o = stage_options(st)
-    fmt = o.pop("format", "c")
+    fmt = o.pop("format", None) or "c"
     out_p = out / f"{st.name}.{ {'c': 'h', 'mat': 'mat'}.get(fmt, 'json') }"
     model = artefact_path(done, st.spec["model"], out) if "model" in st.spec else None
     r = export_artefact(artefact_path(done, st.spec["artefact"], out), fs=recipe.fs, fmt=fmt,
-                        name=o.pop("name", st.name), out=out_p, model=model, **o)
+                        name=o.pop("name", None), out=out_p, model=model, **o)
     return [r.path.name], {"warnings": list(r.warnings), "ops_per_sample": r.info.get("ops_per_sample")}
 
 

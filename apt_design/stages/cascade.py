@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..io.files import check_outputs
 from ..models.gimbal import PAPER_GIMBAL
 from ..models.modelfile import load_gimbal_model
 from ..report.figures import cascade_figure
@@ -49,6 +50,8 @@ def design_gimbal_cascade(model, out_path, *, limits=None, figure: bool = True, 
         if not isinstance(limits, dict) or set(limits) - set(LIMIT_KEYS):
             raise ConfigError(f"limits must be a mapping of {', '.join(LIMIT_KEYS)}, not {limits!r}", field="limits")
         limits = Limits(**limits)
+    check_outputs([out_path, *([(Path(out_path).with_suffix(".png"), "the cascade figure")] if figure else [])],
+                  [None if str(model) == "paper-gimbal" else model])
     params = PAPER_GIMBAL if str(model) == "paper-gimbal" else load_gimbal_model(model)
     c = design_cascade(params, limits=limits, **options)
     path = save_cascade(out_path, c)

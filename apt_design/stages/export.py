@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import control
 import numpy as np
 
 from .. import __version__
@@ -24,12 +25,13 @@ from ..io.matlab import save_mat
 from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
 from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict, composite_to_dict
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
-from ..export.c_header import check_name, render_cascade, render_composite, render_lssvm, render_pi, render_sos, render_ss, source_hash
+from ..export.c_header import (check_name, name_from_path, saturated_integrator_problem, render_cascade, render_composite, render_lssvm, render_pi,
+                                render_sos, render_ss, source_hash)
 from ..sim.composite import is_delay_line
 from ..export.discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
 
 __all__ = ["ExportResult", "export_artefact", "discrete_loop_margins", "DISCRETE_SCHEMA", "FREQ_ERROR_WARN",
-           "MARGIN_DROP_WARN_DEG", "MARGIN_DROP_WARN_DB"]
+           "MARGIN_DROP_WARN_DEG", "MARGIN_DROP_WARN_DB", "export_format", "unstable_controller_problem", "FORMAT_OF_SUFFIX"]
 
 DISCRETE_SCHEMA = "apt-design/discrete-controller/1"
 FREQ_ERROR_WARN = 0.02  # relative, below fs/10
@@ -96,11 +98,37 @@ def _discretize_for_export(c, fs: float, method: str, prewarp_hz, realization, s
     return kd, pi_form, method_used, prewarp_used
 
 
+UNSTABLE_TOL = 1e-9  # a pole's real part over its size; integrators (poles at 0) are part of the design
+
+
+def unstable_controller_problem(K) -> str | None:
+    """Why a continuous controller is unstable (its largest pole real part), or None.
+
+    Examples
+    --------
+    >>> import control
+    >>> unstable_controller_problem(control.tf([1], [1, -100]))[:33]
+    'the controller is unstable (pole '
+    """
+    p = np.linalg.eigvals(np.asarray(control.ss(K).A, float)) if control.ss(K).nstates else np.zeros(0)
+    bad = p[p.real > UNSTABLE_TOL * np.maximum(np.abs(p), 1.0)]
+    if not bad.size:
+        return None
+    worst = bad[np.argmax(bad.real)]
+    return (f"the controller is unstable (pole at {worst.real:.4g}{worst.imag:+.4g}j rad/s): it diverges if the loop "
+            "opens (a saturation, a sensor fault); redesign it, or export it anyway with --allow-unstable")
+
+
 def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin, umax,
                        antiwindup, model, error_resolution, pole_tol, accept_error=None,
-                       max_states=MAX_STATES) -> ExportResult:
+                       max_states=MAX_STATES, allow_unstable=False) -> ExportResult:
     c = controller_from_dict(d, src, max_states)
-    warnings = []
+    problem = unstable_controller_problem(c.K)
+    if c.is_pi and fmt == "c" and realization in (None, "pi") and math.isfinite(umin) and math.isfinite(umax):
+        problem = problem or saturated_integrator_problem(c.kp, c.ki, fs, antiwindup)
+    if problem and not allow_unstable:
+        raise ConfigError(problem, path=src, field="--allow-unstable")
+    warnings = [problem] if problem else []
     figs = c.figures
     kd, pi_form, method_used, prewarp_used = _discretize_for_export(c, fs, method, prewarp_hz, realization, src)
     sens = check_sensitivity(kd, precision, pole_tol)
@@ -170,38 +198,34 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
     return ExportResult(Path(path), "pi" if c.is_pi else "lti", json_safe(info), tuple(warnings))
 
 
-def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, method: str = "tustin",
-                    prewarp_hz: float | None = None, precision: str = "double", realization: str | None = None,
-                    umin: float = -math.inf, umax: float = math.inf, antiwindup: bool = True, model=None,
-                    error_resolution: float = 1e-2, pole_tol: float = 1e-3,
-                    accept_error: float | None = None, max_states: int | None = MAX_STATES) -> ExportResult:
-    """Export the artefact at ``src`` (controller file or LS-SVM inverse) for firmware.
+FORMAT_OF_SUFFIX = {".h": "c", ".json": "json", ".mat": "mat"}
 
-    Parameters
-    ----------
-    src : path
-        Controller file (SPEC 7.4) or inverse-hysteresis artefact.
-    fs : float
-        Sample rate (Hz).
-    fmt : {"c", "json", "mat"}
-    name : str
-        C identifier prefix.
-    out : path
-        File to write (atomically).
-    method, prewarp_hz, precision, realization
-        Discretisation and realisation (see :func:`apt_design.export.discretize.discretize`);
-        ``realization="pi"`` (default for PI files) emits the PI form with limits and anti-windup.
-    umin, umax : float
-        PI output limits.
-    model : path, optional
-        FSM model file: re-check the discrete loop margins with one sample of delay.
 
-    Returns
-    -------
-    ExportResult
+def export_format(fmt: str | None, out) -> str:
+    """The export format: the one given, else the output's suffix's (``.json``, ``.mat``; C otherwise); a given
+    format that contradicts the suffix is refused.
+
+    Examples
+    --------
+    >>> export_format(None, "k.json"), export_format(None, "k.h"), export_format("c", "fsm.inc")
+    ('json', 'c', 'c')
     """
-    if fmt not in ("c", "json", "mat"):
+    implied = FORMAT_OF_SUFFIX.get(Path(str(out)).suffix.lower())
+    if fmt is None:
+        return implied or "c"
+    if implied is not None and implied != fmt:
+        raise ConfigError(f"--format {fmt} but the output {Path(str(out)).name} is named as {implied}: name it "
+                          f"*{next(k for k, v in FORMAT_OF_SUFFIX.items() if v == fmt)} or drop --format",
+                          field="--format")
+    return fmt
+
+
+def _check_export_options(fmt, name, out, fs, precision, umin, umax, pole_tol, accept_error, error_resolution):
+    """The format and the name to use, after every option is checked (one ConfigError naming the option)."""
+    if fmt not in (None, "c", "json", "mat"):
         raise ConfigError(f"format '{fmt}' is not c, json or mat", field="--format")
+    fmt = export_format(fmt, out)
+    name = name_from_path(out) if name is None else name
     if not (fs > 0 and math.isfinite(fs)):
         raise ConfigError("fs must be a positive number of Hz", field="--fs")
     if precision not in ("float", "double"):
@@ -214,12 +238,52 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
         raise ConfigError(f"accepted error {accept_error!r} is not a positive number", field="--accept-error")
     if not (math.isfinite(error_resolution) and error_resolution > 0):
         raise ConfigError(f"error resolution {error_resolution!r} is not a positive number", field="--error-resolution")
-    check_name(name)
+    return fmt, check_name(name)
+
+
+def export_artefact(src, *, fs: float, fmt: str | None = None, name: str | None = None, out, method: str = "tustin",
+                    prewarp_hz: float | None = None, precision: str = "double", realization: str | None = None,
+                    umin: float = -math.inf, umax: float = math.inf, antiwindup: bool = True, model=None,
+                    error_resolution: float = 1e-2, pole_tol: float = 1e-3,
+                    accept_error: float | None = None, max_states: int | None = MAX_STATES,
+                    allow_unstable: bool = False) -> ExportResult:
+    """Export the artefact at ``src`` (controller file or LS-SVM inverse) for firmware.
+
+    Parameters
+    ----------
+    src : path
+        Controller file (SPEC 7.4) or inverse-hysteresis artefact.
+    fs : float
+        Sample rate (Hz).
+    fmt : {"c", "json", "mat"}, optional
+        Default: from the output's suffix (``.json``, ``.mat``), else C.
+    name : str, optional
+        C identifier prefix (lower case); default: the output's file name made one.
+    out : path
+        File to write (atomically).
+    method, prewarp_hz, precision, realization
+        Discretisation and realisation (see :func:`apt_design.export.discretize.discretize`);
+        ``realization="pi"`` (default for PI files) emits the PI form with limits and anti-windup.
+    umin, umax : float
+        PI output limits.
+    model : path, optional
+        FSM model file: re-check the discrete loop margins with one sample of delay.
+    allow_unstable : bool
+        Export an unstable controller, or a PI whose anti-windup would make its saturated integrator diverge
+        (refused by default; the export then carries the warning).
+
+    Returns
+    -------
+    ExportResult
+    """
+    fmt, name = _check_export_options(fmt, name, out, fs, precision, umin, umax, pole_tol, accept_error,
+                                      error_resolution)
     d = read_json(src)
     schema = d.get("schema")
     if schema == CONTROLLER_SCHEMA:
         return _export_controller(d, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin,
-                                  umax, antiwindup, model, error_resolution, pole_tol, accept_error, max_states)
+                                  umax, antiwindup, model, error_resolution, pole_tol, accept_error, max_states,
+                                  allow_unstable)
     from ..lssvm.inverse_file import INVERSE_SCHEMA, inverse_from_dict
 
     if schema == INVERSE_SCHEMA:
@@ -239,6 +303,11 @@ def export_artefact(src, *, fs: float, fmt: str = "c", name: str = "ctrl", out, 
             raise ConfigError("a cascade file is already JSON (gains, limits, friction); export it with --format c",
                               path=src, field="--format")
         c = load_cascade(src)
+        loops = [(f"{ax}.{ld.name}", ld) for ax, a in c.axes.items() for ld in a.loops]
+        for where, ld in loops:
+            problem = saturated_integrator_problem(ld.kp, ld.ki, c.fs, antiwindup)
+            if problem and not allow_unstable:
+                raise ConfigError(f"loop {where}: {problem}", path=src, field="--allow-unstable")
         if abs(c.fs - fs) > 1e-9 * fs:
             raise ConfigError(f"the cascade was designed for {c.fs:g} Hz, not {fs:g} Hz; redesign it at --fs",
                               path=src, field="--fs")

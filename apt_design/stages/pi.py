@@ -10,6 +10,7 @@ import numpy as np
 from ..paper import RIG_FS_HZ
 from ..analysis.margins import LOOP_DELAY_SAMPLES
 from ..errors import ConfigError, SynthesisError
+from ..io.files import check_outputs
 from ..io.logs import load_log
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin
 from ..synth.controller_file import save_controller
@@ -56,6 +57,8 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
         raise ConfigError(f"unknown method '{method}' (choose from {', '.join(PI_METHODS)})", field="--method")
     if fs <= 0 or delay_samples < 0:
         raise ConfigError("fs must be positive and the delay non-negative", field="--fs")
+    check_outputs([out_path, *([(Path(out_path).with_suffix(".png"), "the loop figure")] if figure else [])],
+                  [model_path, relay_log])
     m = load_fsm_or_builtin(model_path)
     check_states(m.linear.nstates, model_path, "linear.A", None if force else SYNTH_MAX_STATES)
     if not (0 <= input_index < m.ninputs and 0 <= output_index < m.noutputs):

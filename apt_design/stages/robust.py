@@ -11,6 +11,7 @@ import numpy as np
 from ..paper import RIG_FS_HZ
 from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_delay, loop_margins
 from ..errors import ConfigError, SynthesisError
+from ..io.files import check_outputs
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin, read_json
 from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
@@ -179,6 +180,11 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         the loop as it will run (the paper designs on d·GL alone, the default). The controller is
         returned for d·GL; its margins are reported with and without the delay.
     """
+    stem = Path(out_path).with_name(Path(out_path).stem)
+    figure_names = [(Path(out_path).with_suffix(".png"), "the μ figure"), (Path(f"{stem}_dscales.png"), "the D-scale "
+                    "figure")] if mu else []
+    check_outputs([out_path, *((figure_names + [(Path(f"{stem}_weighted.png"), "the weighted-loop figure")])
+                               if figure else [])], [model_path, weights if Path(str(weights)).exists() else None])
     m = load_fsm_or_builtin(model_path)
     check_states(m.linear.nstates, model_path, "linear.A", None if force else SYNTH_MAX_STATES)
     if m.ninputs != 1 or m.noutputs != 1:

@@ -79,6 +79,10 @@ def controller_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES
     """Validate a controller dictionary (SPEC 7.4), at most ``max_states`` states."""
     if d.get("schema") != CONTROLLER_SCHEMA:
         raise ModelError(f"schema '{d.get('schema')}' is not '{CONTROLLER_SCHEMA}'", path=path, field="schema")
+    if d.get("dt") not in (None, 0):
+        raise ModelError(f"dt = {d['dt']!r}: a discrete-time system; controller files hold continuous-time "
+                         "controllers (apt-export discretises them at --fs): give the continuous A, B, C, D",
+                         path=path, field="dt")
     kp, ki = d.get("kp"), d.get("ki")
     if (kp is None) != (ki is None):
         raise ModelError("a PI needs both kp and ki", path=path, field="kp" if kp is None else "ki")
