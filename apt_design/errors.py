@@ -20,6 +20,7 @@ __all__ = [
     "ConfigError",
     "GammaNotAchievable",
     "SynthesisError",
+    "check_option",
 ]
 
 
@@ -97,6 +98,34 @@ class ModelError(AptError):
 
 class ConfigError(AptError):
     """A recipe, weights file or option is invalid."""
+
+
+def check_option(value, field: str, *, minimum: float | None = None, exclusive: bool = True,
+                 integer: bool = False, maximum: float | None = None):
+    """``value`` if it is a finite number (an integer with ``integer``) above ``minimum`` (at or above it when
+    not ``exclusive``) and at most ``maximum``; else a :class:`ConfigError` naming ``field``.
+
+    Examples
+    --------
+    >>> check_option(80.0, "--crossover-hz", minimum=0)
+    80.0
+    >>> check_option(float("nan"), "--fs", minimum=0)
+    Traceback (most recent call last):
+    ...
+    apt_design.errors.ConfigError: --fs: must be a finite number above 0, got nan
+    """
+    import math
+
+    kind = "an integer" if integer else "a finite number"
+    bound = "" if minimum is None else f" {'above' if exclusive else 'at least'} {minimum:g}"
+    bound += "" if maximum is None else f"{' and' if bound else ''} at most {maximum:g}"
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = ok and (not integer or float(value).is_integer())
+    ok = ok and (minimum is None or (value > minimum if exclusive else value >= minimum))
+    ok = ok and (maximum is None or value <= maximum)
+    if not ok:
+        raise ConfigError(f"must be {kind}{bound}, got {value!r}", field=field)
+    return value
 
 
 class GammaNotAchievable(ConfigError):

@@ -87,7 +87,7 @@ BAD_CSV = [
     ("t,u,y\n0,0,0\n0.001,1,1\n0.002,2,inf\n", r"column 'y': row 3: inf value"),
     ("t,u,y\n0,0,0\n0.001,1,1\n0.001,2,2\n0.003,3,3\n", r"column 't': row 3: time does not increase"),
     ("t,u,y\n0,0,0\n0.001,1,1\n0.002,2,2\n0.0035,3,3\n0.0045,3,3\n", r"column 't': row 4: sampling not uniform"),
-    ("t,u,y\n0,0,0\n0.001,abc,1\n", r"column 'u': row 2: not a number: 'abc' \(line 3\)"),
+    ("t,u,y\n0,0,0\n0.001,abc,1\n", r"column 'u': row 2: not a number \(line 3\)"),
     ("t,u,y\n0,0,0\n0.001,1\n", r"bad\.csv: row 2: has 2 fields, header has 3"),
     ("# units: y=furlong\n" + GOOD, r"metadata 'units': unknown unit 'furlong' for 'y'"),
     ("# units: u=urad\n" + GOOD, r"metadata 'units': unit 'urad' is an angle, which does not fit signal 'u'"),

@@ -12,7 +12,7 @@ from ..errors import ConfigError
 from ..io.atomic import write_text_atomic
 from ..io.logs import load_log, make_log, save_log
 from ..signals import EXCITATIONS, GIMBAL_EXCITATIONS, VELOCITY_LEVELS
-from .common import echo, entry_point, make_app, progress_printer, refuse_overwrite
+from .common import echo, entry_point, make_app, progress_printer, refuse_overwrite, warn
 
 # The models and simulators load inside each command: they bring numpy, scipy and python-control (seconds on
 # a busy machine), and paper-check must say its first line before that. This module itself loads light.
@@ -38,7 +38,7 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
     from ..identify.scheduled import SCHEDULED_SCHEMA, load_scheduled_model
     from ..identify.scheduled_compact import COMPACT_SCHEMA, load_compact_scheduled
     from ..models.modelfile import BUILTIN_FSMS, MAX_STATES, load_fsm_model, load_fsm_or_builtin, read_json
-    from ..sim.predict import predict_log
+    from ..sim.predict import predict_log, prediction_warnings
 
     builtin = str(model) in BUILTIN_FSMS
     refuse_overwrite(output, *([log] if builtin else [model, log]))
@@ -58,6 +58,8 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
         return
     m = load_fsm_or_builtin(model) if builtin else load_fsm_model(model, max_states=None if force else MAX_STATES)
     lg = load_log(log)
+    for w in prediction_warnings(m):
+        warn(w)
     pred = predict_log(m, lg, oversample=oversample)
     y = pred.y if m.noutputs > 1 else pred.y[:, 0]
     out = make_log(pred.t, y=y, meta={"device": "fsm", "predicted_by": str(model), "inputs_from": str(log)},
@@ -105,7 +107,9 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
              seed: int = typer.Option(0, help="Seed of excitation phases and noise."),
              axis: Literal["az", "el"] = typer.Option("az", help="Gimbal axis."),
              levels: str = typer.Option(",".join(f"{v:g}" for v in VELOCITY_LEVELS),
-                                        help="Gimbal velocity runs: rates (rad/s), comma separated.")) -> None:
+                                        help="Gimbal velocity runs: rates (rad/s), comma separated."),
+             force: bool = typer.Option(False, "--force", help="Go past the 20-million-sample limit on the record.")
+             ) -> None:
     """Write a synthetic logged sweep of PLANT with sensor noise (reproducible from --seed).
 
     Example: apt-sim generate paper-fsm -e chirp -o chirp.npz --seed 1
@@ -122,7 +126,7 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
             raise ConfigError(f"unknown FSM excitation '{excitation}' (choose from {', '.join(EXCITATIONS)})",
                               field="--excitation")
         log = generate_fsm_log(obj, excitation, duration=duration, fs=fs, amplitude=amplitude, noise=noise,
-                               seed=seed, **exc_kw)
+                               seed=seed, force=force, **exc_kw)
     else:
         if excitation not in GIMBAL_EXCITATIONS:
             raise ConfigError(f"unknown gimbal excitation '{excitation}' "
@@ -132,7 +136,7 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
         except ValueError:
             raise ConfigError(f"'{levels}' is not a comma-separated list of rates", field="--levels") from None
         log = generate_gimbal_log(obj, excitation, axis=axis, duration=duration, fs=fs, amplitude=amplitude,
-                                  seed=seed, levels=rates, **exc_kw)
+                                  seed=seed, levels=rates, force=force, **exc_kw)
     log.meta["plant"] = plant
     save_log(output, log)
     echo(f"wrote {output}: {kind} {excitation}, {log.n} samples at {fs:g} Hz, seed {seed}")

@@ -32,7 +32,7 @@ from typing import Callable, Sequence
 import control
 import numpy as np
 
-from ..errors import ConfigError, LogError
+from ..errors import ConfigError, LogError, check_option
 from ..io.logs import Log
 from ..models.linear_inverse import default_cutoff_hz, edge_samples, hysteresis_output_from_angle
 from ..models.fsm import FSMModel
@@ -49,6 +49,9 @@ from .output_error import OEFit, fit_output_error, log_likelihood_bic, residual_
 from .structured import factors_from_poles_zeros, factors_to_ss
 
 __all__ = ["FSMIdentification", "identify_fsm", "estimate_frf", "select_order", "NORMALISATION"]
+
+MAX_ORDER_LIMIT = 200  # poles of one FSM model; the SISO plants here need 4-12, CubeSpec's MIMO fit 40-60
+
 
 def _say(progress, msg):
     reporter(progress)(msg)
@@ -337,6 +340,10 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     logs = list(logs)
     if not (np.isfinite(time_budget) and time_budget > 0):
         raise ConfigError(f"time budget {time_budget!r} is not a positive number of seconds", field="--time-budget")
+    for opt, v, lo in (("--poles", n_poles, 1), ("--zeros", n_zeros, 0), ("--modes", n_modes, 0),
+                       ("--max-order", max_order, 1)):
+        if v is not None:
+            check_option(v, opt, minimum=lo, exclusive=False, integer=True, maximum=MAX_ORDER_LIMIT)
     m, p, fs = _check_logs(logs)
     is_bb = [is_broadband(lg) for lg in logs]
     other = [lg for lg, b in zip(logs, is_bb) if not b]

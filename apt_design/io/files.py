@@ -29,6 +29,8 @@ def not_a_file(path, what: str = "file") -> str:
         return f"is a folder, not a {what}"
     if p.exists():
         return f"is not a regular {what} (a device, socket or pipe)"
+    if p.is_symlink():
+        return f"is a symlink that leads to no {what} (a loop, or a missing target)"
     return f"{what} not found"
 
 

@@ -4,14 +4,19 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 
+from .limits import check_declared_rows
 from ..errors import LogError
 from .matlab import matlab_columns
 
 __all__ = ["READERS", "read_csv_columns", "read_npz_columns", "read_mat_columns", "meta_from_value"]
+
+_COLUMN_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,31}")
+
 
 def read_csv_columns(path: Path) -> tuple[dict, dict]:
     """(columns, metadata) of a CSV log; malformed rows name their line."""
@@ -31,6 +36,9 @@ def read_csv_columns(path: Path) -> tuple[dict, dict]:
             fields = next(csv.reader([s]))
             if header is None:
                 header = [f.strip() for f in fields]
+                if not all(_COLUMN_NAME.fullmatch(h) for h in header):  # a file that is not a log: never echoed
+                    raise LogError(f"line {lineno} is not a header of column names (letters, digits, _): not a CSV "
+                                   "log", path=path)
                 if len(set(header)) != len(header):
                     dup = next(h for h in header if header.count(h) > 1)
                     raise LogError(f"duplicate column in header (line {lineno})", path=path, field=dup)
@@ -43,7 +51,7 @@ def read_csv_columns(path: Path) -> tuple[dict, dict]:
                 try:
                     vals.append(float(f))
                 except ValueError:
-                    raise LogError(f"not a number: '{f.strip()}' (line {lineno})", path=path,
+                    raise LogError(f"not a number (line {lineno})", path=path,
                                    field=name, row=len(rows) + 1) from None
             rows.append(vals)
     if header is None:
@@ -69,6 +77,20 @@ def meta_from_value(val, path) -> dict:
     return meta
 
 
+def _npz_member_shape(z, key: str) -> tuple:
+    """The shape an NPZ member's NPY header declares, read without loading the data."""
+    try:
+        with z.zip.open(f"{key}.npy") as fh:
+            version = np.lib.format.read_magic(fh)
+            read = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+            if version not in read:
+                return ()
+            shape, _, _ = read[version](fh)
+    except Exception:  # a damaged member: loading it reports the problem
+        return ()
+    return tuple(shape)
+
+
 def read_npz_columns(path: Path) -> tuple[dict, dict]:
     """(columns, metadata) of an NPZ log (no pickle)."""
     try:
@@ -81,6 +103,7 @@ def read_npz_columns(path: Path) -> tuple[dict, dict]:
         for k in z.files:
             if k == "meta":
                 continue
+            check_declared_rows(_npz_member_shape(z, k), path=path, field=k)
             try:
                 a = z[k]
             except ValueError as exc:  # object arrays need pickle, which is refused

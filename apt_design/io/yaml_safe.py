@@ -61,6 +61,8 @@ def load_yaml(text: str, path=None):
         return yaml.load(text, Loader=_Loader)
     except ConfigError as exc:
         raise ConfigError(exc.message, path=path, field=exc.field, row=exc.row) from None
+    except RecursionError:
+        raise ConfigError("YAML nested too deeply", path=path) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise ConfigError(f"invalid YAML: {getattr(exc, 'problem', exc)}", path=path,

@@ -48,6 +48,11 @@ class BoucWen:
     n: float = 1.0
 
     @property
+    def bounded(self) -> bool:
+        """Whether h stays bounded for every bounded input: β + γ > 0 and β − γ ≥ 0 (Ikhouane & Rodellar)."""
+        return self.beta + self.gamma > 0 and self.beta - self.gamma >= 0
+
+    @property
     def slope_after_reversal(self) -> float:
         """dv/du right after a reversal from h = 0: d + α."""
         return self.d + self.alpha

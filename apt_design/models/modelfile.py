@@ -167,13 +167,28 @@ def fsm_model_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES)
         raise ModelError(exc.message, path=path, field=exc.field) from None
 
 
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _unique_keys(pairs) -> dict:
+    d = {}
+    for k, v in pairs:
+        if k in d:
+            raise _DuplicateKey(k)
+        d[k] = v
+    return d
+
+
 def read_json(path) -> dict:
     """Read a JSON artefact, raising :class:`ModelError` with the file and line on failure."""
     path = Path(path)
     if not path.is_file():
         raise ModelError(not_a_file(path), path=path)
     try:
-        d = json.loads(path.read_text(encoding="utf-8"))
+        d = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_unique_keys)
+    except _DuplicateKey as exc:
+        raise ModelError(f"key '{exc.args[0]}' given twice", path=path, field=exc.args[0]) from None
     except json.JSONDecodeError as exc:
         raise ModelError(f"invalid JSON: {exc.msg}", path=path, row=exc.lineno) from None
     except UnicodeDecodeError as exc:

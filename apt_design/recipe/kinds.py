@@ -14,7 +14,7 @@ from typing import Callable, Mapping
 
 from ..errors import ConfigError
 
-__all__ = ["StageKind", "REGISTRY", "stage_kind", "stage_options", "value_problem"]
+__all__ = ["StageKind", "REGISTRY", "stage_kind", "stage_options", "value_problem", "reference_problem"]
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,14 @@ class StageKind:
     gather: frozenset = frozenset()
     """Keys whose references to per-trial stages of a sweep are gathered: the stage runs once and gets
     every trial's record (``done[ref]["trials"]``)."""
+    check: Callable | None = None
+    """``check(options, spec, kinds, fs) -> [(key, problem)]``: the kind's own validation of its options and of the
+    kinds of the stages it reads (``kinds``: earlier stage name -> kind), run by ``apt-run --check`` and before any
+    stage runs, so a recipe that passes the check does not fail later on them."""
+
+    def problems(self, options: dict, spec: dict, kinds: Mapping, fs: float) -> list:
+        """(key under the stage, problem) of the kind's own check, or [] when it has none."""
+        return list(self.check(options, spec, kinds, fs)) if self.check else []
 
     def unknown_options(self, options: dict) -> list:
         return sorted(set(options) - set(self.options))
@@ -84,16 +92,16 @@ REGISTRY: dict[str, StageKind] = {}
 """Every stage kind by name, in the order declared."""
 
 
-def stage_kind(name: str, *, inputs=(), optional=(), options=(), gather=()):
+def stage_kind(name: str, *, inputs=(), optional=(), options=(), gather=(), check=None):
     """Declare the decorated runner as the stage kind ``name`` (see :class:`StageKind`); ``options`` maps each
     option to its type (a sequence of names means untyped); ``gather`` names the keys that gather a sweep's
-    trials."""
+    trials; ``check`` is the kind's own validation (:attr:`StageKind.check`)."""
     opts = dict(options) if isinstance(options, Mapping) else {k: "" for k in options}
 
     def register(run):
         doc = (run.__doc__ or "").strip().splitlines()
         REGISTRY[name] = StageKind(name, run, frozenset(inputs), frozenset(optional), opts, doc[0] if doc else "",
-                                   frozenset(gather))
+                                   frozenset(gather), check)
         return run
     return register
 
@@ -109,3 +117,12 @@ def stage_options(st) -> dict:
         raise ConfigError(f"unknown option(s) {bad} for {st.kind} (allowed: {', '.join(sorted(kind.options)) or 'none'})",
                           field=f"stages.{st.name}.options")
     return o
+
+
+def reference_problem(spec: dict, key: str, kinds: Mapping, allowed, what: str) -> list:
+    """[(key, problem)] when ``spec[key]`` names an earlier stage whose kind is not in ``allowed``."""
+    ref = spec.get(key)
+    kind = kinds.get(ref) if isinstance(ref, str) else None
+    if kind is None or kind in allowed:
+        return []
+    return [(key, f"'{ref}' is a {kind} stage, not {what} ({', '.join(sorted(allowed))})")]

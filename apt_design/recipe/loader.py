@@ -21,6 +21,7 @@ import yaml
 from ..paper import RIG_FS_HZ
 from ..errors import ConfigError
 from ..io.files import not_a_file
+from ..io.log_readers import READERS
 from ..io.yaml_safe import load_yaml
 from .stages import REGISTRY  # every stage kind, registered by importing their modules
 from .sweep import Sweep, Trial, expand_trials, parameters_used, parse_sweep, substitute
@@ -138,19 +139,28 @@ def load_recipe(path) -> Recipe:
         errors.append(ConfigError("stages must be a non-empty mapping", path=path, field="stages",
                                   row=lines.get(("stages",))))
         raise errors[0] if len(errors) == 1 else RecipeErrors(errors)
-    stages, seen, per_trial = [], set(), set()
+    stages, seen, per_trial = [], {}, set()
     for name, spec in stages_d.items():
         try:
-            st = _check_swept_stage(name, spec, path, lines, seen, sweep, trials, per_trial)
+            st = _check_swept_stage(name, spec, path, lines, seen, sweep, trials, per_trial, fs)
             stages.append(st)
             if st.per_trial:
                 per_trial.add(name)
         except ConfigError as exc:  # keep going: every problem of the recipe is reported at once
             errors.append(exc)
-        seen.add(name)
+        seen[name] = spec.get("kind") if isinstance(spec, dict) else None
     if errors:
         raise errors[0] if len(errors) == 1 else RecipeErrors(errors)
     return Recipe(path, str(d.get("name", path.stem)), float(fs), tuple(stages), sweep, trials)
+
+
+def _check_kind_problems(name, kind, spec, path, lines, seen, fs, row) -> None:
+    """The kind's own check (its options' values, the kinds of the stages it reads), before any stage runs."""
+    options = spec.get("options") or {}
+    kinds = seen if isinstance(seen, dict) else {}
+    for key, msg in REGISTRY[kind].problems(options, spec, kinds, fs):
+        raise ConfigError(msg, path=path, field=f"stages.{name}.{key}",
+                          row=lines.get(("stages", name, key.split(".")[0]), row))
 
 
 def stage_refs(spec: dict, keys=None) -> list:
@@ -166,11 +176,11 @@ def stage_refs(spec: dict, keys=None) -> list:
     return refs
 
 
-def _check_swept_stage(name, spec, path, lines, seen, sweep, trials, per_trial: set) -> Stage:
+def _check_swept_stage(name, spec, path, lines, seen, sweep, trials, per_trial: set, fs=RIG_FS_HZ) -> Stage:
     """A stage checked as written, or for every trial when it is one of the sweep's per-trial stages."""
     row = lines.get(("stages", name))
     if not isinstance(spec, dict) or "kind" not in spec or spec["kind"] not in REGISTRY:
-        return _check_stage(name, spec, path, lines, seen)
+        return _check_stage(name, spec, path, lines, seen, fs)
     used = parameters_used(spec)
     field = f"stages.{name}"
     if used and sweep is None:
@@ -193,11 +203,11 @@ def _check_swept_stage(name, spec, path, lines, seen, sweep, trials, per_trial: 
                                   field=field, row=row)
     fans = any(r in per_trial for r in stage_refs(spec) if r not in set(stage_refs(spec, gather)))
     if not (used or (fans and not gather)):
-        return _check_stage(name, spec, path, lines, seen)
+        return _check_stage(name, spec, path, lines, seen, fs)
     st = None
     for tr in trials:
         try:
-            st = _check_stage(name, substitute(spec, tr.params), path, lines, seen)
+            st = _check_stage(name, substitute(spec, tr.params), path, lines, seen, fs)
         except ConfigError as exc:
             raise ConfigError(f"trial {tr.id} ({_describe(tr)}): {exc.message}", path=path, field=exc.field,
                               row=exc.row) from None
@@ -208,7 +218,7 @@ def _describe(tr: Trial) -> str:
     return ", ".join(f"{k}={v!r}" for k, v in tr.params.items() if k not in ("trial", "draw"))
 
 
-def _check_stage(name, spec, path, lines, seen) -> Stage:
+def _check_stage(name, spec, path, lines, seen, fs=RIG_FS_HZ) -> Stage:
     """One stage of the recipe checked: name, kind, keys, options, log files, references to earlier stages."""
     row = lines.get(("stages", name))
     if not isinstance(name, str) or not STAGE_NAME_RE.fullmatch(name):
@@ -243,6 +253,7 @@ def _check_stage(name, spec, path, lines, seen) -> Stage:
         allowed = ", ".join(sorted(REGISTRY[kind].options)) or "none"
         raise ConfigError(f"unknown option(s) {bad} for a {kind} stage (allowed: {allowed})", path=path,
                           field=f"stages.{name}.options.{bad[0]}", row=lines.get(("stages", name, "options"), row))
+    _check_kind_problems(name, kind, spec, path, lines, seen, fs, row)
     if "logs" in spec:
         logs = spec["logs"]
         if not isinstance(logs, list) or not all(isinstance(x, str) for x in logs):
@@ -251,8 +262,13 @@ def _check_stage(name, spec, path, lines, seen) -> Stage:
         for lg in logs:
             p = Path(lg) if Path(lg).is_absolute() else path.parent / lg
             if not p.is_file():
-                raise ConfigError(f"log file not found: {lg}", path=path, field=f"stages.{name}.logs",
-                                  row=lines.get(("stages", name, "logs"), row))
+                why = not_a_file(p, "log file")
+                raise ConfigError(f"log file not found: {lg}" if why.endswith("not found") else f"log file {lg} {why}",
+                                  path=path,
+                                  field=f"stages.{name}.logs", row=lines.get(("stages", name, "logs"), row))
+            if p.suffix.lower() not in READERS:
+                raise ConfigError(f"{lg} is not a log ({', '.join(sorted(READERS))} files)", path=path,
+                                  field=f"stages.{name}.logs", row=lines.get(("stages", name, "logs"), row))
     for k in (REFERENCE_KEYS | {"fields"}) & set(spec):
         for ref in stage_refs(spec, {k}):
             if not isinstance(ref, str) or ref not in seen:

@@ -9,7 +9,7 @@ import numpy as np
 from .. import __version__
 from ..paper import PAPER_COUPLING_LOSS, PAPER_FIGURES, PAPER_FIGURES_PROTOTYPE, TABLE2_PAPER, TABLE3_PAPER
 from ..io.atomic import write_json_atomic, write_text_atomic
-from ..report.html import Check, Provenance, file_sha256, git_commit, markdown_to_html
+from ..report.html import Check, Provenance, file_sha256, git_commit, markdown_to_html, md_escape
 from .report_images import image_lines as _img
 from .report_mimo import mimo_sections
 from .report_sweep import sweep_section
@@ -236,19 +236,20 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     results = {}
     for s in sims:
         r = done[s]["summary"]
-        key = r.get("label", s)
+        key = md_escape(r.get("label", s))  # user text, shown in Markdown lines and table cells
         results[key] = {k: r.get(k) for k, *_ in FIELDS}
         results[key]["table2_rms_urad"] = r["table2_rms_urad"]
         law = str(r["controller"]).startswith("composite (")  # a composite law names its own feedforward
-        results[key]["controller"] = r["controller"] + (" + LS-SVM feedforward" if r["feedforward"] and not law else "")
+        results[key]["controller"] = md_escape(r["controller"]) + (" + LS-SVM feedforward" if r["feedforward"]
+                                                                    and not law else "")
         if r.get("description"):
-            results[key]["description"] = r["description"]
+            results[key]["description"] = md_escape(r["description"])
         if key in PAPER:
             results[key]["paper"] = PAPER[key]
     term_res = {}
     for s in terms:
         r = done[s]["summary"]
-        key = r.get("label", s)
+        key = md_escape(r.get("label", s))
         term_res[key] = {k: r[k] for k in ("n_fsm", "coupling", "rms_urad", "spot_rms_px", "coupling_loss",
                                            "disturbances", "feedforward", "controller")}
         if key in results:
@@ -256,7 +257,7 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     write_json_atomic(out / "results.json", results)
 
     arts = ["report.md", "results.json"]
-    L = [f"# {recipe.name}: apt-design report", "",
+    L = [f"# {md_escape(recipe.name)}: apt-design report", "",
          f"Recipe `{recipe.path.name}` at {recipe.fs:g} Hz; every artefact with its SHA-256 is in `manifest.json`. "
          "Rerun with `apt-run " + _shown(recipe.path) + " --out DIR` (finished stages are reused).", ""]
     _controllers_section(L, arts, results, sims, done, out, PAPER, paper)

@@ -9,6 +9,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic
 from .kinds import REGISTRY, stage_kind, stage_options
+from .stage_checks import check_composite, check_export, check_simulate, check_terminal
 from .stage_io import artefact_path, stage_law
 from .terminal_stage import TERMINAL_OPTIONS, simulate_terminal_stage
 from . import fleet_stages, mimo_stages, summary_stage  # noqa: F401  (their stage kinds register on import)
@@ -168,7 +169,7 @@ def _stage_synth_cascade(recipe, st, done, out: Path, say, logs):
         "crossovers_hz": [ld.crossover_hz for ld in r.design.axes["el"].loops]}
 
 
-@stage_kind("export", inputs=("artefact",), optional=("model",), options=EXPORT_OPTIONS)
+@stage_kind("export", inputs=("artefact",), optional=("model",), options=EXPORT_OPTIONS, check=check_export)
 def _stage_export(recipe, st, done, out: Path, say, logs):
     from ..stages.export import export_artefact
 
@@ -181,7 +182,8 @@ def _stage_export(recipe, st, done, out: Path, say, logs):
     return [r.path.name], {"warnings": list(r.warnings), "ops_per_sample": r.info.get("ops_per_sample")}
 
 
-@stage_kind("composite", inputs=("controller", "model"), optional=("feedforward",), options=COMPOSITE_TYPES)
+@stage_kind("composite", inputs=("controller", "model"), optional=("feedforward",), options=COMPOSITE_TYPES,
+            check=check_composite)
 def _stage_composite(recipe, st, done, out: Path, say, logs):
     from ..stages.composite import design_fsm_composite
 
@@ -193,14 +195,15 @@ def _stage_composite(recipe, st, done, out: Path, say, logs):
     return [r.path.name], json_safe({"structure": law.structure, "inverse": law.inverse, **r.design.figures})
 
 
-@stage_kind("simulate", inputs=("controller", "model"), optional=("feedforward", "truth"), options=SIMULATE_OPTIONS)
+@stage_kind("simulate", inputs=("controller", "model"), optional=("feedforward", "truth"), options=SIMULATE_OPTIONS,
+            check=check_simulate)
 def _stage_simulate(recipe, st, done, out: Path, say, logs):
     return _simulate(recipe, st, done, out)
 
 
 @stage_kind("simulate-terminal", inputs=("cascade", "controller", "model"),
             optional=("coupling_from", "feedforward", "truth"),
-            options=TERMINAL_OPTIONS)
+            options=TERMINAL_OPTIONS, check=check_terminal)
 def _stage_simulate_terminal(recipe, st, done, out: Path, say, logs):
     return simulate_terminal_stage(recipe, st, done, out, say)
 

@@ -16,7 +16,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["Check", "Provenance", "file_sha256", "git_commit", "markdown_to_html"]
+__all__ = ["Check", "Provenance", "file_sha256", "git_commit", "markdown_to_html", "md_escape"]
 
 _MIME = {".png": "image/png", ".svg": "image/svg+xml", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}
 
@@ -40,6 +40,23 @@ class Provenance:
     version: str
     commit: str | None
     inputs: tuple[tuple[str, str], ...]
+
+
+_MD_SPECIAL = re.compile(r"([\\`*|])")  # what ends a table cell, a code span or bold text
+
+
+def md_escape(text) -> str:
+    """User text (a label, a description) safe inside one Markdown line or table cell: control characters
+    (a newline would start a heading or a row) become spaces; the characters that end a cell, a code span or
+    bold text are backslash-escaped.
+
+    Examples
+    --------
+    >>> md_escape("pi\n# owned | x")
+    'pi # owned \\| x'
+    """
+    flat = " ".join("".join(ch if ch.isprintable() else " " for ch in str(text)).split())
+    return _MD_SPECIAL.sub(r"\\\1", flat)
 
 
 def file_sha256(path) -> str:
@@ -73,10 +90,17 @@ def git_commit(folder) -> str | None:
     return (rev + ("-dirty" if dirty else "")) if re.fullmatch(r"[0-9a-f]{7,40}", rev) else None
 
 
+_HELD = {c: chr(0xE000 + i) for i, c in enumerate("\\`*|")}  # escaped characters held in private-use code points
+
+
 def _inline(t: str) -> str:
+    t = re.sub(r"\\([\\`*|])", lambda m: _HELD[m.group(1)], t)  # md_escape's escapes stay literal
     t = h.escape(t, quote=False)
     t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
-    return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
+    t = re.sub(r"`(.+?)`", r"<code>\1</code>", t)
+    for c, held in _HELD.items():
+        t = t.replace(held, c)
+    return t
 
 
 def _anchor(text: str, used: set) -> str:
@@ -120,7 +144,7 @@ def _body(lines, base_dir, toc: list) -> list[str]:
             rows = []
             while i < len(lines) and lines[i].startswith("|"):
                 if not re.fullmatch(r"\|(\s*-+\s*\|)+", lines[i].replace(":", "")):
-                    rows.append([c.strip() for c in lines[i].strip().strip("|").split("|")])
+                    rows.append([c.strip() for c in re.split(r"(?<!\\)\|", lines[i].strip()[1:-1])])
                 i += 1
             body.append(_table(rows))
             continue

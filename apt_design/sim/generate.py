@@ -7,11 +7,14 @@ seeded generator, so a log is reproducible from its metadata.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..paper import RIG_FS_HZ
 from .. import __version__
 from ..errors import ConfigError
+from ..io.limits import check_samples
 from ..io.logs import Log, make_log
 from ..signals import GIMBAL_EXCITATIONS, VELOCITY_LEVELS
 from ..models.fsm import FSMModel
@@ -23,18 +26,25 @@ __all__ = ["generate_fsm_log", "generate_gimbal_log", "GIMBAL_EXCITATIONS", "VEL
 
 
 
-def _time(duration: float, fs: float) -> np.ndarray:
-    if duration <= 0 or fs <= 0:
-        raise ConfigError("duration and fs must be positive", field="duration")
-    n = int(round(duration * fs))
+def _time(duration: float, fs: float, force: bool = False) -> np.ndarray:
+    for name, v in (("duration", duration), ("fs", fs)):
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"{name} must be a positive number, not {v!r}", field=f"--{name}")
+    n = check_samples(duration * fs, field="--duration", force=force)
     if n < 16:
         raise ConfigError(f"{n} samples is too short (duration {duration:g} s at {fs:g} Hz)", field="duration")
     return np.arange(n) / fs
 
 
+def _check_finite(**values) -> None:
+    for k, v in values.items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isfinite(v):
+            raise ConfigError(f"{k} must be a finite number, not {v!r}", field=f"--{k}")
+
+
 def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: float = RIG_FS_HZ,
                      amplitude: float = 1.0, noise: float = 0.0, seed: int = 0, oversample: int = 8,
-                     **exc_kwargs) -> Log:
+                     force: bool = False, **exc_kwargs) -> Log:
     """A synthetic FSM log: the excitation on every input, the model's output plus noise.
 
     MIMO models get independent excitations per input (seeds ``seed + j``).
@@ -55,6 +65,8 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
         Seed of the excitation and the noise.
     oversample : int
         Internal rate multiple of the true plant's simulation.
+    force : bool
+        Go past :data:`apt_design.io.limits.MAX_SAMPLES` samples.
 
     Examples
     --------
@@ -63,7 +75,10 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     >>> log.u.shape, log.meta["excitation"]
     ((1000, 1), 'sine')
     """
-    t = _time(duration, fs)
+    _check_finite(amplitude=amplitude, noise=noise, **exc_kwargs)
+    if noise < 0:
+        raise ConfigError(f"noise must be >= 0, not {noise!r}", field="--noise")
+    t = _time(duration, fs, force)
     u = np.column_stack([excitation(kind, t, amplitude, seed=seed + j, **exc_kwargs)
                          for j in range(model.ninputs)])
     y = predict(model, t, u, oversample=oversample).y
@@ -89,7 +104,7 @@ def generate_gimbal_log(params: GimbalParams, kind: str, *, axis: str = "az", du
                         fs: float = RIG_FS_HZ, amplitude: float = 2.0, noise_i: float = 1e-3,
                         noise_omega: float = 1e-4, noise_theta: float = 8e-6, seed: int = 0,
                         levels=VELOCITY_LEVELS, vel_kp: float | None = None, vel_ki: float | None = None,
-                        **exc_kwargs) -> Log:
+                        force: bool = False, **exc_kwargs) -> Log:
     """A synthetic gimbal log on one axis (the other held at rest).
 
     ``kind`` is ``step`` (voltage steps +A, 0, −A, 0 for the motor's R, L, kt, ke
@@ -110,7 +125,8 @@ def generate_gimbal_log(params: GimbalParams, kind: str, *, axis: str = "az", du
     if kind not in GIMBAL_EXCITATIONS:
         raise ConfigError(f"unknown gimbal excitation '{kind}' (choose from {', '.join(GIMBAL_EXCITATIONS)})",
                           field="excitation")
-    t = _time(duration, fs)
+    _check_finite(amplitude=amplitude, **exc_kwargs)
+    t = _time(duration, fs, force)
     dt = 1.0 / fs
     j = 0 if axis == "az" else 1
     plant = GimbalPlant(params, substeps=8)

@@ -15,11 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..errors import LogError
+from ..errors import ConfigError, LogError, ModelError
+from ..io.limits import check_samples
 from ..io.logs import Log
 from ..models.fsm import FSMModel
 
-__all__ = ["Prediction", "predict", "discretize_foh", "simulate_linear", "nrmse"]
+__all__ = ["prediction_warnings", "Prediction", "predict", "discretize_foh", "simulate_linear", "nrmse"]
 
 
 @dataclass(frozen=True)
@@ -117,7 +118,11 @@ def predict(model: FSMModel, t, u, *, oversample: int = 1) -> Prediction:
     if u.shape[1] != model.ninputs:
         raise LogError(f"log has {u.shape[1]} inputs but the model has {model.ninputs}", field="u")
     dt = float((t[-1] - t[0]) / (t.size - 1))
-    r = max(1, int(oversample))
+    if isinstance(oversample, bool) or not isinstance(oversample, (int, np.integer)) or oversample < 1:
+        raise ConfigError(f"oversample must be an integer >= 1, not {oversample!r}", field="--oversample")
+    check_samples(float(t.size) * float(oversample), field="--oversample", what="the oversampled input",
+                  remedy="lower --oversample")
+    r = int(oversample)
     uu = _upsample_linear(u, r) if r > 1 else u
     vv = model.hysteresis_output(uu)
     G = model.linear
@@ -126,7 +131,34 @@ def predict(model: FSMModel, t, u, *, oversample: int = 1) -> Prediction:
     else:
         Ad, Bd, Cd, Dd, G2 = discretize_foh(G.A, G.B, G.C, G.D, dt / r, return_gamma2=True)
         y = simulate_linear(Ad, Bd, Cd, Dd, vv, x0=-G2 @ vv[0])  # at rest: x(0) = 0
+    bad = np.flatnonzero(~np.all(np.isfinite(y), axis=1))
+    if bad.size:
+        raise ModelError(f"the simulation overflows (non-finite output from sample {bad[0] // r + 1}): the model is "
+                         "too ill-scaled or too unstable to simulate; balance its realization and check its units",
+                         field="linear")
     return Prediction(t=t, y=y[::r], v=vv[::r])
+
+
+def prediction_warnings(model: FSMModel) -> list[str]:
+    """What makes a model's prediction grow without bound: unstable linear poles, unbounded Bouc-Wen parameters.
+
+    Examples
+    --------
+    >>> from apt_design.models import paper_sim_fsm
+    >>> prediction_warnings(paper_sim_fsm())
+    []
+    """
+    out = []
+    G = model.linear
+    if G.nstates:
+        p = np.linalg.eigvals(np.asarray(G.A, float))
+        if np.any(p.real > 1e-9 * np.maximum(np.abs(p), 1.0)):
+            out.append(f"the model is unstable (pole at {p.real.max():.4g} rad/s): its prediction grows without bound")
+    for k, h in enumerate(model.hysteresis):
+        if not h.bounded:
+            out.append(f"Bouc-Wen of input {k + 1} is unbounded (beta {h.beta:.4g}, gamma {h.gamma:.4g}: needs "
+                       "beta + gamma > 0 and beta >= gamma): its prediction grows without bound")
+    return out
 
 
 def predict_log(model: FSMModel, log: Log, *, oversample: int = 1) -> Prediction:

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..paper import RIG_FS_HZ
 from ..analysis.margins import LOOP_DELAY_SAMPLES
-from ..errors import ConfigError, SynthesisError
+from ..errors import ConfigError, SynthesisError, check_option
 from ..io.files import check_outputs
 from ..io.logs import load_log
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin
@@ -55,8 +55,19 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
     """Design a PI on d·GL of the model file, verify it, and write the controller file."""
     if method not in PI_METHODS:
         raise ConfigError(f"unknown method '{method}' (choose from {', '.join(PI_METHODS)})", field="--method")
-    if fs <= 0 or delay_samples < 0:
-        raise ConfigError("fs must be positive and the delay non-negative", field="--fs")
+    check_option(fs, "--fs", minimum=0)
+    check_option(delay_samples, "--delay-samples", minimum=0, exclusive=False)
+    check_option(crossover_hz, "--crossover-hz", minimum=0, maximum=fs / 2)
+    check_option(phase_margin, "--phase-margin", minimum=0, maximum=90, exclusive=True)
+    check_option(relay, "--relay", minimum=0)
+    if tau_c is not None:
+        check_option(tau_c, "--tau-c", minimum=0)
+    for opt, v in (("--kp", kp), ("--ki", ki)):
+        if v is not None:
+            check_option(v, opt)
+            if method != "given":
+                raise ConfigError(f"{opt} is only used by --method given (the {method} method designs its own "
+                                  "gains): add --method given, or drop the gains", field=opt)
     check_outputs([out_path, *([(Path(out_path).with_suffix(".png"), "the loop figure")] if figure else [])],
                   [model_path, relay_log])
     m = load_fsm_or_builtin(model_path)

@@ -10,8 +10,9 @@ import numpy as np
 
 from ..paper import RIG_FS_HZ
 from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_delay, loop_margins
-from ..errors import ConfigError, SynthesisError
-from ..io.files import check_outputs
+from ..errors import ConfigError, SynthesisError, check_option
+from ..io.files import check_outputs, not_a_file
+from ..io.yaml_safe import load_yaml
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin, read_json
 from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
@@ -52,14 +53,12 @@ def load_weights(spec) -> FSMWeights:
     if isinstance(spec, (str, Path)):
         p = Path(spec)
         if p.suffix.lower() in (".yaml", ".yml"):
-            import yaml
-
             if not p.is_file():
-                raise ConfigError("file not found", path=p)
+                raise ConfigError(not_a_file(p, "weights file"), path=p)
             try:
-                d = yaml.safe_load(p.read_text())
-            except yaml.YAMLError as exc:
-                raise ConfigError(f"invalid YAML ({exc.__class__.__name__})", path=p) from None
+                d = load_yaml(p.read_text(encoding="utf-8"), p)  # duplicate keys and alias bombs refused
+            except UnicodeDecodeError as exc:
+                raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=p) from None
         else:
             d = read_json(p)
         try:
@@ -180,6 +179,12 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         the loop as it will run (the paper designs on d·GL alone, the default). The controller is
         returned for d·GL; its margins are reported with and without the delay.
     """
+    if fs is not None:
+        check_option(fs, "--fs", minimum=0)
+    if mu:
+        check_option(max_iter, "--max-iter", minimum=1, exclusive=False, integer=True, maximum=100)
+    if eps is not None:
+        check_option(eps, "--eps", minimum=0)
     stem = Path(out_path).with_name(Path(out_path).stem)
     figure_names = [(Path(out_path).with_suffix(".png"), "the μ figure"), (Path(f"{stem}_dscales.png"), "the D-scale "
                     "figure")] if mu else []

@@ -41,23 +41,53 @@ def makeweight(dc: float, wc: float, hf: float, order: int = 1, mag: float = 1.0
 
 
 def tf_from_spec(spec, name: str = "weight") -> control.TransferFunction:
-    """A weight from a YAML/JSON value: a number, {num, den}, or {makeweight: {dc, wc, hf, order}}."""
-    if isinstance(spec, (int, float)):
-        return control.tf([float(spec)], [1.0])
+    """A weight from a YAML/JSON value: a number, {num, den}, or {makeweight: {dc, wc, hf, order}}.
+
+    Numbers must be numbers (not text, not true/false) and finite; ``den`` must not be all zeros.
+
+    Examples
+    --------
+    >>> tf_from_spec({"num": [1, 2], "den": [1, 1e-3]}).dcgain().round()
+    2000.0
+    """
+    if _is_number(spec):
+        return control.tf([_finite(spec, name)], [1.0])
     if isinstance(spec, dict):
         if "num" in spec and "den" in spec:
-            try:
-                return control.tf([float(v) for v in spec["num"]], [float(v) for v in spec["den"]])
-            except (TypeError, ValueError):
-                raise ConfigError("num and den must be lists of numbers", field=name) from None
+            num, den = (_coefficients(spec[k], f"{name}.{k}") for k in ("num", "den"))
+            if not any(den):
+                raise ConfigError("den is all zeros", field=f"{name}.den")
+            return control.tf(num, den)
         if "makeweight" in spec:
             mw = spec["makeweight"]
+            if not isinstance(mw, dict):
+                raise ConfigError("makeweight is a mapping of dc, wc, hf (and order, mag)", field=name)
             try:
-                return makeweight(float(mw["dc"]), float(mw["wc"]), float(mw["hf"]), int(mw.get("order", 1)),
-                                  float(mw.get("mag", 1.0)))
+                vals = {k: _finite(mw[k], f"{name}.makeweight.{k}") for k in ("dc", "wc", "hf")}
             except KeyError as exc:
                 raise ConfigError(f"makeweight needs {exc.args[0]}", field=name) from None
+            order = mw.get("order", 1)
+            if isinstance(order, bool) or not isinstance(order, int) or not 1 <= order <= 8:
+                raise ConfigError(f"order must be an integer 1..8, got {order!r}", field=f"{name}.makeweight.order")
+            return makeweight(vals["dc"], vals["wc"], vals["hf"], order,
+                              _finite(mw.get("mag", 1.0), f"{name}.makeweight.mag"))
     raise ConfigError("a weight is a number, {num, den} or {makeweight: {dc, wc, hf}}", field=name)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _finite(v, field: str) -> float:
+    if not _is_number(v) or not np.isfinite(v) or abs(v) > 1e300:
+        raise ConfigError(f"must be a finite number, got {v!r}", field=field)
+    return float(v)
+
+
+def _coefficients(v, field: str) -> list:
+    if not isinstance(v, list) or not v:
+        raise ConfigError(f"must be a list of numbers, got {v!r}", field=field)
+    return [_finite(x, f"{field}[{i}]") for i, x in enumerate(v)]
 
 
 def shift_poles(W, eps: float) -> tuple[control.TransferFunction, int]:
