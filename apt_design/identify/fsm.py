@@ -53,6 +53,16 @@ __all__ = ["FSMIdentification", "identify_fsm", "estimate_frf", "select_order", 
 MAX_ORDER_LIMIT = 200  # poles of one FSM model; the SISO plants here need 4-12, CubeSpec's MIMO fit 40-60
 
 
+def _check_options(time_budget: float, **orders) -> None:
+    if not (np.isfinite(time_budget) and time_budget > 0):
+        raise ConfigError(f"time budget {time_budget!r} is not a positive number of seconds", field="--time-budget")
+    for key, v in orders.items():
+        if v is not None:
+            opt = {"n_poles": "--poles", "n_zeros": "--zeros", "n_modes": "--modes"}.get(key, "--max-order")
+            check_option(v, opt, minimum=0 if key in ("n_zeros", "n_modes") else 1, exclusive=False, integer=True,
+                         maximum=MAX_ORDER_LIMIT)
+
+
 def _say(progress, msg):
     reporter(progress)(msg)
 
@@ -338,12 +348,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     True
     """
     logs = list(logs)
-    if not (np.isfinite(time_budget) and time_budget > 0):
-        raise ConfigError(f"time budget {time_budget!r} is not a positive number of seconds", field="--time-budget")
-    for opt, v, lo in (("--poles", n_poles, 1), ("--zeros", n_zeros, 0), ("--modes", n_modes, 0),
-                       ("--max-order", max_order, 1)):
-        if v is not None:
-            check_option(v, opt, minimum=lo, exclusive=False, integer=True, maximum=MAX_ORDER_LIMIT)
+    _check_options(time_budget, n_poles=n_poles, n_zeros=n_zeros, n_modes=n_modes, max_order=max_order)
     m, p, fs = _check_logs(logs)
     is_bb = [is_broadband(lg) for lg in logs]
     other = [lg for lg, b in zip(logs, is_bb) if not b]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -76,8 +77,21 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
         except OSError as exc:  # name the file asked for, not the temporary one
             raise OSError(exc.errno, exc.strerror, str(path)) from None
     except BaseException:
-        tmp_path.unlink(missing_ok=True)
+        _remove_unsignalled(tmp_path)
         raise
+
+
+_CLEANUP_SIGNALS = {signal.SIGTERM, signal.SIGINT, signal.SIGALRM}
+
+
+def _remove_unsignalled(p: Path) -> None:
+    """Remove ``p`` with the termination signals held, so a second signal cannot leave it behind (they are
+    delivered right after)."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _CLEANUP_SIGNALS)
+    try:
+        p.unlink(missing_ok=True)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

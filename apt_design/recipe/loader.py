@@ -127,6 +127,7 @@ def load_recipe(path) -> Recipe:
     fs = d.get("fs", RIG_FS_HZ)
     if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not math.isfinite(fs) or fs <= 0:
         errors.append(ConfigError("fs must be a positive number (Hz)", path=path, field="fs", row=lines.get(("fs",))))
+        fs = RIG_FS_HZ  # the stages are still checked, at the default rate
     sweep, trials = None, ()
     if "sweep" in d:
         try:

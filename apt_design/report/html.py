@@ -46,7 +46,7 @@ _MD_SPECIAL = re.compile(r"([\\`*|])")  # what ends a table cell, a code span or
 
 
 def md_escape(text) -> str:
-    """User text (a label, a description) safe inside one Markdown line or table cell: control characters
+    r"""User text (a label, a description) safe inside one Markdown line or table cell: control characters
     (a newline would start a heading or a row) become spaces; the characters that end a cell, a code span or
     bold text are backslash-escaped.
 

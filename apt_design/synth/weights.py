@@ -47,7 +47,7 @@ def tf_from_spec(spec, name: str = "weight") -> control.TransferFunction:
 
     Examples
     --------
-    >>> tf_from_spec({"num": [1, 2], "den": [1, 1e-3]}).dcgain().round()
+    >>> float(tf_from_spec({"num": [1, 2], "den": [1, 1e-3]}).dcgain().round())
     2000.0
     """
     if _is_number(spec):

@@ -23,7 +23,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent.parent))
 
 from apt_design.models import paper_sim_fsm  # noqa: E402
+from apt_design.lssvm import train_inverse  # noqa: E402
+from apt_design.lssvm.inverse_file import inverse_to_dict  # noqa: E402
 from apt_design.models.modelfile import fsm_model_to_dict  # noqa: E402
+from apt_design.sim import generate_fsm_log  # noqa: E402
 
 N = 300
 T = np.arange(N) / 1e4
@@ -343,6 +346,126 @@ def probes():
     case("synth-pi-unknown-plant", ["apt-synth", "pi", "moon-fsm", "-o", "{out}/p.json"], "moon-fsm", keep__txt="")
 
 
+def hazards():
+    """Probes of what a command must never do: replace an input, write a header that fails or diverges,
+    allocate without limit, pass --check and then fail, return a silently wrong result."""
+    model = (HERE / "base" / "fsm.json").read_text()
+    pi = json.dumps({"schema": "apt-design/controller/1", "kind": "pi", "kp": 0.0052, "ki": 23.0})
+    given = ["--method", "given", "--kp", "0.0052", "--ki", "23"]
+    # data loss: an output onto an input, onto another output, onto a folder; a run folder that holds inputs
+    case("out-pi-onto-its-model", ["apt-synth", "pi", "{case}/m.json", *given, "-o", "{case}/m.json"],
+         "would overwrite this input", m__json=model)
+    case("out-inverse-onto-its-model", ["apt-identify", "inverse", "{case}/m.json", "{base}/log.csv", "-o",
+                                        "{case}/m.json"], "would overwrite this input", m__json=model)
+    case("out-composite-onto-its-controller", ["apt-synth", "composite", "{case}/m.json", "-k", "{case}/pi.json", "-o",
+                                               "{case}/pi.json"], "would overwrite this input", m__json=model,
+         pi__json=pi)
+    case("out-pi-onto-its-own-figure", ["apt-synth", "pi", "paper-fsm", *given, "-o", "{out}/k.png"],
+         "the loop figure and the output are one file", keep__txt="")
+    case("out-onto-a-folder", ["apt-synth", "pi", "paper-fsm", *given, "-o", "{case}"], "is a folder", keep__txt="")
+    case("out-run-folder-holds-its-inputs", ["apt-run", "{case}/r.yaml", "--out", "{case}"],
+         "the output folder holds the recipe's input", log__csv=csv_text(base_cols()),
+         r__yaml=RECIPE + "  ident:\n    kind: identify-fsm\n    logs: [log.csv]\n")
+    # exported C: always valid, never diverging, never from an unstable or discrete controller
+    lti = {"schema": "apt-design/controller/1", "kind": "custom", "A": [[-100.0]], "B": [[1.0]], "C": [[50.0]],
+           "D": [[0.5]]}
+    exp = ["apt-export", "{case}/k.json", "--fs", "10000", "-o", "{out}/k.h"]
+    case("export-float-overflow", exp + ["--precision", "float"], "overflows a float",
+         k__json=json.dumps(dict(lti, C=[[1e39]], D=[[1e39]])))
+    case("export-pi-limits-overflow-float", exp + ["--precision", "float", "--umin", "-1e308", "--umax", "1e308"],
+         "overflows a float", k__json=pi)
+    case("export-antiwindup-diverges", ["apt-export", "{case}/k.json", "--fs", "1000", "-o", "{out}/k.h", "--umin",
+                                        "-1", "--umax", "1"], "anti-windup gain",
+         k__json=json.dumps({"schema": "apt-design/controller/1", "kind": "pi", "kp": 1e-4, "ki": 10.0}))
+    case("export-unstable-controller", exp, "the controller is unstable", k__json=json.dumps(dict(lti, A=[[100.0]])))
+    case("export-discrete-controller-file", exp, "dt = 0.0001", k__json=json.dumps(dict(lti, dt=1e-4)))
+    inv = json.loads((HERE / "base" / "inverse.json").read_text())
+    case("export-lssvm-lag-huge", ["apt-export", "{case}/inv.json", "--fs", "10000", "-o", "{out}/ff.h"], "lag = ",
+         inv__json=json.dumps(dict(inv, lag=10 ** 12)))
+    case("export-format-contradicts-suffix", ["apt-export", "{base}/pi.json", "--fs", "10000", "--format", "c", "-o",
+                                              "{out}/k.json"], "--format c but the output k.json", keep__txt="")
+    for name, word in (("FSM", "upper-case"), ("fsm__mu", "double underscore"), ("fsm_", "ends with one")):
+        case(f"export-name-clash-{name.lower().replace('_', 'u')}", EXPORT + ["--name", name], word, keep__txt="")
+    # sizes checked before allocation
+    case("limit-generate-duration", ["apt-sim", "generate", "paper-fsm", "-e", "chirp", "--duration", "1e9", "-o",
+                                     "{out}/g.npz"], "over the limit", keep__txt="")
+    case("limit-predict-oversample", ["apt-sim", "predict", "{base}/fsm.json", "{base}/log.csv", "--oversample",
+                                      "100000000", "-o", "{out}/p.npz"], "over the limit", keep__txt="")
+    case("limit-npz-declared-rows", PREDICT[:3] + ["{case}/log.npz", "-o", "{out}/p.npz"], "declares 1e+10 values",
+         log__npz=huge_npz())
+    case("limit-recipe-nesting", RUN_CHECK, "nested too deeply", r__yaml="name: x\nstages: " + "[" * 5000 + "]" * 5000)
+    case("limit-generate-amplitude-nan", ["apt-sim", "generate", "paper-fsm", "-e", "sine", "--amplitude", "nan", "-o",
+                                          "{out}/g.npz"], "--amplitude", keep__txt="")
+    # what --check passes, the run accepts
+    hdr = "  header:\n    kind: export\n    artefact: pi\n"
+    for cid, opts, word in (("export-name-keyword", "{name: int}", "is reserved in C"),
+                            ("export-limits-order", "{umin: 1.0, umax: -1.0}", "not in order"),
+                            ("export-format-unknown", "{format: xml}", "is not one of")):
+        case(f"check-{cid}", RUN_CHECK, word, r__yaml=RECIPE.replace(hdr, hdr + f"    options: {opts}\n"))
+    case("check-export-artefact-of-the-wrong-kind", RUN_CHECK, "'model' is a fsm-model stage",
+         r__yaml=RECIPE.replace("    artefact: pi\n", "    artefact: model\n"))
+    case("check-simulate-controller-of-the-wrong-kind", RUN_CHECK, "'model' is a fsm-model stage",
+         r__yaml=RECIPE.replace("    model: model\n    controller: pi\n", "    model: model\n    controller: model\n"))
+    case("check-log-that-is-not-a-log", RUN_CHECK, "is not a log",
+         r__yaml=RECIPE + "  ident:\n    kind: identify-fsm\n    logs: [/etc/passwd]\n")
+    case("check-simulate-duration-over-the-limit", RUN_CHECK, "over the limit",
+         r__yaml=RECIPE.replace("    controller: pi\n", "    controller: pi\n    options: {duration: 1.0e+6}\n"))
+    terminal = ("  gm:\n    kind: identify-gimbal\n    logs: [log.csv]\n  cascade:\n    kind: synth-cascade\n"
+                "    model: gm\n  term:\n    kind: simulate-terminal\n    model: model\n    controller: pi\n"
+                "    cascade: cascade\n    options: {n_fsm: two}\n")
+    case("check-terminal-n-fsm-of-the-wrong-type", RUN_CHECK, "n_fsm", r__yaml=RECIPE + terminal,
+         log__csv=csv_text(base_cols()))
+    # results that were silently wrong
+    case("silent-hinf-fs-zero", ["apt-synth", "hinf", "paper-fsm", "--fs", "0", "-o", "{out}/h.json"], "--fs",
+         keep__txt="")
+    case("silent-pi-gains-without-given", ["apt-synth", "pi", "paper-fsm", "--kp", "0.005", "--ki", "23", "-o",
+                                           "{out}/p.json"], "--method given", keep__txt="")
+    case("silent-mu-max-iter-zero", ["apt-synth", "mu", "paper-fsm", "--max-iter", "0", "-o", "{out}/m.json"],
+         "--max-iter", keep__txt="")
+    huge = json.loads(model)
+    huge["linear"].update(A=[[-1e300]], B=[[1e300]], C=[[30.0]], D=[[0.0]])
+    case("silent-predict-overflows", ["apt-sim", "predict", "{case}/m.json", "{base}/log.csv", "-o", "{out}/p.npz"],
+         "the simulation overflows", m__json=json.dumps(huge))
+    # poorly handled before: strict weights and controller files, option names, no file content echoed
+    hinf = ["apt-synth", "hinf", "paper-fsm", "--weights", "{case}/w.yaml", "-o", "{out}/h.json"]
+    for cid, text, word in (("duplicate-key", "w1: 1\nw1: 2\nw2: 0.1\n", "given twice"),
+                            ("num-string", "w1: {num: '12', den: [1, 1]}\nw2: 0.1\n", "must be a list of numbers"),
+                            ("bool", "w1: true\nw2: 0.1\n", "a weight is a number"),
+                            ("nan", "w1: .nan\nw2: 0.1\n", "finite number")):
+        case(f"poor-weights-{cid}", hinf, word, w__yaml=text)
+    case("poor-weights-not-utf8", hinf, "not UTF-8", w__yaml=b"w1: \xff\nw2: 0.1\n")
+    case("poor-ctrl-duplicate-key", CTRL_K, "key 'kp' given twice",
+         k__json='{"schema": "apt-design/controller/1", "kind": "pi", "kp": 1.0, "kp": 2.0, "ki": 1.0}')
+    ident = ["apt-identify", "fsm", "{base}/log.csv", "-o", "{out}/m.json"]
+    for cid, argv, word in (("poles-zero", ident + ["--poles", "0"], "--poles"),
+                            ("poles-huge", ident + ["--poles", "99999999999999999999"], "--poles"),
+                            ("tau-c-negative", ["apt-synth", "pi", "paper-fsm", "--method", "simc", "--tau-c", "-1",
+                                                "-o", "{out}/p.json"], "--tau-c"),
+                            ("fs-nan", ["apt-synth", "pi", "paper-fsm", "--fs", "nan", "-o", "{out}/p.json"], "--fs"),
+                            ("max-iter-negative", ["apt-synth", "mu", "paper-fsm", "--max-iter", "-1", "-o",
+                                                   "{out}/m.json"], "--max-iter")):
+        case(f"poor-{cid}", argv, word, keep__txt="")
+    case("poor-csv-content-not-echoed", PREDICT, "not a header of column names",
+         log__csv="root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n")
+
+
+CTRL_K = ["apt-export", "{case}/k.json", "--fs", "10000", "-o", "{out}/k.h"]
+
+
+def huge_npz() -> bytes:
+    """An NPZ whose members' NPY headers each claim 1e10 rows (the data are not there)."""
+    import io
+    import zipfile
+
+    head = io.BytesIO()
+    np.lib.format.write_array_header_1_0(head, {"descr": "<f8", "fortran_order": False, "shape": (10 ** 10,)})
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        for k in "tuy":
+            z.writestr(f"{k}.npy", head.getvalue() + b"\0" * 64)
+    return buf.getvalue()
+
+
 def main() -> None:
     shutil.rmtree(HERE / "cases", ignore_errors=True)
     base = HERE / "base"
@@ -352,7 +475,10 @@ def main() -> None:
     (base / "log.csv").write_text(csv_text(base_cols()))
     (base / "pi.json").write_text(json.dumps({"schema": "apt-design/controller/1", "kind": "pi", "kp": 0.0052,
                                               "ki": 23.0}))
-    for gen in (logs_csv, logs_npz_mat, models, recipes, exports, probes):
+    (base / "inverse.json").write_text(json.dumps(inverse_to_dict(train_inverse(
+        paper_sim_fsm(), [generate_fsm_log(paper_sim_fsm(), "sine", duration=1.0, amplitude=50, freq=2)],
+        n_train=200, keep=20, nh=1).inverse), indent=1))
+    for gen in (logs_csv, logs_npz_mat, models, recipes, exports, probes, hazards):
         gen()
     ids = [c["id"] for c in CASES]
     assert len(ids) == len(set(ids)), "case ids must be unique"
