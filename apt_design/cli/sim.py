@@ -149,6 +149,11 @@ def paper_check_cmd(out: Path = typer.Option(Path("out/paper-check"), "--out", h
 
     Example: apt-sim paper-check --out out/paper-check
     """
+    from ..io.files import same_file, special_file_problem
+
+    if special_file_problem(out) and not Path(out).is_dir() or (data is not None and same_file(out, data)):
+        raise ConfigError("the report folder must be a folder of its own (not a file, not the data folder)",
+                          path=out, field="--out")
     say = progress_printer()  # before matplotlib loads: the first line comes at once
     say("paper check: margins, steps and loops of the paper's plants" + (f", predictions of {data}" if data else ""))
     from ..report.figures import paper_check_figures

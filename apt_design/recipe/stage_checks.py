@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import math
 
-from ..errors import ConfigError
+from ..errors import ConfigError, check_option
 from ..export.c_header import check_name
 from ..io.limits import MAX_SAMPLES
+from ..sim.composite import INVERSES, STRUCTURES
+from ..stages.pi import PI_METHODS
+from ..synth.composite import SHAPINGS
 from .kinds import reference_problem
 
-__all__ = ["check_export", "check_simulate", "check_terminal", "check_composite", "MODEL_KINDS", "FEEDBACK_KINDS",
-           "EXPORTABLE_KINDS"]
+__all__ = ["check_export", "check_simulate", "check_terminal", "check_composite", "check_pi", "check_robust",
+           "check_inverse", "MODEL_KINDS", "FEEDBACK_KINDS", "EXPORTABLE_KINDS"]
 
 MODEL_KINDS = frozenset({"identify-fsm", "fsm-model", "fsm-unit"})
 FEEDBACK_KINDS = frozenset({"synth-pi", "synth-hinf", "synth-mu", "synth-fleet"})
@@ -82,8 +85,51 @@ def check_terminal(options: dict, spec: dict, kinds, fs: float) -> list:
             + reference_problem(spec, "feedforward", kinds, {"inverse"}, "an inverse"))
 
 
+def _numbers(options: dict, bounds: dict) -> list:
+    """[(key, problem)] for the options outside ``bounds`` (name -> keyword arguments of check_option)."""
+    out = []
+    for k, kw in bounds.items():
+        if options.get(k) is not None and not isinstance(options[k], str):
+            try:
+                check_option(options[k], k, **kw)
+            except ConfigError as exc:
+                out.append((f"options.{k}", exc.message))
+    return out
+
+
+def check_pi(options: dict, spec: dict, kinds, fs: float) -> list:
+    """A synth-pi stage: a known method, gains only with method given, margins and rates that can be met."""
+    out = _choices(options, {"method": (None, *PI_METHODS)})
+    if options.get("method", "target") != "given":
+        out += [(f"options.{k}", f"{k} is only used by method given") for k in ("kp", "ki") if k in options]
+    return out + _numbers(options, {"phase_margin": dict(minimum=0, maximum=90), "crossover_hz":
+                                    dict(minimum=0, maximum=fs / 2), "delay_samples": dict(minimum=0, exclusive=False),
+                                    "relay": dict(minimum=0), "tau_c": dict(minimum=0)}) \
+        + reference_problem(spec, "model", kinds, MODEL_KINDS, "an FSM model")
+
+
+def check_robust(options: dict, spec: dict, kinds, fs: float) -> list:
+    """A synth-hinf or synth-mu stage: a known route, iterations, a positive design scale."""
+    return (_choices(options, {"method": (None, "riccati", "lmi")})
+            + _numbers(options, {"max_iter": dict(minimum=1, exclusive=False, integer=True, maximum=100),
+                                 "design_scale": dict(minimum=0), "eps": dict(minimum=0)})
+            + reference_problem(spec, "model", kinds, MODEL_KINDS, "an FSM model"))
+
+
+def check_inverse(options: dict, spec: dict, kinds, fs: float) -> list:
+    """An inverse stage: a known regressor, counts that are counts."""
+    return (_choices(options, {"mode": (None, "path", "time")})
+            + _numbers(options, {"n_train": dict(minimum=10, exclusive=False, integer=True),
+                                 "keep": dict(minimum=1, exclusive=False, integer=True),
+                                 "lag": dict(minimum=1, exclusive=False, integer=True, maximum=1_000_000)})
+            + reference_problem(spec, "model", kinds, MODEL_KINDS, "an FSM model"))
+
+
 def check_composite(options: dict, spec: dict, kinds, fs: float) -> list:
-    """A composite stage: its feedback a controller, its model an FSM model, its feedforward an inverse."""
-    return (reference_problem(spec, "controller", kinds, FEEDBACK_KINDS, "a feedback controller")
+    """A composite stage: known structure, inverse and shaping; its feedback a controller, its model an FSM
+    model, its feedforward an inverse."""
+    return (_choices(options, {"structure": (None, *STRUCTURES), "inverse": (None, *INVERSES),
+                               "shaping": (None, *SHAPINGS)})
+            + reference_problem(spec, "controller", kinds, FEEDBACK_KINDS, "a feedback controller")
             + reference_problem(spec, "model", kinds, MODEL_KINDS, "an FSM model")
             + reference_problem(spec, "feedforward", kinds, {"inverse"}, "an inverse"))

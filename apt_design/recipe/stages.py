@@ -9,7 +9,8 @@ import numpy as np
 from ..errors import ConfigError
 from ..io.atomic import json_safe, write_json_atomic
 from .kinds import REGISTRY, stage_kind, stage_options
-from .stage_checks import check_composite, check_export, check_simulate, check_terminal
+from .stage_checks import (check_composite, check_export, check_inverse, check_pi, check_robust, check_simulate,
+                           check_terminal)
 from .stage_io import artefact_path, stage_law
 from .terminal_stage import TERMINAL_OPTIONS, simulate_terminal_stage
 from . import fleet_stages, mimo_stages, summary_stage  # noqa: F401  (their stage kinds register on import)
@@ -30,7 +31,7 @@ ROBUST_OPTIONS = {"method": "str", "eps": "float | None", "max_iter": "int", "de
 CASCADE_OPTIONS = {"current_hz": "float", "separation": "float", "phase_margins": "", "delay_samples": "float",
                    "theta_el": "float", "limits": ""}
 EXPORT_OPTIONS = {"format": "str | None", "name": "str | None", "method": "str", "prewarp_hz": "float | None", "precision": "str",
-                  "realization": "str | None", "umin": "float", "umax": "float"}
+                  "realization": "str | None", "umin": "float", "umax": "float", "allow_unstable": "bool"}
 COMPOSITE_TYPES = {"structure": "str", "inverse": "str | None", "shaping": "str", "speedup": "float", "real_speedup": "float",
                    "damping": "float", "u_limit": "", "range_urad": "float", "rate": "float | None",
                    "headroom": "float", "step_rate": "float", "blend_s": "float", "hold_s": "float | None"}
@@ -105,7 +106,7 @@ def _stage_identify_gimbal(recipe, st, done, out: Path, say, logs):
     return [p.name], {"axes": {a: {"J": f.J} for a, f in res.axes.items()}}
 
 
-@stage_kind("inverse", inputs=("logs", "model"), options=INVERSE_OPTIONS)
+@stage_kind("inverse", inputs=("logs", "model"), options=INVERSE_OPTIONS, check=check_inverse)
 def _stage_inverse(recipe, st, done, out: Path, say, logs):
     from ..lssvm.check import compensation_check
     from ..lssvm.inverse_file import save_inverse
@@ -120,7 +121,7 @@ def _stage_inverse(recipe, st, done, out: Path, say, logs):
     return [p.name], {"loo_rmse_V": res.loo_rmse, "compensation": comp}
 
 
-@stage_kind("synth-pi", inputs=("model",), options=PI_OPTIONS)
+@stage_kind("synth-pi", inputs=("model",), options=PI_OPTIONS, check=check_pi)
 def _stage_synth_pi(recipe, st, done, out: Path, say, logs):
     from ..stages.pi import design_fsm_pi
 
@@ -147,13 +148,14 @@ def _robust_stage(recipe, st, out: Path, say, done, mu: bool):
     return arts, json_safe({k: r.figures[k] for k in keep if k in r.figures} | {"kind": "mu" if mu else "hinf"})
 
 
-@stage_kind("synth-hinf", inputs=("model",), optional=("weights",), options={**ROBUST_OPTIONS, "mu": "bool"})
+@stage_kind("synth-hinf", inputs=("model",), optional=("weights",), options={**ROBUST_OPTIONS, "mu": "bool"},
+            check=check_robust)
 def _stage_synth_hinf(recipe, st, done, out: Path, say, logs):
     """An H∞ controller on the FSM model (``mu: true`` is the same as a synth-mu stage)."""
     return _robust_stage(recipe, st, out, say, done, mu=False)
 
 
-@stage_kind("synth-mu", inputs=("model",), optional=("weights",), options=ROBUST_OPTIONS)
+@stage_kind("synth-mu", inputs=("model",), optional=("weights",), options=ROBUST_OPTIONS, check=check_robust)
 def _stage_synth_mu(recipe, st, done, out: Path, say, logs):
     """A μ-synthesis (D-K) controller on the FSM model."""
     return _robust_stage(recipe, st, out, say, done, mu=True)

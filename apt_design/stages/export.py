@@ -315,14 +315,21 @@ def export_artefact(src, *, fs: float, fmt: str | None = None, name: str | None 
         ops = {"mul": 18, "div": 6, "add": 25, "exp": 2, "form": "per axis: 3 PI loops + LuGre feedforward"}
         return ExportResult(Path(path), "cascade", {"ops_per_sample": ops, "precision": precision, "fs": fs})
     if schema == COMPOSITE_SCHEMA:
-        return _export_composite(d, src, fs, fmt, name, out, precision)
+        return _export_composite(d, src, fs, fmt, name, out, precision, allow_unstable)
     raise ConfigError(f"schema '{schema}' is neither a controller, a composite law, an LS-SVM inverse nor a cascade",
                       path=src, field="schema")
 
 
-def _export_composite(d: dict, src, fs: float, fmt: str, name: str, out, precision: str) -> ExportResult:
+def _export_composite(d: dict, src, fs: float, fmt: str, name: str, out, precision: str,
+                      allow_unstable: bool = False) -> ExportResult:
     """A composite law as one C header (``NAME_step(state, r, y)``) or as its discrete JSON."""
     law, extra = composite_from_dict(d, src)
+    A = np.atleast_2d(np.asarray(law.K[0], float))
+    radius = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+    if radius > 1.0 + UNSTABLE_TOL and not allow_unstable:
+        raise ConfigError(f"the law's feedback is unstable (a discrete pole of radius {radius:.6g} > 1): it diverges "
+                          "while the law is clamped or the loop is open; redesign it, or export it anyway with "
+                          "--allow-unstable", path=src, field="--allow-unstable")
     if abs(law.fs - fs) > 1e-9 * fs:
         raise ConfigError(f"the composite law was designed for {law.fs:g} Hz, not {fs:g} Hz; redesign it at --fs",
                           path=src, field="--fs")
