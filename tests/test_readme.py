@@ -178,15 +178,21 @@ margins of the demo's μ controller 4.45 dB / 57.0° on one machine and 4.456 dB
 terminal's coupling loss +0.78 % and +0.772 %."""
 
 
-def _same(quoted: str, value: float) -> bool:
+LOSS_ATOL_PCT = 0.05
+"""How far a coupling loss (a difference of two RMS errors, in percent) may move between machines, in percentage
+points: a relative tolerance on the RMS values does not bound their difference relatively. The two-target
+loss of the demo's composite terminal was +0.78 % on one 2-core machine and +0.761 % on another."""
+
+
+def _same(quoted: str, value: float, atol: float = 0.0) -> bool:
     """``value`` rounds to the quoted figure at the quoted number of decimals (half a unit of the
     last printed digit either way: 1.545 may be printed 1.54 or 1.55, 1.56 may not), or is within
-    :data:`PLATFORM_REL` of it."""
+    :data:`PLATFORM_REL` of it, or within ``atol`` (for differences, whose relative spread is unbounded)."""
     m = re.search(r"[-+−]?\d+(?:\.(\d+))?(?:e[-+]?\d+)?", quoted)
     assert m, quoted
     dec = len(m.group(1) or "")
     q = float(m.group(0).replace("−", "-"))
-    return abs(q - value) <= max(0.5 * 10.0 ** -dec * (1 + 1e-9), PLATFORM_REL * abs(value))
+    return abs(q - value) <= max(0.5 * 10.0 ** -dec * (1 + 1e-9), PLATFORM_REL * abs(value), atol)
 
 
 DEMO_COLUMNS = {"PI": "pi", "PI + LS-SVM": "pi+ff", "μ alone": "mu", "composite: μ + LS-SVM": "composite",
@@ -246,7 +252,7 @@ def test_terminal_table_is_the_demo_run(runs):
             bad += [f"{row[0]} {scen}: README {q.strip()}, run {g:.4g}" for q, g in zip(quoted, got) if not _same(q, g)]
         for q, n in zip(row[3].split("/"), ("2", "3")):
             v = 100 * t["coupling_loss"][n]
-            if not _same(q, v):
+            if not _same(q, v, atol=LOSS_ATOL_PCT):
                 bad.append(f"{row[0]} coupling loss {n}: README {q.strip()}, run {v:+.3f} %")
     assert not bad, "; ".join(bad)
 

@@ -2,7 +2,8 @@
 that the kind's runner would refuse, and the kinds of the earlier stages it reads.
 
 A check is ``check(options, spec, kinds, fs) -> [(key, problem)]`` (:attr:`apt_design.recipe.kinds.StageKind.check`),
-where ``kinds`` maps every earlier stage to its kind.
+where ``kinds`` maps every earlier stage to its kind. The checks import what they need when they run, as the
+runners do, so reading a recipe stays fast (``apt-run`` reports within a second of starting).
 """
 
 from __future__ import annotations
@@ -10,11 +11,7 @@ from __future__ import annotations
 import math
 
 from ..errors import ConfigError, check_option
-from ..export.c_header import check_name
 from ..io.limits import MAX_SAMPLES
-from ..sim.composite import INVERSES, STRUCTURES
-from ..stages.pi import PI_METHODS
-from ..synth.composite import SHAPINGS
 from .kinds import reference_problem
 
 __all__ = ["check_export", "check_simulate", "check_terminal", "check_composite", "check_pi", "check_robust",
@@ -44,6 +41,8 @@ def _duration(options: dict, fs: float, default: float, key: str = "duration") -
 
 def check_export(options: dict, spec: dict, kinds, fs: float) -> list:
     """An export stage: its name a C name, its choices known, its limits ordered, its artefact exportable."""
+    from ..export.c_header import check_name
+
     out = _choices(options, _EXPORT_CHOICES)
     if options.get("name") is not None:
         try:
@@ -72,7 +71,7 @@ def check_terminal(options: dict, spec: dict, kinds, fs: float) -> list:
     n_fsm = options.get("n_fsm", [1, 2, 3])
     if not (isinstance(n_fsm, list) and n_fsm and all(isinstance(n, int) and not isinstance(n, bool)
                                                        and 1 <= n <= 8 for n in n_fsm)):
-        out.append(("options.n_fsm", f"must be a list of target counts between 1 and 8, got {n_fsm!r}"))
+        out.append(("options.n_fsm", f"n_fsm must be a list of target counts between 1 and 8, got {n_fsm!r}"))
     settle = options.get("settle", 0.5)
     if isinstance(settle, (int, float)) and isinstance(options.get("duration", 2.5), (int, float)) \
             and settle >= options.get("duration", 2.5):
@@ -99,6 +98,8 @@ def _numbers(options: dict, bounds: dict) -> list:
 
 def check_pi(options: dict, spec: dict, kinds, fs: float) -> list:
     """A synth-pi stage: a known method, gains only with method given, margins and rates that can be met."""
+    from ..stages.pi import PI_METHODS
+
     out = _choices(options, {"method": (None, *PI_METHODS)})
     if options.get("method", "target") != "given":
         out += [(f"options.{k}", f"{k} is only used by method given") for k in ("kp", "ki") if k in options]
@@ -128,6 +129,9 @@ def check_inverse(options: dict, spec: dict, kinds, fs: float) -> list:
 def check_composite(options: dict, spec: dict, kinds, fs: float) -> list:
     """A composite stage: known structure, inverse and shaping; its feedback a controller, its model an FSM
     model, its feedforward an inverse."""
+    from ..sim.composite import INVERSES, STRUCTURES
+    from ..synth.composite import SHAPINGS
+
     return (_choices(options, {"structure": (None, *STRUCTURES), "inverse": (None, *INVERSES),
                                "shaping": (None, *SHAPINGS)})
             + reference_problem(spec, "controller", kinds, FEEDBACK_KINDS, "a feedback controller")

@@ -189,7 +189,7 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
     figure_names = [(Path(out_path).with_suffix(".png"), "the μ figure"), (Path(f"{stem}_dscales.png"), "the D-scale "
                     "figure")] if mu else []
     check_outputs([out_path, *((figure_names + [(Path(f"{stem}_weighted.png"), "the weighted-loop figure")])
-                               if figure else [])], [model_path, weights if Path(str(weights)).exists() else None])
+                               if figure else [])], [model_path, weights if isinstance(weights, (str, Path)) else None])
     m = load_fsm_or_builtin(model_path)
     check_states(m.linear.nstates, model_path, "linear.A", None if force else SYNTH_MAX_STATES)
     if m.ninputs != 1 or m.noutputs != 1:
