@@ -121,3 +121,39 @@ def test_a_label_cannot_start_a_heading_or_a_table_cell():
     assert "\n" not in label
     html = markdown_to_html([f"| figure | {label} |", "|---|---|", "| x | 1 |", f"- **{label}**: pi"], "t")
     assert "<h1" not in html.split("</header>")[-1] and "<th>pi # heading | cell `code` **bold**</th>" in html
+
+
+def _catches_sigterm(pid: int) -> bool:
+    """Whether the process has a SIGTERM handler yet (the kernel's caught-signal mask): before that, during the
+    interpreter's own start-up, no Python code can answer a signal."""
+    import signal
+
+    try:
+        text = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    mask = int(next(ln.split()[1] for ln in text.splitlines() if ln.startswith("SigCgt:")), 16)
+    return bool(mask & (1 << (signal.SIGTERM - 1)))
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the caught-signal mask from /proc")
+@pytest.mark.parametrize("delay", [0.0, 0.2, 0.5, 1.0, 1.5, 2.2])
+def test_sigterm_at_any_moment_exits_130_and_leaves_no_temporary(tmp_path, delay):
+    import signal
+    import subprocess
+    import sys
+
+    exe = Path(sys.executable).parent / "apt-synth"
+    proc = subprocess.Popen([str(exe), "pi", "paper-fsm", *PI, "-o", str(tmp_path / "k.json")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while not _catches_sigterm(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signal.SIGTERM)  # a second one, during the first one's clean-up
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode in (0, 130), (proc.returncode, err)  # 0: it had finished
+    assert "Traceback" not in err
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left in ([], ["k.json"], ["k.json", "k.png"]), left  # whole artefacts or none, no temporary

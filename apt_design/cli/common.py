@@ -67,6 +67,8 @@ _SIGNAL = {"name": ""}
 
 def _terminate(signum, frame):
     if signum != signal.SIGALRM:
+        if _SIGNAL["name"]:  # already unwinding from the first: a second signal must not interrupt the clean-up
+            return
         _SIGNAL["name"] = signal.Signals(signum).name
     raise Interrupted(f"interrupted by {_SIGNAL['name']}: no partial artefact was left; rerun to resume")
 
@@ -96,6 +98,7 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
     (2 for the user's input, 1 for a numerical failure, :class:`~apt_design.errors.SynthesisError`)."""
 
     def main() -> None:
+        _SIGNAL["name"] = ""  # a command starts uninterrupted (in-process callers run several)
         _install_handlers()
         set_verbosity(False, False)  # a command starts from the defaults (in-process callers run several)
         set_json(False)
