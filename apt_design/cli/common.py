@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import signal
 import sys
-from pathlib import Path
 from typing import Callable
 
 import typer
 
 from .. import __version__
-from ..errors import AptError, ConfigError, Interrupted, printable
+from ..errors import AptError, Interrupted, printable
 from ..threads import limit_blas_threads
 from .progress import close_all, current, set_verbosity, verbosity
 

@@ -10,10 +10,28 @@ import math
 
 from ..errors import ConfigError, LogError
 
-__all__ = ["MAX_SAMPLES", "check_samples", "check_declared_rows"]
+__all__ = ["MAX_SAMPLES", "MAX_RATE_HZ", "check_samples", "check_declared_rows", "check_rate"]
 
 MAX_SAMPLES = 20_000_000
 """Samples in one record or simulation (2000 s at 10 kHz; about 0.5 GB for three float columns)."""
+
+
+MAX_RATE_HZ = 1e7
+"""The fastest sampling or control rate taken (10 MHz, far above a DAC/ADC loop's): beyond it a sample period
+underflows the discretisations."""
+
+
+def check_rate(fs, field: str = "--fs") -> float:
+    """``fs`` if it is a rate in (0, :data:`MAX_RATE_HZ`] Hz, else a ConfigError naming ``field``.
+
+    Examples
+    --------
+    >>> check_rate(1e4)
+    10000.0
+    """
+    from ..errors import check_option
+
+    return float(check_option(fs, field, minimum=0, maximum=MAX_RATE_HZ))
 
 
 def check_samples(n: float, *, field: str, what: str = "the record", force: bool = False,

@@ -7,7 +7,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, check_option
 from ..io.logs import Log
 from ..models.fsm import FSMModel
 from ..progress import reporter
@@ -92,6 +92,22 @@ def _search_depth(recs, depths, delta, rev, mode, lag, gamma, sigma, n_train, se
     return best, search
 
 
+MAX_TRAIN = 20_000  # training samples: the LS-SVM's dense system is n², 3.2 GB at this size
+
+
+def _check_training_options(**o) -> None:
+    """Every option of :func:`train_inverse` a number of the right kind and range, named in the error."""
+    ints = {"nh": (1, 64), "lag": (1, 1_000_000), "n_train": (10, MAX_TRAIN), "keep": (1, MAX_TRAIN),
+            "seed": (0, 2 ** 63 - 1)}
+    for k, (lo, hi) in ints.items():
+        if o[k] is not None:
+            check_option(o[k], f"--{k.replace('_', '-')}", minimum=lo, exclusive=False, integer=True, maximum=hi)
+    for k in ("delta", "gamma", "sigma", "max_error", "cutoff_hz"):
+        if o[k] is not None:
+            check_option(o[k], f"--{k.replace('_', '-')}", minimum=0)
+    check_option(o["step"], "--step", minimum=0, maximum=1)
+
+
 @blas_limited
 def train_inverse(model: FSMModel | None, logs: Sequence[Log] | None = None, *,
                   records: Sequence[tuple[np.ndarray, np.ndarray]] | None = None, nh: int | None = None,
@@ -132,6 +148,8 @@ def train_inverse(model: FSMModel | None, logs: Sequence[Log] | None = None, *,
     say = reporter(progress)
     if mode not in ("path", "time"):
         raise ConfigError(f"regressor mode '{mode}' is not 'path' or 'time'", field="regressor")
+    _check_training_options(nh=nh, delta=delta, lag=lag, gamma=gamma, sigma=sigma, n_train=n_train, keep=keep,
+                            step=step, max_error=max_error, seed=seed, cutoff_hz=cutoff_hz)
     recs = list(records or []) + _log_records(model, logs or [], cutoff_hz)
     if not recs:
         raise ConfigError("no training data: give logs or records", field="logs")

@@ -41,7 +41,6 @@ def run_recipe(path, out, *, progress: Callable[[str], None] | None = None, forc
         (they need the package and this ``out`` at the same path).
     """
     say = reporter(progress)
-    say(f"checking the recipe {Path(path).name}")
     recipe = load_recipe(path)
     out = check_out_dir(out)
     check_out_holds_no_input(recipe, out)

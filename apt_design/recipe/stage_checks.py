@@ -2,8 +2,8 @@
 that the kind's runner would refuse, and the kinds of the earlier stages it reads.
 
 A check is ``check(options, spec, kinds, fs) -> [(key, problem)]`` (:attr:`apt_design.recipe.kinds.StageKind.check`),
-where ``kinds`` maps every earlier stage to its kind. The checks import what they need when they run, as the
-runners do, so reading a recipe stays fast (``apt-run`` reports within a second of starting).
+where ``kinds`` maps every earlier stage to its kind. They import no numerical module (the vocabularies are in
+:mod:`apt_design.signals`, the C names in :mod:`apt_design.io.c_names`), so reading a recipe stays fast.
 """
 
 from __future__ import annotations
@@ -11,7 +11,9 @@ from __future__ import annotations
 import math
 
 from ..errors import ConfigError, check_option
+from ..io.c_names import check_name
 from ..io.limits import MAX_SAMPLES
+from ..signals import INVERSES, PI_METHODS, SHAPINGS, STRUCTURES
 from .kinds import reference_problem
 
 __all__ = ["check_export", "check_simulate", "check_terminal", "check_composite", "check_pi", "check_robust",
@@ -41,8 +43,6 @@ def _duration(options: dict, fs: float, default: float, key: str = "duration") -
 
 def check_export(options: dict, spec: dict, kinds, fs: float) -> list:
     """An export stage: its name a C name, its choices known, its limits ordered, its artefact exportable."""
-    from ..export.c_header import check_name
-
     out = _choices(options, _EXPORT_CHOICES)
     if options.get("name") is not None:
         try:
@@ -98,8 +98,6 @@ def _numbers(options: dict, bounds: dict) -> list:
 
 def check_pi(options: dict, spec: dict, kinds, fs: float) -> list:
     """A synth-pi stage: a known method, gains only with method given, margins and rates that can be met."""
-    from ..stages.pi import PI_METHODS
-
     out = _choices(options, {"method": (None, *PI_METHODS)})
     if options.get("method", "target") != "given":
         out += [(f"options.{k}", f"{k} is only used by method given") for k in ("kp", "ki") if k in options]
@@ -129,9 +127,6 @@ def check_inverse(options: dict, spec: dict, kinds, fs: float) -> list:
 def check_composite(options: dict, spec: dict, kinds, fs: float) -> list:
     """A composite stage: known structure, inverse and shaping; its feedback a controller, its model an FSM
     model, its feedforward an inverse."""
-    from ..sim.composite import INVERSES, STRUCTURES
-    from ..synth.composite import SHAPINGS
-
     return (_choices(options, {"structure": (None, *STRUCTURES), "inverse": (None, *INVERSES),
                                "shaping": (None, *SHAPINGS)})
             + reference_problem(spec, "controller", kinds, FEEDBACK_KINDS, "a feedback controller")

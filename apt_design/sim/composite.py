@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..signals import INVERSES, STRUCTURES
 from ..errors import ConfigError
 from ..laws.bouc_wen import bw_inverse_step, bw_step
 from ..laws.jit import njit
@@ -41,8 +42,6 @@ from .kernels import fsm_plant_output, ss_next
 __all__ = ["CompositeLaw", "STRUCTURES", "INVERSES", "simulate_composite", "law_replay", "law_arrays",
            "is_delay_line"]
 
-STRUCTURES = ("series", "two-dof", "additive")
-INVERSES = ("bouc-wen", "lssvm")
 _P = {"structure": 0, "inverse": 1, "k_dc": 2, "gain": 3, "lim": 4, "step_lim": 5, "hold": 6, "blend": 7,
       "u_min": 8, "u_max": 9, "w_max": 10, "d": 11, "alpha": 12, "beta": 13, "gamma": 14, "has_m": 15,
       "b": 16, "inv_s2": 17, "nh": 18, "delta": 19, "rev": 20, "time_mode": 21, "lag": 22, "f_shift": 23}

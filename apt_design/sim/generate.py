@@ -7,14 +7,12 @@ seeded generator, so a log is reproducible from its metadata.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..paper import RIG_FS_HZ
 from .. import __version__
-from ..errors import ConfigError
-from ..io.limits import check_samples
+from ..errors import ConfigError, check_option
+from ..io.limits import MAX_SAMPLES, check_rate, check_samples
 from ..io.logs import Log, make_log
 from ..signals import GIMBAL_EXCITATIONS, VELOCITY_LEVELS
 from ..models.fsm import FSMModel
@@ -27,19 +25,30 @@ __all__ = ["generate_fsm_log", "generate_gimbal_log", "GIMBAL_EXCITATIONS", "VEL
 
 
 def _time(duration: float, fs: float, force: bool = False) -> np.ndarray:
-    for name, v in (("duration", duration), ("fs", fs)):
-        if not (math.isfinite(v) and v > 0):
-            raise ConfigError(f"{name} must be a positive number, not {v!r}", field=f"--{name}")
+    check_option(duration, "--duration", minimum=0)
+    check_rate(fs)
     n = check_samples(duration * fs, field="--duration", force=force)
     if n < 16:
         raise ConfigError(f"{n} samples is too short (duration {duration:g} s at {fs:g} Hz)", field="duration")
     return np.arange(n) / fs
 
 
-def _check_finite(**values) -> None:
-    for k, v in values.items():
-        if isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isfinite(v):
-            raise ConfigError(f"{k} must be a finite number, not {v!r}", field=f"--{k}")
+def _check_excitation(fs: float, **o) -> None:
+    """The excitation's options: finite, frequencies inside (0, fs/2), counts that are counts."""
+    check_rate(fs)
+    check_option(o.pop("amplitude"), "--amplitude")
+    if "noise" in o:
+        check_option(o.pop("noise"), "--noise", minimum=0, exclusive=False)
+    check_option(o.pop("seed"), "--seed", minimum=0, exclusive=False, integer=True, maximum=2 ** 63 - 1)
+    for k in ("freq", "f1"):
+        if o.get(k) is not None:
+            check_option(o[k], f"--{k}", minimum=0, maximum=fs / 2)
+    if o.get("f0") is not None:
+        check_option(o["f0"], "--f0", minimum=0, exclusive=False, maximum=fs / 2)
+        if o.get("f1") is not None and o["f0"] >= o["f1"]:
+            raise ConfigError(f"the band {o['f0']:g}-{o['f1']:g} Hz is empty: f0 must be below f1", field="--f0")
+    if o.get("periods") is not None:
+        check_option(o["periods"], "--periods", minimum=1, exclusive=False, integer=True, maximum=MAX_SAMPLES)
 
 
 def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: float = RIG_FS_HZ,
@@ -75,9 +84,7 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     >>> log.u.shape, log.meta["excitation"]
     ((1000, 1), 'sine')
     """
-    _check_finite(amplitude=amplitude, noise=noise, **exc_kwargs)
-    if noise < 0:
-        raise ConfigError(f"noise must be >= 0, not {noise!r}", field="--noise")
+    _check_excitation(fs, amplitude=amplitude, noise=noise, seed=seed, **exc_kwargs)
     t = _time(duration, fs, force)
     u = np.column_stack([excitation(kind, t, amplitude, seed=seed + j, **exc_kwargs)
                          for j in range(model.ninputs)])
@@ -125,7 +132,7 @@ def generate_gimbal_log(params: GimbalParams, kind: str, *, axis: str = "az", du
     if kind not in GIMBAL_EXCITATIONS:
         raise ConfigError(f"unknown gimbal excitation '{kind}' (choose from {', '.join(GIMBAL_EXCITATIONS)})",
                           field="excitation")
-    _check_finite(amplitude=amplitude, **exc_kwargs)
+    _check_excitation(fs, amplitude=amplitude, seed=seed, **exc_kwargs)
     t = _time(duration, fs, force)
     dt = 1.0 / fs
     j = 0 if axis == "az" else 1

@@ -12,6 +12,7 @@ from ..analysis.margins import step_metrics
 from ..errors import ConfigError
 from ..export.discretize import discretize
 from ..io.files import check_outputs
+from ..io.limits import check_rate
 from ..lssvm.inverse_file import load_inverse
 from ..models.modelfile import load_fsm_or_builtin
 from ..sim.composite import simulate_composite
@@ -42,6 +43,7 @@ def design_fsm_composite(model_path, controller_path, out_path, *, fs: float = R
     if bad:
         raise ConfigError(f"unknown composite option(s) {sorted(bad)} (allowed: {', '.join(COMPOSITE_OPTIONS)})",
                           field=sorted(bad)[0])
+    check_rate(fs)
     check_outputs([out_path], [model_path, controller_path, feedforward_path])
     model = load_fsm_or_builtin(model_path)
     ctrl = load_controller(controller_path)

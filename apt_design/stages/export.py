@@ -18,9 +18,10 @@ import control
 import numpy as np
 
 from .. import __version__
-from ..errors import ConfigError
+from ..errors import ConfigError, check_option
 from ..analysis.margins import digital_loop, loop_margins
 from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
+from ..io.limits import check_rate
 from ..io.matlab import save_mat
 from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
 from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict, composite_to_dict
@@ -226,8 +227,7 @@ def _check_export_options(fmt, name, out, fs, precision, umin, umax, pole_tol, a
         raise ConfigError(f"format '{fmt}' is not c, json or mat", field="--format")
     fmt = export_format(fmt, out)
     name = name_from_path(out) if name is None else name
-    if not (fs > 0 and math.isfinite(fs)):
-        raise ConfigError("fs must be a positive number of Hz", field="--fs")
+    check_rate(fs)
     if precision not in ("float", "double"):
         raise ConfigError(f"precision '{precision}' is not float or double", field="--precision")
     if math.isnan(umin) or math.isnan(umax) or umin >= umax:
@@ -278,6 +278,8 @@ def export_artefact(src, *, fs: float, fmt: str | None = None, name: str | None 
     """
     fmt, name = _check_export_options(fmt, name, out, fs, precision, umin, umax, pole_tol, accept_error,
                                       error_resolution)
+    if prewarp_hz is not None:
+        check_option(prewarp_hz, "--prewarp-hz", minimum=0, maximum=fs / 2, exclusive=True)
     d = read_json(src)
     schema = d.get("schema")
     if schema == CONTROLLER_SCHEMA:

@@ -7,10 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..signals import PI_METHODS
 from ..paper import RIG_FS_HZ
 from ..analysis.margins import LOOP_DELAY_SAMPLES
 from ..errors import ConfigError, SynthesisError, check_option
 from ..io.files import check_outputs
+from ..io.limits import check_rate
 from ..io.logs import load_log
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin
 from ..synth.controller_file import save_controller
@@ -18,7 +20,6 @@ from ..synth.pi import PIDesign, RelayResult, design_pi_margin, design_pi_relay_
 
 __all__ = ["PIStageResult", "design_fsm_pi", "relay_from_log", "PI_METHODS"]
 
-PI_METHODS = ("target", "relay-zn", "simc", "given")
 
 
 @dataclass(frozen=True)
@@ -55,7 +56,7 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
     """Design a PI on d·GL of the model file, verify it, and write the controller file."""
     if method not in PI_METHODS:
         raise ConfigError(f"unknown method '{method}' (choose from {', '.join(PI_METHODS)})", field="--method")
-    check_option(fs, "--fs", minimum=0)
+    check_rate(fs)
     check_option(delay_samples, "--delay-samples", minimum=0, exclusive=False)
     check_option(crossover_hz, "--crossover-hz", minimum=0, maximum=fs / 2)
     check_option(phase_margin, "--phase-margin", minimum=0, maximum=90, exclusive=True)

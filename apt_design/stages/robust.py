@@ -12,6 +12,7 @@ from ..paper import RIG_FS_HZ
 from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_delay, loop_margins
 from ..errors import ConfigError, SynthesisError, check_option
 from ..io.files import check_outputs, not_a_file
+from ..io.limits import check_rate
 from ..io.yaml_safe import load_yaml
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin, read_json
 from ..synth.controller_file import save_controller
@@ -93,6 +94,8 @@ def _loop_figures(G, K, fs: float | None = None) -> dict:
             "bandwidth_hz": closed_loop_bandwidth(T) / (2 * np.pi),
             "closed_loop_stable": bool(np.all(np.real(control.poles(T)) < 0))}
 
+
+MAX_EPS = 1e3  # rad/s: the weights' near-axis poles moved further than this no longer weigh the low frequencies
 
 DIGITAL_MIN_GM_DB = 3.0
 DIGITAL_MIN_PM_DEG = 30.0
@@ -180,11 +183,11 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         returned for d·GL; its margins are reported with and without the delay.
     """
     if fs is not None:
-        check_option(fs, "--fs", minimum=0)
+        check_rate(fs)
     if mu:
         check_option(max_iter, "--max-iter", minimum=1, exclusive=False, integer=True, maximum=100)
     if eps is not None:
-        check_option(eps, "--eps", minimum=0)
+        check_option(eps, "--eps", minimum=0, maximum=MAX_EPS)
     stem = Path(out_path).with_name(Path(out_path).stem)
     figure_names = [(Path(out_path).with_suffix(".png"), "the μ figure"), (Path(f"{stem}_dscales.png"), "the D-scale "
                     "figure")] if mu else []

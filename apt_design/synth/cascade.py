@@ -24,7 +24,8 @@ import numpy as np
 
 from ..paper import RIG_FS_HZ
 from ..analysis.margins import LOOP_DELAY_SAMPLES, closed_loop_bandwidth, pade_delay
-from ..errors import ConfigError
+from ..errors import ConfigError, check_option
+from ..io.limits import check_rate
 from ..models.gimbal import GimbalParams, GimbalPlant
 from ..laws.lugre import LuGreFeedforward
 from ..laws.pi import AntiWindupPI
@@ -155,6 +156,10 @@ def design_cascade(params: GimbalParams, *, current_hz: float = 500.0, separatio
     >>> [round(l.crossover_hz) for l in c.axes["el"].loops]
     [500, 100, 20]
     """
+    check_rate(fs)
+    check_option(delay_samples, "--delay-samples", minimum=0, exclusive=False, maximum=100)
+    check_option(theta_el, "--theta-el", minimum=-math.pi / 2, maximum=math.pi / 2, exclusive=False)
+    check_option(separation, "--separation", maximum=1000)
     if separation < 3:
         raise ConfigError(f"separation {separation:g} is below 3 (SPEC 4.1: each inner loop at least 3x faster)",
                           field="--separation")

@@ -23,8 +23,9 @@ from dataclasses import dataclass, field, replace
 import control
 import numpy as np
 
+from ..signals import SHAPINGS
 from ..analysis.margins import digital_loop, loop_margins, step_metrics
-from ..errors import ConfigError, SynthesisError
+from ..errors import ConfigError, check_option, SynthesisError
 from ..models.fsm import FSMModel, balance_ss
 from ..sim.composite import INVERSES, STRUCTURES, CompositeLaw, simulate_composite
 from ..sim.perturb import perturbed_fsm
@@ -33,7 +34,6 @@ from .step_profile import optimal_step_filter, reference_model
 __all__ = ["CompositeDesign", "design_composite", "feedforward_filter", "reference_model", "DEFAULTS", "SPREAD_CHECK",
            "SHAPINGS"]
 
-SHAPINGS = ("auto", "optimal", "filter")
 
 DEFAULTS = {"structure": "series", "inverse": "bouc-wen", "shaping": "auto", "speedup": 3.0, "real_speedup": 2.0,
             "damping": 0.8, "headroom": 0.5, "u_limit": "auto", "range_urad": 1000.0, "step_rate": 2.0e4, "blend_s": 3.0e-4}
@@ -172,6 +172,21 @@ def _check_bouc_wen(bw) -> None:
                           "increasing: it has no inverse", field="inverse")
 
 
+_BOUNDS = {"speedup": dict(minimum=1, exclusive=False, maximum=100), "real_speedup": dict(minimum=1, exclusive=False,
+                                                                                        maximum=100),
+           "damping": dict(minimum=0, maximum=10), "headroom": dict(minimum=0, maximum=1),
+           "rate": dict(minimum=0), "step_rate": dict(minimum=0), "blend_s": dict(minimum=0, exclusive=False),
+           "hold_s": dict(minimum=0, exclusive=False)}
+"""The ranges of design_composite's numeric options (the speedups are factors on the model's poles, the headroom a
+fraction of the voltage range)."""
+
+
+def _check_numbers(**values) -> None:
+    for k, v in values.items():
+        if v is not None and not isinstance(v, str):
+            check_option(v, k, **_BOUNDS[k])
+
+
 def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAULTS["structure"],
                      shaping: str = DEFAULTS["shaping"],
                      inverse: str | None = None, speedup: float = DEFAULTS["speedup"],
@@ -209,6 +224,8 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
         raise ConfigError(f"structure '{structure}' is not one of {', '.join(STRUCTURES)}", field="structure")
     if shaping not in SHAPINGS:
         raise ConfigError(f"shaping '{shaping}' is not one of {', '.join(SHAPINGS)}", field="shaping")
+    _check_numbers(speedup=speedup, real_speedup=real_speedup, damping=damping, headroom=headroom, rate=rate,
+                   step_rate=step_rate, blend_s=blend_s, hold_s=hold_s)
     if shaping == "auto" and structure != "additive":
         return _auto_shaping(model, kd, lssvm=lssvm, structure=structure, inverse=inverse, speedup=speedup,
                              real_speedup=real_speedup, damping=damping, u_limit=u_limit, range_urad=range_urad,
