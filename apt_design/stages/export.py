@@ -231,7 +231,8 @@ def _check_export_options(fmt, name, out, fs, precision, umin, umax, pole_tol, a
     if precision not in ("float", "double"):
         raise ConfigError(f"precision '{precision}' is not float or double", field="--precision")
     if math.isnan(umin) or math.isnan(umax) or umin >= umax:
-        raise ConfigError(f"output limits [{umin!r}, {umax!r}] are not an ordered pair of numbers", field="--umin")
+        raise ConfigError(f"output limits [{umin!r}, {umax!r}] are not an ordered pair of numbers",
+                          field="--umax" if math.isnan(umax) or umax == -math.inf else "--umin")
     if not (math.isfinite(pole_tol) and pole_tol > 0):
         raise ConfigError(f"pole tolerance {pole_tol!r} is not a positive number", field="--pole-tol")
     if accept_error is not None and not (math.isfinite(accept_error) and accept_error > 0):

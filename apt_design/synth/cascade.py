@@ -160,6 +160,7 @@ def design_cascade(params: GimbalParams, *, current_hz: float = 500.0, separatio
     check_option(delay_samples, "--delay-samples", minimum=0, exclusive=False, maximum=100)
     check_option(theta_el, "--theta-el", minimum=-math.pi / 2, maximum=math.pi / 2, exclusive=False)
     check_option(separation, "--separation", maximum=1000)
+    check_option(current_hz, "--current-hz", minimum=0)
     if separation < 3:
         raise ConfigError(f"separation {separation:g} is below 3 (SPEC 4.1: each inner loop at least 3x faster)",
                           field="--separation")
@@ -178,8 +179,10 @@ def _phase_margins(pm) -> tuple[float, float, float]:
     vals = list(pm) if isinstance(pm, (list, tuple)) else []
     ok = len(vals) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x < 90 for x in vals)
     if not ok:
+        bad = next((f" (the {loop} loop's, --pm-{loop}: {x!r})" for loop, x in zip(("current", "velocity", "position"),
+                                                                                  vals) if not 0 < x < 90), "")
         raise ConfigError(f"phase_margins must be three numbers between 0 and 90 (current, velocity, position "
-                          f"loops, degrees), not {pm!r}", field="phase_margins")
+                          f"loops, degrees), not {pm!r}{bad}", field="phase_margins")
     return tuple(float(x) for x in vals)
 
 

@@ -287,7 +287,7 @@ def exports():
                        ("__x", "is reserved in C"), ("while", "is reserved in C"), ("x" * 41, "at most 40"), ("a-b", "not a C identifier")):
         safe = "".join(ch if ch.isalnum() else "_" for ch in name)[:20] or "empty"
         case(f"export-name-{safe}-{len(CASES)}", EXPORT + ["--name", name], word, keep__txt="")
-    for opt, val, word in (("--umin", "nan", "--umin"), ("--umax", "nan", "--umin"), ("--umin", "1", "--umin"),
+    for opt, val, word in (("--umin", "nan", "--umin"), ("--umax", "nan", "--umax"), ("--umin", "1", "--umin"),
                            ("--pole-tol", "nan", "--pole-tol"), ("--pole-tol", "-1", "--pole-tol"),
                            ("--pole-tol", "0", "--pole-tol"), ("--fs", "0", "--fs"), ("--fs", "-5", "--fs"),
                            ("--fs", "nan", "--fs"), ("--fs", "inf", "--fs"), ("--accept-error", "-1", "--accept-error"),
