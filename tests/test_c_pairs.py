@@ -39,8 +39,9 @@ def renderers():
                         nh=1).inverse
     cascade = design_cascade(PAPER_GIMBAL)
     kd = discretize(pi, FS, "tustin", None)
-    law_bw = design_composite(paper_sim_fsm(), kd).law
-    law_ls = design_composite(paper_sim_fsm(), kd, lssvm=inv, structure="two-dof").law
+    # one of each F: the optimal profile's delay line (a shift in C) and the filter's dense update
+    law_bw = design_composite(paper_sim_fsm(), kd, shaping="optimal").law
+    law_ls = design_composite(paper_sim_fsm(), kd, lssvm=inv, structure="two-dof", shaping="filter").law
     return {"pi": lambda n: render_pi(n, 0.0052, 23.0, FS, "double", -10.0, 10.0),
             "sos": lambda n: render_sos(n, siso, "double"),
             "ss": lambda n: render_ss(n, mimo, "float"),
