@@ -24,8 +24,12 @@ BASE = paper_sim_fsm()
 
 
 def _pairs(G):
+    """(|p|, damping) of every real pole, then of every pole pair, each kind sorted by frequency: a real pole and a
+    pair whose frequencies cross when a unit is drawn stay matched with themselves."""
     p = np.asarray(control.poles(G), complex)
-    return sorted((abs(r), -r.real / abs(r)) for r in p if r.imag >= 0)
+    real = sorted((abs(r), 1.0) for r in p if abs(r.imag) <= 1e-9 * abs(r))
+    pair = sorted((abs(r), -r.real / abs(r)) for r in p if r.imag > 1e-9 * abs(r))
+    return real + pair
 
 
 @settings(max_examples=25, deadline=None)
