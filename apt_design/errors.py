@@ -9,6 +9,7 @@ that apply, so the user can go straight to the offending place.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 __all__ = [
@@ -114,8 +115,6 @@ def check_option(value, field: str, *, minimum: float | None = None, exclusive: 
     ...
     apt_design.errors.ConfigError: --fs: must be a finite number above 0, got nan
     """
-    import math
-
     kind = "an integer" if integer else "a finite number"
     bound = "" if minimum is None else f" {'above' if exclusive else 'at least'} {minimum:g}"
     bound += "" if maximum is None else f"{' and' if bound else ''} at most {maximum:g}"

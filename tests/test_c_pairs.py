@@ -70,7 +70,6 @@ PAIRS = list(itertools.combinations_with_replacement(
     ["pi", "sos", "ss", "lssvm", "cascade", "composite", "composite-lssvm"], 2))
 
 
-@pytest.mark.skipif(CC is None, reason="needs a C compiler")
 @pytest.mark.parametrize("k1,k2", PAIRS, ids=[f"{a}+{b}" for a, b in PAIRS])
 def test_every_pair_of_kinds_compiles_in_one_unit_with_default_names(renderers, tmp_path, k1, k2):
     n1, n2 = name_from_path(f"out/{k1}.h"), name_from_path(f"out/{k2}-2.h")
@@ -96,14 +95,12 @@ def test_a_name_that_extends_another_never_reaches_its_symbols(renderers, k1, k2
         assert not clash, (name2, sorted(clash)[:5])
 
 
-@pytest.mark.skipif(CC is None, reason="needs a C compiler")
 def test_a_cascade_beside_a_pi_named_after_one_of_its_axes(renderers, tmp_path):
     r = _compile(tmp_path, {"gimbal": renderers["cascade"]("gimbal"), "gimbal_az": renderers["pi"]("gimbal_az"),
                             "gimbal_el": renderers["pi"]("gimbal_el")})
     assert r.returncode == 0, r.stderr[-2000:]
 
 
-@pytest.mark.skipif(CC is None, reason="needs a C compiler")
 def test_two_headers_of_one_name_fail_loudly_instead_of_one_vanishing(renderers, tmp_path):
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()

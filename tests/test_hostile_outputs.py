@@ -136,7 +136,6 @@ def _catches_sigterm(pid: int) -> bool:
     return bool(mask & (1 << (signal.SIGTERM - 1)))
 
 
-@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the caught-signal mask from /proc")
 @pytest.mark.parametrize("delay", [0.0, 0.2, 0.5, 1.0, 1.5, 2.2])
 def test_sigterm_at_any_moment_exits_130_and_leaves_no_temporary(tmp_path, delay):
     import signal

@@ -10,6 +10,7 @@ import typer
 
 from .. import __version__
 from ..errors import AptError, Interrupted, printable
+from ..io.files import check_outputs
 from ..threads import limit_blas_threads
 from .progress import close_all, current, set_verbosity, verbosity
 
@@ -170,8 +171,6 @@ def result(summary: dict) -> None:
 def refuse_overwrite(output, *inputs, extra=()) -> None:
     """Refuse (one line, exit 2) an output that would replace one of the command's inputs, another of its
     outputs (``extra``: ``(path, what)`` pairs such as a figure beside it) or a non-regular file."""
-    from ..io.files import check_outputs
-
     check_outputs([output, *extra], inputs)
 
 

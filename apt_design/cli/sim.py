@@ -149,9 +149,9 @@ def paper_check_cmd(out: Path = typer.Option(Path("out/paper-check"), "--out", h
 
     Example: apt-sim paper-check --out out/paper-check
     """
-    from ..io.files import same_file, special_file_problem
+    from ..io.files import same_file
 
-    if special_file_problem(out) and not Path(out).is_dir() or (data is not None and same_file(out, data)):
+    if (Path(out).exists() and not Path(out).is_dir()) or (data is not None and same_file(out, data)):
         raise ConfigError("the report folder must be a folder of its own (not a file, not the data folder)",
                           path=out, field="--out")
     say = progress_printer()  # before matplotlib loads: the first line comes at once

@@ -8,13 +8,21 @@ from __future__ import annotations
 
 import math
 
-from ..errors import ConfigError, LogError
+from ..errors import ConfigError, LogError, check_option
 
-__all__ = ["MAX_SAMPLES", "MAX_RATE_HZ", "check_samples", "check_declared_rows", "check_rate"]
+__all__ = ["MAX_SAMPLES", "MAX_RATE_HZ", "MAX_LAG", "MAX_NH", "MAX_SEED", "check_samples", "check_declared_rows",
+           "check_rate"]
 
 MAX_SAMPLES = 20_000_000
 """Samples in one record or simulation (2000 s at 10 kHz; about 0.5 GB for three float columns)."""
 
+
+MAX_LAG = 1_000_000
+"""Samples between an LS-SVM inverse's time-mode memory points (100 s at 10 kHz); the C counter is an int."""
+MAX_NH = 64
+"""An LS-SVM inverse's regressor depth (the trained inverses use 1 or 2)."""
+MAX_SEED = 2 ** 63 - 1
+"""The largest seed taken (numpy's generators take any non-negative integer; this one fits a C int64)."""
 
 MAX_RATE_HZ = 1e7
 """The fastest sampling or control rate taken (10 MHz, far above a DAC/ADC loop's): beyond it a sample period
@@ -29,8 +37,6 @@ def check_rate(fs, field: str = "--fs") -> float:
     >>> check_rate(1e4)
     10000.0
     """
-    from ..errors import check_option
-
     return float(check_option(fs, field, minimum=0, maximum=MAX_RATE_HZ))
 
 

@@ -9,14 +9,12 @@ import numpy as np
 from .. import __version__
 from ..errors import ModelError
 from ..io.atomic import write_json_atomic
+from ..io.limits import MAX_LAG, MAX_NH
 from ..models.modelfile import read_json
 from .core import LSSVMModel
 from .inverse import InverseHysteresis
 
 __all__ = ["INVERSE_SCHEMA", "inverse_to_dict", "inverse_from_dict", "save_inverse", "load_inverse"]
-
-MAX_LAG = 1_000_000  # samples between time-mode memory points (100 s at 10 kHz); the C counter is an int
-MAX_NH = 64  # regressor depth; the trained inverses use 1 or 2
 
 INVERSE_SCHEMA = "apt-design/inverse-hysteresis/1"
 

@@ -8,6 +8,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import ConfigError, check_option
+from ..io.limits import MAX_LAG, MAX_NH, MAX_SEED
 from ..io.logs import Log
 from ..models.fsm import FSMModel
 from ..progress import reporter
@@ -97,8 +98,8 @@ MAX_TRAIN = 20_000  # training samples: the LS-SVM's dense system is n², 3.2 GB
 
 def _check_training_options(**o) -> None:
     """Every option of :func:`train_inverse` a number of the right kind and range, named in the error."""
-    ints = {"nh": (1, 64), "lag": (1, 1_000_000), "n_train": (10, MAX_TRAIN), "keep": (1, MAX_TRAIN),
-            "seed": (0, 2 ** 63 - 1)}
+    ints = {"nh": (1, MAX_NH), "lag": (1, MAX_LAG), "n_train": (10, MAX_TRAIN), "keep": (1, MAX_TRAIN),
+            "seed": (0, MAX_SEED)}
     for k, (lo, hi) in ints.items():
         if o[k] is not None:
             check_option(o[k], f"--{k.replace('_', '-')}", minimum=lo, exclusive=False, integer=True, maximum=hi)

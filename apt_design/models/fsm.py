@@ -20,7 +20,7 @@ import scipy.linalg
 from ..errors import ModelError
 from .hysteresis import PAPER_PROTOTYPE_BOUC_WEN, PAPER_SIM_BOUC_WEN, BoucWen
 
-__all__ = ["Mode", "FSMModel", "fsm_linear", "balance_ss", "paper_sim_fsm", "paper_prototype_fsm",
+__all__ = ["Mode", "FSMModel", "fsm_linear", "balance_ss", "unstable_poles", "UNSTABLE_TOL", "paper_sim_fsm", "paper_prototype_fsm",
            "PAPER_PROTOTYPE_NUM", "PAPER_PROTOTYPE_DEN"]
 
 
@@ -75,6 +75,24 @@ def balance_ss(sys: control.StateSpace) -> control.StateSpace:
     s = scale[:nx]
     T, Ti = np.diag(s), np.diag(1 / s)
     return control.ss(Ti @ A @ T, Ti @ B, C @ T, D, sys.dt)
+
+
+UNSTABLE_TOL = 1e-9
+"""A pole is unstable when its real part exceeds this fraction of its size (of 1 rad/s below that): integrators,
+poles at 0 to rounding, belong to the design."""
+
+
+def unstable_poles(A) -> np.ndarray:
+    """The eigenvalues of the continuous ``A`` in the open right half-plane (to :data:`UNSTABLE_TOL`).
+
+    Examples
+    --------
+    >>> unstable_poles(np.array([[0.0, 1.0], [0.0, 100.0]]))
+    array([100.+0.j])
+    """
+    A = np.atleast_2d(np.asarray(A, float))
+    p = np.linalg.eigvals(A).astype(complex) if A.size else np.zeros(0, complex)
+    return p[p.real > UNSTABLE_TOL * np.maximum(np.abs(p), 1.0)]
 
 
 def fsm_linear(K: float, wn: float | None, xi_n: float, tau: float | Sequence[float] | None,

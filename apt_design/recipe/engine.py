@@ -114,7 +114,8 @@ def _take_lock(lock: Path) -> int | None:
             os.close(fd)
             return None
         try:  # the holder before us may have removed the file after we opened it: lock the file at the path
-            same = os.fstat(fd).st_ino == os.stat(lock, follow_symlinks=False).st_ino
+            held, now = os.fstat(fd), os.stat(lock, follow_symlinks=False)
+            same = (held.st_dev, held.st_ino) == (now.st_dev, now.st_ino)
         except FileNotFoundError:
             same = False
         if same:

@@ -157,9 +157,7 @@ def load_recipe(path) -> Recipe:
 
 def _check_kind_problems(name, kind, spec, path, lines, seen, fs, row) -> None:
     """The kind's own check (its options' values, the kinds of the stages it reads), before any stage runs."""
-    options = spec.get("options") or {}
-    kinds = seen if isinstance(seen, dict) else {}
-    for key, msg in REGISTRY[kind].problems(options, spec, kinds, fs):
+    for key, msg in REGISTRY[kind].problems(spec.get("options") or {}, spec, seen, fs):
         raise ConfigError(msg, path=path, field=f"stages.{name}.{key}",
                           row=lines.get(("stages", name, key.split(".")[0]), row))
 

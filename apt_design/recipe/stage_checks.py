@@ -12,7 +12,7 @@ import math
 
 from ..errors import ConfigError, check_option
 from ..io.c_names import check_name
-from ..io.limits import MAX_SAMPLES
+from ..io.limits import MAX_LAG, MAX_SAMPLES
 from ..signals import INVERSES, PI_METHODS, SHAPINGS, STRUCTURES
 from .kinds import reference_problem
 
@@ -120,7 +120,7 @@ def check_inverse(options: dict, spec: dict, kinds, fs: float) -> list:
     return (_choices(options, {"mode": (None, "path", "time")})
             + _numbers(options, {"n_train": dict(minimum=10, exclusive=False, integer=True),
                                  "keep": dict(minimum=1, exclusive=False, integer=True),
-                                 "lag": dict(minimum=1, exclusive=False, integer=True, maximum=1_000_000)})
+                                 "lag": dict(minimum=1, exclusive=False, integer=True, maximum=MAX_LAG)})
             + reference_problem(spec, "model", kinds, MODEL_KINDS, "an FSM model"))
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from ..paper import RIG_FS_HZ
 from .. import __version__
 from ..errors import ConfigError, check_option
-from ..io.limits import MAX_SAMPLES, check_rate, check_samples
+from ..io.limits import MAX_SAMPLES, MAX_SEED, check_rate, check_samples
 from ..io.logs import Log, make_log
 from ..signals import GIMBAL_EXCITATIONS, VELOCITY_LEVELS
 from ..models.fsm import FSMModel
@@ -39,7 +39,7 @@ def _check_excitation(fs: float, **o) -> None:
     check_option(o.pop("amplitude"), "--amplitude")
     if "noise" in o:
         check_option(o.pop("noise"), "--noise", minimum=0, exclusive=False)
-    check_option(o.pop("seed"), "--seed", minimum=0, exclusive=False, integer=True, maximum=2 ** 63 - 1)
+    check_option(o.pop("seed"), "--seed", minimum=0, exclusive=False, integer=True, maximum=MAX_SEED)
     for k in ("freq", "f1"):
         if o.get(k) is not None:
             check_option(o[k], f"--{k}", minimum=0, maximum=fs / 2)

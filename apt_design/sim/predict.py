@@ -18,7 +18,7 @@ import scipy.linalg
 from ..errors import ConfigError, LogError, ModelError
 from ..io.limits import check_samples
 from ..io.logs import Log
-from ..models.fsm import FSMModel
+from ..models.fsm import FSMModel, unstable_poles
 
 __all__ = ["prediction_warnings", "Prediction", "predict", "discretize_foh", "simulate_linear", "nrmse"]
 
@@ -149,11 +149,9 @@ def prediction_warnings(model: FSMModel) -> list[str]:
     []
     """
     out = []
-    G = model.linear
-    if G.nstates:
-        p = np.linalg.eigvals(np.asarray(G.A, float))
-        if np.any(p.real > 1e-9 * np.maximum(np.abs(p), 1.0)):
-            out.append(f"the model is unstable (pole at {p.real.max():.4g} rad/s): its prediction grows without bound")
+    p = unstable_poles(model.linear.A)
+    if p.size:
+        out.append(f"the model is unstable (pole at {p.real.max():.4g} rad/s): its prediction grows without bound")
     for k, h in enumerate(model.hysteresis):
         if not h.bounded:
             out.append(f"Bouc-Wen of input {k + 1} is unbounded (beta {h.beta:.4g}, gamma {h.gamma:.4g}: needs "

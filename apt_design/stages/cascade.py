@@ -50,13 +50,14 @@ def design_gimbal_cascade(model, out_path, *, limits=None, figure: bool = True, 
         if not isinstance(limits, dict) or set(limits) - set(LIMIT_KEYS):
             raise ConfigError(f"limits must be a mapping of {', '.join(LIMIT_KEYS)}, not {limits!r}", field="limits")
         limits = Limits(**limits)
-    check_outputs([out_path, *([(Path(out_path).with_suffix(".png"), "the cascade figure")] if figure else [])],
+    fig_path = Path(out_path).with_suffix(".png")
+    check_outputs([out_path, *([(fig_path, "the cascade figure")] if figure else [])],
                   [None if str(model) == "paper-gimbal" else model])
     params = PAPER_GIMBAL if str(model) == "paper-gimbal" else load_gimbal_model(model)
     c = design_cascade(params, limits=limits, **options)
     path = save_cascade(out_path, c)
     fig = None
     if figure:
-        fig = Path(out_path).with_suffix(".png")
+        fig = fig_path
         cascade_figure(c, fig)
     return CascadeStageResult(c, path, fig)

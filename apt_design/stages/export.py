@@ -23,6 +23,7 @@ from ..analysis.margins import digital_loop, loop_margins
 from ..io.atomic import json_safe, write_json_atomic, write_text_atomic
 from ..io.limits import check_rate
 from ..io.matlab import save_mat
+from ..models.fsm import UNSTABLE_TOL, unstable_poles
 from ..models.modelfile import MAX_STATES, load_fsm_model, read_json
 from ..synth.composite_file import COMPOSITE_SCHEMA, composite_from_dict, composite_to_dict
 from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
@@ -99,9 +100,6 @@ def _discretize_for_export(c, fs: float, method: str, prewarp_hz, realization, s
     return kd, pi_form, method_used, prewarp_used
 
 
-UNSTABLE_TOL = 1e-9  # a pole's real part over its size; integrators (poles at 0) are part of the design
-
-
 def unstable_controller_problem(K) -> str | None:
     """Why a continuous controller is unstable (its largest pole real part), or None.
 
@@ -111,8 +109,7 @@ def unstable_controller_problem(K) -> str | None:
     >>> unstable_controller_problem(control.tf([1], [1, -100]))[:33]
     'the controller is unstable (pole '
     """
-    p = np.linalg.eigvals(np.asarray(control.ss(K).A, float)) if control.ss(K).nstates else np.zeros(0)
-    bad = p[p.real > UNSTABLE_TOL * np.maximum(np.abs(p), 1.0)]
+    bad = unstable_poles(control.ss(K).A)
     if not bad.size:
         return None
     worst = bad[np.argmax(bad.real)]

@@ -69,8 +69,8 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
             if method != "given":
                 raise ConfigError(f"{opt} is only used by --method given (the {method} method designs its own "
                                   "gains): add --method given, or drop the gains", field=opt)
-    check_outputs([out_path, *([(Path(out_path).with_suffix(".png"), "the loop figure")] if figure else [])],
-                  [model_path, relay_log])
+    fig_path = Path(out_path).with_suffix(".png")
+    check_outputs([out_path, *([(fig_path, "the loop figure")] if figure else [])], [model_path, relay_log])
     m = load_fsm_or_builtin(model_path)
     check_states(m.linear.nstates, model_path, "linear.A", None if force else SYNTH_MAX_STATES)
     if not (0 <= input_index < m.ninputs and 0 <= output_index < m.noutputs):
@@ -107,6 +107,6 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
     if figure:
         from ..report.figures import loop_figure
 
-        fig = Path(out_path).with_suffix(".png")
+        fig = fig_path
         loop_figure(G, d.K, delay, fig, title=f"PI ({d.method}): kp={d.kp:.4g}, ki={d.ki:.4g}")
     return PIStageResult(d, path, fig)

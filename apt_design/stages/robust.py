@@ -22,7 +22,7 @@ from ..synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
 from ..synth.hinf import hinf_fsm, hinf_norm, lft_lower
 from ..synth.weights import PAPER_WEIGHTS_PROTO, PAPER_WEIGHTS_SIM, FSMWeights, fsm_generalized_plant, tf_from_spec
 
-__all__ = ["RobustStageResult", "load_weights", "design_fsm_robust", "FSM_BLOCKS"]
+__all__ = ["figure_paths", "RobustStageResult", "load_weights", "design_fsm_robust", "FSM_BLOCKS"]
 
 FSM_BLOCKS = [[1, 1], [1, 2]]
 """Δu (complex scalar at the plant input) and the performance block (z1, z2 → r)."""
@@ -119,6 +119,13 @@ def digital_loop_problem(figs: dict) -> str | None:
             "weights ask for, or accept it explicitly (allow_unstable_digital / --allow-unstable-digital)")
 
 
+def figure_paths(out_path) -> dict:
+    """The figures written beside a robust controller file: the μ per iteration, the D scales, the weighted loop."""
+    p = Path(out_path)
+    return {"mu": p.with_suffix(".png"), "dscales": p.with_name(p.stem + "_dscales.png"),
+            "weighted": p.with_name(p.stem + "_weighted.png")}
+
+
 def _mu_synthesis(Gs, W, res, out_path, *, max_iter: int, reduce: bool, figure: bool, progress):
     """D-K μ-synthesis from the H∞ design (and balanced truncation, μ re-checked per order).
 
@@ -147,11 +154,11 @@ def _mu_synthesis(Gs, W, res, out_path, *, max_iter: int, reduce: bool, figure: 
         if red.order < red.order_full:
             mu_curve_red = mu_upper(closed_loop_frf(P, K, 1, 1, omega), FSM_BLOCKS)
     if figure:
-        fig = Path(out_path).with_suffix(".png")
+        fig = figure_paths(out_path)["mu"]
         mu_iterations_figure(dk.info["mu_curve_grids"], dk.info["mu_curves"], fig,
                              mu_curve_red, figs.get("order_reduced"), omega_reduced=omega)
         if dk.info.get("d_scales"):
-            extra_figs.append(Path(out_path).with_name(Path(out_path).stem + "_dscales.png"))
+            extra_figs.append(figure_paths(out_path)["dscales"])
             dscale_figure(dk.info["mu_curve_grids"][:len(dk.info["d_scales"])], dk.info["d_scales"], extra_figs[-1])
     return K, figs, fig, extra_figs
 
@@ -188,11 +195,9 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         check_option(max_iter, "--max-iter", minimum=1, exclusive=False, integer=True, maximum=100)
     if eps is not None:
         check_option(eps, "--eps", minimum=0, maximum=MAX_EPS)
-    stem = Path(out_path).with_name(Path(out_path).stem)
-    figure_names = [(Path(out_path).with_suffix(".png"), "the μ figure"), (Path(f"{stem}_dscales.png"), "the D-scale "
-                    "figure")] if mu else []
-    check_outputs([out_path, *((figure_names + [(Path(f"{stem}_weighted.png"), "the weighted-loop figure")])
-                               if figure else [])], [model_path, weights if isinstance(weights, (str, Path)) else None])
+    drawn = [k for k in (("mu", "dscales") if mu else ()) + ("weighted",)] if figure else []
+    check_outputs([out_path, *((figure_paths(out_path)[k], f"the {k} figure") for k in drawn)],
+                  [model_path, weights if isinstance(weights, (str, Path)) else None])
     m = load_fsm_or_builtin(model_path)
     check_states(m.linear.nstates, model_path, "linear.A", None if force else SYNTH_MAX_STATES)
     if m.ninputs != 1 or m.noutputs != 1:
@@ -231,7 +236,7 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         Kd = control.ss(K) / design_scale
         g_cl = hinf_norm(lft_lower(fsm_generalized_plant(Gs, W), Kd, 1, 1))  # with the returned K
         figs["gamma_closed_loop"] = g_cl
-        extra_figs.append(Path(out_path).with_name(Path(out_path).stem + "_weighted.png"))
+        extra_figs.append(figure_paths(out_path)["weighted"])
         weighted_loop_figure(Gs, Kd, W, g_cl, extra_figs[-1])
     path = save_controller(out_path, K, kind="mu" if mu else "hinf", figures=figs,
                            provenance={"model": str(model_path), "weights": str(weights)})
