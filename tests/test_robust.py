@@ -271,10 +271,11 @@ def test_synth_hinf_command(tmp_path):
     exe = str(Path(sys.executable).parent / "apt-synth")
     # the paper's weights as printed give a loop that the 10 kHz sampling delay destabilises: refused,
     # with the numbers, exit 1 (a numerical outcome, not a usage error) and nothing written
-    r = subprocess.run([exe, "hinf", str(mf), "-o", str(tmp_path / "k.json")], capture_output=True, text=True)
+    paper = ["--weights", "paper-sim"]
+    r = subprocess.run([exe, "hinf", str(mf), *paper, "-o", str(tmp_path / "k.json")], capture_output=True, text=True)
     assert r.returncode == 1 and "is unstable (GM -20" in r.stderr and "--allow-unstable-digital" in r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fsm.json"]
-    r = subprocess.run([exe, "hinf", str(mf), "-o", str(tmp_path / "k.json"), "--allow-unstable-digital"],
+    r = subprocess.run([exe, "hinf", str(mf), *paper, "-o", str(tmp_path / "k.json"), "--allow-unstable-digital"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     # (a loaded machine may put a progress heartbeat line before it)
@@ -282,6 +283,12 @@ def test_synth_hinf_command(tmp_path):
     assert "warning" not in r.stdout
     c = load_controller(tmp_path / "k.json")
     assert c.kind == "hinf" and c.figures["closed_loop_stable"] and c.figures["weight_eps"] == 0
+    # the default weights come from the model and the loop: the same command without options is verified
+    r = subprocess.run([exe, "hinf", str(mf), "-o", str(tmp_path / "auto.json")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    c = load_controller(tmp_path / "auto.json")
+    assert c.figures["weights"] == "auto" and c.figures["gain_margin_db_with_delay"] >= 6.0 - 1e-6
+    assert c.figures["phase_margin_deg_with_delay"] >= 45.0 - 1e-6 and c.figures["design_bandwidth_hz"] > 20.0
     bad = tmp_path / "w.yaml"
     bad.write_text("w1: 1.0\nw9: 2.0\n")
     r = subprocess.run([exe, "hinf", str(mf), "--weights", str(bad), "-o", str(tmp_path / "x.json")],

@@ -20,7 +20,9 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
        method: Literal["target", "relay-zn", "simc", "given"] = typer.Option("target",
                                   help="target: phase margin at a crossover; relay-zn; simc; given: --kp/--ki."),
        phase_margin: float = typer.Option(60.0, "--phase-margin", help="Target phase margin (deg), method target."),
-       crossover_hz: float = typer.Option(80.0, "--crossover-hz", help="Target crossover (Hz), method target."),
+       crossover_hz: Optional[float] = typer.Option(None, "--crossover-hz", help="Target crossover (Hz), method target "
+                                                    "(default: the fastest that keeps --phase-margin and --min-gm)."),
+       min_gm: float = typer.Option(6.0, "--min-gm", help="Gain margin (dB) the automatic crossover keeps."),
        fs: float = typer.Option(RIG_FS_HZ, help="Control rate (Hz) of the digital loop."),
        delay_samples: float = typer.Option(1.5, help="Loop delay in samples: computation (1) + ZOH (0.5)."),
        relay: float = typer.Option(1.0, help="Relay amplitude (V), method relay-zn."),
@@ -44,7 +46,7 @@ def pi(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
     res = design_fsm_pi(model, output, method=method, phase_margin=phase_margin, crossover_hz=crossover_hz,
                         fs=fs, delay_samples=delay_samples, relay=relay, relay_log=relay_log, tau_c=tau_c,
                         input_index=input_index, output_index=output_index, figure=figure, kp=kp, ki=ki,
-                        force=force)
+                        force=force, min_gm_db=min_gm)
     d = res.design
     echo(f"wrote {res.path}: PI kp = {d.kp:.6g}, ki = {d.ki:.6g} ({d.method})")
     echo(f"  loop d·GL·K with {delay_samples:g} samples of delay at {fs:g} Hz: crossover "
@@ -107,14 +109,15 @@ def cascade(model: Path = typer.Argument(..., help="Gimbal model file, or paper-
 
 
 def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0, reduce=True, fs=RIG_FS_HZ,
-            design_delay=False, allow_unstable_digital=False, json_out=False, force=False):
-    from ..stages.robust import design_fsm_robust
+            design_delay=False, allow_unstable_digital=False, json_out=False, force=False, targets=None):
+    from ..stages.robust import design_fsm_robust, is_auto, targets_from_options
 
     set_json(json_out)
+    tg = targets_from_options(*targets) if targets and is_auto(weights) else None
     res = design_fsm_robust(model, output, weights=weights, mu=mu, method=method, eps=eps, max_iter=max_iter,
                             design_scale=design_scale, reduce=reduce, fs=fs, design_delay=design_delay,
                             progress=progress_printer(), allow_unstable_digital=allow_unstable_digital,
-                            force=force)
+                            force=force, targets=tg)
     f = res.figures
     for w in f.get("warnings", []):
         typer.echo(f"warning: {w}", err=True)
@@ -122,6 +125,11 @@ def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0,
              f"{f['gamma_original_weights']:.4g}") if f["weight_eps"] else ""
     echo(f"wrote {res.path}: {'mu (D-K)' if mu else 'H-infinity'} controller, verified gamma {f['gamma']:.5g} "
          f"(optimum {f['gamma_solver']:.5g}, central controller at +{100 * f['gamma_backoff']:.3g} %{shift})")
+    if f.get("weights") == "auto":
+        t = f["targets"]
+        echo(f"  weights auto: bandwidth {f['design_bandwidth_hz']:.4g} Hz, the largest of {len(f['bandwidth_trials'])} "
+             f"tried whose verified design keeps GM {t['gain_margin_db']:g} dB / PM {t['phase_margin_deg']:g} deg "
+             f"with the delay; plant gain {f['plant_gain']:.5g}")
     if mu:
         echo(f"  mu peak {f['mu_peak']:.4f} (lower bound {f['mu_lower_peak']:.4f}); history "
              + ", ".join(f"{h:.4f}" for h in f["mu_history"]))
@@ -143,7 +151,8 @@ def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0,
 @app.command()
 def hinf(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm writes), or paper-fsm | prototype-fsm."),
          output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (JSON; format in the README)."),
-         weights: str = typer.Option("paper-sim", help="paper-sim | paper-prototype | weights file (YAML/JSON)."),
+         weights: str = typer.Option("auto", help="auto (from the model and the loop: the fastest bandwidth that keeps "
+                                                  "the margin targets) | paper-sim | paper-prototype | weights file."),
          method: Literal["riccati", "lmi"] = typer.Option("riccati",
                                     help="Riccati (SLICOT, γ bisection) or LMI (Gahinet-Apkarian, Clarabel)."),
          eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic)."),
@@ -153,6 +162,10 @@ def hinf(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-id
          design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
          allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
                                                                   "is unstable or below 3 dB / 30 deg (warned)."),
+         target_gm: float = typer.Option(6.0, "--target-gm", help="weights auto: gain margin (dB) kept on the digital loop."),
+         target_pm: float = typer.Option(45.0, "--target-pm", help="weights auto: phase margin (deg) kept on the digital loop."),
+         min_hz: Optional[float] = typer.Option(None, help="weights auto: lowest bandwidth searched (Hz; default fs/500)."),
+         max_hz: Optional[float] = typer.Option(None, help="weights auto: highest bandwidth searched (Hz; default fs/8)."),
          force: bool = typer.Option(False, "--force", help="Go past the 200-state synthesis limit."),
          json_out: bool = JSON) -> None:
     """Weighted H-infinity synthesis (mixed sensitivity W1 S, W2 KS, Wu T) on d*GL, verified on the closed loop and in its digital loop.
@@ -160,13 +173,14 @@ def hinf(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-id
     Example: apt-synth hinf fsm.json -o hinf.json
     """
     _robust(model, output, weights, method, eps, False, 0, design_scale, False, fs, design_delay,
-            allow_unstable_digital, json_out, force)
+            allow_unstable_digital, json_out, force, (target_gm, target_pm, min_hz, max_hz))
 
 
 @app.command()
 def mu(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-identify fsm writes), or paper-fsm | prototype-fsm."),
        output: Path = typer.Option(..., "-o", "--output", help="Controller file to write (JSON; format in the README)."),
-       weights: str = typer.Option("paper-sim", help="paper-sim | paper-prototype | weights file (YAML/JSON)."),
+       weights: str = typer.Option("auto", help="auto (from the model and the loop: the fastest bandwidth that keeps "
+                                                "the margin targets) | paper-sim | paper-prototype | weights file."),
        eps: Optional[float] = typer.Option(None, help="Move weight poles above -eps to -eps (default: automatic)."),
        max_iter: int = typer.Option(6, help="D-K iteration cap."),
        design_scale: float = typer.Option(1.0, help="Design on scale*d*GL (the weights' output unit: 1 = urad, "
@@ -176,6 +190,10 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
        design_delay: bool = typer.Option(False, help="Design with the 1.5-sample delay of the loop in the plant."),
        allow_unstable_digital: bool = typer.Option(False, help="Write the controller even if its loop at --fs "
                                                                 "is unstable or below 3 dB / 30 deg (warned)."),
+       target_gm: float = typer.Option(6.0, "--target-gm", help="weights auto: gain margin (dB) kept on the digital loop."),
+       target_pm: float = typer.Option(45.0, "--target-pm", help="weights auto: phase margin (deg) kept on the digital loop."),
+       min_hz: Optional[float] = typer.Option(None, help="weights auto: lowest bandwidth searched (Hz; default fs/500)."),
+       max_hz: Optional[float] = typer.Option(None, help="weights auto: highest bandwidth searched (Hz; default fs/8)."),
        force: bool = typer.Option(False, "--force", help="Go past the 200-state synthesis limit."),
        json_out: bool = JSON) -> None:
     """mu-synthesis by D-K iteration over diag(Delta_u, Delta_perf); mu recomputed with the returned K.
@@ -183,7 +201,7 @@ def mu(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt-iden
     Example: apt-synth mu fsm.json -o mu.json
     """
     _robust(model, output, weights, "riccati", eps, True, max_iter, design_scale, reduce, fs, design_delay,
-            allow_unstable_digital, json_out, force)
+            allow_unstable_digital, json_out, force, (target_gm, target_pm, min_hz, max_hz))
 
 
 @app.command()

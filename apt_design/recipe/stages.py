@@ -27,7 +27,8 @@ INVERSE_OPTIONS = {"nh": "int | None", "delta": "float | None", "mode": "str", "
 PI_OPTIONS = {"method": "str", "phase_margin": "float", "crossover_hz": "float", "delay_samples": "float",
               "relay": "float", "tau_c": "float | None", "kp": "float | None", "ki": "float | None"}
 ROBUST_OPTIONS = {"method": "str", "eps": "float | None", "max_iter": "int", "design_scale": "float", "reduce": "bool",
-                  "design_delay": "bool", "allow_unstable_digital": "bool"}
+                  "design_delay": "bool", "allow_unstable_digital": "bool", "target_gm": "float",
+                  "target_pm": "float", "min_hz": "float | None", "max_hz": "float | None"}
 CASCADE_OPTIONS = {"current_hz": "float", "separation": "float", "phase_margins": "", "delay_samples": "float",
                    "theta_el": "float", "limits": ""}
 EXPORT_OPTIONS = {"format": "str | None", "name": "str | None", "method": "str", "prewarp_hz": "float | None", "precision": "str",
@@ -132,19 +133,23 @@ def _stage_synth_pi(recipe, st, done, out: Path, say, logs):
 
 
 def _robust_stage(recipe, st, out: Path, say, done, mu: bool):
-    from ..stages.robust import design_fsm_robust
+    from ..stages.robust import design_fsm_robust, targets_from_options
 
     o = stage_options(st)
     mu = bool(o.pop("mu", mu))
-    w = st.spec.get("weights", "paper-sim")
-    if isinstance(w, str) and w not in ("paper-sim", "paper-prototype"):
+    tg = {k: o.pop(k) for k in ("target_gm", "target_pm", "min_hz", "max_hz") if k in o}
+    if tg:
+        o["targets"] = targets_from_options(tg.get("target_gm", 6.0), tg.get("target_pm", 45.0),
+                                            tg.get("min_hz"), tg.get("max_hz"))
+    w = st.spec.get("weights", "auto")
+    if isinstance(w, str) and w not in ("auto", "paper-sim", "paper-prototype"):
         w = recipe.resolve(w)  # a weights file, relative to the recipe
     r = design_fsm_robust(artefact_path(done, st.spec["model"], out), out / f"{st.name}.json",
                           weights=w, progress=say, fs=recipe.fs, mu=mu, **o)
     arts = [r.path.name] + [f.name for f in r.figure_paths]
     keep = ("gamma", "mu_peak", "mu_history", "order_full", "order_reduced", "mu_peak_reduced", "gain_margin_db",
             "phase_margin_deg", "gain_margin_db_with_delay", "phase_margin_deg_with_delay", "design_scale",
-            "design_delay")
+            "design_delay", "design_bandwidth_hz", "weights")
     return arts, json_safe({k: r.figures[k] for k in keep if k in r.figures} | {"kind": "mu" if mu else "hinf"})
 
 
@@ -270,7 +275,7 @@ def _simulate(recipe, st, done, out):
 
     o = stage_options(st)
     model = load_fsm_model(artefact_path(done, st.spec["model"], out))
-    which = o.get("plant", "paper-fsm")
+    which = o.get("plant", "model")  # the recipe's identified model unless the recipe names another plant
     plants = {"paper-fsm": paper_sim_fsm, "prototype-fsm": paper_prototype_fsm, "model": lambda: model}
     if "truth" in st.spec:  # a true plant from an earlier stage (a fleet's unit): simulated, and its margins
         if "plant" in o:

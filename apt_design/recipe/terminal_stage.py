@@ -14,7 +14,8 @@ __all__ = ["simulate_terminal_stage", "TERMINAL_OPTIONS"]
 TERMINAL_OPTIONS = {"label": "str", "plant": "str", "n_fsm": "", "coupling": "", "target_loss": "float",
                     "duration": "float", "settle": "float", "disturbances": "", "description": "str"}
 
-PLANTS = ("paper", "prototype")
+PLANTS = ("model", "paper", "prototype")
+"""``model`` (default): the recipe's identified model on both axes of every target; the paper's two plants."""
 ALIASES = {"paper-fsm": "paper", "prototype-fsm": "prototype"}  # the simulate stage's spelling
 
 
@@ -32,10 +33,11 @@ def simulate_terminal_stage(recipe, st, done, out, say):
     from ..synth.controller_file import load_controller
 
     o = stage_options(st)
-    plant = ALIASES.get(o.get("plant", "paper"), o.get("plant", "paper"))
+    plant = ALIASES.get(o.get("plant", "model"), o.get("plant", "model"))
     if plant not in PLANTS:
         raise ConfigError(f"plant '{plant}' is not one of {', '.join(PLANTS)}", field=f"stages.{st.name}.options.plant")
-    make = paper_terminal if plant == "paper" else prototype_terminal
+    model = load_fsm_model(artefact_path(done, st.spec["model"], out))
+    make = {"paper": paper_terminal, "prototype": prototype_terminal}.get(plant) or unit_terminal(model)
     if "truth" in st.spec:  # a fleet's true unit on both axes of every target, on the paper's gimbal
         if "plant" in o:
             raise ConfigError("give the FSM as 'truth' (a stage) or options.plant, not both",
@@ -46,7 +48,6 @@ def simulate_terminal_stage(recipe, st, done, out, say):
         raise ConfigError("n_fsm must be a list of target counts between 1 and 8",
                           field=f"stages.{st.name}.options.n_fsm")
     dist = with_disturbances(Disturbances(), o.get("disturbances"))
-    model = load_fsm_model(artefact_path(done, st.spec["model"], out))
     k_dc = float(np.real(complex(model.linear(0))))
     got = stage_law(st, done, out)
     if got is not None:  # a whole composite law, with its own feedforward

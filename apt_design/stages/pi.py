@@ -16,7 +16,8 @@ from ..io.limits import check_rate
 from ..io.logs import load_log
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin
 from ..synth.controller_file import save_controller
-from ..synth.pi import PIDesign, RelayResult, design_pi_margin, design_pi_relay_zn, design_pi_simc, verify_pi
+from ..synth.pi import (PI_MIN_GM_DB, PIDesign, RelayResult, design_pi_fastest, design_pi_margin, design_pi_relay_zn,
+                        design_pi_simc, verify_pi)
 
 __all__ = ["PIStageResult", "design_fsm_pi", "relay_from_log", "PI_METHODS"]
 
@@ -49,16 +50,26 @@ def relay_from_log(path) -> RelayResult:
 
 
 def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin: float = 60.0,
-                  crossover_hz: float = 80.0, fs: float = RIG_FS_HZ, delay_samples: float = LOOP_DELAY_SAMPLES,
+                  crossover_hz: float | None = None, fs: float = RIG_FS_HZ, delay_samples: float = LOOP_DELAY_SAMPLES,
                   relay: float = 1.0, relay_log=None, tau_c: float | None = None, input_index: int = 0,
                   output_index: int = 0, figure: bool = True, kp: float | None = None,
-                  ki: float | None = None, force: bool = False) -> PIStageResult:
-    """Design a PI on d·GL of the model file, verify it, and write the controller file."""
+                  ki: float | None = None, force: bool = False, min_gm_db: float = PI_MIN_GM_DB) -> PIStageResult:
+    """Design a PI on d·GL of the model file, verify it, and write the controller file.
+
+    Method ``target`` puts the crossover at ``crossover_hz`` with ``phase_margin``; without
+    ``crossover_hz`` (the default) at the fastest crossover that keeps ``phase_margin`` and
+    ``min_gm_db`` on the loop with the delay (:func:`~apt_design.synth.pi.design_pi_fastest`).
+    """
     if method not in PI_METHODS:
         raise ConfigError(f"unknown method '{method}' (choose from {', '.join(PI_METHODS)})", field="--method")
     check_rate(fs)
     check_option(delay_samples, "--delay-samples", minimum=0, exclusive=False)
-    check_option(crossover_hz, "--crossover-hz", minimum=0, maximum=fs / 2)
+    if crossover_hz is not None:
+        check_option(crossover_hz, "--crossover-hz", minimum=0, maximum=fs / 2)
+        if method != "target":
+            raise ConfigError(f"--crossover-hz is only used by --method target (the {method} method sets its own "
+                              "crossover): drop it, or add --method target", field="--crossover-hz")
+    check_option(min_gm_db, "--min-gm", minimum=0, maximum=40)
     check_option(phase_margin, "--phase-margin", minimum=0, maximum=90, exclusive=True)
     check_option(relay, "--relay", minimum=0)
     if tau_c is not None:
@@ -78,7 +89,9 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
                           path=model_path, field="--input")
     G = m.nominal_slope[input_index] * m.linear[output_index, input_index]
     delay = delay_samples / fs
-    if method == "target":
+    if method == "target" and crossover_hz is None:
+        d = design_pi_fastest(G, phase_margin, delay, min_gm_db=min_gm_db, f_min=fs / 1e4, f_max=fs / 2)
+    elif method == "target":
         d = design_pi_margin(G, crossover_hz, phase_margin, delay=delay)
     elif method == "given":
         if kp is None or ki is None:

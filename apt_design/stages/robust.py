@@ -19,10 +19,12 @@ from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
 from ..report.robust_figures import dscale_figure, mu_iterations_figure, weighted_loop_figure
 from ..synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
+from ..synth.auto_weights import DesignTargets, design_plant, search_bandwidth
 from ..synth.hinf import hinf_fsm, hinf_norm, lft_lower
 from ..synth.weights import PAPER_WEIGHTS_PROTO, PAPER_WEIGHTS_SIM, FSMWeights, fsm_generalized_plant, tf_from_spec
 
-__all__ = ["figure_paths", "RobustStageResult", "load_weights", "design_fsm_robust", "FSM_BLOCKS"]
+__all__ = ["figure_paths", "RobustStageResult", "load_weights", "design_fsm_robust", "FSM_BLOCKS", "is_auto",
+           "targets_from_options"]
 
 FSM_BLOCKS = [[1, 1], [1, 2]]
 """Δu (complex scalar at the plant input) and the performance block (z1, z2 → r)."""
@@ -163,14 +165,66 @@ def _mu_synthesis(Gs, W, res, out_path, *, max_iter: int, reduce: bool, figure: 
     return K, figs, fig, extra_figs
 
 
-def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = False, method: str = "riccati",
+def _problem(G, weights, method, eps, fs, design_scale, design_delay, targets, progress):
+    """The plant designed on, its weights, the H∞ design, the scale back to G, and the automatic choice's figures."""
+    if not (np.isfinite(design_scale) and design_scale > 0):
+        raise ConfigError(f"design_scale must be a positive number, got {design_scale!r}", field="design_scale")
+    if is_auto(weights):
+        if design_scale != 1.0:
+            raise ConfigError("design_scale calibrates given weights (the paper's); the automatic weights are posed "
+                              "on the plant normalised to unit gain: drop design_scale or give weights",
+                              field="design_scale")
+        if not fs:
+            raise ConfigError("the automatic weights need the control rate fs", field="fs")
+        c = search_bandwidth(G, fs, targets or DesignTargets(), progress=progress)
+        if progress:
+            progress(f"bandwidth {c.bandwidth_hz:.4g} Hz chosen: the largest whose verified design keeps GM "
+                     f"{c.targets.gain_margin_db:g} dB / PM {c.targets.phase_margin_deg:g} deg with the delay")
+        return design_plant(G, fs), c.weights, c.result, 1.0 / c.scale, c.figures()
+    if targets is not None:
+        raise ConfigError("design targets apply to the automatic weights (weights auto)", field="targets")
+    W = load_weights(weights)
+    Gs = design_scale * G
+    if design_delay:
+        if not fs:
+            raise ConfigError("design_delay needs the control rate fs", field="fs")
+        Gs = control.series(loop_delay(fs, order=2), Gs)
+    return Gs, W, hinf_fsm(Gs, W, method, eps=eps), design_scale, {"weights": str(weights)}
+
+
+def targets_from_options(gain_margin_db: float = 6.0, phase_margin_deg: float = 45.0, min_hz: float | None = None,
+                         max_hz: float | None = None) -> DesignTargets:
+    """The automatic weights' targets from the command's options (each named when refused)."""
+    check_option(gain_margin_db, "--target-gm", minimum=0, maximum=40)
+    check_option(phase_margin_deg, "--target-pm", minimum=0, maximum=89)
+    for v, name in ((min_hz, "--min-hz"), (max_hz, "--max-hz")):
+        if v is not None:
+            check_option(v, name, minimum=0, maximum=1e7)
+    return DesignTargets(gain_margin_db=gain_margin_db, phase_margin_deg=phase_margin_deg, min_hz=min_hz,
+                         max_hz=max_hz)
+
+
+def is_auto(weights) -> bool:
+    """Whether ``weights`` asks for the automatic weights (``None`` or ``"auto"``)."""
+    return weights is None or (isinstance(weights, str) and weights == "auto")
+
+
+def design_fsm_robust(model_path, out_path, *, weights="auto", mu: bool = False, method: str = "riccati",
                       eps: float | None = None, max_iter: int = 6, design_scale: float = 1.0, reduce: bool = True,
                       fs: float | None = RIG_FS_HZ, design_delay: bool = False, figure: bool = True,
-                      progress=None, allow_unstable_digital: bool = False, force: bool = False) -> RobustStageResult:
-    """H∞ (or, with ``mu``, D-K μ-synthesis) on the paper's weighted problem for d·GL of the model file.
+                      progress=None, allow_unstable_digital: bool = False, force: bool = False,
+                      targets: DesignTargets | None = None) -> RobustStageResult:
+    """H∞ (or, with ``mu``, D-K μ-synthesis) on the weighted problem of one axis, for d·GL of the model file.
 
     Parameters
     ----------
+    weights : str, path, dict or FSMWeights
+        ``auto`` (default): weights from the model and the loop (:mod:`apt_design.synth.auto_weights`):
+        the plant normalised to unit gain, the delay in the design, and the largest bandwidth whose
+        verified controller keeps the ``targets`` margins. ``paper-sim``, ``paper-prototype``, a YAML or
+        JSON file, or a mapping: those weights, on ``design_scale``·d·GL.
+    targets : DesignTargets, optional
+        The automatic weights' targets (margins, error, effort, uncertainty, bandwidth band).
     design_scale : float
         The design is done on ``design_scale``·d·GL and the controller mapped back (K·design_scale):
         the weights are unit-dependent (w2 weighs the voltage against the error in the plant's output
@@ -191,32 +245,29 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
     """
     if fs is not None:
         check_rate(fs)
+    if isinstance(weights, str) and not is_auto(weights) and weights not in ("paper-sim", "paper-prototype") \
+            and Path(weights).suffix.lower() not in (".yaml", ".yml", ".json"):
+        raise ConfigError(f"weights '{weights}' are not auto, paper-sim, paper-prototype or a .yaml/.json file",
+                          field="--weights")
     if mu:
         check_option(max_iter, "--max-iter", minimum=1, exclusive=False, integer=True, maximum=100)
     if eps is not None:
         check_option(eps, "--eps", minimum=0, maximum=MAX_EPS)
     drawn = [k for k in (("mu", "dscales") if mu else ()) + ("weighted",)] if figure else []
     check_outputs([out_path, *((figure_paths(out_path)[k], f"the {k} figure") for k in drawn)],
-                  [model_path, weights if isinstance(weights, (str, Path)) else None])
+                  [model_path, weights if isinstance(weights, (str, Path)) and not is_auto(weights) else None])
     m = load_fsm_or_builtin(model_path)
     check_states(m.linear.nstates, model_path, "linear.A", None if force else SYNTH_MAX_STATES)
     if m.ninputs != 1 or m.noutputs != 1:
         raise ConfigError("the paper's weighted structure is per axis (SISO model)", path=model_path, field="inputs")
-    if not (np.isfinite(design_scale) and design_scale > 0):
-        raise ConfigError(f"design_scale must be a positive number, got {design_scale!r}", field="design_scale")
     G = m.nominal_slope[0] * control.ss(m.linear)
-    W = load_weights(weights)
-    Gs = design_scale * G
-    if design_delay:
-        if not fs:
-            raise ConfigError("design_delay needs the control rate fs", field="fs")
-        Gs = control.series(loop_delay(fs, order=2), Gs)
-    res = hinf_fsm(Gs, W, method, eps=eps)
+    Gs, W, res, design_scale, auto = _problem(G, weights, method, eps, fs, design_scale, design_delay, targets,
+                                              progress)
     K = res.K
     figs = {"gamma": res.gamma, "gamma_solver": res.gamma_solver, "gamma_backoff": res.info.get("gamma_backoff", 0.0),
             "gamma_original_weights": res.info["gamma_original_weights"], "weight_eps": res.info["weight_eps"],
             "conditioning": res.info["conditioning"], "method": method, "loop": "d*GL*K",
-            "design_scale": design_scale, "design_delay": bool(design_delay)}
+            "design_scale": design_scale, "design_delay": bool(design_delay or auto)} | auto
     fig = None
     extra_figs = []
     if mu:
@@ -239,5 +290,5 @@ def design_fsm_robust(model_path, out_path, *, weights="paper-sim", mu: bool = F
         extra_figs.append(figure_paths(out_path)["weighted"])
         weighted_loop_figure(Gs, Kd, W, g_cl, extra_figs[-1])
     path = save_controller(out_path, K, kind="mu" if mu else "hinf", figures=figs,
-                           provenance={"model": str(model_path), "weights": str(weights)})
+                           provenance={"model": str(model_path), "weights": "auto" if is_auto(weights) else str(weights)})
     return RobustStageResult(path, figs, fig, tuple(extra_figs))

@@ -275,12 +275,22 @@ def _hinf_discrete(P, nmeas, ncon, method, **kw) -> HinfResult:
     return replace(res, K=Kd, closed_loop=CL, info=info)
 
 
-def hinf_fsm(G, weights, method: str = "riccati", *, eps: float | None = None, tol: float = 1e-3) -> HinfResult:
+def hinf_fsm(G, weights, method: str = "riccati", *, eps: float | None = None, tol: float = 1e-3,
+             quick: bool = False) -> HinfResult:
     """H∞ design on the paper's weighted FSM problem, with ε continuation on the weights as a fallback.
 
     The weights as given (ε = 0) are tried first; if no controller verifies, the weights' poles
     above −ε are moved to −ε for ε = 1e-3, 1e-2, … rad/s until one does. ε and the closed-loop γ
     with the original weights are in ``info`` (``weight_eps``, ``gamma_original_weights``).
+    ``quick`` keeps the first verified optimum (no claim in every conditioning, no LMI cross-check),
+    for searches that judge many designs by another measure.
+
+    Examples
+    --------
+    >>> from apt_design.synth.weights import PAPER_WEIGHTS_SIM
+    >>> res = hinf_fsm(2e-4 * control.tf([2e3], [1.0, 1e3]), PAPER_WEIGHTS_SIM, quick=True)
+    >>> res.info["stable"]
+    True
     """
     P0 = fsm_generalized_plant(G, weights)
     errors = []
@@ -289,7 +299,8 @@ def hinf_fsm(G, weights, method: str = "riccati", *, eps: float | None = None, t
         if e and not moved:
             continue
         try:
-            res = hinf(fsm_generalized_plant(G, W), 1, 1, method, tol=tol)
+            res = hinf(fsm_generalized_plant(G, W), 1, 1, method, tol=tol, thorough=not quick,
+                       cross_check=not quick, coarse=quick)
         except SynthesisError as exc:
             errors.append(f"ε = {e:g}: {exc.message[:160]}")
             continue

@@ -8,7 +8,7 @@ pure delay (the sampling and computation delay of a digital loop), and return a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import control
 import numpy as np
@@ -18,7 +18,7 @@ from ..analysis.margins import DiskMargin, Margins, closed_loop_bandwidth, disk_
 from ..errors import ConfigError
 from ..laws.pi import pi_controller
 
-__all__ = ["PIDesign", "design_pi_margin", "relay_experiment", "design_pi_relay_zn", "fopdt_fit",
+__all__ = ["PIDesign", "design_pi_margin", "design_pi_fastest", "PI_MIN_GM_DB", "relay_experiment", "design_pi_relay_zn", "fopdt_fit",
            "design_pi_simc", "verify_pi", "RelayResult", "FOPDT"]
 
 
@@ -127,6 +127,92 @@ def design_pi_margin(G, crossover_hz: float, phase_margin_deg: float, delay: flo
                           f"requested crossover is not the one that sets the margin; lower the crossover",
                           field="--crossover-hz")
     return d
+
+
+PI_MIN_GM_DB = 6.0
+"""The gain margin the automatic crossover keeps (and the phase margin asked for)."""
+
+
+def _pi_at(w, Gw, fc: float, phase_margin_deg: float):
+    """The PI (kp, ki) crossing over at ``fc`` with at least ``phase_margin_deg``, or None.
+
+    ``Gw`` is the plant with the delay on the grid ``w``. The PI's phase is what the margin leaves, at most
+    −85° (nearly pure integral action where the plant lags so little that any PI keeps the margin); None
+    when the margin leaves less lag than −11.3° (integral action below ωc/5)."""
+    wc = 2 * np.pi * fc
+    k = min(int(np.searchsorted(w, wc)), w.size - 1)
+    ph = np.unwrap(np.angle(np.append(Gw[:k], np.interp(wc, w, Gw.real) + 1j * np.interp(wc, w, Gw.imag))))
+    phi = -180.0 + phase_margin_deg - np.degrees(ph[-1])
+    if phi > -np.degrees(np.arctan(1 / 5)):
+        return None
+    phi = max(phi, -85.0)
+    mag = 1.0 / abs(np.interp(wc, w, Gw.real) + 1j * np.interp(wc, w, Gw.imag))
+    return mag * np.cos(np.radians(phi)), -wc * mag * np.sin(np.radians(phi))
+
+
+def _screen(w, Gw, fc, kp, ki, phase_margin_deg, min_gm_db) -> bool:
+    """Whether the loop on the grid crosses 0 dB once, near ``fc``, with both margins (a fast pre-check)."""
+    L = (kp + ki / (1j * w)) * Gw
+    mag, ph = np.abs(L), np.unwrap(np.angle(L))
+    cross = np.flatnonzero(np.diff(np.sign(mag - 1.0)))
+    if cross.size != 1 or abs(w[cross[0]] / (2 * np.pi) - fc) > 0.05 * fc:
+        return False
+    if 180.0 + np.degrees(ph[cross[0]]) < phase_margin_deg - 1.0:
+        return False
+    pc = np.flatnonzero(np.diff(np.floor((ph + np.pi) / (2 * np.pi))))  # phase through −180° (mod 360°)
+    return bool(pc.size == 0 or -20 * np.log10(mag[pc].max()) >= min_gm_db)
+
+
+def design_pi_fastest(G, phase_margin_deg: float = 60.0, delay: float = 0.0, *, min_gm_db: float = PI_MIN_GM_DB,
+                      f_min: float = 0.1, f_max: float = 1e4) -> PIDesign:
+    """The PI with the fastest crossover that keeps ``phase_margin_deg`` and ``min_gm_db`` with the delay.
+
+    Crossovers are tried from ``f_min`` up on a log grid (six per decade) and the last that passes is
+    refined by bisection; a crossover passes when its PI (:func:`design_pi_margin`'s formula, the PI's
+    phase limited so that integral action reaches ωc/5) gives a loop crossing 0 dB there only, with
+    both margins. The chosen PI is verified (:func:`verify_pi`: stability, margins); if it misses, the
+    next slower crossover that passed is verified instead.
+
+    Examples
+    --------
+    >>> from apt_design.models import paper_sim_fsm
+    >>> fsm = paper_sim_fsm()
+    >>> d = design_pi_fastest(fsm.hysteresis[0].d * fsm.linear, 60.0, delay=1.5e-4)
+    >>> d.stable, bool(d.margins.gain_margin_db >= 6.0), bool(d.margins.phase_margin_deg >= 59.9)
+    (True, True, True)
+    """
+    if not (0 < phase_margin_deg < 90 and min_gm_db > 0 and 0 < f_min < f_max):
+        raise ConfigError("the automatic crossover needs a phase margin in (0, 90) degrees, a positive gain margin "
+                          "and f_min < f_max", field="--phase-margin")
+    w = 2 * np.pi * np.geomspace(f_min / 10, f_max * 10, 6000)
+    Gw = np.asarray(control.ss(G)(1j * w)).ravel() * np.exp(-1j * w * delay)
+
+    def gains(fc):
+        g = _pi_at(w, Gw, fc, phase_margin_deg)
+        return g if g is not None and _screen(w, Gw, fc, *g, phase_margin_deg, min_gm_db) else None
+
+    passed, fail = [], None
+    for fc in np.geomspace(f_min, f_max, int(np.ceil(6 * np.log10(f_max / f_min))) + 1):
+        if gains(float(fc)) is not None:
+            passed.append(float(fc))
+        elif passed:
+            fail = float(fc)
+            break
+    for _ in range(8 if passed and fail else 0):
+        mid = float(np.sqrt(passed[-1] * fail))
+        if gains(mid) is not None:
+            passed.append(mid)
+        else:
+            fail = mid
+    for fc in sorted(passed, reverse=True):
+        d = verify_pi(G, *gains(fc), delay, "target")
+        if d.stable and d.margins.gain_margin_db >= min_gm_db - 0.05 and \
+                d.margins.phase_margin_deg >= phase_margin_deg - 0.5:
+            return replace(d, details=dict(d.details, target_crossover_hz="auto", chosen_crossover_hz=fc,
+                                           target_phase_margin_deg=phase_margin_deg, target_gain_margin_db=min_gm_db))
+    raise ConfigError(f"no PI crossover from {f_min:g} to {f_max:g} Hz keeps {phase_margin_deg:g}° and "
+                      f"{min_gm_db:g} dB with the delay: lower the phase margin or --min-gm, or use an H-infinity "
+                      "design", field="--phase-margin")
 
 
 @dataclass(frozen=True)
