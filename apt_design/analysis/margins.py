@@ -18,7 +18,7 @@ from .siso_eval import siso_values
 
 __all__ = ["Margins", "StepMetrics", "DiskMargin", "loop_margins", "pade_delay", "loop_delay",
            "digital_loop", "LOOP_DELAY_SAMPLES", "disk_margin", "closed_loop_bandwidth",
-           "step_metrics", "closed_loop_step"]
+           "step_metrics", "closed_loop_step", "tustin", "digital_loop_margins"]
 
 
 @dataclass(frozen=True)
@@ -250,3 +250,38 @@ def digital_loop(Kd, G, delay_samples: int = 1) -> control.StateSpace:
         return control.series(control.ss(Kd), Gd)
     z = control.ss(control.tf([1], [1] + [0] * delay_samples, Kd.dt))
     return control.series(control.ss(Kd), Gd, z)
+
+
+def tustin(K, dt: float, prewarp_hz: float | None = None) -> control.StateSpace:
+    """K by Tustin's map at sample time ``dt``, prewarped at ``prewarp_hz`` (the firmware's discretisation)."""
+    import scipy.signal
+
+    dt_eff = dt
+    if prewarp_hz:
+        w0 = 2 * math.pi * prewarp_hz
+        if not (0 < w0 * dt / 2 < math.pi / 2):
+            raise ValueError(f"prewarp frequency {prewarp_hz:g} Hz must lie below Nyquist")
+        dt_eff = 2 * math.tan(w0 * dt / 2) / w0  # s = (ω0 / tan(ω0 T/2))·(z − 1)/(z + 1)
+    K = control.ss(K)
+    A, B, C, D, _ = scipy.signal.cont2discrete((K.A, K.B, K.C, K.D), dt_eff, method="bilinear")
+    return control.ss(A, B, C, D, dt)
+
+
+def digital_loop_margins(K, G, fs: float, delay_samples: int = 1, npts: int = 20000) -> tuple[bool, Margins]:
+    """(closed loop stable, margins) of the loop as the firmware runs it: K by Tustin prewarped at the
+    continuous loop's crossover, G by ZOH, ``delay_samples`` of computation — the loop every command
+    reports (``apt-synth``, ``apt-synth composite``, ``apt-export --model``).
+
+    Examples
+    --------
+    >>> G = control.tf([2e4], [1.0, 1e3])
+    >>> stable, m = digital_loop_margins(control.tf([0.05, 100.0], [1.0, 0.0]), G, 10_000.0)
+    >>> stable, bool(m.phase_margin_deg > 30)
+    (True, True)
+    """
+    K = control.ss(K)
+    wc = loop_margins(control.series(K, control.ss(G))).crossover_hz
+    Kd = tustin(K, 1.0 / fs, wc if math.isfinite(wc) and 0 < wc < 0.45 * fs else None)
+    L = digital_loop(Kd, G, delay_samples)
+    T = control.feedback(L, 1)
+    return bool(np.all(np.abs(control.poles(T)) < 1.0)), loop_margins(L, npts=npts)

@@ -16,7 +16,8 @@ app = single_command_app("Export a controller file (or an LS-SVM inverse) as a d
 
 @app.command()
 def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as apt-synth writes) or LS-SVM inverse artefact."),
-           fs: float = typer.Option(..., "--fs", help="Sample rate (Hz)."),
+           fs: Optional[float] = typer.Option(None, "--fs", help="Sample rate (Hz); default: the rate the artefact "
+                                                                 "was designed for."),
            format: Optional[Literal["c", "json", "mat"]] = typer.Option(
                None, "--format", help="C99 header, discrete JSON system, or MAT (continuous and discrete A..D, Ts); "
                                       "default: from the output's suffix (.json, .mat), else C."),
@@ -58,11 +59,11 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
                           max_states=None if force else MAX_STATES, allow_unstable=allow_unstable)
     ops = res.info.get("ops_per_sample", {})
     echo(f"wrote {res.path}: {res.kind}, {res.info.get('realization', ops.get('form', ''))}, "
-         f"{res.info.get('precision')} at {fs:g} Hz; {ops.get('mul', '?')} multiplies per sample")
+         f"{res.info.get('precision')} at {res.info.get('fs', fs):g} Hz; {ops.get('mul', '?')} multiplies per sample")
     fe = res.info.get("frequency_error")
     if fe:
         echo(f"  discrete vs continuous: {fe['max_relative']:.3%} max below {fe['below_hz']:g} Hz, "
-             f"{fe['max_relative_below_fs_10']:.3%} below {fs / 10:g} Hz")
+             f"{fe['max_relative_below_fs_10']:.3%} below {res.info.get('fs', fs) / 10:g} Hz")
     dm = res.info.get("discrete_loop_margins")
     if dm:
         echo(f"  discrete loop (ZOH plant, 1 sample delay): PM {dm['phase_margin_deg']:.2f} deg at "

@@ -139,7 +139,7 @@ def _robust(model, output, weights, method, eps, mu, max_iter, design_scale=1.0,
     echo(f"  loop d*GL*K: GM {f['gain_margin_db']:.2f} dB, PM {f['phase_margin_deg']:.2f} deg at "
          f"{f['crossover_hz']:.1f} Hz, bandwidth {f['bandwidth_hz']:.1f} Hz, stable {f['closed_loop_stable']}")
     if "gain_margin_db_with_delay" in f:
-        echo(f"  with the {f['delay_fs_hz']:g} Hz sampling delay (1.5 samples): GM "
+        echo(f"  digital loop at {f['delay_fs_hz']:g} Hz (Tustin K, ZOH, one sample of computation): GM "
              f"{f['gain_margin_db_with_delay']:.2f} dB, PM {f['phase_margin_deg_with_delay']:.2f} deg"
              + (" (the loop this design is for)" if f.get("design_delay") else ""))
     figs = [str(x) for x in res.figure_paths]

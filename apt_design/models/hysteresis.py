@@ -130,7 +130,8 @@ class BoucWen:
     # general n: adaptive RK4 in u ----------------------------------------------------
     def _rate(self, h: float, s: float) -> float:
         ah = abs(h)
-        return self.alpha - self.beta * s * ah ** (self.n - 1) * h - self.gamma * ah ** self.n
+        p = ah ** (self.n - 1) if ah > 0.0 else (1.0 if self.n == 1 else 0.0)  # |h|^(n-1)·h → 0 at h = 0 for any n
+        return self.alpha - self.beta * s * p * h - self.gamma * p * ah
 
     def _step_rk4(self, h: float, u0: float, u1: float) -> float:
         du = u1 - u0

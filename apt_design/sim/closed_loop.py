@@ -33,11 +33,11 @@ class ClosedLoopRun:
 
 
 def plant_kernel_arrays(plant: FSMModel, dt: float):
-    """GL discretised by ZOH as (A, B (n,), C (n,), D) and the Bouc-Wen row [has, d, α, β, γ], contiguous."""
+    """GL discretised by ZOH as (A, B (n,), C (n,), D) and the Bouc-Wen row [has, d, α, β, γ, n], contiguous."""
     Gd = control.c2d(control.ss(plant.linear), dt, "zoh")
     A, B, C, D = (np.asarray(x, float) for x in (Gd.A, Gd.B, Gd.C, Gd.D))
     bw = plant.hysteresis[0] if plant.hysteresis else None
-    bwa = np.array([0.0, 1.0, 0.0, 0.0, 0.0] if bw is None else [1.0, bw.d, bw.alpha, bw.beta, bw.gamma])
+    bwa = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 1.0] if bw is None else [1.0, bw.d, bw.alpha, bw.beta, bw.gamma, bw.n])
     return (np.ascontiguousarray(A), np.ascontiguousarray(B[:, 0]), np.ascontiguousarray(C[0]), float(D[0, 0]),
             bwa)
 
@@ -51,8 +51,8 @@ def controller_kernel_arrays(kd):
 def simulate_fsm_loop(plant: FSMModel, kd, t, r, *, u_ff=None, fast: bool = True) -> ClosedLoopRun:
     """Run ``kd`` (a :class:`apt_design.export.DiscreteController`) around ``plant`` on reference ``r``.
 
-    ``fast`` runs the compiled kernel (:func:`apt_design.sim.kernels.fsm_loop`, the same arithmetic)
-    when the hysteresis is Bouc-Wen with n = 1 or absent; ``fast=False`` runs this Python loop.
+    ``fast`` runs the compiled kernel (:func:`apt_design.sim.kernels.fsm_loop`, the same arithmetic);
+    ``fast=False`` runs this Python loop.
 
     Examples
     --------
@@ -71,7 +71,7 @@ def simulate_fsm_loop(plant: FSMModel, kd, t, r, *, u_ff=None, fast: bool = True
     Ak, Bk, Ck, Dk = controller_kernel_arrays(kd)
     bw = plant.hysteresis[0] if plant.hysteresis else None
     ff = np.zeros(n) if u_ff is None else np.asarray(u_ff, float)
-    if fast and (bw is None or bw.n == 1):
+    if fast:
         from .kernels import fsm_loop
 
         y, u = fsm_loop(A, B, C, D, Ak, Bk, Ck, Dk, bwa, np.ascontiguousarray(r), np.ascontiguousarray(ff))

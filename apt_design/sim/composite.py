@@ -242,7 +242,7 @@ def _replay(r, y, par, Ak, Bk, Ck, Dk, Af, Bf, Cf, Df, Am, Bm, Cm, Dm, Xs, al, m
 
 @njit(cache=True)
 def _loop(A, B, C, D, bw, r, par, Ak, Bk, Ck, Dk, Af, Bf, Cf, Df, Am, Bm, Cm, Dm, Xs, al, mean, std):
-    """The law around the ZOH plant with Bouc-Wen (n = 1) at its input, one sample of computation delay."""
+    """The law around the ZOH plant with Bouc-Wen (any n) at its input, one sample of computation delay."""
     st, xk, xf, xm, hs, us, mem, xb = _law_states(par, Ak.shape[0], Af.shape[0], Am.shape[0])
     n, nx = r.size, A.shape[0]
     x = np.zeros(nx)
@@ -280,7 +280,7 @@ def law_replay(law: CompositeLaw, r, y) -> np.ndarray:
 
 
 def simulate_composite(plant: FSMModel, law: CompositeLaw, t, r) -> ClosedLoopRun:
-    """The law around ``plant`` (GL by ZOH, Bouc-Wen n = 1 or none) on the commanded reference ``r``.
+    """The law around ``plant`` (GL by ZOH, Bouc-Wen of any n or none) on the commanded reference ``r``.
 
     Errors of the returned run are against the commanded reference; ``ref`` is the feedback's
     reference and ``shaped`` the rate-limited one.
@@ -291,9 +291,6 @@ def simulate_composite(plant: FSMModel, law: CompositeLaw, t, r) -> ClosedLoopRu
     """
     t = np.asarray(t, float)
     r = np.ascontiguousarray(np.asarray(r, float).ravel())
-    bw = plant.hysteresis[0] if plant.hysteresis else None
-    if bw is not None and bw.n != 1:
-        raise ConfigError(f"the composite loop simulates Bouc-Wen with n = 1, not n = {bw.n:g}", field="plant")
     A, B, C, D, bwa = plant_kernel_arrays(plant, law.dt)
     y, u, rs, ref = _loop(A, B, C, D, bwa, r, *law_arrays(law))
     if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))):

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..laws.bouc_wen import bw_path, bw_step
+from ..laws.bouc_wen import bw_path, bw_step, bw_step_n
 from ..laws.jit import COMPILED, njit
 
 __all__ = ["COMPILED", "bw_step", "bw_path", "ss_states", "fsm_loop", "ss_next", "fsm_plant_output"]
@@ -60,9 +60,12 @@ def ss_next(A, B, x, u, xn):
 @njit(cache=True)
 def fsm_plant_output(C, D, bw, x, h, u_prev, u_apply):
     """One ZOH sample of the FSM: the Bouc-Wen state after the voltage step u_prev → u_apply, the hysteresis
-    output v and the angle y = C x + D v; returns (y, v, h). ``bw`` = [has_bw, d, alpha, beta, gamma]."""
+    output v and the angle y = C x + D v; returns (y, v, h). ``bw`` = [has_bw, d, alpha, beta, gamma, n]."""
     if bw[0] != 0.0:
-        h = bw_step(h, u_prev, u_apply, bw[2], bw[3], bw[4])
+        if bw[5] == 1.0:
+            h = bw_step(h, u_prev, u_apply, bw[2], bw[3], bw[4])
+        else:
+            h = bw_step_n(h, u_prev, u_apply, bw[2], bw[3], bw[4], bw[5])
         v = bw[1] * u_apply + h
     else:
         v = u_apply
@@ -74,7 +77,7 @@ def fsm_plant_output(C, D, bw, x, h, u_prev, u_apply):
 
 @njit(cache=True)
 def fsm_loop(A, B, C, D, Ak, Bk, Ck, Dk, bw, r, ff):
-    """One FSM axis in closed loop. ``bw`` = [has_bw, d, alpha, beta, gamma]; returns (y, u).
+    """One FSM axis in closed loop. ``bw`` = [has_bw, d, alpha, beta, gamma, n]; returns (y, u).
 
     A, B, C, D: the plant GL discretised by ZOH (SISO; B (n,), C (n,)); Ak, Bk, Ck, Dk: the
     controller (Bk, Ck vectors). u is the voltage applied at each sample.

@@ -162,8 +162,6 @@ def _fsm_axes(terminal: Terminal, ctrls, refs, dt: float, inverse, k_dc) -> np.n
         for ax in (0, 1):
             model = terminal.fsm_axes[k][ax]
             if id(model) not in plants:
-                if model.hysteresis and model.hysteresis[0].n != 1:
-                    raise ConfigError("the terminal kernels integrate Bouc-Wen with n = 1 only", field="hysteresis.n")
                 plants[id(model)] = plant_kernel_arrays(model, dt)
             A, B, C, D, bwa = plants[id(model)]
             r = np.ascontiguousarray(refs[:, k, ax])

@@ -32,7 +32,7 @@ from ..export.c_header import (check_name, name_from_path, saturated_integrator_
 from ..sim.composite import is_delay_line
 from ..export.discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
 
-__all__ = ["ExportResult", "export_artefact", "discrete_loop_margins", "DISCRETE_SCHEMA", "FREQ_ERROR_WARN",
+__all__ = ["artefact_rate", "ExportResult", "export_artefact", "discrete_loop_margins", "DISCRETE_SCHEMA", "FREQ_ERROR_WARN",
            "MARGIN_DROP_WARN_DEG", "MARGIN_DROP_WARN_DB", "export_format", "unstable_controller_problem", "FORMAT_OF_SUFFIX"]
 
 DISCRETE_SCHEMA = "apt-design/discrete-controller/1"
@@ -239,7 +239,17 @@ def _check_export_options(fmt, name, out, fs, precision, umin, umax, pole_tol, a
     return fmt, check_name(name)
 
 
-def export_artefact(src, *, fs: float, fmt: str | None = None, name: str | None = None, out, method: str = "tustin",
+def artefact_rate(d: dict) -> float | None:
+    """The rate (Hz) an artefact was designed for: a composite law's or cascade's ``fs``, a controller's loop rate
+    (``figures.fs_hz`` for a PI, ``figures.delay_fs_hz`` for H∞/μ); None when it states none."""
+    f = d.get("figures") if isinstance(d.get("figures"), dict) else {}
+    for v in (d.get("fs"), f.get("fs_hz"), f.get("delay_fs_hz")):
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
+            return float(v)
+    return None
+
+
+def export_artefact(src, *, fs: float | None = None, fmt: str | None = None, name: str | None = None, out, method: str = "tustin",
                     prewarp_hz: float | None = None, precision: str = "double", realization: str | None = None,
                     umin: float = -math.inf, umax: float = math.inf, antiwindup: bool = True, model=None,
                     error_resolution: float = 1e-2, pole_tol: float = 1e-3,
@@ -251,8 +261,8 @@ def export_artefact(src, *, fs: float, fmt: str | None = None, name: str | None 
     ----------
     src : path
         Controller file (SPEC 7.4) or inverse-hysteresis artefact.
-    fs : float
-        Sample rate (Hz).
+    fs : float, optional
+        Sample rate (Hz); default: the rate the artefact was designed for (:func:`artefact_rate`).
     fmt : {"c", "json", "mat"}, optional
         Default: from the output's suffix (``.json``, ``.mat``), else C.
     name : str, optional
@@ -274,11 +284,15 @@ def export_artefact(src, *, fs: float, fmt: str | None = None, name: str | None 
     -------
     ExportResult
     """
+    d = read_json(src)
+    if fs is None:
+        fs = artefact_rate(d)
+        if fs is None:
+            raise ConfigError("the artefact states no sample rate: give --fs", path=src, field="--fs")
     fmt, name = _check_export_options(fmt, name, out, fs, precision, umin, umax, pole_tol, accept_error,
                                       error_resolution)
     if prewarp_hz is not None:
         check_option(prewarp_hz, "--prewarp-hz", minimum=0, maximum=fs / 2, exclusive=True)
-    d = read_json(src)
     schema = d.get("schema")
     if schema == CONTROLLER_SCHEMA:
         return _export_controller(d, src, fs, fmt, name, out, method, prewarp_hz, precision, realization, umin,

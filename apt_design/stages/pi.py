@@ -90,7 +90,7 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
     G = m.nominal_slope[input_index] * m.linear[output_index, input_index]
     delay = delay_samples / fs
     if method == "target" and crossover_hz is None:
-        d = design_pi_fastest(G, phase_margin, delay, min_gm_db=min_gm_db, f_min=fs / 1e4, f_max=fs / 2)
+        d = design_pi_fastest(G, phase_margin, delay, min_gm_db=min_gm_db, f_min=fs / 1e5, f_max=fs / 2)
     elif method == "target":
         d = design_pi_margin(G, crossover_hz, phase_margin, delay=delay)
     elif method == "given":

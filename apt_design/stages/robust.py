@@ -9,7 +9,7 @@ import control
 import numpy as np
 
 from ..paper import RIG_FS_HZ
-from ..analysis.margins import closed_loop_bandwidth, disk_margin, loop_delay, loop_margins
+from ..analysis.margins import closed_loop_bandwidth, digital_loop_margins, disk_margin, loop_delay, loop_margins
 from ..errors import ConfigError, SynthesisError, check_option
 from ..io.files import check_outputs, not_a_file
 from ..io.limits import check_rate
@@ -19,7 +19,7 @@ from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
 from ..report.robust_figures import dscale_figure, mu_iterations_figure, weighted_loop_figure
 from ..synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
-from ..synth.auto_weights import DesignTargets, design_plant, search_bandwidth
+from ..synth.auto_weights import DesignTargets, design_plant, search_bandwidth, target_weights
 from ..synth.hinf import hinf_fsm, hinf_norm, lft_lower
 from ..synth.weights import PAPER_WEIGHTS_PROTO, PAPER_WEIGHTS_SIM, FSMWeights, fsm_generalized_plant, tf_from_spec
 
@@ -85,12 +85,11 @@ def _loop_figures(G, K, fs: float | None = None) -> dict:
     m = loop_margins(L)
     T = control.feedback(L, 1)
     extra = {}
-    if fs:  # the loop as it runs: hold plus one sample of computation, 1.5 samples of delay (Padé 6)
-        Ld = control.series(L, loop_delay(fs))
-        md = loop_margins(Ld)
+    if fs:  # the loop as it runs: K by Tustin at the crossover, G by ZOH, one sample of computation
+        stable_d, md = digital_loop_margins(K, G, fs)
         extra = {"gain_margin_db_with_delay": md.gain_margin_db, "phase_margin_deg_with_delay": md.phase_margin_deg,
-                 "delay_fs_hz": fs,
-                 "closed_loop_stable_with_delay": bool(np.all(np.real(control.poles(control.feedback(Ld, 1))) < 0))}
+                 "delay_fs_hz": fs, "closed_loop_stable_with_delay": stable_d,
+                 "digital_loop": "K by Tustin at the crossover, G by ZOH, one sample of computation"}
     return extra | {"gain_margin_db": m.gain_margin_db, "phase_margin_deg": m.phase_margin_deg,
             "crossover_hz": m.crossover_hz, "disk_margin_alpha": disk_margin(L).alpha,
             "bandwidth_hz": closed_loop_bandwidth(T) / (2 * np.pi),
@@ -112,13 +111,40 @@ def digital_loop_problem(figs: dict) -> str | None:
     what = None
     if not figs["closed_loop_stable_with_delay"]:
         what = f"unstable (GM {gm:.2f} dB, PM {pm:.1f} deg)"
-    elif gm < DIGITAL_MIN_GM_DB or pm < DIGITAL_MIN_PM_DEG:
+    elif gm < DIGITAL_MIN_GM_DB or abs(pm) < DIGITAL_MIN_PM_DEG:  # a PM signed as MATLAB's: its distance counts
         what = f"stable with GM {gm:.2f} dB, PM {pm:.1f} deg, below {DIGITAL_MIN_GM_DB:g} dB / {DIGITAL_MIN_PM_DEG:g} deg"
     if what is None:
         return None
-    return (f"the controller's loop at {figs['delay_fs_hz']:g} Hz (hold and one sample of computation, 1.5 samples "
-            f"of delay) is {what}: design with the delay (design_delay / --design-delay), lower the bandwidth the "
+    return (f"the controller's loop at {figs['delay_fs_hz']:g} Hz (Tustin controller, hold and one sample of "
+            f"computation) is {what}: design with the delay (design_delay / --design-delay), lower the bandwidth the "
             "weights ask for, or accept it explicitly (allow_unstable_digital / --allow-unstable-digital)")
+
+
+MU_FALLBACK = (0.7, 0.5)
+"""Bandwidths (relative to the automatic choice) at which D-K is run again when its controller misses the floor."""
+
+
+def _mu_stage(G, Gs, W, res, design_scale, auto, fs, targets, out_path, **kw):
+    """D-K from the H∞ design; with the automatic weights, again at :data:`MU_FALLBACK`'s lower bandwidths while
+    the μ controller misses the digital loop's floor. Returns (K, μ figures, figure paths, W, H∞ result, auto)."""
+    bw0 = auto.get("design_bandwidth_hz")
+    for factor in (1.0, *MU_FALLBACK):
+        if factor != 1.0:
+            bw = factor * bw0
+            if kw.get("progress"):
+                kw["progress"](f"the mu controller misses {DIGITAL_MIN_GM_DB:g} dB / {DIGITAL_MIN_PM_DEG:g} deg on "
+                               f"the digital loop: D-K again at {bw:.4g} Hz")
+            W = target_weights(bw, fs, targets or DesignTargets())
+            res = hinf_fsm(Gs, W)
+            auto = auto | {"design_bandwidth_hz": bw, "mu_bandwidth_fallback": factor}
+        K, mu_figs, fig, extra = _mu_synthesis(Gs, W, res, out_path, **kw)
+        if bw0 is None or factor == MU_FALLBACK[-1] or \
+                digital_loop_problem(_loop_figures(G, design_scale * control.ss(K), fs)) is None:
+            break
+        for f in [fig, *extra]:
+            if f is not None:
+                Path(f).unlink(missing_ok=True)
+    return K, mu_figs, fig, extra, W, res, auto
 
 
 def figure_paths(out_path) -> dict:
@@ -271,9 +297,10 @@ def design_fsm_robust(model_path, out_path, *, weights="auto", mu: bool = False,
     fig = None
     extra_figs = []
     if mu:
-        K, mu_figs, fig, extra_figs = _mu_synthesis(Gs, W, res, out_path, max_iter=max_iter, reduce=reduce,
-                                                    figure=figure, progress=progress)
-        figs.update(mu_figs)
+        K, mu_figs, fig, extra_figs, W, res, auto = _mu_stage(G, Gs, W, res, design_scale, auto, fs, targets, out_path,
+                                                              max_iter=max_iter, reduce=reduce, figure=figure,
+                                                              progress=progress)
+        figs.update(mu_figs | auto)
     K = design_scale * control.ss(K)
     figs.update(_loop_figures(G, K, fs))
     problem = digital_loop_problem(figs)

@@ -15,7 +15,7 @@ for G is K/g₀. The weights of one bandwidth ω_b are
 
 The design includes the digital loop's delay (1.5 samples, second-order Padé). The bandwidth is not
 given: :func:`search_bandwidth` scans ω_b from low to high and keeps the largest whose verified
-controller meets the margin targets on the loop with the delay (6th-order Padé) — the fastest loop
+controller meets the margin targets on the digital loop (Tustin K, ZOH G, one sample of computation) — the fastest loop
 the plant, the sampling rate and the delay allow.
 """
 
@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass, field
 import control
 import numpy as np
 
-from ..analysis.margins import LOOP_DELAY_SAMPLES, loop_delay, loop_margins
+from ..analysis.margins import LOOP_DELAY_SAMPLES, digital_loop_margins, loop_delay
 from ..errors import ConfigError, SynthesisError
 from .hinf import HinfResult, hinf_fsm
 from .weights import FSMWeights, makeweight
@@ -140,10 +140,9 @@ def design_plant(G, fs: float, delay_samples: float = LOOP_DELAY_SAMPLES) -> con
 
 
 def digital_margins(G, K, fs: float, delay_samples: float = LOOP_DELAY_SAMPLES) -> tuple[bool, object]:
-    """(closed loop stable, margins) of K·G with the loop's delay (sixth-order Padé)."""
-    L = control.series(control.ss(K), control.ss(G), loop_delay(fs, delay_samples))
-    T = control.feedback(L, 1)
-    return bool(np.all(np.real(control.poles(T)) < 0)), loop_margins(L)
+    """(closed loop stable, margins) of K·G as the firmware runs it (:func:`~apt_design.analysis.margins.
+    digital_loop_margins`: Tustin K, ZOH G, one sample of computation); ``delay_samples`` is the design's."""
+    return digital_loop_margins(K, G, fs)
 
 
 def _trial(G, fs, f, targets, delay_samples, quick) -> tuple[BandwidthTrial, HinfResult | None]:
@@ -153,7 +152,8 @@ def _trial(G, fs, f, targets, delay_samples, quick) -> tuple[BandwidthTrial, Hin
     except SynthesisError as exc:
         return BandwidthTrial(f, np.inf, -np.inf, -np.inf, 0.0, False, exc.message[:120]), None
     stable, m = digital_margins(G, control.ss(res.K) / g0, fs, delay_samples)
-    ok = stable and m.gain_margin_db >= targets.gain_margin_db and m.phase_margin_deg >= targets.phase_margin_deg
+    ok = (stable and m.gain_margin_db >= targets.gain_margin_db  # a PM signed as MATLAB's: its distance counts
+          and abs(m.phase_margin_deg) >= targets.phase_margin_deg)
     why = "" if ok else ("unstable with the delay" if not stable else
                          f"GM {m.gain_margin_db:.2f} dB, PM {m.phase_margin_deg:.1f} deg")
     return BandwidthTrial(f, res.gamma, m.gain_margin_db, m.phase_margin_deg, m.crossover_hz, ok, why), res
@@ -163,8 +163,9 @@ def search_bandwidth(G, fs: float, targets: DesignTargets = DesignTargets(), *,
                      delay_samples: float = LOOP_DELAY_SAMPLES, steps: int = 6, progress=None) -> BandwidthChoice:
     """The largest bandwidth whose H∞ controller meets the margin targets on the loop with the delay.
 
-    The lowest bandwidth of ``targets.band(fs)`` must pass (else :class:`~apt_design.errors.SynthesisError`
-    with a remedy); the search then bisects in log between the last that passed and the first that
+    The lowest bandwidth of ``targets.band(fs)`` must pass; when the band is the default one, its bottom moves
+    down by factors of 4 to fs/20000 until one does (else :class:`~apt_design.errors.SynthesisError` with a
+    remedy). The search then bisects in log between the last that passed and the first that
     failed (the top of the band at the start), ``steps`` times. The chosen design is recomputed with
     the full verification; if that one misses the targets, the search steps back.
 
@@ -186,12 +187,16 @@ def search_bandwidth(G, fs: float, targets: DesignTargets = DesignTargets(), *,
                                                  f"{t.phase_margin_deg:.1f} deg" if t.passed else f"refused ({t.reason})"))
         return t.passed, res
 
-    if not attempt(lo)[0]:
-        raise SynthesisError(f"no bandwidth from {lo:.4g} Hz up meets GM {targets.gain_margin_db:g} dB / PM "
-                             f"{targets.phase_margin_deg:g} deg on the loop with {delay_samples:g} samples of "
-                             f"delay at {fs:g} Hz ({trials[0].reason}): lower min_hz or the margin targets, "
-                             "or give weights (--weights)")
-    best, fail = lo, hi
+    fail = hi
+    floor = lo if targets.min_hz is not None else fs / 20000  # a default band's bottom moves down if need be
+    while not attempt(lo)[0]:
+        if lo / 4 < floor * (1 - 1e-9):
+            raise SynthesisError(f"no bandwidth from {lo:.4g} Hz up meets GM {targets.gain_margin_db:g} dB / PM "
+                                 f"{targets.phase_margin_deg:g} deg on the loop with {delay_samples:g} samples of "
+                                 f"delay at {fs:g} Hz ({trials[-1].reason}): lower min_hz or the margin targets, "
+                                 "or give weights (--weights)")
+        fail, lo = lo, lo / 4
+    best = lo
     for _ in range(steps):
         mid = float(np.sqrt(best * fail))
         best, fail = (mid, fail) if attempt(mid)[0] else (best, mid)

@@ -159,10 +159,13 @@ def _settling_samples(Fd, Md, k_dc: float, n: int) -> int:
 
 
 def _check_bouc_wen(bw) -> None:
-    """Refuse a hysteresis the exact inverse cannot invert: not Bouc-Wen n = 1, unbounded, or not increasing."""
-    if bw is None or bw.n != 1:
-        raise ConfigError("the Bouc-Wen inverse needs a model with Bouc-Wen hysteresis (n = 1); "
+    """Refuse a hysteresis the exact inverse cannot invert: none, unbounded, or not increasing."""
+    if bw is None:
+        raise ConfigError("the Bouc-Wen inverse needs a model with Bouc-Wen hysteresis; "
                           "use inverse: lssvm with a feedforward", field="inverse")
+    if bw.n != 1:
+        raise ConfigError(f"the exact inverse runs Bouc-Wen with n = 1, the model's has n = {bw.n:g}: design with "
+                          "design_composite_any_n (apt-synth composite does), or use inverse: lssvm", field="inverse")
     if abs(bw.gamma) > bw.beta:
         raise ConfigError(f"the model's hysteresis is not bounded (|γ| = {abs(bw.gamma):.4g} > β = {bw.beta:.4g}: "
                           "its loop grows without limit), so it has no usable inverse; re-identify it, or use "
@@ -194,8 +197,13 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
                      u_limit=DEFAULTS["u_limit"], range_urad: float = DEFAULTS["range_urad"],
                      rate: float | None = None, headroom: float = DEFAULTS["headroom"],
                      step_rate: float = DEFAULTS["step_rate"], blend_s: float = DEFAULTS["blend_s"],
-                     hold_s: float | None = None, check_step: float | None = None) -> CompositeDesign:
+                     hold_s: float | None = None, check_step: float | None = None,
+                     inverse_bw=None) -> CompositeDesign:
     """The composite law around the discrete feedback ``kd`` (``Ad, Bd, Cd, Dd, dt``; designed on d·GL).
+
+    ``inverse_bw`` (a Bouc-Wen with n = 1) is what the exact inverse inverts instead of the model's own
+    hysteresis (:func:`apt_design.synth.composite_hysteresis.design_composite_any_n` gives one for a model
+    of another exponent); the check still simulates the model.
 
     ``inverse`` defaults to the model's Bouc-Wen (``"bouc-wen"``) for ``series`` and to the LS-SVM
     ``lssvm`` for the other structures when one is given. ``u_limit`` is ``"auto"`` (:data:`DEFAULTS`), a
@@ -230,16 +238,18 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
         return _auto_shaping(model, kd, lssvm=lssvm, structure=structure, inverse=inverse, speedup=speedup,
                              real_speedup=real_speedup, damping=damping, u_limit=u_limit, range_urad=range_urad,
                              rate=rate, headroom=headroom, step_rate=step_rate, blend_s=blend_s, hold_s=hold_s,
-                             check_step=check_step)
+                             check_step=check_step, inverse_bw=inverse_bw)
     inverse = inverse or ("lssvm" if (structure != "series" and lssvm is not None) else "bouc-wen")
     if inverse not in INVERSES:
         raise ConfigError(f"inverse '{inverse}' is not one of {', '.join(INVERSES)}", field="inverse")
     fs = 1.0 / float(kd.dt)
     bw = model.hysteresis[0] if model.hysteresis else None
-    if inverse == "bouc-wen":
-        _check_bouc_wen(bw)
     k_dc = float(np.real(complex(model.linear(0))))
     g = float(model.nominal_slope[0])
+    if inverse == "bouc-wen" and inverse_bw is not None:
+        bw = inverse_bw  # the hysteresis the exact inverse inverts (an n = 1 stand-in for a model of another n)
+    if inverse == "bouc-wen":
+        _check_bouc_wen(bw)
     if u_limit == "auto":
         if not (range_urad > 0 and math.isfinite(range_urad)):
             raise ConfigError(f"range {range_urad!r} µrad is not a positive number", field="range_urad")

@@ -137,7 +137,7 @@ def _pi_at(w, Gw, fc: float, phase_margin_deg: float):
     """The PI (kp, ki) crossing over at ``fc`` with at least ``phase_margin_deg``, or None.
 
     ``Gw`` is the plant with the delay on the grid ``w``. The PI's phase is what the margin leaves, at most
-    −85° (nearly pure integral action where the plant lags so little that any PI keeps the margin); None
+    −89° (nearly pure integral action where the plant lags so little that any PI keeps the margin); None
     when the margin leaves less lag than −11.3° (integral action below ωc/5)."""
     wc = 2 * np.pi * fc
     k = min(int(np.searchsorted(w, wc)), w.size - 1)
@@ -145,7 +145,7 @@ def _pi_at(w, Gw, fc: float, phase_margin_deg: float):
     phi = -180.0 + phase_margin_deg - np.degrees(ph[-1])
     if phi > -np.degrees(np.arctan(1 / 5)):
         return None
-    phi = max(phi, -85.0)
+    phi = max(phi, -89.0)
     mag = 1.0 / abs(np.interp(wc, w, Gw.real) + 1j * np.interp(wc, w, Gw.imag))
     return mag * np.cos(np.radians(phi)), -wc * mag * np.sin(np.radians(phi))
 
