@@ -127,22 +127,23 @@ stages:
     feedforward: inverse
     cascade: cascade
     # the gimbal carrying 1, 2, 3 FSMs on a moving, vibrating base; the coupling between the mirrors is
-    # calibrated so that two targets lose the paper's 0.77 % (Table III), then used for both controllers
-    options: {label: composite, n_fsm: [1, 2, 3], coupling: calibrate}
+    # calibrated so that two targets lose the paper's 0.77 % (Table III), then used for both controllers; the
+    # paper's plants (plant: paper), as every simulation of this reproduction
+    options: {label: composite, plant: paper, n_fsm: [1, 2, 3], coupling: calibrate}
   terminal_pi:
     kind: simulate-terminal
     model: fsm_model
     controller: pi
     cascade: cascade
     coupling_from: terminal_composite
-    options: {label: pi, n_fsm: [1, 2, 3]}
+    options: {label: pi, plant: paper, n_fsm: [1, 2, 3]}
   terminal_series:
     kind: simulate-terminal
     model: fsm_model
     controller: composite
     cascade: cascade
     coupling_from: terminal_composite
-    options: {label: series, n_fsm: [1, 2, 3]}
+    options: {label: series, plant: paper, n_fsm: [1, 2, 3]}
   report:
     kind: report
     simulations: [sim_pi, sim_pi_ff, sim_mu, sim_composite, sim_series, sim_two_dof, sim_additive]

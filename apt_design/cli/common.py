@@ -15,7 +15,7 @@ from ..threads import limit_blas_threads
 from .progress import close_all, current, set_verbosity, verbosity
 
 __all__ = ["make_app", "single_command_app", "entry_point", "echo", "progress_printer", "set_verbosity", "warn",
-           "refuse_overwrite", "EXIT_USER_ERROR", "VERSION", "QUIET", "VERBOSE", "JSON", "set_json", "result"]
+           "refuse_overwrite", "EXIT_USER_ERROR", "hoist_global_flags", "GLOBAL_FLAGS", "VERSION", "QUIET", "VERBOSE", "JSON", "set_json", "result"]
 
 EXIT_USER_ERROR = 2
 EXIT_INTERNAL = 1
@@ -93,6 +93,29 @@ def _install_handlers() -> None:
         sys.unraisablehook = _unraisable(sys.unraisablehook)
 
 
+GLOBAL_FLAGS = ("-q", "--quiet", "-v", "--verbose", "--version")
+"""The options every command takes, before or after the subcommand's name."""
+
+
+def hoist_global_flags(args: list, commands) -> list:
+    """``args`` with :data:`GLOBAL_FLAGS` given after the subcommand moved before it (up to a ``--``).
+
+    Examples
+    --------
+    >>> hoist_global_flags(["fsm", "-q", "a.npz", "-o", "m.json"], {"fsm"})
+    ['-q', 'fsm', 'a.npz', '-o', 'm.json']
+    >>> hoist_global_flags(["mu", "--version"], {"mu"})
+    ['--version', 'mu']
+    """
+    k = next((i for i, a in enumerate(args) if not a.startswith("-")), None)
+    if k is None or args[k] not in commands:
+        return list(args)
+    end = args.index("--") if "--" in args[k:] else len(args)
+    moved = [a for a in args[k + 1:end] if a in GLOBAL_FLAGS]
+    rest = [a for a in args[k + 1:end] if a not in GLOBAL_FLAGS]
+    return args[:k] + moved + [args[k]] + rest + args[end:]
+
+
 def entry_point(app: typer.Typer) -> Callable[[], None]:
     """Wrap ``app`` so an :class:`AptError` (or an OS error on a file) becomes one line and a non-zero exit
     (2 for the user's input, 1 for a numerical failure, :class:`~apt_design.errors.SynthesisError`)."""
@@ -104,7 +127,11 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
         set_json(False)
         try:
             limit_blas_threads()
-            code = app(standalone_mode=False)  # usage errors come back here, to be printed as one line
+            args = sys.argv[1:]
+            if app.registered_callback is not None:  # a tool with subcommands: its common flags go anywhere
+                names = {c.name or c.callback.__name__.replace("_", "-") for c in app.registered_commands}
+                args = hoist_global_flags(args, names)
+            code = app(args=args, standalone_mode=False)  # usage errors come back here, to be printed as one line
             if isinstance(code, int) and code:
                 sys.exit(code)
         except typer.TyperException as exc:  # a bad option value, a missing argument

@@ -44,7 +44,7 @@ def export(artefact: Path = typer.Argument(..., help="Controller file (JSON, as 
            version: bool = VERSION, quiet: bool = QUIET, verbose: bool = VERBOSE, json_out: bool = JSON) -> None:
     """Discretise ARTEFACT at --fs and write it as a C99 header or a discrete JSON system.
 
-    Example: apt-export out/demo/mu.json --fs 10000 --name fsm_mu -o fsm_mu.h
+    Example: apt-export mu.json -o fsm_mu.h
     """
     from ..stages.export import export_artefact
     from ..models.modelfile import MAX_STATES

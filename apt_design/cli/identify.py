@@ -24,6 +24,8 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         structured: Optional[bool] = typer.Option(None, help="Force (or forbid) the factor-form fit."),
         refine: bool = typer.Option(True, help="Fit the whole chain by output error on every log (SISO)."),
         weighting: Literal["variance", "uniform"] = typer.Option("variance", help="FRF weights: 1/sigma or uniform."),
+        bouc_wen_n: Optional[float] = typer.Option(None, "--bouc-wen-n", help="Hold the Bouc-Wen exponent at this "
+                                                                             "value (default: chosen from the logs)."),
         time_budget: float = typer.Option(120.0, help="Seconds for the output-error fits; the best model so far "
                                                       "is kept after it (with a warning)."),
         figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model."),
@@ -48,7 +50,7 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     say = progress_printer()
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
                        structured=structured, max_order=max_order, refine=refine, weighting=weighting,
-                       time_budget=time_budget, progress=say)
+                       time_budget=time_budget, progress=say, bouc_wen_n=bouc_wen_n)
     path = save_fsm_model(output, res.model)
     m = res.model
     echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}")
@@ -119,6 +121,7 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
                                       select_level_scheduled)
     from ..io.logs import load_log
     from ..sim.predict import nrmse
+    from ..stages.scheduled import check_finite_scores
 
     loaded = [load_log(p, min_samples=256) for p in logs]
     say = progress_printer()
@@ -137,9 +140,15 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
             from ..errors import ConfigError
 
             raise ConfigError(f"'{candidates}' is not a comma-separated list of orders", field="--candidates") from None
-        (poles, e, _), table = select_level_scheduled(fit_set, val, cands, progress=say)
+        with np.errstate(all="ignore"):
+            (poles, e, _), table = select_level_scheduled(fit_set, val, cands, progress=say)
+        check_finite_scores({f"the held-out logs at order {poles}": e})
         echo(f"order {poles} chosen: validation NRMSE " + ", ".join(f"{n}: {100 * v:.2f} %" for n, v, _ in table))
-    model = fit_level_scheduled(loaded, poles, progress=say)
+    with np.errstate(all="ignore"):
+        model = fit_level_scheduled(loaded, poles, progress=say)
+        scores = {lg.name: nrmse(lg.y[(period_of(lg) or 0):], model.simulate(lg)[(period_of(lg) or 0):])
+                  for lg in loaded}
+    check_finite_scores(scores)
     lg0 = loaded[0]
     path = save_scheduled_model(output, model, lg0.input_names, lg0.output_names,
                                 {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")},
@@ -147,8 +156,7 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
     echo(f"wrote {path}: {model.n_modes} modes ({model.info['moving_modes']} moving with the level), levels "
          + ", ".join(f"{lv:.4g}" for lv in model.levels))
     for lg in loaded:
-        per = period_of(lg) or 0
-        echo(f"  {lg.name:<32} level {input_level(lg):.4g}  NRMSE {100 * nrmse(lg.y[per:], model.simulate(lg)[per:]):.2f} %")
+        echo(f"  {lg.name:<32} level {input_level(lg):.4g}  NRMSE {100 * scores[lg.name]:.2f} %")
 
 
 def _int_list(text: str, option: str) -> tuple:
@@ -231,7 +239,8 @@ def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (J
     Example: apt-identify inverse fsm.json data/fsm_sine_1hz_50V.npz data/fsm_sine_10hz_50V.npz -o inverse.json
     """
     from ..io.logs import load_log
-    from ..lssvm.check import compensation_check
+    from ..errors import SynthesisError
+    from ..lssvm.check import compensation_check, worsening_problem
     from ..lssvm.inverse_file import save_inverse
     from ..lssvm.training import train_inverse
     from ..models.modelfile import load_fsm_model
@@ -243,13 +252,17 @@ def inverse(model: Path = typer.Argument(..., help="Identified FSM model file (J
                         n_train=n_train, keep=keep, step=step, max_error=max_error, seed=seed,
                         cutoff_hz=cutoff_hz, progress=progress_printer())
     inv = res.inverse
+    checks = compensation_check(inv, m.hysteresis[0]) if m.hysteresis else []
+    problem = worsening_problem(checks)
+    if problem:
+        raise SynthesisError(problem)
     path = save_inverse(output, inv, {"model": str(model), "logs": [str(p) for p in logs]})
     echo(f"wrote {path}: {inv.model.n_support} support vectors, nh={res.nh}, "
          f"gamma={inv.model.gamma:g}, sigma={inv.model.sigma:g}, delta={inv.delta:.3g} V")
     echo(f"  LOO RMS {res.loo_rmse:.4g} V, training RMS {res.train_rmse:.4g} V on {res.n_train} samples")
-    if m.hysteresis:
+    if checks:
         echo("  residual hysteresis against the model's Bouc-Wen (% of range, 40 V drive): before -> after")
-        for c in compensation_check(inv, m.hysteresis[0]):
+        for c in checks:
             echo(f"    {c.name:<14} {c.before_pct:6.2f} -> {c.after_pct:5.2f}")
 
 

@@ -2,23 +2,18 @@
 
 Pipeline:
 
-1. logs are split into broadband ones (chirp, multisine, noise: more than a decade of
-   excitation on every input), which give the linear part, and the others (large sines,
-   triangles), which give the hysteresis;
-2. nonparametric FRF of the broadband logs: periodic averaging where the log states its
-   periods, H1 with Welch averaging and coherence weights otherwise;
-3. vector fitting in the z-domain with stable poles, the order chosen by validation error
-   on held-out frequencies when not given, converted to the continuous model whose
-   first-order-hold discretisation it is; for SISO models a structured fit in the factor
-   form of SPEC 2.1 refines it when it fits as well (physical parameters);
+1. broadband logs (more than a decade of excitation on every input) give the linear part, the others
+   (large sines, triangles) the hysteresis;
+2. nonparametric FRF of the broadband logs: periodic averaging, or H1 with Welch averaging;
+3. vector fitting in the z-domain with stable poles, the order chosen on held-out frequencies,
+   converted to the continuous model whose first-order-hold discretisation it is; for SISO
+   models a structured fit in the factor form refines it when it fits as well;
 4. Bouc-Wen per input from the other logs: h from the angle through GL⁻¹, the linear
    initialiser, output error on h;
-5. (SISO) the whole chain u → H → GL → y fitted by output error on every log at once
-   (:mod:`apt_design.identify.output_error`), for the vector-fit orders around the chosen one,
-   each log weighted by its residual level in a first fit (the likelihood with a noise variance
-   per log); the order and the Bouc-Wen exponent are chosen by the BIC of that likelihood on the
-   simulation error, not by the FRF, since the FRF of a small log is biased by the hysteresis.
-   The factor form (physical parameters) is reported from the result's poles and zeros.
+5. (SISO) the chain u → H → GL → y fitted by output error on every log at once, each weighted by its
+   residual level (:mod:`apt_design.identify.output_error`); the order and the Bouc-Wen exponent by the
+   BIC of that likelihood (the FRF of a small log is biased by the hysteresis); the factor form reported
+   from the result's poles and zeros.
 
 Normalisation: the linear part is what small-amplitude logs see, so its DC gain K is the
 small-signal gain around a reversal and the hysteresis parameters come out with d + α ≈ 1.
@@ -27,6 +22,7 @@ small-signal gain around a reversal and the hysteresis parameters come out with 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Callable, Sequence
 
 import control
@@ -81,7 +77,14 @@ def _check_logs(logs: Sequence[Log]) -> tuple[int, int, float]:
             raise LogError(f"only {lg.n} samples; identification needs at least 256", path=lg.path)
         if p == 0:
             raise LogError("no output column y: not an FSM log", path=lg.path, field="y")
+        if lg.fs < MIN_FSM_RATE_HZ:
+            raise LogError(f"sampled at {lg.fs:.4g} Hz (a step of {1 / lg.fs:.4g} s): an FSM's modes (100 Hz to 5 kHz) "
+                           f"need a log at {MIN_FSM_RATE_HZ:g} Hz or more; if the time column is not in seconds, "
+                           "declare its unit (units t=ms, or t=us)", path=lg.path, field="t")
     return m, p, fs
+
+
+MIN_FSM_RATE_HZ = 1000.0  # slower logs are refused: a time column in ms read as seconds is 1000 times too slow
 
 
 BOUC_WEN_EXPONENTS = (1.0, 1.5, 2.0, 3.0)
@@ -118,12 +121,11 @@ def _oe_params(fit: OEFit, fit_n: bool) -> int:
     return k + (0 if fit.hysteresis is None else 3 + int(fit_n))
 
 
-BIC_WINDOW = 0.0    # an order must beat every lower one by this much BIC to be chosen; 0, the plain BIC minimum, now
-                    # that each log weighs by its own residual level (the likelihood). A window (Kass & Raftery's 10)
-                    # was needed while every log's relative error weighed the same: BIC then preferred modes fitted
-                    # to the large logs' misfit, which those weights left in place
+BIC_WINDOW = 0.0    # an order must beat every lower one by this much BIC (the plain minimum: each log weighs by
+                    # its own residual level, the likelihood; Kass & Raftery's 10 was for equal relative weights)
 SCREEN_STEPS = 40   # Gauss-Newton steps of each candidate order's fit
 POLISH_STEPS = 150   # and of the chosen one's, with the Bouc-Wen exponent free
+N_SNAP = 0.01       # a free exponent this close (relative) to the screened one is the screened one
 
 
 def _choose_exponent(logs, frf: FRF, n0: int, bw0: BoucWen, f_lo: float, budget: float, progress):
@@ -151,7 +153,7 @@ def _choose_exponent(logs, frf: FRF, n0: int, bw0: BoucWen, f_lo: float, budget:
 
 
 def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order: int, bw0: BoucWen | None,
-                          time_budget: float, progress):
+                          time_budget: float, progress, fixed_n: float | None = None):
     """Output-error fits for the vector-fit orders around ``n0`` (Bouc-Wen exponent held at bw0's), the best
     by BIC on the simulation error of every log; then that one polished with the exponent free, kept when
     BIC says so."""
@@ -198,10 +200,13 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
         return np.inf if r is None else r[1]
 
     sigma = None
-    if bw0 is not None:
+    if bw0 is not None and fixed_n is None:
         bw0, sigma = _choose_exponent(logs, frf, n0, bw0, f_lo, left(), progress)
     else:  # a first fit for each log's residual level
-        sigma = residual_levels(fit_output_error(logs, _vf_poles(frf, n0), None, fit_n=False, f_lo=f_lo,
+        if bw0 is not None:  # the exponent the user fixed, the loop's saturation kept where bw0 puts it
+            scale = abs(bw0.alpha) ** (bw0.n - fixed_n)
+            bw0 = BoucWen(bw0.d, bw0.alpha, bw0.beta * scale, bw0.gamma * scale, float(fixed_n))
+        sigma = residual_levels(fit_output_error(logs, _vf_poles(frf, n0), bw0, fit_n=False, f_lo=f_lo,
                                                  max_nfev=SCREEN_STEPS, time_budget=left()))
     run(n0)
     if not orders_fixed:
@@ -220,13 +225,17 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
     others = [k for k in fits if k != best and fits[k] is not None]
     runner_up = fits[min(others, key=bic)][0] if others else None
     if time.monotonic() < t_end:
-        free = fit.hysteresis is not None
+        free = fit.hysteresis is not None and fixed_n is None
         pol = fit_output_error(logs, _modal_poles(fit), fit.hysteresis, fit_n=free, f_lo=f_lo, max_nfev=POLISH_STEPS,
                                time_budget=left(), progress=progress, sigma=residual_levels(fit))
         b_p = _oe_bic(pol, _oe_params(pol, free))
         if free:
             _say(progress, f"Bouc-Wen exponent free: n = {pol.hysteresis.n:.3f}, BIC {b_p:.1f} "
                            f"(n = {fit.hysteresis.n:g}: {b:.1f})")
+            if abs(pol.hysteresis.n - fit.hysteresis.n) < N_SNAP * fit.hysteresis.n:
+                # the logs cannot tell them apart: the screened exponent, exact (n = 1 runs the exact kernels)
+                pol = replace(pol, hysteresis=replace(pol.hysteresis, n=fit.hysteresis.n))
+                _say(progress, f"  n = {fit.hysteresis.n:g} kept: within {100 * N_SNAP:g} % of the free fit's")
         if b_p < b:
             fit = pol
     return fit, table, runner_up
@@ -244,10 +253,11 @@ def _modal_poles(fit: OEFit) -> np.ndarray:
 
 
 def _output_error_route(logs, frf: FRF, n: int, orders_fixed: bool, max_order: int, bw: BoucWen | None,
-                        time_budget: float, progress, warnings: list):
+                        time_budget: float, progress, warnings: list, fixed_n: float | None = None):
     """The modal output-error fit with its order choice and band; the factor form from its poles replaces it
     when BIC prefers it. Returns (GL, Bouc-Wen, form, factors, report, band) or None."""
-    oe, oe_table, runner_up = _choose_by_simulation(logs, frf, n, orders_fixed, max_order, bw, time_budget, progress)
+    oe, oe_table, runner_up = _choose_by_simulation(logs, frf, n, orders_fixed, max_order, bw, time_budget, progress,
+                                                    fixed_n)
     if oe is None:
         return None
     sys, bw, form, band = oe.linear, oe.hysteresis, "modal output error", None
@@ -307,7 +317,7 @@ def _hysteresis_start(linear: FSMModel, other, hysteresis: bool, siso: bool, m: 
 def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: int | None = None,
                  n_modes: int | None = None, hysteresis: bool = True, structured: bool | None = None,
                  max_order: int = 12, refine: bool = True, weighting: str = "variance", time_budget: float = 120.0,
-                 progress: Callable[[str], None] | None = None) -> FSMIdentification:
+                 progress: Callable[[str], None] | None = None, bouc_wen_n: float | None = None) -> FSMIdentification:
     """Identify the FSM's linear part and per-input Bouc-Wen hysteresis from logs.
 
     Parameters
@@ -325,12 +335,14 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         ``True`` fits the factor form of SPEC 2.1 on the FRF and refines it jointly with Bouc-Wen;
         default: the modal output-error fit, reported in factor form.
     refine : bool
-        The joint output-error fit on every log (SISO); ``False`` keeps the FRF vector fit and the
-        separate Bouc-Wen fit.
+        The joint output-error fit on every log (SISO); ``False`` keeps the vector fit and Bouc-Wen fit.
     weighting : {"variance", "uniform"}
         FRF weights: 1/σ from the measured scatter (default), or uniform (absolute error on G).
     time_budget : float
         Seconds of wall time for the output-error fits; the best model so far is kept after it.
+    bouc_wen_n : float, optional
+        Hold the Bouc-Wen exponent (SISO output error); default: chosen between 1 and the loops'
+        suggestion, then freed, and snapped back when the free fit moves it by less than 1 %.
 
     Returns
     -------
@@ -349,6 +361,8 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     """
     logs = list(logs)
     _check_options(time_budget, n_poles=n_poles, n_zeros=n_zeros, n_modes=n_modes, max_order=max_order)
+    if bouc_wen_n is not None:
+        check_option(bouc_wen_n, "--bouc-wen-n", minimum=0.25, exclusive=False, maximum=4)
     m, p, fs = _check_logs(logs)
     is_bb = [is_broadband(lg) for lg in logs]
     other = [lg for lg, b in zip(logs, is_bb) if not b]
@@ -378,7 +392,8 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
             warnings.append("joint refinement did not lower the output error; kept the separate fits")
     elif siso and refine:
         _say(progress, "output error of the whole chain on every log")
-        r = _output_error_route(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress, warnings)
+        r = _output_error_route(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress, warnings,
+                                bouc_wen_n)
         if r is not None:
             sys, bw, form, factors, joint, band = r
     return finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records,

@@ -59,8 +59,13 @@ def _response(cols: dict, nf: int, path) -> np.ndarray:
     if "re" in cols and "im" in cols:
         return (np.asarray(cols["re"], float) + 1j * np.asarray(cols["im"], float))[:, None, None]
     if "mag" in cols and "phase_deg" in cols:
-        return (np.asarray(cols["mag"], float) * np.exp(1j * np.radians(np.asarray(cols["phase_deg"], float))))[
-            :, None, None]
+        ph = np.asarray(cols["phase_deg"], float)
+        if ph.size >= 10 and np.all(np.isfinite(ph)) and np.ptp(ph) > 0 and np.max(np.abs(ph)) <= np.pi * 1.001 and \
+                np.ptp(np.log(np.maximum(np.abs(np.asarray(cols["mag"], float)), 1e-300))) > np.log(3.0):
+            raise LogError(f"stays within ±π (largest |value| {np.max(np.abs(ph)):.4g}) while the magnitude changes "
+                           "threefold: radians, not degrees; convert the column to degrees", path=path,
+                           field="phase_deg")
+        return (np.asarray(cols["mag"], float) * np.exp(1j * np.radians(ph)))[:, None, None]
     raise LogError("missing response: give G, or re and im, or mag and phase_deg", path=path, field="G")
 
 

@@ -11,7 +11,7 @@ from ..paper import RIG_FS_HZ
 from ..sim.excitation import excitation
 from .inverse import InverseHysteresis
 
-__all__ = ["CompensationCase", "compensation_check"]
+__all__ = ["worsening_problem", "CompensationCase", "compensation_check"]
 
 
 @dataclass(frozen=True)
@@ -47,3 +47,24 @@ def compensation_check(inv: InverseHysteresis, true_hysteresis: BoucWen, *, ampl
                         np.max(np.abs(v[last] - h_des[last])) / np.ptp(h_des[last]) * 100))
         out.append(CompensationCase(name, res[0][0], res[1][0], res[1][1]))
     return out
+
+
+def worsening_problem(cases) -> str | None:
+    """Why an inverse must not be written: it leaves more residual hysteresis than no compensation on one of
+    its check cases (:func:`compensation_check`); None when it reduces it on every case.
+
+    Examples
+    --------
+    >>> worsening_problem([CompensationCase("sine 1 Hz", 15.3, 70.2, 80.0)])[:40]
+    'the inverse makes the residual hysteresi'
+    >>> worsening_problem([CompensationCase("sine 1 Hz", 15.3, 0.4, 1.0)]) is None
+    True
+    """
+    bad = [c for c in cases if not c.after_pct < c.before_pct]
+    if not bad:
+        return None
+    worst = max(bad, key=lambda c: c.after_pct - c.before_pct)
+    return (f"the inverse makes the residual hysteresis worse on the model ({worst.name}: {worst.before_pct:.1f} % "
+            f"without it, {worst.after_pct:.1f} % with it; {len(bad)} of {len(cases)} checks): train it on "
+            "large-amplitude logs that sweep the range (sines at 1 and 10 Hz, 50 V), not small-signal ones; "
+            "nothing written")

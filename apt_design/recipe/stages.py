@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, SynthesisError
 from ..io.atomic import json_safe, write_json_atomic
 from .kinds import REGISTRY, stage_kind, stage_options
 from .stage_checks import (check_composite, check_export, check_inverse, check_pi, check_robust, check_simulate,
@@ -109,7 +109,7 @@ def _stage_identify_gimbal(recipe, st, done, out: Path, say, logs):
 
 @stage_kind("inverse", inputs=("logs", "model"), options=INVERSE_OPTIONS, check=check_inverse)
 def _stage_inverse(recipe, st, done, out: Path, say, logs):
-    from ..lssvm.check import compensation_check
+    from ..lssvm.check import compensation_check, worsening_problem
     from ..lssvm.inverse_file import save_inverse
     from ..lssvm.training import train_inverse
     from ..models.modelfile import load_fsm_model
@@ -117,8 +117,12 @@ def _stage_inverse(recipe, st, done, out: Path, say, logs):
     o = stage_options(st)
     m = load_fsm_model(artefact_path(done, st.spec["model"], out))
     res = train_inverse(m, logs, progress=say, **o)
+    checks = compensation_check(res.inverse, m.hysteresis[0]) if m.hysteresis else []
+    problem = worsening_problem(checks)
+    if problem:
+        raise SynthesisError(problem)
     p = save_inverse(out / f"{st.name}.json", res.inverse)
-    comp = [vars(c) for c in compensation_check(res.inverse, m.hysteresis[0])] if m.hysteresis else []
+    comp = [vars(c) for c in checks]
     return [p.name], {"loo_rmse_V": res.loo_rmse, "compensation": comp}
 
 

@@ -6,13 +6,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
-from ..errors import ConfigError
+import numpy as np
+
+from ..errors import ConfigError, SynthesisError
 from ..identify.scheduled import group_by_level
 from ..identify.scheduled_compact import (CompactScheduledModel, fit_compact_scheduled, nrmse_periodic,
                                           save_compact_scheduled, select_compact_scheduled)
 from ..io.logs import Log, load_log
 
-__all__ = ["CompactIdentification", "held_out_split", "identify_compact_scheduled"]
+__all__ = ["CompactIdentification", "held_out_split", "identify_compact_scheduled", "check_finite_scores"]
 
 
 @dataclass(frozen=True)
@@ -81,9 +83,20 @@ def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=No
 def _written(model, loaded, log_paths, out_path, table) -> CompactIdentification:
     """Write the model with its provenance; the result with the NRMSE of every log."""
     lg0 = loaded[0]
+    with np.errstate(all="ignore"):
+        per_log = {lg.name: nrmse_periodic(lg, model.simulate(lg)) for lg in loaded}
+    check_finite_scores(per_log)
     path = save_compact_scheduled(out_path, model, lg0.input_names, lg0.output_names,
                                   {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")},
                                   {"logs": [str(getattr(p, "path", p)) for p in log_paths],
                                    "structure_table": [list(r) for r in table]})
-    per_log = {lg.name: nrmse_periodic(lg, model.simulate(lg)) for lg in loaded}
     return CompactIdentification(model, Path(path), table, per_log)
+
+
+def check_finite_scores(per_log: dict) -> None:
+    """Refuse a model whose simulation error on a log is not a number (nothing is written)."""
+    bad = [name for name, e in per_log.items() if not np.isfinite(e)]
+    if bad:
+        raise SynthesisError(f"the fitted model's simulation error is not a number on {len(bad)} log(s) (first: "
+                             f"{bad[0]}): the logs are not periodic multisines at two or more levels, or the fit "
+                             "diverged; nothing written")

@@ -1,0 +1,84 @@
+"""The chain from a user's logs to a header with default options only, on seeded plants of the FSM class.
+
+For each plant (``apt_design.sim.fsm_class.draw_fsm``, seeds given on the command line, default
+300-309): its commissioning logs are written, then, as a user types them, ``apt-identify fsm`` →
+``apt-synth pi`` → ``apt-synth mu`` → ``apt-synth composite`` → ``apt-export``, none with an
+option. On the *true* plant: the digital-loop margins of the PI and the μ feedback (Tustin K, ZOH
+plant, one sample of computation) and the composite law's 100 µrad step overshoot.
+
+    .venv/bin/python benchmarks/default_chain.py [SEED ...]
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import control
+import numpy as np
+
+from apt_design.analysis.margins import digital_loop_margins
+from apt_design.io.logs import save_log
+from apt_design.sim.fsm_class import draw_fsm, standard_logs
+from apt_design.stages.composite import step_response
+from apt_design.synth.composite_file import load_composite
+from apt_design.synth.controller_file import load_controller
+
+BIN = Path(sys.executable).parent
+
+
+def chain(seed: int, root) -> dict:
+    """One plant through the chain; the steps' times, the first failure, and the figures on the true plant."""
+    d = draw_fsm(seed)
+    w = Path(root) / f"s{seed}"
+    w.mkdir(parents=True, exist_ok=True)
+    logs = [str(save_log(w / f"log{i}.npz", lg)) for i, lg in enumerate(standard_logs(d).train)]
+    out = {"seed": seed, "n": d.model.hysteresis[0].n, "modes": len(d.modes)}
+    steps = [("identify", ["apt-identify", "fsm", *logs, "-o", "fsm.json"]),
+             ("pi", ["apt-synth", "pi", "fsm.json", "-o", "pi.json"]),
+             ("mu", ["apt-synth", "mu", "fsm.json", "-o", "mu.json"]),
+             ("composite", ["apt-synth", "composite", "fsm.json", "-k", "mu.json", "-o", "law.json"]),
+             ("export", ["apt-export", "law.json", "-o", "law.h"])]
+    for name, cmd in steps:
+        t = time.perf_counter()
+        r = subprocess.run([str(BIN / cmd[0]), *cmd[1:]], cwd=w, capture_output=True, text=True)
+        out[f"{name}_s"] = round(time.perf_counter() - t, 1)
+        if r.returncode:
+            out["failed"] = f"{name}: {(r.stderr.strip().splitlines() or ['?'])[-1][:300]}"
+            return out
+    G = d.model.nominal_slope[0] * control.ss(d.model.linear)
+    for k in ("pi", "mu"):
+        stable, m = digital_loop_margins(load_controller(w / f"{k}.json").K, G, 1e4)
+        out[k] = {"stable": stable, "gm_db": round(m.gain_margin_db, 2), "pm_deg": round(m.phase_margin_deg, 1)}
+    *_, sm = step_response(d.model, load_composite(w / "law.json")[0])
+    out["overshoot_pct"] = round(sm.overshoot_pct, 2)
+    return out
+
+
+def main(seeds) -> list:
+    with tempfile.TemporaryDirectory() as root, ProcessPoolExecutor(2) as ex:
+        rows = list(ex.map(chain, seeds, [root] * len(seeds)))
+    for r in rows:
+        print(json.dumps(r))
+    ok = [r for r in rows if "failed" not in r]
+    print(f"{len(ok)} of {len(rows)} plants through the whole chain with default options")
+    for k in ("pi", "mu"):
+        gm = np.array([r[k]["gm_db"] for r in ok])
+        pm = np.array([abs(r[k]["pm_deg"]) for r in ok])
+        if ok:
+            print(f"{k} on the true plant: GM median {np.median(gm):.2f} dB, worst {gm.min():.2f}; "
+                  f"|PM| median {np.median(pm):.1f} deg, worst {pm.min():.1f}")
+    ov = np.array([r["overshoot_pct"] for r in ok])
+    if ok:
+        print(f"composite step overshoot on the true plant: median {np.median(ov):.2f} %, "
+              f"95th {np.percentile(ov, 95):.2f} %, worst {ov.max():.2f} %")
+    return rows
+
+
+if __name__ == "__main__":
+    main([int(s) for s in sys.argv[1:]] or list(range(300, 310)))

@@ -1,0 +1,50 @@
+"""Logs to header with default options only, on plants of the FSM class that no default was tuned on.
+
+The chain of ``benchmarks/default_chain.py`` (which prints the distribution over ten plants) on three
+seeded plants of ``apt_design.sim.fsm_class``, among them one with a Bouc-Wen exponent of 2.
+"""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from default_chain import chain  # noqa: E402
+
+SEEDS = (300, 301, 302)
+
+
+@pytest.fixture(scope="module")
+def rows(tmp_path_factory):
+    from concurrent.futures import ProcessPoolExecutor
+
+    root = tmp_path_factory.mktemp("chain")
+    with ProcessPoolExecutor(2) as ex:
+        return list(ex.map(chain, SEEDS, [root] * len(SEEDS)))
+
+
+def test_the_draws_include_a_bouc_wen_exponent_other_than_one(rows):
+    assert any(r["n"] != 1 for r in rows) and any(r["n"] == 1 for r in rows)
+
+
+def test_every_step_succeeds_with_default_options(rows):
+    bad = [f"seed {r['seed']}: {r['failed']}" for r in rows if "failed" in r]
+    assert not bad, "; ".join(bad)
+
+
+def test_the_feedbacks_keep_3_db_and_30_deg_on_the_true_plant(rows):
+    for r in rows:
+        for k in ("pi", "mu"):
+            m = r[k]
+            assert m["stable"] and m["gm_db"] >= 3.0 and abs(m["pm_deg"]) >= 30.0, (r["seed"], k, m)
+
+
+def test_the_composite_step_overshoots_at_most_5_percent_on_the_true_plant_when_n_is_1(rows):
+    # a model with n != 1 is inverted through an n = 1 stand-in (apt_design.synth.composite_hysteresis); its
+    # overshoot is what the benchmark reports, not yet within 5 %
+    for r in rows:
+        if r["n"] == 1:
+            assert r["overshoot_pct"] <= 5.0, r
+        else:
+            assert r["overshoot_pct"] <= 15.0, r
