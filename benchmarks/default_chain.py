@@ -4,7 +4,8 @@ For each plant (``apt_design.sim.fsm_class.draw_fsm``, seeds given on the comman
 300-309): its commissioning logs are written, then, as a user types them, ``apt-identify fsm`` →
 ``apt-synth pi`` → ``apt-synth mu`` → ``apt-synth composite`` → ``apt-export``, none with an
 option. On the *true* plant: the digital-loop margins of the PI and the μ feedback (Tustin K, ZOH
-plant, one sample of computation) and the composite law's 100 µrad step overshoot.
+plant, one sample of computation) and the composite law's 100 µrad step overshoot; and the μ loop's
+margins as ``apt-synth mu``, ``apt-synth composite`` and ``apt-export --model`` each report them.
 
     .venv/bin/python benchmarks/default_chain.py [SEED ...]
 """
@@ -43,7 +44,8 @@ def chain(seed: int, root) -> dict:
              ("pi", ["apt-synth", "pi", "fsm.json", "-o", "pi.json"]),
              ("mu", ["apt-synth", "mu", "fsm.json", "-o", "mu.json"]),
              ("composite", ["apt-synth", "composite", "fsm.json", "-k", "mu.json", "-o", "law.json"]),
-             ("export", ["apt-export", "law.json", "-o", "law.h"])]
+             ("export", ["apt-export", "law.json", "-o", "law.h"]),
+             ("export_mu", ["apt-export", "mu.json", "-o", "mu.h", "--model", "fsm.json", "--json"])]
     for name, cmd in steps:
         t = time.perf_counter()
         r = subprocess.run([str(BIN / cmd[0]), *cmd[1:]], cwd=w, capture_output=True, text=True)
@@ -51,6 +53,13 @@ def chain(seed: int, root) -> dict:
         if r.returncode:
             out["failed"] = f"{name}: {(r.stderr.strip().splitlines() or ['?'])[-1][:300]}"
             return out
+        if name == "export_mu":
+            dm = json.loads(r.stdout)["discrete_loop_margins"]
+            out["margins_export"] = [dm["gain_margin_db"], dm["phase_margin_deg"]]
+    f = load_controller(w / "mu.json").figures
+    out["margins_synth"] = [f["gain_margin_db_with_delay"], f["phase_margin_deg_with_delay"]]
+    law_figs = json.loads((w / "law.json").read_text())["figures"]
+    out["margins_composite"] = [law_figs["gain_margin_db"], law_figs["phase_margin_deg"]]
     G = d.model.nominal_slope[0] * control.ss(d.model.linear)
     for k in ("pi", "mu"):
         stable, m = digital_loop_margins(load_controller(w / f"{k}.json").K, G, 1e4)

@@ -48,3 +48,10 @@ def test_the_composite_step_overshoots_at_most_5_percent_on_the_true_plant_when_
             assert r["overshoot_pct"] <= 5.0, r
         else:
             assert r["overshoot_pct"] <= 15.0, r
+
+
+def test_one_loop_has_one_set_of_margins_in_every_command(rows):
+    for r in rows:
+        ref = r["margins_synth"]
+        for k in ("margins_composite", "margins_export"):
+            assert abs(r[k][0] - ref[0]) <= 0.01 and abs(r[k][1] - ref[1]) <= 0.01, (r["seed"], k, r[k], ref)

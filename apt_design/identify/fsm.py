@@ -8,8 +8,7 @@ Pipeline:
 3. vector fitting in the z-domain with stable poles, the order chosen on held-out frequencies,
    converted to the continuous model whose first-order-hold discretisation it is; for SISO
    models a structured fit in the factor form refines it when it fits as well;
-4. Bouc-Wen per input from the other logs: h from the angle through GL⁻¹, the linear
-   initialiser, output error on h;
+4. Bouc-Wen per input from the other logs: h from the angle through GL⁻¹, output error on h;
 5. (SISO) the chain u → H → GL → y fitted by output error on every log at once, each weighted by its
    residual level (:mod:`apt_design.identify.output_error`); the order and the Bouc-Wen exponent by the
    BIC of that likelihood (the FRF of a small log is biased by the hysteresis); the factor form reported
@@ -49,9 +48,11 @@ __all__ = ["FSMIdentification", "identify_fsm", "estimate_frf", "select_order", 
 MAX_ORDER_LIMIT = 200  # poles of one FSM model; the SISO plants here need 4-12, CubeSpec's MIMO fit 40-60
 
 
-def _check_options(time_budget: float, **orders) -> None:
+def _check_options(time_budget: float, bouc_wen_n: float | None, **orders) -> None:
     if not (np.isfinite(time_budget) and time_budget > 0):
         raise ConfigError(f"time budget {time_budget!r} is not a positive number of seconds", field="--time-budget")
+    if bouc_wen_n is not None:
+        check_option(bouc_wen_n, "--bouc-wen-n", minimum=0.25, exclusive=False, maximum=4)
     for key, v in orders.items():
         if v is not None:
             opt = {"n_poles": "--poles", "n_zeros": "--zeros", "n_modes": "--modes"}.get(key, "--max-order")
@@ -121,8 +122,7 @@ def _oe_params(fit: OEFit, fit_n: bool) -> int:
     return k + (0 if fit.hysteresis is None else 3 + int(fit_n))
 
 
-BIC_WINDOW = 0.0    # an order must beat every lower one by this much BIC (the plain minimum: each log weighs by
-                    # its own residual level, the likelihood; Kass & Raftery's 10 was for equal relative weights)
+BIC_WINDOW = 0.0    # BIC an order must beat every lower one by (0: the minimum; logs weigh by their own residual)
 SCREEN_STEPS = 40   # Gauss-Newton steps of each candidate order's fit
 POLISH_STEPS = 150   # and of the chosen one's, with the Bouc-Wen exponent free
 N_SNAP = 0.01       # a free exponent this close (relative) to the screened one is the screened one
@@ -225,20 +225,24 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
     others = [k for k in fits if k != best and fits[k] is not None]
     runner_up = fits[min(others, key=bic)][0] if others else None
     if time.monotonic() < t_end:
-        free = fit.hysteresis is not None and fixed_n is None
-        pol = fit_output_error(logs, _modal_poles(fit), fit.hysteresis, fit_n=free, f_lo=f_lo, max_nfev=POLISH_STEPS,
-                               time_budget=left(), progress=progress, sigma=residual_levels(fit))
-        b_p = _oe_bic(pol, _oe_params(pol, free))
-        if free:
-            _say(progress, f"Bouc-Wen exponent free: n = {pol.hysteresis.n:.3f}, BIC {b_p:.1f} "
-                           f"(n = {fit.hysteresis.n:g}: {b:.1f})")
-            if abs(pol.hysteresis.n - fit.hysteresis.n) < N_SNAP * fit.hysteresis.n:
-                # the logs cannot tell them apart: the screened exponent, exact (n = 1 runs the exact kernels)
-                pol = replace(pol, hysteresis=replace(pol.hysteresis, n=fit.hysteresis.n))
-                _say(progress, f"  n = {fit.hysteresis.n:g} kept: within {100 * N_SNAP:g} % of the free fit's")
-        if b_p < b:
-            fit = pol
+        fit = _polished(logs, fit, b, f_lo, fixed_n is None, left(), progress)
     return fit, table, runner_up
+
+
+def _polished(logs, fit: OEFit, b: float, f_lo: float, free_n: bool, budget: float, progress) -> OEFit:
+    """The fit polished (exponent free unless fixed), kept when BIC prefers it; a free exponent within
+    :data:`N_SNAP` of the screened one is the screened one (the logs cannot tell them apart)."""
+    free = fit.hysteresis is not None and free_n
+    pol = fit_output_error(logs, _modal_poles(fit), fit.hysteresis, fit_n=free, f_lo=f_lo, max_nfev=POLISH_STEPS,
+                           time_budget=budget, progress=progress, sigma=residual_levels(fit))
+    b_p = _oe_bic(pol, _oe_params(pol, free))
+    if free:
+        _say(progress, f"Bouc-Wen exponent free: n = {pol.hysteresis.n:.3f}, BIC {b_p:.1f} "
+                       f"(n = {fit.hysteresis.n:g}: {b:.1f})")
+        if abs(pol.hysteresis.n - fit.hysteresis.n) < N_SNAP * fit.hysteresis.n:
+            pol = replace(pol, hysteresis=replace(pol.hysteresis, n=fit.hysteresis.n))
+            _say(progress, f"  n = {fit.hysteresis.n:g} kept: within {100 * N_SNAP:g} % of the free fit's")
+    return pol if b_p < b else fit
 
 
 def _vf_poles(frf: FRF, order: int) -> np.ndarray:
@@ -341,8 +345,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     time_budget : float
         Seconds of wall time for the output-error fits; the best model so far is kept after it.
     bouc_wen_n : float, optional
-        Hold the Bouc-Wen exponent (SISO output error); default: chosen between 1 and the loops'
-        suggestion, then freed, and snapped back when the free fit moves it by less than 1 %.
+        Hold the Bouc-Wen exponent (SISO output error); default: chosen from the logs.
 
     Returns
     -------
@@ -360,9 +363,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     True
     """
     logs = list(logs)
-    _check_options(time_budget, n_poles=n_poles, n_zeros=n_zeros, n_modes=n_modes, max_order=max_order)
-    if bouc_wen_n is not None:
-        check_option(bouc_wen_n, "--bouc-wen-n", minimum=0.25, exclusive=False, maximum=4)
+    _check_options(time_budget, bouc_wen_n, n_poles=n_poles, n_zeros=n_zeros, n_modes=n_modes, max_order=max_order)
     m, p, fs = _check_logs(logs)
     is_bb = [is_broadband(lg) for lg in logs]
     other = [lg for lg, b in zip(logs, is_bb) if not b]
@@ -392,8 +393,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
             warnings.append("joint refinement did not lower the output error; kept the separate fits")
     elif siso and refine:
         _say(progress, "output error of the whole chain on every log")
-        r = _output_error_route(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress, warnings,
-                                bouc_wen_n)
+        r = _output_error_route(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress, warnings, bouc_wen_n)
         if r is not None:
             sys, bw, form, factors, joint, band = r
     return finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records,

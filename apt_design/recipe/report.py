@@ -47,6 +47,12 @@ def _structures_text(results: dict) -> list[str]:
     return L
 
 
+def _plant_name(which) -> str:
+    """How the report names the plant a simulation ran on."""
+    return {"paper-fsm": "the paper's simulation FSM", "prototype-fsm": "the paper's prototype FSM",
+            "model": "the identified model"}.get(which, f"`{which}`")
+
+
 def _controllers_section(L: list, arts: list, results: dict, sims: list, done: dict, out, PAPER: dict,
                          paper: str) -> None:
     """The controllers compared: the table beside the paper's, Table II, the structures, the figures."""
@@ -70,7 +76,8 @@ def _controllers_section(L: list, arts: list, results: dict, sims: list, done: d
             if k in PAPER:
                 row.append(_fmt(PAPER[k].get(f), scale))
         L.append("| " + " | ".join(row) + " |")
-    L += [""] + [f"- **{k}**: {r['controller']}. {r.get('description', '')}".rstrip() for k, r in results.items()]
+    L += [""] + [f"- **{k}**: {r['controller']}, simulated on {_plant_name(r.get('plant'))}. "
+                 f"{r.get('description', '')}".rstrip() for k, r in results.items()]
     L += ["", "Table II signals (100 µrad), RMS error (µrad); the paper's were measured on the prototype:", "",
           "| signal | " + " | ".join(labels) + " | pi (paper, prototype) | composite (paper, prototype) |",
           "|---|" + "---|" * (len(labels) + 2)]
@@ -244,6 +251,7 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
                                                                     and not law else "")
         if r.get("description"):
             results[key]["description"] = md_escape(r["description"])
+        results[key]["plant"] = md_escape(str(r.get("plant", "?")))
         if key in PAPER:
             results[key]["paper"] = PAPER[key]
     term_res = {}

@@ -24,7 +24,7 @@ IDENTIFY_FSM_OPTIONS = {"n_poles": "int | None", "n_zeros": "int | None", "n_mod
 INVERSE_OPTIONS = {"nh": "int | None", "delta": "float | None", "mode": "str", "lag": "int", "gamma": "float | None",
                    "sigma": "float | None", "n_train": "int", "keep": "int", "step": "float",
                    "max_error": "float | None", "seed": "int", "cutoff_hz": "float | None"}
-PI_OPTIONS = {"method": "str", "phase_margin": "float", "crossover_hz": "float", "delay_samples": "float",
+PI_OPTIONS = {"method": "str", "phase_margin": "float", "crossover_hz": "float | None", "min_gm_db": "float", "delay_samples": "float",
               "relay": "float", "tau_c": "float | None", "kp": "float | None", "ki": "float | None"}
 ROBUST_OPTIONS = {"method": "str", "eps": "float | None", "max_iter": "int", "design_scale": "float", "reduce": "bool",
                   "design_delay": "bool", "allow_unstable_digital": "bool", "target_gm": "float",

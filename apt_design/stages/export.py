@@ -58,9 +58,14 @@ def discrete_loop_margins(G, kd, delay_samples: int = 1, npts: int = 100_000) ->
 
 
 def _best_prewarp(K, fs: float, realization, start_hz):
-    """Automatic Tustin prewarp among the design's crossover and 12 frequencies from 10 Hz to fs/4: of those
-    whose discrete response stays within the bound below fs/50 (where the export is checked), the one
-    closest to the continuous response up to fs/10; if none does, the one closest below fs/50."""
+    """Automatic Tustin prewarp: the design's crossover when its discrete response stays within the bound below
+    fs/50 (where the export is checked), so the exported loop is the one ``apt-synth`` and ``apt-synth composite``
+    report; else, among 12 frequencies from 10 Hz to fs/4, of those within the bound the one closest to the
+    continuous response up to fs/10, and if none is, the one closest below fs/50."""
+    if start_hz:
+        kd = discretize(K, fs, "tustin", start_hz, realization)
+        if discrete_frequency_error(K, kd, 0.02 * fs) <= FREQ_ERROR_WARN:
+            return float(start_hz)
     cands = ([start_hz] if start_hz else []) + list(np.geomspace(10.0, 0.25 * fs, 12))
     scored = []
     for f in cands:
@@ -249,6 +254,14 @@ def artefact_rate(d: dict) -> float | None:
     return None
 
 
+def _rate(d: dict, fs: float | None, src) -> float:
+    """``fs``, else the artefact's own rate; refused when neither is known."""
+    fs = artefact_rate(d) if fs is None else fs
+    if fs is None:
+        raise ConfigError("the artefact states no sample rate: give --fs", path=src, field="--fs")
+    return fs
+
+
 def export_artefact(src, *, fs: float | None = None, fmt: str | None = None, name: str | None = None, out, method: str = "tustin",
                     prewarp_hz: float | None = None, precision: str = "double", realization: str | None = None,
                     umin: float = -math.inf, umax: float = math.inf, antiwindup: bool = True, model=None,
@@ -285,10 +298,7 @@ def export_artefact(src, *, fs: float | None = None, fmt: str | None = None, nam
     ExportResult
     """
     d = read_json(src)
-    if fs is None:
-        fs = artefact_rate(d)
-        if fs is None:
-            raise ConfigError("the artefact states no sample rate: give --fs", path=src, field="--fs")
+    fs = _rate(d, fs, src)
     fmt, name = _check_export_options(fmt, name, out, fs, precision, umin, umax, pole_tol, accept_error,
                                       error_resolution)
     if prewarp_hz is not None:

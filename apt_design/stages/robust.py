@@ -134,7 +134,7 @@ def _mu_stage(G, Gs, W, res, design_scale, auto, fs, targets, out_path, **kw):
             if kw.get("progress"):
                 kw["progress"](f"the mu controller misses {DIGITAL_MIN_GM_DB:g} dB / {DIGITAL_MIN_PM_DEG:g} deg on "
                                f"the digital loop: D-K again at {bw:.4g} Hz")
-            W = target_weights(bw, fs, targets or DesignTargets())
+            W = target_weights(bw, fs, targets or DesignTargets(), auto.get("resonance_peak", 1.0))
             res = hinf_fsm(Gs, W)
             auto = auto | {"design_bandwidth_hz": bw, "mu_bandwidth_fallback": factor}
         K, mu_figs, fig, extra = _mu_synthesis(Gs, W, res, out_path, **kw)
@@ -230,6 +230,19 @@ def targets_from_options(gain_margin_db: float = 6.0, phase_margin_deg: float = 
                          max_hz=max_hz)
 
 
+def _check_options(weights, fs, mu: bool, max_iter, eps) -> None:
+    if fs is not None:
+        check_rate(fs)
+    if mu:
+        check_option(max_iter, "--max-iter", minimum=1, exclusive=False, integer=True, maximum=100)
+    if eps is not None:
+        check_option(eps, "--eps", minimum=0, maximum=MAX_EPS)
+    if isinstance(weights, str) and not is_auto(weights) and weights not in ("paper-sim", "paper-prototype") \
+            and Path(weights).suffix.lower() not in (".yaml", ".yml", ".json"):
+        raise ConfigError(f"weights '{weights}' are not auto, paper-sim, paper-prototype or a .yaml/.json file",
+                          field="--weights")
+
+
 def is_auto(weights) -> bool:
     """Whether ``weights`` asks for the automatic weights (``None`` or ``"auto"``)."""
     return weights is None or (isinstance(weights, str) and weights == "auto")
@@ -269,16 +282,7 @@ def design_fsm_robust(model_path, out_path, *, weights="auto", mu: bool = False,
         the loop as it will run (the paper designs on d·GL alone, the default). The controller is
         returned for d·GL; its margins are reported with and without the delay.
     """
-    if fs is not None:
-        check_rate(fs)
-    if isinstance(weights, str) and not is_auto(weights) and weights not in ("paper-sim", "paper-prototype") \
-            and Path(weights).suffix.lower() not in (".yaml", ".yml", ".json"):
-        raise ConfigError(f"weights '{weights}' are not auto, paper-sim, paper-prototype or a .yaml/.json file",
-                          field="--weights")
-    if mu:
-        check_option(max_iter, "--max-iter", minimum=1, exclusive=False, integer=True, maximum=100)
-    if eps is not None:
-        check_option(eps, "--eps", minimum=0, maximum=MAX_EPS)
+    _check_options(weights, fs, mu, max_iter, eps)
     drawn = [k for k in (("mu", "dscales") if mu else ()) + ("weighted",)] if figure else []
     check_outputs([out_path, *((figure_paths(out_path)[k], f"the {k} figure") for k in drawn)],
                   [model_path, weights if isinstance(weights, (str, Path)) and not is_auto(weights) else None])

@@ -7,8 +7,9 @@ for G is K/g₀. The weights of one bandwidth ω_b are
 
 * ``w1`` = makeweight(1/``low_error``, ω_b, 1/``peak_sensitivity``): |S| below ``low_error`` at
   low frequency, crossing 1 at ω_b, peak at most ``peak_sensitivity``;
-* ``w2`` = makeweight(``low_effort``, ``effort_corner``·ω_b, ``high_effort``): the controller's gain
-  (in units of 1/g₀) free below the crossover and rolled off above;
+* ``w2`` = makeweight(``low_effort``, ``effort_corner``·ω_b, ``high_effort``·peak, order 2): the
+  controller's gain (in units of 1/g₀) free below the crossover and rolled off above, second order, to
+  below the resonances' peak (``peak`` = max |G|/g₀, :func:`resonance_peak`);
 * ``wu`` = makeweight(``uncertainty_dc``, ω_u, 2): input-multiplicative uncertainty, ``uncertainty_dc``
   at low frequency and 100 % at ω_u = 2π·``uncertainty_hz`` (default fs/4: sampling and hold);
 * ``wr`` = 1.
@@ -31,7 +32,7 @@ from ..errors import ConfigError, SynthesisError
 from .hinf import HinfResult, hinf_fsm
 from .weights import FSMWeights, makeweight
 
-__all__ = ["DesignTargets", "BandwidthTrial", "BandwidthChoice", "plant_gain", "target_weights",
+__all__ = ["DesignTargets", "BandwidthTrial", "BandwidthChoice", "plant_gain", "resonance_peak", "target_weights",
            "digital_margins", "search_bandwidth", "design_plant"]
 
 
@@ -92,10 +93,12 @@ class BandwidthChoice:
     result: HinfResult
     trials: tuple
     targets: DesignTargets = field(default_factory=DesignTargets)
+    peak: float = 1.0
 
     def figures(self) -> dict:
         """The targets and the search, as the controller file records them."""
         return {"weights": "auto", "design_bandwidth_hz": self.bandwidth_hz, "plant_gain": self.scale,
+                "resonance_peak": self.peak,
                 "targets": {k: v for k, v in asdict(self.targets).items() if v is not None},
                 "bandwidth_trials": [asdict(t) for t in self.trials]}
 
@@ -117,8 +120,30 @@ def plant_gain(G) -> float:
     return g
 
 
-def target_weights(bandwidth_hz: float, fs: float, targets: DesignTargets = DesignTargets()) -> FSMWeights:
+def resonance_peak(G) -> float:
+    """max |G(jω)| / g₀ (at least 1): how far the plant's resonances rise above its low-frequency gain.
+
+    Examples
+    --------
+    >>> w = 2 * np.pi * 300.0
+    >>> round(resonance_peak(control.tf([w * w], [1.0, 2 * 0.05 * w, w * w])), 1)
+    10.0
+    """
+    G = control.ss(G)
+    p = np.abs(control.poles(G))
+    p = p[p > 1e-9]
+    lo, hi = (p.min() / 100, p.max() * 10) if p.size else (1e-2, 1e6)
+    w = np.geomspace(lo, hi, 4000)
+    mag = np.abs(np.asarray(G.frequency_response(w).complex)).reshape(-1)
+    return max(1.0, float(mag.max()) / plant_gain(G))
+
+
+def target_weights(bandwidth_hz: float, fs: float, targets: DesignTargets = DesignTargets(),
+                   peak: float = 1.0) -> FSMWeights:
     """The weights of the module's docstring for one bandwidth, on the plant of unit low-frequency gain.
+
+    ``peak`` (:func:`resonance_peak`) raises w2's high-frequency gain, so that the controller rolls off
+    (second order) below the resonances' loop gain.
 
     Examples
     --------
@@ -130,7 +155,7 @@ def target_weights(bandwidth_hz: float, fs: float, targets: DesignTargets = Desi
     wu_hz = targets.uncertainty_hz or fs / 4
     t = targets
     return FSMWeights(makeweight(1 / t.low_error, wb, 1 / t.peak_sensitivity),
-                      makeweight(t.low_effort, t.effort_corner * wb, t.high_effort),
+                      makeweight(t.low_effort, t.effort_corner * wb, t.high_effort * max(peak, 1.0), order=2),
                       control.tf([1.0], [1.0]), makeweight(t.uncertainty_dc, 2 * np.pi * wu_hz, 2.0))
 
 
@@ -148,7 +173,8 @@ def digital_margins(G, K, fs: float, delay_samples: float = LOOP_DELAY_SAMPLES) 
 def _trial(G, fs, f, targets, delay_samples, quick) -> tuple[BandwidthTrial, HinfResult | None]:
     g0 = plant_gain(G)
     try:
-        res = hinf_fsm(design_plant(G, fs, delay_samples), target_weights(f, fs, targets), quick=quick)
+        res = hinf_fsm(design_plant(G, fs, delay_samples), target_weights(f, fs, targets, resonance_peak(G)),
+                       quick=quick)
     except SynthesisError as exc:
         return BandwidthTrial(f, np.inf, -np.inf, -np.inf, 0.0, False, exc.message[:120]), None
     stable, m = digital_margins(G, control.ss(res.K) / g0, fs, delay_samples)
@@ -209,5 +235,5 @@ def search_bandwidth(G, fs: float, targets: DesignTargets = DesignTargets(), *,
             raise SynthesisError(f"the verified design at {best:.4g} Hz misses the margin targets "
                                  f"({trials[-1].reason}): lower max_hz or the margin targets, or give weights (--weights)")
         best = max(passed)
-    return BandwidthChoice(best, target_weights(best, fs, targets), plant_gain(G), res,
-                           tuple(sorted(trials, key=lambda t: t.bandwidth_hz)), targets)
+    return BandwidthChoice(best, target_weights(best, fs, targets, resonance_peak(G)), plant_gain(G), res,
+                           tuple(sorted(trials, key=lambda t: t.bandwidth_hz)), targets, resonance_peak(G))

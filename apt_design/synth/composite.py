@@ -184,7 +184,19 @@ _BOUNDS = {"speedup": dict(minimum=1, exclusive=False, maximum=100), "real_speed
 fraction of the voltage range)."""
 
 
-def _check_numbers(**values) -> None:
+def _inverse_choice(inverse, structure: str, lssvm) -> str:
+    """The inverse asked for, or the default: the LS-SVM outside the series structure when one is given."""
+    inverse = inverse or ("lssvm" if (structure != "series" and lssvm is not None) else "bouc-wen")
+    if inverse not in INVERSES:
+        raise ConfigError(f"inverse '{inverse}' is not one of {', '.join(INVERSES)}", field="inverse")
+    return inverse
+
+
+def _check_numbers(structure: str, shaping: str, **values) -> None:
+    if structure not in STRUCTURES:
+        raise ConfigError(f"structure '{structure}' is not one of {', '.join(STRUCTURES)}", field="structure")
+    if shaping not in SHAPINGS:
+        raise ConfigError(f"shaping '{shaping}' is not one of {', '.join(SHAPINGS)}", field="shaping")
     for k, v in values.items():
         if v is not None and not isinstance(v, str):
             check_option(v, k, **_BOUNDS[k])
@@ -201,9 +213,8 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
                      inverse_bw=None) -> CompositeDesign:
     """The composite law around the discrete feedback ``kd`` (``Ad, Bd, Cd, Dd, dt``; designed on d·GL).
 
-    ``inverse_bw`` (a Bouc-Wen with n = 1) is what the exact inverse inverts instead of the model's own
-    hysteresis (:func:`apt_design.synth.composite_hysteresis.design_composite_any_n` gives one for a model
-    of another exponent); the check still simulates the model.
+    ``inverse_bw`` (Bouc-Wen, n = 1): what the exact inverse inverts instead of the model's hysteresis
+    (:mod:`apt_design.synth.composite_hysteresis`); the check still simulates the model.
 
     ``inverse`` defaults to the model's Bouc-Wen (``"bouc-wen"``) for ``series`` and to the LS-SVM
     ``lssvm`` for the other structures when one is given. ``u_limit`` is ``"auto"`` (:data:`DEFAULTS`), a
@@ -228,26 +239,19 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
     >>> des.law.structure, des.figures["check_overshoot_pct"] < 5
     ('series', True)
     """
-    if structure not in STRUCTURES:
-        raise ConfigError(f"structure '{structure}' is not one of {', '.join(STRUCTURES)}", field="structure")
-    if shaping not in SHAPINGS:
-        raise ConfigError(f"shaping '{shaping}' is not one of {', '.join(SHAPINGS)}", field="shaping")
-    _check_numbers(speedup=speedup, real_speedup=real_speedup, damping=damping, headroom=headroom, rate=rate,
-                   step_rate=step_rate, blend_s=blend_s, hold_s=hold_s)
+    _check_numbers(structure, shaping, speedup=speedup, real_speedup=real_speedup, damping=damping,
+                   headroom=headroom, rate=rate, step_rate=step_rate, blend_s=blend_s, hold_s=hold_s)
     if shaping == "auto" and structure != "additive":
         return _auto_shaping(model, kd, lssvm=lssvm, structure=structure, inverse=inverse, speedup=speedup,
                              real_speedup=real_speedup, damping=damping, u_limit=u_limit, range_urad=range_urad,
                              rate=rate, headroom=headroom, step_rate=step_rate, blend_s=blend_s, hold_s=hold_s,
                              check_step=check_step, inverse_bw=inverse_bw)
-    inverse = inverse or ("lssvm" if (structure != "series" and lssvm is not None) else "bouc-wen")
-    if inverse not in INVERSES:
-        raise ConfigError(f"inverse '{inverse}' is not one of {', '.join(INVERSES)}", field="inverse")
+    inverse = _inverse_choice(inverse, structure, lssvm)
     fs = 1.0 / float(kd.dt)
     bw = model.hysteresis[0] if model.hysteresis else None
     k_dc = float(np.real(complex(model.linear(0))))
     g = float(model.nominal_slope[0])
-    if inverse == "bouc-wen" and inverse_bw is not None:
-        bw = inverse_bw  # the hysteresis the exact inverse inverts (an n = 1 stand-in for a model of another n)
+    bw = inverse_bw if (inverse == "bouc-wen" and inverse_bw is not None) else bw  # an n = 1 stand-in
     if inverse == "bouc-wen":
         _check_bouc_wen(bw)
     if u_limit == "auto":
