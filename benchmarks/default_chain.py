@@ -23,7 +23,8 @@ from pathlib import Path
 import control
 import numpy as np
 
-from apt_design.analysis.margins import digital_loop_margins
+from apt_design.analysis.margins import digital_loop, loop_margins
+from apt_design.export.discretize import automatic_prewarp, discretize
 from apt_design.io.logs import save_log
 from apt_design.sim.fsm_class import draw_fsm, standard_logs
 from apt_design.stages.composite import step_response
@@ -61,8 +62,12 @@ def chain(seed: int, root) -> dict:
     law_figs = json.loads((w / "law.json").read_text())["figures"]
     out["margins_composite"] = [law_figs["gain_margin_db"], law_figs["phase_margin_deg"]]
     G = d.model.nominal_slope[0] * control.ss(d.model.linear)
-    for k in ("pi", "mu"):
-        stable, m = digital_loop_margins(load_controller(w / f"{k}.json").K, G, 1e4)
+    for k in ("pi", "mu"):  # the controller as apt-export discretises it, on the true plant
+        c = load_controller(w / f"{k}.json")
+        pw = None if c.is_pi else automatic_prewarp(c.K, 1e4, c.figures.get("crossover_hz"))
+        L = digital_loop(discretize(c.K, 1e4, "tustin", pw).ss, G, 1)
+        m = loop_margins(L, npts=100_000)
+        stable = bool(np.all(np.abs(control.poles(control.feedback(L, 1))) < 1))
         out[k] = {"stable": stable, "gm_db": round(m.gain_margin_db, 2), "pm_deg": round(m.phase_margin_deg, 1)}
     *_, sm = step_response(d.model, load_composite(w / "law.json")[0])
     out["overshoot_pct"] = round(sm.overshoot_pct, 2)

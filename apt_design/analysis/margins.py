@@ -269,8 +269,8 @@ def tustin(K, dt: float, prewarp_hz: float | None = None) -> control.StateSpace:
 
 def digital_loop_margins(K, G, fs: float, delay_samples: int = 1, npts: int = 20000) -> tuple[bool, Margins]:
     """(closed loop stable, margins) of the loop as the firmware runs it: K by Tustin prewarped at the
-    continuous loop's crossover, G by ZOH, ``delay_samples`` of computation — the loop every command
-    reports (``apt-synth``, ``apt-synth composite``, ``apt-export --model``).
+    continuous loop's crossover, G by ZOH, ``delay_samples`` of computation (the commands prewarp as
+    ``apt-export`` does, at the crossover unless that breaks its error bound).
 
     Examples
     --------

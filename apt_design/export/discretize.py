@@ -23,7 +23,7 @@ from ..analysis.norms import freq_response
 from ..errors import ConfigError
 from ..models.fsm import balance_ss
 
-__all__ = ["DiscreteController", "discretize", "METHODS", "sos_poles", "quantize", "check_sensitivity",
+__all__ = ["PREWARP_BOUND", "automatic_prewarp", "DiscreteController", "discretize", "METHODS", "sos_poles", "quantize", "check_sensitivity",
            "SensitivityReport", "discrete_frequency_error", "ops_per_sample"]
 
 METHODS = ("tustin", "zoh", "matched")
@@ -274,3 +274,33 @@ def ops_per_sample(kd: DiscreteController) -> dict:
     n, m, p = kd.Ad.shape[0], kd.Bd.shape[1], kd.Cd.shape[0]
     mul = n * n + n * m + p * n + p * m
     return {"mul": mul, "add": mul - n - p, "form": f"state space n={n}, {m} in, {p} out"}
+
+
+PREWARP_BOUND = 0.02
+"""The discrete controller's largest relative error against the continuous one below fs/50."""
+
+
+def automatic_prewarp(K, fs: float, start_hz: float | None = None, realization=None) -> float:
+    """The Tustin prewarp every command uses (``apt-export``, ``apt-synth``'s digital loop, the composite law).
+
+    The design's crossover ``start_hz`` when its discrete response stays within :data:`PREWARP_BOUND` below
+    fs/50; else, among 12 frequencies from 10 Hz to fs/4, of those within the bound the one closest to the
+    continuous response up to fs/10, and if none is, the one closest below fs/50.
+
+    Examples
+    --------
+    >>> K = control.ss(control.tf([1.0, 300.0], [1.0, 3000.0]))
+    >>> automatic_prewarp(K, 10_000.0, 150.0)
+    150.0
+    """
+    if start_hz and 0 < start_hz < 0.5 * fs:
+        kd = discretize(K, fs, "tustin", start_hz, realization)
+        if discrete_frequency_error(K, kd, 0.02 * fs) <= PREWARP_BOUND:
+            return float(start_hz)
+    cands = ([start_hz] if start_hz and 0 < start_hz < 0.5 * fs else []) + list(np.geomspace(10.0, 0.25 * fs, 12))
+    scored = []
+    for f in cands:
+        kd = discretize(K, fs, "tustin", f, realization)
+        scored.append((discrete_frequency_error(K, kd, 0.02 * fs), discrete_frequency_error(K, kd, 0.1 * fs), f))
+    ok = [c for c in scored if c[0] <= PREWARP_BOUND]
+    return float(min(ok, key=lambda c: c[1])[2] if ok else min(scored)[2])

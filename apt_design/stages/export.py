@@ -30,13 +30,14 @@ from ..synth.controller_file import CONTROLLER_SCHEMA, controller_from_dict
 from ..export.c_header import (check_name, name_from_path, saturated_integrator_problem, render_cascade, render_composite, render_lssvm, render_pi,
                                 render_sos, render_ss, source_hash)
 from ..sim.composite import is_delay_line
-from ..export.discretize import check_sensitivity, discrete_frequency_error, discretize, ops_per_sample
+from ..export.discretize import (PREWARP_BOUND, automatic_prewarp, check_sensitivity, discrete_frequency_error,
+                                 discretize, ops_per_sample)
 
 __all__ = ["artefact_rate", "ExportResult", "export_artefact", "discrete_loop_margins", "DISCRETE_SCHEMA", "FREQ_ERROR_WARN",
            "MARGIN_DROP_WARN_DEG", "MARGIN_DROP_WARN_DB", "export_format", "unstable_controller_problem", "FORMAT_OF_SUFFIX"]
 
 DISCRETE_SCHEMA = "apt-design/discrete-controller/1"
-FREQ_ERROR_WARN = 0.02  # relative, below fs/10
+FREQ_ERROR_WARN = PREWARP_BOUND  # relative, below fs/50
 MARGIN_DROP_WARN_DEG = 5.0
 MARGIN_DROP_WARN_DB = 1.0
 
@@ -55,24 +56,6 @@ def discrete_loop_margins(G, kd, delay_samples: int = 1, npts: int = 100_000) ->
     Evaluated on a dense grid of the unit circle up to Nyquist.
     """
     return loop_margins(digital_loop(kd.ss, G, delay_samples), npts=npts).figures()
-
-
-def _best_prewarp(K, fs: float, realization, start_hz):
-    """Automatic Tustin prewarp: the design's crossover when its discrete response stays within the bound below
-    fs/50 (where the export is checked), so the exported loop is the one ``apt-synth`` and ``apt-synth composite``
-    report; else, among 12 frequencies from 10 Hz to fs/4, of those within the bound the one closest to the
-    continuous response up to fs/10, and if none is, the one closest below fs/50."""
-    if start_hz:
-        kd = discretize(K, fs, "tustin", start_hz, realization)
-        if discrete_frequency_error(K, kd, 0.02 * fs) <= FREQ_ERROR_WARN:
-            return float(start_hz)
-    cands = ([start_hz] if start_hz else []) + list(np.geomspace(10.0, 0.25 * fs, 12))
-    scored = []
-    for f in cands:
-        kd = discretize(K, fs, "tustin", f, realization)
-        scored.append((discrete_frequency_error(K, kd, 0.02 * fs), discrete_frequency_error(K, kd, 0.1 * fs), f))
-    ok = [c for c in scored if c[0] <= FREQ_ERROR_WARN]
-    return float(min(ok, key=lambda c: c[1])[2] if ok else min(scored)[2])
 
 
 def _discretize_for_export(c, fs: float, method: str, prewarp_hz, realization, src):
@@ -99,7 +82,7 @@ def _discretize_for_export(c, fs: float, method: str, prewarp_hz, realization, s
     else:
         real = None if realization in (None, "pi") else realization
         if auto_prewarp and method == "tustin":
-            prewarp_hz = _best_prewarp(c.K, fs, real, prewarp_hz)
+            prewarp_hz = automatic_prewarp(c.K, fs, prewarp_hz, real)
         kd = discretize(c.K, fs, method, prewarp_hz, real)
         method_used, prewarp_used = method, prewarp_hz
     return kd, pi_form, method_used, prewarp_used

@@ -9,7 +9,8 @@ import control
 import numpy as np
 
 from ..paper import RIG_FS_HZ
-from ..analysis.margins import closed_loop_bandwidth, digital_loop_margins, disk_margin, loop_delay, loop_margins
+from ..analysis.margins import closed_loop_bandwidth, digital_loop, disk_margin, loop_delay, loop_margins
+from ..export.discretize import automatic_prewarp, discretize
 from ..errors import ConfigError, SynthesisError, check_option
 from ..io.files import check_outputs, not_a_file
 from ..io.limits import check_rate
@@ -85,11 +86,14 @@ def _loop_figures(G, K, fs: float | None = None) -> dict:
     m = loop_margins(L)
     T = control.feedback(L, 1)
     extra = {}
-    if fs:  # the loop as it runs: K by Tustin at the crossover, G by ZOH, one sample of computation
-        stable_d, md = digital_loop_margins(K, G, fs)
+    if fs:  # the loop as it runs: K as apt-export discretises it, G by ZOH, one sample of computation
+        pw = automatic_prewarp(control.ss(K), fs, m.crossover_hz if np.isfinite(m.crossover_hz) else None)
+        Ld = digital_loop(discretize(control.ss(K), fs, "tustin", pw).ss, G, 1)
+        md = loop_margins(Ld, npts=100_000)
         extra = {"gain_margin_db_with_delay": md.gain_margin_db, "phase_margin_deg_with_delay": md.phase_margin_deg,
-                 "delay_fs_hz": fs, "closed_loop_stable_with_delay": stable_d,
-                 "digital_loop": "K by Tustin at the crossover, G by ZOH, one sample of computation"}
+                 "delay_fs_hz": fs, "prewarp_hz": pw,
+                 "closed_loop_stable_with_delay": bool(np.all(np.abs(control.poles(control.feedback(Ld, 1))) < 1)),
+                 "digital_loop": "K by Tustin (apt-export's prewarp), G by ZOH, one sample of computation"}
     return extra | {"gain_margin_db": m.gain_margin_db, "phase_margin_deg": m.phase_margin_deg,
             "crossover_hz": m.crossover_hz, "disk_margin_alpha": disk_margin(L).alpha,
             "bandwidth_hz": closed_loop_bandwidth(T) / (2 * np.pi),
