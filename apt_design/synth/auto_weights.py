@@ -33,7 +33,7 @@ from .hinf import HinfResult, hinf_fsm
 from .weights import FSMWeights, makeweight
 
 __all__ = ["DesignTargets", "BandwidthTrial", "BandwidthChoice", "plant_gain", "resonance_peak", "target_weights",
-           "digital_margins", "search_bandwidth", "design_plant"]
+           "search_bandwidth", "design_plant"]
 
 
 @dataclass(frozen=True)
@@ -164,20 +164,12 @@ def design_plant(G, fs: float, delay_samples: float = LOOP_DELAY_SAMPLES) -> con
     return control.series(loop_delay(fs, delay_samples, order=2), control.ss(G) / plant_gain(G))
 
 
-def digital_margins(G, K, fs: float, delay_samples: float = LOOP_DELAY_SAMPLES) -> tuple[bool, object]:
-    """(closed loop stable, margins) of K·G as the firmware runs it (:func:`~apt_design.analysis.margins.
-    digital_loop_margins`: Tustin K, ZOH G, one sample of computation); ``delay_samples`` is the design's."""
-    return digital_loop_margins(K, G, fs)
-
-
-def _trial(G, fs, f, targets, delay_samples, quick) -> tuple[BandwidthTrial, HinfResult | None]:
-    g0 = plant_gain(G)
+def _trial(G, fs, f, targets, delay_samples, quick, g0: float, peak: float) -> tuple[BandwidthTrial, HinfResult | None]:
     try:
-        res = hinf_fsm(design_plant(G, fs, delay_samples), target_weights(f, fs, targets, resonance_peak(G)),
-                       quick=quick)
+        res = hinf_fsm(design_plant(G, fs, delay_samples), target_weights(f, fs, targets, peak), quick=quick)
     except SynthesisError as exc:
         return BandwidthTrial(f, np.inf, -np.inf, -np.inf, 0.0, False, exc.message[:120]), None
-    stable, m = digital_margins(G, control.ss(res.K) / g0, fs, delay_samples)
+    stable, m = digital_loop_margins(control.ss(res.K) / g0, G, fs)
     ok = (stable and m.gain_margin_db >= targets.gain_margin_db  # a PM signed as MATLAB's: its distance counts
           and abs(m.phase_margin_deg) >= targets.phase_margin_deg)
     why = "" if ok else ("unstable with the delay" if not stable else
@@ -204,9 +196,10 @@ def search_bandwidth(G, fs: float, targets: DesignTargets = DesignTargets(), *,
     """
     lo, hi = targets.band(fs)
     trials: list[BandwidthTrial] = []
+    g0, peak = plant_gain(G), resonance_peak(G)  # once: every trial scales and shapes by them
 
     def attempt(f, quick=True):
-        t, res = _trial(G, fs, f, targets, delay_samples, quick)
+        t, res = _trial(G, fs, f, targets, delay_samples, quick, g0, peak)
         trials.append(t)
         if progress:
             progress(f"bandwidth {f:.4g} Hz: " + (f"gamma {t.gamma:.4g}, GM {t.gain_margin_db:.2f} dB, PM "
@@ -235,5 +228,5 @@ def search_bandwidth(G, fs: float, targets: DesignTargets = DesignTargets(), *,
             raise SynthesisError(f"the verified design at {best:.4g} Hz misses the margin targets "
                                  f"({trials[-1].reason}): lower max_hz or the margin targets, or give weights (--weights)")
         best = max(passed)
-    return BandwidthChoice(best, target_weights(best, fs, targets, resonance_peak(G)), plant_gain(G), res,
-                           tuple(sorted(trials, key=lambda t: t.bandwidth_hz)), targets, resonance_peak(G))
+    return BandwidthChoice(best, target_weights(best, fs, targets, peak), g0, res,
+                           tuple(sorted(trials, key=lambda t: t.bandwidth_hz)), targets, peak)
