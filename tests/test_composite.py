@@ -19,7 +19,7 @@ from apt_design.errors import ConfigError, ModelError, SynthesisError
 from apt_design.export import discretize
 from apt_design.stages.export import export_artefact
 from apt_design.io import load_log
-from apt_design.laws.bouc_wen import bw_inverse_step, bw_step
+from apt_design.laws.bouc_wen import bw_inverse_step, bw_law_step, bw_step
 from apt_design.lssvm import train_inverse
 from apt_design.models import paper_prototype_fsm, paper_sim_fsm
 from apt_design.models.fsm import FSMModel
@@ -56,10 +56,10 @@ def lssvm():
 
 @settings(max_examples=40, deadline=None)
 @given(d=st.floats(0.8, 2.0), a=st.floats(-0.6, 0.4), b=st.floats(0.005, 0.05), gf=st.floats(-0.95, 0.95),
-       seed=st.integers(0, 10_000))
-def test_bouc_wen_inverse_reaches_its_target_on_random_paths(d, a, b, gf, seed):
-    # property: the forward law (SPEC 2.2, exact per branch) of the inverse's answer is the target, over the
-    # bounded (dissipative) class |γ| < β of increasing loops
+       n=st.sampled_from([1.0, 0.8, 1.5, 2.0]), seed=st.integers(0, 10_000))
+def test_bouc_wen_inverse_reaches_its_target_on_random_paths(d, a, b, gf, n, seed):
+    # property: the forward law (SPEC 2.2; exact per branch for n = 1, the plant's RK4 otherwise) of the
+    # inverse's answer is the target, over the bounded (dissipative) class |γ| < β of increasing loops
     g = gf * b
     if d + a <= 0.2 * d:
         return
@@ -67,10 +67,26 @@ def test_bouc_wen_inverse_reaches_its_target_on_random_paths(d, a, b, gf, seed):
     h, u0 = 0.0, 0.0
     for k in range(300):
         v = (d * u0 + h) + (rng.normal(0, 40) if k % 30 == 0 else rng.normal(0, 1))
-        u = bw_inverse_step(h, u0, v, d, a, b, g)
-        he = bw_step(h, u0, u, a, b, g)
+        u = bw_inverse_step(h, u0, v, d, a, b, g, n)
+        he = bw_law_step(h, u0, u, a, b, g, n)
         assert abs(d * u + he - v) <= 1e-9 * (1 + abs(v))
+        if n == 1.0:
+            assert he == bw_step(h, u0, u, a, b, g)
         h, u0 = he, u
+
+
+def test_the_law_inverts_a_bouc_wen_of_any_exponent_as_the_plant_runs_it():
+    # the inverse's state update is the plant's own kernel for its n: a target path inverted sample by sample and
+    # played through the model's Bouc-Wen comes back to within the inverse's tolerance
+    for bw in (BoucWen(1.4, -0.24, 2.5e-3, 4e-5, 2.0), BoucWen(1.2, -0.3, 0.05, 0.01, 1.5),
+               BoucWen(1.3, -0.3, 0.1, 0.02, 0.7)):
+        tg = np.cumsum(np.random.default_rng(1).normal(0, 0.5, 2000))
+        h, u0, us = 0.0, 0.0, []
+        for v in tg:
+            u = bw_inverse_step(h, u0, v, bw.d, bw.alpha, bw.beta, bw.gamma, bw.n)
+            h, u0 = bw_law_step(h, u0, u, bw.alpha, bw.beta, bw.gamma, bw.n), u
+            us.append(u)
+        assert np.max(np.abs(bw.apply(np.r_[0.0, us])[1:] - tg)) <= 1e-9 * np.ptp(tg), bw
 
 
 def test_feedforward_filter_has_unit_dc_gain_and_moves_only_the_slow_poles():
@@ -245,6 +261,25 @@ def test_composite_header_matches_the_python_law_through_saturation(tmp_path, fe
     hf = export_artefact(src, fs=FS, fmt="c", name="lawf", out=tmp_path / "lawf.h", precision="float")
     uf = _run_c(tmp_path, hf.path, "lawf", r, run.y)
     assert np.sqrt(np.mean((uf - u) ** 2)) <= 1e-3 * np.sqrt(np.mean(u ** 2))
+
+
+def test_composite_header_of_an_n_2_model_matches_the_python_law(tmp_path, feedback):
+    # the inverse of a Bouc-Wen with n != 1 runs RK4 sub-steps in C as in Python (the plant's own kernel)
+    ctrl, dc = feedback
+    p = paper_sim_fsm()
+    m = FSMModel(p.linear, (BoucWen(1.4, -0.4, 6e-3, 1e-3, 2.0),))
+    des = design_composite(m, dc, u_limit=40.0)
+    assert des.law.bouc_wen[4] == 2.0 and des.figures["check_overshoot_pct"] <= 5.0
+    src = save_composite(tmp_path / "law.json", des.law, feedback_continuous=ctrl.K)
+    assert load_composite(src)[0].bouc_wen == des.law.bouc_wen
+    t = np.arange(4000) / FS
+    r = np.where(t > 0.01, 600.0, 0.0) + np.where(t > 0.2, -1500.0, 0.0) + 200 * np.sin(2 * np.pi * 3 * t)
+    run = simulate_composite(m, des.law, t, r)
+    u = law_replay(des.law, r, run.y)
+    h = export_artefact(src, fs=FS, fmt="c", name="lawn", out=tmp_path / "lawn.h")
+    assert "LAWN_BW_N (2.0" in h.path.read_text()
+    uc = _run_c(tmp_path, h.path, "lawn", r, run.y)
+    assert np.max(np.abs(uc - u)) <= 1e-9 * np.max(np.abs(u))
 
 
 def test_composite_file_round_trip_and_refusals(tmp_path, feedback):

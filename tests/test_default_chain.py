@@ -40,14 +40,10 @@ def test_the_feedbacks_keep_3_db_and_30_deg_on_the_true_plant(rows):
             assert m["stable"] and m["gm_db"] >= 3.0 and abs(m["pm_deg"]) >= 30.0, (r["seed"], k, m)
 
 
-def test_the_composite_step_overshoots_at_most_5_percent_on_the_true_plant_when_n_is_1(rows):
-    # a model with n != 1 is inverted through an n = 1 stand-in (apt_design.synth.composite_hysteresis); its
-    # overshoot is what the benchmark reports, not yet within 5 %
+def test_the_composite_step_overshoots_at_most_5_percent_on_the_true_plant(rows):
+    # the law inverts the model's Bouc-Wen whatever its n (seed 301 has n = 2)
     for r in rows:
-        if r["n"] == 1:
-            assert r["overshoot_pct"] <= 5.0, r
-        else:
-            assert r["overshoot_pct"] <= 15.0, r
+        assert r["overshoot_pct"] <= 5.0, r
 
 
 def test_one_loop_has_one_set_of_margins_in_every_command(rows):

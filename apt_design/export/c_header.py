@@ -13,6 +13,7 @@ import numpy as np
 from .. import __version__
 from ..errors import ConfigError
 from ..io.c_names import NAME_MAX, PART_SEP, check_name, name_from_path
+from ..laws.bouc_wen import INVERSE_MAX_ITER, INVERSE_MAX_SUBSTEPS, INVERSE_TOL, RK4_STEP
 from ..sim.composite import is_delay_line
 from .discretize import DiscreteController
 
@@ -219,8 +220,6 @@ def render_composite(name: str, law, precision: str, source=None) -> str:
     An LS-SVM inverse is embedded as its own header section (``NAME__ff_*``); the Bouc-Wen inverse runs the
     same safeguarded Newton as :func:`apt_design.laws.bouc_wen.bw_inverse_step`.
     """
-    from ..laws.bouc_wen import INVERSE_MAX_ITER, INVERSE_TOL
-
     check_name(name)
     if len(name) + len(PART_SEP) + 2 > NAME_MAX:  # its LS-SVM part is NAME__ff
         raise ConfigError(f"name of {len(name)} characters; a composite law takes at most {NAME_MAX - 4}",
@@ -236,7 +235,7 @@ def render_composite(name: str, law, precision: str, source=None) -> str:
         blocks.update({f"{key}A": vec(np.ravel(A)), f"{key}B": vec(B), f"{key}C": vec(C), f"{key}D": lit(D),
                        f"{key.lower()}aa": max(1, n * n), f"{key.lower()}bb": max(1, n), f"n{key.lower()}": n})
     T = 1.0 / law.fs
-    bw = law.bouc_wen or (1.0, 0.0, 0.0, 0.0)
+    bw = (tuple(law.bouc_wen) + (1.0,))[:5] if law.bouc_wen else (1.0, 0.0, 0.0, 0.0, 1.0)
     what = (f"composite FSM law: {law.structure}, {law.inverse} inverse, feedback {blocks['nk']} states, "
             f"F {blocks['nf']}, M {blocks['nm']}; limits [{law.u_min:g}, {law.u_max:g}] V")
     v = _common(name, precision, law.fs, source, what)
@@ -249,8 +248,7 @@ def render_composite(name: str, law, precision: str, source=None) -> str:
     else:
         call = f"    u = {name}_bw_inv_(s->h, s->u, target);"
     tol = INVERSE_TOL if precision == "double" else 1e-6
-    math_fns = {"exp": "exp", "log": "log", "fabs": "fabs"} if precision == "double" else {
-        "exp": "expf", "log": "logf", "fabs": "fabsf"}
+    math_fns = {k: k if precision == "double" else k + "f" for k in ("exp", "log", "fabs", "pow", "ceil")}
     if is_delay_line(law.F):  # an FIR: F's state update is a shift, A and B need no table
         f_arrays = f"/* F is a delay line of {blocks['nf']} taps: its state update is a shift */\n"
         f_update = f"    {name}_shift_(s->xf, {name.upper()}_NF, s->rs);"
@@ -265,5 +263,6 @@ def render_composite(name: str, law, precision: str, source=None) -> str:
         inverse_code=("bouc-wen", "lssvm").index(law.inverse), has_m=0 if law.M is None else 1,
         k_dc=lit(law.k_dc), gain=lit(law.gain), lim=lim(law.rate * T), step_lim=lim(law.step_rate * T),
         hold=int(law.hold), blend=lit(law.blend), u_min=lim(law.u_min), u_max=lim(law.u_max), w_max=lim(law.w_max),
-        bw_d=lit(bw[0]), bw_alpha=lit(bw[1]), bw_beta=lit(bw[2]), bw_gamma=lit(bw[3]), inv_tol=lit(tol),
+        bw_d=lit(bw[0]), bw_alpha=lit(bw[1]), bw_beta=lit(bw[2]), bw_gamma=lit(bw[3]), bw_n=lit(bw[4]),
+        rk4_step=lit(RK4_STEP), max_sub=INVERSE_MAX_SUBSTEPS, inv_tol=lit(tol),
         inv_iter=INVERSE_MAX_ITER, huge=big, nmax=max(1, blocks["nk"], blocks["nf"], blocks["nm"])))

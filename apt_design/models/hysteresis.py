@@ -138,18 +138,21 @@ class BoucWen:
         if du == 0.0:
             return h
         s = 1.0 if du > 0 else -1.0
-        # sub-steps small against the branch's relaxation length 1/(β·|h|^(n-1))
+        # whole sub-steps of RK4_STEP relaxation lengths 1/(β·|h|^(n-1)), then the rest: h(u1) is continuous
         scale = (self.beta + abs(self.gamma)) * max(abs(h), 1.0) ** max(self.n - 1, 0.0)
-        m = max(1, int(math.ceil(min(abs(du) * scale / RK4_STEP, 1e9))))
-        if m > RK4_MAX_SUBSTEPS:  # h would relax within a fraction of the input step
+        w = abs(du)
+        whole = int(min(w * scale / RK4_STEP, 1e9)) if scale > 0.0 else 0
+        step = RK4_STEP / scale if whole > 0 else w
+        if whole + 1 > RK4_MAX_SUBSTEPS:  # h would relax within a fraction of the input step
             return math.nan
-        hstep = du / m
-        for _ in range(m):
+        for hs in [s * step] * whole + [s * (w - whole * step)]:
+            if hs == 0.0:
+                continue
             k1 = self._rate(h, s)
-            k2 = self._rate(h + 0.5 * hstep * k1, s)
-            k3 = self._rate(h + 0.5 * hstep * k2, s)
-            k4 = self._rate(h + hstep * k3, s)
-            h += hstep * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
+            k2 = self._rate(h + 0.5 * hs * k1, s)
+            k3 = self._rate(h + 0.5 * hs * k2, s)
+            k4 = self._rate(h + hs * k3, s)
+            h += hs * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
         return h
 
     @staticmethod

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..signals import INVERSES, STRUCTURES
 from ..errors import ConfigError
-from ..laws.bouc_wen import bw_inverse_step, bw_step
+from ..laws.bouc_wen import bw_inverse_step, bw_law_step
 from ..laws.jit import njit
 from ..models.fsm import FSMModel
 from .closed_loop import ClosedLoopRun, plant_kernel_arrays
@@ -44,7 +44,7 @@ __all__ = ["CompositeLaw", "STRUCTURES", "INVERSES", "simulate_composite", "law_
 
 _P = {"structure": 0, "inverse": 1, "k_dc": 2, "gain": 3, "lim": 4, "step_lim": 5, "hold": 6, "blend": 7,
       "u_min": 8, "u_max": 9, "w_max": 10, "d": 11, "alpha": 12, "beta": 13, "gamma": 14, "has_m": 15,
-      "b": 16, "inv_s2": 17, "nh": 18, "delta": 19, "rev": 20, "time_mode": 21, "lag": 22, "f_shift": 23}
+      "b": 16, "inv_s2": 17, "nh": 18, "delta": 19, "rev": 20, "time_mode": 21, "lag": 22, "f_shift": 23, "n": 24}
 _NSTATE = 6  # r_prev, r_s, hold count, z, Bouc-Wen h of the inverse, last applied u
 
 
@@ -53,7 +53,7 @@ class CompositeLaw:
     """A composite FSM law at ``fs``: the matrices and limits of the module's steps 1–6.
 
     ``K``, ``F``, ``M`` are discrete SISO systems ``(A, B (n,), C (n,), D)``; ``M`` is ``None`` for
-    the additive structure. ``bouc_wen`` is (d, α, β, γ) of the inverse; ``lssvm`` an
+    the additive structure. ``bouc_wen`` is (d, α, β, γ) or (d, α, β, γ, n) of the inverse; ``lssvm`` an
     :class:`apt_design.lssvm.inverse.InverseHysteresis`.
     """
 
@@ -123,7 +123,7 @@ def law_arrays(law: CompositeLaw) -> tuple:
                  ("f_shift", 1.0 if is_delay_line(law.F) else 0.0)):
         par[_P[k]] = v
     if law.bouc_wen is not None:
-        par[[_P["d"], _P["alpha"], _P["beta"], _P["gamma"]]] = law.bouc_wen
+        par[[_P["d"], _P["alpha"], _P["beta"], _P["gamma"], _P["n"]]] = (tuple(law.bouc_wen) + (1.0,))[:5]
     M = law.M if law.M is not None else (np.zeros((0, 0)), np.zeros(0), np.zeros(0), 0.0)
     if law.lssvm is not None:
         inv = law.lssvm
@@ -196,7 +196,7 @@ def _law_step(r, y, par, Ak, Bk, Ck, Dk, Af, Bf, Cf, Df, Am, Bm, Cm, Dm, Xs, al,
     series = par[0] == 0.0
     target = wv + par[3] * vk if series else wv
     if par[1] == 0.0:
-        u = bw_inverse_step(st[4], st[5], target, par[11], par[12], par[13], par[14])
+        u = bw_inverse_step(st[4], st[5], target, par[11], par[12], par[13], par[14], par[24])
     else:
         u = lssvm_step(target, hs, us, mem, xb, Xs, al, par[16], par[17], mean, std, int(par[18]), par[19],
                        par[20], par[21] != 0.0, int(par[22]))
@@ -204,7 +204,7 @@ def _law_step(r, y, par, Ak, Bk, Ck, Dk, Af, Bf, Cf, Df, Am, Bm, Cm, Dm, Xs, al,
         u += vk
     ua = min(max(u, par[8]), par[9])
     if par[1] == 0.0:
-        st[4] = bw_step(st[4], st[5], ua, par[12], par[13], par[14])
+        st[4] = bw_law_step(st[4], st[5], ua, par[12], par[13], par[14], par[24])
     w_done = wv
     if ua == u:  # anti-windup: K integrates only while the voltage is within its limits
         _ss_x(Ak, Bk, xk, e)

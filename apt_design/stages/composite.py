@@ -16,8 +16,7 @@ from ..io.limits import check_rate
 from ..lssvm.inverse_file import load_inverse
 from ..models.modelfile import load_fsm_or_builtin
 from ..sim.composite import simulate_composite
-from ..synth.composite import CompositeDesign
-from ..synth.composite_hysteresis import design_composite_any_n
+from ..synth.composite import CompositeDesign, design_composite
 from ..synth.composite_file import save_composite
 from ..synth.controller_file import load_controller
 
@@ -56,7 +55,7 @@ def design_fsm_composite(model_path, controller_path, out_path, *, fs: float = R
     inv = load_inverse(feedforward_path) if feedforward_path is not None else None
     if isinstance(options.get("u_limit"), list):
         options["u_limit"] = tuple(options["u_limit"])
-    des = design_composite_any_n(model, kd, lssvm=inv, **options)
+    des = design_composite(model, kd, lssvm=inv, **options)
     prov = {"model": str(model_path), "controller": str(controller_path),
             "feedforward": None if feedforward_path is None else str(feedforward_path)}
     p = save_composite(out_path, des.law, feedback_continuous=ctrl.K, figures=des.figures, provenance=prov)

@@ -163,9 +163,6 @@ def _check_bouc_wen(bw) -> None:
     if bw is None:
         raise ConfigError("the Bouc-Wen inverse needs a model with Bouc-Wen hysteresis; "
                           "use inverse: lssvm with a feedforward", field="inverse")
-    if bw.n != 1:
-        raise ConfigError(f"the exact inverse runs Bouc-Wen with n = 1, the model's has n = {bw.n:g}: design with "
-                          "design_composite_any_n (apt-synth composite does), or use inverse: lssvm", field="inverse")
     if abs(bw.gamma) > bw.beta:
         raise ConfigError(f"the model's hysteresis is not bounded (|γ| = {abs(bw.gamma):.4g} > β = {bw.beta:.4g}: "
                           "its loop grows without limit), so it has no usable inverse; re-identify it, or use "
@@ -209,12 +206,8 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
                      u_limit=DEFAULTS["u_limit"], range_urad: float = DEFAULTS["range_urad"],
                      rate: float | None = None, headroom: float = DEFAULTS["headroom"],
                      step_rate: float = DEFAULTS["step_rate"], blend_s: float = DEFAULTS["blend_s"],
-                     hold_s: float | None = None, check_step: float | None = None,
-                     inverse_bw=None) -> CompositeDesign:
+                     hold_s: float | None = None, check_step: float | None = None) -> CompositeDesign:
     """The composite law around the discrete feedback ``kd`` (``Ad, Bd, Cd, Dd, dt``; designed on d·GL).
-
-    ``inverse_bw`` (Bouc-Wen, n = 1): what the exact inverse inverts instead of the model's hysteresis
-    (:mod:`apt_design.synth.composite_hysteresis`); the check still simulates the model.
 
     ``inverse`` defaults to the model's Bouc-Wen (``"bouc-wen"``) for ``series`` and to the LS-SVM
     ``lssvm`` for the other structures when one is given. ``u_limit`` is ``"auto"`` (:data:`DEFAULTS`), a
@@ -245,13 +238,12 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
         return _auto_shaping(model, kd, lssvm=lssvm, structure=structure, inverse=inverse, speedup=speedup,
                              real_speedup=real_speedup, damping=damping, u_limit=u_limit, range_urad=range_urad,
                              rate=rate, headroom=headroom, step_rate=step_rate, blend_s=blend_s, hold_s=hold_s,
-                             check_step=check_step, inverse_bw=inverse_bw)
+                             check_step=check_step)
     inverse = _inverse_choice(inverse, structure, lssvm)
     fs = 1.0 / float(kd.dt)
     bw = model.hysteresis[0] if model.hysteresis else None
     k_dc = float(np.real(complex(model.linear(0))))
     g = float(model.nominal_slope[0])
-    bw = inverse_bw if (inverse == "bouc-wen" and inverse_bw is not None) else bw  # an n = 1 stand-in
     if inverse == "bouc-wen":
         _check_bouc_wen(bw)
     if u_limit == "auto":
@@ -277,15 +269,17 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
                                                        hold_s, blend_s)
         step_rate_ = float(step_rate)
     law = CompositeLaw(structure, inverse, fs, K, F, M, k_dc, g, r_lim, step_rate_, int(hold), blend, lo, hi, w_max,
-                       bouc_wen=(bw.d, bw.alpha, bw.beta, bw.gamma) if bw is not None else None, lssvm=lssvm,
+                       bouc_wen=(bw.d, bw.alpha, bw.beta, bw.gamma, bw.n) if bw is not None else None, lssvm=lssvm,
                        info={"shaping": shaping, "speedup": speedup, "real_speedup": real_speedup, "damping": damping,
                              "headroom": headroom, "blend_s": blend_s, **extra})
     return CompositeDesign(law, {**extra, **_check(model, law, check_step)})
 
 
 def _auto_shaping(model: FSMModel, kd, **options) -> CompositeDesign:
-    """Both shapings designed and checked; the optimal profile where it is feasible, its check's step rises
-    faster and overshoots ≤ 5 % on the model and ≤ 1 point more than the filter's on the spread plants."""
+    """Both shapings designed and checked. The optimal profile is kept where it is feasible, overshoots
+    ≤ 5 % on the model and either the filter's check overshoots more than 5 % or the profile rises faster and
+    overshoots ≤ 1 point more than the filter on the spread plants; where neither keeps 5 %, the one that
+    overshoots less."""
     filt = design_composite(model, kd, shaping="filter", **options)
     try:
         opt = design_composite(model, kd, shaping="optimal", **options)
@@ -293,10 +287,15 @@ def _auto_shaping(model: FSMModel, kd, **options) -> CompositeDesign:
         return _chosen(filt, f"filter: the optimal profile failed ({exc.message})")
     fo, ff = opt.figures, filt.figures
     so, sf = fo.get("check_spread_overshoot_pct"), ff.get("check_spread_overshoot_pct")
-    if (fo["check_rise_s"] < ff["check_rise_s"] and fo["check_overshoot_pct"] <= 5.0
-            and (so is None or sf is None or so <= sf + 1.0)):
-        return _chosen(opt, f"optimal: rise {1e3 * fo['check_rise_s']:.3f} ms against the filter's "
-                            f"{1e3 * ff['check_rise_s']:.3f} ms")
+    o_ok, f_ok = fo["check_overshoot_pct"] <= 5.0, ff["check_overshoot_pct"] <= 5.0
+    faster = (fo["check_rise_s"] < ff["check_rise_s"] and (so is None or sf is None or so <= sf + 1.0))
+    if o_ok and (faster or not f_ok):
+        why = (f"rise {1e3 * fo['check_rise_s']:.3f} ms against the filter's {1e3 * ff['check_rise_s']:.3f} ms"
+               if f_ok else f"the filter's check overshoots {ff['check_overshoot_pct']:.2f} %")
+        return _chosen(opt, f"optimal: {why}")
+    if not (o_ok or f_ok) and fo["check_overshoot_pct"] < ff["check_overshoot_pct"]:
+        return _chosen(opt, f"optimal: it overshoots {fo['check_overshoot_pct']:.2f} %, the filter "
+                            f"{ff['check_overshoot_pct']:.2f} %")
     return _chosen(filt, f"filter: the optimal profile's check (rise {1e3 * fo['check_rise_s']:.3f} ms, overshoot "
                          f"{fo['check_overshoot_pct']:.2f} %, spread {so} %) is not better")
 
@@ -369,7 +368,7 @@ def _check(model: FSMModel, law: CompositeLaw, check_step: float | None) -> dict
 def _spread_overshoot(model: FSMModel, law: CompositeLaw, t, r, t0: float, A: float) -> float | None:
     """The worst overshoot (%) of the check's step on :data:`SPREAD_CHECK`'s plants around the model (None
     without a Bouc-Wen model to perturb; inf where a plant's loop does not settle)."""
-    if not model.hysteresis or model.hysteresis[0].n != 1:
+    if not model.hysteresis:
         return None
     rng = np.random.default_rng(SPREAD_CHECK["seed"])
     m = t >= t0

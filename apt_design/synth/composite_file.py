@@ -5,7 +5,7 @@ systems ``feedback``, ``feedforward_filter``, ``reference_model`` (each ``{A, B,
 x[k+1] = A x + B u, y = C x + D u); ``feedback_continuous`` (the controller as designed);
 ``k_dc``, ``gain``; ``shaping`` (``rate_urad_per_s``, ``step_rate_urad_per_s``, ``hold_samples``,
 ``blend``); ``limits`` (``u_min_V``, ``u_max_V``, ``w_max_V``); ``bouc_wen`` (d, alpha, beta,
-gamma) and/or ``lssvm`` (an embedded inverse-hysteresis artefact); ``figures`` and ``provenance``.
+gamma, n; n = 1 where absent) and/or ``lssvm`` (an embedded inverse-hysteresis artefact); ``figures`` and ``provenance``.
 An infinite rate or limit is written as null.
 """
 
@@ -44,7 +44,8 @@ def composite_to_dict(law: CompositeLaw, feedback_continuous=None, figures: dict
          "shaping": {"rate_urad_per_s": law.rate, "step_rate_urad_per_s": law.step_rate,
                      "hold_samples": law.hold, "blend": law.blend},
          "limits": {"u_min_V": law.u_min, "u_max_V": law.u_max, "w_max_V": law.w_max},
-         "bouc_wen": None if law.bouc_wen is None else dict(zip(("d", "alpha", "beta", "gamma"), law.bouc_wen)),
+         "bouc_wen": None if law.bouc_wen is None else dict(zip(("d", "alpha", "beta", "gamma", "n"),
+                                                                       (tuple(law.bouc_wen) + (1.0,))[:5])),
          "lssvm": None if law.lssvm is None else inverse_to_dict(law.lssvm), "design": law.info}
     if feedback_continuous is not None:
         K = control.ss(feedback_continuous)
@@ -99,8 +100,10 @@ def composite_from_dict(d: dict, path=None) -> tuple[CompositeLaw, dict]:
     bwt = None
     if bw is not None:
         if not isinstance(bw, dict):
-            raise ModelError("must be {d, alpha, beta, gamma}", path=path, field="bouc_wen")
-        bwt = tuple(_num(bw, k, path) for k in ("d", "alpha", "beta", "gamma"))
+            raise ModelError("must be {d, alpha, beta, gamma, n}", path=path, field="bouc_wen")
+        bwt = tuple(_num(bw, k, path) for k in ("d", "alpha", "beta", "gamma")) + (_num(bw, "n", path, 1.0),)
+        if not (0 < bwt[4] < math.inf):
+            raise ModelError(f"n = {bwt[4]:g} is not a positive exponent", path=path, field="bouc_wen.n")
     inv = inverse_from_dict(d["lssvm"], path) if d.get("lssvm") is not None else None
     try:
         law = CompositeLaw(str(d.get("structure")), str(d.get("inverse")), _num(d, "fs", path),
