@@ -16,6 +16,7 @@ from ..io.files import check_outputs, not_a_file
 from ..io.limits import check_rate
 from ..io.yaml_safe import load_yaml
 from ..models.modelfile import SYNTH_MAX_STATES, check_states, load_fsm_or_builtin, read_json
+from ..models.fsm import unstable_poles
 from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
 from ..report.robust_figures import dscale_figure, mu_iterations_figure, weighted_loop_figure
@@ -97,7 +98,8 @@ def _loop_figures(G, K, fs: float | None = None) -> dict:
     return extra | {"gain_margin_db": m.gain_margin_db, "phase_margin_deg": m.phase_margin_deg,
             "crossover_hz": m.crossover_hz, "disk_margin_alpha": disk_margin(L).alpha,
             "bandwidth_hz": closed_loop_bandwidth(T) / (2 * np.pi),
-            "closed_loop_stable": bool(np.all(np.real(control.poles(T)) < 0))}
+            "closed_loop_stable": bool(np.all(np.real(control.poles(T)) < 0)),
+            "controller_stable": bool(unstable_poles(control.ss(K).A).size == 0)}
 
 
 MAX_EPS = 1e3  # rad/s: the weights' near-axis poles moved further than this no longer weigh the low frequencies
@@ -130,20 +132,21 @@ MU_FALLBACK = (0.7, 0.5)
 
 def _mu_stage(G, Gs, W, res, design_scale, auto, fs, targets, out_path, **kw):
     """D-K from the H∞ design; with the automatic weights, again at :data:`MU_FALLBACK`'s lower bandwidths while
-    the μ controller misses the digital loop's floor. Returns (K, μ figures, figure paths, W, H∞ result, auto)."""
+    the μ controller misses the digital loop's floor or is itself unstable (a law that clamps or opens the loop
+    would diverge). Returns (K, μ figures, figure paths, W, H∞ result, auto)."""
     bw0 = auto.get("design_bandwidth_hz")
     for factor in (1.0, *MU_FALLBACK):
         if factor != 1.0:
             bw = factor * bw0
             if kw.get("progress"):
-                kw["progress"](f"the mu controller misses {DIGITAL_MIN_GM_DB:g} dB / {DIGITAL_MIN_PM_DEG:g} deg on "
-                               f"the digital loop: D-K again at {bw:.4g} Hz")
+                kw["progress"](f"the mu controller is unstable or misses {DIGITAL_MIN_GM_DB:g} dB / "
+                               f"{DIGITAL_MIN_PM_DEG:g} deg on the digital loop: D-K again at {bw:.4g} Hz")
             W = target_weights(bw, fs, targets or DesignTargets(), auto.get("resonance_peak", 1.0))
             res = hinf_fsm(Gs, W)
             auto = auto | {"design_bandwidth_hz": bw, "mu_bandwidth_fallback": factor}
         K, mu_figs, fig, extra = _mu_synthesis(Gs, W, res, out_path, **kw)
-        if bw0 is None or factor == MU_FALLBACK[-1] or \
-                digital_loop_problem(_loop_figures(G, design_scale * control.ss(K), fs)) is None:
+        if bw0 is None or factor == MU_FALLBACK[-1] or (unstable_poles(K.A).size == 0 and digital_loop_problem(
+                _loop_figures(G, design_scale * control.ss(K), fs)) is None):
             break
         for f in [fig, *extra]:
             if f is not None:
@@ -297,18 +300,15 @@ def design_fsm_robust(model_path, out_path, *, weights="auto", mu: bool = False,
     G = m.nominal_slope[0] * control.ss(m.linear)
     Gs, W, res, design_scale, auto = _problem(G, weights, method, eps, fs, design_scale, design_delay, targets,
                                               progress)
-    K = res.K
-    figs = {"gamma": res.gamma, "gamma_solver": res.gamma_solver, "gamma_backoff": res.info.get("gamma_backoff", 0.0),
-            "gamma_original_weights": res.info["gamma_original_weights"], "weight_eps": res.info["weight_eps"],
-            "conditioning": res.info["conditioning"], "method": method, "loop": "d*GL*K",
-            "design_scale": design_scale, "design_delay": bool(design_delay or auto)} | auto
-    fig = None
-    extra_figs = []
+    K, mu_figs, fig, extra_figs = res.K, {}, None, []
     if mu:
         K, mu_figs, fig, extra_figs, W, res, auto = _mu_stage(G, Gs, W, res, design_scale, auto, fs, targets, out_path,
                                                               max_iter=max_iter, reduce=reduce, figure=figure,
                                                               progress=progress)
-        figs.update(mu_figs | auto)
+    figs = {"gamma": res.gamma, "gamma_solver": res.gamma_solver, "gamma_backoff": res.info.get("gamma_backoff", 0.0),
+            "gamma_original_weights": res.info["gamma_original_weights"], "weight_eps": res.info["weight_eps"],
+            "conditioning": res.info["conditioning"], "method": method, "loop": "d*GL*K",
+            "design_scale": design_scale, "design_delay": bool(design_delay or auto)} | auto | mu_figs
     K = design_scale * control.ss(K)
     figs.update(_loop_figures(G, K, fs))
     problem = digital_loop_problem(figs)
@@ -318,6 +318,12 @@ def design_fsm_robust(model_path, out_path, *, weights="auto", mu: bool = False,
                 Path(f).unlink(missing_ok=True)
         raise SynthesisError(problem)
     figs["warnings"] = [problem] if problem else []
+    if not figs["controller_stable"]:
+        p = unstable_poles(K.A)
+        figs["warnings"].append(
+            f"the controller itself has {p.size} pole(s) in the right half-plane (largest real part "
+            f"{np.max(p.real):.3g} rad/s): the loop is stable, but a composite law built on it diverges while "
+            "clamped or open (apt-export refuses it); lower the bandwidth (--max-hz) or design with apt-synth hinf")
     if figure:
         Kd = control.ss(K) / design_scale
         g_cl = hinf_norm(lft_lower(fsm_generalized_plant(Gs, W), Kd, 1, 1))  # with the returned K

@@ -313,7 +313,8 @@ class ReductionResult:
 
 def reduce_with_mu(P, K, nmeas: int, ncon: int, blocks, omega, *, mu_full: float | None = None,
                    tol: float = 0.02, min_order: int = 1) -> ReductionResult:
-    """The lowest-order balanced truncation of K that keeps the closed loop stable and μ within ``tol``.
+    """The lowest-order balanced truncation of K that keeps the closed loop stable and μ within ``tol``, and
+    the controller itself no less stable than K (no more poles in the closed right half-plane).
 
     μ (upper bound) is recomputed with every candidate on ``omega``; orders are tried from the lowest
     up, and the full-order K is returned when no truncation qualifies.
@@ -343,6 +344,9 @@ def reduce_with_mu(P, K, nmeas: int, ncon: int, blocks, omega, *, mu_full: float
         try:
             Kr = reduce_controller(K, order)
         except Exception:  # balred refuses some orders (e.g. splitting a complex pair)
+            continue
+        if int(np.sum(np.real(np.linalg.eigvals(Kr.A)) >= -1e-9)) > n_unstable:
+            tried.append((order, None))  # a truncation that makes the controller itself unstable is not taken
             continue
         m = mu_of(Kr)
         tried.append((order, m))
