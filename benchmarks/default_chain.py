@@ -7,7 +7,10 @@ option. On the *true* plant: the digital-loop margins of the PI and the μ feedb
 plant, one sample of computation) and the composite law's 100 µrad step overshoot; and the μ loop's
 margins as ``apt-synth mu``, ``apt-synth composite`` and ``apt-export --model`` each report them.
 
-    .venv/bin/python benchmarks/default_chain.py [SEED ...]
+    .venv/bin/python benchmarks/default_chain.py [SEED|shipped|prototype ...]
+
+The shipped logs (``data/``, made by the paper's simulation plant) and ``data/prototype/`` (the
+prototype's printed parameters) run the same chain, judged on the plants that made them.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numpy as np
 from apt_design.analysis.margins import digital_loop, loop_margins
 from apt_design.export.discretize import automatic_prewarp, discretize
 from apt_design.io.logs import save_log
+from apt_design.models.modelfile import load_fsm_or_builtin
 from apt_design.sim.fsm_class import draw_fsm, standard_logs
 from apt_design.stages.composite import step_response
 from apt_design.synth.composite_file import load_composite
@@ -34,13 +38,31 @@ from apt_design.synth.controller_file import load_controller
 BIN = Path(sys.executable).parent
 
 
-def chain(seed: int, root) -> dict:
-    """One plant through the chain; the steps' times, the first failure, and the figures on the true plant."""
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = {  # the shipped logs and the plants that made them (data/regenerate.sh)
+    "shipped": ("paper-fsm", [f"data/fsm_{k}.npz" for k in ("chirp_small", "multisine_small", "sine_1hz_50V",
+                                                             "sine_10hz_50V")]),
+    "prototype": ("prototype-fsm", [f"data/prototype/fsm_{k}.npz" for k in (
+        "chirp_small", "multisine_small", "sine_1hz_200V", "sine_10hz_200V", "amsine_2hz_200V")])}
+
+
+def chain(seed, root) -> dict:
+    """One plant through the chain: a seed of the class (its logs generated), or a key of :data:`SHIPPED`."""
+    if seed in SHIPPED:
+        truth, logs = SHIPPED[seed]
+        return chain_on_logs(seed, [str(ROOT / p) for p in logs], load_fsm_or_builtin(truth), Path(root) / seed)
     d = draw_fsm(seed)
     w = Path(root) / f"s{seed}"
     w.mkdir(parents=True, exist_ok=True)
     logs = [str(save_log(w / f"log{i}.npz", lg)) for i, lg in enumerate(standard_logs(d).train)]
-    out = {"seed": seed, "n": d.model.hysteresis[0].n, "modes": len(d.modes)}
+    return chain_on_logs(seed, logs, d.model, w) | {"modes": len(d.modes)}
+
+
+def chain_on_logs(label, logs, truth, w) -> dict:
+    """The steps' times, the first failure, and the figures on the ``truth`` plant, for logs ``logs``."""
+    w = Path(w)
+    w.mkdir(parents=True, exist_ok=True)
+    out = {"seed": label, "n": truth.hysteresis[0].n}
     steps = [("identify", ["apt-identify", "fsm", *logs, "-o", "fsm.json"]),
              ("pi", ["apt-synth", "pi", "fsm.json", "-o", "pi.json"]),
              ("mu", ["apt-synth", "mu", "fsm.json", "-o", "mu.json"]),
@@ -61,7 +83,7 @@ def chain(seed: int, root) -> dict:
     out["margins_synth"] = [f["gain_margin_db_with_delay"], f["phase_margin_deg_with_delay"]]
     law_figs = json.loads((w / "law.json").read_text())["figures"]
     out["margins_composite"] = [law_figs["gain_margin_db"], law_figs["phase_margin_deg"]]
-    G = d.model.nominal_slope[0] * control.ss(d.model.linear)
+    G = truth.nominal_slope[0] * control.ss(truth.linear)
     for k in ("pi", "mu"):  # the controller as apt-export discretises it, on the true plant
         c = load_controller(w / f"{k}.json")
         pw = None if c.is_pi else automatic_prewarp(c.K, 1e4, c.figures.get("crossover_hz"))
@@ -69,7 +91,7 @@ def chain(seed: int, root) -> dict:
         m = loop_margins(L, npts=100_000)
         stable = bool(np.all(np.abs(control.poles(control.feedback(L, 1))) < 1))
         out[k] = {"stable": stable, "gm_db": round(m.gain_margin_db, 2), "pm_deg": round(m.phase_margin_deg, 1)}
-    *_, sm = step_response(d.model, load_composite(w / "law.json")[0])
+    *_, sm = step_response(truth, load_composite(w / "law.json")[0])
     out["overshoot_pct"] = round(sm.overshoot_pct, 2)
     return out
 
@@ -95,4 +117,4 @@ def main(seeds) -> list:
 
 
 if __name__ == "__main__":
-    main([int(s) for s in sys.argv[1:]] or list(range(300, 310)))
+    main([a if a in SHIPPED else int(a) for a in sys.argv[1:]] or [*range(300, 310), *SHIPPED])

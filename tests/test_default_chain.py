@@ -1,7 +1,8 @@
 """Logs to header with default options only, on plants of the FSM class that no default was tuned on.
 
 The chain of ``benchmarks/default_chain.py`` (which prints the distribution over ten plants) on three
-seeded plants of ``apt_design.sim.fsm_class``, among them one with a Bouc-Wen exponent of 2.
+seeded plants of ``apt_design.sim.fsm_class``, among them one with a Bouc-Wen exponent of 2, and on the
+shipped and the prototype logs, each judged on the plant that made its logs.
 """
 
 import sys
@@ -12,7 +13,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from default_chain import chain  # noqa: E402
 
-SEEDS = (300, 301, 302)
+SEEDS = (300, 301, 302, "shipped", "prototype")
 
 
 @pytest.fixture(scope="module")

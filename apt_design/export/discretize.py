@@ -23,7 +23,7 @@ from ..analysis.norms import freq_response
 from ..errors import ConfigError
 from ..models.fsm import balance_ss
 
-__all__ = ["PREWARP_BOUND", "automatic_prewarp", "DiscreteController", "discretize", "METHODS", "sos_poles", "quantize", "check_sensitivity",
+__all__ = ["PREWARP_BOUND", "automatic_prewarp", "discretize_as_exported", "DiscreteController", "discretize", "METHODS", "sos_poles", "quantize", "check_sensitivity",
            "SensitivityReport", "discrete_frequency_error", "ops_per_sample"]
 
 METHODS = ("tustin", "zoh", "matched")
@@ -304,3 +304,16 @@ def automatic_prewarp(K, fs: float, start_hz: float | None = None, realization=N
         scored.append((discrete_frequency_error(K, kd, 0.02 * fs), discrete_frequency_error(K, kd, 0.1 * fs), f))
     ok = [c for c in scored if c[0] <= PREWARP_BOUND]
     return float(min(ok, key=lambda c: c[1])[2] if ok else min(scored)[2])
+
+
+def discretize_as_exported(K, fs: float, is_pi: bool, crossover_hz: float | None = None) -> DiscreteController:
+    """``K`` by Tustin at ``fs`` as ``apt-export`` writes it: no prewarp for a PI (its form is the Tustin integral),
+    else :func:`automatic_prewarp` from the design's crossover. Every simulation of an exported controller uses it.
+
+    Examples
+    --------
+    >>> K = control.ss(control.tf([1.0, 300.0], [1.0, 3000.0]))
+    >>> round(discretize_as_exported(K, 10_000.0, False, 150.0).dt, 6)
+    0.0001
+    """
+    return discretize(K, fs, "tustin", None if is_pi else automatic_prewarp(K, fs, crossover_hz))

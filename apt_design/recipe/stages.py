@@ -244,7 +244,7 @@ def run_stage(recipe, st, done, out: Path, say):
 
 def _sim_runner(recipe, st, done, out, plant, k_dc: float, t):
     """The simulate stage's controller: (kind, continuous feedback, LS-SVM inverse or None, run(r))."""
-    from ..export.discretize import discretize
+    from ..export.discretize import discretize_as_exported
     from ..lssvm.inverse_file import load_inverse
     from ..sim.closed_loop import simulate_fsm_loop
     from ..sim.composite import simulate_composite
@@ -259,7 +259,7 @@ def _sim_runner(recipe, st, done, out, plant, k_dc: float, t):
         return (f"composite ({law.structure}, {law.inverse} inverse)", extra["feedback_continuous"], law.lssvm,
                 lambda r: simulate_composite(plant, law, t, r))
     ctrl = load_controller(cpath)
-    kd = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+    kd = discretize_as_exported(ctrl.K, recipe.fs, ctrl.is_pi, ctrl.figures.get("crossover_hz"))
     inv = load_inverse(artefact_path(done, st.spec["feedforward"], out)) if "feedforward" in st.spec else None
 
     def run(r):

@@ -22,7 +22,7 @@ ALIASES = {"paper-fsm": "paper", "prototype-fsm": "prototype"}  # the simulate s
 def simulate_terminal_stage(recipe, st, done, out, say):
     """Run :func:`apt_design.sim.studies.terminal_study` with the recipe's controller, feedforward and cascade."""
     from ..report.robust_figures import terminal_figures
-    from ..export.discretize import discretize
+    from ..export.discretize import discretize_as_exported
     from ..lssvm.inverse_file import load_inverse
     from ..models.modelfile import load_fsm_model
     from ..paper import PAPER_COUPLING_LOSS
@@ -55,7 +55,7 @@ def simulate_terminal_stage(recipe, st, done, out, say):
         kind = f"composite ({kd.structure}, {kd.inverse} inverse)"
     else:
         ctrl = load_controller(artefact_path(done, st.spec["controller"], out))
-        kd = discretize(ctrl.K, recipe.fs, "tustin", ctrl.figures.get("crossover_hz"))
+        kd = discretize_as_exported(ctrl.K, recipe.fs, ctrl.is_pi, ctrl.figures.get("crossover_hz"))
         kind = ctrl.kind
     cascade = load_cascade(artefact_path(done, st.spec["cascade"], out))
     if abs(cascade.fs - recipe.fs) > 1e-9 * recipe.fs:

@@ -10,7 +10,7 @@ import numpy as np
 from ..paper import RIG_FS_HZ
 from ..analysis.margins import step_metrics
 from ..errors import ConfigError
-from ..export.discretize import automatic_prewarp, discretize
+from ..export.discretize import discretize_as_exported
 from ..io.files import check_outputs
 from ..io.limits import check_rate
 from ..lssvm.inverse_file import load_inverse
@@ -50,8 +50,7 @@ def design_fsm_composite(model_path, controller_path, out_path, *, fs: float = R
     if ctrl.K.ninputs != 1 or ctrl.K.noutputs != 1:
         raise ConfigError(f"the composite law needs a SISO feedback; {controller_path} is "
                           f"{ctrl.K.noutputs}x{ctrl.K.ninputs}", path=controller_path)
-    kd = discretize(ctrl.K, fs, "tustin", None if ctrl.is_pi else  # as apt-export discretises it
-                    automatic_prewarp(ctrl.K, fs, ctrl.figures.get("crossover_hz")))
+    kd = discretize_as_exported(ctrl.K, fs, ctrl.is_pi, ctrl.figures.get("crossover_hz"))
     inv = load_inverse(feedforward_path) if feedforward_path is not None else None
     if isinstance(options.get("u_limit"), list):
         options["u_limit"] = tuple(options["u_limit"])

@@ -157,10 +157,13 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
         info["discrete_loop_margins"] = dm
         for key, lim, unit in (("phase_margin_deg", MARGIN_DROP_WARN_DEG, "deg"),
                                ("gain_margin_db", MARGIN_DROP_WARN_DB, "dB")):
-            ref = figs.get(key)
-            if ref is not None and math.isfinite(dm[key]) and ref - dm[key] > lim:
+            digital = figs.get(f"{key}_with_delay")  # the design's own digital loop, where it has one
+            ref = digital if digital is not None else figs.get(key)
+            size = abs if unit == "deg" else float  # a phase margin's distance counts, signed as MATLAB's
+            if ref is not None and math.isfinite(dm[key]) and size(ref) - size(dm[key]) > lim:
                 warnings.append(f"discrete loop {key.split('_')[0]} margin {dm[key]:.2f} {unit} is "
-                                f"{ref - dm[key]:.2f} {unit} below the design's {ref:.2f} {unit}")
+                                f"{size(ref) - size(dm[key]):.2f} {unit} below the design's {ref:.2f} {unit}"
+                                + (" (its digital loop)" if digital is not None else ""))
     if fmt == "json":
         doc = {"schema": DISCRETE_SCHEMA, "name": name, "Ad": kd.Ad.tolist(), "Bd": kd.Bd.tolist(),
                "Cd": kd.Cd.tolist(), "Dd": kd.Dd.tolist(), "dt": kd.dt,

@@ -282,8 +282,8 @@ def hinf_fsm(G, weights, method: str = "riccati", *, eps: float | None = None, t
     The weights as given (ε = 0) are tried first; if no controller verifies, the weights' poles
     above −ε are moved to −ε for ε = 1e-3, 1e-2, … rad/s until one does. ε and the closed-loop γ
     with the original weights are in ``info`` (``weight_eps``, ``gamma_original_weights``).
-    ``quick`` keeps the first stabilising controller near the optimum (no claim in every conditioning, no
-    LMI cross-check, the norm not recomputed), for searches that judge many designs by another measure.
+    ``quick`` keeps the first controller near the optimum that verifies (its closed-loop norm recomputed), without
+    the search over conditionings and the LMI cross-check, for searches that judge many designs.
 
     Examples
     --------
@@ -300,8 +300,7 @@ def hinf_fsm(G, weights, method: str = "riccati", *, eps: float | None = None, t
             continue
         try:
             res = hinf(fsm_generalized_plant(G, W), 1, 1, method, tol=tol, thorough=not quick,
-                       cross_check=not quick, coarse=quick, strict=not quick,
-                       verify=not (quick and method == "riccati"))
+                       cross_check=not quick, coarse=quick, strict=not quick, verify=True)
         except SynthesisError as exc:
             errors.append(f"ε = {e:g}: {exc.message[:160]}")
             continue
