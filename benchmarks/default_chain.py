@@ -7,7 +7,7 @@ option. On the *true* plant: the digital-loop margins of the PI and the μ feedb
 plant, one sample of computation) and the composite law's 100 µrad step overshoot; and the μ loop's
 margins as ``apt-synth mu``, ``apt-synth composite`` and ``apt-export --model`` each report them.
 
-    .venv/bin/python benchmarks/default_chain.py [SEED|shipped|prototype ...]
+    .venv/bin/python benchmarks/default_chain.py [SEED|shipped|prototype|recipe:SEED ...]
 
 The shipped logs (``data/``, made by the paper's simulation plant) and ``data/prototype/`` (the
 prototype's printed parameters) run the same chain, judged on the plants that made them.
@@ -27,7 +27,7 @@ import control
 import numpy as np
 
 from apt_design.analysis.margins import digital_loop, loop_margins
-from apt_design.export.discretize import automatic_prewarp, discretize
+from apt_design.export.discretize import discretize_as_exported
 from apt_design.io.logs import save_log
 from apt_design.models.modelfile import load_fsm_or_builtin
 from apt_design.sim.fsm_class import draw_fsm, standard_logs
@@ -47,7 +47,10 @@ SHIPPED = {  # the shipped logs and the plants that made them (data/regenerate.s
 
 
 def chain(seed, root) -> dict:
-    """One plant through the chain: a seed of the class (its logs generated), or a key of :data:`SHIPPED`."""
+    """One plant through the chain: a seed of the class (its logs generated), a key of :data:`SHIPPED`, or
+    ``"recipe:SEED"`` (the chain as one recipe of defaults, :func:`chain_recipe`)."""
+    if isinstance(seed, str) and seed.startswith("recipe:"):
+        return chain_recipe(int(seed.split(":")[1]), root)
     if seed in SHIPPED:
         truth, logs = SHIPPED[seed]
         return chain_on_logs(seed, [str(ROOT / p) for p in logs], load_fsm_or_builtin(truth), Path(root) / seed)
@@ -79,19 +82,66 @@ def chain_on_logs(label, logs, truth, w) -> dict:
         if name == "export_mu":
             dm = json.loads(r.stdout)["discrete_loop_margins"]
             out["margins_export"] = [dm["gain_margin_db"], dm["phase_margin_deg"]]
-    f = load_controller(w / "mu.json").figures
-    out["margins_synth"] = [f["gain_margin_db_with_delay"], f["phase_margin_deg_with_delay"]]
-    law_figs = json.loads((w / "law.json").read_text())["figures"]
-    out["margins_composite"] = [law_figs["gain_margin_db"], law_figs["phase_margin_deg"]]
+    out["margins_synth"] = _synth_margins(w / "mu.json")
+    out["margins_composite"] = _law_margins(w / "law.json")
+    return out | _on_truth(w, truth, "fsm.json", "pi.json", "mu.json", "law.json")
+
+
+RECIPE = """name: defaults
+fs: 10000
+stages:
+  fsm: {{kind: identify-fsm, logs: [{logs}]}}
+  pi: {{kind: synth-pi, model: fsm}}
+  mu: {{kind: synth-mu, model: fsm}}
+  law: {{kind: composite, model: fsm, controller: mu}}
+  law_header: {{kind: export, artefact: law}}
+  mu_header: {{kind: export, artefact: mu, model: fsm}}
+  sim_law: {{kind: simulate, model: fsm, controller: law}}
+  report: {{kind: report}}
+"""
+"""A recipe that names its stages and nothing else: every option is the default."""
+
+
+def chain_recipe(seed, root) -> dict:
+    """The same chain as one ``apt-run`` of :data:`RECIPE` on a seed's generated logs."""
+    d = draw_fsm(seed)
+    w = Path(root) / f"r{seed}"
+    w.mkdir(parents=True, exist_ok=True)
+    logs = [str(save_log(w / f"log{i}.npz", lg)) for i, lg in enumerate(standard_logs(d).train)]
+    (w / "defaults.yaml").write_text(RECIPE.format(logs=", ".join(logs)))
+    out = {"seed": f"recipe:{seed}", "n": d.model.hysteresis[0].n}
+    t = time.perf_counter()
+    r = subprocess.run([str(BIN / "apt-run"), "defaults.yaml", "--out", "out"], cwd=w, capture_output=True, text=True)
+    out["recipe_s"] = round(time.perf_counter() - t, 1)
+    if r.returncode:
+        return out | {"failed": f"apt-run: {(r.stderr.strip().splitlines() or ['?'])[-1][:300]}"}
+    o = w / "out"
+    out["margins_synth"] = _synth_margins(o / "mu.json")
+    out["margins_composite"] = _law_margins(o / "law.json")
+    return out | _on_truth(o, d.model, "fsm.json", "pi.json", "mu.json", "law.json")
+
+
+def _synth_margins(path) -> list:
+    f = load_controller(path).figures
+    return [f["gain_margin_db_with_delay"], f["phase_margin_deg_with_delay"]]
+
+
+def _law_margins(path) -> list:
+    f = json.loads(Path(path).read_text())["figures"]
+    return [f["gain_margin_db"], f["phase_margin_deg"]]
+
+
+def _on_truth(w, truth, model, pi, mu, law) -> dict:
+    """The margins of the PI and the μ feedback as exported, and the composite step's overshoot, on ``truth``."""
+    out = {}
     G = truth.nominal_slope[0] * control.ss(truth.linear)
-    for k in ("pi", "mu"):  # the controller as apt-export discretises it, on the true plant
-        c = load_controller(w / f"{k}.json")
-        pw = None if c.is_pi else automatic_prewarp(c.K, 1e4, c.figures.get("crossover_hz"))
-        L = digital_loop(discretize(c.K, 1e4, "tustin", pw).ss, G, 1)
+    for k, name in (("pi", pi), ("mu", mu)):
+        c = load_controller(Path(w) / name)
+        L = digital_loop(discretize_as_exported(c.K, 1e4, c.is_pi, c.figures.get("crossover_hz")).ss, G, 1)
         m = loop_margins(L, npts=100_000)
         stable = bool(np.all(np.abs(control.poles(control.feedback(L, 1))) < 1))
         out[k] = {"stable": stable, "gm_db": round(m.gain_margin_db, 2), "pm_deg": round(m.phase_margin_deg, 1)}
-    *_, sm = step_response(truth, load_composite(w / "law.json")[0])
+    *_, sm = step_response(truth, load_composite(Path(w) / law)[0])
     out["overshoot_pct"] = round(sm.overshoot_pct, 2)
     return out
 
@@ -117,4 +167,5 @@ def main(seeds) -> list:
 
 
 if __name__ == "__main__":
-    main([a if a in SHIPPED else int(a) for a in sys.argv[1:]] or [*range(300, 310), *SHIPPED])
+    main([a if a in SHIPPED or a.startswith("recipe:") else int(a) for a in sys.argv[1:]]
+         or [*range(300, 310), *SHIPPED, "recipe:303"])

@@ -2,7 +2,8 @@
 
 The chain of ``benchmarks/default_chain.py`` (which prints the distribution over ten plants) on three
 seeded plants of ``apt_design.sim.fsm_class``, among them one with a Bouc-Wen exponent of 2, and on the
-shipped and the prototype logs, each judged on the plant that made its logs.
+shipped and the prototype logs, each judged on the plant that made its logs; and once as one ``apt-run``
+of a recipe that names its stages and no option (seed 303, n = 1.5).
 """
 
 import sys
@@ -13,7 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from default_chain import chain  # noqa: E402
 
-SEEDS = (300, 301, 302, "shipped", "prototype")
+SEEDS = (300, 301, 302, "shipped", "prototype", "recipe:303")
 
 
 @pytest.fixture(scope="module")
@@ -50,5 +51,5 @@ def test_the_composite_step_overshoots_at_most_5_percent_on_the_true_plant(rows)
 def test_one_loop_has_one_set_of_margins_in_every_command(rows):
     for r in rows:
         ref = r["margins_synth"]
-        for k in ("margins_composite", "margins_export"):
+        for k in ("margins_composite", "margins_export")[:2 if "margins_export" in r else 1]:
             assert abs(r[k][0] - ref[0]) <= 0.01 and abs(r[k][1] - ref[1]) <= 0.01, (r["seed"], k, r[k], ref)
