@@ -1,5 +1,7 @@
 """Each compiled law against its plain-Python twin, sample for sample (CONTRIBUTING rule 7)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -62,3 +64,25 @@ def test_every_law_names_the_template_that_runs_it_in_c():
 
     for mod in (bouc_wen, lugre, path_memory, pi):
         assert resources.files("apt_design.export").joinpath("templates", mod.C_TEMPLATE).is_file(), mod.__name__
+
+
+def test_compiled_kernels_are_cached_per_content_of_every_compiling_module(tmp_path, monkeypatch):
+    # numba checks a cached kernel against its own file only: the law's kernel (sim/composite.py) calls the
+    # inverse in laws/bouc_wen.py, so a changed inverse must change the cache, or the law runs stale code
+    import os
+    import shutil
+
+    import numba
+
+    from apt_design.laws import jit
+
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        assert numba.config.CACHE_DIR == jit.kernel_cache_dir()
+    pkg = tmp_path / "apt_design"
+    shutil.copytree(Path(jit.__file__).resolve().parents[1], pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(jit, "__file__", str(pkg / "laws" / "jit.py"))
+    before = jit.kernel_cache_dir()
+    (pkg / "cli" / "run.py").write_text((pkg / "cli" / "run.py").read_text() + "\n# no kernel here\n")
+    assert jit.kernel_cache_dir() == before
+    (pkg / "laws" / "bouc_wen.py").write_text((pkg / "laws" / "bouc_wen.py").read_text() + "\n# changed\n")
+    assert jit.kernel_cache_dir() != before
