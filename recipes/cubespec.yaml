@@ -38,12 +38,13 @@ stages:
            ../data/cubespec-fsm/train_300mV_r3.npz, ../data/cubespec-fsm/train_300mV_r4.npz,
            ../data/cubespec-fsm/train_300mV_r5.npz, ../data/cubespec-fsm/train_300mV_r6.npz]
     options: {form: per-input, poles: 60}
-  # targets: 45 Hz bandwidth on every axis, peak sensitivity 2, decoupled by the 3x3 design (coupling in the report);
-  # at 50 Hz the stage refused the design on the refined model: 4.35 dB / 27.6 deg of output disk margin at 99 mV (floor 30 deg)
+  # peak sensitivity 2 on every axis, decoupled by the 3x3 design (coupling in the report); the bandwidth is
+  # searched (the default): the largest whose verified design keeps 3 dB / 30 deg of multi-loop disk margin and
+  # mu < 1 on the model at every level (the report shows the trade curve)
   controller:
     kind: synth-mimo
     model: identified
-    options: {bandwidth_hz: 45.0, peak_sensitivity: 2.0, effort: 0.05, rolloff: 5.0, order: 30, max_iter: 2}
+    options: {peak_sensitivity: 2.0, effort: 0.05, rolloff: 5.0, order: 30, max_iter: 2}
   header:
     kind: export
     artefact: controller

@@ -173,6 +173,8 @@ def test_declared_option_types_are_the_library_functions_annotations():
     from apt_design.lssvm.training import train_inverse
     from apt_design.recipe import stages as S
     from apt_design.recipe.fleet_stages import FLEET_OPTIONS, UNIT_OPTIONS
+    from apt_design.recipe.mimo_stages import MIMO_OPTIONS
+    from apt_design.stages.mimo import design_mimo_controller
     from apt_design.recipe.terminal_stage import TERMINAL_OPTIONS
     from apt_design.sim.fleet import UnitSpread
     from apt_design.stages.composite import COMPOSITE_OPTIONS
@@ -189,7 +191,8 @@ def test_declared_option_types_are_the_library_functions_annotations():
               (design_composite, S.COMPOSITE_TYPES, {}),
               (design_fsm_robust, {k: v for k, v in FLEET_OPTIONS.items() if k != "cover"}, {}),
               (design_fleet_robust, {"cover": FLEET_OPTIONS["cover"]}, {}),
-              (UnitSpread, {k: v for k, v in UNIT_OPTIONS.items() if k != "seed"}, {})]
+              (UnitSpread, {k: v for k, v in UNIT_OPTIONS.items() if k != "seed"}, {}),
+              (design_mimo_controller, MIMO_OPTIONS, {})]
     for f, declared, rename in checks:
         sig = inspect.signature(f).parameters
         for k, ann in declared.items():

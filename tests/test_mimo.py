@@ -11,6 +11,7 @@ import control
 import numpy as np
 import pytest
 
+from apt_design.errors import ConfigError
 from apt_design.analysis.mimo_loop import mimo_loop, multiloop_disk_margin
 from test_compact_scheduled import _softening_mimo_logs
 from test_export import run_header
@@ -119,6 +120,23 @@ def test_a_bandwidth_that_cannot_be_robust_is_refused(small_model, tmp_path):
     with pytest.raises(SynthesisError, match="lower bandwidth_hz"):
         design_mimo_controller(path, tmp_path / "k.json", bandwidth_hz=1200.0, order=8, max_iter=1)
     assert not (tmp_path / "k.json").exists()
+
+
+def test_the_default_bandwidth_is_the_largest_the_search_verified_at_every_level(small_model, tmp_path):
+    from apt_design.stages.mimo import MARGIN_FLOOR, design_mimo_controller
+
+    path, m = small_model
+    r = design_mimo_controller(path, tmp_path / "k.json", order=8, max_iter=1, steps=3)
+    f = r.figures
+    trials = f["bandwidth_trials"]
+    passed = [t["bandwidth_hz"] for t in trials if t["passed"]]
+    assert f["bandwidth"] == "auto" and len(trials) >= 4 and f["bandwidth_target_hz"] == max(passed)
+    assert all(t["bandwidth_hz"] > max(passed) for t in trials if not t["passed"] and t["bandwidth_hz"] > min(passed))
+    for lp in f["loops"].values():  # the kept design holds the floor on every level, and μ < 1
+        assert lp["stable"] and min(lp["input_disk_gm_db"], lp["output_disk_gm_db"]) >= MARGIN_FLOOR[0]
+    assert f["mu_peak"] < 1 and any(p.name == "k_bandwidth.png" for p in r.figure_paths)
+    with pytest.raises(ConfigError, match="min_hz < max_hz"):
+        design_mimo_controller(path, tmp_path / "k2.json", min_hz=100.0, max_hz=50.0)
 
 
 def test_a_plant_the_controller_does_not_hold_is_refused_unless_allowed(small_model, small_controller, tmp_path):

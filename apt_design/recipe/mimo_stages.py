@@ -13,8 +13,8 @@ __all__ = ["SCHEDULED_OPTIONS", "MIMO_OPTIONS", "SIM_MIMO_OPTIONS"]
 
 SCHEDULED_OPTIONS = {"form": "str", "poles": "", "states": "", "f_min_hz": "float", "refine": "int",
                      "level_slopes": "bool"}
-MIMO_OPTIONS = {"bandwidth_hz": "float", "peak_sensitivity": "float", "effort": "float", "rolloff": "float",
-                "order": "int", "max_iter": "int"}
+MIMO_OPTIONS = {"bandwidth_hz": "float | str", "min_hz": "float | None", "max_hz": "float | None", "steps": "int",
+                "peak_sensitivity": "float", "effort": "float", "rolloff": "float", "order": "int", "max_iter": "int"}
 SIM_MIMO_OPTIONS = {"duration": "float", "allow_unstable": "bool"}
 
 

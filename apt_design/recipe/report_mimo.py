@@ -50,8 +50,18 @@ def _controller(L: list, done: dict) -> None:
               f"(exported by {s['export']}). The input uncertainty covers the identified spread between the "
               f"levels and the design model's reduction error ({100 * s['uncertainty_at_bandwidth']:.2f} % at "
               "the bandwidth).", ""]
+        trials = s.get("bandwidth_trials") or []
+        if trials:
+            L += [f"Bandwidth chosen by search: {s['bandwidth_target_hz']:.4g} Hz, the largest of {len(trials)} "
+                  "tried whose verified design keeps the disk-margin floor and μ < 1 on the model at every level.",
+                  "", "| bandwidth | μ | worst disk GM / PM | kept |", "|---|---|---|---|"]
+            L += [f"| {t['bandwidth_hz']:.4g} Hz | {t['mu']:.3f} | {t['worst_disk_gm_db']:.2f} dB / "
+                  f"{t['worst_disk_pm_deg']:.1f}° | {'yes' if t['passed'] else 'no: ' + t['reason']} |" for t in trials]
+            L.append("")
         for a in d["artefacts"]:
-            if a.endswith(".png"):
+            if a.endswith("_bandwidth.png"):
+                _img(L, a, "the bandwidth search: μ and the worst disk gain margin of each trial's design")
+            elif a.endswith(".png"):
                 _img(L, a, "relative spread of the identified levels and the design model, against |W_I|")
 
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from .figures import save_figure, subplots
 
-__all__ = ["loop_shapes_figure", "step_matrix_figure", "uncertainty_figure"]
+__all__ = ["loop_shapes_figure", "step_matrix_figure", "uncertainty_figure", "bandwidth_trade_figure"]
 
 
 def loop_shapes_figure(loops: dict, path: Path, bandwidth_hz: float | None = None) -> Path:
@@ -64,5 +64,35 @@ def uncertainty_figure(f: np.ndarray, target: np.ndarray, weight: np.ndarray, pa
     ax.set_ylabel("relative")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def bandwidth_trade_figure(trials: list, chosen_hz: float, floor, path: Path) -> Path:
+    """The bandwidth search's trade curve: μ and the worst multi-loop disk margins of each trial's design.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> t = [{"bandwidth_hz": b, "passed": b < 50, "mu": b / 60, "worst_disk_gm_db": 9 - b / 10,
+    ...       "worst_disk_pm_deg": 60 - b / 2} for b in (10.0, 30.0, 70.0)]
+    >>> bandwidth_trade_figure(t, 30.0, (3.0, 30.0), Path(tempfile.mkdtemp()) / "b.png").exists()
+    True
+    """
+    ok = [t for t in trials if np.isfinite(t["mu"])]
+    f = np.array([t["bandwidth_hz"] for t in ok])
+    fig, axes = subplots(1, 2, figsize=(8.0, 3.2))
+    for ax, key, lim, label in ((axes[0], "mu", 1.0, "robust-performance μ"),
+                                (axes[1], "worst_disk_gm_db", floor[0], "worst disk GM (dB)")):
+        y = np.array([t[key] for t in ok])
+        passed = np.array([t["passed"] for t in ok], bool)
+        ax.semilogx(f[passed], y[passed], "o", color="#4c72b0", label="kept the floor")
+        ax.semilogx(f[~passed], y[~passed], "x", color="#c44e52", label="refused")
+        ax.axhline(lim, color="k", lw=0.6, ls="--", label="limit")
+        ax.axvline(chosen_hz, color="#55a868", lw=1.0, label=f"chosen {chosen_hz:.3g} Hz")
+        ax.set_xlabel("bandwidth (Hz)")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
     fig.tight_layout()
     return save_figure(fig, path)

@@ -26,12 +26,12 @@ from ..errors import ConfigError, SynthesisError
 from ..identify.scheduled import LevelScheduledModel, SCHEDULED_SCHEMA, load_scheduled_model
 from ..identify.scheduled_compact import COMPACT_SCHEMA, load_compact_scheduled
 from ..models.modelfile import read_json
-from ..report.mimo_figures import loop_shapes_figure, step_matrix_figure, uncertainty_figure
+from ..report.mimo_figures import bandwidth_trade_figure, loop_shapes_figure, step_matrix_figure, uncertainty_figure
 from ..synth.controller_file import load_controller, save_controller
 from ..synth.mimo import design_mimo_mu
 
 __all__ = ["MimoStageResult", "design_mimo_controller", "simulate_mimo", "level_plants", "loop_figures",
-           "plants_from_files", "MARGIN_FLOOR"]
+           "plants_from_files", "MARGIN_FLOOR", "MIMO_BAND"]
 
 MARGIN_FLOOR = (3.0, 30.0)
 """Multi-loop disk margins (dB, °) at the plant input and output below which a design is refused."""
@@ -84,11 +84,81 @@ def _refusal(loops: dict, floor) -> str | None:
     return None
 
 
-def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float = 50.0, peak_sensitivity: float = 2.0,
+MIMO_BAND = (1 / 500, 1 / 8)
+"""The automatic bandwidth's search band, in fractions of the control rate (the bottom lowered to fs/20000 if
+need be, as the SISO search's)."""
+
+
+@dataclass(frozen=True)
+class _Trial:
+    bandwidth_hz: float
+    passed: bool
+    mu: float
+    worst_gm_db: float
+    worst_pm_deg: float
+    reason: str
+
+    def to_dict(self) -> dict:
+        return {"bandwidth_hz": self.bandwidth_hz, "passed": self.passed, "mu": self.mu,
+                "worst_disk_gm_db": self.worst_gm_db, "worst_disk_pm_deg": self.worst_pm_deg, "reason": self.reason}
+
+
+def _design_at(m, G0, others, bw: float, margin_floor, design: dict, progress):
+    """One verified design at ``bw``: (trial, design or None, loops or None)."""
+    try:
+        d = design_mimo_mu(G0, others, bandwidth_hz=bw, progress=progress, **design)
+    except SynthesisError as exc:
+        return _Trial(bw, False, math.inf, -math.inf, -math.inf, exc.message[:160]), None, None
+    loops = {f"compact {1e3 * lv:.0f} mV": mimo_loop(m.at(lv), d.K) for lv in m.levels}
+    gm = min(min(lp.input_gm_db, lp.output_gm_db) for lp in loops.values())
+    pm = min(min(lp.input_pm_deg, lp.output_pm_deg) for lp in loops.values())
+    problem = _refusal(loops, margin_floor) or (None if d.mu < 1.0 else f"μ = {d.mu:.3f} ≥ 1")
+    return _Trial(bw, problem is None, float(d.mu), float(gm), float(pm), problem or ""), d, loops
+
+
+def _search(m, G0, others, band, steps: int, margin_floor, design: dict, progress):
+    """The largest bandwidth in ``band`` whose verified design keeps the margin floor and μ < 1 at every level:
+    the bottom must pass (lowered by 4 to fs/20000 when the band is the default), then ``steps`` bisections in
+    log between the last that passed and the first that failed (the top at the start)."""
+    lo, hi, floor = band
+    trials = []
+
+    def attempt(bw):
+        t, d, loops = _design_at(m, G0, others, bw, margin_floor, design, None)
+        trials.append(t)
+        if progress:
+            progress(f"bandwidth {bw:.4g} Hz: " + (f"μ {t.mu:.3f}, worst disk margins {t.worst_gm_db:.2f} dB / "
+                                                   f"{t.worst_pm_deg:.1f}°" if t.passed else f"refused ({t.reason})"))
+        return t.passed, d, loops
+
+    ok, d, loops = attempt(lo)
+    while not ok:
+        if lo / 4 < floor * (1 - 1e-9):
+            raise SynthesisError(f"no bandwidth from {lo:.4g} Hz up keeps {margin_floor[0]:g} dB / {margin_floor[1]:g}° "
+                                 f"and μ < 1 at every level ({trials[-1].reason}): lower min_hz, raise "
+                                 "peak_sensitivity or effort")
+        hi, lo = lo, lo / 4
+        ok, d, loops = attempt(lo)
+    best = (lo, d, loops)
+    fail = hi
+    for _ in range(steps):
+        mid = float(np.sqrt(best[0] * fail))
+        ok, d, loops = attempt(mid)
+        best, fail = ((mid, d, loops), fail) if ok else (best, mid)
+    return best[1], best[2], trials
+
+
+def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float | str = "auto", min_hz: float | None = None,
+                           max_hz: float | None = None, steps: int = 5, peak_sensitivity: float = 2.0,
                            effort: float = 0.05, rolloff: float = 5.0, order: int = 30, max_iter: int = 2,
                            margin_floor=MARGIN_FLOOR, progress: Callable[[str], None] | None = None
                            ) -> MimoStageResult:
     """μ-synthesis and verification of a p×p controller for a compact scheduled model file (module docstring).
+
+    ``bandwidth_hz="auto"`` (default) searches the largest bandwidth from ``min_hz`` to ``max_hz`` (default
+    :data:`MIMO_BAND` of the control rate) whose verified design keeps ``margin_floor`` and μ < 1 on the model
+    at every level; the trials are in ``figures["bandwidth_trials"]`` and the trade-curve figure. A number
+    designs at that bandwidth and refuses if it misses them.
 
     Examples
     --------
@@ -98,23 +168,32 @@ def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float = 50.0, 
     ref = float(m.info.get("reference_level", m.levels[len(m.levels) // 2]))
     G0 = m.at(ref)
     others = [m.at(lv) for lv in m.levels if abs(lv - ref) > 1e-12]
-    if not bandwidth_hz > 0 or bandwidth_hz >= 0.25 * m.fs:
-        raise ConfigError(f"bandwidth_hz must be in (0, {0.25 * m.fs:g}) Hz, got {bandwidth_hz!r}", field="bandwidth_hz")
-    d = design_mimo_mu(G0, others, bandwidth_hz=bandwidth_hz, peak_sensitivity=peak_sensitivity, effort=effort,
-                       rolloff=rolloff, order=order, max_iter=max_iter, progress=progress)
-    loops = {f"compact {1e3 * lv:.0f} mV": mimo_loop(m.at(lv), d.K) for lv in m.levels}
-    problem = _refusal(loops, margin_floor)
-    if problem:
-        raise SynthesisError(f"{problem} (μ = {d.mu:.3f}): lower bandwidth_hz or raise peak_sensitivity")
-    if not d.mu < 1.0:
-        raise SynthesisError(f"μ = {d.mu:.3f} ≥ 1: robust performance is not reached; lower bandwidth_hz, raise "
-                             "peak_sensitivity or effort")
+    design = {"peak_sensitivity": peak_sensitivity, "effort": effort, "rolloff": rolloff, "order": order,
+              "max_iter": max_iter}
+    trials = []
+    if bandwidth_hz == "auto":
+        band = _band(m.fs, min_hz, max_hz)
+        d, loops, trials = _search(m, G0, others, band, steps, margin_floor, design, progress)
+        bandwidth_hz = d.weights.bandwidth_hz
+    else:
+        if isinstance(bandwidth_hz, str) or not 0 < bandwidth_hz < 0.25 * m.fs:
+            raise ConfigError(f"bandwidth_hz must be auto or in (0, {0.25 * m.fs:g}) Hz, got {bandwidth_hz!r}",
+                              field="bandwidth_hz")
+        d = design_mimo_mu(G0, others, bandwidth_hz=bandwidth_hz, progress=progress, **design)
+        loops = {f"compact {1e3 * lv:.0f} mV": mimo_loop(m.at(lv), d.K) for lv in m.levels}
+        problem = _refusal(loops, margin_floor)
+        if problem:
+            raise SynthesisError(f"{problem} (μ = {d.mu:.3f}): lower bandwidth_hz or raise peak_sensitivity")
+        if not d.mu < 1.0:
+            raise SynthesisError(f"μ = {d.mu:.3f} ≥ 1: robust performance is not reached; lower bandwidth_hz, raise "
+                                 "peak_sensitivity or effort")
     figs = {"kind": "mu-mimo", "mu_peak": d.mu, "mu_history": d.info["mu_history"], "controller_states": d.K.nstates,
             "design_states": d.design_states, "bandwidth_target_hz": bandwidth_hz,
             "peak_sensitivity": peak_sensitivity, "effort": effort, "rolloff_hz": d.weights.rolloff_hz,
             "control_rate_hz": m.fs, "bilinear_rate_hz": m.fs, "export": "tustin without prewarping at control_rate_hz",
             "uncertainty_at_bandwidth": d.info["uncertainty_at_bandwidth"], "W_I": d.info["W_I"],
-            "loops": loop_figures(loops)}
+            "loops": loop_figures(loops), "bandwidth": "auto" if trials else "given",
+            "bandwidth_trials": [t.to_dict() for t in sorted(trials, key=lambda t: t.bandwidth_hz)]}
     path = save_controller(out_path, d.K_continuous, kind="mu-mimo", figures=figs,
                            provenance={"model": str(model_path)})
     omega = d.omega
@@ -122,7 +201,19 @@ def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float = 50.0, 
     stem = Path(out_path).with_suffix("")
     fig = uncertainty_figure(f, np.maximum(d.uncertainty, 1e-6), np.abs(d.weights.W_I(1j * omega)),
                              stem.parent / f"{stem.name}_uncertainty.png")
-    return MimoStageResult(Path(path), figs, (fig,))
+    extra = (bandwidth_trade_figure(figs["bandwidth_trials"], bandwidth_hz, margin_floor,
+                                    stem.parent / f"{stem.name}_bandwidth.png"),) if trials else ()
+    return MimoStageResult(Path(path), figs, (fig, *extra))
+
+
+def _band(fs: float, min_hz, max_hz) -> tuple:
+    """(bottom, top, lowest bottom) of the automatic search, checked."""
+    lo = float(min_hz) if min_hz is not None else MIMO_BAND[0] * fs
+    hi = float(max_hz) if max_hz is not None else MIMO_BAND[1] * fs
+    if not (0 < lo < hi < 0.25 * fs):
+        raise ConfigError(f"the bandwidth search needs 0 < min_hz < max_hz < {0.25 * fs:g} Hz, got {lo:g}, {hi:g}",
+                          field="min_hz" if not 0 < lo < hi else "max_hz")
+    return lo, hi, (lo if min_hz is not None else fs / 20000)
 
 
 def simulate_mimo(controller_path, plants: dict, out_dir, name: str, *, duration: float = 0.02,
