@@ -38,13 +38,13 @@ stages:
            ../data/cubespec-fsm/train_300mV_r3.npz, ../data/cubespec-fsm/train_300mV_r4.npz,
            ../data/cubespec-fsm/train_300mV_r5.npz, ../data/cubespec-fsm/train_300mV_r6.npz]
     options: {form: per-input, poles: 60}
-  # peak sensitivity 2 on every axis, decoupled by the 3x3 design (coupling in the report); the bandwidth is
-  # searched (the default): the largest whose verified design keeps 3 dB / 30 deg of multi-loop disk margin and
-  # mu < 1 on the model at every level (the report shows the trade curve)
+  # targets: 45 Hz bandwidth on every axis, peak sensitivity 2, decoupled by the 3x3 design (coupling in the report).
+  # Without bandwidth_hz the stage searches it (the largest whose verified design keeps 3 dB / 30 deg of multi-loop
+  # disk margin and mu < 1 at every level): here 88.9 Hz, mu 0.974, after 10 designs and 18.5 min (BENCHMARKS.md)
   controller:
     kind: synth-mimo
     model: identified
-    options: {peak_sensitivity: 2.0, effort: 0.05, rolloff: 5.0, order: 30, max_iter: 2}
+    options: {bandwidth_hz: 45.0, peak_sensitivity: 2.0, effort: 0.05, rolloff: 5.0, order: 30, max_iter: 2}
   header:
     kind: export
     artefact: controller

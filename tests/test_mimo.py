@@ -131,7 +131,7 @@ def test_the_default_bandwidth_is_the_largest_the_search_verified_at_every_level
     trials = f["bandwidth_trials"]
     passed = [t["bandwidth_hz"] for t in trials if t["passed"]]
     assert f["bandwidth"] == "auto" and len(trials) >= 4 and f["bandwidth_target_hz"] == max(passed)
-    assert all(t["bandwidth_hz"] > max(passed) for t in trials if not t["passed"] and t["bandwidth_hz"] > min(passed))
+    assert any(not t["passed"] and t["bandwidth_hz"] > max(passed) for t in trials)  # the next one up failed
     for lp in f["loops"].values():  # the kept design holds the floor on every level, and μ < 1
         assert lp["stable"] and min(lp["input_disk_gm_db"], lp["output_disk_gm_db"]) >= MARGIN_FLOOR[0]
     assert f["mu_peak"] < 1 and any(p.name == "k_bandwidth.png" for p in r.figure_paths)

@@ -116,10 +116,17 @@ def _design_at(m, G0, others, bw: float, margin_floor, design: dict, progress):
     return _Trial(bw, problem is None, float(d.mu), float(gm), float(pm), problem or ""), d, loops
 
 
+SCAN_POINTS = 8
+"""Bandwidths of the search's first, top-down scan (log-spaced over the band)."""
+
+
 def _search(m, G0, others, band, steps: int, margin_floor, design: dict, progress):
-    """The largest bandwidth in ``band`` whose verified design keeps the margin floor and μ < 1 at every level:
-    the bottom must pass (lowered by 4 to fs/20000 when the band is the default), then ``steps`` bisections in
-    log between the last that passed and the first that failed (the top at the start)."""
+    """The largest bandwidth in ``band`` whose verified design keeps the margin floor and μ < 1 at every level.
+
+    The margins need not fall monotonically with the bandwidth (a slow design can miss them at a resonance a
+    faster one damps), so the band is scanned from the top down at :data:`SCAN_POINTS` log-spaced bandwidths,
+    continued below the bottom by factors of 4 to fs/20000 when the band is the default one, until one
+    passes; then ``steps`` bisections in log between it and the scan's next bandwidth up."""
     lo, hi, floor = band
     trials = []
 
@@ -131,17 +138,21 @@ def _search(m, G0, others, band, steps: int, margin_floor, design: dict, progres
                                                    f"{t.worst_pm_deg:.1f}°" if t.passed else f"refused ({t.reason})"))
         return t.passed, d, loops
 
-    ok, d, loops = attempt(lo)
-    while not ok:
-        if lo / 4 < floor * (1 - 1e-9):
-            raise SynthesisError(f"no bandwidth from {lo:.4g} Hz up keeps {margin_floor[0]:g} dB / {margin_floor[1]:g}° "
-                                 f"and μ < 1 at every level ({trials[-1].reason}): lower min_hz, raise "
-                                 "peak_sensitivity or effort")
-        hi, lo = lo, lo / 4
-        ok, d, loops = attempt(lo)
-    best = (lo, d, loops)
-    fail = hi
-    for _ in range(steps):
+    scan = list(np.geomspace(hi, lo, SCAN_POINTS))
+    while scan[-1] / 4 >= floor * (1 - 1e-9):
+        scan.append(scan[-1] / 4)
+    best, fail = None, None
+    for bw in scan:
+        ok, d, loops = attempt(float(bw))
+        if ok:
+            best = (float(bw), d, loops)
+            break
+        fail = float(bw)
+    if best is None:
+        raise SynthesisError(f"no bandwidth from {scan[-1]:.4g} to {hi:.4g} Hz keeps {margin_floor[0]:g} dB / "
+                             f"{margin_floor[1]:g}° and μ < 1 at every level ({trials[-1].reason}): lower min_hz, "
+                             "raise peak_sensitivity or effort")
+    for _ in range(steps if fail is not None else 0):
         mid = float(np.sqrt(best[0] * fail))
         ok, d, loops = attempt(mid)
         best, fail = ((mid, d, loops), fail) if ok else (best, mid)
@@ -157,7 +168,7 @@ def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float | str = 
 
     ``bandwidth_hz="auto"`` (default) searches the largest bandwidth from ``min_hz`` to ``max_hz`` (default
     :data:`MIMO_BAND` of the control rate) whose verified design keeps ``margin_floor`` and μ < 1 on the model
-    at every level; the trials are in ``figures["bandwidth_trials"]`` and the trade-curve figure. A number
+    at every level (:func:`_search`: a top-down scan, then bisection); the trials are in ``figures["bandwidth_trials"]`` and the trade-curve figure. A number
     designs at that bandwidth and refuses if it misses them.
 
     Examples
