@@ -6,7 +6,8 @@ independent harness, drives it and the exported JSON system (the discrete Ad, Bd
 simulated here in Python) with the same 2000 random error vectors, and prints the largest
 difference relative to the largest output; then the report's loop table.
 Data: data/cubespec-fsm (M. Floren, KU Leuven; Floren et al., ISMA-USD 2024; CC BY 4.0).
-Run: .venv/bin/python benchmarks/cubespec_recipe.py
+Run: .venv/bin/python benchmarks/cubespec_recipe.py [--search]   (--search: without the recipe's bandwidth_hz,
+so that synth-mimo searches it)
 """
 
 from __future__ import annotations
@@ -51,8 +52,17 @@ def main() -> None:
     out = Path(tempfile.mkdtemp(prefix="cubespec_"))
     t0 = time.perf_counter()
     c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    r = subprocess.run([str(Path(sys.executable).parent / "apt-run"), str(ROOT / "recipes" / "cubespec.yaml"), "--out",
-                        str(out)], capture_output=True, text=True)
+    recipe = ROOT / "recipes" / "cubespec.yaml"
+    if "--search" in sys.argv[1:]:  # the recipe without its bandwidth: the stage searches it
+        text = recipe.read_text().replace("options: {bandwidth_hz: 45.0, ", "options: {")
+        recipe = ROOT / "recipes" / f".cubespec_search_{out.name}.yaml"  # beside it: its log paths are relative
+        recipe.write_text(text)
+    try:
+        r = subprocess.run([str(Path(sys.executable).parent / "apt-run"), str(recipe), "--out", str(out)],
+                           capture_output=True, text=True)
+    finally:
+        if recipe.name.startswith(".cubespec_search_"):
+            recipe.unlink()
     wall = time.perf_counter() - t0
     c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if r.returncode:
