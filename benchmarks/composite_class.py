@@ -2,9 +2,9 @@
 
 Run: .venv/bin/python benchmarks/composite_class.py [--n 40] [--seed 1]
 
-The recipe's μ feedback (SPEC 4.3 weights, D-K on the paper plant with the loop's delay, as
+The recipe's μ feedback (docs/physics.md, controllers weights, D-K on the paper plant with the loop's delay, as
 recipes/paper-simulation.yaml) and LS-SVM inverse (trained on the shipped logs with the recipe's defaults), and around them
-the composite laws of every structure, designed on the *nominal* plant (paper simulation FSM, SPEC 2);
+the composite laws of every structure, designed on the *nominal* plant (paper simulation FSM, docs/physics.md);
 (and the previous recipe's series law: shaping filter, damping 0.7, headroom 0.6) each is then run
 on N true plants drawn around it (seeded): Bouc-Wen d, α, β, γ each ±BW %, DC gain and
 every mode's frequency ±LIN % (two spreads: identification-sized errors, and three times those). Prints

@@ -82,9 +82,14 @@ def chain_on_logs(label, logs, truth, w) -> dict:
         if name == "export_mu":
             dm = json.loads(r.stdout)["discrete_loop_margins"]
             out["margins_export"] = [dm["gain_margin_db"], dm["phase_margin_deg"]]
-    out["margins_synth"] = _synth_margins(w / "mu.json")
-    out["margins_composite"] = _law_margins(w / "law.json")
-    return out | _on_truth(w, truth, "fsm.json", "pi.json", "mu.json", "law.json")
+    return out | judge(w, truth)
+
+
+def judge(w, truth, pi="pi.json", mu="mu.json", law="law.json") -> dict:
+    """The figures of a chain's files in ``w`` on the ``truth`` plant, and the μ loop's margins as ``apt-synth mu``
+    and ``apt-synth composite`` recorded them."""
+    return {"margins_synth": _synth_margins(Path(w) / mu), "margins_composite": _law_margins(Path(w) / law),
+            **_on_truth(w, truth, "fsm.json", pi, mu, law)}
 
 
 RECIPE = """name: defaults
@@ -115,10 +120,7 @@ def chain_recipe(seed, root) -> dict:
     out["recipe_s"] = round(time.perf_counter() - t, 1)
     if r.returncode:
         return out | {"failed": f"apt-run: {(r.stderr.strip().splitlines() or ['?'])[-1][:300]}"}
-    o = w / "out"
-    out["margins_synth"] = _synth_margins(o / "mu.json")
-    out["margins_composite"] = _law_margins(o / "law.json")
-    return out | _on_truth(o, d.model, "fsm.json", "pi.json", "mu.json", "law.json")
+    return out | judge(w / "out", d.model)
 
 
 def _synth_margins(path) -> list:

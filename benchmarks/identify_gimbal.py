@@ -1,4 +1,4 @@
-"""Gimbal identification on the shipped simulated logs against the paper's gimbal (SPEC 3).
+"""Gimbal identification on the shipped simulated logs against the paper's gimbal (docs/physics.md, Gimbal).
 
 Run: .venv/bin/python benchmarks/identify_gimbal.py
 """

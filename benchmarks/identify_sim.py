@@ -2,7 +2,7 @@
 
 Run: .venv/bin/python benchmarks/identify_sim.py
 Parameters are compared under the identified model's normalisation: the truth is rescaled
-by c = K_id/K_true (K·c, (d, α)/c; β, γ unchanged, SPEC 2.2), so the comparison is of the
+by c = K_id/K_true (K·c, (d, α)/c; β, γ unchanged, docs/physics.md, Bouc-Wen), so the comparison is of the
 same input-output behaviour. CPU time is given as a ratio to the previous default measured in the
 same run: the factor form fitted on the FRF, then refined jointly with Bouc-Wen (``structured=True``).
 """

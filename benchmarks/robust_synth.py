@@ -61,7 +61,7 @@ def main() -> None:
     t_ref0, (_, _, g_plain, _) = timed(lambda: control.hinfsyn(P0, 1, 1))
     t_f, f = timed(lambda: hinf(P0, 1, 1, "riccati"))
     t_fl, fl = timed(lambda: hinf(P0, 1, 1, "lmi"), 1)
-    print("\n## The paper's FSM problem (weights of SPEC 4.3 as printed, 8 states, 1e-4 to 1e4 rad/s)")
+    print("\n## The paper's FSM problem (weights of docs/physics.md, controllers as printed, 8 states, 1e-4 to 1e4 rad/s)")
     K0 = control.hinfsyn(P0, 1, 1)[0]
     print(f"- plain python-control hinfsyn: claims γ {g_plain:.5f}; its controller's true closed-loop norm "
           f"{hinf_norm(lft_lower(P0, K0, 1, 1)):.4g}")

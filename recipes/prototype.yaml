@@ -1,4 +1,4 @@
-# The prototype's parameters (SPEC 2-4, Sec. VI): its FSM as printed (GL and Bouc-Wen), the LS-SVM inverse
+# The prototype's parameters (docs/physics.md, Sec. VI): its FSM as printed (GL and Bouc-Wen), the LS-SVM inverse
 # trained on simulated logs of it (data/prototype/, made by data/regenerate.sh), the composite controller with
 # the prototype's weights, and the Table II signals. The prototype gimbal's parameters are not given: the
 # simulation gimbal (identified from the shipped logs) is used.

@@ -1,6 +1,6 @@
 """The composite FSM law (apt_design.sim.composite, synth.composite): its pieces, its loop, its file and its header.
 
-References: the Bouc-Wen law of SPEC 2.2 (the inverse is checked against the forward law), the additive
+References: the Bouc-Wen law of docs/physics.md, Bouc-Wen (the inverse is checked against the forward law), the additive
 composite against the older loop (precomputed LS-SVM feedforward, apt_design.sim.closed_loop), the C header
 against the Python law sample by sample through saturation.
 """
@@ -41,7 +41,7 @@ FS = 10_000.0
 
 @pytest.fixture(scope="module")
 def feedback(tmp_path_factory):
-    """An H∞ feedback on the paper plant (SPEC 4.3 weights, the recipe's design scale and delay): 4 s."""
+    """An H∞ feedback on the paper plant (docs/physics.md, controllers weights, the recipe's design scale and delay): 4 s."""
     p = tmp_path_factory.mktemp("k") / "hinf.json"
     design_fsm_robust("paper-fsm", p, weights="paper-sim", design_scale=2e-4, design_delay=True, fs=FS)
     ctrl = load_controller(p)
@@ -58,7 +58,7 @@ def lssvm():
 @given(d=st.floats(0.8, 2.0), a=st.floats(-0.6, 0.4), b=st.floats(0.005, 0.05), gf=st.floats(-0.95, 0.95),
        n=st.sampled_from([1.0, 0.8, 1.5, 2.0]), seed=st.integers(0, 10_000))
 def test_bouc_wen_inverse_reaches_its_target_on_random_paths(d, a, b, gf, n, seed):
-    # property: the forward law (SPEC 2.2; exact per branch for n = 1, the plant's RK4 otherwise) of the
+    # property: the forward law (docs/physics.md, Bouc-Wen; exact per branch for n = 1, the plant's RK4 otherwise) of the
     # inverse's answer is the target, over the bounded (dissipative) class |γ| < β of increasing loops
     g = gf * b
     if d + a <= 0.2 * d:
@@ -166,7 +166,7 @@ def _perturbed(m: FSMModel, rng, bw_err: float, lin_err: float) -> FSMModel:
 
 
 def test_series_law_holds_on_plants_that_differ_from_its_model(feedback):
-    # the class around a model: identification-sized errors (SPEC 2 plant, Bouc-Wen ±2 %, gain and modes ±1 %;
+    # the class around a model: identification-sized errors (paper plant, Bouc-Wen ±2 %, gain and modes ±1 %;
     # benchmarks/composite_class.py prints the distributions for wider spreads)
     _, dc = feedback
     m = paper_sim_fsm()

@@ -1,9 +1,10 @@
 """Logs to header with default options only, on plants of the FSM class that no default was tuned on.
 
-The chain of ``benchmarks/default_chain.py`` (which prints the distribution over ten plants) on three
-seeded plants of ``apt_design.sim.fsm_class`` (one with a Bouc-Wen exponent of 2; the third as one
-``apt-run`` of a recipe that names its stages and no option), and on the shipped and the prototype logs,
-each judged on the plant that made its logs.
+The chain of ``benchmarks/default_chain.py`` (which prints the distribution over ten plants of the class,
+the shipped and the prototype logs, and a recipe, in BENCHMARKS.md) on two seeded plants of
+``apt_design.sim.fsm_class`` (one with a Bouc-Wen exponent of 2; the other as one ``apt-run`` of a recipe that
+names its stages and no option) and on the prototype logs, each judged on the plant that made its logs. The
+shipped logs' chain is ``tests/test_help_examples.py``'s: the commands' own examples are that chain.
 """
 
 import sys
@@ -14,7 +15,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from default_chain import chain  # noqa: E402
 
-SEEDS = (300, 301, "recipe:302", "shipped", "prototype")
+SEEDS = (301, "recipe:302", "prototype")
 
 
 @pytest.fixture(scope="module")

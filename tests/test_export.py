@@ -82,7 +82,7 @@ def stimulus():
 
 
 def write_hand_controller(path, K):
-    """The controller file written by hand in the SPEC 7.4 schema (no tool involved)."""
+    """The controller file written by hand in the controller-file schema (docs/formats.md) (no tool involved)."""
     K = control.ss(K)
     path.write_text(json.dumps({"schema": "apt-design/controller/1", "A": np.asarray(K.A).tolist(),
                                 "B": np.asarray(K.B).tolist(), "C": np.asarray(K.C).tolist(),

@@ -127,7 +127,10 @@ def test_fleet_recipe_is_valid_with_fifty_units():
 
 @pytest.mark.slow
 def test_fleet_recipe_runs_on_two_units(tmp_path):
+    # two units and two D-K iterations per μ design (the recipe's six refine μ, not what this test checks)
     text = (ROOT / "recipes" / "fleet.yaml").read_text().replace("trials: 50 ", "trials: 2 ")
+    assert text.count("max_iter: 6") == 2
+    text = text.replace("max_iter: 6", "max_iter: 2")
     text = text.replace("../data/", str(ROOT / "data") + "/")
     rp = tmp_path / "fleet2.yaml"
     rp.write_text(text)

@@ -268,7 +268,7 @@ def test_broadband_logs_whose_gain_changes_with_the_level_get_the_scheduled_hint
 
 
 def test_prototype_shaped_fsm_of_issue_12():
-    # issue 12's first case: the prototype's GL (SPEC 2.1) scaled to 20 µrad/V with its Bouc-Wen, 0.05 µrad of
+    # the prototype's GL (docs/physics.md, FSM) scaled to 20 µrad/V with its Bouc-Wen, 0.05 µrad of
     # noise, the standard campaign; the identification of the time missed K·d·GL by 11.6 % (complex) between
     # 20 Hz and 1 kHz and the held-out logs by 1.6 % NRMSE
     from apt_design.models import paper_prototype_fsm

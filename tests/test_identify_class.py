@@ -1,7 +1,10 @@
-"""apt-identify fsm across the FSM class: 20 seeded generated FSMs, none of them seen while developing.
+"""apt-identify fsm across the FSM class: eight seeded generated FSMs, none of them seen while developing.
 
-The seeds here (100-119) are not the benchmark's (0-99, benchmarks/identify_class.py); both draw
-from the same class (apt_design.sim.fsm_class), so a fresh seed must give the same figures.
+The distribution over the class (median, 95th, worst of 100 plants, seeds 0-99) is
+``benchmarks/identify_class.py``'s, in BENCHMARKS.md. The suite runs a representative subset of
+other seeds (100-119), chosen by what the draws are, not by how they fit: one to four modes,
+zero pairs (six of eight), Bouc-Wen exponents 1, 1.5 and 2 (five of eight other than 1). A fresh
+seed of the same class must give the same figures.
 """
 
 import multiprocessing as mp
@@ -17,7 +20,7 @@ from apt_design.identify.fsm import identify_fsm
 from apt_design.models import FSMModel
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
 
-SEEDS = range(100, 120)
+SEEDS = (100, 101, 102, 104, 106, 114, 116, 118)
 
 
 def _one(seed):

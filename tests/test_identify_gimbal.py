@@ -1,4 +1,4 @@
-"""apt-identify gimbal on the shipped simulated logs against the paper's gimbal (SPEC 3)."""
+"""apt-identify gimbal on the shipped simulated logs against the paper's gimbal (docs/physics.md, Gimbal)."""
 
 import subprocess
 import sys

@@ -1,4 +1,4 @@
-"""Log files (SPEC 7.1): round trips and every bad input with its specific message."""
+"""Log files (docs/formats.md, logs): round trips and every bad input with its specific message."""
 
 import json
 from pathlib import Path

@@ -27,7 +27,7 @@ def problem(n, d=3, seed=0, noise=0.01):
 
 
 def kkt_solve(X, y, gamma, sigma):
-    """Independent reference: the bordered KKT system of SPEC 2.3 by a dense LU solve."""
+    """Independent reference: the bordered KKT system of docs/physics.md, LS-SVM by a dense LU solve."""
     n = y.size
     A = np.zeros((n + 1, n + 1))
     A[0, 1:] = A[1:, 0] = 1.0
@@ -51,7 +51,7 @@ def test_fit_equals_independent_kkt_solve(gamma, sigma):
 
 
 def test_rbf_kernel_definition():
-    # SPEC 7.5: k(x, z) = exp(−‖x − z‖²/σ²)
+    # docs/api.md: k(x, z) = exp(−‖x − z‖²/σ²)
     assert rbf_kernel(np.array([[0.0, 0.0]]), np.array([[3.0, 4.0]]), 5.0)[0, 0] == pytest.approx(np.exp(-1.0))
 
 
@@ -106,7 +106,7 @@ def test_prune_equals_naive_property(n, keep_frac, step, seed):
 
 
 def test_round_rule():
-    # SPEC 7.5: r = min(max(1, floor(step·n)), n − keep)
+    # docs/api.md: r = min(max(1, floor(step·n)), n − keep)
     X, y = problem(100, seed=6)
     path = prune_path(X, y, 100.0, 1.0, keep=37, step=0.1)
     sizes = [100]

@@ -126,7 +126,9 @@ def test_the_default_bandwidth_is_the_largest_the_search_verified_at_every_level
     from apt_design.stages.mimo import MARGIN_FLOOR, design_mimo_controller
 
     path, m = small_model
-    r = design_mimo_controller(path, tmp_path / "k.json", order=8, max_iter=1, steps=3)
+    # a band whose scan fails at the top and passes at its second bandwidth (93.6 Hz, μ 0.966), then two
+    # bisections (126 and 109 Hz, μ 1.13 and 1.03): four designs, not the default band's eleven
+    r = design_mimo_controller(path, tmp_path / "k.json", order=8, max_iter=1, steps=2, min_hz=2.6, max_hz=170.0)
     f = r.figures
     trials = f["bandwidth_trials"]
     passed = [t["bandwidth_hz"] for t in trials if t["passed"]]

@@ -16,7 +16,7 @@ from apt_design.sim.generate import generate_gimbal_log
 
 
 def gl_direct(s, K, wn, xin, tau, modes):
-    """SPEC 2.1 evaluated term by term (independent of the state-space build)."""
+    """The factor form (docs/physics.md) evaluated term by term (independent of the state-space build)."""
     g = K * wn ** 2 / (s ** 2 + 2 * xin * wn * s + wn ** 2) / (tau * s + 1)
     for w, xi, wz, xiz in modes:
         g *= (w ** 2 / wz ** 2) * (s ** 2 + 2 * xiz * wz * s + wz ** 2) / (s ** 2 + 2 * xi * w * s + w ** 2)
@@ -33,12 +33,12 @@ def test_factor_form_matches_spec_formula():
 
 
 def test_prototype_as_printed_has_dc_gain_0939():
-    # SPEC 2.1: "As printed its DC gain is 0.939"
+    # docs/physics.md: as printed its DC gain is 0.939
     assert complex(paper_prototype_fsm().linear(0)).real == pytest.approx(0.939, abs=5e-4)
 
 
 def test_pi_baseline_margins_reproduce_spec():
-    # SPEC 2.2: L = d·GL·KPI gives GM 1.86 dB, PM 55.7°; unit gain GM 4.8 dB, PM 69.5°
+    # docs/physics.md, Bouc-Wen: L = d·GL·KPI gives GM 1.86 dB, PM 55.7°; unit gain GM 4.8 dB, PM 69.5°
     fsm = paper_sim_fsm()
     G = control.tf(fsm.linear)
     K = pi_controller(0.0052, 23)
@@ -55,7 +55,7 @@ def test_pi_baseline_margins_reproduce_spec():
 
 
 def test_pi_baseline_rise_time():
-    # SPEC 2.2 quotes 1.33 ms (unit gain) and 1.03 ms (with d); those come from python-control's
+    # docs/physics.md, Bouc-Wen quotes 1.33 ms (unit gain) and 1.03 ms (with d); those come from python-control's
     # default ~95 µs time grid. On a 1 µs grid with interpolation the 10-90 % rise is 1.377 ms and
     # 1.067 ms: within one 10 kHz sample (0.1 ms) of the quoted values, and of the paper's 1.3 ms.
     fsm = paper_sim_fsm()
@@ -73,7 +73,7 @@ def test_pi_baseline_rise_time():
 
 @pytest.mark.parametrize("amp,width", [(10.0, 0.06), (50.0, 0.16)])
 def test_bouc_wen_loop_widths(amp, width):
-    # SPEC 2.2: 1 Hz sine, 10 V gives a loop about 6 % of the output range wide, 50 V about 16 %
+    # docs/physics.md, Bouc-Wen: 1 Hz sine, 10 V gives a loop about 6 % of the output range wide, 50 V about 16 %
     t = np.arange(0, 10, 1e-4)
     u = amp * np.sin(2 * np.pi * t)
     v = PAPER_SIM_BOUC_WEN.apply(u)
@@ -205,6 +205,6 @@ def test_terminal_line_of_sight_and_coupling():
 
 
 def test_spot_pixels():
-    # SPEC 5: ε = 2χϑ cos δ / σ with χ = 0.5 m and σ = 3.45 µm
+    # docs/physics.md: ε = 2χϑ cos δ / σ with χ = 0.5 m and σ = 3.45 µm
     assert spot_pixels(3.45e-6) == pytest.approx(1.0)
     assert spot_pixels(3.45e-6, delta=np.pi / 3) == pytest.approx(0.5)

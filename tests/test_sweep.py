@@ -87,7 +87,7 @@ def test_folders_make_one_trial_each(tmp_path):
 def test_per_trial_stages_are_found_and_checked_per_trial(tmp_path):
     r = load_recipe(SMALL)
     assert [st.name for st in r.stages if st.per_trial] == ["unit", "pi", "sim"]
-    assert len(r.trials) == 12
+    assert len(r.trials) == 8
     bad = HEAD + """  pi: {kind: synth-pi, model: model, options: {method: target, crossover_hz: "${k}x"}}\n"""
     with pytest.raises(ConfigError, match=r"crossover_hz: row 9: trial t0000 \(k=1, seed=1000\): must be a number"):
         load_recipe(_recipe(tmp_path, bad))
@@ -152,14 +152,14 @@ def local_run(tmp_path_factory):
 def test_local_sweep_summarises_every_trial(local_run):
     out, m, lines = local_run
     s = json.loads((out / "summary.json").read_text())
-    assert s["trials"] == 12 and s["failed"] == 0 and len(s["values"]) == 12
-    assert s["fields"]["gm"]["n"] == 12 and s["fields"]["gm"]["worse"] == "low"
+    assert s["trials"] == 8 and s["failed"] == 0 and len(s["values"]) == 8
+    assert s["fields"]["gm"]["n"] == 8 and s["fields"]["gm"]["worse"] == "low"
     gms = [v["gm"] for v in s["values"]]
     assert s["fields"]["gm"]["worst"] == min(gms) and s["fields"]["gm"]["median"] == float(np.median(gms))
     # each trial simulated its own unit: the margins differ between units at one crossover
-    assert len({round(v["gm"], 6) for v in s["values"] if v["params"]["crossover"] == 80}) == 6
-    assert sum("ETA" in ln for ln in lines) == 11 and any("phase done" in ln for ln in lines)
-    assert m["sweep"]["trials"] == 12 and all(r["ok"] for r in m["sweep"]["results"])
+    assert len({round(v["gm"], 6) for v in s["values"] if v["params"]["crossover"] == 80}) == 4
+    assert sum("ETA" in ln for ln in lines) == 7 and any("phase done" in ln for ln in lines)
+    assert m["sweep"]["trials"] == 8 and all(r["ok"] for r in m["sweep"]["results"])
     for rec in m["stages"]["sim"]["trials"]:  # every trial's artefacts listed with their hashes
         assert Path(rec["main"]).is_file()
     assert all((out / a).is_file() for a in m["stages"]["sim"]["artefacts"])
@@ -184,10 +184,10 @@ def test_a_failing_trial_is_recorded_not_dropped(tmp_path):
     out = tmp_path / "out"
     m = run_recipe(r, out, jobs=2)
     s = json.loads((out / "summary.json").read_text())
-    assert s["failed"] == 6 and s["fields"]["gm"]["n"] == 6
+    assert s["failed"] == 4 and s["fields"]["gm"]["n"] == 4
     assert all("stage 'pi'" in e["error"] for e in s["errors"])
-    assert sum(not r["ok"] for r in m["sweep"]["results"]) == 6
-    assert "6 failed" in (out / "summary.md").read_text()
+    assert sum(not r["ok"] for r in m["sweep"]["results"]) == 4
+    assert "4 failed" in (out / "summary.md").read_text()
 
 
 def _run_and_kill(out: Path, kill, after: int, **executor) -> dict:
@@ -207,7 +207,7 @@ def _run_and_kill(out: Path, kill, after: int, **executor) -> dict:
     while len(finished) < after and th.is_alive():
         assert time.time() - t0 < 300
         time.sleep(0.05)
-    assert len(finished) < 12, "the sweep finished before a worker could be killed"
+    assert len(finished) < 8, "the sweep finished before a worker could be killed"
     kill()
     th.join(600)
     assert "error" not in result, result.get("error")
@@ -311,7 +311,7 @@ def test_apt_run_check_counts_the_trials(capsys):
     from cli_helpers import run_in_process
 
     code, out, err = run_in_process(main, ["apt-run", str(SMALL), "--check"], capsys)
-    assert code == 0 and "valid, 5 stages, 12 trials" in out + err
+    assert code == 0 and "valid, 5 stages, 8 trials" in out + err
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -25,7 +25,7 @@ DELAY = 1.5 / FS
 @pytest.fixture(scope="module")
 def G():
     fsm = paper_sim_fsm()
-    return fsm.hysteresis[0].d * control.ss(fsm.linear)  # d·GL (SPEC 2.2)
+    return fsm.hysteresis[0].d * control.ss(fsm.linear)  # d·GL (docs/physics.md, Bouc-Wen)
 
 
 def discrete_check(G, kp, ki):
@@ -127,7 +127,7 @@ def test_cascade_meets_crossovers_margins_and_separation(cascade):
             assert ld.crossover_hz == pytest.approx(ld.target_crossover_hz, rel=0.01)
             assert ld.phase_margin_deg == pytest.approx(ld.target_phase_margin_deg, abs=0.5)
             assert ld.gain_margin_db > 6.0
-        # closed-loop bandwidths at least 3x apart (SPEC 4.1)
+        # closed-loop bandwidths at least 3x apart (docs/physics.md, controllers)
         assert cur.bandwidth_hz / vel.bandwidth_hz >= 3 and vel.bandwidth_hz / pos.bandwidth_hz >= 3
     assert cascade.axes["az"].J == pytest.approx(0.181 + 0.0447)  # at elevation 0: IAz + IEz
 

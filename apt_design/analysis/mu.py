@@ -1,4 +1,4 @@
-"""Structured singular value bounds for complex scalar and full blocks (SPEC 7.5).
+"""Structured singular value bounds for complex scalar and full blocks (docs/api.md).
 
 Upper bound: μ(M) ≤ min_D σ̄(D M D⁻¹) over D commuting with the structure (a positive scalar per
 block, times identities of the block's sizes; the last block's scale fixed to 1). log σ̄(e^X M e^{−X})

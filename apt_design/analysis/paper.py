@@ -27,7 +27,7 @@ __all__ = ["Check", "PaperCheck", "paper_check", "render_markdown", "PAPER_PI_SI
 
 @dataclass(frozen=True)
 class Check:
-    """One figure: what it is, our value, the paper's (or SPEC's) value, the unit and a note."""
+    """One figure: what it is, our value, the paper's (or docs/physics.md's) value, the unit and a note."""
 
     name: str
     value: float
@@ -84,12 +84,12 @@ def paper_check(data_dir: str | Path | None = None) -> PaperCheck:
         width = PAPER_SIM_BOUC_WEN.loop_width(u[last], v[last]) / np.ptp(v[last]) * 100
         loops[amp] = (u[last], v[last])
         checks.append(Check(f"Bouc-Wen loop width, 1 Hz sine {amp:g} V", width, ref, "% of range",
-                            "SPEC 2.2; periodic loop (20th cycle)"))
+                            "docs/physics.md, Bouc-Wen; periodic loop (20th cycle)"))
     proto = paper_prototype_fsm()
     Lp = control.tf(proto.linear) * proto.hysteresis[0].d * pi_controller(*PAPER_PI_PROTO)
     checks.append(Check("prototype GL DC gain as printed", float(np.real(proto.linear(0))), 0.939, ""))
     checks.append(Check("prototype PI crossover with printed gain", loop_margins(Lp).crossover_hz, None, "Hz",
-                        "too low for the reported 1.5 ms rise: the printed gain is ambiguous (SPEC 2.1)"))
+                        "too low for the reported 1.5 ms rise: the printed gain is ambiguous (docs/physics.md, FSM)"))
     plant = GimbalPlant(PAPER_GIMBAL)
     f, mot = PAPER_GIMBAL.friction_az, PAPER_GIMBAL.motor_az
     tg = np.arange(10000) * 1e-4
@@ -122,8 +122,8 @@ def render_markdown(pc: PaperCheck, figures: dict | None = None) -> str:
     """A human report of :func:`paper_check`'s figures, paper values beside ours."""
     lines = ["# apt-design paper check", "",
              "Figures computed from the paper's simulation plants (Li et al., IEEE TII 2018) "
-             "by `apt-sim paper-check`; reference values from the paper or SPEC.md.", "",
-             "| figure | apt-design | paper / SPEC | unit | note |", "|---|---|---|---|---|"]
+             "by `apt-sim paper-check`; reference values from the paper or docs/physics.md.", "",
+             "| figure | apt-design | paper | unit | note |", "|---|---|---|---|---|"]
     for c in pc.checks:
         lines.append(f"| {c.name} | {_fmt(c.value)} | {_fmt(c.reference)} | {c.unit} | {c.note} |")
     if pc.log_checks:

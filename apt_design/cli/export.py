@@ -1,4 +1,4 @@
-"""``apt-export``: controller files and LS-SVM artefacts to discrete JSON and C99 headers (SPEC 7.4)."""
+"""``apt-export``: controller files and LS-SVM artefacts to discrete JSON and C99 headers (docs/formats.md, controller file)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``apt-identify``: logs to model files (SPEC 7.3)."""
+"""``apt-identify``: logs to model files (docs/overview.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``apt-run``: run a YAML recipe from logs to headers (SPEC 7.3)."""
+"""``apt-run``: run a YAML recipe from logs to headers (docs/overview.md)."""
 
 from __future__ import annotations
 

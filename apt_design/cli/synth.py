@@ -1,4 +1,4 @@
-"""``apt-synth``: controllers from model files (SPEC 7.4)."""
+"""``apt-synth``: controllers from model files (docs/formats.md, controller file)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The factor form of SPEC 2.1 fitted to the FRF and refined with Bouc-Wen by output error (SISO).
+"""The factor form (docs/physics.md) fitted to the FRF and refined with Bouc-Wen by output error (SISO).
 
 Used when the factor form is asked for (``structured=True``, ``--zeros``/``--modes``): candidate
 structures start from the vector fits' poles and zeros and are compared by BIC on the FRF; the

@@ -1,4 +1,4 @@
-"""``apt-identify fsm``: logs to an FSM model file (SPEC 7.2, 7.3).
+"""``apt-identify fsm``: logs to an FSM model file (docs/formats.md, model file).
 
 Pipeline:
 
@@ -286,7 +286,7 @@ def _output_error_route(logs, frf: FRF, n: int, orders_fixed: bool, max_order: i
         b_oe = _oe_bic(oe, 2 * sys.nstates + 3)
         _say(progress, f"factor form from these poles: BIC {b_fa:.1f} (modal {b_oe:.1f})")
         if fa_new is not None and b_fa < b_oe:
-            sys, bw, form = factors_to_ss(fa_new), bw_new, "factor form (SPEC 2.1), output error"
+            sys, bw, form = factors_to_ss(fa_new), bw_new, "factor form, output error"
             factors = fa_new.to_dict()
     return sys, bw, form, factors, joint, band
 
@@ -336,7 +336,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     hysteresis : bool
         Identify Bouc-Wen from the non-broadband logs.
     structured : bool, optional
-        ``True`` fits the factor form of SPEC 2.1 on the FRF and refines it jointly with Bouc-Wen;
+        ``True`` fits the factor form (docs/physics.md) on the FRF and refines it jointly with Bouc-Wen;
         default: the modal output-error fit, reported in factor form.
     refine : bool
         The joint output-error fit on every log (SISO); ``False`` keeps the vector fit and Bouc-Wen fit.
@@ -380,7 +380,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         best = structured_candidates(frf, n, sys, vf_err, n_zeros, n_modes, progress)
         if best is not None:
             fa_obj = best[0]
-            sys, form, factors = factors_to_ss(fa_obj), "factor form (SPEC 2.1)", fa_obj.to_dict()
+            sys, form, factors = factors_to_ss(fa_obj), "factor form", fa_obj.to_dict()
     linear = FSMModel(sys, (), *io_names, units)
     bw, records = _hysteresis_start(linear, other, hysteresis, siso, m, progress, warnings)
     if siso and refine and fa_obj is not None and bw is not None:

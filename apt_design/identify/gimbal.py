@@ -3,7 +3,7 @@
 1. Electrical, from every log: u = Lm di/dt + Rm i + ke ω, linear least squares
    (di/dt from a zero-phase low-passed current).
 2. Inertia and static friction, from constant-velocity runs in both directions: in sliding
-   kt·i = J ω̇ + g(ω) sign ω + σ2 ω (g of SPEC 3), linear in (J, Tc, Ts − Tc, σ2) for a
+   kt·i = J ω̇ + g(ω) sign ω + σ2 ω (g of docs/physics.md, Gimbal), linear in (J, Tc, Ts − Tc, σ2) for a
    fixed ωs, which is scanned.
 3. The dynamic LuGre part (σ0, σ1), by output error of the simulated axis on pre-sliding
    logs (a drive below break-away: the angle is then about T/σ0).

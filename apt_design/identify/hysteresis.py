@@ -1,4 +1,4 @@
-"""Bouc-Wen identification (SPEC 2.2): a linear initialiser, then output-error least squares.
+"""Bouc-Wen identification (docs/physics.md, Bouc-Wen): a linear initialiser, then output-error least squares.
 
 With h = v − d·u the rate equation dh = α du − β |du| h − γ du |h| (n = 1) is linear in
 (α, β, γ) for a fixed d, so a scan over d with one least-squares solve each gives a start;
@@ -16,7 +16,7 @@ from scipy.optimize import least_squares
 from ..errors import ConfigError
 from ..models.hysteresis import BoucWen
 
-__all__ = ["BWFit", "bouc_wen_initial", "fit_bouc_wen", "equivalent_n1"]
+__all__ = ["BWFit", "bouc_wen_initial", "fit_bouc_wen"]
 
 
 @dataclass(frozen=True)
@@ -80,22 +80,3 @@ def fit_bouc_wen(u_list, v_list, init: BoucWen | None = None, n: float | None = 
     sol = least_squares(resid, x0, bounds=(lo, hi), x_scale=np.maximum(np.abs(x0), 1e-3), method="trf")
     bw = BoucWen(*map(float, sol.x), n)
     return BWFit(bw, float(np.sqrt(np.mean(sol.fun ** 2)) * scale), start)
-
-
-def equivalent_n1(bw: BoucWen, amplitude: float, cycles: int = 2, points: int = 1000) -> BWFit:
-    """The Bouc-Wen with n = 1 closest (output error) to ``bw`` on sines of 1/3, 2/3 and all of ``amplitude``.
-
-    The composite law's exact inverse runs the n = 1 kernel; for a model of another exponent it inverts
-    this equivalent, and the feedback takes the rest (the law's check simulates the model itself).
-
-    Examples
-    --------
-    >>> fit = equivalent_n1(BoucWen(1.4, -0.24, 2.5e-3, 4e-5, 2.0), 50.0)
-    >>> fit.params.n, bool(fit.rms_error < 0.5)
-    (1.0, True)
-    """
-    if not (np.isfinite(amplitude) and amplitude > 0):
-        raise ConfigError(f"amplitude {amplitude!r} V is not a positive number", field="amplitude")
-    ph = np.linspace(0.0, 2 * np.pi * cycles, cycles * points + 1)
-    us = [a * amplitude * np.sin(ph) for a in (1 / 3, 2 / 3, 1.0)]
-    return fit_bouc_wen(us, [bw.apply(u) for u in us], n=1.0)

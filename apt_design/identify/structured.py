@@ -1,4 +1,4 @@
-"""Structured SISO fit in the factor form of SPEC 2.1, refined on the FRF.
+"""Structured SISO fit in the factor form (docs/physics.md), refined on the FRF.
 
 G(s) = K · Π_lags 1/(τ s + 1) · Π_pairs (ω²/ω̄²)(s² + 2ξ̄ω̄ s + ω̄²)/(s² + 2ξω s + ω²)
 

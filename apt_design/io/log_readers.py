@@ -1,4 +1,4 @@
-"""Readers of rig log files (SPEC 7.1): CSV with ``# key: value`` metadata, NPZ and MAT, to raw columns."""
+"""Readers of rig log files (docs/formats.md, logs): CSV with ``# key: value`` metadata, NPZ and MAT, to raw columns."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Signals and units of rig logs (SPEC 7.1): column families, unit names, conversion to the project's units."""
+"""Signals and units of rig logs (docs/formats.md, logs): column families, unit names, conversion to the project's units."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Rig log files (SPEC 7.1): CSV with ``# key: value`` metadata, NPZ and MAT.
+"""Rig log files (docs/formats.md, logs): CSV with ``# key: value`` metadata, NPZ and MAT.
 
 One file is one experiment at a fixed sample rate. Columns: ``t`` (uniform),
 inputs ``u`` or ``u1..um`` (or ``u_az``/``u_el`` on a gimbal), outputs ``y`` or
@@ -131,7 +131,7 @@ def _validate(cols: dict, meta: dict, path, *, min_samples: int, jitter_tol: flo
 
 
 def load_log(path: str | Path, *, min_samples: int = 2, jitter_tol: float = 0.01) -> Log:
-    """Load and validate one log file (CSV, NPZ or MAT; SPEC 7.1).
+    """Load and validate one log file (CSV, NPZ or MAT; docs/formats.md, logs).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Bouc-Wen hysteresis kernels (SPEC 2.2), integrated in the input u along a path linear between samples.
+"""Bouc-Wen hysteresis kernels (docs/physics.md, Bouc-Wen), integrated in the input u along a path linear between samples.
 
 - :func:`bw_step` / :func:`bw_path`: n = 1, exact per-branch exponential (twin of
   :meth:`apt_design.models.BoucWen._step_exact`);

@@ -1,4 +1,4 @@
-"""LuGre friction (SPEC 3): the Stribeck curve and the bristle deflection's exact update, for every caller.
+"""LuGre friction (docs/physics.md, Gimbal): the Stribeck curve and the bristle deflection's exact update, for every caller.
 
 The plant (:class:`apt_design.models.gimbal.GimbalPlant`), its compiled twin
 (:func:`apt_design.sim.gimbal_kernel.gimbal_cascade`) and the cascade's friction feedforward

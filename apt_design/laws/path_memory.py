@@ -1,4 +1,4 @@
-"""The LS-SVM inverse's path memory (SPEC 2.3) and its per-sample kernels.
+"""The LS-SVM inverse's path memory (docs/physics.md, LS-SVM) and its per-sample kernels.
 
 The regressor's history of (h, u) points: a point each time h has travelled ``delta`` along the
 path and at every reversal (``mode="path"``), or every ``lag`` samples (``mode="time"``, the

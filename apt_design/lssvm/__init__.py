@@ -1,4 +1,4 @@
-"""LS-SVM regression and the inverse-hysteresis feedforward (SPEC 2.3, 7.5)."""
+"""LS-SVM regression and the inverse-hysteresis feedforward (docs/physics.md, LS-SVM)."""
 
 from .core import LSSVMModel, PruneResult, fit, loo_residuals, prune, prune_naive, prune_path, rbf_kernel
 from .estimator import LSSVMRegressor

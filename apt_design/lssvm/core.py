@@ -1,4 +1,4 @@
-"""LS-SVM regression with an RBF kernel, exact leave-one-out, and fast exact pruning (SPEC 2.3, 7.5).
+"""LS-SVM regression with an RBF kernel, exact leave-one-out, and fast exact pruning (docs/physics.md, LS-SVM).
 
 Training solves the bordered KKT system
 
@@ -103,7 +103,7 @@ def _solve_bordered(H: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def fit(X, y, gamma: float, sigma: float) -> LSSVMModel:
-    """Train an LS-SVM regression model (SPEC 7.5).
+    """Train an LS-SVM regression model (docs/api.md).
 
     Parameters
     ----------
@@ -180,7 +180,7 @@ def _validate_prune(n, keep, step):
 
 def prune(X, y, gamma: float, sigma: float, keep: int, step: float = 0.05, *,
           max_error: float | None = None, progress: Callable[[int, int], None] | None = None) -> LSSVMModel:
-    """Pruning error minimisation with O(n²) downdates per removed sample (SPEC 2.3, 7.5).
+    """Pruning error minimisation with O(n²) downdates per removed sample (docs/physics.md, LS-SVM).
 
     Each round removes r = min(max(1, floor(step·n)), n − keep) of the n remaining
     support vectors with the smallest |Δe|, computed for the model of that round,

@@ -1,4 +1,4 @@
-"""Inverse-hysteresis feedforward by a pruned LS-SVM (SPEC 2.3): the trained inverse and its run.
+"""Inverse-hysteresis feedforward by a pruned LS-SVM (docs/physics.md, LS-SVM): the trained inverse and its run.
 
 Its path memory is :mod:`apt_design.laws.path_memory`, its file :mod:`apt_design.lssvm.inverse_file`, its
 check against a hysteresis :mod:`apt_design.lssvm.check`, its training :mod:`apt_design.lssvm.training`.

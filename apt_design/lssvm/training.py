@@ -1,4 +1,4 @@
-"""Training of the LS-SVM inverse hysteresis (SPEC 2.3): h from the logged angle, regressors, LOO search, pruning."""
+"""Training of the LS-SVM inverse hysteresis (docs/physics.md, LS-SVM): h from the logged angle, regressors, LOO search, pruning."""
 
 from __future__ import annotations
 
@@ -136,7 +136,7 @@ def train_inverse(model: FSMModel | None, logs: Sequence[Log] | None = None, *,
     gamma, sigma : float, optional
         LS-SVM hyperparameters; chosen by exact LOO on a grid when not given.
     n_train, keep, step, max_error
-        Training subsample size and the pruning rule (SPEC 7.5).
+        Training subsample size and the pruning rule (docs/api.md).
     seed : int
         Seed of the subsample.
     progress : callable, optional

@@ -1,4 +1,4 @@
-"""FSM plant (SPEC 2.1): linear dynamics GL and the full model with hysteresis.
+"""FSM plant (docs/physics.md, FSM): linear dynamics GL and the full model with hysteresis.
 
 GL(s) = K · ωn²/(s² + 2ξn ωn s + ωn²) · 1/(τ s + 1)
           · Π_i (ωi²/ω̄i²)(s² + 2ξ̄i ω̄i s + ω̄i²)/(s² + 2ξi ωi s + ωi²)
@@ -97,7 +97,7 @@ def unstable_poles(A) -> np.ndarray:
 
 def fsm_linear(K: float, wn: float | None, xi_n: float, tau: float | Sequence[float] | None,
                modes: Sequence[Mode] = ()) -> control.StateSpace:
-    """Linear FSM dynamics GL in the factor form of SPEC 2.1, as balanced state space.
+    """Linear FSM dynamics GL in the factor form (docs/physics.md), as balanced state space.
 
     Parameters
     ----------
@@ -139,7 +139,7 @@ class FSMModel:
     """An FSM model: linear part GL (continuous state space) and per-input hysteresis.
 
     ``y = GL · v`` with ``v_j = H_j(u_j)``; ``hysteresis`` is empty for a
-    purely linear model. This is the in-memory form of the model file (SPEC 7.2).
+    purely linear model. This is the in-memory form of the model file (docs/formats.md, model file).
 
     Examples
     --------
@@ -192,7 +192,7 @@ class FSMModel:
 
 
 def paper_sim_fsm() -> FSMModel:
-    """The paper's simulation FSM (Sec. V-A): GL of SPEC 2.1 with its Bouc-Wen."""
+    """The paper's simulation FSM (Sec. V-A): GL in the factor form (docs/physics.md) with its Bouc-Wen."""
     G = fsm_linear(20.0, 600 * np.pi, 0.4, 1 / 2996, [Mode(800 * np.pi, 0.2)])
     return FSMModel(G, (PAPER_SIM_BOUC_WEN,), provenance={"source": "Li et al. 2018, Sec. V-A"})
 
@@ -200,7 +200,7 @@ def paper_sim_fsm() -> FSMModel:
 def paper_prototype_fsm(gain_factor: float = 1.0) -> FSMModel:
     """The prototype's identified FSM (Sec. VI-B) as printed, times ``gain_factor``.
 
-    The printed gain is ambiguous (SPEC 2.1): its DC gain is 0.939, which with
+    The printed gain is ambiguous (docs/physics.md, FSM): its DC gain is 0.939, which with
     the prototype PI gives a crossover inconsistent with the reported rise time;
     a factor of about 20 restores consistency. The shape is kept as printed.
     """

@@ -1,4 +1,4 @@
-"""Two-axis gimbal mirror (SPEC 3): coupled azimuth/elevation axes, DC motors, LuGre friction.
+"""Two-axis gimbal mirror (docs/physics.md, Gimbal): coupled azimuth/elevation axes, DC motors, LuGre friction.
 
 State per axis: current i (A), rate ω (rad/s), angle θ (rad), bristle deflection z (rad);
 the full state is ``[i_az, ω_az, θ_az, z_az, i_el, ω_el, θ_el, z_el]``.
@@ -74,7 +74,7 @@ class Motor:
 
 @dataclass(frozen=True)
 class GimbalParams:
-    """Everything the gimbal model needs (SPEC 3); defaults are the paper's simulation values."""
+    """Everything the gimbal model needs (docs/physics.md, Gimbal); defaults are the paper's simulation values."""
 
     motor_az: Motor = field(default_factory=Motor)
     motor_el: Motor = field(default_factory=Motor)

@@ -1,4 +1,4 @@
-"""Bouc-Wen hysteresis (SPEC 2.2), integrated in the input, not in time.
+"""Bouc-Wen hysteresis (docs/physics.md, Bouc-Wen), integrated in the input, not in time.
 
     v = d·u + h
     dh/dt = α u̇ − β |u̇| |h|^(n−1) h − γ u̇ |h|^n
@@ -29,7 +29,7 @@ __all__ = ["BoucWen", "PAPER_SIM_BOUC_WEN", "PAPER_PROTOTYPE_BOUC_WEN"]
 
 @dataclass(frozen=True)
 class BoucWen:
-    """Bouc-Wen hysteresis parameters (SPEC 2.2; ``gamma`` is the Bouc-Wen γ).
+    """Bouc-Wen hysteresis parameters (docs/physics.md, Bouc-Wen; ``gamma`` is the Bouc-Wen γ).
 
     Examples
     --------
@@ -58,7 +58,7 @@ class BoucWen:
         return self.d + self.alpha
 
     def to_dict(self) -> dict:
-        """The model-file entry of SPEC 7.2."""
+        """The model-file entry (docs/formats.md)."""
         return {"model": "bouc-wen", "d": self.d, "alpha": self.alpha, "beta": self.beta,
                 "gamma": self.gamma, "n": self.n}
 

@@ -1,4 +1,4 @@
-"""Model files (SPEC 7.2): JSON in, JSON out, validated with a message naming the key.
+"""Model files (docs/formats.md, model file): JSON in, JSON out, validated with a message naming the key.
 
 FSM models use schema ``apt-design/fsm-model/1``; gimbal models
 ``apt-design/gimbal-model/1`` (the same envelope with a ``gimbal`` section).
@@ -38,7 +38,7 @@ polynomial coefficients lose every digit (and overflow), the state space does no
 
 
 def fsm_model_to_dict(model: FSMModel) -> dict:
-    """The JSON-ready dictionary of SPEC 7.2 for ``model``."""
+    """The JSON-ready dictionary (docs/formats.md) for ``model``."""
     G = model.linear
     lin = {"A": _matrix(G.A), "B": _matrix(G.B), "C": _matrix(G.C), "D": _matrix(G.D)}
     if G.ninputs == 1 and G.noutputs == 1 and G.nstates <= TF_MAX_STATES:
@@ -112,7 +112,7 @@ def check_states(n: int, path, field: str, max_states: int | None) -> None:
 
 
 def fsm_model_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES) -> FSMModel:
-    """Validate a SPEC 7.2 dictionary and build the :class:`FSMModel` (at most ``max_states`` states)."""
+    """Validate a model-file dictionary (docs/formats.md) and build the :class:`FSMModel` (at most ``max_states`` states)."""
     schema = _require(d, "schema", str, path)
     if schema != FSM_SCHEMA:
         raise ModelError(f"schema '{schema}' is not '{FSM_SCHEMA}'", path=path, field="schema")
@@ -201,12 +201,12 @@ def read_json(path) -> dict:
 
 
 def save_fsm_model(path, model: FSMModel) -> Path:
-    """Write ``model`` as a SPEC 7.2 model file, atomically."""
+    """Write ``model`` as a model file (docs/formats.md), atomically."""
     return write_json_atomic(path, fsm_model_to_dict(model))
 
 
 def load_fsm_model(path, max_states: int | None = MAX_STATES) -> FSMModel:
-    """Load and validate a SPEC 7.2 FSM model file.
+    """Load and validate an FSM model file (docs/formats.md).
 
     Examples
     --------
@@ -222,7 +222,7 @@ def load_fsm_model(path, max_states: int | None = MAX_STATES) -> FSMModel:
 
 def save_gimbal_model(path, params: GimbalParams, fit: dict | None = None,
                       provenance: dict | None = None) -> Path:
-    """Write gimbal parameters (SPEC 3) as a gimbal model file, atomically."""
+    """Write gimbal parameters (docs/physics.md, Gimbal) as a gimbal model file, atomically."""
     prov = {"tool": f"apt-design {__version__}"}
     prov.update(provenance or {})
     return write_json_atomic(path, {"schema": GIMBAL_SCHEMA, "units": "SI",

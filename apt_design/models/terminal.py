@@ -28,7 +28,7 @@ LENS_FOCAL_M = 0.5
 
 
 def spot_pixels(theta_rad, chi: float = LENS_FOCAL_M, pixel: float = CCD_PIXEL_M, delta: float = 0.0):
-    """Spot displacement on the CCD in pixels, ε = 2χϑ cos δ / σ (SPEC 5).
+    """Spot displacement on the CCD in pixels, ε = 2χϑ cos δ / σ (docs/physics.md).
 
     Examples
     --------

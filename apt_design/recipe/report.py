@@ -1,4 +1,4 @@
-"""The ``report`` stage: ``report.md`` with the figures beside the paper's, and ``results.json`` (SPEC 7.5)."""
+"""The ``report`` stage: ``report.md`` with the figures beside the paper's, and ``results.json`` (docs/api.md)."""
 
 from __future__ import annotations
 
@@ -64,7 +64,7 @@ def _controllers_section(L: list, arts: list, results: dict, sims: list, done: d
     L += ["## Controllers compared", "",
           "Closed loop at the control rate on the true nonlinear FSM (Bouc-Wen), the controllers discretised "
           "(Tustin), zero-order hold and one sample of computation delay; margins of d·GL·K with that 1.5-sample "
-          f"delay. Paper: SPEC 5 ({paper}, Sec. {'V' if paper == 'simulation' else 'VI'}).", ""]
+          f"delay. Paper: Li et al. 2018 ({paper}, Sec. {'V' if paper == 'simulation' else 'VI'}).", ""]
     head = ["figure"]
     for k in labels:
         head += [k] + ([f"{k} (paper)"] if k in PAPER else [])

@@ -56,7 +56,7 @@ def compensation_figure(inv, true_hysteresis, path=None, amplitude_V: float = 40
     """Hysteresis output against the desired one, without and with the LS-SVM inverse (open loop).
 
     ``gain_ratio`` (true plant's DC gain / the model's) puts the true output in the model's
-    normalisation, in which the inverse was trained (they differ by a constant, SPEC 7.2)."""
+    normalisation, in which the inverse was trained (they differ by a constant, docs/formats.md, model file)."""
     from ..sim.excitation import excitation
 
     t = np.arange(int(round(3.0 / freq * fs))) / fs

@@ -1,6 +1,6 @@
 """Seeded FSMs across the class users bring, with the standard excitation set.
 
-A draw is an FSM in the factor form of SPEC 2.1 (DC gain, one or two electrical lags,
+A draw is an FSM in the factor form of docs/physics.md (DC gain, one or two electrical lags,
 one to four mechanical modes, up to two zero pairs, among them lightly damped
 antiresonances next to a mode) with a Bouc-Wen hysteresis (n = 1 or not) and a sensor
 noise level. :func:`standard_logs` simulates the campaign a commissioning engineer
@@ -9,7 +9,7 @@ hysteresis, and a triangle and a random log held out for validation. The truth i
 simulated at ``oversample`` times the log rate and sampled.
 
 :func:`shape_error` compares an identified model with the truth on the product K·d·GL,
-which the Bouc-Wen scale ambiguity (SPEC 2.2) leaves invariant.
+which the Bouc-Wen scale ambiguity (docs/physics.md, Bouc-Wen) leaves invariant.
 """
 
 from __future__ import annotations

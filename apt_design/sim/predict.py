@@ -1,4 +1,4 @@
-"""Open-loop prediction of an FSM model on logged inputs (``apt-sim predict``, SPEC 7.3).
+"""Open-loop prediction of an FSM model on logged inputs (``apt-sim predict``, docs/overview.md).
 
 The logged inputs are samples of a continuous signal. Between samples the
 input path is taken as a straight line (first-order hold): the hysteresis is

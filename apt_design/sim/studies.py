@@ -151,7 +151,7 @@ def calibrate_coupling(make_terminal, cascade, kd, *, target_loss: float = PAPER
 
 
 def prototype_terminal(n: int, coupling: float) -> Terminal:
-    """The prototype's FSMs (SPEC 2) on the paper's gimbal (the prototype gimbal's parameters are not given)."""
+    """The prototype's FSMs (docs/physics.md) on the paper's gimbal (the prototype gimbal's parameters are not given)."""
     from ..models.fsm import paper_prototype_fsm
     from ..models.gimbal import PAPER_GIMBAL
 

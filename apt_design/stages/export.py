@@ -1,7 +1,7 @@
 """The ``apt-export`` stage: an artefact file in, a discrete JSON system or a C99 header out (the numerics and the
 C templates are :mod:`apt_design.export`'s, which take and return objects).
 
-Reads controller files (SPEC 7.4, PI or any LTI) and LS-SVM inverse-hysteresis artefacts.
+Reads controller files (docs/formats.md, controller file, PI or any LTI) and LS-SVM inverse-hysteresis artefacts.
 Every export verifies itself before writing: coefficient sensitivity at the target
 precision, the discrete response against the continuous one below a tenth of the
 sampling rate, and (given the plant) the discrete loop's margins with the sampling and
@@ -259,7 +259,7 @@ def export_artefact(src, *, fs: float | None = None, fmt: str | None = None, nam
     Parameters
     ----------
     src : path
-        Controller file (SPEC 7.4) or inverse-hysteresis artefact.
+        Controller file (docs/formats.md, controller file) or inverse-hysteresis artefact.
     fs : float, optional
         Sample rate (Hz); default: the rate the artefact was designed for (:func:`artefact_rate`).
     fmt : {"c", "json", "mat"}, optional

@@ -108,7 +108,7 @@ def _design_at(m, G0, others, bw: float, margin_floor, design: dict, progress):
     try:
         d = design_mimo_mu(G0, others, bandwidth_hz=bw, progress=progress, **design)
     except SynthesisError as exc:
-        return _Trial(bw, False, math.inf, -math.inf, -math.inf, exc.message[:160]), None, None
+        return _Trial(bw, False, math.inf, -math.inf, -math.inf, exc.message), None, None
     loops = {f"compact {1e3 * lv:.0f} mV": mimo_loop(m.at(lv), d.K) for lv in m.levels}
     gm = min(min(lp.input_gm_db, lp.output_gm_db) for lp in loops.values())
     pm = min(min(lp.input_pm_deg, lp.output_pm_deg) for lp in loops.values())
@@ -190,14 +190,11 @@ def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float | str = 
         if isinstance(bandwidth_hz, str) or not 0 < bandwidth_hz < 0.25 * m.fs:
             raise ConfigError(f"bandwidth_hz must be auto or in (0, {0.25 * m.fs:g}) Hz, got {bandwidth_hz!r}",
                               field="bandwidth_hz")
-        d = design_mimo_mu(G0, others, bandwidth_hz=bandwidth_hz, progress=progress, **design)
-        loops = {f"compact {1e3 * lv:.0f} mV": mimo_loop(m.at(lv), d.K) for lv in m.levels}
-        problem = _refusal(loops, margin_floor)
-        if problem:
-            raise SynthesisError(f"{problem} (μ = {d.mu:.3f}): lower bandwidth_hz or raise peak_sensitivity")
-        if not d.mu < 1.0:
-            raise SynthesisError(f"μ = {d.mu:.3f} ≥ 1: robust performance is not reached; lower bandwidth_hz, raise "
-                                 "peak_sensitivity or effort")
+        t, d, loops = _design_at(m, G0, others, float(bandwidth_hz), margin_floor, design, progress)
+        if not t.passed:
+            mu = "" if d is None or t.reason.startswith("μ") else f" (μ = {d.mu:.3f})"
+            raise SynthesisError(f"at {bandwidth_hz:g} Hz, {t.reason}{mu}: lower bandwidth_hz (or bandwidth_hz: auto), "
+                                 "raise peak_sensitivity or effort")
     figs = {"kind": "mu-mimo", "mu_peak": d.mu, "mu_history": d.info["mu_history"], "controller_states": d.K.nstates,
             "design_states": d.design_states, "bandwidth_target_hz": bandwidth_hz,
             "peak_sensitivity": peak_sensitivity, "effort": effort, "rolloff_hz": d.weights.rolloff_hz,

@@ -1,4 +1,4 @@
-"""Gimbal cascade (SPEC 4.1): current, velocity and position PI loops, friction feedforward.
+"""Gimbal cascade (docs/physics.md, controllers): current, velocity and position PI loops, friction feedforward.
 
 Designed inner loop first, each on the linear plant seen through the loops inside it:
 
@@ -141,7 +141,7 @@ def design_cascade(params: GimbalParams, *, current_hz: float = 500.0, separatio
         Current-loop crossover (Hz); the velocity and position crossovers follow at
         ``separation`` and ``separation²`` below it.
     separation : float
-        Crossover ratio between nested loops (at least 3, SPEC 4.1).
+        Crossover ratio between nested loops (at least 3, docs/physics.md, controllers).
     phase_margins : (float, float, float)
         Targets of the current, velocity and position loops (deg).
     fs, delay_samples : float
@@ -162,7 +162,7 @@ def design_cascade(params: GimbalParams, *, current_hz: float = 500.0, separatio
     check_option(separation, "--separation", maximum=1000)
     check_option(current_hz, "--current-hz", minimum=0)
     if separation < 3:
-        raise ConfigError(f"separation {separation:g} is below 3 (SPEC 4.1: each inner loop at least 3x faster)",
+        raise ConfigError(f"separation {separation:g} is below 3 (docs/physics.md, controllers: each inner loop at least 3x faster)",
                           field="--separation")
     if current_hz <= 0 or current_hz >= fs / 4:
         raise ConfigError(f"current-loop crossover {current_hz:g} Hz must be positive and below fs/4 "

@@ -1,4 +1,4 @@
-"""Controller files (SPEC 7.4): continuous state space plus design figures and provenance.
+"""Controller files (docs/formats.md, controller file): continuous state space plus design figures and provenance.
 
 ``"schema": "apt-design/controller/1"``, ``A``, ``B``, ``C``, ``D`` (u = K e, continuous),
 ``kind`` (``pi``, ``hinf``, ``mu``, ...), a PI adds ``kp`` and ``ki`` (u = kp·e + ki·∫e),
@@ -76,7 +76,7 @@ def save_controller(path, K: control.StateSpace | None = None, *, kind: str = "c
 
 
 def controller_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES) -> ControllerFile:
-    """Validate a controller dictionary (SPEC 7.4), at most ``max_states`` states."""
+    """Validate a controller dictionary (docs/formats.md, controller file), at most ``max_states`` states."""
     if d.get("schema") != CONTROLLER_SCHEMA:
         raise ModelError(f"schema '{d.get('schema')}' is not '{CONTROLLER_SCHEMA}'", path=path, field="schema")
     if d.get("dt") not in (None, 0):
@@ -121,7 +121,7 @@ def controller_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES
 
 
 def load_controller(path) -> ControllerFile:
-    """Load and validate a SPEC 7.4 controller file.
+    """Load and validate a controller file (docs/formats.md).
 
     Examples
     --------

@@ -1,4 +1,4 @@
-"""μ-synthesis by D-K iteration (SPEC 7.5), with verified μ of the returned controller.
+"""μ-synthesis by D-K iteration (docs/api.md), with verified μ of the returned controller.
 
 Each iteration: the closed loop F_l(P, K) on a frequency grid → the μ upper bound with its
 D-scales per block → each scale fitted by a stable, minimum-phase rational function of the

@@ -1,7 +1,7 @@
 """PI design: to a phase margin at a crossover, by relay-feedback Ziegler–Nichols, or by SIMC.
 
 All designs take the loop plant as a python-control LTI (for the FSM: d·GL, the
-linear part times the hysteresis's nominal slope, SPEC 2.2) plus an optional
+linear part times the hysteresis's nominal slope, docs/physics.md, Bouc-Wen) plus an optional
 pure delay (the sampling and computation delay of a digital loop), and return a
 :class:`PIDesign` whose figures are recomputed independently from the closed loop.
 """
@@ -92,7 +92,7 @@ def design_pi_margin(G, crossover_hz: float, phase_margin_deg: float, delay: flo
     --------
     >>> from apt_design.models import paper_sim_fsm
     >>> fsm = paper_sim_fsm()
-    >>> G = fsm.hysteresis[0].d * fsm.linear           # d·GL, SPEC 2.2
+    >>> G = fsm.hysteresis[0].d * fsm.linear           # d·GL, docs/physics.md, Bouc-Wen
     >>> d = design_pi_margin(G, 80.0, 60.0, delay=1.5e-4)  # 10 kHz: 1 sample + ZOH half sample
     >>> round(d.margins.phase_margin_deg, 1), round(d.margins.crossover_hz, 1), d.stable
     (60.0, 80.0, True)

@@ -1,4 +1,4 @@
-"""Weights and generalized plants for robust synthesis (SPEC 4.3).
+"""Weights and generalized plants for robust synthesis (docs/physics.md, controllers).
 
 ``makeweight`` follows MATLAB's: a first- or second-order weight with gain ``dc`` at
 low frequency, ``hf`` at high frequency and magnitude ``mag`` (default 1) at ``wc``.
@@ -105,7 +105,7 @@ def shift_poles(W, eps: float) -> tuple[control.TransferFunction, int]:
 
 @dataclass(frozen=True)
 class FSMWeights:
-    """The weights of SPEC 4.3."""
+    """The weights of docs/physics.md, controllers."""
 
     w1: control.TransferFunction
     w2: control.TransferFunction
@@ -127,9 +127,9 @@ def _paper(eps: float, p2: float, z2: float) -> FSMWeights:
 
 
 PAPER_WEIGHTS_SIM = _paper(1e-4, 500 * np.pi, 50 * np.pi)
-"""w1 = 1000/(s + 1e-4), w2 = 1e-4·((s + 50π)/(s + 500π))², wr = 1, wu = 0.05 (SPEC 4.3)."""
+"""w1 = 1000/(s + 1e-4), w2 = 1e-4·((s + 50π)/(s + 500π))², wr = 1, wu = 0.05 (docs/physics.md, controllers)."""
 PAPER_WEIGHTS_PROTO = _paper(1e-3, 1000 * np.pi, 100 * np.pi)
-"""The prototype's set (SPEC 4.3)."""
+"""The prototype's set (docs/physics.md, controllers)."""
 
 
 def fsm_generalized_plant(G, weights: FSMWeights) -> control.StateSpace:

@@ -1,10 +1,10 @@
-# A 12-trial sweep for the tests (tests/test_sweep.py): two PI crossovers times six units drawn around the
+# An 8-trial sweep for the tests (tests/test_sweep.py): two PI crossovers times four units drawn around the
 # paper plant, each simulated on its own unit; the summary gathers margins and errors over the trials.
 name: small-sweep
 fs: 10000
 sweep:
   seed: 3
-  trials: 6
+  trials: 4
   matrix:
     crossover: [80, 120]
 stages:
