@@ -5,13 +5,13 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 DEMO   := out/demo
 
-.PHONY: demo test clean data bench
+.PHONY: demo test docs clean data bench
 
 # (Re)create the venv whenever pyproject.toml changes.
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,docs]'
 	touch $(STAMP)
 
 # The main job: the paper-simulation recipe from the shipped logs to C headers, then the paper check.
@@ -22,12 +22,17 @@ demo: $(STAMP)
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadgroup --no-loadscope-reorder --durations=15
 
+# The documentation site (docs/_build/html); warnings are errors. make test builds it too (tests/test_docs.py).
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -q -b html docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
+
 # Regenerate the shipped simulated logs (see data/README.md).
 data: $(STAMP)
 	sh data/regenerate.sh
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache docs/_build docs/api/generated docs/generated
 
 # Run every benchmark and rewrite BENCHMARKS.md with their output (minutes, not part of make test).
 bench: $(STAMP)

@@ -2,7 +2,7 @@
 
 Run: .venv/bin/python benchmarks/composite_class.py [--n 40] [--seed 1]
 
-The recipe's μ feedback (docs/physics.md, controllers weights, D-K on the paper plant with the loop's delay, as
+The recipe's μ feedback (the paper's weights of docs/physics.md, D-K on the paper plant with the loop's delay, as
 recipes/paper-simulation.yaml) and LS-SVM inverse (trained on the shipped logs with the recipe's defaults), and around them
 the composite laws of every structure, designed on the *nominal* plant (paper simulation FSM, docs/physics.md);
 (and the previous recipe's series law: shaping filter, damping 0.7, headroom 0.6) each is then run

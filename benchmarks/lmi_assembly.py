@@ -2,7 +2,7 @@
 
 Run: .venv/bin/python benchmarks/lmi_assembly.py [--repeat 3]
 
-On the paper's H∞ problem (docs/physics.md, controllers weights on d·GL) in the realizations the tests use, and on
+On the paper's H∞ problem (the paper's weights of docs/physics.md on d·GL) in the realizations the tests use, and on
 random problems of 4-16 states, each γ-minimising program is built and solved both ways
 (:func:`apt_design.synth.hinf_lmi.gamma_problem_cvxpy`, the textbook block matrices, against
 the congruence assembly of :mod:`apt_design.synth.lmi_conic`), in the coordinates the LMI route

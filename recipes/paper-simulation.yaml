@@ -22,7 +22,7 @@ stages:
     kind: synth-mu
     model: fsm_model
     weights: paper-sim
-    # docs/physics.md, controllers weights; they are unit-dependent (w2 weighs volts against the error) and the paper does not
+    # the paper's weights (docs/physics.md, controllers); they are unit-dependent (w2 weighs volts against the error) and the paper does not
     # state its unit: designing on 2e-4 * d*GL gives its composite margins (benchmarks/robust_synth.py prints
     # the sweep). The design includes the 1.5-sample delay of the 10 kHz loop (design_delay): without it, mu
     # rewards controllers whose margins the delay then eats. D-K mu-synthesis, then balanced truncation.

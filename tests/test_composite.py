@@ -41,7 +41,7 @@ FS = 10_000.0
 
 @pytest.fixture(scope="module")
 def feedback(tmp_path_factory):
-    """An H∞ feedback on the paper plant (docs/physics.md, controllers weights, the recipe's design scale and delay): 4 s."""
+    """An H∞ feedback on the paper plant (the paper's weights of docs/physics.md, the recipe's design scale and delay): 4 s."""
     p = tmp_path_factory.mktemp("k") / "hinf.json"
     design_fsm_robust("paper-fsm", p, weights="paper-sim", design_scale=2e-4, design_delay=True, fs=FS)
     ctrl = load_controller(p)

@@ -54,11 +54,11 @@ def test_corpus_case(c, tmp_path, capsys):
     assert sorted(p.name for p in work.iterdir()) == before  # no artefact beside the inputs either
 
 
-def test_the_readme_quotes_the_corpus_counts():
+def test_the_docs_quote_the_corpus_counts():
     import collections
     import re
 
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    readme = (Path(__file__).resolve().parent.parent / "docs" / "limits.md").read_text()
     n = collections.Counter(c["id"].split("-")[0] for c in CASES)
     quoted = {"total": r"holds (\d+) bad inputs", "csv": r"(\d+) CSV logs", "npz": r"(\d+) NPZ", "mat": r"(\d+) MAT logs",
               "model": r"(\d+) model files", "recipe": r"(\d+)\s+recipes", "export": r"(\d+) export",

@@ -1,10 +1,11 @@
 """Logs to header with default options only, on plants of the FSM class that no default was tuned on.
 
 The chain of ``benchmarks/default_chain.py`` (which prints the distribution over ten plants of the class,
-the shipped and the prototype logs, and a recipe, in BENCHMARKS.md) on two seeded plants of
-``apt_design.sim.fsm_class`` (one with a Bouc-Wen exponent of 2; the other as one ``apt-run`` of a recipe that
-names its stages and no option) and on the prototype logs, each judged on the plant that made its logs. The
-shipped logs' chain is ``tests/test_help_examples.py``'s: the commands' own examples are that chain.
+the shipped and the prototype logs, and a recipe, in BENCHMARKS.md) as one ``apt-run`` of a
+recipe that names its stages and no option on a seeded plant of ``apt_design.sim.fsm_class``, and command by
+command on the prototype logs, each judged on the plant that made its logs. The same chain command by command
+on another plant of the class (a Bouc-Wen exponent of 2) is the tutorial's (``tests/test_docs.py`` runs it and
+judges it the same way); on the shipped logs it is ``tests/test_help_examples.py``'s.
 """
 
 import sys
@@ -15,7 +16,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from default_chain import chain  # noqa: E402
 
-SEEDS = (301, "recipe:302", "prototype")
+SEEDS = ("recipe:302", "prototype")
 
 
 @pytest.fixture(scope="module")
@@ -25,10 +26,6 @@ def rows(tmp_path_factory):
     root = tmp_path_factory.mktemp("chain")
     with ProcessPoolExecutor(2) as ex:
         return list(ex.map(chain, SEEDS, [root] * len(SEEDS)))
-
-
-def test_the_draws_include_a_bouc_wen_exponent_other_than_one(rows):
-    assert any(r["n"] != 1 for r in rows) and any(r["n"] == 1 for r in rows)
 
 
 def test_every_step_succeeds_with_default_options(rows):
@@ -44,7 +41,6 @@ def test_the_feedbacks_keep_3_db_and_30_deg_on_the_true_plant(rows):
 
 
 def test_the_composite_step_overshoots_at_most_5_percent_on_the_true_plant(rows):
-    # the law inverts the model's Bouc-Wen whatever its n (seed 301 has n = 2)
     for r in rows:
         assert r["overshoot_pct"] <= 5.0, r
 

@@ -1,13 +1,15 @@
-"""The README is a contract: its commands exist as written, its figures are what the runs print.
+"""The README and the docs pages are contracts: their commands exist as written, their figures are what the
+runs print.
 
 Runs `make demo`'s two commands (apt-sim paper-check, apt-run recipes/paper-simulation.yaml) with
 stderr a pipe, and apt-sim paper-check and the prototype recipe (the same stage kinds as the main
 one) with stderr a terminal, timing every line that reaches stderr. Then:
 
-- every `apt-*` synopsis in the README names only options its command's --help lists, every
-  `make` target exists, the Python snippets run;
-- every figure of the README's demo, terminal, prototype and paper-check tables equals the run's,
-  to the README's printed precision (a changed digit fails);
+- every `apt-*` synopsis in the README and in the docs' `text` blocks names only options its command's
+  --help lists, every `make` target exists, the README's Python snippets run (the docs' runnable blocks
+  run in tests/test_docs.py);
+- every figure of the docs' demo, terminal, prototype and paper-check tables equals the run's,
+  to the printed precision (a changed digit fails);
 - no command was silent for more than 5 s in either mode.
 """
 
@@ -28,6 +30,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
+DOCS = "\n".join(p.read_text() for p in sorted((ROOT / "docs").glob("*.md")))
+"""Every docs page, one after the other: the tables below are found wherever a page holds them."""
 BIN = Path(sys.executable).parent
 SILENCE_S = 5.0
 
@@ -99,13 +103,22 @@ def runs(tmp_path_factory):
 
 
 def _synopses():
-    """The README's indented `apt-...` command lines with their continuation lines."""
+    """The README's indented `apt-...` command lines and the docs' `text`-block ones, with their continuation
+    lines (indented, starting with ``[`` or ``--``)."""
     out, cur = [], None
-    for ln in README.splitlines():
+    lines = README.splitlines() + [""]
+    fenced = False
+    for ln in DOCS.splitlines():
+        if ln.startswith("```"):
+            fenced = ln.strip() == "```text"
+            lines.append("")
+            continue
+        lines.append("    " + ln if fenced else "")
+    for ln in lines:
         if ln.startswith("    apt-"):
             cur = ln.strip()
             out.append(cur)
-        elif cur is not None and ln.startswith("     ") and ln.strip().startswith("["):
+        elif cur is not None and ln.startswith("     ") and ln.strip().startswith(("[", "--")):
             out[-1] += " " + ln.strip()
         else:
             cur = None
@@ -135,7 +148,7 @@ def test_every_option_in_a_synopsis_exists(synopsis):
 
 
 def test_make_targets_in_the_readme_exist():
-    targets = set(re.findall(r"^    make (\w+)", README, flags=re.M))
+    targets = set(re.findall(r"^    make (\w+)", README, flags=re.M)) | set(re.findall(r"^make (\w+)", DOCS, flags=re.M))
     makefile = (ROOT / "Makefile").read_text()
     assert targets and all(re.search(rf"^{t}:", makefile, flags=re.M) for t in targets), targets
 
@@ -159,7 +172,7 @@ def test_python_snippets_run(tmp_path):
 # ---------------------------------------------------------------- figures
 
 
-def _table(after: str, text: str = README) -> list[list[str]]:
+def _table(after: str, text: str = DOCS) -> list[list[str]]:
     """The first pipe table after the line containing ``after`` (header included, rule excluded)."""
     lines = text[text.index(after):].splitlines()
     i = next(k for k, ln in enumerate(lines) if ln.startswith("|"))
@@ -172,7 +185,7 @@ def _table(after: str, text: str = README) -> list[list[str]]:
 
 
 PLATFORM_REL = 0.015
-"""How far a design figure may move between machines (README, "Figures and machines"): LAPACK's rounding
+"""How far a design figure may move between machines (docs/machines.md): LAPACK's rounding
 depends on the BLAS kernels OpenBLAS picks for the CPU, and the D-K iteration is not convex. Measured: the
 margins of the demo's μ controller 4.45 dB / 57.0° on one machine and 4.456 dB / 56.93° on another; the
 terminal's coupling loss +0.78 % and +0.772 %."""
@@ -204,7 +217,7 @@ DEMO_ROWS = {"gain margin": ("gain_margin_db", 1.0), "phase margin": ("phase_mar
              "pointing RMS (300 µrad, 0.5 Hz)": ("pointing_rms_urad", 1.0)}
 
 
-def _demo_mismatches(res: dict, text: str = README) -> list[str]:
+def _demo_mismatches(res: dict, text: str = DOCS) -> list[str]:
     rows = _table("From `make demo`:", text)
     assert len(rows) == 1 + len(DEMO_ROWS)
     head = rows[0]
@@ -216,11 +229,11 @@ def _demo_mismatches(res: dict, text: str = README) -> list[str]:
                 v = res[DEMO_COLUMNS[col]][field]
                 if v is None:  # not settled within the run
                     if cell not in ("–", "not settled"):
-                        bad.append(f"{row[0]} / {col}: README {cell}, run none")
+                        bad.append(f"{row[0]} / {col}: docs {cell}, run none")
                     continue
                 v *= scale
                 if not _same(cell, v):
-                    bad.append(f"{row[0]} / {col}: README {cell}, run {v:.4g}")
+                    bad.append(f"{row[0]} / {col}: docs {cell}, run {v:.4g}")
     return bad
 
 
@@ -231,12 +244,12 @@ def test_demo_table_is_the_demo_run(runs):
 
 def test_a_changed_figure_in_the_readme_fails(runs):
     res = json.loads((runs["dir"] / "demo" / "results.json").read_text())
-    row = next(ln for ln in README.splitlines() if ln.startswith("| phase margin |"))
+    row = next(ln for ln in DOCS.splitlines() if ln.startswith("| phase margin |"))
     cells = row.split("|")
     cells[5] = re.sub(r"(\d+)(\.\d)?(°)", lambda m: str(int(m.group(1)) + 3) + (m.group(2) or "") + m.group(3),
                       cells[5])  # μ alone, 3° more: over twice what a machine changes
-    changed = README.replace(row, "|".join(cells))
-    assert changed != README
+    changed = DOCS.replace(row, "|".join(cells))
+    assert changed != DOCS
     assert _demo_mismatches(res, changed) and not _demo_mismatches(res)
 
 
@@ -249,11 +262,11 @@ def test_terminal_table_is_the_demo_run(runs):
         for cell, scen in ((row[1], "scanning"), (row[2], "pointing")):
             quoted = [x for part in cell.split("/") for x in part.split(",")]
             got = [v for n in ("1", "2", "3") for v in t["rms_urad"][scen][n]]
-            bad += [f"{row[0]} {scen}: README {q.strip()}, run {g:.4g}" for q, g in zip(quoted, got) if not _same(q, g)]
+            bad += [f"{row[0]} {scen}: docs {q.strip()}, run {g:.4g}" for q, g in zip(quoted, got) if not _same(q, g)]
         for q, n in zip(row[3].split("/"), ("2", "3")):
             v = 100 * t["coupling_loss"][n]
             if not _same(q, v, atol=LOSS_ATOL_PCT):
-                bad.append(f"{row[0]} coupling loss {n}: README {q.strip()}, run {v:+.3f} %")
+                bad.append(f"{row[0]} coupling loss {n}: docs {q.strip()}, run {v:+.3f} %")
     assert not bad, "; ".join(bad)
 
 
@@ -270,7 +283,7 @@ def test_prototype_table_is_the_prototype_run(runs):
         pairs = [(gm, r["gain_margin_db"]), (pm, r["phase_margin_deg"]), (row[2], 1e3 * r["rise_time_s"])]
         pairs += list(zip(row[3:], (r["table2_rms_urad"][s] for s in
                                     ("sine 5 Hz", "square 2 Hz", "triangle 2 Hz", "random 0-10 Hz"))))
-        bad += [f"{row[0]}: README {q.strip()}, run {v:.4g}" for q, v in pairs if not _same(q, v)]
+        bad += [f"{row[0]}: docs {q.strip()}, run {v:.4g}" for q, v in pairs if not _same(q, v)]
     assert not bad, "; ".join(bad)
 
 
@@ -309,7 +322,7 @@ def test_paper_check_table_is_the_paper_check_run(runs):
         quoted = re.findall(r"\d+(?:\.\d+)?", row[1])
         for q, key in zip(quoted, want[row[0]]):
             if not _same(q, float(printed[key])):
-                bad.append(f"{row[0]}: README {q}, run {printed[key]}")
+                bad.append(f"{row[0]}: docs {q}, run {printed[key]}")
     assert not bad, "; ".join(bad)
 
 
@@ -333,6 +346,6 @@ def test_no_silence_over_5_s_with_stderr_a_terminal(runs, which):
 def test_the_composite_spread_check_quoted_is_the_demo_law(runs):
     f = json.loads((runs["dir"] / "demo" / "composite.json").read_text())["figures"]
     m = re.search(r"records the worst overshoot\n?.*?: ([\d.]+) % for the paper\nrecipe's law.*?itself overshoots ([\d.]+) %",
-                  README, re.S)
-    assert m, "the README's sentence on the spread check moved"
+                  DOCS, re.S)
+    assert m, "the docs' sentence on the spread check moved"
     assert _same(m.group(1), f["check_spread_overshoot_pct"]) and _same(m.group(2), f["check_overshoot_pct"])
