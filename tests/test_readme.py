@@ -36,10 +36,18 @@ BIN = Path(sys.executable).parent
 SILENCE_S = 5.0
 
 
-def _timed_pipe(cmd, cwd):
+FIGURE_LOG = "figures.jsonl"
+"""Beside the runs: every figure the runs write, with the texts that overlap in it (``APT_DESIGN_FIGURE_CHECK``)."""
+
+
+def _env(d):
+    return dict(os.environ, APT_DESIGN_FIGURE_CHECK=str(d / FIGURE_LOG))
+
+
+def _timed_pipe(cmd, cwd, env=None):
     """Run cmd with stderr a pipe; (returncode, stdout, [(arrival time, stderr line)])."""
     t0 = time.monotonic()
-    p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     lines = [(0.0, "start")]
     for ln in p.stderr:
         lines.append((time.monotonic() - t0, ln.rstrip("\n")))
@@ -49,11 +57,11 @@ def _timed_pipe(cmd, cwd):
     return p.returncode, out, lines
 
 
-def _timed_tty(cmd, cwd):
+def _timed_tty(cmd, cwd, env=None):
     """Run cmd with stderr a terminal (a pty); (returncode, [(arrival time, chunk)])."""
     master, slave = pty.openpty()
     t0 = time.monotonic()
-    p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=slave)
+    p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=slave, env=env)
     os.close(slave)
     chunks = [(0.0, "start")]
     while True:
@@ -87,9 +95,10 @@ def runs(tmp_path_factory):
     d = tmp_path_factory.mktemp("readme")
     with ThreadPoolExecutor(2) as ex:
         pipe = ex.submit(_timed_pipe, [str(BIN / "apt-run"), "recipes/paper-simulation.yaml", "--out", str(d / "demo")],
-                         ROOT)
-        tty = ex.submit(_timed_tty, [str(BIN / "apt-run"), "recipes/prototype.yaml", "--out", str(d / "proto")], ROOT)
-        check = _timed_pipe([str(BIN / "apt-sim"), "paper-check", "--out", str(d / "pc")], ROOT)
+                         ROOT, _env(d))
+        tty = ex.submit(_timed_tty, [str(BIN / "apt-run"), "recipes/prototype.yaml", "--out", str(d / "proto")], ROOT,
+                        _env(d))
+        check = _timed_pipe([str(BIN / "apt-sim"), "paper-check", "--out", str(d / "pc")], ROOT, _env(d))
         check_tty = _timed_tty([str(BIN / "apt-sim"), "paper-check", "--out", str(d / "pc-tty")], ROOT)
         res = {"demo": pipe.result(), "tty": tty.result(), "check": check, "check_tty": check_tty}
     for k in ("demo", "check"):
@@ -349,3 +358,73 @@ def test_the_composite_spread_check_quoted_is_the_demo_law(runs):
                   DOCS, re.S)
     assert m, "the docs' sentence on the spread check moved"
     assert _same(m.group(1), f["check_spread_overshoot_pct"]) and _same(m.group(2), f["check_overshoot_pct"])
+
+
+# ---------------------------------------------------------------- figures and the report in a browser
+
+
+def test_no_two_texts_overlap_in_any_figure_the_runs_write(runs):
+    lines = [json.loads(ln) for ln in (runs["dir"] / FIGURE_LOG).read_text().splitlines()]
+    names = {Path(r["figure"]).name for r in lines}
+    assert len(lines) >= 40 and {"report_compare.png", "report_steps.png", "fsm_model_bode.png", "sim_mu_loop.png",
+                                 "bode_gl.png"} <= names, sorted(names)
+    bad = [f"{Path(r['figure']).name}: {r['overlaps'][:3]}" for r in lines if r["overlaps"]]
+    assert not bad, "; ".join(bad)
+
+
+BROWSER_CHECK = """<script>
+window.addEventListener("load", () => {
+  const imgs = Array.from(document.images);
+  const undecoded = imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => (i.alt || "").slice(0, 60));
+  const vw = document.documentElement.clientWidth;
+  const wide = Array.from(document.body.children).filter(e => e.getBoundingClientRect().right > vw + 1)
+    .map(e => e.tagName + " " + (e.textContent || "").slice(0, 40));
+  const v = document.getElementById("verdict");
+  const out = {images: imgs.length, undecoded, scroll_width: document.documentElement.scrollWidth, width: vw,
+               wide, verdict_top: v ? v.getBoundingClientRect().top : null,
+               height: document.documentElement.scrollHeight};
+  const pre = document.createElement("pre"); pre.id = "apt-check"; pre.textContent = JSON.stringify(out);
+  document.body.appendChild(pre);
+});
+</script>"""
+"""Appended to a copy of the report: what the browser decoded and laid out, written into the page it dumps."""
+
+SCREEN = (1280, 1000)
+ARTEFACTS = ROOT / "out" / "test-artefacts"
+"""Where the browser test keeps its screenshot of the report's first screen (``out/`` is not versioned)."""
+
+
+def _browser():
+    import shutil
+
+    found = next((shutil.which(b) for b in ("chromium", "chromium-browser", "google-chrome") if shutil.which(b)), None)
+    if found is None:
+        if os.environ.get("APT_DESIGN_REQUIRE_BROWSER"):
+            pytest.fail("APT_DESIGN_REQUIRE_BROWSER is set and no chromium is on PATH (.ci/run installs Debian's)")
+        pytest.skip("no chromium on PATH: apt-get install chromium (.ci/run does, as root)")
+    return found
+
+
+def test_the_demo_report_in_a_headless_browser(runs, tmp_path):
+    import html
+
+    browser = _browser()
+    page = tmp_path / "report.html"
+    page.write_text((runs["dir"] / "demo" / "report.html").read_text().replace("</body>", BROWSER_CHECK + "</body>"))
+    flags = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+             f"--window-size={SCREEN[0]},{SCREEN[1]}", "--virtual-time-budget=10000"]
+    r = subprocess.run([*flags, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=180)
+    m = re.search(r'<pre id="apt-check">(.*?)</pre>', r.stdout, re.S)
+    assert m, f"the page's check did not run: {r.stderr[-1500:]}"
+    got = json.loads(html.unescape(m.group(1)))
+    assert got["images"] >= 15 and not got["undecoded"], got
+    assert got["scroll_width"] <= got["width"] and not got["wide"], got
+    assert got["verdict_top"] is not None and got["verdict_top"] < SCREEN[1] / 3, got  # the first screen says it
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    shot = ARTEFACTS / "demo_report_first_screen.png"
+    subprocess.run([*flags, f"--screenshot={shot}", (runs["dir"] / "demo" / "report.html").as_uri()],
+                   capture_output=True, timeout=180, check=True)
+    import matplotlib.image
+
+    img = matplotlib.image.imread(shot)
+    assert img.shape[1] == SCREEN[0] and img.std() > 0.01  # a page, not a blank

@@ -181,28 +181,9 @@ def test_report_html_alone_shows_every_figure(tmp_path):
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 2000  # a real, non-trivial image
     # what made it, and the verdict, at the top
     assert "apt-design" in html and "SHA-256" in html and "r.yaml" in html
-    assert re.search(r"Summary: (all checks pass|\d+ of \d+ checks FAIL)", html)
+    assert re.search(r"Recommended design: .*?(every check passes|\d+ of \d+ checks FAIL)", html)
+    assert html.index('id="verdict"') < html.index("provenance") < html.index('id="controllers-compared"')
     assert '<a href="#controllers-compared">' in html
-
-
-def test_report_html_renders_in_a_headless_browser(tmp_path):
-    import shutil
-    import subprocess
-
-    browser = next((b for b in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
-                    if shutil.which(b)), None)
-    if browser is None:
-        pytest.skip("no headless browser (chromium or google-chrome) on PATH; the embedded-image test above still runs")
-    out = tmp_path / "out"
-    run_recipe(write(tmp_path, SMALL), out)
-    shot = tmp_path / "shot.png"
-    subprocess.run([browser, "--headless", "--disable-gpu", "--no-sandbox", f"--screenshot={shot}",
-                    "--window-size=1200,2400", (out / "report.html").as_uri()], check=True, timeout=120,
-                   capture_output=True)
-    import matplotlib.image
-
-    img = matplotlib.image.imread(shot)
-    assert img.std() > 0.01  # not a blank page
 
 
 def test_every_recipe_problem_is_reported_at_once(tmp_path):

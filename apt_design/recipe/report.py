@@ -9,12 +9,13 @@ import numpy as np
 from .. import __version__
 from ..paper import PAPER_COUPLING_LOSS, PAPER_FIGURES, PAPER_FIGURES_PROTOTYPE, TABLE2_PAPER, TABLE3_PAPER
 from ..io.atomic import write_json_atomic, write_text_atomic
-from ..report.html import Check, Provenance, file_sha256, git_commit, markdown_to_html, md_escape
+from ..report.html import Provenance, file_sha256, git_commit, markdown_to_html, md_escape
 from .report_images import image_lines as _img
 from .report_mimo import mimo_sections
 from .report_sweep import sweep_section
+from .report_verdict import feedback_stage, verdict, verdict_lines
 
-__all__ = ["write_report", "markdown_to_html", "report_checks", "MARGIN_TARGETS"]
+__all__ = ["write_report", "markdown_to_html"]
 
 FIELDS = (("gain_margin_db", "gain margin", "dB", 1.0), ("phase_margin_deg", "phase margin", "°", 1.0),
           ("rise_time_s", "step rise time", "ms", 1e3), ("overshoot_pct", "step overshoot", "%", 1.0),
@@ -54,7 +55,7 @@ def _plant_name(which) -> str:
 
 
 def _controllers_section(L: list, arts: list, results: dict, sims: list, done: dict, out, PAPER: dict,
-                         paper: str) -> None:
+                         paper: str, recipe) -> None:
     """The controllers compared: the table beside the paper's, Table II, the structures, the figures."""
     from ..report.robust_figures import comparison_figure, step_figure
 
@@ -99,11 +100,18 @@ def _controllers_section(L: list, arts: list, results: dict, sims: list, done: d
         step_figure(runs, out / "report_steps.png")
         arts.append("report_steps.png")
         _img(L, "report_steps.png", "100 µrad step of every controller: rise, overshoot, 2 % settling, voltage")
-    loops = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_loop.png")]
+    loops: dict = {}  # one loop figure per feedback: the composite laws around it close the same loop
+    for s in sims:
+        fig = next((a for a in done[s]["artefacts"] if a.endswith("_loop.png")), None)
+        if fig is not None:
+            loops.setdefault(feedback_stage(recipe, s) or s, []).append((fig, done[s]["summary"].get("label", s)))
     if loops:
         L += ["### Loops: Bode and margins", ""]
-        for a in loops:
-            _img(L, a)
+        for shown in loops.values():
+            fig, first = shown[0]
+            also = [lab for _, lab in shown[1:]]
+            _img(L, fig, f"loop d·GL·K of {first} with the 1.5-sample delay: Bode with the margins, and the "
+                         "closed-loop step" + (f"; the same feedback as {', '.join(also)}" if also else ""))
     comp = [a for s in sims for a in done[s]["artefacts"] if a.endswith("_compensation.png")]
     if comp:
         L += ["### Hysteresis before and after the LS-SVM compensation", ""]
@@ -225,10 +233,12 @@ def _identification_section(L: list, done: dict) -> None:
             _img(L, a)
 
 
-def write_report(recipe, st, done, out, paper: str = "simulation"):
+def write_report(recipe, st, done, out, paper: str = "simulation", recommend: str | None = None):
     """Collect the simulate, simulate-terminal and synthesis stages' results into the report.
 
-    ``paper`` picks the figures compared against: ``simulation`` (Sec. V) or ``prototype`` (Sec. VI).
+    ``paper`` picks the figures compared against: ``simulation`` (Sec. V) or ``prototype`` (Sec. VI);
+    ``recommend`` names the simulation (by label) whose verdict opens the report (default: chosen by
+    :func:`apt_design.recipe.report_verdict.verdict`).
     """
     from ..errors import ConfigError
 
@@ -265,10 +275,13 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
     write_json_atomic(out / "results.json", results)
 
     arts = ["report.md", "results.json"]
-    L = [f"# {md_escape(recipe.name)}: apt-design report", "",
-         f"Recipe `{recipe.path.name}` at {recipe.fs:g} Hz; every artefact with its SHA-256 is in `manifest.json`. "
-         "Rerun with `apt-run " + _shown(recipe.path) + " --out DIR` (finished stages are reused).", ""]
-    _controllers_section(L, arts, results, sims, done, out, PAPER, paper)
+    L = [f"# {md_escape(recipe.name)}: apt-design report", ""]
+    v = verdict(recipe, sims, done, results, PAPER, recommend) if results else None
+    if v is not None:
+        L += verdict_lines(v, results)
+    L += [f"Recipe `{recipe.path.name}` at {recipe.fs:g} Hz; every artefact with its SHA-256 is in `manifest.json`. "
+          "Rerun with `apt-run " + _shown(recipe.path) + " --out DIR` (finished stages are reused).", ""]
+    _controllers_section(L, arts, results, sims, done, out, PAPER, paper, recipe)
     _robust_section(L, done)
     _terminal_section(L, term_res, terms, done)
     _identification_section(L, done)
@@ -283,42 +296,10 @@ def write_report(recipe, st, done, out, paper: str = "simulation"):
         L.append(f"- **{name}** ({rec['kind']}, {rec.get('seconds', 0):.1f} s): "
                  + ", ".join(f"`{a}`" for a in rec["artefacts"]))
     write_text_atomic(out / "report.md", "\n".join(L) + "\n")
-    html = markdown_to_html(L, f"{recipe.name}: apt-design report", base_dir=out, provenance=_provenance(recipe),
-                            checks=report_checks(results, PAPER))
+    html = markdown_to_html(L, f"{recipe.name}: apt-design report", base_dir=out, provenance=_provenance(recipe))
     write_text_atomic(out / "report.html", html)
     arts.append("report.html")
     return arts, {"controllers": list(results), "terminal": list(term_res)}
-
-
-MARGIN_TARGETS = (3.0, 30.0)
-"""Gain (dB) and phase (°) margins with the delay below which a loop fails the report's summary
-(the same floor apt-synth hinf|mu refuse a digital loop at)."""
-
-
-def report_checks(results: dict, paper: dict) -> list[Check]:
-    """The report's pass/fail summary: each controller's margins against :data:`MARGIN_TARGETS`, and
-    its tracking errors against the paper's where the paper gives them.
-
-    Examples
-    --------
-    >>> r = {"pi": {"gain_margin_db": 1.8, "phase_margin_deg": 49.0, "scanning_rms_urad": 1.8}}
-    >>> [c.passed for c in report_checks(r, {"pi": {"scanning_rms_urad": 1.75}})]
-    [False, True, False]
-    """
-    out = []
-    for k, r in results.items():
-        gm, pm = r.get("gain_margin_db"), r.get("phase_margin_deg")
-        if gm is not None:
-            out.append(Check(f"{k}: gain margin with the delay", f"{gm:.2f} dB", f"≥ {MARGIN_TARGETS[0]:g} dB",
-                             bool(gm >= MARGIN_TARGETS[0])))
-        if pm is not None:
-            out.append(Check(f"{k}: phase margin with the delay", f"{pm:.1f}°", f"≥ {MARGIN_TARGETS[1]:g}°",
-                             bool(pm >= MARGIN_TARGETS[1])))
-        for f, name in (("scanning_rms_urad", "scanning error RMS"), ("pointing_rms_urad", "pointing error RMS")):
-            ref = (paper.get(k) or {}).get(f)
-            if ref is not None and r.get(f) is not None:
-                out.append(Check(f"{k}: {name}", f"{r[f]:.3g} µrad", f"≤ {ref:g} µrad (paper)", bool(r[f] <= ref)))
-    return out
 
 
 def _shown(path) -> str:

@@ -219,12 +219,12 @@ def _stage_simulate_terminal(recipe, st, done, out: Path, say, logs):
     return simulate_terminal_stage(recipe, st, done, out, say)
 
 
-@stage_kind("report", optional=("controllers", "data", "simulations", "terminal", "summaries"), options={"paper": "str"})
+@stage_kind("report", optional=("controllers", "data", "simulations", "terminal", "summaries"), options={"paper": "str", "recommend": "str"})
 def _stage_report(recipe, st, done, out: Path, say, logs):
     from .report import write_report
 
     o = stage_options(st)
-    return write_report(recipe, st, done, out, paper=o.get("paper", "simulation"))
+    return write_report(recipe, st, done, out, paper=o.get("paper", "simulation"), recommend=o.get("recommend"))
 
 
 def run_stage(recipe, st, done, out: Path, say):

@@ -13,13 +13,31 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..io.atomic import atomic_path
+from ..paper import RIG_FS_HZ
+from .figure_check import record_figure_check
 
 __all__ = ["paper_check_figures", "loop_figure", "cascade_figure", "identification_bode_figure",
-           "identification_figures", "subplots", "save_figure"]
+           "identification_figures", "subplots", "save_figure", "typeset_unit"]
+
+
+UNIT_TYPESET = {"urad": "µrad", "um": "µm", "mrad": "mrad", "deg": "°", "V": "V", "mV": "mV"}
+"""How a log's unit name (ASCII, as files write it) is printed on a figure."""
+
+
+def typeset_unit(unit: str) -> str:
+    """A unit as a figure prints it: ``urad`` as µrad, ``um`` as µm.
+
+    Examples
+    --------
+    >>> typeset_unit("urad"), typeset_unit("V")
+    ('µrad', 'V')
+    """
+    return UNIT_TYPESET.get(unit, unit)
 
 
 def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kw):
-    """A new Figure and its axes (as ``pyplot.subplots``, without pyplot or a backend).
+    """A new Figure and its axes (as ``pyplot.subplots``, without pyplot or a backend), laid out by
+    matplotlib's constrained layout so that no label, title or tick of one panel runs into another's.
 
     Examples
     --------
@@ -27,7 +45,7 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kw):
     >>> isinstance(fig, Figure)
     True
     """
-    fig = Figure(figsize=figsize)
+    fig = Figure(figsize=figsize, layout="constrained")
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
@@ -35,6 +53,7 @@ def save_figure(fig, path: Path) -> Path:
     """Write ``fig`` as PNG atomically; returns the path."""
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=150, bbox_inches="tight", format="png")
+    record_figure_check(fig, path)
     return path
 
 
@@ -102,8 +121,10 @@ def loop_figure(G, K, delay: float, path=None, title: str = "") -> Figure:
     a2.axhline(-180, color="k", lw=0.5)
     a2.set_ylabel("phase (deg)")
     a2.set_xlabel("frequency (Hz)")
-    a2.text(0.02, 0.05, f"PM {m.phase_margin_deg:.1f}° at {m.crossover_hz:.1f} Hz, GM {m.gain_margin_db:.2f} dB",
-            transform=a2.transAxes)
+    said = "the 1.5-sample delay" if abs(delay * RIG_FS_HZ - 1.5) < 1e-9 else f"the {delay * 1e6:.0f} µs delay"
+    a2.text(0.02, 0.05, f"with {said}: PM {m.phase_margin_deg:.1f}° at {m.crossover_hz:.1f} Hz, "
+            f"GM {m.gain_margin_db:.2f} dB", transform=a2.transAxes, fontsize=8,
+            bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
     T = control.feedback(Lt, 1)
     t = np.linspace(0, 0.02, 2001)
     r = control.step_response(T, T=t)
@@ -159,34 +180,39 @@ def identification_bode_figure(ident) -> Figure:
     G = model.linear
     Gm = frf_of_ss(np.asarray(G.A), np.asarray(G.B), np.asarray(G.C), np.asarray(G.D), frf.f)
     p, m = frf.G.shape[1:]
-    fig, axes = subplots(2 if frf.coherence is None else 3, 1, figsize=(7, 8), sharex=True)
+    band = getattr(ident, "band", None) if p * m == 1 else None
+    rows = 2 + (frf.coherence is not None) + (band is not None)
+    fig, axes = subplots(rows, 1, figsize=(7, 2.4 * rows + 0.6), sharex=True)
     for i in range(p):
         for j in range(m):
             lab = f"y{i + 1}/u{j + 1}" if p * m > 1 else "measured"
             axes[0].loglog(frf.f, np.abs(frf.G[:, i, j]), ".", ms=3, label=lab)
-            axes[0].loglog(frf.f, np.abs(Gm[:, i, j]), "-", lw=1)
+            axes[0].loglog(frf.f, np.abs(Gm[:, i, j]), "-", lw=1, label="model" if p * m == 1 else None)
             axes[1].semilogx(frf.f, np.degrees(np.unwrap(np.angle(frf.G[:, i, j]))), ".", ms=3)
             axes[1].semilogx(frf.f, np.degrees(np.unwrap(np.angle(Gm[:, i, j]))), "-", lw=1)
-    unit = f"{model.units.get('y', 'y')}/{model.units.get('u', 'u')}"
+    unit = f"{typeset_unit(model.units.get('y', 'y'))}/{typeset_unit(model.units.get('u', 'u'))}"
     axes[0].set_ylabel(f"|G| ({unit})")
-    axes[0].set_title(f"FRF (dots) and identified model (lines): {ident.linear_form}, {G.nstates} states")
+    axes[0].set_title(f"FRF (dots) and identified model (lines): {ident.linear_form}, {G.nstates} states",
+                      fontsize=9)
     axes[1].set_ylabel("phase (deg)")
-    band = getattr(ident, "band", None)
-    if band is not None and p * m == 1:
-        mag = np.abs(Gm[:, 0, 0])
-        rel = np.interp(np.log(frf.f), np.log(band.f), band.rel)
-        axes[0].fill_between(frf.f, mag * np.maximum(1 - 3 * rel, 1e-3), mag * (1 + 3 * rel), alpha=0.25,
-                             label="model ±3σ (output-error covariance)")
+    if band is not None:  # the band is a fraction of a percent: drawn on the error's own scale, not on |G|
+        a = axes[2]
+        err = 100 * np.abs(frf.G[:, 0, 0] - Gm[:, 0, 0]) / np.abs(Gm[:, 0, 0])
+        rel = 100 * np.interp(np.log(frf.f), np.log(band.f), band.rel)
+        a.fill_between(frf.f, 1e-4, 3 * rel, color="#4c72b0", alpha=0.3, label="model 3σ (output-error covariance)")
+        a.loglog(frf.f, np.maximum(err, 1e-4), ".", ms=3, color="#c44e52", label="|FRF − model| / |model|")
+        a.set_ylabel("relative error (%)")
+        a.legend(fontsize=7, loc="upper left")
     if frf.coherence is not None:
         ok = np.isfinite(frf.coherence[:, 0, 0])
-        axes[2].semilogx(frf.f[ok], frf.coherence[ok, 0, 0], ".", ms=3)
-        axes[2].axhline(0.99, color="k", lw=0.6, ls="--")
-        axes[2].set_ylabel("coherence (H1)")
+        axes[-1].semilogx(frf.f[ok], frf.coherence[ok, 0, 0], ".", ms=3)
+        axes[-1].axhline(0.99, color="k", lw=0.6, ls="--")
+        axes[-1].set_ylabel("coherence (H1)")
     axes[-1].set_xlabel("frequency (Hz)")
     for a in axes:
         a.grid(True, which="both", alpha=0.3)
     if p * m <= 4:
-        axes[0].legend(fontsize=7)
+        axes[0].legend(fontsize=7, loc="lower left")
     return fig
 
 
@@ -213,7 +239,7 @@ def identification_figures(ident, logs, stem) -> list[Path]:
     for a, lg in zip(axes[:, 0], logs):
         y = predict(model, lg.t, lg.u).y
         a.plot(lg.t, lg.y[:, 0] - y[:, 0], lw=0.6)
-        a.set_ylabel(f"residual ({model.units.get('y', 'y')})")
+        a.set_ylabel(f"residual ({typeset_unit(model.units.get('y', 'y'))})")
         a.set_title(lg.name, fontsize=8)
         a.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time (s)")

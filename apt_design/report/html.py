@@ -2,8 +2,9 @@
 
 The report is written as Markdown lines (``report.md``, readable in any viewer and diffable) and
 converted here. The HTML page embeds every figure as a data URI, so ``report.html`` alone, mailed
-or copied anywhere, shows everything; it opens with the run's provenance (date, tool version, git
-commit, SHA-256 of every input), a pass/fail summary of the checks and a table of contents.
+or copied anywhere, shows everything; after the title and its first section (a report's verdict) come
+the run's provenance (date, tool version, git commit, the SHA-256 of every input, folded), a pass/fail
+summary of any checks given and a table of contents.
 """
 
 from __future__ import annotations
@@ -168,11 +169,6 @@ def _body(lines, base_dir, toc: list) -> list[str]:
 
 def _header(provenance: Provenance | None, checks) -> list[str]:
     out = []
-    if provenance is not None:
-        rows = [["made", provenance.date], ["apt-design", provenance.version],
-                ["git commit", provenance.commit or "– (not a git work tree)"]]
-        rows += [[f"input `{p}`", f"SHA-256 `{s}`"] for p, s in provenance.inputs]
-        out.append('<div class="prov">' + _table([["provenance", ""]] + rows) + "</div>")
     if checks:
         n_ok = sum(c.passed for c in checks)
         verdict = "all checks pass" if n_ok == len(checks) else f"{len(checks) - n_ok} of {len(checks)} checks FAIL"
@@ -181,6 +177,12 @@ def _header(provenance: Provenance | None, checks) -> list[str]:
                        for c in checks)
         out.append(f'<h2 id="summary">Summary: {verdict}</h2><table><tr><th>check</th><th>value</th>'
                    f"<th>target</th><th></th></tr>{rows}</table>")
+    if provenance is not None:  # one line on the first screen; the inputs' hashes folded under it
+        rows = [[f"input `{p}`", f"SHA-256 `{s}`"] for p, s in provenance.inputs]
+        out.append(f'<p class="prov">Made {h.escape(provenance.date)} by apt-design {h.escape(provenance.version)}, '
+                   f'git commit {h.escape(provenance.commit or "– (not a git work tree)")}.</p>'
+                   f'<details class="prov"><summary>provenance: {len(rows)} input(s) with their SHA-256</summary>'
+                   + _table([["input", "SHA-256"]] + rows) + "</details>")
     return out
 
 
@@ -203,14 +205,18 @@ def markdown_to_html(lines, title: str, *, base_dir=None, provenance: Provenance
     if toc:
         head.append('<nav><b>Contents</b><ul>' + "".join(f'<li><a href="#{a}">{_inline(t)}</a></li>' for a, t in toc)
                     + "</ul></nav>")
-    if body and body[0].startswith("<h1"):
-        body = body[:1] + head + body[1:]
+    if body and body[0].startswith("<h1"):  # the title, then the first section (a report's verdict), then the rest
+        first = next((i for i, b in enumerate(body[2:], 2) if b.startswith("<h2")), len(body)) \
+            if len(body) > 1 and body[1].startswith('<h2 id="verdict"') else 1
+        body = body[:first] + head + body[first:]
     else:
         body = head + body
     style = ("body{font-family:sans-serif;max-width:72em;margin:2em auto;line-height:1.4}"
              "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:.2em .5em}"
              "th{background:#eee}img{max-width:100%}code{background:#f4f4f4}figure{margin:1em 0}"
              "figcaption{color:#444;font-size:.9em}tr.pass td:last-child{color:#070}"
-             "tr.fail td:last-child{color:#b00;font-weight:bold}.prov td{font-size:.85em}")
+             "tr.fail td:last-child{color:#b00;font-weight:bold}.prov td{font-size:.85em}.prov{font-size:.9em;color:#333}"
+             "table{display:block;max-width:100%;overflow-x:auto}td{overflow-wrap:anywhere}"
+             "body{padding:0 1em}")
     return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{h.escape(title)}</title>"
             f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")

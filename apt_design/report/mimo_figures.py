@@ -27,7 +27,6 @@ def loop_shapes_figure(loops: dict, path: Path, bandwidth_hz: float | None = Non
             ax.axvline(bandwidth_hz, color="0.5", ls=":", lw=1)
     axes[0].axhline(1.0, color="k", lw=0.6)
     axes[0].legend(fontsize=6)
-    fig.tight_layout()
     return save_figure(fig, path)
 
 
@@ -51,7 +50,6 @@ def step_matrix_figure(t: np.ndarray, steps: dict, path: Path) -> Path:
     for j in range(p):
         axes[-1, j].set_xlabel("time (ms)")
     axes[0, 0].legend(fontsize=6)
-    fig.tight_layout()
     return save_figure(fig, path)
 
 
@@ -64,7 +62,6 @@ def uncertainty_figure(f: np.ndarray, target: np.ndarray, weight: np.ndarray, pa
     ax.set_ylabel("relative")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
     return save_figure(fig, path)
 
 
@@ -94,5 +91,4 @@ def bandwidth_trade_figure(trials: list, chosen_hz: float, floor, path: Path) ->
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7, loc="best")
-    fig.tight_layout()
     return save_figure(fig, path)

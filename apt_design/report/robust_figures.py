@@ -12,6 +12,13 @@ from matplotlib.figure import Figure
 
 from .figures import save_figure, subplots
 
+LINESTYLES = ("-", "--", "-.", ":")
+"""Line styles cycled with the colours, so that two controllers with the same response both show."""
+
+DIGITAL_LOOP = "10 kHz digital loop, with the 1.5-sample delay"
+"""How every figure names the loop it simulates: the controller at 10 kHz with one sample of computation and
+the ZOH's half sample (the 1.5-sample delay the margins are computed with)."""
+
 __all__ = ["comparison_figure", "step_figure", "compensation_figure", "terminal_figures", "mu_iterations_figure", "dscale_figure",
            "weighted_loop_figure"]
 
@@ -22,17 +29,18 @@ def comparison_figure(runs: dict, path=None) -> Figure:
     ``runs`` maps a label to a mapping with ``t`` and ``step_y``, ``scan_e``, ``point_e`` arrays
     (µrad), as the simulate stage stores them.
     """
-    fig, (a1, a2, a3) = subplots(3, 1, figsize=(8, 9))
-    for label, r in runs.items():
+    fig, (a1, a2, a3) = subplots(3, 1, figsize=(9.5, 9))
+    for k, (label, r) in enumerate(runs.items()):
         t = np.asarray(r["t"])
         m = (t >= 0.009) & (t <= 0.016)
-        a1.plot((t[m] - 0.01) * 1e3, np.asarray(r["step_y"])[m], label=label)
-        a2.plot(t, np.asarray(r["scan_e"]), lw=0.7, label=label)
-        a3.plot(t, np.asarray(r["point_e"]), lw=0.7, label=label)
+        style = {"color": f"C{k % 10}", "ls": LINESTYLES[k % len(LINESTYLES)]}  # equal runs stay told apart
+        a1.plot((t[m] - 0.01) * 1e3, np.asarray(r["step_y"])[m], lw=1.4, label=label, **style)
+        a2.plot(t, np.asarray(r["scan_e"]), lw=0.8, **style)
+        a3.plot(t, np.asarray(r["point_e"]), lw=0.8, **style)
     a1.axhline(100.0, color="k", lw=0.5)
     a1.set_xlabel("time after the 100 µrad step (ms)")
     a1.set_ylabel("angle (µrad)")
-    a1.set_title("step response on the nonlinear FSM (10 kHz, 1-sample delay)")
+    a1.set_title(f"step response on the nonlinear FSM ({DIGITAL_LOOP})")
     a2.set_ylabel("scanning error (µrad)")
     a2.set_title("scanning, ±200 µrad triangle at 1 Hz")
     a3.set_ylabel("pointing error (µrad)")
@@ -44,8 +52,7 @@ def comparison_figure(runs: dict, path=None) -> Figure:
                                   [0.1, 99.9]) * 1.3)
     for a in (a1, a2, a3):
         a.grid(True, alpha=0.3)
-        a.legend(fontsize=8)
-    fig.tight_layout()
+    fig.legend(loc="outside right upper", fontsize=8)  # beside the panels, never on the data
     if path is not None:
         save_figure(fig, Path(path))
     return fig
@@ -74,7 +81,6 @@ def compensation_figure(inv, true_hysteresis, path=None, amplitude_V: float = 40
         a.set_ylabel("actual (V, the model's normalisation)")
         a.grid(True, alpha=0.3)
     fig.suptitle(f"hysteresis compensation on the true Bouc-Wen plant, {freq:g} Hz sine")
-    fig.tight_layout()
     if path is not None:
         save_figure(fig, Path(path))
     return fig
@@ -102,7 +108,6 @@ def terminal_figures(study, stem) -> list[Path]:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
     out.append(save_figure(fig, stem.with_name(stem.name + "_los.png")))
     fig, axes = subplots(1, len(scen), figsize=(5 * len(scen), 4.6), squeeze=False)
     for a, s in zip(axes[0], scen):
@@ -119,7 +124,6 @@ def terminal_figures(study, stem) -> list[Path]:
                     fontsize=9)
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7, markerscale=6)
-    fig.tight_layout()
     out.append(save_figure(fig, stem.with_name(stem.name + "_spots.png")))
     return out
 
@@ -249,7 +253,6 @@ def step_figure(runs: dict, path=None, t_step: float = 0.01, amplitude: float = 
         ax.grid(True, alpha=0.3)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
-    fig.tight_layout()
     if path is not None:
         save_figure(fig, Path(path))
     return fig

@@ -36,7 +36,6 @@ def distribution_figure(columns: dict, spreads: dict, path: Path, title: str = "
         ax_c.set_ylim(0, 1.02)
         ax_h.set_title(f"{name}: n {s.n}" + (f", {s.missing} missing" if s.missing else ""), fontsize=9)
     axes[0][1].legend(fontsize=7, loc="lower right")
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / (2.3 * n)) if title else None)
     if title:
         fig.suptitle(title)
     return save_figure(fig, path)
@@ -59,5 +58,4 @@ def fleet_spread_figure(fu, path: Path, paper_wu: float | None = 0.05) -> Path:
     ax.set_title(f"fleet spread around unit {fu.nominal}: peak {fu.peak:.3g}", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
     return save_figure(fig, path)
