@@ -194,27 +194,28 @@ def _table(after: str, text: str = DOCS) -> list[list[str]]:
 
 
 PLATFORM_REL = 0.015
-"""How far a design figure may move between machines (docs/machines.md): LAPACK's rounding
-depends on the BLAS kernels OpenBLAS picks for the CPU, and the D-K iteration is not convex. Measured: the
-margins of the demo's μ controller 4.45 dB / 57.0° on one machine and 4.456 dB / 56.93° on another; the
-terminal's coupling loss +0.78 % and +0.772 %."""
+"""How far a design figure may move between machines (docs/machines.md), beyond the rounding of its printed
+digits: LAPACK's rounding depends on the BLAS kernels OpenBLAS picks for the CPU, and the D-K iteration is not
+convex. ``benchmarks/figure_spread.py`` runs the demo and prototype recipes under the Haswell, Sandybridge,
+Nehalem and Prescott kernels: the largest relative spread of any quoted figure is 1.29 % (the prototype
+composite's rise time), the margins' 1.08 %, the RMS errors' 0.74 %."""
 
 
 LOSS_ATOL_PCT = 0.05
 """How far a coupling loss (a difference of two RMS errors, in percent) may move between machines, in percentage
-points: a relative tolerance on the RMS values does not bound their difference relatively. The two-target
-loss of the demo's composite terminal was +0.78 % on one 2-core machine and +0.761 % on another."""
+points: a relative tolerance on the RMS values does not bound their difference relatively. Measured by
+``benchmarks/figure_spread.py``: 0.038 points across the four kernels (the demo composite's three-target loss)."""
 
 
 def _same(quoted: str, value: float, atol: float = 0.0) -> bool:
-    """``value`` rounds to the quoted figure at the quoted number of decimals (half a unit of the
-    last printed digit either way: 1.545 may be printed 1.54 or 1.55, 1.56 may not), or is within
-    :data:`PLATFORM_REL` of it, or within ``atol`` (for differences, whose relative spread is unbounded)."""
+    """``value`` is the quoted figure: within half a unit of its last printed digit (1.545 may be printed 1.54
+    or 1.55, 1.56 may not) plus what a machine moves it (:data:`PLATFORM_REL` of it, or ``atol`` for
+    differences, whose relative spread is unbounded)."""
     m = re.search(r"[-+−]?\d+(?:\.(\d+))?(?:e[-+]?\d+)?", quoted)
     assert m, quoted
     dec = len(m.group(1) or "")
     q = float(m.group(0).replace("−", "-"))
-    return abs(q - value) <= max(0.5 * 10.0 ** -dec * (1 + 1e-9), PLATFORM_REL * abs(value), atol)
+    return abs(q - value) <= 0.5 * 10.0 ** -dec * (1 + 1e-9) + max(PLATFORM_REL * abs(value), atol)
 
 
 DEMO_COLUMNS = {"PI": "pi", "PI + LS-SVM": "pi+ff", "μ alone": "mu", "composite: μ + LS-SVM": "composite",
