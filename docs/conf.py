@@ -33,7 +33,7 @@ suppress_warnings = ["myst.header"]
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"apt-design {release}"
-html_theme_options = {"navigation_depth": 2, "show_toc_level": 2,
+html_theme_options = {"navigation_depth": 2, "show_toc_level": 2, "header_links_before_dropdown": 4,
                       "footer_start": ["copyright"], "footer_end": ["sphinx-version"]}
 html_static_path: list[str] = []
 

@@ -117,12 +117,14 @@ def test_paper_check_report(tmp_path):
 
 
 def test_shipped_data_is_what_the_script_makes(tmp_path):
-    """Regenerating one shipped log with the documented command gives the same numbers."""
+    """Regenerating one shipped log with the documented command gives the same numbers: bit for bit under the
+    OpenBLAS kernel that made them, to the last bit or two under another (its dot products round differently)."""
     r = run("apt-sim", "generate", "paper-fsm", "-e", "triangle", "--duration", "1", "--amplitude", "30",
             "--freq", "2", "--noise", "0.02", "--seed", "5", "-o", tmp_path / "tri.npz")
     assert r.returncode == 0, r.stderr
     a, b = load_log(tmp_path / "tri.npz"), load_log(ROOT / "data" / "fsm_triangle_2hz_30V_holdout.npz")
-    np.testing.assert_array_equal(a.y, b.y)
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-12 * np.ptp(b.y))
 
 
 def _cli(tool, *args, cwd=None):

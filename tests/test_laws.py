@@ -51,10 +51,12 @@ def test_friction_current_is_the_feedforwards_python_twin(seed, scale):
     ff, z = LuGreFeedforward(f, kt, dt), 0.0
     w = scale * np.cumsum(np.random.default_rng(seed).standard_normal(400)) * 0.05
     for wk in w:
-        # compiled code may fuse or reorder one operation: equal to 1e-12 (the kernels' twin tolerance)
+        # compiled code may fuse or reorder one operation: equal to 1e-12 (the kernels' twin tolerance), and
+        # near zero to 1e-14 of the current's scale (Tc/kt, 0.08 A: exp's last bit differs between numpy's
+        # SIMD paths and libm, and the friction cancels there)
         i, z = friction_current(f.sigma0, f.sigma1, f.sigma2, f.Tc, f.Ts, f.ws, kt, wk, z, dt)
-        assert i == pytest.approx(ff.step(wk), rel=1e-12, abs=1e-18)
-        assert z == pytest.approx(ff.z, rel=1e-12, abs=1e-18)
+        assert i == pytest.approx(ff.step(wk), rel=1e-12, abs=1e-14 * f.Tc / kt)
+        assert z == pytest.approx(ff.z, rel=1e-12, abs=1e-14 * f.Tc / f.sigma0)
 
 
 def test_every_law_names_the_template_that_runs_it_in_c():
