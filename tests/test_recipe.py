@@ -196,3 +196,45 @@ def test_every_recipe_problem_is_reported_at_once(tmp_path):
     lines = str(ei.value).splitlines()
     assert [e.row for e in ei.value.errors] == [2, 3, 6, 9, 12] and len(lines) == 5
     assert all(ln.startswith(str(tmp_path / "r.yaml")) for ln in lines)
+
+
+def _verdict_case():
+    from types import SimpleNamespace as NS
+
+    stages = [NS(name="pi", kind="synth-pi", spec={}), NS(name="mu", kind="synth-mu", spec={}),
+              NS(name="law", kind="composite", spec={"controller": "mu"}),
+              NS(name="hdr", kind="export", spec={"artefact": "law"})]
+    sims = {"s_pi": "pi", "s_mu": "mu", "s_law": "law"}
+    stages += [NS(name=s, kind="simulate", spec={"controller": c}) for s, c in sims.items()]
+    done = {"pi": {"kind": "synth-pi"}, "mu": {"kind": "synth-mu", "summary": {"mu_peak": 0.8}},
+            "law": {"kind": "composite", "summary": {"structure": "series", "check_spread_overshoot_pct": 3.0}},
+            "hdr": {"kind": "export", "summary": {"warnings": []}}}
+    done |= {s: {"kind": "simulate", "summary": {"label": s[2:]}} for s in sims}
+    good = {"gain_margin_db": 4.5, "phase_margin_deg": 57.0, "overshoot_pct": 1.7, "settling_time_s": 2e-3,
+            "scanning_rms_urad": 0.05, "pointing_rms_urad": 0.002, "plant": "model"}
+    results = {"pi": good | {"gain_margin_db": 1.8, "scanning_rms_urad": 1.8, "pointing_rms_urad": 1.5},
+               "mu": dict(good), "law": dict(good)}
+    return NS(stages=stages), list(sims), done, results
+
+
+def test_the_verdict_judges_the_most_complete_design_and_names_the_baselines():
+    from apt_design.recipe.report_verdict import verdict
+
+    recipe, sims, done, results = _verdict_case()
+    v = verdict(recipe, sims, done, results, {})
+    assert v.label == "law" and v.baselines == ("pi",) and v.passed
+    names = [c.name for c in v.checks]
+    assert any("μ" in n for n in names) and any("exported" in n for n in names) and any("8 plants" in n for n in names)
+    mu = verdict(recipe, sims, done, results, {}, recommend="mu")  # not exported: that check fails
+    assert mu.label == "mu" and not mu.passed and [c.passed for c in mu.checks if "exported" in c.name] == [False]
+
+
+def test_a_failing_margin_fails_the_verdict_and_an_unknown_recommendation_is_refused():
+    from apt_design.recipe.report_verdict import verdict
+
+    recipe, sims, done, results = _verdict_case()
+    results["law"]["phase_margin_deg"] = 25.0
+    v = verdict(recipe, sims, done, results, {})
+    assert not v.passed and [c.passed for c in v.checks if c.name.startswith("phase margin")] == [False]
+    with pytest.raises(ConfigError, match="recommend 'nope'"):
+        verdict(recipe, sims, done, results, {}, recommend="nope")

@@ -124,10 +124,19 @@ def _image_src(name: str, base_dir) -> str:
     return f"data:{mime};base64," + base64.b64encode(p.read_bytes()).decode("ascii")
 
 
+_VERDICT_CLASS = {"pass": "pass", "**FAIL**": "fail"}
+"""A table cell that is a check's outcome is coloured by its class (green pass, red FAIL)."""
+
+
+def _cell(c: str) -> str:
+    cls = _VERDICT_CLASS.get(c.strip())
+    return f'<td class="{cls}">{_inline(c)}</td>' if cls else f"<td>{_inline(c)}</td>"
+
+
 def _table(rows) -> str:
     head, rest = rows[0], rows[1:]
     return ("<table><tr>" + "".join(f"<th>{_inline(c)}</th>" for c in head) + "</tr>"
-            + "".join("<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>" for r in rest) + "</table>")
+            + "".join("<tr>" + "".join(_cell(c) for c in r) + "</tr>" for r in rest) + "</table>")
 
 
 def _body(lines, base_dir, toc: list) -> list[str]:
@@ -215,7 +224,7 @@ def markdown_to_html(lines, title: str, *, base_dir=None, provenance: Provenance
              "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:.2em .5em}"
              "th{background:#eee}img{max-width:100%}code{background:#f4f4f4}figure{margin:1em 0}"
              "figcaption{color:#444;font-size:.9em}tr.pass td:last-child{color:#070}"
-             "tr.fail td:last-child{color:#b00;font-weight:bold}.prov td{font-size:.85em}.prov{font-size:.9em;color:#333}"
+             "tr.fail td:last-child{color:#b00;font-weight:bold}td.pass{color:#070}td.fail{color:#b00;font-weight:bold}.prov td{font-size:.85em}.prov{font-size:.9em;color:#333}"
              "table{display:block;max-width:100%;overflow-x:auto}td{overflow-wrap:anywhere}"
              "body{padding:0 1em}")
     return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{h.escape(title)}</title>"
