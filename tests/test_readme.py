@@ -398,11 +398,12 @@ ARTEFACTS = ROOT / "out" / "test-artefacts"
 def _browser():
     import shutil
 
-    found = next((shutil.which(b) for b in ("chromium", "chromium-browser", "google-chrome") if shutil.which(b)), None)
+    found = next(filter(None, map(shutil.which, ("chromium", "chromium-browser", "google-chrome"))), None)
     if found is None:
         if os.environ.get("APT_DESIGN_REQUIRE_BROWSER"):
             pytest.fail("APT_DESIGN_REQUIRE_BROWSER is set and no chromium is on PATH (.ci/run installs Debian's)")
-        pytest.skip("no chromium on PATH: apt-get install chromium (.ci/run does, as root)")
+        pytest.skip("the report's browser check needs a headless chromium, and none is on PATH: apt-get install "
+                    "chromium to run it here (CI installs it, and fails rather than skips without it)")
     return found
 
 

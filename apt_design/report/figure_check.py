@@ -82,7 +82,10 @@ def text_overlaps(fig) -> list[Overlap]:
     >>> [(o.first, o.second) for o in text_overlaps(fig)]
     [('one', 'two')]
     """
-    texts = _drawn_texts(fig)
+    return _overlaps(_drawn_texts(fig))
+
+
+def _overlaps(texts) -> list[Overlap]:
     out = []
     for i, (a, ba) in enumerate(texts):
         for b, bb in texts[i + 1:]:
@@ -98,7 +101,7 @@ def record_figure_check(fig, path: Path) -> None:
     target = os.environ.get(CHECK_ENV)
     if not target:
         return
-    line = {"figure": str(path), "texts": len(_drawn_texts(fig)),
-            "overlaps": [[o.first, o.second, o.area] for o in text_overlaps(fig)]}
+    texts = _drawn_texts(fig)  # one draw for both the count and the pairs
+    line = {"figure": str(path), "texts": len(texts), "overlaps": [[o.first, o.second, o.area] for o in _overlaps(texts)]}
     with open(target, "a", encoding="utf-8") as f:  # one short line per write: appends from processes interleave whole
         f.write(json.dumps(line) + "\n")
