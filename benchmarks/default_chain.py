@@ -92,6 +92,20 @@ def judge(w, truth, pi="pi.json", mu="mu.json", law="law.json") -> dict:
             **_on_truth(w, truth, "fsm.json", pi, mu, law)}
 
 
+def shortfalls(r: dict) -> list[str]:
+    """What a judged chain (:func:`judge`'s figures) misses: a PI or μ loop unstable or under 3 dB / 30° on the
+    true plant, a composite step over 5 %, or one loop with margins that differ by over 0.01 between the commands
+    that report them. Empty when the chain holds."""
+    out = [f"{k}: {r[k]}" for k in ("pi", "mu")
+           if not (r[k]["stable"] and r[k]["gm_db"] >= 3.0 and abs(r[k]["pm_deg"]) >= 30.0)]
+    if r["overshoot_pct"] > 5.0:
+        out.append(f"composite step overshoot {r['overshoot_pct']} %")
+    ref = r["margins_synth"]
+    out += [f"{k} {r[k]} against apt-synth mu's {ref}" for k in ("margins_composite", "margins_export")
+            if k in r and not (abs(r[k][0] - ref[0]) <= 0.01 and abs(r[k][1] - ref[1]) <= 0.01)]
+    return out
+
+
 RECIPE = """name: defaults
 fs: 10000
 stages:

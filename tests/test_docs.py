@@ -88,18 +88,14 @@ def _judge_the_tutorial_on_its_mirror(w: Path) -> None:
     """The tutorial is a default chain on a plant of the class (seed 301, a Bouc-Wen exponent of 2): judged on
     the plant that made its logs as ``benchmarks/default_chain.py`` judges every chain."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from default_chain import judge
+    from default_chain import judge, shortfalls
 
     from apt_design.sim.fsm_class import draw_fsm
 
     truth = draw_fsm(301).model
     assert truth.hysteresis[0].n != 1
     r = judge(w, truth, pi="mirror_pi.json", mu="mirror_mu.json", law="mirror_law.json")
-    for k in ("pi", "mu"):
-        m = r[k]
-        assert m["stable"] and m["gm_db"] >= 3.0 and abs(m["pm_deg"]) >= 30.0, (k, m)
-    assert r["overshoot_pct"] <= 5.0, r
-    assert all(abs(a - b) <= 0.01 for a, b in zip(r["margins_synth"], r["margins_composite"])), r
+    assert not shortfalls(r), "; ".join(shortfalls(r))
     assert (w / "mirror_law.h").is_file() and (w / "law_demo").is_file()
 
 

@@ -73,7 +73,7 @@ def test_the_examples_chain_holds_on_the_plant_that_made_the_shipped_logs(ran):
     # the examples are the default chain on the shipped logs (benchmarks/default_chain.py's "shipped" row): judged,
     # with the default PI beside them, on the paper's plant that generated the logs (data/regenerate.sh)
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from default_chain import judge
+    from default_chain import judge, shortfalls
 
     from apt_design.models.modelfile import load_fsm_or_builtin
 
@@ -85,10 +85,5 @@ def test_the_examples_chain_holds_on_the_plant_that_made_the_shipped_logs(ran):
         assert r.returncode == 0, f"{' '.join(cmd)}: {r.stderr[-800:]}"
     dm = json.loads(r.stdout)["discrete_loop_margins"]
     got = judge(work, load_fsm_or_builtin("paper-fsm"), pi="pi_default.json")
-    for k in ("pi", "mu"):
-        m = got[k]
-        assert m["stable"] and m["gm_db"] >= 3.0 and abs(m["pm_deg"]) >= 30.0, (k, m)
-    assert got["overshoot_pct"] <= 5.0, got
-    ref = got["margins_synth"]
-    for other in (got["margins_composite"], [dm["gain_margin_db"], dm["phase_margin_deg"]]):
-        assert abs(other[0] - ref[0]) <= 0.01 and abs(other[1] - ref[1]) <= 0.01, (other, ref)
+    got["margins_export"] = [dm["gain_margin_db"], dm["phase_margin_deg"]]
+    assert not shortfalls(got), "; ".join(shortfalls(got))
