@@ -297,7 +297,8 @@ def _auto_shaping(model: FSMModel, kd, **options) -> CompositeDesign:
         return _chosen(opt, f"optimal: it overshoots {fo['check_overshoot_pct']:.2f} %, the filter "
                             f"{ff['check_overshoot_pct']:.2f} %")
     return _chosen(filt, f"filter: the optimal profile's check (rise {1e3 * fo['check_rise_s']:.3f} ms, overshoot "
-                         f"{fo['check_overshoot_pct']:.2f} %, spread {so} %) is not better")
+                         f"{fo['check_overshoot_pct']:.2f} %, spread "
+                         f"{'n/a' if so is None else format(so, '.2f')} %) is not better")
 
 
 def _chosen(des: CompositeDesign, why: str) -> CompositeDesign:

@@ -123,24 +123,50 @@ class _Program:
                 k10 = reach - rise + 1
                 A += [T[:k10], -T[reach:]]
                 b += [0.1 - c[:k10], -0.9 + c[reach:]]
-        return sp.csc_matrix(np.vstack(A)), np.concatenate(b)
+        return np.vstack(A), np.concatenate(b)
 
     def feasible(self, reach: int, rise: int) -> bool:
         """Whether a profile exists (HiGHS on the rows alone: the searches need no objective)."""
         A, b = self._rows(reach, rise)
-        res = linprog(np.zeros(self.L), A_ub=A, b_ub=b, bounds=(None, None), method="highs")
-        return bool(res.status == 0)
+
+        def lp(Ar, br):
+            res = linprog(np.zeros(self.L), A_ub=Ar, b_ub=br, bounds=(None, None), method="highs")
+            return res.x if res.status == 0 else None
+        return _with_rows_as_needed(lp, A, b) is not None
 
     def solve(self, reach: int, rise: int):
         """The smoothest profile (Clarabel), or None."""
         A, b = self._rows(reach, rise)
         settings = clarabel.DefaultSettings()
         settings.verbose = False
-        sol = clarabel.DefaultSolver(self.P, self.q, A, b, [clarabel.NonnegativeConeT(A.shape[0])], settings).solve()
-        if str(sol.status) != "Solved":
+
+        def qp(Ar, br):
+            sol = clarabel.DefaultSolver(self.P, self.q, sp.csc_matrix(Ar), br,
+                                         [clarabel.NonnegativeConeT(Ar.shape[0])], settings).solve()
+            return np.asarray(sol.x, float) if str(sol.status) == "Solved" else None
+        return _with_rows_as_needed(qp, A, b)
+
+
+def _with_rows_as_needed(solve, A, b, stride: int = 8, tol: float = 1e-7):
+    """``solve(A[S], b[S])`` on a growing subset S of the rows until its point keeps every row (to ``tol``).
+
+    The responses' rows are dense and smooth in time, so every ``stride``-th row (and the budget's) holds
+    nearly all the information; the violated rows are added until none is left. The answer is that of the
+    full program: a subset that is infeasible proves the whole infeasible, and a point returned keeps every row
+    (for the strictly convex QP it is the unique optimum, as the rows left out are inactive there).
+    """
+    A = np.asarray(A.todense() if sp.issparse(A) else A)
+    keep = np.zeros(A.shape[0], bool)
+    keep[::stride] = True
+    keep[:2 * A.shape[1]] = True  # the budget's box rows come first
+    while True:
+        x = solve(A[keep], b[keep])
+        if x is None:
             return None
-        x = np.asarray(sol.x, float)
-        return x if np.all(A @ x <= b + 1e-7) else None
+        bad = (A @ x - b > tol) & ~keep
+        if not bad.any():
+            return x if np.all(A @ x <= b + tol) else None
+        keep |= bad
 
 
 def _smallest(feasible, lo: int, hi: int):
@@ -187,6 +213,9 @@ def optimal_step_filter(linear, fs: float, *, budget: float, overshoot: float = 
                              "corners: raise headroom or use shaping: filter")
     rise = _smallest(lambda n: prog.feasible(reach, n), 1, reach - 1)
     w = prog.solve(reach, rise)
+    while w is None and rise < reach - 1:  # at the fastest rise the set can be a sliver an interior point misses
+        rise += 1
+        w = prog.solve(reach, rise)
     if w is None:
         raise SynthesisError(f"the step profile's program (reach {reach}, rise {rise} samples) is feasible but "
                              "Clarabel did not solve it: use shaping: filter")
