@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 DEMO   := out/demo
 
-.PHONY: demo test docs clean data bench
+.PHONY: demo test test-class docs clean data bench
 
 # (Re)create the venv whenever pyproject.toml changes.
 $(STAMP): pyproject.toml
@@ -21,6 +21,12 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadgroup --no-loadscope-reorder --durations=15
+
+# The default chain and the identification on all ten class plants (tests/conftest.py's CLASS_SEEDS); make test
+# runs two of them. CI (.ci/run) runs it after make test.
+test-class: $(STAMP)
+	APT_DESIGN_CLASS=full MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadgroup --durations=5 \
+		tests/test_default_chain.py tests/test_identify_class.py
 
 # The documentation site (docs/_build/html); warnings are errors. make test builds it too (tests/test_docs.py).
 docs: $(STAMP)

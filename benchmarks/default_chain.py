@@ -7,7 +7,7 @@ option. On the *true* plant: the digital-loop margins of the PI and the μ feedb
 plant, one sample of computation) and the composite law's 100 µrad step overshoot; and the μ loop's
 margins as ``apt-synth mu``, ``apt-synth composite`` and ``apt-export --model`` each report them.
 
-    .venv/bin/python benchmarks/default_chain.py [SEED|shipped|prototype|recipe:SEED ...]
+    .venv/bin/python benchmarks/default_chain.py [--in-process] [SEED|shipped|prototype|recipe:SEED ...]
 
 The shipped logs (``data/``, made by the paper's simulation plant) and ``data/prototype/`` (the
 prototype's printed parameters) run the same chain, judged on the plants that made them.
@@ -15,12 +15,17 @@ prototype's printed parameters) run the same chain, judged on the plants that ma
 
 from __future__ import annotations
 
+import io
 import json
+import os
 import subprocess
 import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import redirect_stderr, redirect_stdout
+from functools import partial
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import control
@@ -46,22 +51,48 @@ SHIPPED = {  # the shipped logs and the plants that made them (data/regenerate.s
         "chirp_small", "multisine_small", "sine_1hz_200V", "sine_10hz_200V", "amsine_2hz_200V")])}
 
 
-def chain(seed, root) -> dict:
+def chain(seed, root, in_process: bool = False) -> dict:
     """One plant through the chain: a seed of the class (its logs generated), a key of :data:`SHIPPED`, or
-    ``"recipe:SEED"`` (the chain as one recipe of defaults, :func:`chain_recipe`)."""
+    ``"recipe:SEED"`` (the chain as one recipe of defaults, :func:`chain_recipe`). ``in_process``: each command
+    runs through its console script's entry point in this process (:func:`run_command`)."""
     if isinstance(seed, str) and seed.startswith("recipe:"):
-        return chain_recipe(int(seed.split(":")[1]), root)
+        return chain_recipe(int(seed.split(":")[1]), root, in_process)
     if seed in SHIPPED:
         truth, logs = SHIPPED[seed]
-        return chain_on_logs(seed, [str(ROOT / p) for p in logs], load_fsm_or_builtin(truth), Path(root) / seed)
+        return chain_on_logs(seed, [str(ROOT / p) for p in logs], load_fsm_or_builtin(truth), Path(root) / seed,
+                             in_process)
     d = draw_fsm(seed)
     w = Path(root) / f"s{seed}"
     w.mkdir(parents=True, exist_ok=True)
     logs = [str(save_log(w / f"log{i}.npz", lg)) for i, lg in enumerate(standard_logs(d).train)]
-    return chain_on_logs(seed, logs, d.model, w) | {"modes": len(d.modes)}
+    return chain_on_logs(seed, logs, d.model, w, in_process) | {"modes": len(d.modes)}
 
 
-def chain_on_logs(label, logs, truth, w) -> dict:
+def run_command(cmd, cwd, in_process: bool = False) -> tuple[int, str, str]:
+    """(exit code, stdout, stderr) of the console command ``cmd`` run in ``cwd``: as a subprocess, or through
+    the console script's own entry point in this process (the same code from the option parsing on, without
+    an interpreter's start and imports per command)."""
+    if not in_process:
+        r = subprocess.run([str(BIN / cmd[0]), *cmd[1:]], cwd=cwd, capture_output=True, text=True)
+        return r.returncode, r.stdout, r.stderr
+    main = entry_points(group="console_scripts", name=cmd[0])[cmd[0]].load()
+    out, err, argv, here = io.StringIO(), io.StringIO(), sys.argv, os.getcwd()
+    try:
+        sys.argv = [cmd[0], *cmd[1:]]
+        os.chdir(cwd)
+        with redirect_stdout(out), redirect_stderr(err):
+            try:
+                main()
+                code = 0
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
+    finally:
+        sys.argv = argv
+        os.chdir(here)
+    return code, out.getvalue(), err.getvalue()
+
+
+def chain_on_logs(label, logs, truth, w, in_process: bool = False) -> dict:
     """The steps' times, the first failure, and the figures on the ``truth`` plant, for logs ``logs``."""
     w = Path(w)
     w.mkdir(parents=True, exist_ok=True)
@@ -74,13 +105,13 @@ def chain_on_logs(label, logs, truth, w) -> dict:
              ("export_mu", ["apt-export", "mu.json", "-o", "mu.h", "--model", "fsm.json", "--json"])]
     for name, cmd in steps:
         t = time.perf_counter()
-        r = subprocess.run([str(BIN / cmd[0]), *cmd[1:]], cwd=w, capture_output=True, text=True)
+        code, stdout, stderr = run_command(cmd, w, in_process)
         out[f"{name}_s"] = round(time.perf_counter() - t, 1)
-        if r.returncode:
-            out["failed"] = f"{name}: {(r.stderr.strip().splitlines() or ['?'])[-1][:300]}"
+        if code:
+            out["failed"] = f"{name}: {(stderr.strip().splitlines() or ['?'])[-1][:300]}"
             return out
         if name == "export_mu":
-            dm = json.loads(r.stdout)["discrete_loop_margins"]
+            dm = json.loads(stdout)["discrete_loop_margins"]
             out["margins_export"] = [dm["gain_margin_db"], dm["phase_margin_deg"]]
     return out | judge(w, truth)
 
@@ -121,7 +152,7 @@ stages:
 """A recipe that names its stages and nothing else: every option is the default."""
 
 
-def chain_recipe(seed, root) -> dict:
+def chain_recipe(seed, root, in_process: bool = False) -> dict:
     """The same chain as one ``apt-run`` of :data:`RECIPE` on a seed's generated logs."""
     d = draw_fsm(seed)
     w = Path(root) / f"r{seed}"
@@ -130,10 +161,10 @@ def chain_recipe(seed, root) -> dict:
     (w / "defaults.yaml").write_text(RECIPE.format(logs=", ".join(logs)))
     out = {"seed": f"recipe:{seed}", "n": d.model.hysteresis[0].n}
     t = time.perf_counter()
-    r = subprocess.run([str(BIN / "apt-run"), "defaults.yaml", "--out", "out"], cwd=w, capture_output=True, text=True)
+    code, _, stderr = run_command(["apt-run", "defaults.yaml", "--out", "out"], w, in_process)
     out["recipe_s"] = round(time.perf_counter() - t, 1)
-    if r.returncode:
-        return out | {"failed": f"apt-run: {(r.stderr.strip().splitlines() or ['?'])[-1][:300]}"}
+    if code:
+        return out | {"failed": f"apt-run: {(stderr.strip().splitlines() or ['?'])[-1][:300]}"}
     return out | judge(w / "out", d.model)
 
 
@@ -162,9 +193,15 @@ def _on_truth(w, truth, model, pi, mu, law) -> dict:
     return out
 
 
-def main(seeds) -> list:
-    with tempfile.TemporaryDirectory() as root, ProcessPoolExecutor(2) as ex:
-        rows = list(ex.map(chain, seeds, [root] * len(seeds)))
+def run_chains(seeds, root, in_process: bool = False, workers: int = 2) -> list:
+    """:func:`chain` of every seed under ``root``, ``workers`` plants at a time (one process each)."""
+    with ProcessPoolExecutor(workers) as ex:
+        return list(ex.map(partial(chain, root=root, in_process=in_process), seeds))
+
+
+def main(seeds, in_process: bool = False) -> list:
+    with tempfile.TemporaryDirectory() as root:
+        rows = run_chains(seeds, root, in_process)
     for r in rows:
         print(json.dumps(r))
     ok = [r for r in rows if "failed" not in r]
@@ -183,5 +220,6 @@ def main(seeds) -> list:
 
 
 if __name__ == "__main__":
-    main([a if a in SHIPPED or a.startswith("recipe:") else int(a) for a in sys.argv[1:]]
-         or [*range(300, 310), *SHIPPED, "recipe:303"])
+    args = [a for a in sys.argv[1:] if a != "--in-process"]
+    main([a if a in SHIPPED or a.startswith("recipe:") else int(a) for a in args]
+         or [*range(300, 310), *SHIPPED, "recipe:303"], "--in-process" in sys.argv[1:])

@@ -1,3 +1,8 @@
+import json
+import os
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -41,6 +46,43 @@ def _one_blas_thread():
     limit_blas_threads()
 
 
+CLASS_SEEDS = (100, 101, 102, 103, 104, 105, 106, 107, 114, 116)
+"""Plants of ``apt_design.sim.fsm_class`` (seeds 100-119, none seen while developing a default) that the
+default chain and the identification's class checks share: one to four modes, zero pairs, Bouc-Wen exponents
+1, 1.5 and 2 (``tests/test_identify_class.py`` checks the coverage)."""
+FAST_SEEDS = (105, 106)
+"""What ``make test`` runs of :data:`CLASS_SEEDS` (two and three modes, zero pairs, n = 1 and 1.5); ``make
+test-class`` (``APT_DESIGN_CLASS=full``, run by CI after ``make test``) runs them all."""
+FULL = os.environ.get("APT_DESIGN_CLASS") == "full"
+CHAIN_EXTRA = ("prototype", "recipe:302") if FULL else ("prototype",)
+"""The same chain on the prototype's logs, and (``make test-class``) as one recipe of defaults on another plant."""
+
+
+def class_seeds() -> tuple:
+    """The class plants this run checks: :data:`CLASS_SEEDS` under ``APT_DESIGN_CLASS=full``, else
+    :data:`FAST_SEEDS`."""
+    return CLASS_SEEDS if FULL else FAST_SEEDS
+
+
+@pytest.fixture(scope="session")
+def class_chains(tmp_path_factory):
+    """Every plant of :func:`class_seeds` and :data:`CHAIN_EXTRA` from its logs to headers with default options
+    (``benchmarks/default_chain.py``, each command through its console entry point, two plants at a time);
+    ``(rows by seed, root folder)``: a class seed's files are in ``root / f"s{seed}"``."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from default_chain import run_chains
+
+    root = tmp_path_factory.mktemp("chains")
+    rows = run_chains([*class_seeds(), *CHAIN_EXTRA], str(root), in_process=True)
+    keep = Path(__file__).resolve().parents[1] / "out" / "test-artefacts"  # the figures of this run, to read after it
+    keep.mkdir(parents=True, exist_ok=True)
+    (keep / "default_chain_rows.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return {r["seed"]: r for r in rows}, root
+
+
+SHARED_SESSION_FIXTURES = ("class_chains",)
+
+
 def _shares_a_module_fixture(item) -> bool:
     info = getattr(item, "_fixtureinfo", None)
     defs = getattr(info, "name2fixturedefs", {}) if info is not None else {}
@@ -55,7 +97,11 @@ def pytest_collection_modifyitems(config, items):
     module of short tests at the end while the other idled.)"""
     grouped = set()
     for item in items:
-        if _shares_a_module_fixture(item):
+        shared = [f for f in SHARED_SESSION_FIXTURES if f in getattr(item, "fixturenames", ())]
+        if shared:  # one worker computes a session fixture once for every module that uses it
+            item.add_marker(pytest.mark.xdist_group(shared[0]))
+            grouped.add(item.nodeid)
+        elif _shares_a_module_fixture(item):
             item.add_marker(pytest.mark.xdist_group(item.module.__name__))
             grouped.add(item.nodeid)
 

@@ -1,51 +1,42 @@
-"""apt-identify fsm across the FSM class: six seeded generated FSMs, none of them seen while developing.
+"""apt-identify fsm across the FSM class: ten seeded generated FSMs, none of them seen while developing.
 
 The distribution over the class (median, 95th, worst of 100 plants, seeds 0-99) is
-``benchmarks/identify_class.py``'s, in BENCHMARKS.md. The suite runs a representative subset of
-other seeds (100-119), chosen by what the draws are, not by how they fit: one to four modes,
-zero pairs (four of six), Bouc-Wen exponents 1, 1.5 and 2 (four of six other than 1). A fresh
-seed of the same class must give the same figures.
+``benchmarks/identify_class.py``'s, in BENCHMARKS.md. The suite checks the identifications of the default
+chain's plants (``conftest.CLASS_SEEDS``, other seeds, 100-119, chosen by what the draws are, not by how they
+fit: one to four modes, zero pairs, Bouc-Wen exponents 1, 1.5 and 2), from the model files ``apt-identify fsm``
+wrote. A fresh seed of the same class must give the same figures.
 """
 
-import multiprocessing as mp
-import os
-from concurrent.futures import ProcessPoolExecutor
+import json
 from types import SimpleNamespace
 
-import control
 import numpy as np
 import pytest
+from conftest import CLASS_SEEDS, FULL, class_seeds
 
-from apt_design.identify.fsm import identify_fsm
-from apt_design.models import FSMModel
+from apt_design.models.modelfile import load_fsm_or_builtin
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
-
-SEEDS = (101, 102, 104, 106, 114, 116)
-
-
-def _one(seed):
-    d = draw_fsm(seed)
-    logs = standard_logs(d)
-    res = identify_fsm(logs.train)
-    G = res.model.linear  # a python-control StateSpace does not pickle: send its matrices
-    return seed, [np.asarray(x) for x in (G.A, G.B, G.C, G.D)], res.model.hysteresis, res.band
 
 
 @pytest.fixture(scope="module")
-def sweep():
-    # one plant per process: the sweep is embarrassingly parallel and CI has two cores
-    with ProcessPoolExecutor(max_workers=min(4, os.cpu_count() or 1), mp_context=mp.get_context("fork")) as ex:
-        done = {s: (abcd, h, b) for s, abcd, h, b in ex.map(_one, SEEDS)}
+def sweep(class_chains):
+    # the default chain's identifications (tests/test_default_chain.py): `apt-identify fsm` on each plant's logs
+    rows, root = class_chains
     out = []
-    for s in SEEDS:
+    for s in class_seeds():
+        assert "identify_s" in rows[s] and not rows[s].get("failed", "").startswith("identify"), rows[s]
+        path = root / f"s{s}" / "fsm.json"
+        band = json.loads(path.read_text())["fit"]["band"]
         d = draw_fsm(s)
-        abcd, hyst, band = done[s]
-        out.append((d, standard_logs(d), SimpleNamespace(model=FSMModel(control.ss(*abcd), hyst), band=band)))
+        res = SimpleNamespace(model=load_fsm_or_builtin(str(path)),
+                              band=SimpleNamespace(f=np.array(band["f_hz"]), rel=np.array(band["rel_1sigma"])))
+        out.append((d, standard_logs(d), res))
     return out
 
 
 def test_the_sweep_covers_the_class(sweep):
-    draws = [d for d, _, _ in sweep]
+    # make test checks two of the plants; make test-class all ten, which cover the class
+    draws = [d for d, _, _ in sweep] if FULL else [draw_fsm(s) for s in CLASS_SEEDS]
     assert sum(d.n_zero_pairs > 0 for d in draws) >= 4
     assert sum(d.model.hysteresis[0].n != 1 for d in draws) >= 4
     assert {len(d.modes) for d in draws} == {1, 2, 3, 4}

@@ -92,6 +92,8 @@ def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, 
            "joint_refinement": joint,
            "order_table": [{"n": k, "fit": a, "validation": b} for k, a, b in table],
            "factors": factors, "per_log": per_log, "warnings": warnings}
+    if band is not None:  # the stated 1-sigma band of K*d*GL, on the FRF's frequencies
+        fit["band"] = {"f_hz": [float(f"{x:.6g}") for x in band.f], "rel_1sigma": [float(f"{x:.4g}") for x in band.rel]}
     model = FSMModel(sys, hyst, *io_names, units, model.normalisation, fit,
                      {"logs": [lg.path or lg.name for lg in logs]})
     return FSMIdentification(model, frf, table, n, form, factors, per_log, records, warnings, band)

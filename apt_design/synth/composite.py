@@ -26,9 +26,10 @@ import numpy as np
 from ..signals import SHAPINGS
 from ..analysis.margins import digital_loop, loop_margins, step_metrics
 from ..errors import ConfigError, check_option, SynthesisError
-from ..models.fsm import FSMModel, balance_ss
+from ..models.fsm import FSMModel
 from ..sim.composite import INVERSES, STRUCTURES, CompositeLaw, simulate_composite
 from ..sim.perturb import perturbed_fsm
+from .feedforward_filter import feedforward_filter, matched_filter
 from .step_profile import optimal_step_filter, reference_model
 
 __all__ = ["CompositeDesign", "design_composite", "feedforward_filter", "reference_model", "DEFAULTS", "SPREAD_CHECK",
@@ -47,6 +48,10 @@ SPREAD_CHECK = {"n": 8, "bw_err": 0.05, "lin_err": 0.01, "seed": 0}
 """The check's step is also run on ``n`` seeded plants around the model (Bouc-Wen parameters ±5 %, gain and
 modes ±1 %: an identification's error): the worst overshoot there is in the figures, because the feedforward's
 overdrive meets the model's error (``benchmarks/composite_class.py`` prints the distribution on 40)."""
+SPREAD_TARGET_PCT = 5.0
+"""``shaping="auto"``: the optimal profile is redesigned with half the headroom while its step overshoots more than
+this on the spread check's plants (:data:`SPREAD_RETRIES` times at most)."""
+SPREAD_RETRIES = 3
 
 
 @dataclass(frozen=True)
@@ -55,83 +60,6 @@ class CompositeDesign:
 
     law: CompositeLaw
     figures: dict = field(default_factory=dict)
-
-
-def _factor(num, den) -> control.StateSpace:
-    return control.ss(control.tf(num, den))
-
-
-def _moved(p, band: float, speedup: float, real_speedup: float, damping: float, zero: bool, nyquist: float):
-    """The unit-DC factor that replaces the pole (or zero) ``p``: below ``band`` by a faster, damped one; a
-    resonance above it (below 0.8 Nyquist) by one as fast, damped (it would ring in F·GL); else 1."""
-    w = abs(p)
-    if p.imag < 0 or (w > band and (p.imag == 0 or w > 0.8 * nyquist)):
-        return control.ss([], [], [], [[1.0]])
-    if p.imag > 0:
-        xi = -p.real / w
-        w2, xi2 = (speedup * w if w <= band else w), max(xi, damping)
-        if w2 == w and xi2 == xi:
-            return control.ss([], [], [], [[1.0]])
-        old, new = [1.0, 2 * xi * w, w * w], [1.0, 2 * xi2 * w2, w2 * w2]
-        k = w2 * w2 / (w * w)
-    else:
-        old, new, k = [1.0, w], [1.0, real_speedup * w], real_speedup
-    return _factor([c * (1 / k if zero else k) for c in (new if zero else old)], old if zero else new)
-
-
-def feedforward_filter(model: FSMModel, fs: float, *, speedup: float = 3.0, real_speedup: float = 2.0,
-                       damping: float = 0.8, band_hz: float | None = None) -> control.StateSpace:
-    """F(s), unit DC gain: GL's poles and minimum-phase zeros below ``band_hz`` (default fs/10) replaced by faster,
-    damped ones (``speedup`` for pairs, ``real_speedup`` for real ones, damping at least ``damping``); resonances
-    above the band and below 0.8 Nyquist keep their frequency and are damped to ``damping``.
-
-    Examples
-    --------
-    >>> from apt_design.models import paper_sim_fsm
-    >>> F = feedforward_filter(paper_sim_fsm(), 10_000.0)
-    >>> round(float(np.real(complex(F(0)))), 9)
-    1.0
-    """
-    if model.ninputs != 1 or model.noutputs != 1:
-        raise ConfigError(f"the composite law is SISO; the model is {model.noutputs}x{model.ninputs}", field="model")
-    if not (speedup >= 1.0 and real_speedup >= 1.0 and 0.0 < damping <= 2.0):
-        raise ConfigError(f"speedup {speedup}, real_speedup {real_speedup} must be ≥ 1 and damping {damping} in (0, 2]",
-                          field="speedup")
-    band = 2 * math.pi * (fs / 10.0 if band_hz is None else float(band_hz))
-    F = control.ss([], [], [], [[1.0]])
-    for p in control.poles(model.linear):
-        if p.real >= 0:
-            raise ConfigError(f"GL has a pole at {p:.4g} rad/s (not stable): no feedforward can invert it",
-                              field="model")
-        F = control.series(F, _moved(p, band, speedup, real_speedup, damping, zero=False, nyquist=math.pi * fs))
-    for z in control.zeros(model.linear):  # slow minimum-phase zeros too: a slow, lightly damped zero pair rings
-        if z.real < 0:
-            F = control.series(F, _moved(z, band, speedup, real_speedup, damping, zero=True, nyquist=math.pi * fs))
-    return balance_ss(F) if F.nstates else F
-
-
-def _matched(F: control.StateSpace, dt: float) -> control.StateSpace:
-    """F discretised by the matched pole-zero map z = exp(s·dt), unit DC gain kept, built section by section.
-
-    GL_zoh's poles are exactly exp(p·dt), so F's zeros cancel them in F·M exactly (Tustin would warp the
-    modes near fs/10 and above, and the uncancelled remainder rings).
-    """
-    def pairs(roots):
-        roots = sorted(np.asarray(roots, complex), key=lambda r: (abs(r.imag) > 0, r.real, abs(r.imag)))
-        real = [r.real for r in roots if abs(r.imag) <= 1e-9 * max(1.0, abs(r))]
-        cplx = [r for r in roots if r.imag > 1e-9 * max(1.0, abs(r))]
-        return [np.real(np.poly([np.exp(r * dt), np.exp(np.conj(r) * dt)])) for r in cplx] + \
-               [np.array([1.0, -np.exp(r * dt)]) for r in real]
-    num, den = pairs(control.zeros(F)), pairs(control.poles(F))
-    if len(num) != len(den) or sum(len(q) for q in num) != sum(len(q) for q in den):
-        raise SynthesisError("the feedforward filter is not biproper with paired roots; lower speedup")
-    Fd = control.ss([], [], [], [[1.0]], dt)
-    for a in sorted(num, key=len):
-        b = next(q for q in sorted(den, key=len) if len(q) == len(a))
-        den = [q for q in den if q is not b]
-        k = np.polyval(b, 1.0) / np.polyval(a, 1.0)
-        Fd = control.series(Fd, control.ss(control.tf(k * a, b, dt)))
-    return Fd
 
 
 def _as_siso(sys) -> tuple:
@@ -282,7 +210,7 @@ def _auto_shaping(model: FSMModel, kd, **options) -> CompositeDesign:
     overshoots less."""
     filt = design_composite(model, kd, shaping="filter", **options)
     try:
-        opt = design_composite(model, kd, shaping="optimal", **options)
+        opt = _robust_optimal(model, kd, options)
     except SynthesisError as exc:
         return _chosen(filt, f"filter: the optimal profile failed ({exc.message})")
     fo, ff = opt.figures, filt.figures
@@ -301,7 +229,28 @@ def _auto_shaping(model: FSMModel, kd, **options) -> CompositeDesign:
                          f"{'n/a' if so is None else format(so, '.2f')} %) is not better")
 
 
+def _robust_optimal(model: FSMModel, kd, options: dict) -> CompositeDesign:
+    """The optimal profile, redesigned with half the ``headroom`` (up to :data:`SPREAD_RETRIES` times) while its
+    step overshoots more than :data:`SPREAD_TARGET_PCT` on the plants around the model: the overdrive is what
+    meets the model's hysteresis error, so a smaller budget is a step that the identification's error moves less.
+    The design with the least spread overshoot is kept; its ``headroom`` is in the law's info."""
+    best = None
+    headroom = float(options["headroom"])
+    for _ in range(SPREAD_RETRIES + 1):
+        des = design_composite(model, kd, shaping="optimal", **{**options, "headroom": headroom})
+        spread = des.figures.get("check_spread_overshoot_pct")
+        if best is None or (spread is not None and spread < best.figures["check_spread_overshoot_pct"]):
+            best = des
+        if spread is None or spread <= SPREAD_TARGET_PCT:
+            break
+        headroom *= 0.5
+    return best
+
+
 def _chosen(des: CompositeDesign, why: str) -> CompositeDesign:
+    spread = des.figures.get("check_spread_overshoot_pct")
+    if des.law.info.get("shaping") == "optimal" and spread is not None:
+        why += f" (headroom {des.law.info['headroom']:g}; spread overshoot {spread:.2f} %)"
     law = replace(des.law, info={**des.law.info, "shaping_choice": why})
     return CompositeDesign(law, {**des.figures, "shaping_choice": why})
 
@@ -327,7 +276,7 @@ def _feedforward(model: FSMModel, fs: float, shaping: str, filt: tuple, headroom
         extra = {"profile_budget_per_urad": budget, "profile_reach_s": prof.reach_samples / fs,
                  "profile_samples": Fd.nstates}
     else:
-        Fd = _matched(feedforward_filter(model, fs, speedup=filt[0], real_speedup=filt[1], damping=filt[2]), 1.0 / fs)
+        Fd = matched_filter(feedforward_filter(model, fs, speedup=filt[0], real_speedup=filt[1], damping=filt[2]), 1.0 / fs)
         extra = {}
     Md = reference_model(model.linear, fs)
     hold = _settling_samples(Fd, Md, k_dc, int(0.05 * fs)) if hold_s is None else max(1, int(math.ceil(hold_s * fs)))
