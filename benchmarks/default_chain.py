@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import io
 import json
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -194,8 +195,12 @@ def _on_truth(w, truth, model, pi, mu, law) -> dict:
 
 
 def run_chains(seeds, root, in_process: bool = False, workers: int = 2) -> list:
-    """:func:`chain` of every seed under ``root``, ``workers`` plants at a time (one process each)."""
-    with ProcessPoolExecutor(workers) as ex:
+    """:func:`chain` of every seed under ``root``, ``workers`` plants at a time (one process each).
+
+    The processes are spawned, not forked: a fork copies the caller's threads' locks (a test runner's, a
+    progress heartbeat's) in whatever state they are, and a child that runs the commands in-process can wait on
+    one forever."""
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
         return list(ex.map(partial(chain, root=root, in_process=in_process), seeds))
 
 

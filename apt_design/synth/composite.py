@@ -51,7 +51,7 @@ overdrive meets the model's error (``benchmarks/composite_class.py`` prints the 
 SPREAD_TARGET_PCT = 5.0
 """``shaping="auto"``: the optimal profile is redesigned with half the headroom while its step overshoots more than
 this on the spread check's plants (:data:`SPREAD_RETRIES` times at most)."""
-SPREAD_RETRIES = 3
+SPREAD_RETRIES = 2
 
 
 @dataclass(frozen=True)
@@ -205,9 +205,9 @@ def design_composite(model: FSMModel, kd, *, lssvm=None, structure: str = DEFAUL
 
 def _auto_shaping(model: FSMModel, kd, **options) -> CompositeDesign:
     """Both shapings designed and checked. The optimal profile is kept where it is feasible, overshoots
-    ≤ 5 % on the model and either the filter's check overshoots more than 5 % or the profile rises faster and
-    overshoots ≤ 1 point more than the filter on the spread plants; where neither keeps 5 %, the one that
-    overshoots less."""
+    ≤ 5 % on the model and either the filter's check overshoots more than 5 % or the profile rises faster,
+    settles within 3 ms or no later than the filter, and overshoots ≤ 1 point more than the filter on the spread
+    plants; where neither keeps 5 %, the one that overshoots less."""
     filt = design_composite(model, kd, shaping="filter", **options)
     try:
         opt = _robust_optimal(model, kd, options)
@@ -216,7 +216,8 @@ def _auto_shaping(model: FSMModel, kd, **options) -> CompositeDesign:
     fo, ff = opt.figures, filt.figures
     so, sf = fo.get("check_spread_overshoot_pct"), ff.get("check_spread_overshoot_pct")
     o_ok, f_ok = fo["check_overshoot_pct"] <= 5.0, ff["check_overshoot_pct"] <= 5.0
-    faster = (fo["check_rise_s"] < ff["check_rise_s"] and (so is None or sf is None or so <= sf + 1.0))
+    faster = (fo["check_rise_s"] < ff["check_rise_s"] and (so is None or sf is None or so <= sf + 1.0)
+              and fo["check_settling_s"] <= max(3e-3, ff["check_settling_s"]))
     if o_ok and (faster or not f_ok):
         why = (f"rise {1e3 * fo['check_rise_s']:.3f} ms against the filter's {1e3 * ff['check_rise_s']:.3f} ms"
                if f_ok else f"the filter's check overshoots {ff['check_overshoot_pct']:.2f} %")
@@ -231,19 +232,25 @@ def _auto_shaping(model: FSMModel, kd, **options) -> CompositeDesign:
 
 def _robust_optimal(model: FSMModel, kd, options: dict) -> CompositeDesign:
     """The optimal profile, redesigned with half the ``headroom`` (up to :data:`SPREAD_RETRIES` times) while its
-    step overshoots more than :data:`SPREAD_TARGET_PCT` on the plants around the model: the overdrive is what
-    meets the model's hysteresis error, so a smaller budget is a step that the identification's error moves less.
-    The design with the least spread overshoot is kept; its ``headroom`` is in the law's info."""
-    best = None
+    step overshoots more than :data:`SPREAD_TARGET_PCT` on the plants around the model but at most 5 % on the
+    model: a smaller budget is a step with less overdrive, which the identification's error moves less. A
+    redesign is a candidate while its check settles within 3 ms or 1.1 times the first design's settling; of the
+    candidates, the one with the least spread overshoot is kept (its ``headroom`` is in the law's info)."""
+    first = best = design_composite(model, kd, shaping="optimal", **options)
+    settle = max(3e-3, 1.1 * first.figures["check_settling_s"])
     headroom = float(options["headroom"])
-    for _ in range(SPREAD_RETRIES + 1):
-        des = design_composite(model, kd, shaping="optimal", **{**options, "headroom": headroom})
-        spread = des.figures.get("check_spread_overshoot_pct")
-        if best is None or (spread is not None and spread < best.figures["check_spread_overshoot_pct"]):
-            best = des
-        if spread is None or spread <= SPREAD_TARGET_PCT:
-            break
+    for _ in range(SPREAD_RETRIES):
+        f = best.figures
+        spread = f.get("check_spread_overshoot_pct")
+        if spread is None or spread <= SPREAD_TARGET_PCT or f["check_overshoot_pct"] > 5.0:
+            break  # robust enough, or a step that overshoots on the model itself, which less overdrive does not mend
         headroom *= 0.5
+        des = design_composite(model, kd, shaping="optimal", **{**options, "headroom": headroom})
+        g = des.figures
+        if g["check_settling_s"] > settle or g["check_overshoot_pct"] > 5.0:
+            break
+        if g["check_spread_overshoot_pct"] < spread:
+            best = des
     return best
 
 
