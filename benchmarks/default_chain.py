@@ -8,6 +8,7 @@ plant, one sample of computation) and the composite law's 100 µrad step oversho
 margins as ``apt-synth mu``, ``apt-synth composite`` and ``apt-export --model`` each report them.
 
     .venv/bin/python benchmarks/default_chain.py [--in-process] [SEED|shipped|prototype|recipe:SEED ...]
+    .venv/bin/python benchmarks/default_chain.py --summarise out/test-artefacts/default_chain_rows.jsonl
 
 The shipped logs (``data/``, made by the paper's simulation plant) and ``data/prototype/`` (the
 prototype's printed parameters) run the same chain, judged on the plants that made them.
@@ -207,6 +208,12 @@ def run_chains(seeds, root, in_process: bool = False, workers: int = 2) -> list:
 def main(seeds, in_process: bool = False) -> list:
     with tempfile.TemporaryDirectory() as root:
         rows = run_chains(seeds, root, in_process)
+    summarise(rows)
+    return rows
+
+
+def summarise(rows) -> None:
+    """Print each row and the distributions over the rows that ran (median, worst; the overshoot's 95th)."""
     for r in rows:
         print(json.dumps(r))
     ok = [r for r in rows if "failed" not in r]
@@ -221,10 +228,11 @@ def main(seeds, in_process: bool = False) -> list:
     if ok:
         print(f"composite step overshoot on the true plant: median {np.median(ov):.2f} %, "
               f"95th {np.percentile(ov, 95):.2f} %, worst {ov.max():.2f} %")
-    return rows
 
 
-if __name__ == "__main__":
+if __name__ == "__main__" and sys.argv[1:2] == ["--summarise"]:  # rows a run wrote (make test-class's artefact)
+    summarise([json.loads(line) for line in Path(sys.argv[2]).read_text().splitlines() if line.strip()])
+elif __name__ == "__main__":
     args = [a for a in sys.argv[1:] if a != "--in-process"]
     main([a if a in SHIPPED or a.startswith("recipe:") else int(a) for a in args]
          or [*range(300, 310), *SHIPPED, "recipe:303"], "--in-process" in sys.argv[1:])

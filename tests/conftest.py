@@ -52,10 +52,10 @@ default chain and the identification's class checks share: one to four modes, ze
 1, 1.5 and 2 (``tests/test_identify_class.py`` checks the coverage)."""
 FAST_SEEDS = (105, 106)
 """What ``make test`` runs of :data:`CLASS_SEEDS` (two and three modes, zero pairs, n = 1 and 1.5); ``make
-test-class`` (``APT_DESIGN_CLASS=full``, run by CI after ``make test``) runs them all."""
+test-class`` (``APT_DESIGN_CLASS=full``, run by CI after ``make test``) runs them all, and :data:`CHAIN_EXTRA`."""
 FULL = os.environ.get("APT_DESIGN_CLASS") == "full"
-CHAIN_EXTRA = ("prototype", "recipe:302") if FULL else ("prototype",)
-"""The same chain on the prototype's logs, and (``make test-class``) as one recipe of defaults on another plant."""
+CHAIN_EXTRA = ("prototype", "recipe:302") if FULL else ()
+"""``make test-class``: the same chain on the prototype's logs, and as one recipe of defaults on another plant."""
 
 
 def class_seeds() -> tuple:

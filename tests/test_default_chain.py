@@ -5,7 +5,7 @@ class, the shipped and the prototype logs, and a recipe, in BENCHMARKS.md): for 
 ``conftest.CLASS_SEEDS`` (``make test-class``; ``make test`` runs two of them, ``conftest.FAST_SEEDS``) its
 generated commissioning logs, then ``apt-identify fsm`` → ``apt-synth pi`` →
 ``apt-synth mu`` → ``apt-synth composite`` → ``apt-export`` (law, and μ with ``--model``), none with an option,
-each through its console entry point; the same command by command on the prototype logs, and (``make test-class``) as one
+each through its console entry point; (``make test-class``) the same command by command on the prototype logs and as one
 ``apt-run`` of a recipe that names its stages and no option on another plant. Each chain is judged on the plant
 that made its logs. On the shipped logs the chain is ``tests/test_help_examples.py``'s; on a plant with a
 Bouc-Wen exponent of 2, command by command as a user types it, the tutorial's (``tests/test_docs.py``).
