@@ -155,7 +155,6 @@ def _with_rows_as_needed(solve, A, b, stride: int = 8, tol: float = 1e-7):
     full program: a subset that is infeasible proves the whole infeasible, and a point returned keeps every row
     (for the strictly convex QP it is the unique optimum, as the rows left out are inactive there).
     """
-    A = np.asarray(A.todense() if sp.issparse(A) else A)
     keep = np.zeros(A.shape[0], bool)
     keep[::stride] = True
     keep[:2 * A.shape[1]] = True  # the budget's box rows come first
@@ -163,10 +162,12 @@ def _with_rows_as_needed(solve, A, b, stride: int = 8, tol: float = 1e-7):
         x = solve(A[keep], b[keep])
         if x is None:
             return None
-        bad = (A @ x - b > tol) & ~keep
-        if not bad.any():
-            return x if np.all(A @ x <= b + tol) else None
-        keep |= bad
+        violated = A @ x - b > tol
+        if not violated.any():
+            return x
+        if not (violated & ~keep).any():  # the solver's own rows missed by more than tol: not a point to trust
+            return None
+        keep |= violated
 
 
 def _smallest(feasible, lo: int, hi: int):
