@@ -268,3 +268,62 @@ def test_a_signal_inside_a_librarys_except_exception_still_interrupts():
     assert r.returncode == 130, r.stderr
     assert "finished" not in r.stdout
     assert r.stderr.strip() == "error: interrupted by SIGTERM: no partial artefact was left; rerun to resume"
+
+
+IN_COMPILER = '''
+import os, signal, sys, time
+from apt_design.cli.common import entry_point, make_app
+app = make_app("t")
+COMPILER = """
+def compile_kernel():
+    os.kill(os.getpid(), signal.SIGTERM)
+    for _ in range(2000000):  # the handler runs here, inside the compiler
+        pass
+    print("compiled", flush=True)
+"""
+ns = {"os": os, "signal": signal}
+exec(compile(COMPILER, "/site-packages/numba/core/compiler.py", "exec"), ns)
+@app.command()
+def run() -> None:
+    ns["compile_kernel"]()
+    time.sleep(5)
+    print("finished")
+''' + _APP_TAIL
+
+
+def test_a_signal_inside_numbas_compiler_waits_for_the_kernel_then_interrupts():
+    # CI saw SIGTERM land while numba compiled a kernel on a fresh cache: LLVM, unwound midway, failed with
+    # "no compiled object yet", and the interpreter then hung (or segfaulted) at exit
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", IN_COMPILER], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 130, r.stderr
+    assert "compiled" in r.stdout and "finished" not in r.stdout
+    assert r.stderr.strip() == "error: interrupted by SIGTERM: no partial artefact was left; rerun to resume"
+
+
+ECHOED = '''
+import os, signal, sys, time, weakref
+from apt_design.cli.common import entry_point, make_app
+app = make_app("t")
+@app.command()
+def run() -> None:
+    class O:
+        pass
+    o = O()
+    def cb(_):
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(100000):
+            pass
+    r = weakref.ref(o, cb)
+    del o
+    raise RuntimeError("no compiled object yet")  # a C library failing because its callback was unwound
+''' + _APP_TAIL
+
+
+def test_what_fails_after_a_swallowed_signal_is_reported_as_the_interruption():
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", ECHOED], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 130, r.stderr
+    assert r.stderr.strip() == "error: interrupted by SIGTERM: no partial artefact was left; rerun to resume"

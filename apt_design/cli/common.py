@@ -65,11 +65,32 @@ def single_command_app(help_text: str) -> typer.Typer:
 _SIGNAL = {"name": ""}
 
 
+_DEFER_IN = ("numba/core/", "llvmlite/", "<frozen importlib")
+"""Code a signal must not unwind: numba's compiler (LLVM interrupted midway crashes the interpreter at exit)
+and the import machinery (its module locks are set and released in steps)."""
+
+REDELIVER_S = 0.02
+"""How soon a deferred signal is delivered again (SIGALRM)."""
+
+
+def _deferred(frame) -> bool:
+    while frame is not None:
+        if any(d in frame.f_code.co_filename for d in _DEFER_IN):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _terminate(signum, frame):
     if signum != signal.SIGALRM:
         if _SIGNAL["name"]:  # already unwinding from the first: a second signal must not interrupt the clean-up
             return
         _SIGNAL["name"] = signal.Signals(signum).name
+    elif not _SIGNAL["name"]:
+        return  # an alarm nobody armed for an interruption
+    if _deferred(frame):
+        signal.setitimer(signal.ITIMER_REAL, REDELIVER_S)
+        return
     raise Interrupted(f"interrupted by {_SIGNAL['name']}: no partial artefact was left; rerun to resume")
 
 
@@ -79,7 +100,7 @@ def _unraisable(hook):
 
     def catch(args) -> None:
         if isinstance(args.exc_value, Interrupted):
-            signal.setitimer(signal.ITIMER_REAL, 0.02)
+            signal.setitimer(signal.ITIMER_REAL, REDELIVER_S)
         else:
             hook(args)
 
@@ -146,27 +167,36 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
         except Interrupted as exc:  # not an Exception: no library's ``except Exception`` swallowed it on the way
             typer.echo(f"error: {exc}", err=True)
             sys.exit(exc.exit_code)
-        except AptError as exc:
-            for line in str(exc).splitlines() or [""]:  # several problems (a recipe's): one line each
-                typer.echo(f"error: {line}", err=True)
-            sys.exit(getattr(exc, "exit_code", EXIT_USER_ERROR))
-        except OSError as exc:
-            where = f"{printable(str(exc.filename))}: " if getattr(exc, "filename", None) else ""
-            typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
-            sys.exit(EXIT_USER_ERROR)
-        except (ArithmeticError, AttributeError, IndexError, KeyError, LookupError, TypeError, ValueError) as exc:
-            # an input the checks missed, or a bug: still one line (the traceback with -v), never a half-written file
-            if verbosity() > 0:
-                raise
-            where = _innermost(exc)
-            typer.echo(f"error: internal error ({type(exc).__name__}: {' '.join(str(exc).split())}) at {where}: an "
-                       "input the checks missed or a bug; check the options (apt-run --check), rerun with -v for "
-                       "the traceback", err=True)
-            sys.exit(EXIT_INTERNAL)
+        except Exception as exc:
+            _report(exc)
         finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)  # a re-delivery still armed must not fire at shutdown
             close_all()
 
     return main
+
+
+def _report(exc: Exception) -> None:
+    """One line on stderr and the exit for an exception that ended a command (the traceback with ``-v``
+    for one no check named)."""
+    if _SIGNAL["name"]:  # the signal landed in a C callback (numba's compiler): what failed after it is its echo
+        typer.echo(f"error: interrupted by {_SIGNAL['name']}: no partial artefact was left; rerun to resume", err=True)
+        sys.exit(Interrupted.exit_code)
+    if isinstance(exc, AptError):
+        for line in str(exc).splitlines() or [""]:  # several problems (a recipe's): one line each
+            typer.echo(f"error: {line}", err=True)
+        sys.exit(getattr(exc, "exit_code", EXIT_USER_ERROR))
+    if isinstance(exc, OSError):
+        where = f"{printable(str(exc.filename))}: " if getattr(exc, "filename", None) else ""
+        typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
+        sys.exit(EXIT_USER_ERROR)
+    # an input the checks missed, or a bug: still one line (the traceback with -v), never a half-written file
+    if verbosity() > 0:
+        raise exc
+    typer.echo(f"error: internal error ({type(exc).__name__}: {' '.join(str(exc).split())}) at {_innermost(exc)}: an "
+               "input the checks missed or a bug; check the options (apt-run --check), rerun with -v for "
+               "the traceback", err=True)
+    sys.exit(EXIT_INTERNAL)
 
 
 _JSON = {"on": False}
