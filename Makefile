@@ -20,13 +20,14 @@ demo: $(STAMP)
 	$(VENV)/bin/apt-run recipes/paper-simulation.yaml --out $(DEMO)
 
 test: $(STAMP)
-	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadgroup --no-loadscope-reorder --durations=15
+	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadgroup --no-loadscope-reorder --durations=15 -m "not sweep"
 
-# The default chain and the identification on all ten class plants (tests/conftest.py's CLASS_SEEDS); make test
-# runs two of them. CI (.ci/run) runs it after make test.
+# The checks over class plants on all of them (tests/conftest.py's CLASS_SEEDS; make test runs one) and every
+# case of the realization and plant sweeps (make test runs their representative cases). CI (.ci/run) runs it
+# after make test.
 test-class: $(STAMP)
 	APT_DESIGN_CLASS=full MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadgroup --durations=5 \
-		tests/test_default_chain.py tests/test_identify_class.py
+		-m "sweep or class_plants"
 
 # The documentation site (docs/_build/html); warnings are errors. make test builds it too (tests/test_docs.py).
 docs: $(STAMP)

@@ -50,12 +50,20 @@ CLASS_SEEDS = (100, 101, 102, 103, 104, 105, 106, 107, 114, 116)
 """Plants of ``apt_design.sim.fsm_class`` (seeds 100-119, none seen while developing a default) that the
 default chain and the identification's class checks share: one to four modes, zero pairs, Bouc-Wen exponents
 1, 1.5 and 2 (``tests/test_identify_class.py`` checks the coverage)."""
-FAST_SEEDS = (105, 106)
-"""What ``make test`` runs of :data:`CLASS_SEEDS` (two and three modes, zero pairs, n = 1 and 1.5); ``make
-test-class`` (``APT_DESIGN_CLASS=full``, run by CI after ``make test``) runs them all, and :data:`CHAIN_EXTRA`."""
+FAST_SEEDS = (106,)
+"""What ``make test`` runs of :data:`CLASS_SEEDS` (three modes, two zero pairs, n = 1.5; the tutorial's chain in
+``tests/test_docs.py`` is another plant, n = 2); ``make test-class`` (``APT_DESIGN_CLASS=full``, run by CI after
+``make test``) runs them all, and :data:`CHAIN_EXTRA`."""
 FULL = os.environ.get("APT_DESIGN_CLASS") == "full"
 CHAIN_EXTRA = ("prototype", "recipe:302") if FULL else ()
 """``make test-class``: the same chain on the prototype's logs, and as one recipe of defaults on another plant."""
+
+
+def representative(cases, ids, keep) -> list:
+    """``cases`` for ``pytest.mark.parametrize`` with their ``ids``; those whose id is not in ``keep`` marked
+    ``sweep``: ``make test`` runs the representative ones, ``make test-class`` the rest (``-m sweep``)."""
+    return [pytest.param(*(c if isinstance(c, tuple) else (c,)), id=str(i),
+                         marks=() if i in keep else pytest.mark.sweep) for c, i in zip(cases, ids)]
 
 
 def class_seeds() -> tuple:

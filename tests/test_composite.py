@@ -12,6 +12,7 @@ from pathlib import Path
 import control
 import numpy as np
 import pytest
+from conftest import FULL
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -326,14 +327,16 @@ def test_the_terminal_runs_the_law_on_every_fsm_axis(feedback):
                           k_dc=1.0)
 
 
+@pytest.mark.class_plants
 def test_the_default_law_steps_cleanly_on_fsms_of_other_shapes():
     # the class users bring (sim.fsm_class: lags, modes with and without zero pairs from 100 Hz to 5 kHz), each
-    # law designed on its own plant around a slow PI: the feedforward filter must not leave a resonance ringing
+    # law designed on its own plant around a slow PI: the feedforward filter must not leave a resonance ringing;
+    # make test: seeds 300-310 (four plants of the kind, two steps optimal), make test-class: 300-315 (seven)
     from apt_design.sim.fsm_class import draw_fsm
     from apt_design.synth.pi import design_pi_margin
 
     done, chosen = 0, []
-    for seed in range(300, 316):
+    for seed in range(300, 316 if FULL else 311):
         m = draw_fsm(seed).model
         if m.hysteresis[0].n != 1:
             continue
@@ -350,7 +353,7 @@ def test_the_default_law_steps_cleanly_on_fsms_of_other_shapes():
         assert des.figures["check_rise_s"] <= filt, (seed, des.figures["shaping_choice"])
         chosen.append(des.law.info["shaping"])
         done += 1
-    assert done >= 6 and "optimal" in chosen, chosen
+    assert done >= (6 if FULL else 4) and "optimal" in chosen, chosen
 
 
 def test_the_design_reports_its_step_on_plants_around_the_model(feedback):

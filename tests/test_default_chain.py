@@ -2,7 +2,7 @@
 
 The chain of ``benchmarks/default_chain.py`` (which prints the distribution over ten other plants of the
 class, the shipped and the prototype logs, and a recipe, in BENCHMARKS.md): for each of the ten plants of
-``conftest.CLASS_SEEDS`` (``make test-class``; ``make test`` runs two of them, ``conftest.FAST_SEEDS``) its
+``conftest.CLASS_SEEDS`` (``make test-class``; ``make test`` runs one of them, ``conftest.FAST_SEEDS``) its
 generated commissioning logs, then ``apt-identify fsm`` → ``apt-synth pi`` →
 ``apt-synth mu`` → ``apt-synth composite`` → ``apt-export`` (law, and μ with ``--model``), none with an option,
 each through its console entry point; (``make test-class``) the same command by command on the prototype logs and as one
@@ -13,6 +13,8 @@ Bouc-Wen exponent of 2, command by command as a user types it, the tutorial's (`
 
 import pytest
 from conftest import CHAIN_EXTRA, CLASS_SEEDS, FULL, class_seeds
+
+pytestmark = pytest.mark.class_plants
 
 
 @pytest.fixture(scope="module")

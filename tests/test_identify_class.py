@@ -14,8 +14,11 @@ import numpy as np
 import pytest
 from conftest import CLASS_SEEDS, FULL, class_seeds
 
+
 from apt_design.models.modelfile import load_fsm_or_builtin
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
+
+pytestmark = pytest.mark.class_plants
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +38,7 @@ def sweep(class_chains):
 
 
 def test_the_sweep_covers_the_class(sweep):
-    # make test checks two of the plants; make test-class all ten, which cover the class
+    # make test checks one of the plants; make test-class all ten, which cover the class
     draws = [d for d, _, _ in sweep] if FULL else [draw_fsm(s) for s in CLASS_SEEDS]
     assert sum(d.n_zero_pairs > 0 for d in draws) >= 4
     assert sum(d.model.hysteresis[0].n != 1 for d in draws) >= 4

@@ -10,6 +10,7 @@ import control
 import mpmath as mp
 import numpy as np
 import pytest
+from conftest import representative
 
 from apt_design.analysis.mu_mixed import mu
 from apt_design.analysis.norms import freq_response, hinf_norm_peak
@@ -132,7 +133,8 @@ DENSE = [(c, s) for c in (1.0, 1e3) for s in range(3)]
 
 
 @pytest.mark.parametrize("method", ["riccati", "lmi"])
-@pytest.mark.parametrize("cond,seed", DENSE, ids=[f"cond {c:g}, seed {s}" for c, s in DENSE])
+@pytest.mark.parametrize("cond,seed", representative(DENSE, [f"cond {c:g}, seed {s}" for c, s in DENSE],
+                                                     {"cond 1000, seed 0"}))
 def test_paper_problem_in_dense_realizations(method, cond, seed):
     # a similarity with cond(T) ≤ 1e3 perturbs the problem by ~1e-13 relative: the optimum is the paper's.
     # Before the Riccati route's LMI cross-check, SLICOT's coordinates gave up to +78 % here.
@@ -140,13 +142,14 @@ def test_paper_problem_in_dense_realizations(method, cond, seed):
     assert r.info["stable"] and r.gamma <= PAPER_OPT * 1.005
 
 
-@pytest.mark.parametrize("realization", LMI_REALIZATIONS)
+@pytest.mark.parametrize("realization", representative(LMI_REALIZATIONS, LMI_REALIZATIONS, LMI_REALIZATIONS[:4]))
 def test_paper_problem_in_any_realization_riccati(realization):
     r = hinf(_realization(_paper_problem(), realization), 1, 1)
     assert r.info["stable"] and r.gamma <= PAPER_OPT * 1.0005
 
 
-@pytest.mark.parametrize("realization", LMI_REALIZATIONS)
+@pytest.mark.parametrize("realization", representative(LMI_REALIZATIONS, LMI_REALIZATIONS,
+                                                       {"as built", "tf-built", "scaled 1e±6, seed 0"}))
 def test_paper_problem_in_any_realization_lmi(realization):
     r = hinf(_realization(_paper_problem(), realization), 1, 1, "lmi")
     assert r.info["stable"] and r.gamma <= PAPER_OPT * 1.005
@@ -180,7 +183,7 @@ def _random_problem(seed):
     return control.ss(A, B, C, D), int(ny), int(nu)
 
 
-@pytest.mark.parametrize("seed", range(30))
+@pytest.mark.parametrize("seed", representative(range(30), range(30), range(10)))
 def test_random_problems_are_realization_independent(seed):
     P, ny, nu = _random_problem(seed)
     r0 = hinf(P, ny, nu)
@@ -254,7 +257,7 @@ def _rank_one_real_mu(a, b, kinds):
     return float(min([g(x) for x in kinks] + [r.fun]))
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", representative(range(4), range(4), {0}))
 @pytest.mark.parametrize("kinds", [("r", "r", "r"), ("r", "c", "r"), ("r", "c")])
 def test_mixed_mu_rank_one_closed_form(seed, kinds):
     rng = np.random.default_rng(seed)
@@ -319,7 +322,7 @@ def test_lmi_route_stands_in_with_riccati_where_no_lmi_solves():
 
 
 @pytest.mark.parametrize("method", ["riccati", "lmi"])
-@pytest.mark.parametrize("p", SUITE, ids=[q["name"] for q in SUITE])
+@pytest.mark.parametrize("p", representative(SUITE, [q["name"] for q in SUITE], {q["name"] for q in SUITE[::3]}))
 def test_suite_in_mixed_coordinates(p, method):
     # every peer problem with its states mixed by T = U·diag(1 … 1e3)·Vᵀ (benchmarks/robust_peers.py
     # --only-dense): the transfer functions are the same to ~1e-13, so the optimum is the problem's own

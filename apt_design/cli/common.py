@@ -170,10 +170,27 @@ def entry_point(app: typer.Typer) -> Callable[[], None]:
         except Exception as exc:
             _report(exc)
         finally:
-            signal.setitimer(signal.ITIMER_REAL, 0)  # a re-delivery still armed must not fire at shutdown
-            close_all()
+            _finish(main)
 
     return main
+
+
+_TERMINATION = {signal.SIGTERM, signal.SIGINT, signal.SIGALRM}
+
+
+def _finish(main: Callable) -> None:
+    """The command's clean-up with the termination signals held; then, in a console script, those signals
+    ignored: the command has ended, and one landing while the interpreter exits (after it restores the default
+    handlers) would kill the process with a signal's status instead of the command's."""
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, _TERMINATION)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0)  # a re-delivery still armed must not fire at shutdown
+        close_all()
+        if getattr(sys.modules.get("__main__"), "main", None) is main:  # `sys.exit(main())`, pip's script
+            for sig in _TERMINATION:
+                signal.signal(sig, signal.SIG_IGN)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 def _report(exc: Exception) -> None:
