@@ -302,23 +302,9 @@ def test_a_signal_inside_numbas_compiler_waits_for_the_kernel_then_interrupts():
     assert r.stderr.strip() == "error: interrupted by SIGTERM: no partial artefact was left; rerun to resume"
 
 
-ECHOED = '''
-import os, signal, sys, time, weakref
-from apt_design.cli.common import entry_point, make_app
-app = make_app("t")
-@app.command()
-def run() -> None:
-    class O:
-        pass
-    o = O()
-    def cb(_):
-        os.kill(os.getpid(), signal.SIGTERM)
-        for _ in range(100000):
-            pass
-    r = weakref.ref(o, cb)
-    del o
-    raise RuntimeError("no compiled object yet")  # a C library failing because its callback was unwound
-''' + _APP_TAIL
+ECHOED = SWALLOWED.replace("""    time.sleep(5)
+    print("finished")""", """    raise RuntimeError("no compiled object yet")  # a C library failing as its callback was unwound""")
+assert ECHOED != SWALLOWED
 
 
 def test_what_fails_after_a_swallowed_signal_is_reported_as_the_interruption():
