@@ -212,9 +212,17 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []
     best, stale, trust = None, 0, method == "riccati" and not verified_k
     opts = (max_d_order, d_tol, method, rel_tol, coarse_k)
-    curve = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
+    try:
+        curve = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
+    except BREAKDOWN as exc:
+        raise SynthesisError(f"μ of the first H∞ controller's loop could not be evaluated ({exc}): rescale the plant's "
+                             "channels (weights near 0 or far above the plant's poles) or pass omega") from None
     for it in range(max_iter + 1):
-        omega, mu, d = _with_peaks(P, K, nmeas, ncon, blocks, omega, *curve)  # the D-fit sees the peaks
+        try:
+            omega, mu, d = _with_peaks(P, K, nmeas, ncon, blocks, omega, *curve)  # the D-fit sees the peaks
+        except BREAKDOWN as exc:
+            say(f"iteration {it}: μ broke down numerically ({exc}); keeping the best controller")
+            break
         peak = float(mu.max())
         history.append(peak)
         curves.append((omega.copy(), mu))
@@ -228,7 +236,11 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
             best = (peak, K)
         if it == max_iter or stale >= patience:
             break
-        cands, trust = _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, trust)
+        try:
+            cands, trust = _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, trust)
+        except BREAKDOWN as exc:  # a D-scaled plant the solvers could not handle: the step is no progress
+            say(f"K step {it + 1} broke down numerically ({exc}); keeping the best controller")
+            break
         if not cands:
             say("no K step improved on the current controller; keeping the best")
             break
@@ -237,6 +249,10 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         gammas.append(g_k)
         dscales.append(dfit)
     return _dk_result(P, nmeas, ncon, blocks, omega, best, history, gammas, orders, curves, dscales)
+
+
+BREAKDOWN = (np.linalg.LinAlgError, FloatingPointError)
+"""Numerical failures inside a D-K step (an eigenvalue solver that did not converge on an overflowing loop)."""
 
 
 def _dk_result(P, nmeas, ncon, blocks, omega, best, history, gammas, orders, curves, dscales) -> DKResult:
