@@ -321,34 +321,6 @@ def test_lmi_route_stands_in_with_riccati_where_no_lmi_solves():
     assert any("the Riccati route stood in" in a for a in r.info["attempts"])
 
 
-def _spinning_satellite() -> control.StateSpace:
-    """Doyle's spinning satellite (a = 10, poles at ±10j) with mixed sensitivity [W1·S; W2·KS; W3·T] per channel
-    (Skogestad & Postlethwaite, Example 3.12 weights): W1 = (s/2 + 1)/(s + 1e-3), W2 = 0.1, W3 = (s + 5)/(0.01s + 50)."""
-    a = 10.0
-    G = control.ss(control.tf([[[1, -a * a], [a, a]], [[-a, -a], [1, -a * a]]], [[[1, 0, a * a]] * 2] * 2))
-
-    def per_channel(w):
-        return control.append(control.ss(w), control.ss(w))
-
-    W1, W2, W3 = control.tf([0.5, 1], [1, 1e-3]), control.tf([0.1], [1]), control.tf([1, 5], [0.01, 50])
-    with np.errstate(all="ignore"), pytest.warns(FutureWarning):  # python-control's augw calls its own connect()
-        P = control.augw(G, per_channel(W1), per_channel(W2), per_channel(W3))
-    return control.minreal(P, verbose=False)
-
-
-def test_riccati_default_answers_where_its_riccati_equations_do_not():
-    # imaginary-axis plant poles: SLICOT finds no stabilising controller in any conditioning; the default route
-    # says so and the LMI route answers, verified (issue: hinfsyn was still in sb10ad after 8 minutes)
-    P = _spinning_satellite()
-    r = hinf(P, 2, 2)
-    assert r.info["stable"] and r.info["verified"] and r.info["stood_in"] == "lmi"
-    assert any("the LMI route stood in" in a for a in r.info["attempts"])
-    assert r.gamma == pytest.approx(hinf(P, 2, 2, "lmi").gamma, rel=1e-3)
-    assert r.gamma == pytest.approx(0.50242, rel=2e-3)
-    w = np.logspace(-3, 4, 400)  # σ̄ ≤ γ, evaluated apart from the norm routine's own grid
-    assert np.linalg.svd(freq_response(r.closed_loop, w), compute_uv=False)[:, 0].max() <= r.gamma * (1 + 1e-6)
-
-
 def test_a_numerical_breakdown_in_a_k_step_keeps_the_best_controller(monkeypatch):
     # a K step whose solvers break down (numpy's "Eigenvalues did not converge" on an overflowing loop) is no
     # progress: the best controller so far is returned, verified; a breakdown before any is a SynthesisError

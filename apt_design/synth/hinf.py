@@ -164,12 +164,6 @@ def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thoro
     conds = list(conditionings(Pu) if method == "riccati" else lmi_conditionings(Pu, nmeas, ncon))
     if method == "riccati":
         g_solver = _riccati(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse, verify)
-        if verify and not any(a.stable for a in attempts):  # imaginary-axis poles, a failed rank test: the LMIs
-            errors.append("riccati: no stabilising controller in any conditioning, the LMI route stood in")
-            g_solver, solves = lmi_routes(Pu, list(lmi_conditionings(Pu, nmeas, ncon)), nmeas, ncon, gamma, tol,
-                                          attempts, errors)
-            return g_solver, {"gamma_lmi": g_solver, "lmi_passes": [(x.gamma, x.status) for x in solves],
-                              "stood_in": "lmi"}
         if gamma is None and cross_check and thorough and not coarse and g_solver is not None and \
                 not well_conditioned(Pu):
             g_lmi = lmi_cross_check(Pu, conds, nmeas, ncon, tol, attempts, errors)
