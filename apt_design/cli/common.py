@@ -81,6 +81,10 @@ def _deferred(frame) -> bool:
     return False
 
 
+def _interrupted() -> str:
+    return f"interrupted by {_SIGNAL['name']}: no partial artefact was left; rerun to resume"
+
+
 def _terminate(signum, frame):
     if signum != signal.SIGALRM:
         if _SIGNAL["name"]:  # already unwinding from the first: a second signal must not interrupt the clean-up
@@ -91,7 +95,7 @@ def _terminate(signum, frame):
     if _deferred(frame):
         signal.setitimer(signal.ITIMER_REAL, REDELIVER_S)
         return
-    raise Interrupted(f"interrupted by {_SIGNAL['name']}: no partial artefact was left; rerun to resume")
+    raise Interrupted(_interrupted())
 
 
 def _unraisable(hook):
@@ -197,7 +201,7 @@ def _report(exc: Exception) -> None:
     """One line on stderr and the exit for an exception that ended a command (the traceback with ``-v``
     for one no check named)."""
     if _SIGNAL["name"]:  # the signal landed in a C callback (numba's compiler): what failed after it is its echo
-        typer.echo(f"error: interrupted by {_SIGNAL['name']}: no partial artefact was left; rerun to resume", err=True)
+        typer.echo(f"error: {_interrupted()}", err=True)
         sys.exit(Interrupted.exit_code)
     if isinstance(exc, AptError):
         for line in str(exc).splitlines() or [""]:  # several problems (a recipe's): one line each

@@ -215,12 +215,13 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     try:
         curve = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
     except BREAKDOWN as exc:
-        raise SynthesisError(f"μ of the first H∞ controller's loop could not be evaluated ({exc}): rescale the plant's "
-                             "channels (weights near 0 or far above the plant's poles) or pass omega") from None
+        raise _unevaluable(exc) from None
     for it in range(max_iter + 1):
         try:
             omega, mu, d = _with_peaks(P, K, nmeas, ncon, blocks, omega, *curve)  # the D-fit sees the peaks
         except BREAKDOWN as exc:
+            if best is None:
+                raise _unevaluable(exc) from None
             say(f"iteration {it}: μ broke down numerically ({exc}); keeping the best controller")
             break
         peak = float(mu.max())
@@ -253,6 +254,11 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
 
 BREAKDOWN = (np.linalg.LinAlgError, FloatingPointError)
 """Numerical failures inside a D-K step (an eigenvalue solver that did not converge on an overflowing loop)."""
+
+
+def _unevaluable(exc: BaseException) -> SynthesisError:
+    return SynthesisError(f"μ of the first H∞ controller's loop could not be evaluated ({exc}): rescale the plant's "
+                          "channels (weights near 0 or far above the plant's poles) or pass omega")
 
 
 def _dk_result(P, nmeas, ncon, blocks, omega, best, history, gammas, orders, curves, dscales) -> DKResult:
