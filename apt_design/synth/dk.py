@@ -21,6 +21,8 @@ from ..threads import blas_limited
 from ..analysis.mu import block_indices, mu_lower, mu_upper
 from ..analysis.norms import freq_response
 from ..errors import ConfigError, SynthesisError
+from ..models.fsm import unstable_poles
+from .canonical import canonical_realization
 from .dscale import fit_dscale
 from .dk_grid import dense_mu_peak, mu_band_grid, refine_peaks
 from .hinf import hinf, lft_lower
@@ -95,12 +97,22 @@ def _judged(P, nmeas, ncon, blocks, omega, found, extra) -> list:
     out = []
     for _, K0, g_c in found:
         Kr = residualise_fast(K0, 1e3 * omega.max())
-        for Kc in ((K0, Kr) if Kr.nstates < K0.nstates else (K0,)):
+        mine = []
+        for Kc in ((Kr, K0) if Kr.nstates < K0.nstates else (K0,)):
             if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
                 continue
             curve = mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks, return_scales=True)
-            out.append((float(np.max(curve[0])), Kc, g_c, *extra, curve))
+            mine.append((float(np.max(curve[0])), Kc, g_c, *extra, curve))
+        if len(mine) == 2 and mine[0][0] <= mine[1][0] * (1 + RESIDUALISED_PREFERRED):
+            mine = mine[:1]
+        out += mine
     return out
+
+
+RESIDUALISED_PREFERRED = 1e-4
+"""A controller with its modes beyond 10³·ω_max residualised replaces the full one when μ with it is at most this
+(relative) higher: a mode at 10¹¹ rad/s (dkpy's example 6) changes μ by 10⁻⁹ and makes the loop's response depend
+on the plant's realization at 10⁻⁶."""
 
 
 K_BACKOFF = 1e-3
@@ -145,7 +157,7 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, t
             tf, order, _ = fit_dscale(omega, d[:, k], max_d_order, d_tol, weight=(mu / mu.max()) ** expo)
             dtfs.append(tf)
             ords.append(order)
-        PD = control.ss(_scaled_plant(P, dtfs, rows, cols, nmeas, ncon))
+        PD = canonical_realization(_scaled_plant(P, dtfs, rows, cols, nmeas, ncon))
         r, n_before = None, len(cands)
         for verify in ((False, True) if trust else (True,)):
             try:
@@ -202,7 +214,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         ``mu_peak`` is recomputed with the returned K on a grid four times denser than the last
         one, each peak refined (``info["mu_peak_grid"]`` is the value on the iteration's grid).
     """
-    P = control.ss(P)
+    P = _canonical(control.ss(P))  # the same iteration whatever realization P was given in
     nz, nw = P.noutputs - nmeas, P.ninputs - ncon
     rows, cols = block_indices(blocks, nz, nw)
     say = reporter(progress)
@@ -212,10 +224,14 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []
     best, stale, trust = None, 0, method == "riccati" and not verified_k
     opts = (max_d_order, d_tol, method, rel_tol, coarse_k)
-    try:
-        curve = mu_upper(closed_loop_frf(P, K, nmeas, ncon, omega), blocks, return_scales=True)
+    try:  # the start as returned or with its modes far above the grid residualised, whichever μ prefers
+        start = _judged(P, nmeas, ncon, blocks, omega, [("start", K, res0.gamma)], ())
     except BREAKDOWN as exc:
         raise _unevaluable(exc) from None
+    if start:
+        _, K, _, curve = min(start, key=lambda c: c[0])
+    else:
+        raise _unevaluable(SynthesisError("the first H∞ controller's loop is unstable in the plant's coordinates"))
     for it in range(max_iter + 1):
         try:
             omega, mu, d = _with_peaks(P, K, nmeas, ncon, blocks, omega, *curve)  # the D-fit sees the peaks
@@ -252,6 +268,20 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     return _dk_result(P, nmeas, ncon, blocks, omega, best, history, gammas, orders, curves, dscales)
 
 
+def _canonical(P) -> control.StateSpace:
+    """P's :func:`~apt_design.synth.canonical.canonical_realization`, refused when P has unstable modes that it drops
+    (no controller reaches them). Every check is made on it: with a controller mode at 10⁸ rad/s, the eigenvalues of
+    the loop closed on a dense realization of dkpy's example 6 came out at +0.18 ± 1.49j where both the canonical and
+    the example's own realization give −0.01."""
+    Pc = canonical_realization(P)
+    hidden = unstable_poles(P.A).size - unstable_poles(Pc.A).size
+    if hidden > 0:
+        raise SynthesisError(f"the plant has {hidden} unstable mode(s) that neither the controls nor the measurements "
+                             "reach: no controller stabilises it; check the interconnection (a weight or a plant "
+                             "entered twice, a sign) or build it with control.interconnect")
+    return Pc
+
+
 BREAKDOWN = (np.linalg.LinAlgError, FloatingPointError)
 """Numerical failures inside a D-K step (an eigenvalue solver that did not converge on an overflowing loop)."""
 
@@ -262,7 +292,8 @@ def _unevaluable(exc: BaseException) -> SynthesisError:
 
 
 def _dk_result(P, nmeas, ncon, blocks, omega, best, history, gammas, orders, curves, dscales) -> DKResult:
-    """Verify the best controller: stability, μ on the grid and on a denser grid, the lower bound."""
+    """Verify the best controller on the canonical realization P: stability, μ on the grid and on a denser grid,
+    the lower bound."""
     peak, K = best
     CL = lft_lower(P, K, nmeas, ncon)
     if not np.all(np.real(np.linalg.eigvals(CL.A)) < 0):
