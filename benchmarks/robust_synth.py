@@ -14,7 +14,8 @@ import numpy as np
 from apt_design.models import paper_sim_fsm
 from apt_design.analysis.margins import loop_margins
 from apt_design.analysis.mu import mu_upper, mu_upper_sequential
-from apt_design.synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
+from apt_design.synth.dk import closed_loop_frf, dk_iteration
+from apt_design.synth.reduction import reduce_with_mu
 from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
 from apt_design.synth.hinf import hinf, hinf_norm, lft_lower
 from apt_design.stages.robust import FSM_BLOCKS

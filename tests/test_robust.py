@@ -75,7 +75,8 @@ def test_residualise_fast_keeps_low_frequency_response():
 def test_mu_synthesis_on_the_paper_fsm_problem():
     # the paper's weights (docs/physics.md) with the design in units where they give the paper's loop (design_scale 2e-4):
     # μ falls below its H∞ start, is recomputed with the returned K, and the reduced K keeps it.
-    from apt_design.synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
+    from apt_design.synth.dk import closed_loop_frf, dk_iteration
+    from apt_design.synth.reduction import reduce_with_mu
     from apt_design.stages.robust import FSM_BLOCKS
 
     fsm = paper_sim_fsm()

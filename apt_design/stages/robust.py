@@ -20,7 +20,8 @@ from ..models.fsm import unstable_poles
 from ..synth.controller_file import save_controller
 from ..analysis.mu import mu_upper
 from ..report.robust_figures import dscale_figure, mu_iterations_figure, weighted_loop_figure
-from ..synth.dk import closed_loop_frf, dk_iteration, reduce_with_mu
+from ..synth.dk import closed_loop_frf, dk_iteration
+from ..synth.reduction import reduce_with_mu
 from ..synth.auto_weights import DesignTargets, design_plant, search_bandwidth, target_weights
 from ..synth.hinf import hinf_fsm, hinf_norm, lft_lower
 from ..synth.weights import PAPER_WEIGHTS_PROTO, PAPER_WEIGHTS_SIM, FSMWeights, fsm_generalized_plant, tf_from_spec

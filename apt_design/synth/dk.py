@@ -27,8 +27,7 @@ from .dscale import fit_dscale
 from .dk_grid import dense_mu_peak, mu_band_grid, refine_peaks
 from .hinf import hinf, lft_lower
 
-__all__ = ["DKResult", "ReductionResult", "dk_iteration", "fit_dscale", "closed_loop_frf", "reduce_controller",
-           "reduce_with_mu", "residualise_fast"]
+__all__ = ["DKResult", "dk_iteration", "fit_dscale", "closed_loop_frf", "residualise_fast"]
 
 
 @dataclass(frozen=True)
@@ -218,20 +217,10 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
     nz, nw = P.noutputs - nmeas, P.ninputs - ncon
     rows, cols = block_indices(blocks, nz, nw)
     say = reporter(progress)
-    res0 = hinf(P, nmeas, ncon, method, cross_check=False)  # the start: μ judges what follows
-    K = res0.K
-    omega = mu_band_grid(P, K, nmeas, ncon, blocks) if omega is None else np.asarray(omega, float)
-    history, gammas, orders, curves, dscales = [], [res0.gamma], [()], [], []
+    g0, K, omega, curve = _start(P, nmeas, ncon, blocks, omega, method)
+    history, gammas, orders, curves, dscales = [], [g0], [()], [], []
     best, stale, trust = None, 0, method == "riccati" and not verified_k
     opts = (max_d_order, d_tol, method, rel_tol, coarse_k)
-    try:  # the start as returned or with its modes far above the grid residualised, whichever μ prefers
-        start = _judged(P, nmeas, ncon, blocks, omega, [("start", K, res0.gamma)], ())
-    except BREAKDOWN as exc:
-        raise _unevaluable(exc) from None
-    if start:
-        _, K, _, curve = min(start, key=lambda c: c[0])
-    else:
-        raise _unevaluable(SynthesisError("the first H∞ controller's loop is unstable in the plant's coordinates"))
     for it in range(max_iter + 1):
         try:
             omega, mu, d = _with_peaks(P, K, nmeas, ncon, blocks, omega, *curve)  # the D-fit sees the peaks
@@ -266,6 +255,21 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         gammas.append(g_k)
         dscales.append(dfit)
     return _dk_result(P, nmeas, ncon, blocks, omega, best, history, gammas, orders, curves, dscales)
+
+
+def _start(P, nmeas, ncon, blocks, omega, method):
+    """(γ, K, ω, (μ, D-scales)) of the first H∞ controller, as returned or with its modes far above the grid
+    residualised, whichever μ prefers; the grid is :func:`mu_band_grid`'s unless given."""
+    res0 = hinf(P, nmeas, ncon, method, cross_check=False)  # the start: μ judges what follows
+    omega = mu_band_grid(P, res0.K, nmeas, ncon, blocks) if omega is None else np.asarray(omega, float)
+    try:
+        start = _judged(P, nmeas, ncon, blocks, omega, [("start", res0.K, res0.gamma)], ())
+    except BREAKDOWN as exc:
+        raise _unevaluable(exc) from None
+    if not start:
+        raise _unevaluable(SynthesisError("the first H∞ controller's loop is unstable in the plant's coordinates"))
+    _, K, _, curve = min(start, key=lambda c: c[0])
+    return res0.gamma, K, omega, curve
 
 
 def _canonical(P) -> control.StateSpace:
@@ -337,73 +341,3 @@ def residualise_fast(K, w_max: float) -> control.StateSpace:
     Bs, Bf = Bt[:k] + X @ Bt[k:], Bt[k:]
     Cs, Cf = Ct[:, :k], Ct[:, k:] - Ct[:, :k] @ X
     return control.ss(As, Bs, Cs, D - Cf @ np.linalg.solve(Af, Bf))
-
-
-def reduce_controller(K, order: int):
-    """Balanced truncation of the stable part of K to ``order`` states (unstable/integrator modes kept)."""
-    K = control.ss(K)
-    if order >= K.nstates:
-        return K
-    lam = np.linalg.eigvals(K.A)
-    n_unstable = int(np.sum(np.real(lam) >= -1e-9))
-    if order < n_unstable:
-        raise ConfigError(f"K has {n_unstable} unstable or integrating modes; cannot reduce below that",
-                          field="--order")
-    return control.balred(K, order, method="truncate")
-
-
-@dataclass(frozen=True)
-class ReductionResult:
-    """The reduced controller, its order, and μ re-checked with it on the same grid."""
-
-    K: control.StateSpace
-    order: int
-    order_full: int
-    mu_peak: float
-    mu_peak_full: float
-    tried: tuple = ()
-
-
-def reduce_with_mu(P, K, nmeas: int, ncon: int, blocks, omega, *, mu_full: float | None = None,
-                   tol: float = 0.02, min_order: int = 1) -> ReductionResult:
-    """The lowest-order balanced truncation of K that keeps the closed loop stable and μ within ``tol``, and
-    the controller itself no less stable than K (no more poles in the closed right half-plane).
-
-    μ (upper bound) is recomputed with every candidate on ``omega``; orders are tried from the lowest
-    up, and the full-order K is returned when no truncation qualifies.
-
-    Examples
-    --------
-    >>> from apt_design.synth.examples import DISTILLATION_BLOCKS, distillation_rp_plant
-    >>> from apt_design.synth.hinf import hinf
-    >>> P = distillation_rp_plant()
-    >>> K = hinf(P, 2, 2).K
-    >>> r = reduce_with_mu(P, K, 2, 2, DISTILLATION_BLOCKS, np.logspace(-3, 3, 60), tol=0.1)
-    >>> bool(r.order < r.order_full and r.mu_peak <= 1.1 * r.mu_peak_full)
-    True
-    """
-    K = control.ss(K)
-    omega = np.asarray(omega, float)
-
-    def mu_of(Kc):
-        if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
-            return np.inf
-        return float(np.max(mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks)))
-
-    mu0 = mu_of(K) if mu_full is None else float(mu_full)
-    n_unstable = int(np.sum(np.real(np.linalg.eigvals(K.A)) >= -1e-9)) if K.nstates else 0
-    tried = []
-    for order in range(max(min_order, n_unstable, 1), K.nstates):
-        try:
-            Kr = reduce_controller(K, order)
-        except Exception:  # balred refuses some orders (e.g. splitting a complex pair)
-            continue
-        if int(np.sum(np.real(np.linalg.eigvals(Kr.A)) >= -1e-9)) > n_unstable:
-            tried.append((order, None))  # a truncation that makes the controller itself unstable is not taken
-            continue
-        m = mu_of(Kr)
-        tried.append((order, m))
-        if m <= mu0 * (1 + tol):
-            return ReductionResult(Kr, order, K.nstates, m, mu0, tuple(tried))
-    return ReductionResult(K, K.nstates, K.nstates, mu0, mu0, tuple(tried))
-
