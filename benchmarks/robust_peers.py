@@ -1,12 +1,15 @@
 """Robust synthesis on peer problems, side by side with python-control hinfsyn and (when installed) dkpy.
 
-Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk | --only-dk | --only-paper | --only-dense]
+Run: .venv/bin/python benchmarks/robust_peers.py [--no-dk | --only-dk | --only-paper | --only-dense | --only-dk-family]
 Per H∞ problem: γ and time of apt riccati, apt lmi and python-control hinfsyn, each closed loop's
 stability, and the gap to the best 40-digit verified norm any tool reached (tests/peer/). Then the
 distribution over 30 seeded random plants in realizations scaled over 1e±6, the paper's FSM
 problem in 14 realizations (8 structured, 6 dense), and D-K with default options on dkpy's examples 1 and 6 and on
 Skogestad & Postlethwaite's distillation problem against dkpy 0.1.9 itself (3 iterations, 4th-order
-fits, the example's grid or its default 61 points) run in the same process.
+fits, the example's grid or its default 61 points) run in the same process. ``--only-dk-family``: D-K with default
+options on dkpy's examples 1 and 6 in the realization family of ``tests/test_realization_family.py`` (as given, built
+from transfer functions, Gramian-balanced, scaled over 1e±3, channels permuted within blocks, four dense similarity
+transforms with cond(T) = 1e3), μ per realization and its spread.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from apt_design.synth.weights import PAPER_WEIGHTS_SIM, fsm_generalized_plant
 PEER = Path(__file__).resolve().parents[1] / "tests" / "peer"
 sys.path.insert(0, str(PEER.parent))
 from test_robust_peers import DENSE, LMI_REALIZATIONS, _dense, _random_problem, _realization, _scaled  # noqa: E402  (the tests' generators)
+import test_realization_family as family  # noqa: E402
 
 
 def _timed(fn):
@@ -214,7 +218,36 @@ def dk_examples() -> None:
         print(row)
 
 
+def dk_family() -> None:
+    print("\n## D-K with default options in a family of realizations of the same problem\n")
+    print("| problem | realization | μ | K states | time |")
+    print("|---|---|---|---|---|")
+    spread = []
+    for name in ("dk_ex1", "dk_ex6"):
+        kinds = ["given"] + (["from transfer functions"] if name == "dk_ex1" else []) + family.KINDS
+        mus, times = [], []
+        for kind in kinds:
+            P, d = family._realization(name, kind)
+            r, t = _timed(lambda: dk_iteration(P, d["nmeas"], d["ncon"], d["blocks"]))
+            if isinstance(r, Exception):
+                print(f"| {name} | {kind} | failed: {str(r)[:80]} | | {t:.1f} s |")
+                continue
+            mus.append(r.mu_peak)
+            times.append(t)
+            print(f"| {name} | {kind} | {r.mu_peak:.4f} | {r.K.nstates} | {t:.1f} s |")
+        spread.append((name, len(kinds), mus, times, d["reference"]["dkpy_mu_3_iterations"]))
+    print("\n| problem | realizations | solved | μ best | μ median | μ worst | worst / best − 1 | dkpy μ (reference file) "
+          "| time median | time worst |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name, n, mus, times, ref in spread:
+        print(f"| {name} | {n} | {len(mus)} | {min(mus):.4f} | {np.median(mus):.4f} | {max(mus):.4f} | "
+              f"{max(mus) / min(mus) - 1:.2%} | {ref} | {np.median(times):.1f} s | {max(times):.1f} s |")
+
+
 if __name__ == "__main__":
+    if "--only-dk-family" in sys.argv:
+        dk_family()
+        sys.exit(0)
     if "--only-dense" in sys.argv:
         dense_suite()
         sys.exit(0)

@@ -91,27 +91,21 @@ SLICOT's optimum claimed 0.6682 where μ with its controller was 0.6855)."""
 
 
 def _judged(P, nmeas, ncon, blocks, omega, found, extra) -> list:
-    """Every stabilising controller in ``found`` ((label, K, γ) triples), as returned and with modes beyond
-    10³·ω_max residualised, with its μ curve on the original plant: (μ peak, K, γ, *extra, (μ, D-scales))."""
+    """Every stabilising controller in ``found`` ((label, K, γ) triples) with its modes beyond 10³·ω_max
+    residualised, with its μ curve on the original plant: (μ peak, K, γ, *extra, (μ, D-scales)).
+
+    Modes three decades above the grid are no part of the design: H∞ controllers of D-scaled plants carry modes at
+    10⁸–10¹¹ rad/s, and a controller whose μ needs one (the paper's problem: μ 0.763 with a 10¹¹ rad/s mode, 12.6
+    without it) has no realization a 10 kHz loop can run: every truncation of it lost the loop's stability, and
+    its discretisation put a pole at |z| = 1 + 2·10⁻⁸."""
     out = []
     for _, K0, g_c in found:
-        Kr = residualise_fast(K0, 1e3 * omega.max())
-        mine = []
-        for Kc in ((Kr, K0) if Kr.nstates < K0.nstates else (K0,)):
-            if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
-                continue
-            curve = mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks, return_scales=True)
-            mine.append((float(np.max(curve[0])), Kc, g_c, *extra, curve))
-        if len(mine) == 2 and mine[0][0] <= mine[1][0] * (1 + RESIDUALISED_PREFERRED):
-            mine = mine[:1]
-        out += mine
+        Kc = residualise_fast(K0, 1e3 * omega.max())
+        if not np.all(np.real(np.linalg.eigvals(lft_lower(P, Kc, nmeas, ncon).A)) < 0):
+            continue
+        curve = mu_upper(closed_loop_frf(P, Kc, nmeas, ncon, omega), blocks, return_scales=True)
+        out.append((float(np.max(curve[0])), Kc, g_c, *extra, curve))
     return out
-
-
-RESIDUALISED_PREFERRED = 1e-4
-"""A controller with its modes beyond 10³·ω_max residualised replaces the full one when μ with it is at most this
-(relative) higher: a mode at 10¹¹ rad/s (dkpy's example 6) changes μ by 10⁻⁹ and makes the loop's response depend
-on the plant's realization at 10⁻⁶."""
 
 
 K_BACKOFF = 1e-3
@@ -167,11 +161,9 @@ def _k_step(P, nmeas, ncon, blocks, omega, mu, d, rows, cols, peak, opts, say, t
                 continue
             new = _judged(P, nmeas, ncon, blocks, omega, r.info["candidates"], (tuple(ords), (d, dtfs)))
             cands += new
-            own = {id(K0) for _, K0, _ in r.info["candidates"]}
-            as_claimed = [c for c in new if id(c[1]) in own]  # SLICOT's controllers, not residualised
-            if verify or any(c[0] <= c[2] * (1 + CLAIM_TOL) for c in as_claimed):
+            if verify or any(c[0] <= c[2] * (1 + CLAIM_TOL) for c in new):
                 break  # μ within the claim: the claim holds where μ can tell (see CLAIM_TOL)
-            trust = not as_claimed  # a false claim: this problem's K steps are verified from now on
+            trust = not new  # a false claim: this problem's K steps are verified from now on
         if r is not None and len(cands) == n_before:  # nothing stabilises the plant itself
             cands += _backed_off(P, PD, nmeas, ncon, blocks, omega, method, r.gamma_solver, (tuple(ords), (d, dtfs)),
                                  say)
@@ -238,7 +230,7 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
             stale = 0
         else:
             stale += 1
-        if best is None or peak < best[0]:
+        if best is None or _ranked((peak, K)) < _ranked(best):
             best = (peak, K)
         if it == max_iter or stale >= patience:
             break
@@ -250,11 +242,21 @@ def dk_iteration(P, nmeas: int, ncon: int, blocks, *, omega=None, max_iter: int 
         if not cands:
             say("no K step improved on the current controller; keeping the best")
             break
-        _, K, g_k, ords, dfit, curve = min(cands, key=lambda c: c[0])
+        _, K, g_k, ords, dfit, curve = min(cands, key=_ranked)
         orders.append(ords)
         gammas.append(g_k)
         dscales.append(dfit)
     return _dk_result(P, nmeas, ncon, blocks, omega, best, history, gammas, orders, curves, dscales)
+
+
+STABLE_PREFERRED = 0.01
+"""A controller with poles in the right half-plane counts as this much (relative) worse in μ: one that diverges when
+the loop opens (a saturation, a sensor fault) is taken only when no stable one comes within 1 % of it."""
+
+
+def _ranked(c) -> float:
+    """μ of a candidate (μ, K, …), raised by :data:`STABLE_PREFERRED` when K itself is unstable."""
+    return c[0] * (1 + STABLE_PREFERRED) if unstable_poles(c[1].A).size else c[0]
 
 
 def _start(P, nmeas, ncon, blocks, omega, method):
@@ -268,7 +270,7 @@ def _start(P, nmeas, ncon, blocks, omega, method):
         raise _unevaluable(exc) from None
     if not start:
         raise _unevaluable(SynthesisError("the first H∞ controller's loop is unstable in the plant's coordinates"))
-    _, K, _, curve = min(start, key=lambda c: c[0])
+    _, K, _, curve = min(start, key=_ranked)
     return res0.gamma, K, omega, curve
 
 
