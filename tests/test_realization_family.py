@@ -91,8 +91,7 @@ CASES = [("dk_ex1", "from transfer functions")] + [(n, k) for n in ("dk_ex1", "d
 IDS = [f"{n}, {k}" for n, k in CASES]
 
 
-@pytest.mark.parametrize("name,kind", representative(CASES, IDS, {"dk_ex1, from transfer functions",
-                                                                   "dk_ex6, dense seed 0"}))
+@pytest.mark.parametrize("name,kind", representative(CASES, IDS, {"dk_ex1, from transfer functions"}))
 def test_dk_gives_the_same_mu_in_every_realization(name, kind):
     P, d = _realization(name, kind)
     r = dk_iteration(P, d["nmeas"], d["ncon"], d["blocks"])

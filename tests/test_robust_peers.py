@@ -229,7 +229,7 @@ def test_tolerance_is_honoured_and_gamma_target_refused_with_the_optimum():
         hinf(P, 2, 2, tol=float("nan"))
 
 
-@pytest.mark.parametrize("name,target", [("dk_ex1", 1.03), ("dk_ex6", 0.98)])
+@pytest.mark.parametrize("name,target", representative([("dk_ex1", 1.03), ("dk_ex6", 0.98)], ["dk_ex1", "dk_ex6"], {"dk_ex1"}))
 def test_dk_defaults_on_dkpy_examples(name, target):
     d = json.loads((PEER / f"{name}.json").read_text())
     P = control.ss(*(np.array(d[k], float) for k in "ABCD"))
@@ -383,3 +383,26 @@ def test_lmi_result_checked_against_the_riccati_route(monkeypatch):
     assert r.info["conditioning"].startswith("riccati") and r.gamma <= ref * 1.0005
     assert r.info["gamma_riccati_check"] == pytest.approx(r.gamma)
     assert any("the Riccati controller stood in" in a for a in r.info["attempts"])
+
+
+def _spinning_satellite_mixed_sensitivity(a=10.0):
+    """Doyle's spinning satellite (poles at ±10j) with [W1·S; W2·KS; W3·T] per channel, W1 = (s/2 + 1)/(s + 1e-3),
+    W2 = 0.1, W3 = (s + 5)/(0.01s + 50) (python-control's augw)."""
+    s = control.tf("s")
+    G = control.tf([[[1, -a * a], [a, a]], [[-a, -a], [1, -a * a]]], [[[1, 0, a * a]] * 2] * 2)
+    W1 = control.append(*[control.ss((s / 2 + 1) / (s + 1e-3))] * 2)
+    W2 = control.append(*[control.ss(0.1 + 0 * s)] * 2)
+    W3 = control.append(*[control.ss((s + 5) / (0.01 * s + 50))] * 2)
+    return control.augw(control.ss(G), W1, W2, W3)
+
+
+def test_the_default_route_answers_where_riccati_finds_no_stabilising_controller():
+    # SLICOT finds no stabilising controller on the satellite in any conditioning: the LMI route stands in, said
+    P = _spinning_satellite_mixed_sensitivity()
+    r = hinf(P, 2, 2)
+    assert r.info["stable"] and r.info["verified"] and r.info["stood_in"] == "lmi"
+    assert any("the LMI route stood in" in a for a in r.info["attempts"])
+    assert r.gamma <= 0.50242 * (1 + 1e-3)  # the LMI route's verified figure when it was called by name
+    CL = lft_lower(P, r.K, 2, 2)
+    assert np.all(np.linalg.eigvals(CL.A).real < 0)
+    assert hinf_norm_peak(CL).value == pytest.approx(r.gamma, rel=1e-9)

@@ -164,6 +164,8 @@ def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thoro
     conds = list(conditionings(Pu) if method == "riccati" else lmi_conditionings(Pu, nmeas, ncon))
     if method == "riccati":
         g_solver = _riccati(Pu, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough, coarse, verify)
+        if verify and thorough and not coarse and not any(a.stable for a in attempts):
+            return _lmi_stands_in(Pu, nmeas, ncon, gamma, tol, attempts, errors)
         if gamma is None and cross_check and thorough and not coarse and g_solver is not None and \
                 not well_conditioned(Pu):
             g_lmi = lmi_cross_check(Pu, conds, nmeas, ncon, tol, attempts, errors)
@@ -177,6 +179,17 @@ def _routes(Pu, nmeas, ncon, method, gamma, tol, gamma0, attempts, errors, thoro
         elif gamma is None and cross_check:
             lmi_info["gamma_riccati_check"] = _riccati_check(Pu, nmeas, ncon, tol, gamma0, attempts, errors, g_solver)
     return g_solver, lmi_info
+
+
+def _lmi_stands_in(Pu, nmeas, ncon, gamma, tol, attempts, errors):
+    """The LMI route where the Riccati route found no stabilising controller in any conditioning (plant poles on the
+    imaginary axis, a failed rank test: Doyle's spinning satellite with mixed sensitivity, where SLICOT finds none and
+    the LMIs give γ 0.50242), said in the attempts and ``info["stood_in"]``. Searches that judge many designs
+    (``thorough=False`` or ``coarse``) keep their quick refusal."""
+    errors.append("riccati: no stabilising controller in any conditioning, the LMI route stood in")
+    g_solver, solves = lmi_routes(Pu, list(lmi_conditionings(Pu, nmeas, ncon)), nmeas, ncon, gamma, tol, attempts,
+                                  errors)
+    return g_solver, {"gamma_lmi": g_solver, "lmi_passes": [(x.gamma, x.status) for x in solves], "stood_in": "lmi"}
 
 
 def _riccati(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, thorough=True, coarse=False,

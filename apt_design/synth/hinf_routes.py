@@ -69,11 +69,17 @@ BISECTION_STEPS = 10
 """At most this many bisections between the last failing and the first verified level (to 0.02 %)."""
 
 
-def verify_controller(P, K, nmeas, ncon, label, level) -> Attempt:
+COARSE_NORM = {"tol": 1e-6, "n_grid": 150, "n_peaks": 4}
+"""The norm search of a ``coarse`` call (D-K's K steps, the bandwidth search's trials): a smaller start grid and
+fewer refined maxima, the Hamiltonian level test at 10⁻⁶; every value is still σ̄ evaluated at a frequency, and
+the verification tolerance is 10⁻³."""
+
+
+def verify_controller(P, K, nmeas, ncon, label, level, coarse: bool = False) -> Attempt:
     CL = lft_lower(P, K, nmeas, ncon)
     if CL.nstates and not np.all(np.real(np.linalg.eigvals(CL.A)) < 0):
         return Attempt(label, level, math.inf, K)
-    return Attempt(label, level, hinf_norm(CL), K)
+    return Attempt(label, level, hinf_norm(CL, **(COARSE_NORM if coarse else {})), K)
 
 
 NOT_RECOMPUTED = "norm not recomputed"
@@ -246,7 +252,8 @@ def riccati_routes(P, conds, nmeas, ncon, gamma, tol, gamma0, attempts, errors, 
     claim in each conditioning until one verifies within 0.05 % of it. ``verify=False``: closed-loop
     stability only (:func:`stability_checked`). ``claims`` collects each conditioning's optimum.
     """
-    check = verify_controller if verify else stability_checked
+    def check(*args):
+        return verify_controller(*args, coarse=coarse) if verify else stability_checked(*args)
     solved = []
     for k, cond in enumerate(conds):
         if k == 1 and gamma is None and (well_conditioned(P) or not thorough) and any(a.verified(tol) for a in attempts):
