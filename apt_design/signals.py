@@ -8,7 +8,7 @@ line at once (numpy, scipy and python-control take seconds to load on a busy mac
 
 from __future__ import annotations
 
-__all__ = ["EXCITATIONS", "GIMBAL_EXCITATIONS", "VELOCITY_LEVELS", "PI_METHODS", "STRUCTURES", "INVERSES", "SHAPINGS"]
+__all__ = ["EXCITATIONS", "GIMBAL_EXCITATIONS", "VELOCITY_LEVELS", "PI_METHODS", "STRUCTURES", "INVERSES", "SHAPINGS", "INTERSAMPLE"]
 
 EXCITATIONS = ("chirp", "multisine", "sine", "am-sine", "triangle", "square", "random", "step")
 """FSM excitation and reference kinds (:func:`apt_design.sim.excitation.excitation`)."""
@@ -24,3 +24,7 @@ INVERSES = ("bouc-wen", "lssvm")
 """Composite-law inverses of the hysteresis."""
 SHAPINGS = ("auto", "optimal", "filter")
 """Composite-law reference shapings (:func:`apt_design.synth.composite.design_composite`)."""
+
+INTERSAMPLE = ("zoh", "foh", "bl")
+"""How a log's input moved between samples: a DAC's hold, straight lines, a smooth band-limited input
+(:mod:`apt_design.sim.hold`)."""

@@ -1,6 +1,7 @@
 """apt-identify fsm across the FSM class: seeded generated FSMs, each identified from its own logs.
 
 Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0] [--jobs CORES] [--compare]
+     [--variant foh|zoh|smooth] [--assume foh|zoh|bl]
 
 Each draw (:func:`apt_design.sim.fsm_class.draw_fsm`: 1-2 lags, 1-4 modes 100 Hz-4.5 kHz with
 ζ 0.01-0.6, up to two zero pairs, Bouc-Wen with n = 1 or not, noise 0.01-0.2 µrad) is simulated
@@ -15,6 +16,11 @@ both distributions and the ratio of CPU times, plant by plant, measured in the s
 ``--oracle`` refits every plant whose shape error exceeds 1 % from its truth (the true poles and
 Bouc-Wen as the start, the true noise as the weights): the error that the maximum-likelihood fit of
 the right structure leaves on these logs, i.e. what the logs allow at all.
+``--variant`` says how the logs' input moved between samples (:mod:`apt_design.sim.hold`): ``foh``
+straight lines (the default), ``zoh`` a DAC's staircase, ``smooth`` the excitation itself evaluated
+ten times finer (band-limited, ``bl``); the logs state it and the identification uses it, unless
+``--assume`` makes it take another (what ignoring the hold costs). The table adds the K·d·GL error
+from 1 Hz to 1 kHz against the truth without the hold.
 """
 
 from __future__ import annotations
@@ -33,19 +39,25 @@ from apt_design.models import FSMModel
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
 
 
-def one(seed: int, jac: str = "varpro") -> dict:
+VARIANTS = {"foh": "foh", "zoh": "zoh", "smooth": "bl"}
+
+
+def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None = None) -> dict:
     output_error.JACOBIAN = jac  # this worker process's default
     d = draw_fsm(seed)
-    logs = standard_logs(d)
+    logs = standard_logs(d, intersample=VARIANTS[variant])
     t0 = time.process_time()
-    res = identify_fsm(logs.train)
+    res = identify_fsm(logs.train, intersample=assume)
     cpu = time.process_time() - t0
     se, (f_lo, f_hi) = shape_error(res.model, d.model, logs.train[0])
+    fb = np.logspace(0, 3, 200)
+    band_err = float(np.max(np.abs(kdgl(res.model, fb) / kdgl(d.model, fb) - 1)))
     f = np.logspace(np.log10(f_lo), np.log10(f_hi), 100)
     err = np.abs(kdgl(res.model, f) / kdgl(d.model, f) - 1)
     rel = np.interp(np.log(f), np.log(res.band.f), res.band.rel)
     sc = held_out_scores(res.model, logs)
     return {"seed": seed, "held": max(a for a, _ in sc), "ratio": max(a / b for a, b in sc), "shape": se,
+            "band": band_err,
             "z": float(np.max(err / rel)), "ok_shape": bool(np.all(err <= np.maximum(0.01, 3 * rel))), "cpu": cpu, "zeros": d.n_zero_pairs > 0,
             "n1": d.model.hysteresis[0].n == 1, "form": res.linear_form,
             "states": (res.model.linear.nstates, d.model.linear.nstates)}
@@ -74,11 +86,13 @@ def _report(title: str, rows: list, a) -> None:
     print(_row("held-out NRMSE (worse of the two logs)", [r["held"] for r in rows], pct))
     print(_row("held-out NRMSE / noise floor", [r["ratio"] for r in rows], lambda v: f"{v:.2f}"))
     print(_row("K·d·GL shape error (coherence > 0.99)", [r["shape"] for r in rows], pct))
+    print(_row("K·d·GL error, 1 Hz-1 kHz", [r["band"] for r in rows], pct))
     print(_row("shape error / model's 1σ band", [r["z"] for r in rows], lambda v: f"{v:.2f}"))
     print(_row("CPU time per plant (s)", [r["cpu"] for r in rows], lambda v: f"{v:.1f}"))
     ok_held = sum(r["held"] <= max(0.002, 2 * r["held"] / r["ratio"]) for r in rows)
     print(f"\nheld-out NRMSE within max(0.2 %, 2x floor): {ok_held}/{a.n}; shape error <= 1 %: "
-          f"{sum(r['shape'] <= 0.01 for r in rows)}/{a.n}; within max(1 %, 3 sigma): "
+          f"{sum(r['shape'] <= 0.01 for r in rows)}/{a.n}; 1 Hz-1 kHz within 1 %: {sum(r['band'] <= 0.01 for r in rows)}/{a.n}; "
+          f"within max(1 %, 3 sigma): "
           f"{sum(r['ok_shape'] for r in rows)}/{a.n} (at every frequency)")
 
 
@@ -89,19 +103,23 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--compare", action="store_true", help="also identify with the previous Jacobian")
     ap.add_argument("--oracle", action="store_true", help="refit the plants over 1 %% from their truth")
+    ap.add_argument("--variant", choices=sorted(VARIANTS), default="foh", help="the logs' input between samples")
+    ap.add_argument("--assume", choices=["zoh", "foh", "bl"], default=None,
+                    help="identify as if the logs had this hold (default: what they state)")
     a = ap.parse_args()
     seeds = list(range(a.seed, a.seed + a.n))
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.jobs, mp_context=mp.get_context("fork")) as ex:
-        rows = list(ex.map(one, seeds))
+        rows = list(ex.map(one, seeds, ["varpro"] * a.n, [a.variant] * a.n, [a.assume] * a.n))
         wall = time.perf_counter() - t0
-        ref = list(ex.map(one, seeds, ["2-point"] * a.n)) if a.compare else None
+        ref = list(ex.map(one, seeds, ["2-point"] * a.n, [a.variant] * a.n, [a.assume] * a.n)) if a.compare else None
         over = [s for s, r in zip(seeds, rows) if r["shape"] > 0.01] if a.oracle else []
         best = dict(zip(over, ex.map(oracle, over)))
     for s, r in zip(seeds, rows):
         print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
               f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}", flush=True)
-    _report("Identification across the FSM class", rows, a)
+    how = f"logs {a.variant}" + (f", identified as {a.assume}" if a.assume else "")
+    _report(f"Identification across the FSM class ({how})", rows, a)
     print(f"{a.n} plants in {wall:.0f} s wall on {a.jobs} process(es)")
     for s, e in best.items():
         r = rows[seeds.index(s)]

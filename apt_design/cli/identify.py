@@ -28,6 +28,9 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
                                                                              "value (default: chosen from the logs)."),
         time_budget: float = typer.Option(120.0, help="Seconds for the output-error fits; the best model so far "
                                                       "is kept after it (with a warning)."),
+        intersample: Optional[Literal["zoh", "foh", "bl"]] = typer.Option(
+            None, help="How the input moved between samples: zoh (a DAC), foh (straight lines), bl (smooth, "
+                       "band-limited); default: each log's metadata, zoh where it says nothing."),
         figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model."),
         json_out: bool = JSON) -> None:
     """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary.
@@ -50,10 +53,11 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     say = progress_printer()
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
                        structured=structured, max_order=max_order, refine=refine, weighting=weighting,
-                       time_budget=time_budget, progress=say, bouc_wen_n=bouc_wen_n)
+                       time_budget=time_budget, progress=say, bouc_wen_n=bouc_wen_n, intersample=intersample)
     path = save_fsm_model(output, res.model)
     m = res.model
-    echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}")
+    echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}; "
+         f"input between samples: {m.intersample}")
     if res.factors:
         fa = res.factors
         echo(f"  K = {fa['K']:.6g}; lags tau = " + ", ".join(f"{t:.4g} s" for t in fa["lags_tau_s"]))

@@ -30,6 +30,8 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
             log: Path = typer.Argument(..., help="Log whose inputs drive the model."),
             output: Path = typer.Option(..., "-o", "--output", help="Output NPZ with t and y (or y1..yp)."),
             oversample: int = typer.Option(1, help="Internal rate multiple for the hysteresis path."),
+            intersample: Optional[Literal["zoh", "foh", "bl"]] = typer.Option(
+                None, help="How LOG's input moved between samples; default: LOG's metadata, else the model's."),
             force: bool = typer.Option(False, "--force", help="Go past the 2000-state limit on the model.")) -> None:
     """Simulate MODEL from rest on LOG's inputs; write t and the predicted outputs.
 
@@ -60,7 +62,7 @@ def predict(model: Path = typer.Argument(..., help="FSM model file (JSON, as apt
     lg = load_log(log)
     for w in prediction_warnings(m):
         warn(w)
-    pred = predict_log(m, lg, oversample=oversample)
+    pred = predict_log(m, lg, oversample=oversample, intersample=intersample)
     y = pred.y if m.noutputs > 1 else pred.y[:, 0]
     out = make_log(pred.t, y=y, meta={"device": "fsm", "predicted_by": str(model), "inputs_from": str(log)},
                    units={"t": "s", "y": m.units.get("y", "urad")})
@@ -108,6 +110,9 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
              axis: Literal["az", "el"] = typer.Option("az", help="Gimbal axis."),
              levels: str = typer.Option(",".join(f"{v:g}" for v in VELOCITY_LEVELS),
                                         help="Gimbal velocity runs: rates (rad/s), comma separated."),
+             intersample: Literal["foh", "zoh", "bl"] = typer.Option(
+                 "foh", help="FSM: the input between samples: foh (straight lines), zoh (a DAC's staircase), bl "
+                             "(smooth, the excitation evaluated finer); stated in the log."),
              force: bool = typer.Option(False, "--force", help="Go past the 20-million-sample limit on the record.")
              ) -> None:
     """Write a synthetic logged sweep of PLANT with sensor noise (reproducible from --seed).
@@ -126,7 +131,7 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
             raise ConfigError(f"unknown FSM excitation '{excitation}' (choose from {', '.join(EXCITATIONS)})",
                               field="--excitation")
         log = generate_fsm_log(obj, excitation, duration=duration, fs=fs, amplitude=amplitude, noise=noise,
-                               seed=seed, force=force, **exc_kw)
+                               seed=seed, force=force, intersample=intersample, **exc_kw)
     else:
         if excitation not in GIMBAL_EXCITATIONS:
             raise ConfigError(f"unknown gimbal excitation '{excitation}' "

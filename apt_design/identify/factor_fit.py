@@ -13,10 +13,11 @@ import control
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..errors import ConfigError
+from ..errors import ConfigError, ModelError
 from ..io.logs import Log
 from ..models.fsm import FSMModel
 from ..models.hysteresis import BoucWen
+from ..sim.hold import common_intersample
 from ..sim.predict import predict
 from .frf import FRF
 from .order import continuous_from_vf
@@ -59,7 +60,7 @@ def structured_candidates(frf: FRF, n: int, vf_sys, vf_err: float, n_zeros, n_mo
                     continue
                 try:
                     with np.errstate(over="ignore", invalid="ignore"):
-                        fa, err = fit_factors(frf.f, frf.G, W, frf.fs, init)
+                        fa, err = fit_factors(frf.f, frf.G, W, frf.fs, init, intersample=frf.intersample)
                 except (np.linalg.LinAlgError, ValueError):
                     continue
                 if not np.isfinite(err):
@@ -80,9 +81,10 @@ def structured_candidates(frf: FRF, n: int, vf_sys, vf_err: float, n_zeros, n_mo
 def refine_through_gl(linear: FSMModel, bw: BoucWen, logs: Sequence[Log]) -> BoucWen:
     """Output error on the measured angle: y − GL·H(u), over the hysteresis logs."""
     scale = max(float(np.std(np.concatenate([lg.y[:, 0] for lg in logs]))), 1e-12)
+    hold = common_intersample(logs)
 
     def resid(x):
-        mdl = FSMModel(linear.linear, (BoucWen(*x),), linear.inputs, linear.outputs, linear.units)
+        mdl = FSMModel(linear.linear, (BoucWen(*x),), linear.inputs, linear.outputs, linear.units, intersample=hold)
         return np.concatenate([(predict(mdl, lg.t, lg.u).y[:, 0] - lg.y[:, 0]) / scale for lg in logs])
 
     x0 = np.array([bw.d, bw.alpha, bw.beta, bw.gamma])
@@ -105,15 +107,19 @@ def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1
     s_slope = bw.d + bw.alpha
     nf = pack(fa).size
     weights = log_weights(logs, sigma)
+    hold = common_intersample(logs)
 
     def model_of(x):
         a, b, g = x[nf:]
         return FSMModel(factors_to_ss(unpack(x[:nf], fa)), (BoucWen(s_slope - a, a, b, g, bw.n),), ("u",), ("y",),
-                        {"t": "s", "u": "V", "y": "urad"})
+                        {"t": "s", "u": "V", "y": "urad"}, intersample=hold)
 
     def resid(x):
         m = model_of(x)
-        return np.concatenate([(predict(m, lg.t, lg.u).y[:, 0] - lg.y[:, 0]) * w for lg, w in zip(logs, weights)])
+        try:
+            return np.concatenate([(predict(m, lg.t, lg.u).y[:, 0] - lg.y[:, 0]) * w for lg, w in zip(logs, weights)])
+        except ModelError:  # a trial that overflows: as bad as predicting nothing, tenfold (as the modal fit)
+            return np.concatenate([-10.0 * lg.y[:, 0] * w for lg, w in zip(logs, weights)])
 
     x0 = np.r_[pack(fa), bw.alpha, bw.beta, bw.gamma]
     lo, hi = bounds(fa, float(frf.f.min()), float(frf.f.max()))

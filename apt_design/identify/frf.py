@@ -9,7 +9,7 @@ responses come from several realizations: G = Y U⁺ per frequency.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -17,6 +17,7 @@ import scipy.signal
 
 from ..errors import ConfigError, LogError
 from ..io.logs import Log
+from ..sim.hold import common_intersample
 
 __all__ = ["FRF", "frf_h1", "frf_periodic", "excitation_band", "is_broadband", "period_of", "estimate_frf"]
 
@@ -41,6 +42,9 @@ class FRF:
         Standard deviation of G from noise (periodic excitation).
     distortion_std : ndarray (nf, p, m) or None
         Standard deviation from nonlinear distortion (several realizations).
+    intersample : {"zoh", "foh", "bl"}
+        How the logs' input moved between samples (:mod:`apt_design.sim.hold`): which discrete model
+        of a continuous plant these points are the response of (``bl``: the continuous one itself).
     """
 
     f: np.ndarray
@@ -50,11 +54,12 @@ class FRF:
     coherence: np.ndarray | None = None
     noise_std: np.ndarray | None = None
     distortion_std: np.ndarray | None = None
+    intersample: str = "foh"
 
     def select(self, mask) -> "FRF":
         pick = lambda a: None if a is None else a[mask]
-        return FRF(self.f[mask], self.G[mask], self.weight[mask], self.fs, pick(self.coherence),
-                   pick(self.noise_std), pick(self.distortion_std))
+        return replace(self, f=self.f[mask], G=self.G[mask], weight=self.weight[mask], coherence=pick(self.coherence),
+                       noise_std=pick(self.noise_std), distortion_std=pick(self.distortion_std))
 
 
 def excitation_band(u: np.ndarray, fs: float, level: float = 1e-3) -> tuple[float, float]:
@@ -239,6 +244,7 @@ def estimate_frf(logs: Sequence[Log], weighting: str = "variance") -> FRF:
     keep = (f[order] > 0) & (f[order] < 0.45 * fs)
     # coherence where H1 measured it; NaN at periodic points (their scatter is in noise_std)
     coh = np.concatenate([p.coherence if p.coherence is not None else np.full(p.G.shape, np.nan) for p in parts])
+    hold = common_intersample(logs)
     if np.all(np.isnan(coh)):
-        return FRF(f[order][keep], G[keep], W[keep], fs)
-    return FRF(f[order][keep], G[keep], W[keep], fs, coherence=coh[order][keep])
+        return FRF(f[order][keep], G[keep], W[keep], fs, intersample=hold)
+    return FRF(f[order][keep], G[keep], W[keep], fs, coherence=coh[order][keep], intersample=hold)

@@ -27,7 +27,7 @@ from typing import Callable, Sequence
 import control
 import numpy as np
 
-from ..errors import ConfigError, LogError, check_option
+from ..errors import ConfigError
 from ..io.logs import Log
 from ..models.linear_inverse import default_cutoff_hz, edge_samples, hysteresis_output_from_angle
 from ..models.fsm import FSMModel
@@ -35,57 +35,19 @@ from ..models.hysteresis import BoucWen
 from ..progress import reporter
 from ..threads import blas_limited
 from .factor_fit import refine_joint, refine_through_gl, structured_candidates
-from .frf import FRF, estimate_frf, is_broadband
+from .frf import FRF, estimate_frf
 from .fsm_result import NORMALISATION, FSMIdentification, finish_identification
 from .hysteresis import fit_bouc_wen
 from .order import continuous_from_vf, select_order
 from .oe_uncertainty import response_band
 from .output_error import OEFit, fit_output_error, log_likelihood_bic, residual_levels
+from .prepare import check_options, prepare
 from .structured import factors_from_poles_zeros, factors_to_ss
 
 __all__ = ["FSMIdentification", "identify_fsm", "estimate_frf", "select_order", "NORMALISATION"]
 
-MAX_ORDER_LIMIT = 200  # poles of one FSM model; the SISO plants here need 4-12, CubeSpec's MIMO fit 40-60
-
-
-def _check_options(time_budget: float, bouc_wen_n: float | None, **orders) -> None:
-    if not (np.isfinite(time_budget) and time_budget > 0):
-        raise ConfigError(f"time budget {time_budget!r} is not a positive number of seconds", field="--time-budget")
-    if bouc_wen_n is not None:
-        check_option(bouc_wen_n, "--bouc-wen-n", minimum=0.25, exclusive=False, maximum=4)
-    for key, v in orders.items():
-        if v is not None:
-            opt = {"n_poles": "--poles", "n_zeros": "--zeros", "n_modes": "--modes"}.get(key, "--max-order")
-            check_option(v, opt, minimum=0 if key in ("n_zeros", "n_modes") else 1, exclusive=False, integer=True,
-                         maximum=MAX_ORDER_LIMIT)
-
-
 def _say(progress, msg):
     reporter(progress)(msg)
-
-
-def _check_logs(logs: Sequence[Log]) -> tuple[int, int, float]:
-    if not logs:
-        raise ConfigError("no logs given", field="LOG")
-    m, p, fs = logs[0].u.shape[1], logs[0].y.shape[1], logs[0].fs
-    for lg in logs:
-        if lg.u.shape[1] != m or lg.y.shape[1] != p:
-            raise LogError(f"has {lg.u.shape[1]} inputs / {lg.y.shape[1]} outputs; the first log has {m} / {p}",
-                           path=lg.path, field="u")
-        if abs(lg.fs - fs) > 1e-6 * fs:
-            raise LogError(f"sample rate {lg.fs:g} Hz differs from the first log's {fs:g} Hz", path=lg.path, field="t")
-        if lg.n < 256:
-            raise LogError(f"only {lg.n} samples; identification needs at least 256", path=lg.path)
-        if p == 0:
-            raise LogError("no output column y: not an FSM log", path=lg.path, field="y")
-        if lg.fs < MIN_FSM_RATE_HZ:
-            raise LogError(f"sampled at {lg.fs:.4g} Hz (a step of {1 / lg.fs:.4g} s): an FSM's modes (100 Hz to 5 kHz) "
-                           f"need a log at {MIN_FSM_RATE_HZ:g} Hz or more; if the time column is not in seconds, "
-                           "declare its unit (units t=ms, or t=us)", path=lg.path, field="t")
-    return m, p, fs
-
-
-MIN_FSM_RATE_HZ = 1000.0  # slower logs are refused: a time column in ms read as seconds is 1000 times too slow
 
 
 BOUC_WEN_EXPONENTS = (1.0, 1.5, 2.0, 3.0)
@@ -321,7 +283,8 @@ def _hysteresis_start(linear: FSMModel, other, hysteresis: bool, siso: bool, m: 
 def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: int | None = None,
                  n_modes: int | None = None, hysteresis: bool = True, structured: bool | None = None,
                  max_order: int = 12, refine: bool = True, weighting: str = "variance", time_budget: float = 120.0,
-                 progress: Callable[[str], None] | None = None, bouc_wen_n: float | None = None) -> FSMIdentification:
+                 progress: Callable[[str], None] | None = None, bouc_wen_n: float | None = None,
+                 intersample: str | None = None) -> FSMIdentification:
     """Identify the FSM's linear part and per-input Bouc-Wen hysteresis from logs.
 
     Parameters
@@ -346,6 +309,9 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         Seconds of wall time for the output-error fits; the best model so far is kept after it.
     bouc_wen_n : float, optional
         Hold the Bouc-Wen exponent (SISO output error); default: chosen from the logs.
+    intersample : {"zoh", "foh", "bl"}, optional
+        How the logs' input moved between samples (:mod:`apt_design.sim.hold`); default: their
+        metadata, ``zoh`` (a DAC) where it says nothing. GL is the mirror's; the model records the hold.
 
     Returns
     -------
@@ -362,26 +328,22 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     >>> res.per_log[1]["nrmse_pct"] < 0.05
     True
     """
-    logs = list(logs)
-    _check_options(time_budget, bouc_wen_n, n_poles=n_poles, n_zeros=n_zeros, n_modes=n_modes, max_order=max_order)
-    m, p, fs = _check_logs(logs)
-    is_bb = [is_broadband(lg) for lg in logs]
-    other = [lg for lg, b in zip(logs, is_bb) if not b]
-    warnings = []
+    check_options(time_budget, bouc_wen_n, n_poles=n_poles, n_zeros=n_zeros, n_modes=n_modes, max_order=max_order)
+    prep = prepare(logs, intersample)
+    logs, m, p, hold, is_bb = prep.logs, prep.m, prep.p, prep.hold, prep.is_broadband
+    other, warnings = [lg for lg, b in zip(logs, is_bb) if not b], []
     frf, n, table = _frf_and_order(logs, is_bb, n_poles, max_order, weighting, progress)
     sys, vf = continuous_from_vf(frf, n)
-    vf_err = vf.rms_rel_error
+    vf_err, siso = vf.rms_rel_error, m == 1 and p == 1
     form, factors, fa_obj, joint, band = "vector-fit", None, None, None, None
-    siso = m == 1 and p == 1
     io_names = (tuple(logs[0].input_names), tuple(logs[0].output_names))
     units = {"t": "s", "u": "V", "y": logs[0].units.get("y", "urad")}
-    want_factors = siso and (structured or n_zeros is not None or n_modes is not None)
-    if want_factors:
+    if siso and (structured or n_zeros is not None or n_modes is not None):
         best = structured_candidates(frf, n, sys, vf_err, n_zeros, n_modes, progress)
         if best is not None:
             fa_obj = best[0]
             sys, form, factors = factors_to_ss(fa_obj), "factor form", fa_obj.to_dict()
-    linear = FSMModel(sys, (), *io_names, units)
+    linear = FSMModel(sys, (), *io_names, units, intersample=hold)
     bw, records = _hysteresis_start(linear, other, hysteresis, siso, m, progress, warnings)
     if siso and refine and fa_obj is not None and bw is not None:
         bw = refine_through_gl(linear, bw, other)

@@ -10,6 +10,7 @@ from ..errors import LogError
 from ..models.fsm import FSMModel
 from ..models.hysteresis import BoucWen
 from ..progress import reporter
+from ..sim.hold import common_intersample
 from ..sim.predict import nrmse, predict
 from .frf import FRF
 from .oe_uncertainty import ResponseBand
@@ -76,7 +77,8 @@ def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, 
         hyst = (bw,)
         reporter(progress)(f"Bouc-Wen: d={bw.d:.5g} alpha={bw.alpha:.5g} beta={bw.beta:.5g} gamma={bw.gamma:.5g} "
                        f"n={bw.n:.4g} (d + alpha = {bw.d + bw.alpha:.4f})")
-    model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only")
+    hold = common_intersample(logs)
+    model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only", intersample=hold)
     per_log = [{"log": lg.name, "role": "linear" if b else "hysteresis",
                 "nrmse_pct": 100 * nrmse(lg.y, predict(model, lg.t, lg.u).y)} for lg, b in zip(logs, is_bb)]
     hint = level_hint(logs, is_bb, per_log)
@@ -95,5 +97,5 @@ def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, 
     if band is not None:  # the stated 1-sigma band of K*d*GL, on the FRF's frequencies
         fit["band"] = {"f_hz": [float(f"{x:.6g}") for x in band.f], "rel_1sigma": [float(f"{x:.4g}") for x in band.rel]}
     model = FSMModel(sys, hyst, *io_names, units, model.normalisation, fit,
-                     {"logs": [lg.path or lg.name for lg in logs]})
+                     {"logs": [lg.path or lg.name for lg in logs]}, intersample=hold)
     return FSMIdentification(model, frf, table, n, form, factors, per_log, records, warnings, band)

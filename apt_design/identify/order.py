@@ -8,7 +8,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..models.fsm import balance_ss
 from .frf import FRF
-from .vectfit import foh_to_continuous, frf_of_ss, relative_fit_error, vector_fit
+from .vectfit import frf_of_ss, hold_to_continuous, relative_fit_error, vector_fit
 
 __all__ = ["select_order", "continuous_from_vf"]
 
@@ -37,9 +37,10 @@ def select_order(frf: FRF, max_order: int = 12, orders=None) -> tuple[int, list]
 
 
 def continuous_from_vf(frf: FRF, n: int):
-    """The continuous, balanced model whose FOH discretisation is the order-n vector fit; with the fit."""
+    """The continuous, balanced model whose discretisation under the logs' hold (``frf.intersample``) is
+    the order-n vector fit; with the fit."""
     r = vector_fit(frf.f, frf.G, frf.fs, n, frf.weight)
-    A, B, C, D = foh_to_continuous(r.A, r.B, r.C, r.D, r.dt)
+    A, B, C, D = hold_to_continuous(r.A, r.B, r.C, r.D, r.dt, frf.intersample)
     sys = balance_ss(control.ss(A, B, C, D))
     if np.any(np.real(np.linalg.eigvals(sys.A)) >= 0):
         raise ConfigError(f"the order-{n} fit has a continuous pole in the right half-plane; lower --poles",

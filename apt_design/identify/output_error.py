@@ -12,7 +12,8 @@ both biases. It is done here by variable projection:
 - for given poles and Bouc-Wen parameters, the output is linear in the weights (and the direct
   term), so they are solved by linear least squares inside the residual; only the poles
   (log ω, log ζ) and the Bouc-Wen parameters are searched by Gauss-Newton;
-- every model is simulated as the simulator does: first-order hold in u, from rest.
+- every model is simulated as the simulator does, under the logs' hold (:mod:`apt_design.sim.hold`), from rest;
+  a band-limited input on the grid :data:`~apt_design.sim.hold.BL_OVERSAMPLE` times finer.
 
 The Bouc-Wen scale ambiguity is fixed by the small-signal normalisation d + α = 1; β and γ are
 searched at a reference level h_ref of the hysteresis state (β = β_r · h_ref^(1 − n)), so that the
@@ -32,7 +33,7 @@ from scipy.optimize import least_squares
 from ..io.logs import Log
 from ..models.fsm import balance_ss
 from ..models.hysteresis import BoucWen
-from ..sim.predict import discretize_foh
+from ..sim.hold import common_intersample, discretize_hold, fine_grid
 from .oe_jacobian import block_states, fd_jacobian, fd_step, modal_blocks, projector
 
 __all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN", "log_weights",
@@ -146,7 +147,9 @@ class OEProblem:
         self.nr, self.np_ = len(modal0.reals), len(modal0.pairs)
         self.hyst = bw0 is not None
         self.fit_n = fit_n and self.hyst
-        self.dt = 1.0 / self.logs[0].fs
+        self.hold = common_intersample(self.logs)
+        self.r = fine_grid(self.logs[0].u[:2, :1], self.hold)[1]  # fine-grid steps per log sample (1 but for bl)
+        self.dt = 1.0 / self.logs[0].fs / self.r
         self.w = log_weights(self.logs, sigma)
         self.ys = np.concatenate([lg.y[:, 0] * w for lg, w in zip(self.logs, self.w)])
         self.u = [np.ascontiguousarray(lg.u[:, 0]) for lg in self.logs]
@@ -203,14 +206,16 @@ class OEProblem:
         if self._v_cache[0] != key or self._v_cache[1] is None:
             with np.errstate(over="ignore", invalid="ignore"):
                 vs = [bw.apply(u) if bw is not None else u for u in self.u]
+                if self.r > 1:  # the linear part's input on the fine grid
+                    vs = [np.ascontiguousarray(fine_grid(v[:, None], self.hold)[0][:, 0]) for v in vs]
             self._v_cache = (key, vs)
         return self._v_cache[1]
 
     def _discrete(self, m: Modal):
         if self._d_cache[0] != m:
             A, B = _blocks(m)
-            Ad, Bd, _, _, G2 = discretize_foh(A, B, np.zeros((1, A.shape[0])), [[0.0]], self.dt, return_gamma2=True)
-            self._d_cache = (m, (Ad, np.ascontiguousarray(Bd[:, 0]), G2[:, 0].copy()))
+            d = discretize_hold(A, B, np.zeros((1, A.shape[0])), [[0.0]], self.dt, self.hold)
+            self._d_cache = (m, (d.Ad, np.ascontiguousarray(d.Bd[:, 0]), d.G2[:, 0].copy()))
         return self._d_cache[1]
 
     def regressors(self, m: Modal, bw: BoucWen | None) -> np.ndarray:
@@ -224,12 +229,11 @@ class OEProblem:
         else:
             i, k = int(self.starts[block]), int(self.sizes[block])
             A, B = _blocks(m)
-            Ad, Bd, _, _, G2 = discretize_foh(A[i:i + k, i:i + k], B[i:i + k], np.zeros((1, k)), [[0.0]], self.dt,
-                                              return_gamma2=True)
-            bd, g2 = np.ascontiguousarray(Bd[:, 0]), G2[:, 0].copy()
+            d = discretize_hold(A[i:i + k, i:i + k], B[i:i + k], np.zeros((1, k)), [[0.0]], self.dt, self.hold)
+            Ad, bd, g2 = d.Ad, np.ascontiguousarray(d.Bd[:, 0]), d.G2[:, 0].copy()
             starts, sizes = np.zeros(1, np.int64), self.sizes[block:block + 1]
         # no direct term: a mirror does not move within the sample it is driven
-        return np.vstack([block_states(Ad, bd, g2, v, w, starts, sizes) for v, w in zip(vs, self.w)])
+        return np.vstack([block_states(Ad, bd, g2, v, w, starts, sizes)[::self.r] for v, w in zip(vs, self.w)])
 
     def solve(self, x):
         m, bw = self.unpack(x)

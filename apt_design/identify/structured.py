@@ -17,7 +17,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..models.fsm import Mode, balance_ss, fsm_linear
-from ..sim.predict import discretize_foh
+from ..sim.hold import discretize_hold
 from .vectfit import frf_of_ss
 
 __all__ = ["Factors", "factors_from_poles_zeros", "factors_to_ss", "fit_factors", "pack", "unpack", "bounds"]
@@ -125,8 +125,10 @@ def bounds(template: Factors, f_lo: float, f_hi: float):
     return np.array(lo), np.array(hi)
 
 
-def fit_factors(f, G, weight, fs: float, init: Factors, max_nfev: int = 60) -> tuple[Factors, float]:
-    """Weighted NLS of the factors to the discrete FRF (FOH model); returns the factors and the relative error.
+def fit_factors(f, G, weight, fs: float, init: Factors, max_nfev: int = 60,
+                intersample: str = "foh") -> tuple[Factors, float]:
+    """Weighted NLS of the factors to the FRF of logs with that hold (:mod:`apt_design.sim.hold`: the
+    discrete model's response, or for ``bl`` the continuous one's); returns the factors and the relative error.
 
     Every corner frequency is bounded to [f_min/2, 3 f_max] of the data: outside it the FRF
     cannot tell a pole from a gain or a zero, and a free fit wanders there."""
@@ -136,8 +138,10 @@ def fit_factors(f, G, weight, fs: float, init: Factors, max_nfev: int = 60) -> t
 
     def model_frf(fa):
         sys = factors_to_ss(fa)
-        Ad, Bd, Cd, Dd = discretize_foh(sys.A, sys.B, sys.C, sys.D, dt)
-        return frf_of_ss(Ad, Bd, Cd, Dd, f, dt)[:, 0, 0]
+        if intersample == "bl":
+            return frf_of_ss(sys.A, sys.B, sys.C, sys.D, f)[:, 0, 0]
+        d = discretize_hold(sys.A, sys.B, sys.C, sys.D, dt, intersample)
+        return frf_of_ss(d.Ad, d.Bd, d.Cd, d.Dd, f, dt)[:, 0, 0]
 
     def resid(x):
         r = (model_frf(unpack(x, init)) - G) * w

@@ -17,7 +17,8 @@ import scipy.linalg
 
 from ..errors import ConfigError
 
-__all__ = ["pf_basis", "pf_real_block", "VFResult", "vector_fit", "foh_to_continuous", "frf_of_ss", "relative_fit_error"]
+__all__ = ["pf_basis", "pf_real_block", "VFResult", "vector_fit", "foh_to_continuous", "zoh_to_continuous",
+           "hold_to_continuous", "frf_of_ss", "relative_fit_error"]
 
 
 @dataclass(frozen=True)
@@ -223,11 +224,7 @@ def foh_to_continuous(Ad, Bd, Cd, Dd, dt: float):
     Dd = D + C M2 B.
     """
     n = Ad.shape[0]
-    Lg = scipy.linalg.logm(Ad)
-    if np.max(np.abs(Lg.imag)) > 1e-8 * max(1.0, np.max(np.abs(Lg.real))):
-        raise ConfigError("the fitted discrete model has a pole on the negative real axis; no continuous "
-                          "equivalent exists (lower the order or raise the sample rate)", field="--poles")
-    A = Lg.real / dt
+    A = _log_of_poles(Ad) / dt
     # M1 = ∫0^T e^{Aσ} dσ, M2 = (1/T) ∫0^T ∫0^σ e^{Aτ} dτ dσ, from one block exponential
     Mx = np.zeros((3 * n, 3 * n))
     Mx[:n, :n] = A * dt
@@ -239,3 +236,47 @@ def foh_to_continuous(Ad, Bd, Cd, Dd, dt: float):
     C = Cd
     D = Dd - C @ M2 @ B
     return A, B, C, D
+
+
+def _log_of_poles(Ad) -> np.ndarray:
+    Lg = scipy.linalg.logm(Ad)
+    if np.max(np.abs(Lg.imag), initial=0.0) > 1e-8 * max(1.0, np.max(np.abs(Lg.real), initial=0.0)):
+        raise ConfigError("the fitted discrete model has a pole on the negative real axis; no continuous "
+                          "equivalent exists (lower the order or raise the sample rate)", field="--poles")
+    return Lg.real
+
+
+def zoh_to_continuous(Ad, Bd, Cd, Dd, dt: float):
+    """The continuous (A, B, C, D) whose zero-order-hold discretisation is (Ad, Bd, Cd, Dd).
+
+    A = logm(Ad)/dt and Bd = (∫0^T e^{Aσ} dσ) B; C and D are the discrete ones.
+
+    Examples
+    --------
+    >>> A, B, C, D = zoh_to_continuous(np.array([[np.exp(-0.1)]]), np.array([[1 - np.exp(-0.1)]]),
+    ...                                np.eye(1), np.zeros((1, 1)), 0.1)
+    >>> round(float(A[0, 0]), 9), round(float(B[0, 0]), 9)
+    (-1.0, 1.0)
+    """
+    n = Ad.shape[0]
+    A = _log_of_poles(Ad) / dt
+    Mx = np.zeros((2 * n, 2 * n))
+    Mx[:n, :n], Mx[:n, n:] = A * dt, np.eye(n) * dt
+    M1 = scipy.linalg.expm(Mx)[:n, n:]
+    return A, np.linalg.solve(M1, Bd), Cd, Dd
+
+
+def hold_to_continuous(Ad, Bd, Cd, Dd, dt: float, intersample: str):
+    """The continuous model whose discretisation under the hold (:mod:`apt_design.sim.hold`) is the
+    discrete one; for ``bl`` (no exact discrete model) the straight-line one's, a start that the
+    output-error fit, simulating on the fine grid, corrects.
+
+    Examples
+    --------
+    >>> A, B, C, D = hold_to_continuous(np.array([[0.5]]), np.array([[0.5]]), np.eye(1), np.zeros((1, 1)), 1.0, "zoh")
+    >>> round(float(A[0, 0]), 6)
+    -0.693147
+    """
+    if intersample == "zoh":
+        return zoh_to_continuous(Ad, Bd, Cd, Dd, dt)
+    return foh_to_continuous(Ad, Bd, Cd, Dd, dt)

@@ -18,6 +18,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ModelError
+from ..signals import INTERSAMPLE
 from .hysteresis import PAPER_PROTOTYPE_BOUC_WEN, PAPER_SIM_BOUC_WEN, BoucWen
 
 __all__ = ["Mode", "FSMModel", "fsm_linear", "balance_ss", "unstable_poles", "UNSTABLE_TOL", "paper_sim_fsm", "paper_prototype_fsm",
@@ -139,7 +140,10 @@ class FSMModel:
     """An FSM model: linear part GL (continuous state space) and per-input hysteresis.
 
     ``y = GL · v`` with ``v_j = H_j(u_j)``; ``hysteresis`` is empty for a
-    purely linear model. This is the in-memory form of the model file (docs/formats.md, model file).
+    purely linear model. ``intersample`` is how the input of the logs it came from moved between
+    samples (``zoh``, ``foh`` or ``bl``), what a prediction assumes where a log does not say; GL
+    is the mirror's alone, without that hold. This is the in-memory form of the model file
+    (docs/formats.md, model file).
 
     Examples
     --------
@@ -156,6 +160,7 @@ class FSMModel:
     normalisation: str = "K is the DC gain of GL; d, alpha are the Bouc-Wen input scaling"
     fit: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
+    intersample: str = "foh"
 
     def __post_init__(self):
         if self.linear.isdtime(strict=True):
@@ -164,6 +169,9 @@ class FSMModel:
             raise ModelError(f"names ({len(self.inputs)} inputs, {len(self.outputs)} outputs) do not "
                              f"match the linear part ({self.linear.ninputs}x{self.linear.noutputs})",
                              field="inputs")
+        if self.intersample not in INTERSAMPLE:
+            raise ModelError(f"intersample {self.intersample!r} is not one of {', '.join(INTERSAMPLE)}",
+                             field="intersample")
         if self.hysteresis and len(self.hysteresis) != self.linear.ninputs:
             raise ModelError(f"{len(self.hysteresis)} hysteresis entries for {self.linear.ninputs} inputs "
                              "(one per input, or none)", field="hysteresis")

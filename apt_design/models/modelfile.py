@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import ModelError
+from ..signals import INTERSAMPLE
 from ..io.atomic import write_json_atomic
 from ..io.files import not_a_file
 from .fsm import FSMModel
@@ -53,6 +54,7 @@ def fsm_model_to_dict(model: FSMModel) -> dict:
         "inputs": list(model.inputs),
         "outputs": list(model.outputs),
         "units": dict(model.units),
+        "intersample": model.intersample,
         "linear": lin,
         "hysteresis": [h.to_dict() for h in model.hysteresis],
         "normalisation": model.normalisation,
@@ -159,10 +161,13 @@ def fsm_model_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES)
         if key in d and not isinstance(d[key], kind):
             raise ModelError(f"has the wrong type ({type(d[key]).__name__}; a {kind.__name__} is expected)",
                              path=path, field=key)
+    hold = d.get("intersample", "foh")  # files before the key: fitted and simulated with straight lines
+    if hold not in INTERSAMPLE:
+        raise ModelError(f"intersample {hold!r} is not one of {', '.join(INTERSAMPLE)}", path=path, field="intersample")
     try:
         sys = control.ss(A, B, C, D)
         return FSMModel(sys, tuple(hyst), tuple(inputs), tuple(outputs), dict(units),
-                        str(d.get("normalisation", "")), dict(d.get("fit", {})), dict(d.get("provenance", {})))
+                        str(d.get("normalisation", "")), dict(d.get("fit", {})), dict(d.get("provenance", {})), hold)
     except ModelError as exc:
         raise ModelError(exc.message, path=path, field=exc.field) from None
 

@@ -24,7 +24,7 @@ from ..io.logs import Log
 from ..models.fsm import FSMModel, Mode, fsm_linear
 from ..models.hysteresis import BoucWen
 from .generate import generate_fsm_log
-from .predict import nrmse, predict
+from .predict import nrmse, predict, predict_log
 
 __all__ = ["FSMDraw", "draw_fsm", "fsm_class", "ClassLogs", "standard_logs", "campaign_logs", "shape_error",
            "held_out_scores", "kdgl"]
@@ -125,17 +125,20 @@ class ClassLogs:
     held_clean: list
 
 
-def standard_logs(draw: FSMDraw, *, fs: float = RIG_FS_HZ, oversample: int = 10, f1: float = 2000.0) -> ClassLogs:
+def standard_logs(draw: FSMDraw, *, fs: float = RIG_FS_HZ, oversample: int = 10, f1: float = 2000.0,
+                  intersample: str = "foh") -> ClassLogs:
     """The campaign of :func:`campaign_logs` for a draw, seeded by the draw's seed at its noise."""
-    return campaign_logs(draw.model, seed=draw.seed, noise=draw.noise, fs=fs, oversample=oversample, f1=f1)
+    return campaign_logs(draw.model, seed=draw.seed, noise=draw.noise, fs=fs, oversample=oversample, f1=f1,
+                         intersample=intersample)
 
 
 def campaign_logs(m: FSMModel, *, seed: int, noise: float, fs: float = RIG_FS_HZ, oversample: int = 10,
-                  f1: float = 2000.0) -> ClassLogs:
+                  f1: float = 2000.0, intersample: str = "foh") -> ClassLogs:
     """Chirp and multisine (1 Hz-f1, small), sines at 1 and 10 Hz (large); held out: a 2 Hz triangle
-    and 0-10 Hz random noise at 60 % of the large amplitude; ``noise`` µrad RMS on every output."""
+    and 0-10 Hz random noise at 60 % of the large amplitude; ``noise`` µrad RMS on every output; the
+    input between samples as ``intersample`` (:func:`apt_design.sim.generate.generate_fsm_log`)."""
     s, nz = 100 * int(seed), noise
-    kw = dict(fs=fs, noise=nz, oversample=oversample)
+    kw = dict(fs=fs, noise=nz, oversample=oversample, intersample=intersample)
     train = [generate_fsm_log(m, "chirp", duration=2, amplitude=SMALL_V, f0=1, f1=f1, seed=s + 1, **kw),
              generate_fsm_log(m, "multisine", duration=2, amplitude=SMALL_V, f0=1, f1=f1, periods=4, seed=s + 2,
                               **kw),
@@ -143,8 +146,13 @@ def campaign_logs(m: FSMModel, *, seed: int, noise: float, fs: float = RIG_FS_HZ
              generate_fsm_log(m, "sine", duration=1, amplitude=LARGE_V, freq=10, seed=s + 4, **kw)]
     held = [generate_fsm_log(m, "triangle", duration=1, amplitude=0.6 * LARGE_V, freq=2, seed=s + 5, **kw),
             generate_fsm_log(m, "random", duration=2, amplitude=0.6 * LARGE_V, f1=10, seed=s + 6, **kw)]
-    clean = [predict(m, lg.t, lg.u, oversample=oversample).y for lg in held]
+    clean = [_noise_free(m, lg, oversample) for lg in held]
     return ClassLogs(train, held, clean)
+
+
+def _noise_free(m: FSMModel, lg: Log, oversample: int) -> np.ndarray:
+    hold = lg.meta["intersample"]
+    return predict(m, lg.t, lg.u, oversample=oversample if hold == "foh" else 1, intersample=hold).y
 
 
 def kdgl(model: FSMModel, f) -> np.ndarray:
@@ -178,6 +186,7 @@ def shape_error(identified: FSMModel, truth: FSMModel, chirp: Log, *, min_cohere
 
 
 def held_out_scores(model: FSMModel, logs: ClassLogs) -> list:
-    """Per held-out log: (NRMSE of the model, NRMSE of the noise-free truth = the noise floor), fractions."""
-    return [(nrmse(lg.y, predict(model, lg.t, lg.u).y), nrmse(lg.y, yc))
+    """Per held-out log: (NRMSE of the model under the log's hold, NRMSE of the noise-free truth = the noise
+    floor), fractions."""
+    return [(nrmse(lg.y, predict_log(model, lg).y), nrmse(lg.y, yc))
             for lg, yc in zip(logs.held, logs.held_clean)]

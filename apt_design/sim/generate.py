@@ -18,6 +18,7 @@ from ..signals import GIMBAL_EXCITATIONS, VELOCITY_LEVELS
 from ..models.fsm import FSMModel
 from ..models.gimbal import GimbalParams, GimbalPlant
 from .excitation import excitation
+from .hold import BL_OVERSAMPLE, check_intersample
 from .predict import predict
 
 __all__ = ["generate_fsm_log", "generate_gimbal_log", "GIMBAL_EXCITATIONS", "VELOCITY_LEVELS"]
@@ -53,7 +54,7 @@ def _check_excitation(fs: float, **o) -> None:
 
 def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: float = RIG_FS_HZ,
                      amplitude: float = 1.0, noise: float = 0.0, seed: int = 0, oversample: int = 8,
-                     force: bool = False, **exc_kwargs) -> Log:
+                     force: bool = False, intersample: str = "foh", **exc_kwargs) -> Log:
     """A synthetic FSM log: the excitation on every input, the model's output plus noise.
 
     MIMO models get independent excitations per input (seeds ``seed + j``).
@@ -76,6 +77,11 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
         Internal rate multiple of the true plant's simulation.
     force : bool
         Go past :data:`apt_design.io.limits.MAX_SAMPLES` samples.
+    intersample : {"foh", "zoh", "bl"}
+        How the input moves between the log's samples (:mod:`apt_design.sim.hold`), stated in the
+        log's metadata: straight lines (a function generator's ramp, the default), a DAC's staircase
+        (simulated exactly), or smooth (the excitation itself evaluated ``oversample`` times finer,
+        the plant driven by it there, both sampled).
 
     Examples
     --------
@@ -85,14 +91,21 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     ((1000, 1), 'sine')
     """
     _check_excitation(fs, amplitude=amplitude, noise=noise, seed=seed, **exc_kwargs)
+    hold = check_intersample(intersample, field="--intersample")
     t = _time(duration, fs, force)
-    u = np.column_stack([excitation(kind, t, amplitude, seed=seed + j, **exc_kwargs)
+    r = max(int(oversample), BL_OVERSAMPLE) if hold == "bl" else 1
+    tt = np.arange(t.size * r) / (r * fs)
+    u = np.column_stack([excitation(kind, tt, amplitude, seed=seed + j, **exc_kwargs)
                          for j in range(model.ninputs)])
-    y = predict(model, t, u, oversample=oversample).y
+    if hold == "bl":  # the smooth input drives the plant on the fine grid; both are sampled
+        y = predict(model, tt, u, intersample="foh").y[::r]
+        u = u[::r]
+    else:
+        y = predict(model, t, u, oversample=oversample if hold == "foh" else 1, intersample=hold).y
     rng = np.random.default_rng(seed + 10_000)
     y = y + noise * rng.standard_normal(y.shape)
     meta = {"device": "fsm", "fs": fs, "excitation": kind, "amplitude_V": amplitude, "noise_urad": noise,
-            "seed": seed, "generator": f"apt-design {__version__}", **{k: v for k, v in exc_kwargs.items()}}
+            "seed": seed, "intersample": hold, "generator": f"apt-design {__version__}", **{k: v for k, v in exc_kwargs.items()}}
     meta.update({f"truth_{k}": v for k, v in model.provenance.items() if isinstance(v, (str, int, float))})
     return make_log(t, u=u if model.ninputs > 1 else u[:, 0], y=y if model.noutputs > 1 else y[:, 0],
                     meta=meta, units={"t": "s", "u": "V", "y": "urad"})

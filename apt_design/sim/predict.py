@@ -1,11 +1,11 @@
 """Open-loop prediction of an FSM model on logged inputs (``apt-sim predict``, docs/overview.md).
 
-The logged inputs are samples of a continuous signal. Between samples the
-input path is taken as a straight line (first-order hold): the hysteresis is
-evaluated exactly along it (it is rate independent), and the linear part is
-discretised with a triangle hold, which is exact for piecewise-linear inputs.
-``oversample`` > 1 evaluates the hysteresis at intermediate points too, which
-matters only when H bends strongly within one sample.
+The logged inputs are samples of a continuous signal; what it did between samples is the
+log's ``intersample`` (:mod:`apt_design.sim.hold`: a DAC's hold, straight lines, or a smooth
+band-limited input). The hysteresis is evaluated exactly along that path (it is rate
+independent) and the linear part is discretised exactly for it. With straight lines,
+``oversample`` > 1 evaluates the hysteresis at intermediate points too, which matters only when
+H bends strongly within one sample.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from ..errors import ConfigError, LogError, ModelError
 from ..io.limits import check_samples
 from ..io.logs import Log
 from ..models.fsm import FSMModel, unstable_poles
+from .hold import check_intersample, discretize_hold, fine_grid, log_intersample
 
 __all__ = ["prediction_warnings", "Prediction", "predict", "discretize_foh", "simulate_linear", "nrmse"]
 
@@ -46,19 +47,8 @@ def discretize_foh(A, B, C, D, dt: float, *, return_gamma2: bool = False):
     >>> round(float(Ad[0, 0]), 6)
     0.904837
     """
-    A, B, C, D = (np.atleast_2d(np.asarray(x, float)) for x in (A, B, C, D))
-    n, m = A.shape[0], B.shape[1]
-    M = np.zeros((n + 2 * m, n + 2 * m))
-    M[:n, :n] = A * dt
-    M[:n, n:n + m] = B * dt
-    M[n:n + m, n + m:] = np.eye(m)
-    E = scipy.linalg.expm(M)
-    Phi, G1, G2 = E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
-    # x[k+1] = Φ x[k] + Γ1 u[k] + Γ2 (u[k+1]-u[k]); with ξ = x − Γ2 u this is causal
-    Bd = G1 + Phi @ G2 - G2
-    Cd = C
-    Dd = D + C @ G2
-    return (Phi, Bd, Cd, Dd, G2) if return_gamma2 else (Phi, Bd, Cd, Dd)
+    d = discretize_hold(A, B, C, D, dt, "foh")
+    return (d.Ad, d.Bd, d.Cd, d.Dd, d.G2) if return_gamma2 else (d.Ad, d.Bd, d.Cd, d.Dd)
 
 
 def simulate_linear(Ad, Bd, Cd, Dd, u: np.ndarray, x0=None, fast: bool = True) -> np.ndarray:
@@ -82,13 +72,7 @@ def simulate_linear(Ad, Bd, Cd, Dd, u: np.ndarray, x0=None, fast: bool = True) -
     return X @ Cd.T + u @ Dd.T
 
 
-def _upsample_linear(u: np.ndarray, r: int) -> np.ndarray:
-    n = u.shape[0]
-    tt = np.arange((n - 1) * r + 1) / r
-    return np.column_stack([np.interp(tt, np.arange(n), u[:, j]) for j in range(u.shape[1])])
-
-
-def predict(model: FSMModel, t, u, *, oversample: int = 1) -> Prediction:
+def predict(model: FSMModel, t, u, *, oversample: int = 1, intersample: str | None = None) -> Prediction:
     """Simulate ``model`` from rest on sampled inputs.
 
     Parameters
@@ -99,7 +83,10 @@ def predict(model: FSMModel, t, u, *, oversample: int = 1) -> Prediction:
     u : array (n,) or (n, m)
         Inputs in V, one column per model input.
     oversample : int, optional
-        Internal rate multiple for the hysteresis path (default 1: FOH only).
+        Internal rate multiple for the hysteresis path between straight-line samples (default 1).
+    intersample : {"zoh", "foh", "bl"}, optional
+        How the input moved between samples (:mod:`apt_design.sim.hold`); default the model's
+        (``model.intersample``, what its logs did).
 
     Returns
     -------
@@ -122,15 +109,18 @@ def predict(model: FSMModel, t, u, *, oversample: int = 1) -> Prediction:
         raise ConfigError(f"oversample must be an integer >= 1, not {oversample!r}", field="--oversample")
     check_samples(float(t.size) * float(oversample), field="--oversample", what="the oversampled input",
                   remedy="lower --oversample")
-    r = int(oversample)
-    uu = _upsample_linear(u, r) if r > 1 else u
-    vv = model.hysteresis_output(uu)
+    hold = check_intersample(model.intersample if intersample is None else intersample, field="intersample")
+    if hold == "bl":  # H along the samples (a smooth input turns only near them), its output interpolated
+        vv, r = fine_grid(model.hysteresis_output(u), hold)
+    else:
+        uu, r = fine_grid(u, hold, int(oversample))
+        vv = model.hysteresis_output(uu)
     G = model.linear
     if G.nstates == 0:
         y = vv @ np.asarray(G.D, float).T
     else:
-        Ad, Bd, Cd, Dd, G2 = discretize_foh(G.A, G.B, G.C, G.D, dt / r, return_gamma2=True)
-        y = simulate_linear(Ad, Bd, Cd, Dd, vv, x0=-G2 @ vv[0])  # at rest: x(0) = 0
+        d = discretize_hold(G.A, G.B, G.C, G.D, dt / r, hold)
+        y = simulate_linear(d.Ad, d.Bd, d.Cd, d.Dd, vv, x0=-d.G2 @ vv[0])  # at rest: x(0) = 0
     bad = np.flatnonzero(~np.all(np.isfinite(y), axis=1))
     if bad.size:
         raise ModelError(f"the simulation overflows (non-finite output from sample {bad[0] // r + 1}): the model is "
@@ -159,10 +149,12 @@ def prediction_warnings(model: FSMModel) -> list[str]:
     return out
 
 
-def predict_log(model: FSMModel, log: Log, *, oversample: int = 1) -> Prediction:
-    """:func:`predict` on a loaded log's inputs, with the log named in any error."""
+def predict_log(model: FSMModel, log: Log, *, oversample: int = 1, intersample: str | None = None) -> Prediction:
+    """:func:`predict` on a loaded log's inputs, with the log named in any error; ``intersample``
+    where given, else the log's where it states one, else the model's."""
+    hold = intersample or (log_intersample(log) if log.meta.get("intersample") else None)
     try:
-        return predict(model, log.t, log.u, oversample=oversample)
+        return predict(model, log.t, log.u, oversample=oversample, intersample=hold)
     except LogError as exc:
         raise LogError(exc.message, path=log.path, field=exc.field) from None
 
