@@ -30,12 +30,14 @@ import multiprocessing as mp
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 
 from apt_design.identify import output_error
 from apt_design.identify.fsm import identify_fsm
 from apt_design.models import FSMModel
+from apt_design.sim.hold import with_intersample
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
 
 
@@ -55,6 +57,8 @@ def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None
     f = np.logspace(np.log10(f_lo), np.log10(f_hi), 100)
     err = np.abs(kdgl(res.model, f) / kdgl(d.model, f) - 1)
     rel = np.interp(np.log(f), np.log(res.band.f), res.band.rel)
+    if assume:  # held out as that user would predict them: under the hold the model was fitted with
+        logs = replace(logs, held=with_intersample(logs.held, assume))
     sc = held_out_scores(res.model, logs)
     return {"seed": seed, "held": max(a for a, _ in sc), "ratio": max(a / b for a, b in sc), "shape": se,
             "band": band_err,

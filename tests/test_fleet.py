@@ -126,6 +126,7 @@ def test_fleet_recipe_is_valid_with_fifty_units():
 
 
 @pytest.mark.slow
+@pytest.mark.sweep  # a minute of CPU: make test-class runs it (CI runs both tiers); the library's fleet design is in make test
 def test_fleet_recipe_runs_on_two_units(tmp_path):
     # two units and two D-K iterations per μ design (the recipe's six refine μ, not what this test checks)
     text = (ROOT / "recipes" / "fleet.yaml").read_text().replace("trials: 50 ", "trials: 2 ")

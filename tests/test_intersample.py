@@ -20,12 +20,11 @@ from apt_design.identify.vectfit import hold_to_continuous
 from apt_design.io.logs import load_log, make_log, save_log
 from apt_design.models import paper_sim_fsm
 from apt_design.models.modelfile import fsm_model_from_dict, fsm_model_to_dict
-from apt_design.sim.fsm_class import campaign_logs, draw_fsm, shape_error
+from apt_design.sim.fsm_class import campaign_logs, draw_fsm, kdgl, shape_error
 from apt_design.sim.generate import generate_fsm_log
 from apt_design.sim.hold import common_intersample, discretize_hold, fine_grid
 from apt_design.sim.predict import nrmse, predict
 
-from conftest import representative
 
 EXE = Path(sys.executable).parent
 
@@ -129,17 +128,42 @@ def _campaign(seed, hold):
     return d, campaign_logs(d.model, seed=d.seed, noise=d.noise, intersample=hold)
 
 
-@pytest.mark.parametrize("hold", representative(["zoh", "bl"], ["zoh", "bl"], {"zoh"}))
-def test_identification_under_the_logs_hold_gives_the_mirror(hold):
-    # seed 1: two lags, modes at 1.2 and 3.3 kHz; identified as straight lines, K·d·GL is off by 17 % (zoh logs)
-    # and 0.95 % (smooth logs), against 0.3 % under their own hold
-    d, logs = _campaign(1, hold)
-    res = identify_fsm(logs.train)
+@pytest.fixture(scope="module")
+def zoh_identified():
+    """Class seed 1 (two lags, modes at 1.2 and 3.3 kHz) logged through a DAC, identified with defaults."""
+    d, logs = _campaign(1, "zoh")
+    return d, logs, identify_fsm(logs.train)
+
+
+def _checked(d, logs, res, hold):
     assert res.model.intersample == hold
     right = shape_error(res.model, d.model, logs.train[0])[0]
     assert right < 0.01
+    # identified as straight lines, K·d·GL is off by 17 % (zoh logs) and 0.95 % (smooth logs), against 0.3 %
     wrong = identify_fsm(logs.train, intersample="foh")
     assert shape_error(wrong.model, d.model, logs.train[0])[0] > 2 * right
+
+
+def test_identification_under_a_dacs_hold_gives_the_mirror(zoh_identified):
+    _checked(*zoh_identified, "zoh")
+
+
+@pytest.mark.sweep
+def test_identification_of_smooth_logs_gives_the_mirror():
+    d, logs = _campaign(1, "bl")
+    _checked(d, logs, identify_fsm(logs.train), "bl")
+
+
+def test_identification_does_not_depend_on_log_order_or_output_unit(zoh_identified, tmp_path):
+    # the same logs in another order, their angle written in arcseconds: the same model (metamorphic)
+    d, logs, base = zoh_identified
+    arcsec = 1e-6 * 180 / np.pi * 3600  # arcsec per µrad
+    moved = [load_log(save_log(tmp_path / f"l{i}.npz", make_log(lg.t, u=lg.u[:, 0], y=lg.y[:, 0] * arcsec, meta=lg.meta,
+                                                                 units={"t": "s", "u": "V", "y": "arcsec"})))
+             for i, lg in enumerate(logs.train)]
+    other = identify_fsm([moved[i] for i in (2, 0, 3, 1)])
+    f = np.logspace(0, 3.3, 60)
+    assert np.max(np.abs(kdgl(other.model, f) / kdgl(base.model, f) - 1)) < 1e-5
 
 
 def test_commands_state_and_refuse_the_hold(tmp_path):
@@ -152,3 +176,4 @@ def test_commands_state_and_refuse_the_hold(tmp_path):
                         str(tmp_path / "m.json")], capture_output=True, text=True)
     assert r.returncode != 0 and "Traceback" not in r.stderr and "ramp" in r.stderr
     assert not (tmp_path / "m.json").exists()
+

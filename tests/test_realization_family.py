@@ -150,3 +150,22 @@ def test_the_canonical_realization_does_not_depend_on_the_given_one(seed, cond):
     Pc1 = canonical_realization(_dense(P, seed + 1, 10 ** cond))
     for X0, X1 in ((Pc0.A, Pc1.A), (Pc0.B, Pc1.B), (Pc0.C, Pc1.C)):
         assert np.abs(np.asarray(X1) - np.asarray(X0)).max() <= 1e-6 * np.abs(np.asarray(X0)).max()
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_the_peak_refinement_does_not_move_with_rounding(seed):
+    # a μ curve with a flat asymptote and plateaus: which plateau point is a local maximum is decided by the
+    # last digits, so refine_peaks must not take it for a peak (it had moved the paper demo's grid from 168 to
+    # 172 frequencies when the shipped logs changed by 5e-15)
+    from apt_design.synth.dk_grid import refine_peaks
+
+    rng = np.random.default_rng(seed)
+    w = np.logspace(-2, 3, 126)
+    lw = np.log10(w)
+    mu = 0.3 + sum(rng.uniform(0.2, 1.0) / (1 + ((lw - c) / rng.uniform(0.05, 0.4)) ** 2)
+                   for c in rng.uniform(-1, 2, int(rng.integers(1, 4))))
+    mu = np.where(lw > 2.2, mu[np.searchsorted(lw, 2.2)], mu)  # a flat tail to the grid's end
+    mu[30:40] = mu[30]  # and a plateau
+    noisy = mu * (1 + 1e-13 * rng.standard_normal(mu.size))
+    assert np.array_equal(refine_peaks(w, mu), refine_peaks(w, noisy))

@@ -229,7 +229,9 @@ def test_tolerance_is_honoured_and_gamma_target_refused_with_the_optimum():
         hinf(P, 2, 2, tol=float("nan"))
 
 
-@pytest.mark.parametrize("name,target", representative([("dk_ex1", 1.03), ("dk_ex6", 0.98)], ["dk_ex1", "dk_ex6"], {"dk_ex1"}))
+# make test runs D-K on dk_ex1 in test_realization_family.py (built from its transfer functions) and on the same
+# distillation problem in test_robust.py; both cases here run in make test-class
+@pytest.mark.parametrize("name,target", representative([("dk_ex1", 1.03), ("dk_ex6", 0.98)], ["dk_ex1", "dk_ex6"], set()))
 def test_dk_defaults_on_dkpy_examples(name, target):
     d = json.loads((PEER / f"{name}.json").read_text())
     P = control.ss(*(np.array(d[k], float) for k in "ABCD"))

@@ -74,20 +74,62 @@ def mu_band_grid(P, K, nmeas: int, ncon: int, blocks, *, per_decade: int = POINT
 
 
 def refine_peaks(omega, mu, n_peaks: int = 3, span: float = 0.15) -> np.ndarray:
-    """``omega`` with points added around its ``n_peaks`` largest local maxima of ``mu``.
+    """``omega`` with points added around its ``n_peaks`` largest peaks of ``mu``.
+
+    A peak is a local maximum (a grid end included) whose prominence, its height above the higher of
+    the lowest points on either side before a higher one, is at least :data:`PEAK_PROMINENCE` of the
+    largest value. On a flat stretch (an asymptote, equal to rounding) which point is a local maximum
+    is decided by the last digits: such points are no peaks, so the grid does not move when the plant
+    is written down differently (refining a plateau gains nothing).
 
     Examples
     --------
     >>> w = np.logspace(0, 2, 21)
     >>> refine_peaks(w, 1 / (1 + (np.log10(w) - 1.02) ** 2)).size > 21
     True
+    >>> flat = np.r_[np.ones(10), 2.0, np.ones(10)]
+    >>> bool(np.array_equal(refine_peaks(w, flat), refine_peaks(w, flat * (1 + 1e-13 * np.arange(21)))))
+    True
     """
     omega, mu = np.asarray(omega, float), np.asarray(mu, float)
-    idx = [i for i in range(len(mu)) if (i == 0 or mu[i] >= mu[i - 1]) and (i == len(mu) - 1 or mu[i] >= mu[i + 1])]
-    idx = sorted(idx, key=lambda i: -mu[i])[:n_peaks]
+    idx = _prominent(mu)[:n_peaks]
     step = float(np.median(np.diff(np.log10(omega)))) if len(omega) > 1 else span
     extra = [omega[i] * 10 ** (step * f) for i in idx for f in (-0.5, -0.25, 0.25, 0.5)]
     return np.unique(np.r_[omega, extra])
+
+
+PEAK_PROMINENCE = 1e-3
+"""Prominence, relative to the largest value, a local maximum of μ needs to count as a peak."""
+
+
+PLATEAU_REL = 1e-9
+"""Points within this fraction of the largest μ of each other are one flat stretch (equal to rounding)."""
+
+
+def _prominent(mu: np.ndarray) -> list:
+    """Indices of the peaks of ``mu`` (see :func:`refine_peaks`), largest first; a flat top is one peak,
+    at its middle."""
+    n = len(mu)
+    top = float(np.max(mu)) if n else 0.0
+    eq = PLATEAU_REL * top
+    out = set()
+    for i in range(n):
+        if not ((i == 0 or mu[i] >= mu[i - 1]) and (i == n - 1 or mu[i] >= mu[i + 1])):
+            continue
+        a, b = i, i
+        while a > 0 and abs(mu[a - 1] - mu[i]) <= eq:
+            a -= 1
+        while b < n - 1 and abs(mu[b + 1] - mu[i]) <= eq:
+            b += 1
+        bases = []
+        for side in (mu[a - 1::-1] if a > 0 else mu[:0], mu[b + 1:]):
+            higher = np.flatnonzero(side > mu[i] + eq)
+            walk = side[:higher[0]] if higher.size else side
+            if walk.size:
+                bases.append(float(walk.min()))
+        if mu[i] - max(bases, default=mu[i]) >= PEAK_PROMINENCE * top:
+            out.add((a + b) // 2)
+    return sorted(out, key=lambda i: (-round(float(mu[i]) / top, 8), i))  # equal heights: by frequency
 
 
 def dense_mu_peak(P, K, nmeas: int, ncon: int, blocks, omega) -> tuple[float, float]:
