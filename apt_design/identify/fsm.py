@@ -331,7 +331,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     check_options(time_budget, bouc_wen_n, n_poles=n_poles, n_zeros=n_zeros, n_modes=n_modes, max_order=max_order)
     prep = prepare(logs, intersample)
     logs, m, p, hold, is_bb = prep.logs, prep.m, prep.p, prep.hold, prep.is_broadband
-    other, warnings = [lg for lg, b in zip(logs, is_bb) if not b], []
+    other, warnings = [lg for lg, b in zip(logs, is_bb) if not b], list(prep.warnings)
     frf, n, table = _frf_and_order(logs, is_bb, n_poles, max_order, weighting, progress)
     sys, vf = continuous_from_vf(frf, n)
     vf_err, siso = vf.rms_rel_error, m == 1 and p == 1

@@ -23,8 +23,8 @@ __all__ = ["MAX_ORDER_LIMIT", "MIN_FSM_RATE_HZ", "Prepared", "prepare", "check_o
 
 @dataclass(frozen=True)
 class Prepared:
-    """The checked logs: ``logs`` (each stating the hold), their inputs ``m``, outputs ``p``, rate ``fs``
-    (Hz), the ``hold`` and which are broadband (``is_broadband``)."""
+    """The checked logs: ``logs``, their inputs ``m``, outputs ``p``, rate ``fs`` (Hz), the ``hold``, which are
+    broadband (``is_broadband``) and the warnings to report (``warnings``: a hold no log stated)."""
 
     logs: list
     m: int
@@ -32,6 +32,7 @@ class Prepared:
     fs: float
     hold: str
     is_broadband: list
+    warnings: list
 
 
 def prepare(logs: Sequence[Log], intersample: str | None = None) -> Prepared:
@@ -47,9 +48,13 @@ def prepare(logs: Sequence[Log], intersample: str | None = None) -> Prepared:
     >>> p.hold, p.is_broadband
     ('foh', [True])
     """
+    stated = intersample is not None or any(lg.meta.get("intersample") for lg in logs)
     logs = with_intersample(logs, intersample)
     m, p, fs = check_logs(logs)
-    return Prepared(logs, m, p, fs, common_intersample(logs), [is_broadband(lg) for lg in logs])
+    hold = common_intersample(logs)
+    warn = [] if stated else [f"no log states how its input moved between samples (intersample): taken as {hold}, a "
+                              "DAC's staircase; if the input was ramped or smooth, say --intersample foh or bl"]
+    return Prepared(logs, m, p, fs, hold, [is_broadband(lg) for lg in logs], warn)
 
 
 MAX_ORDER_LIMIT = 200  # poles of one FSM model; the SISO plants here need 4-12, CubeSpec's MIMO fit 40-60

@@ -12,7 +12,7 @@ from .stage_io import artefact_path, gathered
 __all__ = ["UNIT_OPTIONS", "LOGS_OPTIONS", "FLEET_OPTIONS"]
 
 UNIT_OPTIONS = {"seed": "int", "mode_freq": "float", "damping": "float", "hysteresis": "float", "gain": "float"}
-LOGS_OPTIONS = {"seed": "int", "noise": "float", "oversample": "int", "f1": "float"}
+LOGS_OPTIONS = {"seed": "int", "noise": "float", "oversample": "int", "f1": "float", "intersample": "str"}
 FLEET_OPTIONS = {"cover": "float", "eps": "float | None", "max_iter": "int", "design_scale": "float",
                  "reduce": "bool", "design_delay": "bool", "allow_unstable_digital": "bool", "method": "str"}
 
@@ -51,7 +51,7 @@ def _stage_generate_logs(recipe, st, done, out: Path, say, logs):
     if not noise >= 0:
         raise ConfigError(f"noise must be >= 0 (µrad RMS), got {noise!r}", field=f"stages.{st.name}.options.noise")
     c = campaign_logs(m, seed=int(o.get("seed", 0)), noise=noise, fs=recipe.fs, oversample=int(o.get("oversample", 10)),
-                      f1=float(o.get("f1", min(2000.0, 0.2 * recipe.fs))))
+                      f1=float(o.get("f1", min(2000.0, 0.2 * recipe.fs))), intersample=str(o.get("intersample", "foh")))
     names = []
     for lg, tag in zip(c.train, ("chirp", "multisine", "sine_1hz", "sine_10hz")):
         names.append(save_log(out / f"{st.name}_{tag}.npz", lg).name)

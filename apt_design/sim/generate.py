@@ -80,7 +80,7 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     intersample : {"foh", "zoh", "bl"}
         How the input moves between the log's samples (:mod:`apt_design.sim.hold`), stated in the
         log's metadata: straight lines (a function generator's ramp, the default), a DAC's staircase
-        (simulated exactly), or smooth (the excitation itself evaluated ``oversample`` times finer,
+        (simulated exactly), or smooth (the excitation itself evaluated 4·``oversample`` times finer,
         the plant driven by it there, both sampled).
 
     Examples
@@ -93,7 +93,8 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     _check_excitation(fs, amplitude=amplitude, noise=noise, seed=seed, **exc_kwargs)
     hold = check_intersample(intersample, field="--intersample")
     t = _time(duration, fs, force)
-    r = max(int(oversample), BL_OVERSAMPLE) if hold == "bl" else 1
+    # a smooth input: the plant driven on a grid 4·oversample finer (straight lines there lose < 1e-4 to fs/5)
+    r = 4 * max(int(oversample), BL_OVERSAMPLE) if hold == "bl" else 1
     tt = np.arange(t.size * r) / (r * fs)
     u = np.column_stack([excitation(kind, tt, amplitude, seed=seed + j, **exc_kwargs)
                          for j in range(model.ninputs)])

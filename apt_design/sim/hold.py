@@ -153,8 +153,8 @@ def fine_grid(u: np.ndarray, intersample: str, oversample: int = 1) -> tuple[np.
 
     ``zoh`` needs no finer grid (its model is exact per sample); ``foh`` joins the samples by straight
     lines ``oversample`` times finer; ``bl`` interpolates band-limited at least :data:`BL_OVERSAMPLE`
-    times finer (the log's ends extended along their trend): give it the linear part's input, the
-    hysteresis output.
+    times finer (a Kaiser-windowed sinc, the log's ends extended along their trend, pre-emphasised for the
+    straight lines that join the fine samples): give it the linear part's input, the hysteresis output.
 
     Examples
     --------
@@ -173,5 +173,10 @@ def fine_grid(u: np.ndarray, intersample: str, oversample: int = 1) -> tuple[np.
     if v == "foh":
         tt = np.arange((n - 1) * r + 1) / r
         return np.column_stack([np.interp(tt, np.arange(n), u[:, j]) for j in range(u.shape[1])]), r
-    uu = scipy.signal.resample_poly(u, r, 1, axis=0, padtype="line")
+    h = scipy.signal.firwin(2 * 10 * r + 1, 1.0 / r, window=("kaiser", 8.0))  # passband ripple ~3e-5 to 0.4 fs
+    uu = scipy.signal.resample_poly(u, r, 1, axis=0, window=h, padtype="line")
+    # the straight lines joining the fine samples lose sinc²(ωh/2) (0.8 % at 0.2 fs with r = 4): this 3-tap
+    # pre-emphasis, 1 + (ωh)²/12 + O((ωh)⁴), gives it back to 1e-4 there
+    e = np.concatenate([uu[:1], uu, uu[-1:]])
+    uu = (7.0 / 6.0) * e[1:-1] - (e[:-2] + e[2:]) / 12.0
     return uu[:(n - 1) * r + 1], r
