@@ -1,7 +1,7 @@
 """apt-identify fsm across the FSM class: seeded generated FSMs, each identified from its own logs.
 
 Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0] [--jobs CORES] [--compare]
-     [--variant foh|zoh|smooth] [--assume foh|zoh|bl]
+     [--variant foh|zoh|smooth] [--assume foh|zoh|bl] [--fs 10000]
 
 Each draw (:func:`apt_design.sim.fsm_class.draw_fsm`: 1-2 lags, 1-4 modes 100 Hz-4.5 kHz with
 ζ 0.01-0.6, up to two zero pairs, Bouc-Wen with n = 1 or not, noise 0.01-0.2 µrad) is simulated
@@ -44,10 +44,10 @@ from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_erro
 VARIANTS = {"foh": "foh", "zoh": "zoh", "smooth": "bl"}
 
 
-def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None = None) -> dict:
+def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None = None, fs: float = 1e4) -> dict:
     output_error.JACOBIAN = jac  # this worker process's default
     d = draw_fsm(seed)
-    logs = standard_logs(d, intersample=VARIANTS[variant])
+    logs = standard_logs(d, intersample=VARIANTS[variant], fs=fs)
     t0 = time.process_time()
     res = identify_fsm(logs.train, intersample=assume)
     cpu = time.process_time() - t0
@@ -108,13 +108,14 @@ def main() -> None:
     ap.add_argument("--compare", action="store_true", help="also identify with the previous Jacobian")
     ap.add_argument("--oracle", action="store_true", help="refit the plants over 1 %% from their truth")
     ap.add_argument("--variant", choices=sorted(VARIANTS), default="foh", help="the logs' input between samples")
+    ap.add_argument("--fs", type=float, default=1e4, help="the logs' sample rate (Hz)")
     ap.add_argument("--assume", choices=["zoh", "foh", "bl"], default=None,
                     help="identify as if the logs had this hold (default: what they state)")
     a = ap.parse_args()
     seeds = list(range(a.seed, a.seed + a.n))
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.jobs, mp_context=mp.get_context("fork")) as ex:
-        rows = list(ex.map(one, seeds, ["varpro"] * a.n, [a.variant] * a.n, [a.assume] * a.n))
+        rows = list(ex.map(one, seeds, ["varpro"] * a.n, [a.variant] * a.n, [a.assume] * a.n, [a.fs] * a.n))
         wall = time.perf_counter() - t0
         ref = list(ex.map(one, seeds, ["2-point"] * a.n, [a.variant] * a.n, [a.assume] * a.n)) if a.compare else None
         over = [s for s, r in zip(seeds, rows) if r["shape"] > 0.01] if a.oracle else []
@@ -122,7 +123,7 @@ def main() -> None:
     for s, r in zip(seeds, rows):
         print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
               f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}", flush=True)
-    how = f"logs {a.variant}" + (f", identified as {a.assume}" if a.assume else "")
+    how = f"logs {a.variant} at {a.fs:g} Hz" + (f", identified as {a.assume}" if a.assume else "")
     _report(f"Identification across the FSM class ({how})", rows, a)
     print(f"{a.n} plants in {wall:.0f} s wall on {a.jobs} process(es)")
     for s, e in best.items():

@@ -79,7 +79,10 @@ def excitation(kind: str, t, amplitude: float = 1.0, *, freq: float = 1.0, f0: f
         if k.size == 0:
             raise ConfigError(f"period of {P:g} s has no harmonic in {f0:g}–{f1:g} Hz", field="duration")
         ph = rng.uniform(0, 2 * np.pi, k.size)
-        x = np.cos(2 * np.pi * np.outer(t, k / P) + ph).sum(axis=1)
+        x = np.empty(t.size)
+        step = max(1, 2_000_000 // k.size)  # rows of the (samples x harmonics) sum at a time: bounded memory
+        for i in range(0, t.size, step):
+            x[i:i + step] = np.cos(2 * np.pi * np.outer(t[i:i + step], k / P) + ph).sum(axis=1)
         x /= np.max(np.abs(x))
     elif kind == "sine":
         x = np.sin(2 * np.pi * freq * t)
