@@ -19,8 +19,10 @@ the right structure leaves on these logs, i.e. what the logs allow at all.
 ``--variant`` says how the logs' input moved between samples (:mod:`apt_design.sim.hold`): ``foh``
 straight lines (the default), ``zoh`` a DAC's staircase, ``smooth`` the excitation itself evaluated
 ten times finer (band-limited, ``bl``); the logs state it and the identification uses it, unless
-``--assume`` makes it take another (what ignoring the hold costs). The table adds the K·d·GL error
-from 1 Hz to 1 kHz against the truth without the hold.
+``--assume`` makes it take another (what ignoring the hold costs); ``offset`` adds a 2.5 µrad sensor
+offset and a 0.3 µrad drift at 0.05 Hz to every zoh log, and ``--trend 2`` fits them (held-out logs
+scored with their own offset and drift fitted, the truth's floor alike). The table adds the K·d·GL
+error from 1 Hz to 1 kHz against the truth without the hold.
 """
 
 from __future__ import annotations
@@ -41,15 +43,17 @@ from apt_design.sim.hold import with_intersample
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
 
 
-VARIANTS = {"foh": "foh", "zoh": "zoh", "smooth": "bl"}
+VARIANTS = {"foh": "foh", "zoh": "zoh", "smooth": "bl", "offset": "zoh"}
+OFFSET = {"offset_y": 2.5, "drift_y": 0.3}  # µrad: a sensor offset and a 0.05 Hz drift on every log
 
 
-def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None = None, fs: float = 1e4) -> dict:
+def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None = None, fs: float = 1e4,
+        trend: int | None = None) -> dict:
     output_error.JACOBIAN = jac  # this worker process's default
     d = draw_fsm(seed)
-    logs = standard_logs(d, intersample=VARIANTS[variant], fs=fs)
+    logs = standard_logs(d, intersample=VARIANTS[variant], fs=fs, **(OFFSET if variant == "offset" else {}))
     t0 = time.process_time()
-    res = identify_fsm(logs.train, intersample=assume)
+    res = identify_fsm(logs.train, intersample=assume, trend=trend)
     cpu = time.process_time() - t0
     se, (f_lo, f_hi) = shape_error(res.model, d.model, logs.train[0])
     fb = np.logspace(0, 3, 200)
@@ -59,7 +63,7 @@ def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None
     rel = np.interp(np.log(f), np.log(res.band.f), res.band.rel)
     if assume:  # held out as that user would predict them: under the hold the model was fitted with
         logs = replace(logs, held=with_intersample(logs.held, assume))
-    sc = held_out_scores(res.model, logs)
+    sc = held_out_scores(res.model, logs, trend)
     return {"seed": seed, "held": max(a for a, _ in sc), "ratio": max(a / b for a, b in sc), "shape": se,
             "band": band_err,
             "z": float(np.max(err / rel)), "ok_shape": bool(np.all(err <= np.maximum(0.01, 3 * rel))), "cpu": cpu, "zeros": d.n_zero_pairs > 0,
@@ -109,13 +113,15 @@ def main() -> None:
     ap.add_argument("--oracle", action="store_true", help="refit the plants over 1 %% from their truth")
     ap.add_argument("--variant", choices=sorted(VARIANTS), default="foh", help="the logs' input between samples")
     ap.add_argument("--fs", type=float, default=1e4, help="the logs' sample rate (Hz)")
+    ap.add_argument("--trend", type=int, default=None, help="fit each log's offset and drift (Legendre degree)")
     ap.add_argument("--assume", choices=["zoh", "foh", "bl"], default=None,
                     help="identify as if the logs had this hold (default: what they state)")
     a = ap.parse_args()
     seeds = list(range(a.seed, a.seed + a.n))
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.jobs, mp_context=mp.get_context("fork")) as ex:
-        rows = list(ex.map(one, seeds, ["varpro"] * a.n, [a.variant] * a.n, [a.assume] * a.n, [a.fs] * a.n))
+        rows = list(ex.map(one, seeds, ["varpro"] * a.n, [a.variant] * a.n, [a.assume] * a.n, [a.fs] * a.n,
+                            [a.trend] * a.n))
         wall = time.perf_counter() - t0
         ref = list(ex.map(one, seeds, ["2-point"] * a.n, [a.variant] * a.n, [a.assume] * a.n)) if a.compare else None
         over = [s for s, r in zip(seeds, rows) if r["shape"] > 0.01] if a.oracle else []
@@ -123,7 +129,8 @@ def main() -> None:
     for s, r in zip(seeds, rows):
         print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
               f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}", flush=True)
-    how = f"logs {a.variant} at {a.fs:g} Hz" + (f", identified as {a.assume}" if a.assume else "")
+    how = (f"logs {a.variant} at {a.fs:g} Hz" + (f", identified as {a.assume}" if a.assume else "")
+           + (f", offset and drift fitted (degree {a.trend})" if a.trend is not None else ""))
     _report(f"Identification across the FSM class ({how})", rows, a)
     print(f"{a.n} plants in {wall:.0f} s wall on {a.jobs} process(es)")
     for s, e in best.items():

@@ -177,3 +177,38 @@ def test_commands_state_and_refuse_the_hold(tmp_path):
     assert r.returncode != 0 and "Traceback" not in r.stderr and "ramp" in r.stderr
     assert not (tmp_path / "m.json").exists()
 
+
+
+def test_the_output_error_fit_takes_each_logs_offset_and_drift():
+    # from the true poles: with the trend columns the fit stays at the mirror, without them the offsets bend it
+    from apt_design.identify.output_error import fit_output_error
+    from apt_design.models import FSMModel
+    from apt_design.sim.fsm_class import standard_logs
+
+    d = draw_fsm(1)
+    logs = standard_logs(d, intersample="zoh", offset_y=2.5, drift_y=0.3)
+    err = {}
+    for trend in (None, 2):
+        fit = fit_output_error(logs.train, np.linalg.eigvals(d.model.linear.A), d.model.hysteresis[0], fit_n=False,
+                               trend=trend, max_nfev=20, sigma=[d.noise] * 4)
+        err[trend] = shape_error(FSMModel(fit.linear, (fit.hysteresis,), intersample="zoh"), d.model, logs.train[0])[0]
+        if trend is not None:
+            assert all(abs(c[0] - 2.5) < 0.35 for c in fit.trends) and all(len(c) == 3 for c in fit.trends)
+    assert err[2] < 0.01 < 0.05 < err[None], err
+
+
+@pytest.mark.sweep
+def test_offsets_and_drift_are_fitted_with_the_dynamics():
+    # a 2.5 µrad sensor offset and a 0.3 µrad drift at 0.05 Hz on every DAC-logged log (issue 38's rig): fitted as
+    # each log's Legendre trend, K·d·GL stays the mirror's (without them it is off by 92 % on this plant,
+    # benchmarks/identify_class.py --variant offset) and the held-out logs are at their noise floor
+    from apt_design.sim.fsm_class import held_out_scores, standard_logs
+
+    d = draw_fsm(1)
+    logs = standard_logs(d, intersample="zoh", offset_y=2.5, drift_y=0.3)
+    res = identify_fsm(logs.train, trend=2)
+    assert shape_error(res.model, d.model, logs.train[0])[0] < 0.01
+    offsets = [c[0] for c in res.model.fit["joint_refinement"]["trend"]["coefficients_per_log"]]
+    assert all(abs(o - 2.5) < 0.35 for o in offsets), offsets  # the offset, plus the drift's mean over the log
+    assert all(a <= max(0.002, 2 * b) for a, b in held_out_scores(res.model, logs, trend=2))
+    assert all(r["nrmse_pct"] < 0.05 for r in res.per_log if r["role"] == "hysteresis")  # the offsets removed

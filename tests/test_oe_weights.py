@@ -4,7 +4,8 @@ variance per log, and the BIC that compares fits whatever their weights."""
 import numpy as np
 import pytest
 
-from apt_design.identify.output_error import fit_output_error, log_likelihood_bic, log_weights, residual_levels
+from apt_design.identify.oe_weights import log_likelihood_bic, log_weights, residual_levels
+from apt_design.identify.output_error import fit_output_error
 from apt_design.sim.fsm_class import draw_fsm, standard_logs
 
 

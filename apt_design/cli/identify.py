@@ -31,6 +31,9 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         intersample: Optional[Literal["zoh", "foh", "bl"]] = typer.Option(
             None, help="How the input moved between samples: zoh (a DAC), foh (straight lines), bl (smooth, "
                        "band-limited); default: each log's metadata, zoh where it says nothing."),
+        trend: Optional[int] = typer.Option(None, "--trend", min=0, max=2,
+                                            help="Fit each log's output offset (0) and drift (1, 2: Legendre degree) "
+                                                 "with the dynamics (SISO); default none."),
         figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model."),
         json_out: bool = JSON) -> None:
     """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary.
@@ -53,7 +56,8 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     say = progress_printer()
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
                        structured=structured, max_order=max_order, refine=refine, weighting=weighting,
-                       time_budget=time_budget, progress=say, bouc_wen_n=bouc_wen_n, intersample=intersample)
+                       time_budget=time_budget, progress=say, bouc_wen_n=bouc_wen_n, intersample=intersample,
+                       trend=trend)
     path = save_fsm_model(output, res.model)
     m = res.model
     echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}; "

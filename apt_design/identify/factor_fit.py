@@ -18,10 +18,10 @@ from ..io.logs import Log
 from ..models.fsm import FSMModel
 from ..models.hysteresis import BoucWen
 from ..sim.hold import common_intersample
-from ..sim.predict import predict
+from ..sim.predict import predict, trend_basis
 from .frf import FRF
 from .order import continuous_from_vf
-from .output_error import log_weights
+from .oe_weights import log_weights
 from .structured import bounds, factors_from_poles_zeros, factors_to_ss, fit_factors, pack, unpack
 
 __all__ = ["structured_candidates", "refine_through_gl", "refine_joint", "bic"]
@@ -93,7 +93,7 @@ def refine_through_gl(linear: FSMModel, bw: BoucWen, logs: Sequence[Log]) -> Bou
 
 
 def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1e-8, max_steps: int | None = None,
-                 sigma=None):
+                 sigma=None, trend: int | None = None):
     """Output error of the whole model (factors + Bouc-Wen) on every log, weighted by
     :func:`~apt_design.identify.output_error.log_weights` (``sigma``: each log's residual level).
 
@@ -102,12 +102,18 @@ def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1
     kept: d + α stays at its value, and so does the exponent n. Returns (factors, Bouc-Wen, report),
     or (None, None, report) when the output error does not fall; the report's costs are the
     weighted sums of squares of :func:`apt_design.identify.output_error.fit_output_error`, and
-    ``rms`` the RMS of each log's raw residual at the end.
+    ``rms`` the RMS of each log's raw residual at the end. With ``trend``, each log's residual is taken
+    orthogonal to its offset and drift (:func:`~apt_design.identify.output_error.trend_basis`), as the
+    modal fit estimates them.
     """
     s_slope = bw.d + bw.alpha
     nf = pack(fa).size
     weights = log_weights(logs, sigma)
     hold = common_intersample(logs)
+    bases = [None if trend is None else np.linalg.qr(trend_basis(lg.n, trend))[0] for lg in logs]
+
+    def detrended(r, Q):
+        return r if Q is None else r - Q @ (Q.T @ r)
 
     def model_of(x):
         a, b, g = x[nf:]
@@ -117,7 +123,8 @@ def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1
     def resid(x):
         m = model_of(x)
         try:
-            return np.concatenate([(predict(m, lg.t, lg.u).y[:, 0] - lg.y[:, 0]) * w for lg, w in zip(logs, weights)])
+            return np.concatenate([detrended(predict(m, lg.t, lg.u).y[:, 0] - lg.y[:, 0], Q) * w
+                                   for lg, w, Q in zip(logs, weights, bases)])
         except ModelError:  # a trial that overflows: as bad as predicting nothing, tenfold (as the modal fit)
             return np.concatenate([-10.0 * lg.y[:, 0] * w for lg, w in zip(logs, weights)])
 

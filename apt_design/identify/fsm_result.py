@@ -11,7 +11,7 @@ from ..models.fsm import FSMModel
 from ..models.hysteresis import BoucWen
 from ..progress import reporter
 from ..sim.hold import common_intersample
-from ..sim.predict import nrmse, predict
+from ..sim.predict import nrmse, predict, with_trend
 from .frf import FRF
 from .oe_uncertainty import ResponseBand
 
@@ -70,7 +70,7 @@ def level_hint(logs, is_bb, per_log) -> str | None:
 
 
 def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records, warnings,
-            band, progress) -> FSMIdentification:
+            band, progress, trend: int | None = None) -> FSMIdentification:
     """The model with its fit record (per-log NRMSE, orders, factors), as the model file stores it."""
     hyst: tuple[BoucWen, ...] = ()
     if bw is not None:
@@ -80,7 +80,7 @@ def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, 
     hold = common_intersample(logs)
     model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only", intersample=hold)
     per_log = [{"log": lg.name, "role": "linear" if b else "hysteresis",
-                "nrmse_pct": 100 * nrmse(lg.y, predict(model, lg.t, lg.u).y)} for lg, b in zip(logs, is_bb)]
+                "nrmse_pct": 100 * nrmse(lg.y, with_trend(lg.y, predict(model, lg.t, lg.u).y, trend))} for lg, b in zip(logs, is_bb)]
     hint = level_hint(logs, is_bb, per_log)
     if hint:
         warnings.append(hint)

@@ -34,10 +34,11 @@ from ..io.logs import Log
 from ..models.fsm import balance_ss
 from ..models.hysteresis import BoucWen
 from ..sim.hold import common_intersample, discretize_hold, fine_grid
+from ..sim.predict import trend_basis
+from .oe_weights import log_weights
 from .oe_jacobian import block_states, fd_jacobian, fd_step, modal_blocks, projector
 
-__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN", "log_weights",
-           "residual_levels", "log_likelihood_bic"]
+__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN"]
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ def _blocks(m: Modal):
 def modal_ss(m: Modal, c, d: float) -> control.StateSpace:
     """State space of the modal form with output weights ``c`` and direct term ``d``, balanced."""
     A, B = _blocks(m)
-    return balance_ss(control.ss(A, B, np.reshape(c, (1, -1)), [[float(d)]]))
+    return balance_ss(control.ss(A, B, np.reshape(np.asarray(c, float)[:m.n_states], (1, -1)), [[float(d)]]))
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,16 @@ class OEFit:
     c: np.ndarray = field(repr=False, default=None)
     problem: "OEProblem" = field(repr=False, default=None, compare=False)
 
+    @property
+    def trends(self) -> list:
+        """Per log, the fitted offset and drift: coefficients (units of y) of :func:`trend_basis`'s columns;
+        empty lists without a trend."""
+        k = self.modal.n_states
+        if self.problem is None or self.problem.trend is None:
+            return [[] for _ in range(len(self.problem.logs) if self.problem else 0)]
+        q = self.problem.trend + 1
+        return [list(map(float, self.c[k + q * i:k + q * (i + 1)])) for i in range(len(self.problem.logs))]
+
 
 JACOBIAN = "varpro"
 """Default Jacobian of :func:`fit_output_error` (``benchmarks/identify_class.py --compare`` times the other)."""
@@ -95,55 +106,12 @@ class _Budget(Exception):
     pass
 
 
-def log_weights(logs: Sequence[Log], sigma=None) -> list:
-    """Residual weight of each log: 1/(σᵢ·√N) for residual levels ``sigma`` (one per log, the units of y;
-    N all samples), so that the weighted cost is the Gaussian likelihood's; without ``sigma``, 1/(std(yᵢ)·√nᵢ)
-    (every log's relative error counts the same), the start before any residual level is known.
-
-    Examples
-    --------
-    >>> from apt_design.io import make_log
-    >>> t = np.arange(400) * 1e-4
-    >>> logs = [make_log(t, u=np.sin(50 * t), y=np.sin(50 * t), meta={})] * 2
-    >>> [round(float(w * np.sqrt(800) * 0.01), 6) for w in log_weights(logs, [0.01, 0.02])]
-    [1.0, 0.5]
-    """
-    if sigma is None:
-        return [1.0 / (max(float(np.std(lg.y[:, 0])), 1e-12) * np.sqrt(lg.n)) for lg in logs]
-    sigma = np.asarray(sigma, float)
-    if sigma.shape != (len(logs),) or not np.all(np.isfinite(sigma)) or np.any(sigma <= 0):
-        raise ValueError(f"sigma must be one positive residual level per log ({len(logs)}), got {sigma!r}")
-    n_all = sum(lg.n for lg in logs)
-    return [1.0 / (float(s) * np.sqrt(n_all)) for s in sigma]
-
-
-def residual_levels(fit: "OEFit", rel_floor: float = 1e-7) -> np.ndarray:
-    """RMS of each log's raw residual (the units of y), at least ``rel_floor`` times the log's std: the
-    per-log noise levels that weight the next fit as the likelihood does (a log the model misses
-    weighs less, as its residual says; ``tests/test_oe_weights.py``).
-    """
-    std = np.array([max(float(np.std(lg.y[:, 0])), 1e-12) for lg in fit.problem.logs])
-    return np.maximum(np.asarray(fit.rms_rel, float) * std, rel_floor * std)
-
-
-def log_likelihood_bic(rms: Sequence[float], n_samples: Sequence[int], n_params: int) -> float:
-    """BIC of a fit whose logs each have their own unknown noise variance (estimated by the residual's):
-    Σᵢ nᵢ·log(rmsᵢ²) + k·log N. It does not depend on how the fit weighted the logs.
-
-    Examples
-    --------
-    >>> round(log_likelihood_bic([1.0, 1.0], [500, 500], 2) / float(np.log(1000)), 6)
-    2.0
-    """
-    rms, n_samples = np.asarray(rms, float), np.asarray(n_samples, float)
-    return float(np.sum(n_samples * np.log(np.maximum(rms, 1e-300) ** 2)) + n_params * np.log(n_samples.sum()))
-
-
 class OEProblem:
     """The residual of one output-error fit, with the best point seen (for the time budget)."""
 
-    def __init__(self, logs, modal0: Modal, bw0: BoucWen | None, fit_n: bool, sigma=None):
+    def __init__(self, logs, modal0: Modal, bw0: BoucWen | None, fit_n: bool, sigma=None, trend: int | None = None):
         self.logs = list(logs)
+        self.trend = trend
         self.nr, self.np_ = len(modal0.reals), len(modal0.pairs)
         self.hyst = bw0 is not None
         self.fit_n = fit_n and self.hyst
@@ -153,6 +121,12 @@ class OEProblem:
         self.w = log_weights(self.logs, sigma)
         self.ys = np.concatenate([lg.y[:, 0] * w for lg, w in zip(self.logs, self.w)])
         self.u = [np.ascontiguousarray(lg.u[:, 0]) for lg in self.logs]
+        self.T = None
+        if trend is not None:  # each log's own offset and drift: columns non-zero on its rows only
+            q, ends = trend + 1, np.cumsum([0] + [lg.n for lg in self.logs])
+            self.T = np.zeros((int(ends[-1]), q * len(self.logs)))
+            for i, (lg, w) in enumerate(zip(self.logs, self.w)):
+                self.T[ends[i]:ends[i + 1], q * i:q * (i + 1)] = w * trend_basis(lg.n, trend)
         sizes = [1] * self.nr + [2] * self.np_
         self.sizes = np.array(sizes, np.int64)
         self.starts = np.cumsum([0] + sizes[:-1]).astype(np.int64)
@@ -219,7 +193,8 @@ class OEProblem:
         return self._d_cache[1]
 
     def regressors(self, m: Modal, bw: BoucWen | None) -> np.ndarray:
-        return self.regressors_of(m, self._hysteresis_outputs(bw))
+        Phi = self.regressors_of(m, self._hysteresis_outputs(bw))
+        return Phi if self.T is None else np.hstack([Phi, self.T])
 
     def regressors_of(self, m: Modal, vs, block: int | None = None) -> np.ndarray:
         """Weighted regressors of the hysteresis outputs ``vs`` (one per log; Φ is linear in them); with
@@ -281,10 +256,11 @@ class OEProblem:
                 xp[j] += h
                 d = (self.regressors_of(self.unpack(xp)[0], vs, block=b) - base) / h
                 dc[:, j], dr[cols, j] = d @ c[cols], d.T @ r
-        for j in range(p, x.size):  # a Bouc-Wen parameter: every column, through v
+        k = m.n_states  # parameters past the poles' are Bouc-Wen's; the trend's columns move with none
+        for j in range(k, x.size):  # a Bouc-Wen parameter: every state column, through v
             D = self._hysteresis_derivative(x, j, lo, hi, m, vs)
             if D is not None:
-                dc[:, j], dr[:, j] = D @ c, D.T @ r
+                dc[:, j], dr[:k, j] = D @ c[:k], D.T @ r
         self._v_cache = saved  # x's paths, for the next step's evaluations
         return P.columns(dc, dr)
 
@@ -334,7 +310,8 @@ class _Run:
 
 def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *, fit_n: bool = True,
                      f_lo: float = 1.0, max_nfev: int | None = None, ftol: float = 1e-6, time_budget: float = 60.0,
-                     progress: Callable[[str], None] | None = None, jac: str | None = None, sigma=None) -> OEFit:
+                     progress: Callable[[str], None] | None = None, jac: str | None = None, sigma=None,
+                     trend: int | None = None) -> OEFit:
     """Output-error fit of GL (modal form, starting at ``poles0``) and Bouc-Wen (from ``bw0``) on SISO logs.
 
     Parameters
@@ -362,6 +339,9 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     sigma : array, optional
         Each log's residual level (units of y), e.g. :func:`residual_levels` of an earlier fit: the
         fit is then maximum likelihood for that noise; default, every log's relative error weighs the same.
+    trend : int, optional
+        Fit each log's output offset and drift with the dynamics, as Legendre polynomials of this degree
+        over the log (:func:`apt_design.sim.predict.trend_basis`; 0: an offset); in :attr:`OEFit.trends`.
 
     Returns
     -------
@@ -378,7 +358,7 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     >>> fit.cost < 1e-10
     True
     """
-    prob = OEProblem(logs, modal_from_poles(poles0), bw0, fit_n, sigma)
+    prob = OEProblem(logs, modal_from_poles(poles0), bw0, fit_n, sigma, trend)
     lo, hi = prob.bounds(f_lo)
     x0 = np.clip(prob.pack(modal_from_poles(poles0)), lo + 1e-9, hi - 1e-9)
     run = _Run(prob, lo, hi, time_budget, progress)

@@ -24,7 +24,7 @@ from ..io.logs import Log
 from ..models.fsm import FSMModel, Mode, fsm_linear
 from ..models.hysteresis import BoucWen
 from .generate import generate_fsm_log
-from .predict import nrmse, predict, predict_log
+from .predict import nrmse, predict, predict_log, with_trend
 
 __all__ = ["FSMDraw", "draw_fsm", "fsm_class", "ClassLogs", "standard_logs", "campaign_logs", "shape_error",
            "held_out_scores", "kdgl"]
@@ -126,19 +126,21 @@ class ClassLogs:
 
 
 def standard_logs(draw: FSMDraw, *, fs: float = RIG_FS_HZ, oversample: int = 10, f1: float = 2000.0,
-                  intersample: str = "foh") -> ClassLogs:
+                  intersample: str = "foh", offset_y: float = 0.0, drift_y: float = 0.0) -> ClassLogs:
     """The campaign of :func:`campaign_logs` for a draw, seeded by the draw's seed at its noise."""
     return campaign_logs(draw.model, seed=draw.seed, noise=draw.noise, fs=fs, oversample=oversample, f1=f1,
-                         intersample=intersample)
+                         intersample=intersample, offset_y=offset_y, drift_y=drift_y)
 
 
 def campaign_logs(m: FSMModel, *, seed: int, noise: float, fs: float = RIG_FS_HZ, oversample: int = 10,
-                  f1: float = 2000.0, intersample: str = "foh") -> ClassLogs:
+                  f1: float = 2000.0, intersample: str = "foh", offset_y: float = 0.0,
+                  drift_y: float = 0.0) -> ClassLogs:
     """Chirp and multisine (1 Hz-f1, small), sines at 1 and 10 Hz (large); held out: a 2 Hz triangle
     and 0-10 Hz random noise at 60 % of the large amplitude; ``noise`` µrad RMS on every output; the
-    input between samples as ``intersample`` (:func:`apt_design.sim.generate.generate_fsm_log`)."""
+    input between samples as ``intersample``, a sensor offset and drift on every log
+    (:func:`apt_design.sim.generate.generate_fsm_log`); the noise-free outputs are without them."""
     s, nz = 100 * int(seed), noise
-    kw = dict(fs=fs, noise=nz, oversample=oversample, intersample=intersample)
+    kw = dict(fs=fs, noise=nz, oversample=oversample, intersample=intersample, offset_y=offset_y, drift_y=drift_y)
     train = [generate_fsm_log(m, "chirp", duration=2, amplitude=SMALL_V, f0=1, f1=f1, seed=s + 1, **kw),
              generate_fsm_log(m, "multisine", duration=2, amplitude=SMALL_V, f0=1, f1=f1, periods=4, seed=s + 2,
                               **kw),
@@ -185,8 +187,9 @@ def shape_error(identified: FSMModel, truth: FSMModel, chirp: Log, *, min_cohere
     return float(err.max()), (float(f.min()), float(f.max()))
 
 
-def held_out_scores(model: FSMModel, logs: ClassLogs) -> list:
+def held_out_scores(model: FSMModel, logs: ClassLogs, trend: int | None = None) -> list:
     """Per held-out log: (NRMSE of the model under the log's hold, NRMSE of the noise-free truth = the noise
-    floor), fractions."""
-    return [(nrmse(lg.y, predict_log(model, lg).y), nrmse(lg.y, yc))
+    floor), fractions; with ``trend``, each with the log's offset and drift of that degree fitted to its
+    residual (:func:`apt_design.sim.predict.with_trend`), the model's and the truth's alike."""
+    return [(nrmse(lg.y, with_trend(lg.y, predict_log(model, lg).y, trend)), nrmse(lg.y, with_trend(lg.y, yc, trend)))
             for lg, yc in zip(logs.held, logs.held_clean)]

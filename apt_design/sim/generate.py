@@ -21,7 +21,10 @@ from .excitation import excitation
 from .hold import BL_OVERSAMPLE, check_intersample
 from .predict import predict
 
-__all__ = ["generate_fsm_log", "generate_gimbal_log", "GIMBAL_EXCITATIONS", "VELOCITY_LEVELS"]
+__all__ = ["generate_fsm_log", "generate_gimbal_log", "GIMBAL_EXCITATIONS", "VELOCITY_LEVELS", "DRIFT_HZ"]
+
+DRIFT_HZ = 0.05
+"""Frequency of the generated sensor drift: slower than any excitation, a tenth of a cycle in a 2-s log."""
 
 
 
@@ -54,7 +57,8 @@ def _check_excitation(fs: float, **o) -> None:
 
 def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: float = RIG_FS_HZ,
                      amplitude: float = 1.0, noise: float = 0.0, seed: int = 0, oversample: int = 8,
-                     force: bool = False, intersample: str = "foh", **exc_kwargs) -> Log:
+                     force: bool = False, intersample: str = "foh", offset_y: float = 0.0, drift_y: float = 0.0,
+                     **exc_kwargs) -> Log:
     """A synthetic FSM log: the excitation on every input, the model's output plus noise.
 
     MIMO models get independent excitations per input (seeds ``seed + j``).
@@ -82,6 +86,9 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
         log's metadata: straight lines (a function generator's ramp, the default), a DAC's staircase
         (simulated exactly), or smooth (the excitation itself evaluated 4·``oversample`` times finer,
         the plant driven by it there, both sampled).
+    offset_y, drift_y : float
+        A sensor offset (µrad) and the amplitude of a slow drift (µrad, a 0.05 Hz sine of seeded phase)
+        added to every output.
 
     Examples
     --------
@@ -105,9 +112,13 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
         y = predict(model, t, u, oversample=oversample if hold == "foh" else 1, intersample=hold).y
     rng = np.random.default_rng(seed + 10_000)
     y = y + noise * rng.standard_normal(y.shape)
+    if offset_y or drift_y:
+        y = y + offset_y + drift_y * np.sin(2 * np.pi * DRIFT_HZ * t + rng.uniform(0, 2 * np.pi))[:, None]
     meta = {"device": "fsm", "fs": fs, "excitation": kind, "amplitude_V": amplitude, "noise_urad": noise,
             "seed": seed, "intersample": hold, "generator": f"apt-design {__version__}", **{k: v for k, v in exc_kwargs.items()}}
     meta.update({f"truth_{k}": v for k, v in model.provenance.items() if isinstance(v, (str, int, float))})
+    if offset_y or drift_y:
+        meta.update({"offset_urad": offset_y, "drift_urad": drift_y, "drift_hz": DRIFT_HZ})
     return make_log(t, u=u if model.ninputs > 1 else u[:, 0], y=y if model.noutputs > 1 else y[:, 0],
                     meta=meta, units={"t": "s", "u": "V", "y": "urad"})
 

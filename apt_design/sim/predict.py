@@ -21,7 +21,8 @@ from ..io.logs import Log
 from ..models.fsm import FSMModel, unstable_poles
 from .hold import check_intersample, discretize_hold, fine_grid, log_intersample
 
-__all__ = ["prediction_warnings", "Prediction", "predict", "discretize_foh", "simulate_linear", "nrmse"]
+__all__ = ["prediction_warnings", "Prediction", "predict", "discretize_foh", "simulate_linear", "nrmse", "trend_basis",
+           "with_trend"]
 
 
 @dataclass(frozen=True)
@@ -166,3 +167,32 @@ def nrmse(y_true, y_pred) -> float:
     num = np.sqrt(np.mean((y_true - y_pred) ** 2, axis=0))
     den = np.std(y_true, axis=0)
     return float(np.mean(num / np.where(den > 0, den, 1.0)))
+
+
+def trend_basis(n: int, order: int) -> np.ndarray:
+    """(n, order + 1) Legendre polynomials P0..P_order over a log of ``n`` samples (the span mapped to [-1, 1]):
+    a sensor's offset (P0) and slow drift.
+
+    Examples
+    --------
+    >>> trend_basis(3, 1).tolist()
+    [[1.0, -1.0], [1.0, 0.0], [1.0, 1.0]]
+    """
+    return np.polynomial.legendre.legvander(np.linspace(-1.0, 1.0, n), order)
+
+
+def with_trend(y, yhat, order: int | None) -> np.ndarray:
+    """``yhat`` (n, p) plus the offset and drift (Legendre degree ``order``) that best explain ``y − yhat``:
+    a prediction with the log's own offsets (``order`` None: ``yhat``).
+
+    Examples
+    --------
+    >>> y = np.arange(4.0)[:, None] + 2.0
+    >>> with_trend(y, np.arange(4.0)[:, None], 0)[:, 0].tolist()
+    [2.0, 3.0, 4.0, 5.0]
+    """
+    yhat = np.asarray(yhat, float)
+    if order is None:
+        return yhat
+    T = trend_basis(yhat.shape[0], order)
+    return yhat + T @ np.linalg.lstsq(T, np.asarray(y, float).reshape(yhat.shape) - yhat, rcond=None)[0]
