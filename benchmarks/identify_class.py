@@ -36,6 +36,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from apt_design.errors import LogError
 from apt_design.identify import output_error
 from apt_design.identify.fsm import identify_fsm
 from apt_design.models import FSMModel
@@ -53,7 +54,13 @@ def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None
     d = draw_fsm(seed)
     logs = standard_logs(d, intersample=VARIANTS[variant], fs=fs, **(OFFSET if variant == "offset" else {}))
     t0 = time.process_time()
-    res = identify_fsm(logs.train, intersample=assume, trend=trend)
+    try:
+        res = identify_fsm(logs.train, intersample=assume, trend=trend)
+    except LogError as exc:  # a refusal is a result: counted, its line kept
+        nan = float("nan")
+        return {"seed": seed, "held": nan, "ratio": nan, "shape": nan, "band": nan, "z": nan, "ok_shape": False,
+                "cpu": time.process_time() - t0, "zeros": d.n_zero_pairs > 0, "n1": d.model.hysteresis[0].n == 1,
+                "form": f"refused: {exc.message[:90]}", "states": (0, d.model.linear.nstates)}
     cpu = time.process_time() - t0
     se, (f_lo, f_hi) = shape_error(res.model, d.model, logs.train[0])
     fb = np.logspace(0, 3, 200)
@@ -82,6 +89,7 @@ def oracle(seed: int) -> float:
 
 def _row(name, x, fmt):
     x = np.asarray(x, float)
+    x = x[np.isfinite(x)] if np.any(np.isfinite(x)) else np.array([np.nan])  # refused plants are counted apart
     return f"| {name} | {fmt(np.median(x))} | {fmt(np.percentile(x, 95))} | {fmt(x.max())} |"
 
 
@@ -101,7 +109,9 @@ def _report(title: str, rows: list, a) -> None:
     print(f"\nheld-out NRMSE within max(0.2 %, 2x floor): {ok_held}/{a.n}; shape error <= 1 %: "
           f"{sum(r['shape'] <= 0.01 for r in rows)}/{a.n}; 1 Hz-1 kHz within 1 %: {sum(r['band'] <= 0.01 for r in rows)}/{a.n}; "
           f"within max(1 %, 3 sigma): "
-          f"{sum(r['ok_shape'] for r in rows)}/{a.n} (at every frequency)")
+          f"{sum(r['ok_shape'] for r in rows)}/{a.n} (at every frequency)"
+          + "".join(f"; refused {sum(r['form'].startswith('refused') for r in rows)}/{a.n}"
+                    for _ in [0] if any(r["form"].startswith("refused") for r in rows)))
 
 
 def main() -> None:

@@ -212,3 +212,12 @@ def test_offsets_and_drift_are_fitted_with_the_dynamics():
     assert all(abs(o - 2.5) < 0.35 for o in offsets), offsets  # the offset, plus the drift's mean over the log
     assert all(a <= max(0.002, 2 * b) for a, b in held_out_scores(res.model, logs, trend=2))
     assert all(r["nrmse_pct"] < 0.05 for r in res.per_log if r["role"] == "hysteresis")  # the offsets removed
+
+
+@pytest.mark.sweep
+def test_logs_whose_residual_is_an_offset_are_refused_with_the_remedy():
+    from apt_design.sim.fsm_class import standard_logs
+
+    logs = standard_logs(draw_fsm(400), intersample="zoh", offset_y=2.5, drift_y=0.3)
+    with pytest.raises(LogError, match=r"mostly an offset \(2\.\d+ urad\): fit each log's offset with --trend 0"):
+        identify_fsm(logs.train)

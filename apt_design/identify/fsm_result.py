@@ -86,8 +86,15 @@ def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, 
         warnings.append(hint)
     worst = max(((r["nrmse_pct"], lg) for r, lg, b in zip(per_log, logs, is_bb) if b), default=None, key=lambda x: x[0])
     if worst is not None and worst[0] > NO_RESPONSE_NRMSE_PCT:
-        why = (f"; {hint}, or raise --max-order (the model has {sys.nstates} states)" if hint else
-               "; check that y is the mirror's response to u (columns, units, sensor)")
+        lg = worst[1]
+        r = lg.y[:, 0] - predict(model, lg.t, lg.u).y[:, 0]
+        if trend is None and abs(float(np.mean(r))) > 0.5 * float(np.sqrt(np.mean(r ** 2))):
+            why = (f"; its residual is mostly an offset ({float(np.mean(r)):.4g} {units.get('y', 'urad')}): fit each "
+                   "log's offset with --trend 0, or its drift too with --trend 2")
+        elif hint:
+            why = f"; {hint}, or raise --max-order (the model has {sys.nstates} states)"
+        else:
+            why = "; check that y is the mirror's response to u (columns, units, sensor)"
         raise LogError(f"holds no usable response to its input: the best model leaves {worst[0]:.0f} % of the output "
                        f"unexplained (NRMSE){why}", path=worst[1].path or worst[1].name, field="y")
     fit = {"method": form, "n_poles": int(sys.nstates), "vf_order": n, "frf_rel_error": vf_err,
