@@ -103,7 +103,7 @@ def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1
     or (None, None, report) when the output error does not fall; the report's costs are the
     weighted sums of squares of :func:`apt_design.identify.output_error.fit_output_error`, and
     ``rms`` the RMS of each log's raw residual at the end. With ``trend``, each log's residual is taken
-    orthogonal to its offset and drift (:func:`~apt_design.identify.output_error.trend_basis`), as the
+    orthogonal to its offset and drift (:func:`~apt_design.sim.predict.trend_basis`), as the
     modal fit estimates them.
     """
     s_slope = bw.d + bw.alpha

@@ -33,7 +33,7 @@ from scipy.optimize import least_squares
 from ..io.logs import Log
 from ..models.fsm import balance_ss
 from ..models.hysteresis import BoucWen
-from ..sim.hold import common_intersample, discretize_hold, fine_grid
+from ..sim.hold import BL_OVERSAMPLE, common_intersample, discretize_hold, fine_grid
 from ..sim.predict import trend_basis
 from .oe_weights import log_weights
 from .oe_jacobian import block_states, fd_jacobian, fd_step, modal_blocks, projector
@@ -116,7 +116,7 @@ class OEProblem:
         self.hyst = bw0 is not None
         self.fit_n = fit_n and self.hyst
         self.hold = common_intersample(self.logs)
-        self.r = fine_grid(self.logs[0].u[:2, :1], self.hold)[1]  # fine-grid steps per log sample (1 but for bl)
+        self.r = BL_OVERSAMPLE if self.hold == "bl" else 1  # fine-grid steps per log sample (fine_grid's)
         self.dt = 1.0 / self.logs[0].fs / self.r
         self.w = log_weights(self.logs, sigma)
         self.ys = np.concatenate([lg.y[:, 0] * w for lg, w in zip(self.logs, self.w)])

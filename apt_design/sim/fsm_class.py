@@ -24,7 +24,7 @@ from ..io.logs import Log
 from ..models.fsm import FSMModel, Mode, fsm_linear
 from ..models.hysteresis import BoucWen
 from .generate import generate_fsm_log
-from .predict import nrmse, predict, predict_log, with_trend
+from .predict import nrmse, predict_log, with_trend
 
 __all__ = ["FSMDraw", "draw_fsm", "fsm_class", "ClassLogs", "standard_logs", "campaign_logs", "shape_error",
            "held_out_scores", "kdgl"]
@@ -148,13 +148,8 @@ def campaign_logs(m: FSMModel, *, seed: int, noise: float, fs: float = RIG_FS_HZ
              generate_fsm_log(m, "sine", duration=1, amplitude=LARGE_V, freq=10, seed=s + 4, **kw)]
     held = [generate_fsm_log(m, "triangle", duration=1, amplitude=0.6 * LARGE_V, freq=2, seed=s + 5, **kw),
             generate_fsm_log(m, "random", duration=2, amplitude=0.6 * LARGE_V, f1=10, seed=s + 6, **kw)]
-    clean = [_noise_free(m, lg, oversample) for lg in held]
+    clean = [predict_log(m, lg, oversample=oversample).y for lg in held]  # under the hold each log states
     return ClassLogs(train, held, clean)
-
-
-def _noise_free(m: FSMModel, lg: Log, oversample: int) -> np.ndarray:
-    hold = lg.meta["intersample"]
-    return predict(m, lg.t, lg.u, oversample=oversample if hold == "foh" else 1, intersample=hold).y
 
 
 def kdgl(model: FSMModel, f) -> np.ndarray:

@@ -109,7 +109,7 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
         y = predict(model, tt, u, intersample="foh").y[::r]
         u = u[::r]
     else:
-        y = predict(model, t, u, oversample=oversample if hold == "foh" else 1, intersample=hold).y
+        y = predict(model, t, u, oversample=oversample, intersample=hold).y  # a staircase needs no finer grid
     rng = np.random.default_rng(seed + 10_000)
     y = y + noise * rng.standard_normal(y.shape)
     if offset_y or drift_y:
