@@ -1,7 +1,7 @@
 """apt-identify fsm across the FSM class: seeded generated FSMs, each identified from its own logs.
 
 Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0] [--jobs CORES] [--compare]
-     [--variant foh|zoh|smooth] [--assume foh|zoh|bl] [--fs 10000]
+     [--variant foh|zoh|smooth|offset|latency] [--assume foh|zoh|bl] [--fs 10000] [--delay-known]
 
 Each draw (:func:`apt_design.sim.fsm_class.draw_fsm`: 1-2 lags, 1-4 modes 100 Hz-4.5 kHz with
 ζ 0.01-0.6, up to two zero pairs, Bouc-Wen with n = 1 or not, noise 0.01-0.2 µrad) is simulated
@@ -22,7 +22,10 @@ ten times finer (band-limited, ``bl``); the logs state it and the identification
 ``--assume`` makes it take another (what ignoring the hold costs); ``offset`` adds a 2.5 µrad sensor
 offset and a 0.3 µrad drift at 0.05 Hz to every zoh log, and ``--trend 2`` fits them (held-out logs
 scored with their own offset and drift fitted, the truth's floor alike). The table adds the K·d·GL
-error from 1 Hz to 1 kHz against the truth without the hold.
+error from 1 Hz to 1 kHz against the truth without the hold. ``latency`` delays every zoh log's response by
+0-3 samples (seeded per plant, a multiple of 1/16: :func:`latency_of`); ``--delay-known`` states that delay
+to the identification (``delay_samples``), otherwise it is not told. The K·d·GL errors are the
+mirror's alone: the delay is stated apart from GL.
 """
 
 from __future__ import annotations
@@ -44,23 +47,30 @@ from apt_design.sim.hold import with_intersample
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
 
 
-VARIANTS = {"foh": "foh", "zoh": "zoh", "smooth": "bl", "offset": "zoh"}
+VARIANTS = {"foh": "foh", "zoh": "zoh", "smooth": "bl", "offset": "zoh", "latency": "zoh"}
 OFFSET = {"offset_y": 2.5, "drift_y": 0.3}  # µrad: a sensor offset and a 0.05 Hz drift on every log
 
 
+def latency_of(seed: int) -> float:
+    """The latency variant's delay for a plant (samples): 0 to 3 in steps of 1/16, seeded."""
+    return int(np.random.default_rng(seed + 777).integers(0, 49)) / 16
+
+
 def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None = None, fs: float = 1e4,
-        trend: int | None = None) -> dict:
+        trend: int | None = None, delay_known: bool = False) -> dict:
     output_error.JACOBIAN = jac  # this worker process's default
     d = draw_fsm(seed)
-    logs = standard_logs(d, intersample=VARIANTS[variant], fs=fs, **(OFFSET if variant == "offset" else {}))
+    lat = latency_of(seed) if variant == "latency" else 0.0
+    truth = replace(d, model=replace(d.model, delay=lat / fs)) if lat else d
+    logs = standard_logs(truth, intersample=VARIANTS[variant], fs=fs, **(OFFSET if variant == "offset" else {}))
     t0 = time.process_time()
     try:
-        res = identify_fsm(logs.train, intersample=assume, trend=trend)
+        res = identify_fsm(logs.train, intersample=assume, trend=trend, delay_samples=lat if delay_known else 0.0)
     except LogError as exc:  # a refusal is a result: counted, its line kept
         nan = float("nan")
         return {"seed": seed, "held": nan, "ratio": nan, "shape": nan, "band": nan, "z": nan, "ok_shape": False,
                 "cpu": time.process_time() - t0, "zeros": d.n_zero_pairs > 0, "n1": d.model.hysteresis[0].n == 1,
-                "form": f"refused: {exc.message[:90]}", "states": (0, d.model.linear.nstates)}
+                "form": f"refused: {exc.message[:90]}", "states": (0, d.model.linear.nstates), "lat": lat}
     cpu = time.process_time() - t0
     se, (f_lo, f_hi) = shape_error(res.model, d.model, logs.train[0])
     fb = np.logspace(0, 3, 200)
@@ -75,7 +85,7 @@ def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None
             "band": band_err,
             "z": float(np.max(err / rel)), "ok_shape": bool(np.all(err <= np.maximum(0.01, 3 * rel))), "cpu": cpu, "zeros": d.n_zero_pairs > 0,
             "n1": d.model.hysteresis[0].n == 1, "form": res.linear_form,
-            "states": (res.model.linear.nstates, d.model.linear.nstates)}
+            "states": (res.model.linear.nstates, d.model.linear.nstates), "lat": lat}
 
 
 def oracle(seed: int) -> float:
@@ -124,6 +134,7 @@ def main() -> None:
     ap.add_argument("--variant", choices=sorted(VARIANTS), default="foh", help="the logs' input between samples")
     ap.add_argument("--fs", type=float, default=1e4, help="the logs' sample rate (Hz)")
     ap.add_argument("--trend", type=int, default=None, help="fit each log's offset and drift (Legendre degree)")
+    ap.add_argument("--delay-known", action="store_true", help="latency: state each plant's delay")
     ap.add_argument("--assume", choices=["zoh", "foh", "bl"], default=None,
                     help="identify as if the logs had this hold (default: what they state)")
     a = ap.parse_args()
@@ -131,16 +142,19 @@ def main() -> None:
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.jobs, mp_context=mp.get_context("fork")) as ex:
         rows = list(ex.map(one, seeds, ["varpro"] * a.n, [a.variant] * a.n, [a.assume] * a.n, [a.fs] * a.n,
-                            [a.trend] * a.n))
+                            [a.trend] * a.n, [a.delay_known] * a.n))
         wall = time.perf_counter() - t0
         ref = list(ex.map(one, seeds, ["2-point"] * a.n, [a.variant] * a.n, [a.assume] * a.n)) if a.compare else None
         over = [s for s, r in zip(seeds, rows) if r["shape"] > 0.01] if a.oracle else []
         best = dict(zip(over, ex.map(oracle, over)))
     for s, r in zip(seeds, rows):
         print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
-              f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}", flush=True)
+              f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}"
+              + (f", latency {r['lat']:g} samples" if r.get("lat") else ""), flush=True)
     how = (f"logs {a.variant} at {a.fs:g} Hz" + (f", identified as {a.assume}" if a.assume else "")
-           + (f", offset and drift fitted (degree {a.trend})" if a.trend is not None else ""))
+           + (f", offset and drift fitted (degree {a.trend})" if a.trend is not None else "")
+           + (", 0-3 samples of latency" + (" stated" if a.delay_known else " not stated")
+              if a.variant == "latency" else ""))
     _report(f"Identification across the FSM class ({how})", rows, a)
     print(f"{a.n} plants in {wall:.0f} s wall on {a.jobs} process(es)")
     for s, e in best.items():

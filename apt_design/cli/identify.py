@@ -34,6 +34,10 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         trend: Optional[int] = typer.Option(None, "--trend", min=0, max=2,
                                             help="Fit each log's output offset (0) and drift (1, 2: Legendre degree) "
                                                  "with the dynamics (SISO); default none."),
+        delay: float = typer.Option(0.0, "--delay", min=0.0,
+                                    help="The logs' input-to-output delay in samples, whole and fractional (a DAC's "
+                                         "and an ADC's conversion); simulated in every fit, stated in the model "
+                                         "apart from GL; default none."),
         figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model."),
         json_out: bool = JSON) -> None:
     """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary.
@@ -57,11 +61,12 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
                        structured=structured, max_order=max_order, refine=refine, weighting=weighting,
                        time_budget=time_budget, progress=say, bouc_wen_n=bouc_wen_n, intersample=intersample,
-                       trend=trend)
+                       trend=trend, delay_samples=delay)
     path = save_fsm_model(output, res.model)
     m = res.model
     echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}; "
-         f"input between samples: {m.intersample}")
+         f"input between samples: {m.intersample}" +
+         (f"; input delay {m.delay * 1e6:.4g} µs ({m.delay * loaded[0].fs:.4g} samples)" if m.delay else ""))
     if res.factors:
         fa = res.factors
         echo(f"  K = {fa['K']:.6g}; lags tau = " + ", ".join(f"{t:.4g} s" for t in fa["lags_tau_s"]))

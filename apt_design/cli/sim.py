@@ -113,6 +113,8 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
              intersample: Literal["foh", "zoh", "bl"] = typer.Option(
                  "foh", help="FSM: the input between samples: foh (straight lines), zoh (a DAC's staircase), bl "
                              "(smooth, the excitation evaluated finer); stated in the log."),
+             delay: float = typer.Option(0.0, "--delay", min=0.0,
+                                         help="FSM: an input-to-output delay in samples (a multiple of 1/64)."),
              force: bool = typer.Option(False, "--force", help="Go past the 20-million-sample limit on the record.")
              ) -> None:
     """Write a synthetic logged sweep of PLANT with sensor noise (reproducible from --seed).
@@ -131,7 +133,7 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
             raise ConfigError(f"unknown FSM excitation '{excitation}' (choose from {', '.join(EXCITATIONS)})",
                               field="--excitation")
         log = generate_fsm_log(obj, excitation, duration=duration, fs=fs, amplitude=amplitude, noise=noise,
-                               seed=seed, force=force, intersample=intersample, **exc_kw)
+                               seed=seed, force=force, intersample=intersample, delay=delay / fs, **exc_kw)
     else:
         if excitation not in GIMBAL_EXCITATIONS:
             raise ConfigError(f"unknown gimbal excitation '{excitation}' "

@@ -79,12 +79,13 @@ def structured_candidates(frf: FRF, n: int, vf_sys, vf_err: float, n_zeros, n_mo
 
 
 def refine_through_gl(linear: FSMModel, bw: BoucWen, logs: Sequence[Log]) -> BoucWen:
-    """Output error on the measured angle: y − GL·H(u), over the hysteresis logs."""
+    """Output error on the measured angle: y − GL·H(u), over the hysteresis logs (``linear``'s delay kept)."""
     scale = max(float(np.std(np.concatenate([lg.y[:, 0] for lg in logs]))), 1e-12)
     hold = common_intersample(logs)
 
     def resid(x):
-        mdl = FSMModel(linear.linear, (BoucWen(*x),), linear.inputs, linear.outputs, linear.units, intersample=hold)
+        mdl = FSMModel(linear.linear, (BoucWen(*x),), linear.inputs, linear.outputs, linear.units, intersample=hold,
+                      delay=linear.delay)
         return np.concatenate([(predict(mdl, lg.t, lg.u).y[:, 0] - lg.y[:, 0]) / scale for lg in logs])
 
     x0 = np.array([bw.d, bw.alpha, bw.beta, bw.gamma])
@@ -93,7 +94,7 @@ def refine_through_gl(linear: FSMModel, bw: BoucWen, logs: Sequence[Log]) -> Bou
 
 
 def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1e-8, max_steps: int | None = None,
-                 sigma=None, trend: int | None = None):
+                 sigma=None, trend: int | None = None, delay: float = 0.0):
     """Output error of the whole model (factors + Bouc-Wen) on every log, weighted by
     :func:`~apt_design.identify.output_error.log_weights` (``sigma``: each log's residual level).
 
@@ -104,7 +105,7 @@ def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1
     weighted sums of squares of :func:`apt_design.identify.output_error.fit_output_error`, and
     ``rms`` the RMS of each log's raw residual at the end. With ``trend``, each log's residual is taken
     orthogonal to its offset and drift (:func:`~apt_design.sim.predict.trend_basis`), as the
-    modal fit estimates them.
+    modal fit estimates them. ``delay`` (s) is the logs' input delay, held.
     """
     s_slope = bw.d + bw.alpha
     nf = pack(fa).size
@@ -118,7 +119,7 @@ def refine_joint(fa, bw: BoucWen, logs: Sequence[Log], frf: FRF, ftol: float = 1
     def model_of(x):
         a, b, g = x[nf:]
         return FSMModel(factors_to_ss(unpack(x[:nf], fa)), (BoucWen(s_slope - a, a, b, g, bw.n),), ("u",), ("y",),
-                        {"t": "s", "u": "V", "y": "urad"}, intersample=hold)
+                        {"t": "s", "u": "V", "y": "urad"}, intersample=hold, delay=delay)
 
     def resid(x):
         m = model_of(x)

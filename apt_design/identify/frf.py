@@ -56,6 +56,12 @@ class FRF:
     distortion_std: np.ndarray | None = None
     intersample: str = "foh"
 
+    def without_delay(self, delay: float) -> "FRF":
+        """The response with an input delay of ``delay`` seconds taken out (its phase e^{−jωτ} undone)."""
+        if not delay:
+            return self
+        return replace(self, G=self.G * np.exp(2j * np.pi * self.f * delay)[:, None, None])
+
     def select(self, mask) -> "FRF":
         pick = lambda a: None if a is None else a[mask]
         return replace(self, f=self.f[mask], G=self.G[mask], weight=self.weight[mask], coherence=pick(self.coherence),

@@ -91,13 +91,13 @@ POLISH_STEPS = 150   # and of the chosen one's, with the Bouc-Wen exponent free
 N_SNAP = 0.01       # a free exponent this close (relative) to the screened one is the screened one
 
 
-def _choose_exponent(logs, frf: FRF, n0: int, bw0: BoucWen, f_lo: float, budget: float, progress, trend=None):
+def _choose_exponent(logs, frf: FRF, n0: int, bw0: BoucWen, f_lo: float, budget: float, progress, oe: dict):
     """The exponent from GL⁻¹·y is noisy: choose between it and n = 1 by the simulation error at order n0.
 
     A first fit (every log's relative error weighing the same) gives each log's residual level; both
     exponents are then fitted with those levels as noise (the likelihood's weights) and compared by BIC.
     Returns (Bouc-Wen, residual levels)."""
-    kw = dict(fit_n=False, f_lo=f_lo, max_nfev=SCREEN_STEPS, trend=trend)
+    kw = dict(fit_n=False, f_lo=f_lo, max_nfev=SCREEN_STEPS, **oe)
     first = fit_output_error(logs, _vf_poles(frf, n0), bw0, time_budget=budget, **kw)
     sigma = residual_levels(first)
     starts = []
@@ -116,7 +116,7 @@ def _choose_exponent(logs, frf: FRF, n0: int, bw0: BoucWen, f_lo: float, budget:
 
 
 def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order: int, bw0: BoucWen | None,
-                          time_budget: float, progress, fixed_n: float | None = None, trend: int | None = None):
+                          time_budget: float, progress, fixed_n: float | None, oe: dict):
     """Output-error fits for the vector-fit orders around ``n0`` (Bouc-Wen exponent held at bw0's), the best
     by BIC on the simulation error of every log; then that one polished with the exponent free, kept when
     BIC says so."""
@@ -148,7 +148,7 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
         if order in fits or order < 1 or time.monotonic() > t_end:
             return fits.get(order)
         cands = [fit_output_error(logs, p0, bw0, fit_n=False, f_lo=f_lo, max_nfev=SCREEN_STEPS, time_budget=left(),
-                                  progress=progress, sigma=sigma, trend=trend) for p0 in start_points(order)]
+                                  progress=progress, sigma=sigma, **oe) for p0 in start_points(order)]
         if not cands:
             fits[order] = None
             return None
@@ -164,13 +164,13 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
 
     sigma = None
     if bw0 is not None and fixed_n is None:
-        bw0, sigma = _choose_exponent(logs, frf, n0, bw0, f_lo, left(), progress, trend)
+        bw0, sigma = _choose_exponent(logs, frf, n0, bw0, f_lo, left(), progress, oe)
     else:  # a first fit for each log's residual level
         if bw0 is not None:  # the exponent the user fixed, the loop's saturation kept where bw0 puts it
             scale = abs(bw0.alpha) ** (bw0.n - fixed_n)
             bw0 = BoucWen(bw0.d, bw0.alpha, bw0.beta * scale, bw0.gamma * scale, float(fixed_n))
         sigma = residual_levels(fit_output_error(logs, _vf_poles(frf, n0), bw0, fit_n=False, f_lo=f_lo,
-                                                 max_nfev=SCREEN_STEPS, time_budget=left(), trend=trend))
+                                                 max_nfev=SCREEN_STEPS, time_budget=left(), **oe))
     run(n0)
     if not orders_fixed:
         for step in (1, -1):
@@ -188,16 +188,16 @@ def _choose_by_simulation(logs, frf: FRF, n0: int, orders_fixed: bool, max_order
     others = [k for k in fits if k != best and fits[k] is not None]
     runner_up = fits[min(others, key=bic)][0] if others else None
     if time.monotonic() < t_end:
-        fit = _polished(logs, fit, b, f_lo, fixed_n is None, left(), progress, trend)
+        fit = _polished(logs, fit, b, f_lo, fixed_n is None, left(), progress, oe)
     return fit, table, runner_up
 
 
-def _polished(logs, fit: OEFit, b: float, f_lo: float, free_n: bool, budget: float, progress, trend=None) -> OEFit:
+def _polished(logs, fit: OEFit, b: float, f_lo: float, free_n: bool, budget: float, progress, oe: dict) -> OEFit:
     """The fit polished (exponent free unless fixed), kept when BIC prefers it; a free exponent within
     :data:`N_SNAP` of the screened one is the screened one (the logs cannot tell them apart)."""
     free = fit.hysteresis is not None and free_n
     pol = fit_output_error(logs, _modal_poles(fit), fit.hysteresis, fit_n=free, f_lo=f_lo, max_nfev=POLISH_STEPS,
-                           time_budget=budget, progress=progress, sigma=residual_levels(fit), trend=trend)
+                           time_budget=budget, progress=progress, sigma=residual_levels(fit), **oe)
     b_p = _oe_bic(pol, _oe_params(pol, free))
     if free:
         _say(progress, f"Bouc-Wen exponent free: n = {pol.hysteresis.n:.3f}, BIC {b_p:.1f} "
@@ -220,17 +220,17 @@ def _modal_poles(fit: OEFit) -> np.ndarray:
 
 
 def _output_error_route(logs, frf: FRF, n: int, orders_fixed: bool, max_order: int, bw: BoucWen | None,
-                        time_budget: float, progress, warnings: list, fixed_n: float | None = None,
-                        trend: int | None = None):
+                        time_budget: float, progress, warnings: list, fixed_n: float | None, oe_kw: dict):
     """The modal output-error fit with its order choice and band; the factor form from its poles replaces it
     when BIC prefers it. Returns (GL, Bouc-Wen, form, factors, report, band) or None."""
     oe, oe_table, runner_up = _choose_by_simulation(logs, frf, n, orders_fixed, max_order, bw, time_budget, progress,
-                                                    fixed_n, trend)
+                                                    fixed_n, oe_kw)
     if oe is None:
         return None
     sys, bw, form, band = oe.linear, oe.hysteresis, "modal output error", None
     joint = {"cost_before": oe.cost_start, "cost_after": oe.cost, "evaluations": oe.evaluations,
              "stopped_by_budget": oe.stopped_by_budget, "orders": oe_table}
+    trend = oe_kw["trend"]
     if trend is not None:
         joint["trend"] = {"order": trend, "coefficients_per_log": oe.trends}
     if oe.stopped_by_budget:
@@ -246,7 +246,8 @@ def _output_error_route(logs, frf: FRF, n: int, orders_fixed: bool, max_order: i
     factors = fa.to_dict()
     if bw is not None:
         fa_new, bw_new, rep = refine_joint(fa, bw, logs, frf, ftol=1e-6, max_steps=SCREEN_STEPS,
-                                           sigma=residual_levels(oe), trend=trend)
+                                           sigma=residual_levels(oe), trend=trend,
+                                           delay=oe_kw["delay"] / logs[0].fs)
         k_fa = 1 + len(fa.taus) + 2 * len(fa.pairs) + fa.n_zeros + 3
         b_fa = log_likelihood_bic(rep["rms"], [lg.n for lg in logs], k_fa)
         b_oe = _oe_bic(oe, 2 * sys.nstates + 3)
@@ -257,13 +258,25 @@ def _output_error_route(logs, frf: FRF, n: int, orders_fixed: bool, max_order: i
     return sys, bw, form, factors, joint, band
 
 
-def _frf_and_order(logs, is_bb, n_poles, max_order: int, weighting: str, progress):
+def _factor_route(linear: FSMModel, fa, bw: BoucWen, logs, other, frf: FRF, trend, progress, warnings: list):
+    """The factor form fitted to the FRF refined with Bouc-Wen by output error on every log (the model's delay
+    held). Returns (GL, Bouc-Wen, factors, report)."""
+    bw = refine_through_gl(linear, bw, other)
+    _say(progress, "joint output-error refinement of the factors and Bouc-Wen on all logs")
+    fa_new, bw_new, joint = refine_joint(fa, bw, logs, frf, trend=trend, delay=linear.delay)
+    if fa_new is not None:
+        return factors_to_ss(fa_new), bw_new, fa_new.to_dict(), joint
+    warnings.append("joint refinement did not lower the output error; kept the separate fits")
+    return linear.linear, bw, fa.to_dict(), joint
+
+
+def _frf_and_order(logs, is_bb, n_poles, max_order: int, weighting: str, progress, delay: float):
     broad = [lg for lg, b in zip(logs, is_bb) if b]
     if not broad:
         raise ConfigError("no broadband log (chirp, multisine or noise over more than a decade) for the linear "
                           "part: " + ", ".join(lg.name for lg in logs), field="LOG")
     _say(progress, f"linear part from {len(broad)} broadband log(s): " + ", ".join(lg.name for lg in broad))
-    frf = estimate_frf(broad, weighting)
+    frf = estimate_frf(broad, weighting).without_delay(delay)
     if n_poles is not None:
         return frf, int(n_poles), []
     n, table = select_order(frf, max_order)
@@ -288,7 +301,8 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
                  n_modes: int | None = None, hysteresis: bool = True, structured: bool | None = None,
                  max_order: int = 12, refine: bool = True, weighting: str = "variance", time_budget: float = 120.0,
                  progress: Callable[[str], None] | None = None, bouc_wen_n: float | None = None,
-                 intersample: str | None = None, trend: int | None = None) -> FSMIdentification:
+                 intersample: str | None = None, trend: int | None = None,
+                 delay_samples: float = 0.0) -> FSMIdentification:
     """Identify the FSM's linear part and per-input Bouc-Wen hysteresis from logs.
 
     Parameters
@@ -318,6 +332,10 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         metadata, ``zoh`` (a DAC) where it says nothing. GL is the mirror's; the model records the hold.
     trend : int, optional
         Fit each log's output offset and drift (Legendre degree 0-2) with the dynamics (SISO).
+    delay_samples : float
+        The logs' input-to-output delay in samples (whole and fractional: a DAC's and an ADC's conversion,
+        from their datasheets or a loop-back log), simulated exactly in every fit and stated by the model
+        (``input_delay_s``) apart from GL; default none.
 
     Returns
     -------
@@ -335,10 +353,10 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     True
     """
     check_options(time_budget, bouc_wen_n, n_poles=n_poles, n_zeros=n_zeros, n_modes=n_modes, max_order=max_order)
-    prep = prepare(logs, intersample)
+    prep = prepare(logs, intersample, delay_samples)
     logs, m, p, hold, is_bb = prep.logs, prep.m, prep.p, prep.hold, prep.is_broadband
     other, warnings = [lg for lg, b in zip(logs, is_bb) if not b], list(prep.warnings)
-    frf, n, table = _frf_and_order(logs, is_bb, n_poles, max_order, weighting, progress)
+    frf, n, table = _frf_and_order(logs, is_bb, n_poles, max_order, weighting, progress, prep.delay)
     (sys, vf), siso = continuous_from_vf(frf, n), m == 1 and p == 1
     vf_err, form, factors, fa_obj, joint, band = vf.rms_rel_error, "vector-fit", None, None, None, None
     io_names = (tuple(logs[0].input_names), tuple(logs[0].output_names))
@@ -347,20 +365,15 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         fa_obj = (structured_candidates(frf, n, sys, vf_err, n_zeros, n_modes, progress) or (None,))[0]
         if fa_obj is not None:
             sys, form, factors = factors_to_ss(fa_obj), "factor form", fa_obj.to_dict()
-    linear = FSMModel(sys, (), *io_names, units, intersample=hold)
+    linear = FSMModel(sys, (), *io_names, units, intersample=hold, delay=prep.delay)
     bw, records = _hysteresis_start(linear, other, hysteresis, siso, m, progress, warnings)
     if siso and refine and fa_obj is not None and bw is not None:
-        bw = refine_through_gl(linear, bw, other)
-        _say(progress, "joint output-error refinement of the factors and Bouc-Wen on all logs")
-        fa_new, bw_new, joint = refine_joint(fa_obj, bw, logs, frf, trend=trend)
-        if fa_new is not None:
-            bw, sys, factors = bw_new, factors_to_ss(fa_new), fa_new.to_dict()
-        else:
-            warnings.append("joint refinement did not lower the output error; kept the separate fits")
+        sys, bw, factors, joint = _factor_route(linear, fa_obj, bw, logs, other, frf, trend, progress, warnings)
     elif siso and refine:
         _say(progress, "output error of the whole chain on every log")
-        r = _output_error_route(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress, warnings, bouc_wen_n, trend)
+        r = _output_error_route(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress, warnings,
+                                bouc_wen_n, {"trend": trend, "delay": prep.delay * prep.fs})
         if r is not None:
             sys, bw, form, factors, joint, band = r
     return finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records,
-                   warnings, band, progress, trend)
+                   warnings, band, progress, trend, prep.delay)

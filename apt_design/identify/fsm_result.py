@@ -70,7 +70,7 @@ def level_hint(logs, is_bb, per_log) -> str | None:
 
 
 def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records, warnings,
-            band, progress, trend: int | None = None) -> FSMIdentification:
+            band, progress, trend: int | None = None, delay: float = 0.0) -> FSMIdentification:
     """The model with its fit record (per-log NRMSE, orders, factors), as the model file stores it."""
     hyst: tuple[BoucWen, ...] = ()
     if bw is not None:
@@ -78,7 +78,8 @@ def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, 
         reporter(progress)(f"Bouc-Wen: d={bw.d:.5g} alpha={bw.alpha:.5g} beta={bw.beta:.5g} gamma={bw.gamma:.5g} "
                        f"n={bw.n:.4g} (d + alpha = {bw.d + bw.alpha:.4f})")
     hold = common_intersample(logs)
-    model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only", intersample=hold)
+    model = FSMModel(sys, hyst, *io_names, units, NORMALISATION if hyst else "linear only", intersample=hold,
+                     delay=delay)
     per_log = [{"log": lg.name, "role": "linear" if b else "hysteresis",
                 "nrmse_pct": 100 * nrmse(lg.y, with_trend(lg.y, predict(model, lg.t, lg.u).y, trend))} for lg, b in zip(logs, is_bb)]
     hint = level_hint(logs, is_bb, per_log)
@@ -104,5 +105,5 @@ def finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, 
     if band is not None:  # the stated 1-sigma band of K*d*GL, on the FRF's frequencies
         fit["band"] = {"f_hz": [float(f"{x:.6g}") for x in band.f], "rel_1sigma": [float(f"{x:.4g}") for x in band.rel]}
     model = FSMModel(sys, hyst, *io_names, units, model.normalisation, fit,
-                     {"logs": [lg.path or lg.name for lg in logs]}, intersample=hold)
+                     {"logs": [lg.path or lg.name for lg in logs]}, intersample=hold, delay=delay)
     return FSMIdentification(model, frf, table, n, form, factors, per_log, records, warnings, band)

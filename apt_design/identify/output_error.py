@@ -31,44 +31,16 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..io.logs import Log
-from ..models.fsm import balance_ss
 from ..models.hysteresis import BoucWen
+from ..sim.delay import delay_states
 from ..sim.hold import BL_OVERSAMPLE, common_intersample, discretize_hold, fine_grid
 from ..sim.predict import trend_basis
 from .oe_weights import log_weights
-from .oe_jacobian import block_states, fd_jacobian, fd_step, modal_blocks, projector
+from .oe_jacobian import block_states, fd_jacobian, fd_step, projector
+from .oe_modal import Modal, modal_from_poles, modal_ss, modal_state_space
 
-__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN"]
-
-
-@dataclass(frozen=True)
-class Modal:
-    """Poles of a modal form: real poles at −a (rad/s) and pairs (ω rad/s, ζ)."""
-
-    reals: tuple
-    pairs: tuple
-
-    @property
-    def n_states(self) -> int:
-        return len(self.reals) + 2 * len(self.pairs)
-
-
-def modal_from_poles(poles) -> Modal:
-    """Modal form of a set of stable continuous poles (conjugates counted once)."""
-    poles = np.asarray(poles, complex)
-    reals = tuple(sorted(float(-p.real) for p in poles if abs(p.imag) <= 1e-9 * abs(p)))
-    pairs = tuple(sorted((float(abs(p)), float(-p.real / abs(p))) for p in poles if p.imag > 1e-9 * abs(p)))
-    return Modal(reals, pairs)
-
-
-def _blocks(m: Modal):
-    return modal_blocks(m.reals, m.pairs)
-
-
-def modal_ss(m: Modal, c, d: float) -> control.StateSpace:
-    """State space of the modal form with output weights ``c`` and direct term ``d``, balanced."""
-    A, B = _blocks(m)
-    return balance_ss(control.ss(A, B, np.reshape(np.asarray(c, float)[:m.n_states], (1, -1)), [[float(d)]]))
+__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN",
+           "MAX_DELAY_SAMPLES"]
 
 
 @dataclass(frozen=True)
@@ -86,6 +58,8 @@ class OEFit:
     x: np.ndarray = field(repr=False, default=None)
     c: np.ndarray = field(repr=False, default=None)
     problem: "OEProblem" = field(repr=False, default=None, compare=False)
+    delay: float = 0.0
+    """The input delay (log samples), held."""
 
     @property
     def trends(self) -> list:
@@ -98,6 +72,9 @@ class OEFit:
         return [list(map(float, self.c[k + q * i:k + q * (i + 1)])) for i in range(len(self.problem.logs))]
 
 
+MAX_DELAY_SAMPLES = 64.0
+"""Largest input delay (log samples) a fit takes."""
+
 JACOBIAN = "varpro"
 """Default Jacobian of :func:`fit_output_error` (``benchmarks/identify_class.py --compare`` times the other)."""
 
@@ -109,9 +86,11 @@ class _Budget(Exception):
 class OEProblem:
     """The residual of one output-error fit, with the best point seen (for the time budget)."""
 
-    def __init__(self, logs, modal0: Modal, bw0: BoucWen | None, fit_n: bool, sigma=None, trend: int | None = None):
+    def __init__(self, logs, modal0: Modal, bw0: BoucWen | None, fit_n: bool, sigma=None, trend: int | None = None,
+                 delay: float = 0.0):
         self.logs = list(logs)
         self.trend = trend
+        self.delay = float(delay)  # the input delay, in log samples, held
         self.nr, self.np_ = len(modal0.reals), len(modal0.pairs)
         self.hyst = bw0 is not None
         self.fit_n = fit_n and self.hyst
@@ -136,6 +115,7 @@ class OEProblem:
             bw0 = BoucWen(bw0.d / s, bw0.alpha / s, bw0.beta * s ** (bw0.n - 1), bw0.gamma * s ** (bw0.n - 1), bw0.n)
             self.h_ref = max(float(np.median([np.max(np.abs(bw0.h_path(u))) for u in self.u])), 1e-6)
         self.bw0 = bw0
+        self._grid_hold = "zoh" if self.hold == "zoh" else "foh"  # bl runs straight lines on its fine grid
         self.best = (np.inf, None)
         self._v_cache = (None, None)
         self._d_cache = (None, None)
@@ -187,7 +167,7 @@ class OEProblem:
 
     def _discrete(self, m: Modal):
         if self._d_cache[0] != m:
-            A, B = _blocks(m)
+            A, B = modal_state_space(m)
             d = discretize_hold(A, B, np.zeros((1, A.shape[0])), [[0.0]], self.dt, self.hold)
             self._d_cache = (m, (d.Ad, np.ascontiguousarray(d.Bd[:, 0]), d.G2[:, 0].copy()))
         return self._d_cache[1]
@@ -203,12 +183,19 @@ class OEProblem:
             (Ad, bd, g2), starts, sizes = self._discrete(m), self.starts, self.sizes
         else:
             i, k = int(self.starts[block]), int(self.sizes[block])
-            A, B = _blocks(m)
+            A, B = modal_state_space(m)
             d = discretize_hold(A[i:i + k, i:i + k], B[i:i + k], np.zeros((1, k)), [[0.0]], self.dt, self.hold)
             Ad, bd, g2 = d.Ad, np.ascontiguousarray(d.Bd[:, 0]), d.G2[:, 0].copy()
             starts, sizes = np.zeros(1, np.int64), self.sizes[block:block + 1]
         # no direct term: a mirror does not move within the sample it is driven
-        return np.vstack([block_states(Ad, bd, g2, v, w, starts, sizes)[::self.r] for v, w in zip(vs, self.w)])
+        X = [block_states(Ad, bd, g2, v, w, starts, sizes) for v, w in zip(vs, self.w)]
+        if self.delay:
+            A, B = modal_state_space(m)
+            if block is not None:
+                A, B = A[i:i + k, i:i + k], B[i:i + k]
+            X = [delay_states(x, w * v[:, None], A, B, self.dt, self._grid_hold, self.delay * self.r)[0]
+                 for x, v, w in zip(X, vs, self.w)]
+        return np.vstack([x[::self.r] for x in X])
 
     def solve(self, x):
         m, bw = self.unpack(x)
@@ -311,7 +298,7 @@ class _Run:
 def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *, fit_n: bool = True,
                      f_lo: float = 1.0, max_nfev: int | None = None, ftol: float = 1e-6, time_budget: float = 60.0,
                      progress: Callable[[str], None] | None = None, jac: str | None = None, sigma=None,
-                     trend: int | None = None) -> OEFit:
+                     trend: int | None = None, delay: float = 0.0) -> OEFit:
     """Output-error fit of GL (modal form, starting at ``poles0``) and Bouc-Wen (from ``bw0``) on SISO logs.
 
     Parameters
@@ -342,6 +329,10 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     trend : int, optional
         Fit each log's output offset and drift with the dynamics, as Legendre polynomials of this degree
         over the log (:func:`apt_design.sim.predict.trend_basis`; 0: an offset); in :attr:`OEFit.trends`.
+    delay : float
+        The logs' input delay (log samples, :mod:`apt_design.sim.delay`), held: with every residue free the
+        modal form's zeros take up a delay (held 0.3 samples off, noise-free logs are fitted to 1e-8),
+        so the fit cannot find it; it is stated.
 
     Returns
     -------
@@ -358,7 +349,7 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
     >>> fit.cost < 1e-10
     True
     """
-    prob = OEProblem(logs, modal_from_poles(poles0), bw0, fit_n, sigma, trend)
+    prob = OEProblem(logs, modal_from_poles(poles0), bw0, fit_n, sigma, trend, delay)
     lo, hi = prob.bounds(f_lo)
     x0 = np.clip(prob.pack(modal_from_poles(poles0)), lo + 1e-9, hi - 1e-9)
     run = _Run(prob, lo, hi, time_budget, progress)
@@ -375,4 +366,4 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
         budget = True
     m, bw, c, r = prob.solve(prob.best[1])
     return OEFit(modal_ss(m, c, 0.0), bw, m, float(r @ r), c0, prob.rms_per_log(r), run.n, budget,
-                 np.array(prob.best[1]), c, prob)
+                 np.array(prob.best[1]), c, prob, prob.delay)

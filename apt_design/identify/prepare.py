@@ -17,6 +17,7 @@ from ..errors import ConfigError, LogError, check_option
 from ..io.logs import Log
 from ..sim.hold import common_intersample, with_intersample
 from .frf import is_broadband
+from .output_error import MAX_DELAY_SAMPLES
 
 __all__ = ["MAX_ORDER_LIMIT", "MIN_FSM_RATE_HZ", "Prepared", "prepare", "check_options", "check_logs"]
 
@@ -33,11 +34,13 @@ class Prepared:
     hold: str
     is_broadband: list
     warnings: list
+    delay: float = 0.0
+    """The logs' input delay (s) the user stated, 0 where none."""
 
 
-def prepare(logs: Sequence[Log], intersample: str | None = None) -> Prepared:
+def prepare(logs: Sequence[Log], intersample: str | None = None, delay_samples: float = 0.0) -> Prepared:
     """Check ``logs`` against each other and settle their hold (``intersample``: all of them; default each
-    log's metadata, a DAC's hold where it says nothing).
+    log's metadata, a DAC's hold where it says nothing) and their input delay (``delay_samples``, stated).
 
     Examples
     --------
@@ -51,10 +54,11 @@ def prepare(logs: Sequence[Log], intersample: str | None = None) -> Prepared:
     stated = intersample is not None or any(lg.meta.get("intersample") for lg in logs)
     logs = with_intersample(logs, intersample)
     m, p, fs = check_logs(logs)
+    check_option(delay_samples, "--delay", minimum=0, exclusive=False, maximum=MAX_DELAY_SAMPLES)
     hold = common_intersample(logs)
     warn = [] if stated else [f"no log states how its input moved between samples (intersample): taken as {hold}, a "
                               "DAC's staircase; if the input was ramped or smooth, say --intersample foh or bl"]
-    return Prepared(logs, m, p, fs, hold, [is_broadband(lg) for lg in logs], warn)
+    return Prepared(logs, m, p, fs, hold, [is_broadband(lg) for lg in logs], warn, float(delay_samples) / fs)
 
 
 MAX_ORDER_LIMIT = 200  # poles of one FSM model; the SISO plants here need 4-12, CubeSpec's MIMO fit 40-60

@@ -21,7 +21,7 @@ from ..errors import ModelError
 from ..signals import INTERSAMPLE
 from .hysteresis import PAPER_PROTOTYPE_BOUC_WEN, PAPER_SIM_BOUC_WEN, BoucWen
 
-__all__ = ["Mode", "FSMModel", "fsm_linear", "balance_ss", "unstable_poles", "UNSTABLE_TOL", "paper_sim_fsm", "paper_prototype_fsm",
+__all__ = ["Mode", "FSMModel", "fsm_linear", "balance_ss", "unstable_poles", "UNSTABLE_TOL", "MAX_DELAY_S", "paper_sim_fsm", "paper_prototype_fsm",
            "PAPER_PROTOTYPE_NUM", "PAPER_PROTOTYPE_DEN"]
 
 
@@ -77,6 +77,9 @@ def balance_ss(sys: control.StateSpace) -> control.StateSpace:
     T, Ti = np.diag(s), np.diag(1 / s)
     return control.ss(Ti @ A @ T, Ti @ B, C @ T, D, sys.dt)
 
+
+MAX_DELAY_S = 1.0
+"""Largest input delay a model may state (s): a second is far beyond any rig's conversions."""
 
 UNSTABLE_TOL = 1e-9
 """A pole is unstable when its real part exceeds this fraction of its size (of 1 rad/s below that): integrators,
@@ -142,7 +145,8 @@ class FSMModel:
     ``y = GL · v`` with ``v_j = H_j(u_j)``; ``hysteresis`` is empty for a
     purely linear model. ``intersample`` is how the input of the logs it came from moved between
     samples (``zoh``, ``foh`` or ``bl``), what a prediction assumes where a log does not say; GL
-    is the mirror's alone, without that hold. This is the in-memory form of the model file
+    is the mirror's alone, without that hold. ``delay`` (s, ≥ 0) is the input-to-output latency the
+    logs showed (a DAC's and an ADC's conversion, a transport delay), stated apart from GL. This is the in-memory form of the model file
     (docs/formats.md, model file).
 
     Examples
@@ -161,6 +165,7 @@ class FSMModel:
     fit: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
     intersample: str = "foh"
+    delay: float = 0.0
 
     def __post_init__(self):
         if self.linear.isdtime(strict=True):
@@ -172,6 +177,8 @@ class FSMModel:
         if self.intersample not in INTERSAMPLE:
             raise ModelError(f"intersample {self.intersample!r} is not one of {', '.join(INTERSAMPLE)}",
                              field="intersample")
+        if isinstance(self.delay, bool) or not (np.isfinite(self.delay) and 0.0 <= self.delay <= MAX_DELAY_S):
+            raise ModelError(f"delay {self.delay!r} s is not a number from 0 to {MAX_DELAY_S:g} s", field="input_delay_s")
         if self.hysteresis and len(self.hysteresis) != self.linear.ninputs:
             raise ModelError(f"{len(self.hysteresis)} hysteresis entries for {self.linear.ninputs} inputs "
                              "(one per input, or none)", field="hysteresis")

@@ -55,6 +55,7 @@ def fsm_model_to_dict(model: FSMModel) -> dict:
         "outputs": list(model.outputs),
         "units": dict(model.units),
         "intersample": model.intersample,
+        **({"input_delay_s": model.delay} if model.delay else {}),
         "linear": lin,
         "hysteresis": [h.to_dict() for h in model.hysteresis],
         "normalisation": model.normalisation,
@@ -164,10 +165,14 @@ def fsm_model_from_dict(d: dict, path=None, max_states: int | None = MAX_STATES)
     hold = d.get("intersample", "foh")  # files before the key: fitted and simulated with straight lines
     if hold not in INTERSAMPLE:
         raise ModelError(f"intersample {hold!r} is not one of {', '.join(INTERSAMPLE)}", path=path, field="intersample")
+    delay = d.get("input_delay_s", 0.0)  # absent: no delay
+    if isinstance(delay, bool) or not isinstance(delay, (int, float)):
+        raise ModelError(f"is not a number of seconds ({delay!r})", path=path, field="input_delay_s")
     try:
         sys = control.ss(A, B, C, D)
         return FSMModel(sys, tuple(hyst), tuple(inputs), tuple(outputs), dict(units),
-                        str(d.get("normalisation", "")), dict(d.get("fit", {})), dict(d.get("provenance", {})), hold)
+                        str(d.get("normalisation", "")), dict(d.get("fit", {})), dict(d.get("provenance", {})), hold,
+                        float(delay))
     except ModelError as exc:
         raise ModelError(exc.message, path=path, field=exc.field) from None
 

@@ -7,6 +7,8 @@ seeded generator, so a log is reproducible from its metadata.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..paper import RIG_FS_HZ
@@ -15,14 +17,16 @@ from ..errors import ConfigError, check_option
 from ..io.limits import MAX_SAMPLES, MAX_SEED, check_rate, check_samples
 from ..io.logs import Log, make_log
 from ..signals import GIMBAL_EXCITATIONS, VELOCITY_LEVELS
-from ..models.fsm import FSMModel
+from ..models.fsm import MAX_DELAY_S, FSMModel
 from ..models.gimbal import GimbalParams, GimbalPlant
 from .excitation import excitation
 from .hold import BL_OVERSAMPLE, check_intersample
 from .predict import predict
 
-__all__ = ["generate_fsm_log", "generate_gimbal_log", "GIMBAL_EXCITATIONS", "VELOCITY_LEVELS", "DRIFT_HZ"]
+__all__ = ["generate_fsm_log", "generate_gimbal_log", "GIMBAL_EXCITATIONS", "VELOCITY_LEVELS", "DRIFT_HZ", "MAX_DELAY_GRID"]
 
+MAX_DELAY_GRID = 64
+"""Finest grid multiple a generated delay is simulated on: delays are multiples of 1/64 of a step."""
 DRIFT_HZ = 0.05
 """Frequency of the generated sensor drift: slower than any excitation, a tenth of a cycle in a 2-s log."""
 
@@ -55,10 +59,43 @@ def _check_excitation(fs: float, **o) -> None:
         check_option(o["periods"], "--periods", minimum=1, exclusive=False, integer=True, maximum=MAX_SAMPLES)
 
 
+def _delay_grid(steps: float) -> int:
+    """The smallest multiple R ≤ :data:`MAX_DELAY_GRID` of a grid that makes ``steps`` of it whole in R·steps."""
+    for R in range(1, MAX_DELAY_GRID + 1):
+        if abs(steps * R - round(steps * R)) < 1e-6:
+            return R
+    raise ConfigError(f"a delay of {steps:.6g} simulation steps is not a multiple of 1/{MAX_DELAY_GRID} of one: "
+                      "round it", field="--delay")
+
+
+def _true_response(model: FSMModel, t, fs: float, hold: str, oversample: int, delay: float, exc) -> tuple:
+    """The logged input and the true output: the plant driven on a grid fine enough to make ``delay`` whole
+    steps (the response shifted there, the plant at rest before), both sampled at ``t``."""
+    # a smooth input: the plant driven on a grid 4·oversample finer (straight lines there lose < 1e-4 to fs/5)
+    r0 = 4 * max(int(oversample), BL_OVERSAMPLE) if hold == "bl" else 1
+    r = r0 * _delay_grid(delay * fs * r0)
+    tt = np.arange(t.size * r) / (r * fs)
+    plant = replace(model, delay=0.0) if model.delay else model
+    u = np.column_stack([exc(tt if hold == "bl" else t, j) for j in range(model.ninputs)])
+    if hold == "bl":  # the smooth input drives the plant on the fine grid; both are sampled
+        y, u = predict(plant, tt, u, intersample="foh").y, u[::r]
+    elif r == 1:
+        y = predict(plant, t, u, oversample=oversample, intersample=hold).y  # a staircase needs no finer grid
+    elif hold == "zoh":
+        y = predict(plant, tt, np.repeat(u, r, axis=0), intersample="zoh").y
+    else:
+        uf = np.column_stack([np.interp(tt, t, u[:, j]) for j in range(u.shape[1])])
+        y = predict(plant, tt, uf, oversample=max(1, -(-int(oversample) // r)), intersample="foh").y
+    k = int(round(delay * fs * r))
+    if k:
+        y = np.concatenate([np.zeros((min(k, y.shape[0]), y.shape[1])), y[:max(y.shape[0] - k, 0)]])
+    return u, y[::r] if r > 1 else y
+
+
 def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: float = RIG_FS_HZ,
                      amplitude: float = 1.0, noise: float = 0.0, seed: int = 0, oversample: int = 8,
                      force: bool = False, intersample: str = "foh", offset_y: float = 0.0, drift_y: float = 0.0,
-                     **exc_kwargs) -> Log:
+                     delay: float = 0.0, **exc_kwargs) -> Log:
     """A synthetic FSM log: the excitation on every input, the model's output plus noise.
 
     MIMO models get independent excitations per input (seeds ``seed + j``).
@@ -89,6 +126,10 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     offset_y, drift_y : float
         A sensor offset (µrad) and the amplitude of a slow drift (µrad, a 0.05 Hz sine of seeded phase)
         added to every output.
+    delay : float
+        An input-to-output latency (s) on top of the model's own (``model.delay``), simulated by running
+        the plant on a grid that makes it whole steps (it must be a multiple of 1/:data:`MAX_DELAY_GRID`
+        of that grid's step): a DAC's and an ADC's conversion.
 
     Examples
     --------
@@ -99,17 +140,10 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     """
     _check_excitation(fs, amplitude=amplitude, noise=noise, seed=seed, **exc_kwargs)
     hold = check_intersample(intersample, field="--intersample")
+    check_option(delay, "--delay", minimum=0, exclusive=False, maximum=MAX_DELAY_S)
     t = _time(duration, fs, force)
-    # a smooth input: the plant driven on a grid 4·oversample finer (straight lines there lose < 1e-4 to fs/5)
-    r = 4 * max(int(oversample), BL_OVERSAMPLE) if hold == "bl" else 1
-    tt = np.arange(t.size * r) / (r * fs)
-    u = np.column_stack([excitation(kind, tt, amplitude, seed=seed + j, **exc_kwargs)
-                         for j in range(model.ninputs)])
-    if hold == "bl":  # the smooth input drives the plant on the fine grid; both are sampled
-        y = predict(model, tt, u, intersample="foh").y[::r]
-        u = u[::r]
-    else:
-        y = predict(model, t, u, oversample=oversample, intersample=hold).y  # a staircase needs no finer grid
+    u, y = _true_response(model, t, fs, hold, oversample, model.delay + delay,
+                          lambda tt, j: excitation(kind, tt, amplitude, seed=seed + j, **exc_kwargs))
     rng = np.random.default_rng(seed + 10_000)
     y = y + noise * rng.standard_normal(y.shape)
     if offset_y or drift_y:
@@ -117,6 +151,8 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     meta = {"device": "fsm", "fs": fs, "excitation": kind, "amplitude_V": amplitude, "noise_urad": noise,
             "seed": seed, "intersample": hold, "generator": f"apt-design {__version__}", **{k: v for k, v in exc_kwargs.items()}}
     meta.update({f"truth_{k}": v for k, v in model.provenance.items() if isinstance(v, (str, int, float))})
+    if model.delay + delay:
+        meta["truth_delay_s"] = model.delay + delay
     if offset_y or drift_y:
         meta.update({"offset_urad": offset_y, "drift_urad": drift_y, "drift_hz": DRIFT_HZ})
     return make_log(t, u=u if model.ninputs > 1 else u[:, 0], y=y if model.noutputs > 1 else y[:, 0],

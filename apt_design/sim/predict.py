@@ -5,7 +5,8 @@ log's ``intersample`` (:mod:`apt_design.sim.hold`: a DAC's hold, straight lines,
 band-limited input). The hysteresis is evaluated exactly along that path (it is rate
 independent) and the linear part is discretised exactly for it. With straight lines,
 ``oversample`` > 1 evaluates the hysteresis at intermediate points too, which matters only when
-H bends strongly within one sample.
+H bends strongly within one sample. A model's input delay (``model.delay``) is simulated exactly, whole
+and fractional samples (:mod:`apt_design.sim.delay`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from ..errors import ConfigError, LogError, ModelError
 from ..io.limits import check_samples
 from ..io.logs import Log
 from ..models.fsm import FSMModel, unstable_poles
+from .delay import delay_states
 from .hold import check_intersample, discretize_hold, fine_grid, log_intersample
 
 __all__ = ["prediction_warnings", "Prediction", "predict", "discretize_foh", "simulate_linear", "nrmse", "trend_basis",
@@ -116,18 +118,28 @@ def predict(model: FSMModel, t, u, *, oversample: int = 1, intersample: str | No
     else:
         uu, r = fine_grid(u, hold, int(oversample))
         vv = model.hysteresis_output(uu)
-    G = model.linear
-    if G.nstates == 0:
-        y = vv @ np.asarray(G.D, float).T
-    else:
-        d = discretize_hold(G.A, G.B, G.C, G.D, dt / r, hold)
-        y = simulate_linear(d.Ad, d.Bd, d.Cd, d.Dd, vv, x0=-d.G2 @ vv[0])  # at rest: x(0) = 0
+    y = _linear_response(model, vv, dt / r, hold)
     bad = np.flatnonzero(~np.all(np.isfinite(y), axis=1))
     if bad.size:
         raise ModelError(f"the simulation overflows (non-finite output from sample {bad[0] // r + 1}): the model is "
                          "too ill-scaled or too unstable to simulate; balance its realization and check its units",
                          field="linear")
     return Prediction(t=t, y=y[::r], v=vv[::r])
+
+
+def _linear_response(model: FSMModel, vv: np.ndarray, h: float, hold: str) -> np.ndarray:
+    """GL's response on the grid of step ``h`` to its input ``vv``, from rest, ``model.delay`` late."""
+    G = model.linear
+    D = np.asarray(G.D, float)
+    if G.nstates == 0:
+        return delay_states(np.zeros((vv.shape[0], 0)), vv, np.zeros((0, 0)), np.zeros((0, vv.shape[1])), h,
+                            hold, model.delay / h)[1] @ D.T
+    d = discretize_hold(G.A, G.B, G.C, G.D, h, hold)
+    if not model.delay:
+        return simulate_linear(d.Ad, d.Bd, d.Cd, d.Dd, vv, x0=-d.G2 @ vv[0])  # at rest: x(0) = 0
+    xi = simulate_linear(d.Ad, d.Bd, np.eye(d.Ad.shape[0]), np.zeros_like(d.Bd), vv, x0=-d.G2 @ vv[0])
+    X, v = delay_states(xi + vv @ d.G2.T, vv, G.A, G.B, h, "zoh" if hold == "zoh" else "foh", model.delay / h)
+    return X @ np.asarray(G.C, float).T + v @ D.T
 
 
 def prediction_warnings(model: FSMModel) -> list[str]:
