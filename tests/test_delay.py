@@ -135,3 +135,20 @@ def test_a_stated_delay_gives_the_mirror_and_an_unstated_one_does_not():
     assert err < 0.01
     unstated = identify_fsm(logs.train)
     assert np.max(np.abs(kdgl(unstated.model, f) / kdgl(d.model, f) - 1)) > 10 * max(err, 1e-3)
+
+
+def test_a_controller_is_designed_and_checked_with_the_models_delay(tmp_path):
+    # the plant d·GL carries the model's delay (Padé) on top of the loop's 1.5 samples: the same PI loses the phase
+    # the delay takes at the crossover
+    from apt_design.models.modelfile import save_fsm_model
+    from apt_design.stages.pi import design_fsm_pi
+
+    pm = {}
+    for d in (0.0, 2.0):
+        path = save_fsm_model(tmp_path / f"m{d:g}.json", replace(paper_sim_fsm(), delay=d / FS))
+        res = design_fsm_pi(path, tmp_path / f"pi{d:g}.json", method="given", kp=0.0052, ki=23.0, figure=False)
+        pm[d] = (res.design.margins.phase_margin_deg, res.design.margins.crossover_hz)
+    drop = 360.0 * pm[0.0][1] * 2.0 / FS
+    assert pm[0.0][0] - pm[2.0][0] == pytest.approx(drop, rel=0.05)
+    assert paper_sim_fsm().plant().nstates == paper_sim_fsm().linear.nstates
+    assert replace(paper_sim_fsm(), delay=1e-4).plant().nstates == paper_sim_fsm().linear.nstates + 4

@@ -78,6 +78,10 @@ def balance_ss(sys: control.StateSpace) -> control.StateSpace:
     return control.ss(Ti @ A @ T, Ti @ B, C @ T, D, sys.dt)
 
 
+PLANT_PADE_ORDER = 4
+"""Padé order of a model's input delay in the plant a controller is designed on: for delays up to 3 samples at
+10 kHz its phase is within 0.25° of the delay's to 2 kHz."""
+
 MAX_DELAY_S = 1.0
 """Largest input delay a model may state (s): a second is far beyond any rig's conversions."""
 
@@ -197,6 +201,21 @@ class FSMModel:
         if not self.hysteresis:
             return np.ones(self.ninputs)
         return np.array([h.d for h in self.hysteresis])
+
+    def plant(self, output: int = 0, input: int = 0, pade_order: int = PLANT_PADE_ORDER) -> control.StateSpace:
+        """The small-signal plant d·GL of one channel that a controller is designed on, with the model's input
+        delay in series as a Padé approximant of ``pade_order`` (d·GL alone without a delay).
+
+        Examples
+        --------
+        >>> m = paper_sim_fsm()
+        >>> round(float(np.real(m.plant()(0))), 3)   # d·K = 1.408 · 20
+        28.16
+        """
+        G = self.nominal_slope[input] * control.ss(self.linear[output, input])
+        if not self.delay:
+            return G
+        return control.series(control.ss(control.tf(*control.pade(self.delay, pade_order))), G)
 
     def hysteresis_output(self, u: np.ndarray) -> np.ndarray:
         """v = H(u) per input column; u of shape (n, m)."""

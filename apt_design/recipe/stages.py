@@ -300,7 +300,7 @@ def _simulate(recipe, st, done, out):
     m = t >= 0.01
     sm = step_metrics(t[m] - 0.01, step.y[m], final_value=100.0)
     on = plant if "truth" in st.spec else model  # the margins of the loop on the true unit when there is one
-    L = control.series(control.ss(K), on.nominal_slope[0] * control.ss(on.linear), loop_delay(fs))
+    L = control.series(control.ss(K), on.plant(), loop_delay(fs))
     mg = loop_margins(L)
     scan = run(scanning_reference(t))
     point = run(pointing_reference(t))
@@ -322,7 +322,7 @@ def _simulate(recipe, st, done, out):
             np.savez_compressed(fh, t=t, step_y=step.y, step_u=step.u, scan_e=scan.r - scan.y,
                                 point_e=point.r - point.y)
     arts = [p.name, f"{st.name}_runs.npz"]
-    loop_figure(model.nominal_slope[0] * control.ss(model.linear), control.ss(K), LOOP_DELAY_SAMPLES / fs,
+    loop_figure(model.plant(), control.ss(K), LOOP_DELAY_SAMPLES / fs,
                 out / f"{st.name}_loop.png", title=f"{res['label']}: loop d·GL·K with the 1.5-sample delay")
     arts.append(f"{st.name}_loop.png")
     if inv is not None and plant.hysteresis:

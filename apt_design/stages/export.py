@@ -152,7 +152,7 @@ def _export_controller(d: dict, src, fs, fmt, name, out, method, prewarp_hz, pre
         info.update({"kp": c.kp, "ki": c.ki, "umin": umin, "umax": umax, "antiwindup": antiwindup})
     if model is not None:
         m = load_fsm_model(model)
-        G = m.nominal_slope[0] * m.linear[0, 0]
+        G = m.plant()
         dm = discrete_loop_margins(G, kd, 1)
         info["discrete_loop_margins"] = dm
         for key, lim, unit in (("phase_margin_deg", MARGIN_DROP_WARN_DEG, "deg"),

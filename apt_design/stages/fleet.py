@@ -41,7 +41,7 @@ def design_fleet_robust(model_paths, out_path, *, cover: float = 1.2, weights="p
     if len(paths) < 2:
         raise ConfigError(f"a fleet needs at least two identified units, got {len(paths)}", field="models")
     models = [load_fsm_model(p) for p in paths]
-    fu = fleet_uncertainty([m.nominal_slope[0] * control.ss(m.linear) for m in models], cover=cover)
+    fu = fleet_uncertainty([m.plant() for m in models], cover=cover)
     if progress:
         progress(f"fleet of {len(models)} units: nominal {paths[fu.nominal].parent.name}, relative spread peak "
                  f"{fu.peak:.3g}; designing for it")

@@ -54,7 +54,8 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
                   relay: float = 1.0, relay_log=None, tau_c: float | None = None, input_index: int = 0,
                   output_index: int = 0, figure: bool = True, kp: float | None = None,
                   ki: float | None = None, force: bool = False, min_gm_db: float = PI_MIN_GM_DB) -> PIStageResult:
-    """Design a PI on d·GL of the model file, verify it, and write the controller file.
+    """Design a PI on d·GL of the model file (with its input delay, where it states one), verify it, and write the
+    controller file.
 
     Method ``target`` puts the crossover at ``crossover_hz`` with ``phase_margin``; without
     ``crossover_hz`` (the default) at the fastest crossover that keeps ``phase_margin`` and
@@ -87,7 +88,7 @@ def design_fsm_pi(model_path, out_path, *, method: str = "target", phase_margin:
     if not (0 <= input_index < m.ninputs and 0 <= output_index < m.noutputs):
         raise ConfigError(f"channel ({output_index}, {input_index}) outside the {m.noutputs}x{m.ninputs} model",
                           path=model_path, field="--input")
-    G = m.nominal_slope[input_index] * m.linear[output_index, input_index]
+    G = m.plant(output_index, input_index)  # d·GL, with the model's own input delay where it states one
     delay = delay_samples / fs
     if method == "target" and crossover_hz is None:
         d = design_pi_fastest(G, phase_margin, delay, min_gm_db=min_gm_db, f_min=fs / 1e5, f_max=fs / 2)

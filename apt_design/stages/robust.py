@@ -298,7 +298,7 @@ def design_fsm_robust(model_path, out_path, *, weights="auto", mu: bool = False,
     check_states(m.linear.nstates, model_path, "linear.A", None if force else SYNTH_MAX_STATES)
     if m.ninputs != 1 or m.noutputs != 1:
         raise ConfigError("the paper's weighted structure is per axis (SISO model)", path=model_path, field="inputs")
-    G = m.nominal_slope[0] * control.ss(m.linear)
+    G = m.plant()  # d·GL, with the model's own input delay where it states one
     Gs, W, res, design_scale, auto = _problem(G, weights, method, eps, fs, design_scale, design_delay, targets,
                                               progress)
     K, mu_figs, fig, extra_figs = res.K, {}, None, []
