@@ -152,3 +152,24 @@ def test_a_controller_is_designed_and_checked_with_the_models_delay(tmp_path):
     assert pm[0.0][0] - pm[2.0][0] == pytest.approx(drop, rel=0.05)
     assert paper_sim_fsm().plant().nstates == paper_sim_fsm().linear.nstates
     assert replace(paper_sim_fsm(), delay=1e-4).plant().nstates == paper_sim_fsm().linear.nstates + 4
+
+
+@pytest.mark.parametrize("delay", [0.0, 1.0, 1.7])
+def test_the_closed_loop_runs_the_plant_with_its_delay(delay):
+    # the loop's applied input, replayed open loop through the delayed model under the DAC's hold, gives the loop's
+    # output: the augmented discrete plant is the exact delayed one (compiled and Python loops alike)
+    import control
+
+    from apt_design.export import discretize
+    from apt_design.sim.closed_loop import simulate_fsm_loop
+
+    m = replace(paper_sim_fsm(), delay=delay / FS)
+    kd = discretize(control.ss(control.tf([0.0052, 23.0], [1, 0])), FS)
+    t = np.arange(3000) / FS
+    r = np.where(t > 0.01, 100.0, 0.0)
+    run = simulate_fsm_loop(m, kd, t, r)
+    slow = simulate_fsm_loop(m, kd, t, r, fast=False)
+    assert np.allclose(run.y, slow.y, rtol=0, atol=1e-9 * np.abs(run.y).max())
+    replay = predict(m, t, run.u, intersample="zoh").y[:, 0]
+    assert np.allclose(replay, run.y, rtol=0, atol=1e-9 * np.abs(run.y).max())
+    assert abs(run.y[-1] - 100.0) < 5.0

@@ -3,7 +3,9 @@
 The controller's output is held by the DAC (zero-order hold) and applied one sample after the
 measurement it was computed from (computation delay). Through the hold the plant is exact in
 discrete time: the Bouc-Wen state moves only at the sample instants, and GL is discretised by
-ZOH. An optional feedforward adds to the controller's output.
+ZOH; a model's input delay (``plant.delay``, whole and fractional samples) is exact in it too, the delayed
+inputs kept as extra states (:func:`apt_design.sim.delay.zoh_delayed`). An optional feedforward adds to the
+controller's output.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import control
 import numpy as np
 
 from ..models.fsm import FSMModel
+from .delay import zoh_delayed
 
 __all__ = ["ClosedLoopRun", "simulate_fsm_loop", "plant_kernel_arrays", "controller_kernel_arrays"]
 
@@ -33,9 +36,14 @@ class ClosedLoopRun:
 
 
 def plant_kernel_arrays(plant: FSMModel, dt: float):
-    """GL discretised by ZOH as (A, B (n,), C (n,), D) and the Bouc-Wen row [has, d, α, β, γ, n], contiguous."""
-    Gd = control.c2d(control.ss(plant.linear), dt, "zoh")
-    A, B, C, D = (np.asarray(x, float) for x in (Gd.A, Gd.B, Gd.C, Gd.D))
+    """GL discretised by ZOH as (A, B (n,), C (n,), D), with the plant's input delay where it states one, and the
+    Bouc-Wen row [has, d, α, β, γ, n], contiguous."""
+    if plant.delay:
+        G = plant.linear
+        A, B, C, D = zoh_delayed(G.A, G.B, G.C, G.D, dt, plant.delay)
+    else:
+        Gd = control.c2d(control.ss(plant.linear), dt, "zoh")
+        A, B, C, D = (np.asarray(x, float) for x in (Gd.A, Gd.B, Gd.C, Gd.D))
     bw = plant.hysteresis[0] if plant.hysteresis else None
     bwa = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 1.0] if bw is None else [1.0, bw.d, bw.alpha, bw.beta, bw.gamma, bw.n])
     return (np.ascontiguousarray(A), np.ascontiguousarray(B[:, 0]), np.ascontiguousarray(C[0]), float(D[0, 0]),

@@ -18,7 +18,7 @@ import numpy as np
 
 from .hold import discretize_hold
 
-__all__ = ["split_delay", "delay_states", "delayed_input"]
+__all__ = ["split_delay", "delay_states", "delayed_input", "zoh_delayed"]
 
 WHOLE_TOL = 1e-9
 """A delay within this fraction of a step of a whole number of steps is that whole number."""
@@ -108,3 +108,46 @@ def delay_states(X, v, A, B, dt: float, hold: str, steps: float) -> tuple[np.nda
         Xs = X[:-1] @ d.Ad.T + v[:-1] @ G1.T + (v[1:] - v[:-1]) @ ((sigma / dt) * d.G2).T
     Xs = np.concatenate([Xs, X[-1:]])  # the last row is never read: shifted past the end
     return _shift(Xs, M + 1), delayed_input(v, steps, hold)
+
+
+def zoh_delayed(A, B, C, D, dt: float, delay: float) -> tuple:
+    """The exact discrete model of (A, B, C, D) under a DAC's hold with an input delay of ``delay`` seconds,
+    as one state space (the delayed inputs as extra states): for a loop run sample by sample.
+
+    With the delay (M + f)·dt, the sample k − M − 1 drives the plant for f·dt and the sample k − M for the
+    rest of the step; the last M + 1 inputs are the extra states (single input).
+
+    Examples
+    --------
+    >>> Ad, Bd, Cd, Dd = zoh_delayed([[0.0]], [[1.0]], [[1.0]], [[0.0]], 0.1, 0.15)   # x' = v, 1.5 steps late
+    >>> Ad.shape, [round(float(x), 12) for x in Ad[0]]
+    ((3, 3), [1.0, 0.05, 0.05])
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(x, float)) for x in (A, B, C, D))
+    n = A.shape[0]
+    M, f = split_delay(delay / dt)
+    full = discretize_hold(A, B, C, D, dt, "zoh")
+    if M == 0 and f == 0.0:
+        return full.Ad, full.Bd, C, D
+    q = M + (1 if f > 0.0 else 0)  # buffered inputs: z_i = v[k - i], i = 1..q
+    Ad = np.zeros((n + q, n + q))
+    Bd = np.zeros((n + q, 1))
+    Ad[:n, :n] = full.Ad
+    if f > 0.0:
+        late = discretize_hold(A, B, C, D, (1.0 - f) * dt, "zoh")  # the step's last (1 − f)·dt: sample k − M
+        early = discretize_hold(A, B, C, D, f * dt, "zoh")        # its first f·dt: sample k − M − 1
+        taps = {M: late.Bd[:, 0], M + 1: late.Ad @ early.Bd[:, 0]}
+    else:
+        taps = {M: full.Bd[:, 0]}
+    for lag, g in taps.items():  # lag 0 is the input itself
+        if lag == 0:
+            Bd[:n, 0] += g
+        else:
+            Ad[:n, n + lag - 1] += g
+    Bd[n, 0] = 1.0
+    for i in range(1, q):
+        Ad[n + i, n + i - 1] = 1.0
+    Cd = np.zeros((1, n + q))
+    Cd[0, :n] = C[0]
+    Cd[0, n + q - 1] = D[0, 0]  # the input the plant sees at the sample: v[k − q]
+    return Ad, Bd, Cd, np.zeros((1, 1))
