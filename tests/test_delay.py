@@ -1,5 +1,6 @@
-"""An input delay (apt_design.sim.delay): simulated exactly, whole and fractional samples, under every hold;
-recorded by the model file; fitted with the dynamics; stated to the identification."""
+"""Logs as a rig writes them: an input delay (apt_design.sim.delay) simulated exactly, whole and fractional samples,
+under every hold and in the closed loop; recorded by the model file; stated to the identification and the designs;
+and an output measured as a displacement at a lever arm."""
 
 from __future__ import annotations
 
@@ -173,3 +174,24 @@ def test_the_closed_loop_runs_the_plant_with_its_delay(delay):
     replay = predict(m, t, run.u, intersample="zoh").y[:, 0]
     assert np.allclose(replay, run.y, rtol=0, atol=1e-9 * np.abs(run.y).max())
     assert abs(run.y[-1] - 100.0) < 5.0
+
+
+def test_an_output_in_metres_with_a_lever_arm_is_the_same_angle(tmp_path):
+    # the same log written in µrad, in mrad, and as a displacement in mm at a 0.2 m lever arm loads as one angle
+    from apt_design.errors import LogError
+    from apt_design.io.logs import load_log, make_log, save_log
+
+    lg = generate_fsm_log(paper_sim_fsm(), "sine", duration=0.05, amplitude=20, freq=50)
+    ref = load_log(save_log(tmp_path / "a.npz", lg))
+    ways = {"mrad.csv": (1e-3, {}, "mrad"), "mm.npz": (0.2 * 1e-3, {"lever_arm_m": 0.2}, "mm"),
+            "um.csv": (0.5, {"lever_arm_m": "0.5"}, "um")}
+    for name, (scale, meta, unit) in ways.items():
+        p = save_log(tmp_path / name, make_log(lg.t, u=lg.u[:, 0], y=lg.y[:, 0] * scale, meta={**lg.meta, **meta},
+                                                 units={"t": "s", "u": "V", "y": unit}))
+        got = load_log(p)
+        assert got.units["y"] == "urad" and np.allclose(got.y, ref.y, rtol=1e-12, atol=0), name
+    for meta, unit, msg in (({"lever_arm_m": -1.0}, "mm", "positive"), ({"lever_arm_m": 0.2}, "urad", "length")):
+        p = save_log(tmp_path / "bad.npz", make_log(lg.t, u=lg.u[:, 0], y=lg.y[:, 0], meta={**lg.meta, **meta},
+                                                    units={"t": "s", "u": "V", "y": unit}))
+        with pytest.raises(LogError, match=msg):
+            load_log(p)

@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import LogError
 
 __all__ = ["INPUT_RE", "OUTPUT_RE", "GIMBAL_RE", "UNITS", "DEFAULT_UNITS", "signal_family", "parse_units",
-           "convert_units"]
+           "convert_units", "lever_arm_to_angle"]
 
 INPUT_RE = re.compile(r"^u(\d+|_az|_el)?$")
 OUTPUT_RE = re.compile(r"^y(\d+)?$")
@@ -99,3 +99,34 @@ def convert_units(cols: dict, units_spec: dict, path) -> tuple[dict, dict]:
             raise LogError(f"columns of family '{fam}' mix units ({out_units[fam]} and {canon})",
                            path=path, field="units")
     return conv, out_units
+
+
+def lever_arm_to_angle(cols: dict, units: dict, meta: Mapping, path) -> tuple[dict, dict]:
+    """Outputs measured as a displacement (``y`` a length) turned into the mirror's angle by the log's
+    ``lever_arm_m`` (m): θ = x / L (an optical lever's spot moves twice the tilt: state L as twice the
+    distance). Without the entry the columns are returned as they are; an entry on outputs that are
+    already an angle, or a lever arm that is not a positive number, is refused in one line.
+
+    Examples
+    --------
+    >>> cols, units = lever_arm_to_angle({"y": np.array([50.0])}, {"y": "um"}, {"lever_arm_m": 0.05}, "x.csv")
+    >>> cols["y"].tolist(), units["y"]
+    ([1000.0], 'urad')
+    """
+    L = meta.get("lever_arm_m")
+    if L is None:
+        return cols, units
+    if isinstance(L, str):  # a CSV header's entry
+        try:
+            L = float(L)
+        except ValueError:
+            pass
+    if isinstance(L, bool) or not isinstance(L, (int, float)) or not (np.isfinite(L) and L > 0):
+        raise LogError(f"lever arm {L!r} is not a positive number of metres", path=path, field="lever_arm_m")
+    if units.get("y") != _CANON[("y", "length")]:
+        raise LogError(f"a lever arm is given but y is {'an angle' if units.get('y') else 'missing'} "
+                       f"({units.get('y', 'no y column')}): give y as a length (units y=mm) or drop lever_arm_m",
+                       path=path, field="lever_arm_m")
+    # µm / m = µrad
+    out = {k: (v / float(L) if signal_family(k) == "y" else v) for k, v in cols.items()}
+    return out, {**units, "y": _CANON[("y", "angle")]}

@@ -25,7 +25,8 @@ from ..errors import LogError
 from .atomic import atomic_path
 from .files import not_a_file
 from .log_readers import READERS
-from .log_units import DEFAULT_UNITS, GIMBAL_RE, INPUT_RE, OUTPUT_RE, convert_units, parse_units, signal_family
+from .log_units import (DEFAULT_UNITS, GIMBAL_RE, INPUT_RE, OUTPUT_RE, convert_units, lever_arm_to_angle,
+                        parse_units, signal_family)
 
 __all__ = ["Log", "load_log", "save_log", "make_log"]
 
@@ -175,6 +176,7 @@ def load_log(path: str | Path, *, min_samples: int = 2, jitter_tol: float = 0.01
     _validate(cols, meta, path, min_samples=min_samples, jitter_tol=jitter_tol)
     units_spec = parse_units(meta.get("units"), path)
     cols, units = convert_units(cols, units_spec, path)
+    cols, units = lever_arm_to_angle(cols, units, meta, path)
     for k, v in cols.items():  # a conversion can overflow what was finite as written
         bad = ~np.isfinite(v)
         if bad.any():
