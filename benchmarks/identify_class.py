@@ -61,8 +61,8 @@ def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None
     output_error.JACOBIAN = jac  # this worker process's default
     d = draw_fsm(seed)
     lat = latency_of(seed) if variant == "latency" else 0.0
-    truth = replace(d, model=replace(d.model, delay=lat / fs)) if lat else d
-    logs = standard_logs(truth, intersample=VARIANTS[variant], fs=fs, **(OFFSET if variant == "offset" else {}))
+    logs = standard_logs(d, intersample=VARIANTS[variant], fs=fs, delay=lat / fs,
+                         **(OFFSET if variant == "offset" else {}))
     t0 = time.process_time()
     try:
         res = identify_fsm(logs.train, intersample=assume, trend=trend, delay_samples=lat if delay_known else 0.0)

@@ -89,7 +89,7 @@ def delay_states(X, v, A, B, dt: float, hold: str, steps: float) -> tuple[np.nda
     --------
     >>> X = np.array([[0.0], [1.0], [2.0]])                      # x' = v, v = 1/dt held
     >>> Xd, vd = delay_states(X, np.full((3, 1), 10.0), [[0.0]], [[1.0]], 0.1, "zoh", 0.5)
-    >>> [round(x, 12) for x in Xd[:, 0]], vd[:, 0].tolist()
+    >>> [round(float(x), 12) for x in Xd[:, 0]], vd[:, 0].tolist()
     ([0.0, 0.5, 1.5], [0.0, 10.0, 10.0])
     """
     X, v = np.asarray(X, float), np.asarray(v, float)

@@ -14,7 +14,7 @@ which the Bouc-Wen scale ambiguity (docs/physics.md, Bouc-Wen) leaves invariant.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.signal
@@ -126,19 +126,23 @@ class ClassLogs:
 
 
 def standard_logs(draw: FSMDraw, *, fs: float = RIG_FS_HZ, oversample: int = 10, f1: float = 2000.0,
-                  intersample: str = "foh", offset_y: float = 0.0, drift_y: float = 0.0) -> ClassLogs:
+                  intersample: str = "foh", offset_y: float = 0.0, drift_y: float = 0.0,
+                  delay: float = 0.0) -> ClassLogs:
     """The campaign of :func:`campaign_logs` for a draw, seeded by the draw's seed at its noise."""
     return campaign_logs(draw.model, seed=draw.seed, noise=draw.noise, fs=fs, oversample=oversample, f1=f1,
-                         intersample=intersample, offset_y=offset_y, drift_y=drift_y)
+                         intersample=intersample, offset_y=offset_y, drift_y=drift_y, delay=delay)
 
 
 def campaign_logs(m: FSMModel, *, seed: int, noise: float, fs: float = RIG_FS_HZ, oversample: int = 10,
                   f1: float = 2000.0, intersample: str = "foh", offset_y: float = 0.0,
-                  drift_y: float = 0.0) -> ClassLogs:
+                  drift_y: float = 0.0, delay: float = 0.0) -> ClassLogs:
     """Chirp and multisine (1 Hz-f1, small), sines at 1 and 10 Hz (large); held out: a 2 Hz triangle
     and 0-10 Hz random noise at 60 % of the large amplitude; ``noise`` µrad RMS on every output; the
     input between samples as ``intersample``, a sensor offset and drift on every log
-    (:func:`apt_design.sim.generate.generate_fsm_log`); the noise-free outputs are without them."""
+    (:func:`apt_design.sim.generate.generate_fsm_log`); the noise-free outputs are without them. ``delay`` (s)
+    delays every response (an input-to-output latency on top of the model's own), the noise-free ones too."""
+    if delay:
+        m = replace(m, delay=m.delay + delay)
     s, nz = 100 * int(seed), noise
     kw = dict(fs=fs, noise=nz, oversample=oversample, intersample=intersample, offset_y=offset_y, drift_y=drift_y)
     train = [generate_fsm_log(m, "chirp", duration=2, amplitude=SMALL_V, f0=1, f1=f1, seed=s + 1, **kw),
