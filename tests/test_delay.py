@@ -105,7 +105,7 @@ def test_the_output_error_fit_holds_the_stated_delay_and_why_it_is_stated():
     err = [np.max(np.abs(ft.hysteresis.d * np.array([complex(ft.linear(2j * np.pi * x)) for x in f]) / G0 - 1))
            for ft in fits]
     assert fits[0].delay == 1.375 and max(fits[0].rms_rel) < 1e-9 and err[0] < 1e-6
-    assert max(fits[1].rms_rel) < 1e-6 and err[1] > 1e-2
+    assert max(fits[1].rms_rel) < 1e-7 and err[1] > 0.1  # 4e-9 and 19 % here
 
 
 def test_a_generated_delay_must_fit_the_finest_grid_and_commands_take_it(tmp_path):

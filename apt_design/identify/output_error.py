@@ -331,7 +331,7 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
         over the log (:func:`apt_design.sim.predict.trend_basis`; 0: an offset); in :attr:`OEFit.trends`.
     delay : float
         The logs' input delay (log samples, :mod:`apt_design.sim.delay`), held: with every residue free the
-        modal form's zeros take up a delay (held 0.3 samples off, noise-free logs are fitted to 1e-8),
+        modal form's zeros take up a delay (held 0.3 samples off, noise-free logs are fitted to 4e-9),
         so the fit cannot find it; it is stated.
 
     Returns
