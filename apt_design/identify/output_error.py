@@ -39,8 +39,7 @@ from .oe_weights import log_weights
 from .oe_jacobian import block_states, fd_jacobian, fd_step, projector
 from .oe_modal import Modal, modal_from_poles, modal_ss, modal_state_space
 
-__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN",
-           "MAX_DELAY_SAMPLES"]
+__all__ = ["Modal", "modal_from_poles", "modal_ss", "OEFit", "OEProblem", "fit_output_error", "JACOBIAN"]
 
 
 @dataclass(frozen=True)
@@ -58,8 +57,11 @@ class OEFit:
     x: np.ndarray = field(repr=False, default=None)
     c: np.ndarray = field(repr=False, default=None)
     problem: "OEProblem" = field(repr=False, default=None, compare=False)
-    delay: float = 0.0
-    """The input delay (log samples), held."""
+
+    @property
+    def delay(self) -> float:
+        """The input delay (log samples) the fit held."""
+        return 0.0 if self.problem is None else self.problem.delay
 
     @property
     def trends(self) -> list:
@@ -71,9 +73,6 @@ class OEFit:
         q = self.problem.trend + 1
         return [list(map(float, self.c[k + q * i:k + q * (i + 1)])) for i in range(len(self.problem.logs))]
 
-
-MAX_DELAY_SAMPLES = 64.0
-"""Largest input delay (log samples) a fit takes."""
 
 JACOBIAN = "varpro"
 """Default Jacobian of :func:`fit_output_error` (``benchmarks/identify_class.py --compare`` times the other)."""
@@ -115,7 +114,6 @@ class OEProblem:
             bw0 = BoucWen(bw0.d / s, bw0.alpha / s, bw0.beta * s ** (bw0.n - 1), bw0.gamma * s ** (bw0.n - 1), bw0.n)
             self.h_ref = max(float(np.median([np.max(np.abs(bw0.h_path(u))) for u in self.u])), 1e-6)
         self.bw0 = bw0
-        self._grid_hold = "zoh" if self.hold == "zoh" else "foh"  # bl runs straight lines on its fine grid
         self.best = (np.inf, None)
         self._v_cache = (None, None)
         self._d_cache = (None, None)
@@ -193,7 +191,7 @@ class OEProblem:
             A, B = modal_state_space(m)
             if block is not None:
                 A, B = A[i:i + k, i:i + k], B[i:i + k]
-            X = [delay_states(x, w * v[:, None], A, B, self.dt, self._grid_hold, self.delay * self.r)[0]
+            X = [delay_states(x, w * v[:, None], A, B, self.dt, self.hold, self.delay * self.r)[0]
                  for x, v, w in zip(X, vs, self.w)]
         return np.vstack([x[::self.r] for x in X])
 
@@ -366,4 +364,4 @@ def fit_output_error(logs: Sequence[Log], poles0, bw0: BoucWen | None = None, *,
         budget = True
     m, bw, c, r = prob.solve(prob.best[1])
     return OEFit(modal_ss(m, c, 0.0), bw, m, float(r @ r), c0, prob.rms_per_log(r), run.n, budget,
-                 np.array(prob.best[1]), c, prob, prob.delay)
+                 np.array(prob.best[1]), c, prob)

@@ -17,9 +17,9 @@ from ..errors import ConfigError, LogError, check_option
 from ..io.logs import Log
 from ..sim.hold import common_intersample, with_intersample
 from .frf import is_broadband
-from .output_error import MAX_DELAY_SAMPLES
 
-__all__ = ["MAX_ORDER_LIMIT", "MIN_FSM_RATE_HZ", "Prepared", "prepare", "check_options", "check_logs"]
+__all__ = ["MAX_ORDER_LIMIT", "MIN_FSM_RATE_HZ", "MAX_DELAY_SAMPLES", "Prepared", "prepare", "check_options",
+           "check_logs"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,9 @@ def prepare(logs: Sequence[Log], intersample: str | None = None, delay_samples: 
                               "DAC's staircase; if the input was ramped or smooth, say --intersample foh or bl"]
     return Prepared(logs, m, p, fs, hold, [is_broadband(lg) for lg in logs], warn, float(delay_samples) / fs)
 
+
+MAX_DELAY_SAMPLES = 64.0
+"""Largest input delay (log samples) an identification is told."""
 
 MAX_ORDER_LIMIT = 200  # poles of one FSM model; the SISO plants here need 4-12, CubeSpec's MIMO fit 40-60
 

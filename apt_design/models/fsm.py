@@ -79,8 +79,7 @@ def balance_ss(sys: control.StateSpace) -> control.StateSpace:
 
 
 PLANT_PADE_ORDER = 4
-"""Padé order of a model's input delay in the plant a controller is designed on: for delays up to 3 samples at
-10 kHz its phase is within 0.25° of the delay's to 2 kHz."""
+"""Padé order of a model's input delay in the plant a controller is designed on."""
 
 MAX_DELAY_S = 1.0
 """Largest input delay a model may state (s): a second is far beyond any rig's conversions."""
@@ -150,8 +149,8 @@ class FSMModel:
     purely linear model. ``intersample`` is how the input of the logs it came from moved between
     samples (``zoh``, ``foh`` or ``bl``), what a prediction assumes where a log does not say; GL
     is the mirror's alone, without that hold. ``delay`` (s, ≥ 0) is the input-to-output latency the
-    logs showed (a DAC's and an ADC's conversion, a transport delay), stated apart from GL. This is the in-memory form of the model file
-    (docs/formats.md, model file).
+    logs showed (a DAC's and an ADC's conversion, a transport delay), stated apart from GL. This is the
+    in-memory form of the model file (docs/formats.md, model file).
 
     Examples
     --------
@@ -182,7 +181,8 @@ class FSMModel:
             raise ModelError(f"intersample {self.intersample!r} is not one of {', '.join(INTERSAMPLE)}",
                              field="intersample")
         if isinstance(self.delay, bool) or not (np.isfinite(self.delay) and 0.0 <= self.delay <= MAX_DELAY_S):
-            raise ModelError(f"delay {self.delay!r} s is not a number from 0 to {MAX_DELAY_S:g} s", field="input_delay_s")
+            raise ModelError(f"delay {self.delay!r} s is not a number from 0 to {MAX_DELAY_S:g} s",
+                             field="input_delay_s")
         if self.hysteresis and len(self.hysteresis) != self.linear.ninputs:
             raise ModelError(f"{len(self.hysteresis)} hysteresis entries for {self.linear.ninputs} inputs "
                              "(one per input, or none)", field="hysteresis")

@@ -76,8 +76,9 @@ def delay_states(X, v, A, B, dt: float, hold: str, steps: float) -> tuple[np.nda
         The continuous model.
     dt : float
         The grid's step (s).
-    hold : {"zoh", "foh"}
-        The input between grid points: held, or straight lines.
+    hold : {"zoh", "foh", "bl"}
+        The input between grid points: held (``zoh``), or straight lines (``foh``; ``bl``, which runs straight
+        lines on its fine grid).
     steps : float
         The delay in grid steps (≥ 0).
 

@@ -20,7 +20,7 @@ from ..errors import ConfigError, LogError, ModelError
 from ..io.limits import check_samples
 from ..io.logs import Log
 from ..models.fsm import FSMModel, unstable_poles
-from .delay import delay_states
+from .delay import delay_states, delayed_input
 from .hold import check_intersample, discretize_hold, fine_grid, log_intersample
 
 __all__ = ["prediction_warnings", "Prediction", "predict", "discretize_foh", "simulate_linear", "nrmse", "trend_basis",
@@ -132,13 +132,12 @@ def _linear_response(model: FSMModel, vv: np.ndarray, h: float, hold: str) -> np
     G = model.linear
     D = np.asarray(G.D, float)
     if G.nstates == 0:
-        return delay_states(np.zeros((vv.shape[0], 0)), vv, np.zeros((0, 0)), np.zeros((0, vv.shape[1])), h,
-                            hold, model.delay / h)[1] @ D.T
+        return delayed_input(vv, model.delay / h, hold) @ D.T
     d = discretize_hold(G.A, G.B, G.C, G.D, h, hold)
     if not model.delay:
         return simulate_linear(d.Ad, d.Bd, d.Cd, d.Dd, vv, x0=-d.G2 @ vv[0])  # at rest: x(0) = 0
     xi = simulate_linear(d.Ad, d.Bd, np.eye(d.Ad.shape[0]), np.zeros_like(d.Bd), vv, x0=-d.G2 @ vv[0])
-    X, v = delay_states(xi + vv @ d.G2.T, vv, G.A, G.B, h, "zoh" if hold == "zoh" else "foh", model.delay / h)
+    X, v = delay_states(xi + vv @ d.G2.T, vv, G.A, G.B, h, hold, model.delay / h)
     return X @ np.asarray(G.C, float).T + v @ D.T
 
 
