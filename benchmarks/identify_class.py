@@ -1,7 +1,7 @@
 """apt-identify fsm across the FSM class: seeded generated FSMs, each identified from its own logs.
 
 Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0] [--jobs CORES] [--compare]
-     [--variant foh|zoh|smooth|offset|latency] [--assume foh|zoh|bl] [--fs 10000] [--delay-known]
+     [--variant foh|zoh|smooth|offset|latency] [--assume foh|zoh|bl] [--fs 10000] [--delay-known | --delay-auto]
 
 Each draw (:func:`apt_design.sim.fsm_class.draw_fsm`: 1-2 lags, 1-4 modes 100 Hz-4.5 kHz with
 ζ 0.01-0.6, up to two zero pairs, Bouc-Wen with n = 1 or not, noise 0.01-0.2 µrad) is simulated
@@ -24,8 +24,10 @@ offset and a 0.3 µrad drift at 0.05 Hz to every zoh log, and ``--trend 2`` fits
 scored with their own offset and drift fitted, the truth's floor alike). The table adds the K·d·GL
 error from 1 Hz to 1 kHz against the truth without the hold. ``latency`` delays every zoh log's response by
 0-3 samples (seeded per plant, a multiple of 1/16: :func:`latency_of`); ``--delay-known`` states that delay
-to the identification (``delay_samples``), otherwise it is not told. The K·d·GL errors are the
-mirror's alone: the delay is stated apart from GL.
+to the identification (``delay_samples``), ``--delay-auto`` has it estimated (``delay_samples="auto"``), otherwise
+it is not told. The K·d·GL errors are the mirror's alone: the delay is stated apart from GL; with a latency or an
+estimated delay the table adds the error of K·d·GL·e^(−sτ) with the model's delay against the logs' (what the loop
+sees) and how far the model's delay is from the latency.
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ def latency_of(seed: int) -> float:
 
 
 def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None = None, fs: float = 1e4,
-        trend: int | None = None, delay_known: bool = False) -> dict:
+        trend: int | None = None, delay: str = "none") -> dict:
     output_error.JACOBIAN = jac  # this worker process's default
     d = draw_fsm(seed)
     lat = latency_of(seed) if variant == "latency" else 0.0
@@ -65,16 +67,20 @@ def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None
                          **(OFFSET if variant == "offset" else {}))
     t0 = time.process_time()
     try:
-        res = identify_fsm(logs.train, intersample=assume, trend=trend, delay_samples=lat if delay_known else 0.0)
+        res = identify_fsm(logs.train, intersample=assume, trend=trend,
+                           delay_samples={"known": lat, "auto": "auto"}.get(delay, 0.0))
     except LogError as exc:  # a refusal is a result: counted, its line kept
         nan = float("nan")
         return {"seed": seed, "held": nan, "ratio": nan, "shape": nan, "band": nan, "z": nan, "ok_shape": False,
                 "cpu": time.process_time() - t0, "zeros": d.n_zero_pairs > 0, "n1": d.model.hysteresis[0].n == 1,
-                "form": f"refused: {exc.message[:90]}", "states": (0, d.model.linear.nstates), "lat": lat}
+                "form": f"refused: {exc.message[:90]}", "states": (0, d.model.linear.nstates), "lat": lat,
+                "loop": nan, "delay": nan}
     cpu = time.process_time() - t0
     se, (f_lo, f_hi) = shape_error(res.model, d.model, logs.train[0])
     fb = np.logspace(0, 3, 200)
     band_err = float(np.max(np.abs(kdgl(res.model, fb) / kdgl(d.model, fb) - 1)))
+    lag = np.exp(-2j * np.pi * fb * (res.model.delay - lat / fs))  # the model's delay against the logs'
+    loop_err = float(np.max(np.abs(kdgl(res.model, fb) * lag / kdgl(d.model, fb) - 1)))
     f = np.logspace(np.log10(f_lo), np.log10(f_hi), 100)
     err = np.abs(kdgl(res.model, f) / kdgl(d.model, f) - 1)
     rel = np.interp(np.log(f), np.log(res.band.f), res.band.rel)
@@ -85,7 +91,8 @@ def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None
             "band": band_err,
             "z": float(np.max(err / rel)), "ok_shape": bool(np.all(err <= np.maximum(0.01, 3 * rel))), "cpu": cpu, "zeros": d.n_zero_pairs > 0,
             "n1": d.model.hysteresis[0].n == 1, "form": res.linear_form,
-            "states": (res.model.linear.nstates, d.model.linear.nstates), "lat": lat}
+            "states": (res.model.linear.nstates, d.model.linear.nstates), "lat": lat, "loop": loop_err,
+            "delay": res.model.delay * fs}
 
 
 def oracle(seed: int) -> float:
@@ -113,6 +120,10 @@ def _report(title: str, rows: list, a) -> None:
     print(_row("held-out NRMSE / noise floor", [r["ratio"] for r in rows], lambda v: f"{v:.2f}"))
     print(_row("K·d·GL shape error (coherence > 0.99)", [r["shape"] for r in rows], pct))
     print(_row("K·d·GL error, 1 Hz-1 kHz", [r["band"] for r in rows], pct))
+    if a.variant == "latency" or a.delay_auto:
+        print(_row("K·d·GL·e^(-sτ) error, 1 Hz-1 kHz (the model's delay against the logs')", [r["loop"] for r in rows],
+                   pct))
+        print(_row("|delay - latency| (samples)", [abs(r["delay"] - r["lat"]) for r in rows], lambda v: f"{v:.3f}"))
     print(_row("shape error / model's 1σ band", [r["z"] for r in rows], lambda v: f"{v:.2f}"))
     print(_row("CPU time per plant (s)", [r["cpu"] for r in rows], lambda v: f"{v:.1f}"))
     ok_held = sum(r["held"] <= max(0.002, 2 * r["held"] / r["ratio"]) for r in rows)
@@ -135,14 +146,16 @@ def main() -> None:
     ap.add_argument("--fs", type=float, default=1e4, help="the logs' sample rate (Hz)")
     ap.add_argument("--trend", type=int, default=None, help="fit each log's offset and drift (Legendre degree)")
     ap.add_argument("--delay-known", action="store_true", help="latency: state each plant's delay")
+    ap.add_argument("--delay-auto", action="store_true", help="estimate each plant's delay (delay_samples='auto')")
     ap.add_argument("--assume", choices=["zoh", "foh", "bl"], default=None,
                     help="identify as if the logs had this hold (default: what they state)")
     a = ap.parse_args()
     seeds = list(range(a.seed, a.seed + a.n))
+    mode = "known" if a.delay_known else "auto" if a.delay_auto else "none"
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.jobs, mp_context=mp.get_context("fork")) as ex:
         rows = list(ex.map(one, seeds, ["varpro"] * a.n, [a.variant] * a.n, [a.assume] * a.n, [a.fs] * a.n,
-                            [a.trend] * a.n, [a.delay_known] * a.n))
+                            [a.trend] * a.n, [mode] * a.n))
         wall = time.perf_counter() - t0
         ref = list(ex.map(one, seeds, ["2-point"] * a.n, [a.variant] * a.n, [a.assume] * a.n)) if a.compare else None
         over = [s for s, r in zip(seeds, rows) if r["shape"] > 0.01] if a.oracle else []
@@ -150,11 +163,12 @@ def main() -> None:
     for s, r in zip(seeds, rows):
         print(f"seed {s}: held-out {100 * r['held']:.3f} % ({r['ratio']:.2f}x floor), shape {100 * r['shape']:.3f} % "
               f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}"
-              + (f", latency {r['lat']:g} samples" if r.get("lat") else ""), flush=True)
+              + (f", latency {r['lat']:g} samples" if r.get("lat") else "")
+              + (f", delay {r['delay']:.3f} samples" if a.delay_auto else ""), flush=True)
     how = (f"logs {a.variant} at {a.fs:g} Hz" + (f", identified as {a.assume}" if a.assume else "")
            + (f", offset and drift fitted (degree {a.trend})" if a.trend is not None else "")
-           + (", 0-3 samples of latency" + (" stated" if a.delay_known else " not stated")
-              if a.variant == "latency" else ""))
+           + (", 0-3 samples of latency" + {"known": " stated", "auto": "", "none": " not stated"}[mode]
+              if a.variant == "latency" else "") + (", delay estimated (--delay auto)" if a.delay_auto else ""))
     _report(f"Identification across the FSM class ({how})", rows, a)
     print(f"{a.n} plants in {wall:.0f} s wall on {a.jobs} process(es)")
     for s, e in best.items():

@@ -8,6 +8,7 @@ from typing import List, Literal, Optional
 import numpy as np
 import typer
 
+from ..errors import ConfigError
 from .common import JSON, echo, entry_point, make_app, progress_printer, refuse_overwrite, result, set_json, warn
 
 app = make_app("Identify FSM and gimbal models from rig logs.")
@@ -34,10 +35,10 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
         trend: Optional[int] = typer.Option(None, "--trend", min=0, max=2,
                                             help="Fit each log's output offset (0) and drift (1, 2: Legendre degree) "
                                                  "with the dynamics (SISO); default none."),
-        delay: float = typer.Option(0.0, "--delay", min=0.0,
-                                    help="The logs' input-to-output delay in samples, whole and fractional (a DAC's "
-                                         "and an ADC's conversion); simulated in every fit, stated in the model "
-                                         "apart from GL; default none."),
+        delay: str = typer.Option("0", "--delay", metavar="SAMPLES|auto",
+                                  help="The logs' input-to-output delay in samples, whole and fractional (a DAC's "
+                                       "and an ADC's conversion), or auto: estimated from the FRF (SISO); simulated "
+                                       "in every fit, stated in the model apart from GL; default none."),
         figures: bool = typer.Option(True, help="Write Bode, hysteresis and residual figures beside the model."),
         json_out: bool = JSON) -> None:
     """Identify GL and the Bouc-Wen hysteresis from FSM logs (SISO or MIMO); print a summary.
@@ -61,12 +62,13 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
                        structured=structured, max_order=max_order, refine=refine, weighting=weighting,
                        time_budget=time_budget, progress=say, bouc_wen_n=bouc_wen_n, intersample=intersample,
-                       trend=trend, delay_samples=delay)
+                       trend=trend, delay_samples=_delay_option(delay))
     path = save_fsm_model(output, res.model)
     m = res.model
     echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}; "
          f"input between samples: {m.intersample}" +
-         (f"; input delay {m.delay * 1e6:.4g} µs ({m.delay * loaded[0].fs:.4g} samples)" if m.delay else ""))
+         (f"; input delay {m.delay * 1e6:.4g} µs ({m.delay * loaded[0].fs:.4g} samples)" if m.delay else "") +
+         ("" if m.delay or delay.strip().lower() != "auto" else "; no input delay found"))
     if res.factors:
         fa = res.factors
         echo(f"  K = {fa['K']:.6g}; lags tau = " + ", ".join(f"{t:.4g} s" for t in fa["lags_tau_s"]))
@@ -150,8 +152,6 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
         try:
             cands = tuple(int(x) for x in candidates.split(","))
         except ValueError:
-            from ..errors import ConfigError
-
             raise ConfigError(f"'{candidates}' is not a comma-separated list of orders", field="--candidates") from None
         with np.errstate(all="ignore"):
             (poles, e, _), table = select_level_scheduled(fit_set, val, cands, progress=say)
@@ -172,12 +172,20 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
         echo(f"  {lg.name:<32} level {input_level(lg):.4g}  NRMSE {100 * scores[lg.name]:.2f} %")
 
 
+def _delay_option(text: str) -> float | str:
+    """``--delay``: a number of samples, or ``auto``."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError(f"must be a number of samples or auto, got {text!r}", field="--delay") from None
+
+
 def _int_list(text: str, option: str) -> tuple:
     try:
         return tuple(int(x) for x in text.split(","))
     except ValueError:
-        from ..errors import ConfigError
-
         raise ConfigError(f"'{text}' is not a comma-separated list of integers", field=option) from None
 
 

@@ -22,9 +22,9 @@ from ..sim.predict import predict, trend_basis
 from .frf import FRF
 from .order import continuous_from_vf
 from .oe_weights import log_weights
-from .structured import bounds, factors_from_poles_zeros, factors_to_ss, fit_factors, pack, unpack
+from .structured import Factors, bounds, factors_from_poles_zeros, factors_to_ss, fit_factors, pack, unpack
 
-__all__ = ["structured_candidates", "refine_through_gl", "refine_joint", "bic"]
+__all__ = ["candidate_starts", "n_params", "structured_candidates", "refine_through_gl", "refine_joint", "bic"]
 
 
 def bic(ssr: float, n_points: int, n_params: int) -> float:
@@ -32,16 +32,15 @@ def bic(ssr: float, n_points: int, n_params: int) -> float:
     return N * np.log(max(ssr, 1e-300) / N) + n_params * np.log(N)
 
 
-def structured_candidates(frf: FRF, n: int, vf_sys, vf_err: float, n_zeros, n_modes, progress):
-    """Factor-form fits started from the vector fits of order n and n + 1, with and without their zeros;
-    the best by BIC, with the vector fit's BIC for comparison (both on the same weighted residuals)."""
-    W = frf.weight
-    scale2 = float(np.sum(np.abs(frf.G * W) ** 2))
+def candidate_starts(frf: FRF, n: int, vf_sys):
+    """Starting factor forms from the vector fits of order n (``vf_sys``) and n + 1: their in-band poles with and
+    without their zeros, and with no, one or two lags near the top of the band added; the lowest measured
+    frequency stands in for DC."""
     fmin, fmax = float(frf.f.min()), float(frf.f.max())
-    cands = []
     g0 = complex(frf.G[0, 0, 0])
-    K0 = abs(g0) * (1.0 if g0.real >= 0 else -1.0)  # the lowest measured frequency stands in for DC
-    lag_sets = {0: (), 1: (1 / (2 * np.pi * fmax / 2),), 2: (1 / (2 * np.pi * fmax / 4), 1 / (2 * np.pi * fmax))}
+    K0 = abs(g0) * (1.0 if g0.real >= 0 else -1.0)
+    lag_sets = ((), (1 / (2 * np.pi * fmax / 2),), (1 / (2 * np.pi * fmax / 4), 1 / (2 * np.pi * fmax)))
+    out = []
     for order in (n, n + 1):
         try:
             sys_o = vf_sys if order == n else continuous_from_vf(frf, order)[0]
@@ -50,23 +49,35 @@ def structured_candidates(frf: FRF, n: int, vf_sys, vf_err: float, n_zeros, n_mo
         poles = np.linalg.eigvals(sys_o.A)
         in_band = (np.abs(poles) > 2 * np.pi * fmin / 2) & (np.abs(poles) < 2 * np.pi * fmax * 3)
         base = factors_from_poles_zeros(poles[in_band], control.zeros(sys_o), K0, fmax)
-        pair_sets = [base.pairs, tuple((w, x, None, None) for w, x, _, _ in base.pairs)]
-        for pairs in pair_sets:
-            for nl, taus in lag_sets.items():
-                init = type(base)(K0, taus, pairs)
-                if n_zeros is not None and init.n_zeros != int(n_zeros):
-                    continue
-                if n_modes is not None and len(init.pairs) != int(n_modes):
-                    continue
-                try:
-                    with np.errstate(over="ignore", invalid="ignore"):
-                        fa, err = fit_factors(frf.f, frf.G, W, frf.fs, init, intersample=frf.intersample)
-                except (np.linalg.LinAlgError, ValueError):
-                    continue
-                if not np.isfinite(err):
-                    continue
-                k = 1 + len(fa.taus) + 2 * len(fa.pairs) + fa.n_zeros
-                cands.append((fa, err, bic(err ** 2 * scale2, frf.f.size, k)))
+        for pairs in (base.pairs, tuple((w, x, None, None) for w, x, _, _ in base.pairs)):
+            out += [Factors(K0, taus, pairs) for taus in lag_sets]
+    return out
+
+
+def n_params(fa: Factors) -> int:
+    """Free parameters of a factor form: K, the lags, two per pole pair and two per zero pair."""
+    return 1 + len(fa.taus) + 2 * len(fa.pairs) + fa.n_zeros
+
+
+def structured_candidates(frf: FRF, n: int, vf_sys, vf_err: float, n_zeros, n_modes, progress):
+    """Factor-form fits started from the vector fits of order n and n + 1, with and without their zeros;
+    the best by BIC, with the vector fit's BIC for comparison (both on the same weighted residuals)."""
+    W = frf.weight
+    scale2 = float(np.sum(np.abs(frf.G * W) ** 2))
+    cands = []
+    for init in candidate_starts(frf, n, vf_sys):
+        if n_zeros is not None and init.n_zeros != int(n_zeros):
+            continue
+        if n_modes is not None and len(init.pairs) != int(n_modes):
+            continue
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                fa, err = fit_factors(frf.f, frf.G, W, frf.fs, init, intersample=frf.intersample)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        if not np.isfinite(err):
+            continue
+        cands.append((fa, err, bic(err ** 2 * scale2, frf.f.size, n_params(fa))))
     if not cands:
         if n_zeros is not None or n_modes is not None:
             raise ConfigError("no factor form with the requested --zeros/--modes fits; change --poles", field="--modes")

@@ -42,7 +42,8 @@ from .order import continuous_from_vf, select_order
 from .oe_uncertainty import response_band
 from .oe_weights import log_likelihood_bic, residual_levels
 from .output_error import OEFit, fit_output_error
-from .prepare import check_options, prepare
+from .delay_estimate import estimate_delay
+from .prepare import MAX_DELAY_SAMPLES, check_options, prepare
 from .structured import factors_from_poles_zeros, factors_to_ss
 
 __all__ = ["FSMIdentification", "identify_fsm", "estimate_frf", "select_order", "NORMALISATION"]
@@ -270,19 +271,27 @@ def _factor_route(linear: FSMModel, fa, bw: BoucWen, logs, other, frf: FRF, tren
     return linear.linear, bw, fa.to_dict(), joint
 
 
-def _frf_and_order(logs, is_bb, n_poles, max_order: int, weighting: str, progress, delay: float):
+def _frf_and_order(logs, is_bb, n_poles, max_order: int, weighting: str, progress, delay: float | None):
+    """The broadband logs' FRF with the input delay taken out (``None``: estimated, SISO), its vector-fit order
+    and table, and the delay (s)."""
     broad = [lg for lg, b in zip(logs, is_bb) if b]
     if not broad:
         raise ConfigError("no broadband log (chirp, multisine or noise over more than a decade) for the linear "
                           "part: " + ", ".join(lg.name for lg in logs), field="LOG")
     _say(progress, f"linear part from {len(broad)} broadband log(s): " + ", ".join(lg.name for lg in broad))
-    frf = estimate_frf(broad, weighting).without_delay(delay)
+    measured = estimate_frf(broad, weighting)
+    if delay is None:
+        n0 = int(n_poles) if n_poles is not None else select_order(measured, max_order)[0]
+        est = estimate_delay(measured, n0, continuous_from_vf(measured, n0)[0], MAX_DELAY_SAMPLES)
+        _say(progress, est.summary())
+        delay = est.delay
+    frf = measured.without_delay(delay)
     if n_poles is not None:
-        return frf, int(n_poles), []
+        return frf, int(n_poles), [], delay
     n, table = select_order(frf, max_order)
     _say(progress, f"vector-fit order by held-out FRF points: {n} poles (" +
          ", ".join(f"{k}: {e:.2e}" for k, _, e in table[:max(n + 3, 4)]) + ")")
-    return frf, n, table
+    return frf, n, table, delay
 
 
 def _hysteresis_start(linear: FSMModel, other, hysteresis: bool, siso: bool, m: int, progress, warnings: list):
@@ -302,7 +311,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
                  max_order: int = 12, refine: bool = True, weighting: str = "variance", time_budget: float = 120.0,
                  progress: Callable[[str], None] | None = None, bouc_wen_n: float | None = None,
                  intersample: str | None = None, trend: int | None = None,
-                 delay_samples: float = 0.0) -> FSMIdentification:
+                 delay_samples: float | str = 0.0) -> FSMIdentification:
     """Identify the FSM's linear part and per-input Bouc-Wen hysteresis from logs.
 
     Parameters
@@ -332,10 +341,10 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         metadata, ``zoh`` (a DAC) where it says nothing. GL is the mirror's; the model records the hold.
     trend : int, optional
         Fit each log's output offset and drift (Legendre degree 0-2) with the dynamics (SISO).
-    delay_samples : float
-        The logs' input-to-output delay in samples (whole and fractional: a DAC's and an ADC's conversion,
-        from their datasheets or a loop-back log), simulated exactly in every fit and stated by the model
-        (``input_delay_s``) apart from GL; default none.
+    delay_samples : float or "auto"
+        The logs' input-to-output delay in samples (a DAC's and an ADC's conversion, whole and fractional),
+        simulated in every fit and stated by the model (``input_delay_s``) apart from GL; ``"auto"``: estimated
+        (SISO, :func:`~apt_design.identify.delay_estimate.estimate_delay`); default none.
 
     Returns
     -------
@@ -356,7 +365,7 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
     prep = prepare(logs, intersample, delay_samples)
     logs, m, p, hold, is_bb = prep.logs, prep.m, prep.p, prep.hold, prep.is_broadband
     other, warnings = [lg for lg, b in zip(logs, is_bb) if not b], list(prep.warnings)
-    frf, n, table = _frf_and_order(logs, is_bb, n_poles, max_order, weighting, progress, prep.delay)
+    frf, n, table, delay = _frf_and_order(logs, is_bb, n_poles, max_order, weighting, progress, prep.delay)
     (sys, vf), siso = continuous_from_vf(frf, n), m == 1 and p == 1
     vf_err, form, factors, fa_obj, joint, band = vf.rms_rel_error, "vector-fit", None, None, None, None
     io_names = (tuple(logs[0].input_names), tuple(logs[0].output_names))
@@ -365,15 +374,15 @@ def identify_fsm(logs: Sequence[Log], *, n_poles: int | None = None, n_zeros: in
         fa_obj = (structured_candidates(frf, n, sys, vf_err, n_zeros, n_modes, progress) or (None,))[0]
         if fa_obj is not None:
             sys, form, factors = factors_to_ss(fa_obj), "factor form", fa_obj.to_dict()
-    linear = FSMModel(sys, (), *io_names, units, intersample=hold, delay=prep.delay)
+    linear = FSMModel(sys, (), *io_names, units, intersample=hold, delay=delay)
     bw, records = _hysteresis_start(linear, other, hysteresis, siso, m, progress, warnings)
     if siso and refine and fa_obj is not None and bw is not None:
         sys, bw, factors, joint = _factor_route(linear, fa_obj, bw, logs, other, frf, trend, progress, warnings)
     elif siso and refine:
         _say(progress, "output error of the whole chain on every log")
         r = _output_error_route(logs, frf, n, n_poles is not None, max_order, bw, time_budget, progress, warnings,
-                                bouc_wen_n, {"trend": trend, "delay": prep.delay * prep.fs})
+                                bouc_wen_n, {"trend": trend, "delay": delay * prep.fs})
         if r is not None:
             sys, bw, form, factors, joint, band = r
     return finish_identification(logs, is_bb, sys, bw, io_names, units, frf, table, n, vf_err, form, factors, joint, records,
-                   warnings, band, progress, trend, prep.delay)
+                   warnings, band, progress, trend, delay)

@@ -18,7 +18,7 @@ from ..io.logs import Log
 from ..sim.hold import common_intersample, with_intersample
 from .frf import is_broadband
 
-__all__ = ["MAX_ORDER_LIMIT", "MIN_FSM_RATE_HZ", "MAX_DELAY_SAMPLES", "Prepared", "prepare", "check_options",
+__all__ = ["AUTO", "MAX_ORDER_LIMIT", "MIN_FSM_RATE_HZ", "MAX_DELAY_SAMPLES", "Prepared", "prepare", "check_options",
            "check_logs"]
 
 
@@ -34,13 +34,14 @@ class Prepared:
     hold: str
     is_broadband: list
     warnings: list
-    delay: float = 0.0
-    """The logs' input delay (s) the user stated, 0 where none."""
+    delay: float | None = 0.0
+    """The logs' input delay (s) the user stated, 0 where none, ``None`` where it is to be estimated."""
 
 
-def prepare(logs: Sequence[Log], intersample: str | None = None, delay_samples: float = 0.0) -> Prepared:
+def prepare(logs: Sequence[Log], intersample: str | None = None, delay_samples: float | str = 0.0) -> Prepared:
     """Check ``logs`` against each other and settle their hold (``intersample``: all of them; default each
-    log's metadata, a DAC's hold where it says nothing) and their input delay (``delay_samples``, stated).
+    log's metadata, a DAC's hold where it says nothing) and their input delay (``delay_samples``, stated, or
+    ``"auto"``: to be estimated, one input and one output only).
 
     Examples
     --------
@@ -54,15 +55,24 @@ def prepare(logs: Sequence[Log], intersample: str | None = None, delay_samples: 
     stated = intersample is not None or any(lg.meta.get("intersample") for lg in logs)
     logs = with_intersample(logs, intersample)
     m, p, fs = check_logs(logs)
-    check_option(delay_samples, "--delay", minimum=0, exclusive=False, maximum=MAX_DELAY_SAMPLES)
+    if delay_samples == AUTO:
+        if (m, p) != (1, 1):
+            raise ConfigError(f"--delay auto estimates one input's delay to one output; these logs have {m} input(s) "
+                              f"and {p} output(s): state the delay in samples", field="--delay")
+    else:
+        check_option(delay_samples, "--delay", minimum=0, exclusive=False, maximum=MAX_DELAY_SAMPLES)
     hold = common_intersample(logs)
     warn = [] if stated else [f"no log states how its input moved between samples (intersample): taken as {hold}, a "
                               "DAC's staircase; if the input was ramped or smooth, say --intersample foh or bl"]
-    return Prepared(logs, m, p, fs, hold, [is_broadband(lg) for lg in logs], warn, float(delay_samples) / fs)
+    return Prepared(logs, m, p, fs, hold, [is_broadband(lg) for lg in logs], warn,
+                    None if delay_samples == AUTO else float(delay_samples) / fs)
 
 
 MAX_DELAY_SAMPLES = 64.0
-"""Largest input delay (log samples) an identification is told."""
+"""Largest input delay (log samples) an identification is told or estimates."""
+
+AUTO = "auto"
+"""The ``delay_samples`` that asks for the delay to be estimated."""
 
 MAX_ORDER_LIMIT = 200  # poles of one FSM model; the SISO plants here need 4-12, CubeSpec's MIMO fit 40-60
 

@@ -20,7 +20,8 @@ from ..models.fsm import Mode, balance_ss, fsm_linear
 from ..sim.hold import discretize_hold
 from .vectfit import frf_of_ss
 
-__all__ = ["Factors", "factors_from_poles_zeros", "factors_to_ss", "fit_factors", "pack", "unpack", "bounds"]
+__all__ = ["Factors", "FactorFit", "factors_from_poles_zeros", "factors_to_ss", "factor_frf", "fit_factors",
+           "fit_factors_delay", "pack", "unpack", "bounds"]
 
 
 @dataclass(frozen=True)
@@ -125,32 +126,68 @@ def bounds(template: Factors, f_lo: float, f_hi: float):
     return np.array(lo), np.array(hi)
 
 
+def factor_frf(fa: Factors, f, fs: float, intersample: str = "foh", delay: float = 0.0) -> np.ndarray:
+    """The factor form's response at ``f`` (Hz) as logs with that hold at ``fs`` see it (the discrete model's, or
+    for ``bl`` the continuous one's), times e^{−j2πfτ} for an input delay of ``delay`` seconds.
+
+    Examples
+    --------
+    >>> fa = Factors(2.0, (), ((2 * np.pi * 500, 0.1, None, None),))
+    >>> g = factor_frf(fa, np.array([1.0]), 1e4, "zoh", delay=1e-4)
+    >>> round(float(abs(g[0])), 3)
+    2.0
+    """
+    sys = factors_to_ss(fa)
+    f = np.asarray(f, float)
+    if intersample == "bl":
+        g = frf_of_ss(sys.A, sys.B, sys.C, sys.D, f)[:, 0, 0]
+    else:
+        dt = 1.0 / fs
+        d = discretize_hold(sys.A, sys.B, sys.C, sys.D, dt, intersample)
+        g = frf_of_ss(d.Ad, d.Bd, d.Cd, d.Dd, f, dt)[:, 0, 0]
+    return g if not delay else g * np.exp(-2j * np.pi * f * delay)
+
+
 def fit_factors(f, G, weight, fs: float, init: Factors, max_nfev: int = 60,
                 intersample: str = "foh") -> tuple[Factors, float]:
-    """Weighted NLS of the factors to the FRF of logs with that hold (:mod:`apt_design.sim.hold`: the
-    discrete model's response, or for ``bl`` the continuous one's); returns the factors and the relative error.
+    """Weighted NLS of the factors to the FRF of logs with that hold (:func:`factor_frf`); returns the factors
+    and the relative error.
 
     Every corner frequency is bounded to [f_min/2, 3 f_max] of the data: outside it the FRF
     cannot tell a pole from a gain or a zero, and a free fit wanders there."""
+    fit = fit_factors_delay(f, G, weight, fs, init, max_nfev=max_nfev, intersample=intersample)
+    return fit.factors, fit.rel_error
+
+
+@dataclass(frozen=True)
+class FactorFit:
+    """A factor-form fit to an FRF: the ``factors``, the input ``delay`` (s; fitted or held) and the weighted
+    relative error ``rel_error``."""
+
+    factors: Factors
+    delay: float
+    rel_error: float
+
+
+def fit_factors_delay(f, G, weight, fs: float, init: Factors, *, delay: float = 0.0, free_delay: bool = False,
+                      max_delay: float = 0.0, max_nfev: int = 60, intersample: str = "foh") -> FactorFit:
+    """:func:`fit_factors` with an input delay: held at ``delay`` (s), or with ``free_delay`` fitted from there
+    within [0, ``max_delay``] as one more parameter (in samples, so that its step is the factors' size)."""
     G = np.asarray(G, complex).reshape(-1)
     w = np.asarray(weight, float).reshape(-1)
-    dt = 1.0 / fs
-
-    def model_frf(fa):
-        sys = factors_to_ss(fa)
-        if intersample == "bl":
-            return frf_of_ss(sys.A, sys.B, sys.C, sys.D, f)[:, 0, 0]
-        d = discretize_hold(sys.A, sys.B, sys.C, sys.D, dt, intersample)
-        return frf_of_ss(d.Ad, d.Bd, d.Cd, d.Dd, f, dt)[:, 0, 0]
+    nf = pack(init).size
 
     def resid(x):
-        r = (model_frf(unpack(x, init)) - G) * w
+        tau = x[nf] / fs if free_delay else delay
+        r = (factor_frf(unpack(x[:nf], init), f, fs, intersample, tau) - G) * w
         return np.concatenate([r.real, r.imag])
 
-    x0 = pack(init)
     lo, hi = bounds(init, float(np.min(f)), float(np.max(f)))
+    x0 = pack(init)
+    if free_delay:
+        lo, hi, x0 = np.r_[lo, 0.0], np.r_[hi, max(max_delay * fs, 1e-6)], np.r_[x0, delay * fs]
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
     sol = least_squares(resid, x0, bounds=(lo, hi), method="trf", max_nfev=max_nfev * x0.size, x_scale="jac")
-    fa = unpack(sol.x, init)
-    err = float(np.linalg.norm(resid(sol.x)) / np.linalg.norm(np.concatenate([(G * w).real, (G * w).imag])))
-    return fa, err
+    err = float(np.linalg.norm(sol.fun) / np.linalg.norm(np.concatenate([(G * w).real, (G * w).imag])))
+    return FactorFit(unpack(sol.x[:nf], init), float(sol.x[nf] / fs) if free_delay else float(delay), err)
+
