@@ -20,7 +20,7 @@ from ..models.fsm import Mode, balance_ss, fsm_linear
 from ..sim.hold import discretize_hold
 from .vectfit import frf_of_ss
 
-__all__ = ["Factors", "FactorFit", "factors_from_poles_zeros", "factors_to_ss", "factor_frf", "fit_factors",
+__all__ = ["Factors", "FactorFit", "factors_from_poles_zeros", "factors_to_ss", "factor_abcd", "factor_frf", "fit_factors",
            "fit_factors_delay", "pack", "unpack", "bounds"]
 
 
@@ -126,6 +126,36 @@ def bounds(template: Factors, f_lo: float, f_hi: float):
     return np.array(lo), np.array(hi)
 
 
+def factor_abcd(fa: Factors) -> tuple:
+    """The factor form as plain arrays (A, B, C, D): its factors in cascade, each pair in the scaled companion
+    form x₁' = ω x₂, x₂' = −ω x₁ − 2ξω x₂ + ω u (the same transfer function as :func:`factors_to_ss`, built
+    without python-control for the fits' inner loops).
+
+    Examples
+    --------
+    >>> fa = Factors(3.0, (1e-3,), ((2 * np.pi * 500, 0.1, 2 * np.pi * 400, 0.05),))
+    >>> A, B, C, D = factor_abcd(fa)
+    >>> A.shape, round(float((D - C @ np.linalg.solve(A, B))[0, 0]), 9)
+    ((3, 3), 3.0)
+    """
+    blocks = [(np.array([[-1 / t]]), np.array([[1 / t]]), np.array([[1.0]]), 0.0) for t in fa.taus]
+    for w, xi, wz, xiz in fa.pairs:
+        A, B = np.array([[0.0, w], [-w, -2 * xi * w]]), np.array([[0.0], [w]])
+        if wz is None:
+            blocks.append((A, B, np.array([[1.0, 0.0]]), 0.0))
+        else:
+            g = w * w / (wz * wz)
+            blocks.append((A, B, g * np.array([[(wz * wz - w * w) / (w * w), (2 * xiz * wz - 2 * xi * w) / w]]), g))
+    A, B, C, D = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), float(fa.K)
+    for A2, B2, C2, D2 in blocks:
+        n1, n2 = A.shape[0], A2.shape[0]
+        A = np.block([[A, np.zeros((n1, n2))], [B2 @ C, A2]])
+        B = np.vstack([B, B2 * D])
+        C = np.hstack([D2 * C, C2])
+        D = D2 * D
+    return A, B, C, np.array([[D]])
+
+
 def factor_frf(fa: Factors, f, fs: float, intersample: str = "foh", delay: float = 0.0) -> np.ndarray:
     """The factor form's response at ``f`` (Hz) as logs with that hold at ``fs`` see it (the discrete model's, or
     for ``bl`` the continuous one's), times e^{−j2πfτ} for an input delay of ``delay`` seconds.
@@ -137,13 +167,13 @@ def factor_frf(fa: Factors, f, fs: float, intersample: str = "foh", delay: float
     >>> round(float(abs(g[0])), 3)
     2.0
     """
-    sys = factors_to_ss(fa)
+    A, B, C, D = factor_abcd(fa)
     f = np.asarray(f, float)
     if intersample == "bl":
-        g = frf_of_ss(sys.A, sys.B, sys.C, sys.D, f)[:, 0, 0]
+        g = frf_of_ss(A, B, C, D, f)[:, 0, 0]
     else:
         dt = 1.0 / fs
-        d = discretize_hold(sys.A, sys.B, sys.C, sys.D, dt, intersample)
+        d = discretize_hold(A, B, C, D, dt, intersample)
         g = frf_of_ss(d.Ad, d.Bd, d.Cd, d.Dd, f, dt)[:, 0, 0]
     return g if not delay else g * np.exp(-2j * np.pi * f * delay)
 

@@ -21,7 +21,7 @@ __all__ = ["run_stage", "REGISTRY"]
 IDENTIFY_FSM_OPTIONS = {"n_poles": "int | None", "n_zeros": "int | None", "n_modes": "int | None", "hysteresis": "bool",
                         "structured": "bool | None", "max_order": "int", "refine": "bool", "weighting": "str",
                         "time_budget": "float", "compare_with": "str", "intersample": "str | None",
-                        "trend": "int | None", "delay_samples": "float"}
+                        "trend": "int | None", "delay_samples": "float | str"}
 INVERSE_OPTIONS = {"nh": "int | None", "delta": "float | None", "mode": "str", "lag": "int", "gamma": "float | None",
                    "sigma": "float | None", "n_train": "int", "keep": "int", "step": "float",
                    "max_error": "float | None", "seed": "int", "cutoff_hz": "float | None"}
