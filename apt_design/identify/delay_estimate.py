@@ -16,11 +16,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ConfigError
 from .factor_fit import bic, candidate_starts, n_params
 from .frf import FRF
+from .order import continuous_from_vf, select_order
 from .structured import FactorFit, Factors, fit_factors_delay
 
-__all__ = ["DelayEstimate", "estimate_delay"]
+__all__ = ["DelayEstimate", "estimate_delay", "MIN_BAND_FRACTION"]
+
+MIN_BAND_FRACTION = 1 / 20
+"""The FRF must reach this fraction of the sample rate for a delay to be estimated: there one sample of delay is
+18° of phase. Below it the plant's own phase takes up several samples (a 1 s chirp's FRF on the paper plant, to
+303 Hz at 10 kHz, gives 6.4 samples where there are none: ``tests/test_delay_estimate.py``)."""
 
 
 @dataclass(frozen=True)
@@ -49,44 +56,71 @@ class DelayEstimate:
                 f"{self.fitted * self.fs:.3f} samples, BIC {self.bic_delay:.1f} (without a delay {self.bic_none:.1f})")
 
 
-def estimate_delay(frf: FRF, n: int, vf_sys, max_samples: float) -> DelayEstimate:
+def estimate_delay(frf: FRF, max_samples: float, max_order: int = 12) -> DelayEstimate:
     """Estimate a SISO FRF's input delay (at most ``max_samples`` log samples) from its factor-form fits.
+
+    The starts come from a vector fit of the response as measured, then again from one of the response with
+    the first pass's delay taken out (there the vector fit's poles are the plant's, not a delay's stand-ins).
 
     Parameters
     ----------
     frf : FRF
         The measured response, delay not taken out.
-    n : int
-        The vector fit's order; ``vf_sys`` its continuous model (the starts' poles and zeros).
     max_samples : float
         Largest delay considered (log samples).
+    max_order : int
+        Largest vector-fit order for the starts (chosen on held-out FRF points).
 
     Returns
     -------
     DelayEstimate
 
+    Raises
+    ------
+    ConfigError
+        Where the FRF ends below :data:`MIN_BAND_FRACTION` of the sample rate.
+
     Examples
     --------
-    >>> import control
     >>> from apt_design.identify.frf import FRF
-    >>> from apt_design.identify.order import continuous_from_vf
     >>> from apt_design.identify.structured import factor_frf
     >>> f = np.linspace(5.0, 2000.0, 200)
     >>> truth = Factors(10.0, (1 / (2 * np.pi * 900),), ((2 * np.pi * 600, 0.05, None, None),))
     >>> G = factor_frf(truth, f, 1e4, "zoh", delay=1.5e-4)[:, None, None]
-    >>> frf = FRF(f, G, np.ones(G.shape), 1e4, intersample="zoh")
-    >>> est = estimate_delay(frf, 3, continuous_from_vf(frf, 3)[0], max_samples=8)
+    >>> est = estimate_delay(FRF(f, G, np.ones(G.shape), 1e4, intersample="zoh"), max_samples=8)
     >>> round(est.samples, 2)
     1.5
     """
+    top = float(frf.f.max())
+    if top < MIN_BAND_FRACTION * frf.fs:
+        raise ConfigError(f"the measured response reaches {top:.0f} Hz, where one sample of delay is "
+                          f"{360 * top / frf.fs:.0f} deg of phase: too little to tell a delay from the plant's own "
+                          f"phase; excite up to {MIN_BAND_FRACTION * frf.fs:.0f} Hz or more, or state the delay in "
+                          "samples", field="--delay")
+    best: dict = {}
+    _fit_starts(frf, frf, max_samples, max_order, 0.0, (False, True), best)
+    if True not in best:
+        raise ValueError("no factor form fits this response: the delay cannot be estimated")
+    first = best[True][1].delay
+    _fit_starts(frf, frf.without_delay(first), max_samples, max_order, first, (True,), best)
+    b_d, fit_d = best[True]
+    b_0 = best[False][0] if False in best else np.inf
+    kept = b_d < b_0
+    chosen: FactorFit = best[kept][1]
+    return DelayEstimate(fit_d.delay if kept else 0.0, fit_d.delay, float(b_d), float(b_0), chosen.factors, frf.fs)
+
+
+def _fit_starts(frf: FRF, shown: FRF, max_samples: float, max_order: int, delay0: float, kinds, best: dict):
+    """Fit ``frf`` from every start of the vector fit of ``shown``, with no delay (``False`` in ``kinds``) and with
+    a free one from ``delay0`` (``True``); the best of each kind by BIC kept in ``best`` as (BIC, fit)."""
     G, W = frf.G[:, 0, 0], frf.weight[:, 0, 0]
     scale2 = float(np.sum(np.abs(G * W) ** 2))
-    best: dict = {}
-    for init in candidate_starts(frf, n, vf_sys):
-        for free in (False, True):
+    n = select_order(shown, max_order)[0]
+    for init in candidate_starts(shown, n, continuous_from_vf(shown, n)[0]):
+        for free in kinds:
             try:
                 with np.errstate(over="ignore", invalid="ignore"):
-                    fit = fit_factors_delay(frf.f, G, W, frf.fs, init, free_delay=free,
+                    fit = fit_factors_delay(frf.f, G, W, frf.fs, init, free_delay=free, delay=delay0 if free else 0.0,
                                             max_delay=max_samples / frf.fs, intersample=frf.intersample)
             except (np.linalg.LinAlgError, ValueError):
                 continue
@@ -95,10 +129,3 @@ def estimate_delay(frf: FRF, n: int, vf_sys, max_samples: float) -> DelayEstimat
             b = bic(fit.rel_error ** 2 * scale2, frf.f.size, n_params(fit.factors) + int(free))
             if free not in best or b < best[free][0]:
                 best[free] = (b, fit)
-    if True not in best:
-        raise ValueError("no factor form fits this response: the delay cannot be estimated")
-    b_d, fit_d = best[True]
-    b_0 = best[False][0] if False in best else np.inf
-    kept = b_d < b_0
-    chosen: FactorFit = best[kept][1]
-    return DelayEstimate(fit_d.delay if kept else 0.0, fit_d.delay, float(b_d), float(b_0), chosen.factors, frf.fs)

@@ -281,8 +281,7 @@ def _frf_and_order(logs, is_bb, n_poles, max_order: int, weighting: str, progres
     _say(progress, f"linear part from {len(broad)} broadband log(s): " + ", ".join(lg.name for lg in broad))
     measured = estimate_frf(broad, weighting)
     if delay is None:
-        n0 = int(n_poles) if n_poles is not None else select_order(measured, max_order)[0]
-        est = estimate_delay(measured, n0, continuous_from_vf(measured, n0)[0], MAX_DELAY_SAMPLES)
+        est = estimate_delay(measured, MAX_DELAY_SAMPLES, max_order)
         _say(progress, est.summary())
         delay = est.delay
     frf = measured.without_delay(delay)
