@@ -1,7 +1,8 @@
 """apt-identify fsm across the FSM class: seeded generated FSMs, each identified from its own logs.
 
 Run: .venv/bin/python benchmarks/identify_class.py [--n 100] [--seed 0] [--jobs CORES] [--compare]
-     [--variant foh|zoh|smooth|offset|latency] [--assume foh|zoh|bl] [--fs 10000] [--delay-known | --delay-auto]
+     [--variant foh|zoh|smooth|offset|latency|rate|units] [--assume foh|zoh|bl] [--fs 10000]
+     [--delay-known | --delay-auto]
 
 Each draw (:func:`apt_design.sim.fsm_class.draw_fsm`: 1-2 lags, 1-4 modes 100 Hz-4.5 kHz with
 ζ 0.01-0.6, up to two zero pairs, Bouc-Wen with n = 1 or not, noise 0.01-0.2 µrad) is simulated
@@ -20,14 +21,17 @@ the right structure leaves on these logs, i.e. what the logs allow at all.
 straight lines (the default), ``zoh`` a DAC's staircase, ``smooth`` the excitation itself evaluated
 ten times finer (band-limited, ``bl``); the logs state it and the identification uses it, unless
 ``--assume`` makes it take another (what ignoring the hold costs); ``offset`` adds a 2.5 µrad sensor
-offset and a 0.3 µrad drift at 0.05 Hz to every zoh log, and ``--trend 2`` fits them (held-out logs
+offset, a 0.3 µrad drift at 0.05 Hz and a 0.02 V input offset (the mirror settled on it; an output offset
+K·d·u₀ to the model, Bouc-Wen's loop moving with the input's increments only) to every zoh log, and ``--trend 2`` fits them (held-out logs
 scored with their own offset and drift fitted, the truth's floor alike). The table adds the K·d·GL
 error from 1 Hz to 1 kHz against the truth without the hold. ``latency`` delays every zoh log's response by
 0-3 samples (seeded per plant, a multiple of 1/16: :func:`latency_of`); ``--delay-known`` states that delay
 to the identification (``delay_samples``), ``--delay-auto`` has it estimated (``delay_samples="auto"``), otherwise
 it is not told. The K·d·GL errors are the mirror's alone: the delay is stated apart from GL; with a latency or an
 estimated delay the table adds the error of K·d·GL·e^(−sτ) with the model's delay against the logs' (what the loop
-sees) and how far the model's delay is from the latency.
+sees) and how far the model's delay is from the latency. ``rate`` logs the zoh campaign at 20 kHz (the same
+excitation); ``units`` writes the zoh training logs with their output in mrad and reads them back as files
+(``apt_design.io.logs.load_log`` converts them), the held-out logs scored in µrad as always.
 """
 
 from __future__ import annotations
@@ -35,22 +39,36 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import os
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from apt_design.errors import LogError
 from apt_design.identify import output_error
 from apt_design.identify.fsm import identify_fsm
+from apt_design.io.logs import load_log, make_log, save_log
 from apt_design.models import FSMModel
 from apt_design.sim.hold import with_intersample
 from apt_design.sim.fsm_class import draw_fsm, held_out_scores, kdgl, shape_error, standard_logs
 
 
-VARIANTS = {"foh": "foh", "zoh": "zoh", "smooth": "bl", "offset": "zoh", "latency": "zoh"}
-OFFSET = {"offset_y": 2.5, "drift_y": 0.3}  # µrad: a sensor offset and a 0.05 Hz drift on every log
+VARIANTS = {"foh": "foh", "zoh": "zoh", "smooth": "bl", "offset": "zoh", "latency": "zoh", "rate": "zoh",
+            "units": "zoh"}
+RATE_FS = 2e4  # Hz: the rate variant's logs
+
+
+def in_mrad(logs, folder) -> list:
+    """The logs written with their output in mrad and read back as a user's files are (the units variant)."""
+    out = []
+    for i, lg in enumerate(logs):
+        written = make_log(lg.t, u=lg.u[:, 0], y=lg.y[:, 0] * 1e-3, meta=lg.meta, units={"t": "s", "u": "V", "y": "mrad"})
+        out.append(load_log(save_log(Path(folder) / f"log{i}.npz", written)))
+    return out
+OFFSET = {"offset_y": 2.5, "drift_y": 0.3, "offset_u": 0.02}  # a sensor offset and 0.05 Hz drift (µrad), an input offset (V)
 
 
 def latency_of(seed: int) -> float:
@@ -63,8 +81,12 @@ def one(seed: int, jac: str = "varpro", variant: str = "foh", assume: str | None
     output_error.JACOBIAN = jac  # this worker process's default
     d = draw_fsm(seed)
     lat = latency_of(seed) if variant == "latency" else 0.0
+    fs = RATE_FS if variant == "rate" else fs
     logs = standard_logs(d, intersample=VARIANTS[variant], fs=fs, delay=lat / fs,
                          **(OFFSET if variant == "offset" else {}))
+    if variant == "units":
+        with tempfile.TemporaryDirectory() as folder:
+            logs = replace(logs, train=in_mrad(logs.train, folder))
     t0 = time.process_time()
     try:
         res = identify_fsm(logs.train, intersample=assume, trend=trend,
@@ -165,7 +187,8 @@ def main() -> None:
               f"({r['z']:.2f} sigma), {r['cpu']:.1f} s CPU, {r['form']}"
               + (f", latency {r['lat']:g} samples" if r.get("lat") else "")
               + (f", delay {r['delay']:.3f} samples" if a.delay_auto else ""), flush=True)
-    how = (f"logs {a.variant} at {a.fs:g} Hz" + (f", identified as {a.assume}" if a.assume else "")
+    how = (f"logs {a.variant} at {RATE_FS if a.variant == 'rate' else a.fs:g} Hz"
+           + (", output in mrad" if a.variant == "units" else "") + (f", identified as {a.assume}" if a.assume else "")
            + (f", offset and drift fitted (degree {a.trend})" if a.trend is not None else "")
            + (", 0-3 samples of latency" + {"known": " stated", "auto": "", "none": " not stated"}[mode]
               if a.variant == "latency" else "") + (", delay estimated (--delay auto)" if a.delay_auto else ""))

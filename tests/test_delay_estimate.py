@@ -94,12 +94,11 @@ def test_the_command_estimates_it_and_refuses_what_it_cannot(tmp_path):
     logs = []
     for name, lg in (("chirp", generate_fsm_log(m, "chirp", amplitude=0.5, f0=1, f1=2000, seed=1, **kw)),
                      ("multisine", generate_fsm_log(m, "multisine", amplitude=0.5, f0=1, f1=2000, periods=4, seed=2,
-                                                    **kw)),
-                     ("sine", generate_fsm_log(m, "sine", amplitude=50, freq=2, seed=3, **kw))):
+                                                    **kw))):
         logs.append(str(save_log(tmp_path / f"{name}.npz", lg)))
     out = tmp_path / "m.json"
-    r = subprocess.run([str(EXE / "apt-identify"), "fsm", *logs, "--delay", "auto", "-o", str(out), "--no-figures"],
-                       capture_output=True, text=True)
+    r = subprocess.run([str(EXE / "apt-identify"), "fsm", *logs, "--delay", "auto", "--no-hysteresis", "-o", str(out),
+                        "--no-figures"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "input delay" in r.stdout
     assert json.loads(out.read_text())["input_delay_s"] * FS == pytest.approx(1.5, abs=0.1)

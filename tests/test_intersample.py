@@ -221,3 +221,28 @@ def test_logs_whose_residual_is_an_offset_are_refused_with_the_remedy():
     logs = standard_logs(draw_fsm(400), intersample="zoh", offset_y=2.5, drift_y=0.3)
     with pytest.raises(LogError, match=r"mostly an offset \(2\.\d+ urad\): fit each log's offset with --trend 0"):
         identify_fsm(logs.train)
+
+
+@pytest.mark.parametrize("hold", ["zoh", "foh", "bl"])
+@pytest.mark.parametrize("kind,kw", [("chirp", dict(f0=1, f1=1000, amplitude=0.5)), ("sine", dict(freq=2, amplitude=50))])
+def test_an_input_offset_is_an_output_offset(hold, kind, kw):
+    # Bouc-Wen's loop moves with the input's increments only and GL is linear, so a mirror settled on an input
+    # offset u0 answers the same input u0 higher by K·d·u0 (metamorphic; inputs that start at 0, whose memory is
+    # the same from rest)
+    m = paper_sim_fsm()
+    a = generate_fsm_log(m, kind, duration=0.5, intersample=hold, seed=3, **kw)
+    b = generate_fsm_log(m, kind, duration=0.5, intersample=hold, seed=3, offset_u=0.02, **kw)
+    step = float(np.real(m.linear(0))) * m.hysteresis[0].d * 0.02
+    assert np.max(np.abs(b.u - a.u)) < 1e-9
+    assert np.max(np.abs(b.y - a.y - step)) < 1e-4 * step
+    assert b.meta["input_offset_V"] == 0.02 and "input_offset_V" not in a.meta
+
+
+def test_the_generator_command_takes_the_offsets(tmp_path):
+    out = tmp_path / "s.npz"
+    r = subprocess.run([str(EXE / "apt-sim"), "generate", "paper-fsm", "-e", "sine",
+                        "--freq", "5", "--duration", "0.2", "--offset-y", "2.5", "--drift-y", "0.3", "--offset-u",
+                        "0.02", "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads(str(np.load(out)["meta"]))
+    assert (meta["offset_urad"], meta["drift_urad"], meta["input_offset_V"]) == (2.5, 0.3, 0.02)

@@ -115,6 +115,11 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
                              "(smooth, the excitation evaluated finer); stated in the log."),
              delay: float = typer.Option(0.0, "--delay", min=0.0,
                                          help="FSM: an input-to-output delay in samples (a multiple of 1/64)."),
+             offset_y: float = typer.Option(0.0, "--offset-y", help="FSM: a sensor offset on the output (µrad)."),
+             drift_y: float = typer.Option(0.0, "--drift-y",
+                                           help="FSM: a slow sensor drift's amplitude (µrad, 0.05 Hz, seeded phase)."),
+             offset_u: float = typer.Option(0.0, "--offset-u", help="FSM: an input offset (V) the mirror sees and the "
+                                                                    "log does not record."),
              force: bool = typer.Option(False, "--force", help="Go past the 20-million-sample limit on the record.")
              ) -> None:
     """Write a synthetic logged sweep of PLANT with sensor noise (reproducible from --seed).
@@ -133,7 +138,8 @@ def generate(plant: str = typer.Argument(..., help="Model file, or paper-fsm | p
             raise ConfigError(f"unknown FSM excitation '{excitation}' (choose from {', '.join(EXCITATIONS)})",
                               field="--excitation")
         log = generate_fsm_log(obj, excitation, duration=duration, fs=fs, amplitude=amplitude, noise=noise,
-                               seed=seed, force=force, intersample=intersample, delay=delay / fs, **exc_kw)
+                               seed=seed, force=force, intersample=intersample, delay=delay / fs, offset_y=offset_y,
+                               drift_y=drift_y, offset_u=offset_u, **exc_kw)
     else:
         if excitation not in GIMBAL_EXCITATIONS:
             raise ConfigError(f"unknown gimbal excitation '{excitation}' "

@@ -127,32 +127,40 @@ class ClassLogs:
 
 def standard_logs(draw: FSMDraw, *, fs: float = RIG_FS_HZ, oversample: int = 10, f1: float = 2000.0,
                   intersample: str = "foh", offset_y: float = 0.0, drift_y: float = 0.0,
-                  delay: float = 0.0) -> ClassLogs:
+                  delay: float = 0.0, offset_u: float = 0.0) -> ClassLogs:
     """The campaign of :func:`campaign_logs` for a draw, seeded by the draw's seed at its noise."""
     return campaign_logs(draw.model, seed=draw.seed, noise=draw.noise, fs=fs, oversample=oversample, f1=f1,
-                         intersample=intersample, offset_y=offset_y, drift_y=drift_y, delay=delay)
+                         intersample=intersample, offset_y=offset_y, drift_y=drift_y, delay=delay, offset_u=offset_u)
 
 
 def campaign_logs(m: FSMModel, *, seed: int, noise: float, fs: float = RIG_FS_HZ, oversample: int = 10,
                   f1: float = 2000.0, intersample: str = "foh", offset_y: float = 0.0,
-                  drift_y: float = 0.0, delay: float = 0.0) -> ClassLogs:
+                  drift_y: float = 0.0, delay: float = 0.0, offset_u: float = 0.0) -> ClassLogs:
     """Chirp and multisine (1 Hz-f1, small), sines at 1 and 10 Hz (large); held out: a 2 Hz triangle
     and 0-10 Hz random noise at 60 % of the large amplitude; ``noise`` µrad RMS on every output; the
     input between samples as ``intersample``, a sensor offset and drift on every log
     (:func:`apt_design.sim.generate.generate_fsm_log`); the noise-free outputs are without them. ``delay`` (s)
-    delays every response (an input-to-output latency on top of the model's own), the noise-free ones too."""
+    delays every response (an input-to-output latency on top of the model's own), the noise-free ones too;
+    ``offset_u`` (V) offsets the input the mirror sees on every log; the noise-free outputs are then the
+    generator's without the sensor's noise, offset and drift."""
     if delay:
         m = replace(m, delay=m.delay + delay)
     s, nz = 100 * int(seed), noise
-    kw = dict(fs=fs, noise=nz, oversample=oversample, intersample=intersample, offset_y=offset_y, drift_y=drift_y)
+    kw = dict(fs=fs, noise=nz, oversample=oversample, intersample=intersample, offset_y=offset_y, drift_y=drift_y,
+              offset_u=offset_u)
     train = [generate_fsm_log(m, "chirp", duration=2, amplitude=SMALL_V, f0=1, f1=f1, seed=s + 1, **kw),
              generate_fsm_log(m, "multisine", duration=2, amplitude=SMALL_V, f0=1, f1=f1, periods=4, seed=s + 2,
                               **kw),
              generate_fsm_log(m, "sine", duration=2, amplitude=LARGE_V, freq=1, seed=s + 3, **kw),
              generate_fsm_log(m, "sine", duration=1, amplitude=LARGE_V, freq=10, seed=s + 4, **kw)]
-    held = [generate_fsm_log(m, "triangle", duration=1, amplitude=0.6 * LARGE_V, freq=2, seed=s + 5, **kw),
-            generate_fsm_log(m, "random", duration=2, amplitude=0.6 * LARGE_V, f1=10, seed=s + 6, **kw)]
-    clean = [predict_log(m, lg, oversample=oversample).y for lg in held]  # under the hold each log states
+    held_specs = [dict(kind="triangle", duration=1, amplitude=0.6 * LARGE_V, freq=2, seed=s + 5),
+                  dict(kind="random", duration=2, amplitude=0.6 * LARGE_V, f1=10, seed=s + 6)]
+    held = [generate_fsm_log(m, **h, **kw) for h in held_specs]
+    if offset_u:  # what the mirror did, the sensor's noise, offset and drift left out
+        quiet = {**kw, "noise": 0.0, "offset_y": 0.0, "drift_y": 0.0}
+        clean = [generate_fsm_log(m, **h, **quiet).y for h in held_specs]
+    else:
+        clean = [predict_log(m, lg, oversample=oversample).y for lg in held]  # under the hold each log states
     return ClassLogs(train, held, clean)
 
 

@@ -29,6 +29,8 @@ MAX_DELAY_GRID = 64
 """Finest grid multiple a generated delay is simulated on: delays are multiples of 1/64 of a step."""
 DRIFT_HZ = 0.05
 """Frequency of the generated sensor drift: slower than any excitation, a tenth of a cycle in a 2-s log."""
+MAX_PREROLL_S = 2.0
+"""Longest time a plant with an input offset is settled on it before its log starts."""
 
 
 
@@ -92,10 +94,29 @@ def _true_response(model: FSMModel, t, fs: float, hold: str, oversample: int, de
     return u, y[::r] if r > 1 else y
 
 
+def _offset_response(model: FSMModel, t, fs: float, hold: str, oversample: int, delay: float, exc,
+                     offset_u: float) -> tuple:
+    """:func:`_true_response` with the plant driven by the input plus ``offset_u`` (V) and settled on it first (a
+    pre-roll of ten of its slowest time constants, at most :data:`MAX_PREROLL_S`); the logged input without it."""
+    p = np.linalg.eigvals(np.asarray(model.linear.A, float)) if model.linear.nstates else np.zeros(0)
+    slowest = float(np.min(-p.real)) if p.size else np.inf
+    n0 = int(np.ceil(min(MAX_PREROLL_S, 10.0 / slowest) * fs)) if np.isfinite(slowest) and slowest > 0 else 0
+    t0 = n0 / fs
+    longer = np.arange(t.size + n0) / fs
+
+    def driven(tt, j):  # the excitation evaluated on the log's own times only (a random one's draws alike)
+        out, k = np.zeros(tt.shape), np.arange(tt.size) >= tt.size - round(t.size * tt.size / longer.size)
+        out[k] = exc(tt[k] - t0, j)
+        return out + offset_u
+
+    u, y = _true_response(model, longer, fs, hold, oversample, delay, driven)
+    return u[n0:] - offset_u, y[n0:]
+
+
 def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: float = RIG_FS_HZ,
                      amplitude: float = 1.0, noise: float = 0.0, seed: int = 0, oversample: int = 8,
                      force: bool = False, intersample: str = "foh", offset_y: float = 0.0, drift_y: float = 0.0,
-                     delay: float = 0.0, **exc_kwargs) -> Log:
+                     delay: float = 0.0, offset_u: float = 0.0, **exc_kwargs) -> Log:
     """A synthetic FSM log: the excitation on every input, the model's output plus noise.
 
     MIMO models get independent excitations per input (seeds ``seed + j``).
@@ -130,6 +151,9 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
         An input-to-output latency (s) on top of the model's own (``model.delay``), simulated by running
         the plant on a grid that makes it whole steps (it must be a multiple of 1/:data:`MAX_DELAY_GRID`
         of that grid's step): a DAC's and an ADC's conversion.
+    offset_u : float
+        A DAC's or amplifier's input offset (V): the mirror is driven by the input plus it, settled on it before
+        the log starts, and the log records the input without it.
 
     Examples
     --------
@@ -141,9 +165,16 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     _check_excitation(fs, amplitude=amplitude, noise=noise, seed=seed, **exc_kwargs)
     hold = check_intersample(intersample, field="--intersample")
     check_option(delay, "--delay", minimum=0, exclusive=False, maximum=MAX_DELAY_S)
+    check_option(offset_u, "--offset-u")
     t = _time(duration, fs, force)
-    u, y = _true_response(model, t, fs, hold, oversample, model.delay + delay,
-                          lambda tt, j: excitation(kind, tt, amplitude, seed=seed + j, **exc_kwargs))
+
+    def exc(tt, j):
+        return excitation(kind, tt, amplitude, seed=seed + j, **exc_kwargs)
+
+    if offset_u:
+        u, y = _offset_response(model, t, fs, hold, oversample, model.delay + delay, exc, offset_u)
+    else:
+        u, y = _true_response(model, t, fs, hold, oversample, model.delay + delay, exc)
     rng = np.random.default_rng(seed + 10_000)
     y = y + noise * rng.standard_normal(y.shape)
     if offset_y or drift_y:
@@ -155,6 +186,8 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
         meta["truth_delay_s"] = model.delay + delay
     if offset_y or drift_y:
         meta.update({"offset_urad": offset_y, "drift_urad": drift_y, "drift_hz": DRIFT_HZ})
+    if offset_u:
+        meta["input_offset_V"] = offset_u
     return make_log(t, u=u if model.ninputs > 1 else u[:, 0], y=y if model.noutputs > 1 else y[:, 0],
                     meta=meta, units={"t": "s", "u": "V", "y": "urad"})
 
