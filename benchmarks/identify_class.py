@@ -21,8 +21,7 @@ the right structure leaves on these logs, i.e. what the logs allow at all.
 straight lines (the default), ``zoh`` a DAC's staircase, ``smooth`` the excitation itself evaluated
 ten times finer (band-limited, ``bl``); the logs state it and the identification uses it, unless
 ``--assume`` makes it take another (what ignoring the hold costs); ``offset`` adds a 2.5 µrad sensor
-offset, a 0.3 µrad drift at 0.05 Hz and a 0.02 V input offset (the mirror settled on it; an output offset
-K·d·u₀ to the model, Bouc-Wen's loop moving with the input's increments only) to every zoh log, and ``--trend 2`` fits them (held-out logs
+offset and a 0.3 µrad drift at 0.05 Hz to every zoh log, and ``--trend 2`` fits them (held-out logs
 scored with their own offset and drift fitted, the truth's floor alike). The table adds the K·d·GL
 error from 1 Hz to 1 kHz against the truth without the hold. ``latency`` delays every zoh log's response by
 0-3 samples (seeded per plant, a multiple of 1/16: :func:`latency_of`); ``--delay-known`` states that delay
@@ -68,7 +67,7 @@ def in_mrad(logs, folder) -> list:
         written = make_log(lg.t, u=lg.u[:, 0], y=lg.y[:, 0] * 1e-3, meta=lg.meta, units={"t": "s", "u": "V", "y": "mrad"})
         out.append(load_log(save_log(Path(folder) / f"log{i}.npz", written)))
     return out
-OFFSET = {"offset_y": 2.5, "drift_y": 0.3, "offset_u": 0.02}  # a sensor offset and 0.05 Hz drift (µrad), an input offset (V)
+OFFSET = {"offset_y": 2.5, "drift_y": 0.3}  # µrad: a sensor offset and a 0.05 Hz drift on every log
 
 
 def latency_of(seed: int) -> float:

@@ -238,6 +238,16 @@ def test_an_input_offset_is_an_output_offset(hold, kind, kw):
     assert b.meta["input_offset_V"] == 0.02 and "input_offset_V" not in a.meta
 
 
+def test_a_log_that_starts_away_from_zero_starts_with_a_jump_from_the_offset():
+    # the mirror settled on the offset sees the random log's first value as a jump, which its loop remembers;
+    # from rest the simulation takes that value as the start of the loop (docs/identify.md)
+    m = paper_sim_fsm()
+    kw = dict(duration=0.5, amplitude=30, f1=10, intersample="zoh", seed=3)
+    a, b = generate_fsm_log(m, "random", **kw), generate_fsm_log(m, "random", offset_u=0.02, **kw)
+    step = float(np.real(m.linear(0))) * m.hysteresis[0].d * 0.02
+    assert abs(a.u[0, 0]) > 1 and np.max(np.abs(b.y - a.y - step)) > 10 * step
+
+
 def test_the_generator_command_takes_the_offsets(tmp_path):
     out = tmp_path / "s.npz"
     r = subprocess.run([str(EXE / "apt-sim"), "generate", "paper-fsm", "-e", "sine",

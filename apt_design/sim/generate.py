@@ -97,7 +97,8 @@ def _true_response(model: FSMModel, t, fs: float, hold: str, oversample: int, de
 def _offset_response(model: FSMModel, t, fs: float, hold: str, oversample: int, delay: float, exc,
                      offset_u: float) -> tuple:
     """:func:`_true_response` with the plant driven by the input plus ``offset_u`` (V) and settled on it first (a
-    pre-roll of ten of its slowest time constants, at most :data:`MAX_PREROLL_S`); the logged input without it."""
+    pre-roll of ten of its slowest time constants, at most :data:`MAX_PREROLL_S`); the logged input without it.
+    A log whose input starts away from 0 starts with a jump from the offset, which the hysteresis remembers."""
     p = np.linalg.eigvals(np.asarray(model.linear.A, float)) if model.linear.nstates else np.zeros(0)
     slowest = float(np.min(-p.real)) if p.size else np.inf
     n0 = int(np.ceil(min(MAX_PREROLL_S, 10.0 / slowest) * fs)) if np.isfinite(slowest) and slowest > 0 else 0
