@@ -78,14 +78,18 @@ def test_logs_without_a_latency_give_almost_none():
     assert _estimate(_paper_frf(0.0)).samples < 0.1
 
 
-def test_a_response_that_ends_low_is_refused_with_a_remedy():
-    # a 1 s chirp's FRF ends at 303 Hz: there the plant's phase takes up 6.4 samples of delay that are not there
+def test_a_response_that_ends_low_is_refused_with_a_remedy(monkeypatch):
+    # a 1 s chirp's FRF ends at 303 Hz: there the plant's phase takes up samples of delay that are not there
+    from apt_design.identify import delay_estimate
+
     m = paper_sim_fsm()
     lg = generate_fsm_log(m, "chirp", duration=1, amplitude=0.5, f0=1, f1=2000, noise=0.02, intersample="zoh", seed=1)
     frf = estimate_frf(prepare([lg]).logs)
     assert frf.f.max() < FS / 20
     with pytest.raises(ConfigError, match="excite up to 500 Hz or more, or state the delay"):
         _estimate(frf)
+    monkeypatch.setattr(delay_estimate, "MIN_BAND_FRACTION", 0.0)  # what the check keeps from the user
+    assert _estimate(frf).samples > 3
 
 
 def test_the_command_estimates_it_and_refuses_what_it_cannot(tmp_path):

@@ -27,7 +27,7 @@ __all__ = ["DelayEstimate", "estimate_delay", "MIN_BAND_FRACTION"]
 MIN_BAND_FRACTION = 1 / 20
 """The FRF must reach this fraction of the sample rate for a delay to be estimated: there one sample of delay is
 18° of phase. Below it the plant's own phase takes up several samples (a 1 s chirp's FRF on the paper plant, to
-303 Hz at 10 kHz, gives 6.4 samples where there are none: ``tests/test_delay_estimate.py``)."""
+303 Hz at 10 kHz, gives more than 3 samples where there are none: ``tests/test_delay_estimate.py``)."""
 
 
 @dataclass(frozen=True)
