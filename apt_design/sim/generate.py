@@ -166,7 +166,8 @@ def generate_fsm_log(model: FSMModel, kind: str, *, duration: float = 2.0, fs: f
     _check_excitation(fs, amplitude=amplitude, noise=noise, seed=seed, **exc_kwargs)
     hold = check_intersample(intersample, field="--intersample")
     check_option(delay, "--delay", minimum=0, exclusive=False, maximum=MAX_DELAY_S)
-    check_option(offset_u, "--offset-u")
+    for value, field in ((offset_u, "--offset-u"), (offset_y, "--offset-y"), (drift_y, "--drift-y")):
+        check_option(value, field)
     t = _time(duration, fs, force)
 
     def exc(tt, j):
