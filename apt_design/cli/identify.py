@@ -57,18 +57,18 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
     stem = Path(output).with_suffix("")
     refuse_overwrite(output, *logs, extra=[(stem.with_name(f"{stem.name}_{k}.png"), f"the {k} figure")
                                            for k in ("bode", "hysteresis", "residuals")] if figures else [])
+    stated_delay, say = _delay_option(delay), progress_printer()
     loaded = [load_log(p, min_samples=256) for p in logs]
-    say = progress_printer()
     res = identify_fsm(loaded, n_poles=poles, n_zeros=zeros, n_modes=modes, hysteresis=hysteresis,
                        structured=structured, max_order=max_order, refine=refine, weighting=weighting,
                        time_budget=time_budget, progress=say, bouc_wen_n=bouc_wen_n, intersample=intersample,
-                       trend=trend, delay_samples=_delay_option(delay))
+                       trend=trend, delay_samples=stated_delay)
     path = save_fsm_model(output, res.model)
     m = res.model
     echo(f"wrote {path}: {m.ninputs} input(s), {m.noutputs} output(s), {m.linear.nstates} states, {res.linear_form}; "
          f"input between samples: {m.intersample}" +
          (f"; input delay {m.delay * 1e6:.4g} µs ({m.delay * loaded[0].fs:.4g} samples)" if m.delay else "") +
-         ("" if m.delay or delay.strip().lower() != "auto" else "; no input delay found"))
+         ("; no input delay found" if stated_delay == "auto" and not m.delay else ""))
     if res.factors:
         fa = res.factors
         echo(f"  K = {fa['K']:.6g}; lags tau = " + ", ".join(f"{t:.4g} s" for t in fa["lags_tau_s"]))

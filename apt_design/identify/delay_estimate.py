@@ -32,16 +32,19 @@ MIN_BAND_FRACTION = 1 / 20
 
 @dataclass(frozen=True)
 class DelayEstimate:
-    """The delay chosen (``delay``, s; 0 when no delay fits better) with what decided it: the best fit with a free
-    delay (``fitted``: its delay, s; ``bic_delay``), the best without one (``bic_none``) and the chosen fit's
-    ``factors``; ``fs`` the logs' rate (Hz)."""
+    """What decided the delay: the best fit with a free delay (``fitted``: its delay, s; ``bic_delay``), the best
+    without one (``bic_none``) and the chosen fit's ``factors``; ``fs`` the logs' rate (Hz)."""
 
-    delay: float
     fitted: float
     bic_delay: float
     bic_none: float
     factors: Factors
     fs: float
+
+    @property
+    def delay(self) -> float:
+        """The delay chosen (s): the fitted one where BIC prefers it, else 0."""
+        return self.fitted if self.bic_delay < self.bic_none else 0.0
 
     @property
     def samples(self) -> float:
@@ -105,9 +108,8 @@ def estimate_delay(frf: FRF, max_samples: float, max_order: int = 12) -> DelayEs
     _fit_starts(frf, frf.without_delay(first), max_samples, max_order, first, (True,), best)
     b_d, fit_d = best[True]
     b_0 = best[False][0] if False in best else np.inf
-    kept = b_d < b_0
-    chosen: FactorFit = best[kept][1]
-    return DelayEstimate(fit_d.delay if kept else 0.0, fit_d.delay, float(b_d), float(b_0), chosen.factors, frf.fs)
+    chosen: FactorFit = best[b_d < b_0][1]
+    return DelayEstimate(fit_d.delay, float(b_d), float(b_0), chosen.factors, frf.fs)
 
 
 def _fit_starts(frf: FRF, shown: FRF, max_samples: float, max_order: int, delay0: float, kinds, best: dict):

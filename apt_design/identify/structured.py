@@ -220,4 +220,3 @@ def fit_factors_delay(f, G, weight, fs: float, init: Factors, *, delay: float = 
     sol = least_squares(resid, x0, bounds=(lo, hi), method="trf", max_nfev=max_nfev * x0.size, x_scale="jac")
     err = float(np.linalg.norm(sol.fun) / np.linalg.norm(np.concatenate([(G * w).real, (G * w).imag])))
     return FactorFit(unpack(sol.x[:nf], init), float(sol.x[nf] / fs) if free_delay else float(delay), err)
-
