@@ -205,7 +205,7 @@ def test_scheduled_commands_round_trip(tmp_path):
             paths.append(save_log(tmp_path / f"l{lv}_{k}.npz", lg))
     exe = Path(sys.executable).parent
     r = subprocess.run([str(exe / "apt-identify"), "scheduled", *map(str, paths), "-o", str(tmp_path / "m.json"),
-                        "--candidates", "4,6"], capture_output=True, text=True)
+                        "--form", "per-input", "--candidates", "4,6"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "order" in r.stdout and "moving with the level" in r.stdout
     m, d = load_scheduled_model(tmp_path / "m.json")
@@ -216,7 +216,8 @@ def test_scheduled_commands_round_trip(tmp_path):
     with np.load(tmp_path / "p.npz") as z:
         assert np.allclose(z["y"], m.simulate(logs[1.5][3])[:, 0])
     one = [str(p) for p in paths if "l1.0_" in p.name]
-    r = subprocess.run([str(exe / "apt-identify"), "scheduled", *one, "-o", str(tmp_path / "x.json"), "--poles", "6"],
+    r = subprocess.run([str(exe / "apt-identify"), "scheduled", *one, "-o", str(tmp_path / "x.json"), "--poles", "6",
+                        "--form", "per-input"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "two or more excitation levels" in r.stderr and not (tmp_path / "x.json").exists()
 

@@ -101,75 +101,54 @@ def fsm(logs: List[Path] = typer.Argument(..., help="FSM log files (CSV, NPZ, MA
 def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine logs at two or more excitation levels "
                                                          "(MIMO allowed), e.g. CubeSpec's train_*mV_r*.npz."),
               output: Path = typer.Option(..., "-o", "--output", help="Model file to write (JSON)."),
-              poles: Optional[int] = typer.Option(None, "--poles", help="Common poles (default: chosen by the "
-                                                                      "simulation error on held-out logs)."),
-              candidates: str = typer.Option("40,50,60,80", help="Orders tried when choosing."),
+              form: str = typer.Option("compact", "--form", help="compact: one state per pole and rank of its "
+                                                                 "residue, the form a controller is designed on; "
+                                                                 "per-input: m states per pole (larger, independent)."),
+              poles: Optional[int] = typer.Option(None, "--poles", help="Poles (default: chosen by the simulation "
+                                                                      "error on held-out logs)."),
+              candidates: Optional[str] = typer.Option(None, help="Poles tried when choosing (default 32,40 compact; "
+                                                                  "40,50,60,80 per-input)."),
               validation: Optional[List[Path]] = typer.Option(None, "--validation",
-                                                              help="Held-out logs for the order choice (default: "
-                                                                   "the last realization at each level)."),
-              states: Optional[str] = typer.Option(None, "--states",
-                                                   help="Compact model: state budget(s), e.g. 60 or 40,60 (chosen "
-                                                        "on the held-out logs with --candidates as poles). "
-                                                        "Default: the per-input modal form."),
-              f_min: float = typer.Option(0.0, "--f-min", help="Compact model: leave out FRF lines below this "
-                                                                "frequency (Hz), where the realizations disagree "
-                                                                "(drift, start-up transient)."),
-              refine: int = typer.Option(0, "--refine", help="Compact model: at most this many evaluations of the "
-                                                             "output-error refinement of the pole schedule on every "
-                                                             "level's FRF, spare modes first moved to where the error "
-                                                             "is (0: the vector fits' poles)."),
-              slopes: bool = typer.Option(False, "--slopes", help="Compact model: input factors and D affine in the "
-                                                                  "level (the actuators' gain grows with it).")) -> None:
+                                                              help="Held-out logs for the choice (default: the last "
+                                                                   "realization at each level)."),
+              states: str = typer.Option("40,60", "--states", help="Compact: state budget(s), chosen on the "
+                                                                   "held-out logs with the poles."),
+              f_min: str = typer.Option("auto", "--f-min", help="Compact: leave out FRF lines below this frequency "
+                                                                "(Hz); auto: below where the realizations disagree "
+                                                                "by more than 10 % (drift, start-up transient)."),
+              refine: int = typer.Option(40, "--refine", help="Compact: at most this many evaluations of the "
+                                                              "output-error refinement of the pole schedule on every "
+                                                              "level's FRF, kept where the held-out logs prefer it "
+                                                              "(0: the vector fits' poles)."),
+              slopes: bool = typer.Option(True, "--slopes/--no-slopes", help="Compact: input factors and D affine "
+                                                                             "in the level (the actuators' gain "
+                                                                             "grows with it).")) -> None:
     """One model for all excitation levels: shared mode shapes, poles moving with the input RMS.
 
-    With --states the model is compact (one state per pole and rank of its residue, within the
-    budget): the form a controller is designed on.
+    By default the model is compact, its pole schedule refined, its low-frequency cut chosen from the logs.
 
-    Example: apt-identify scheduled LOGS... -o scheduled.json --states 60
+    Example: apt-identify scheduled LOGS... -o scheduled.json
     """
     refuse_overwrite(output, *logs, *(validation or []))
-    if states is not None:
-        _scheduled_compact(logs, output, poles, candidates, validation, states, f_min, refine, slopes)
-        return
-    from ..identify.frf import period_of
-    from ..identify.scheduled import (fit_level_scheduled, input_level, save_scheduled_model,
-                                      select_level_scheduled)
-    from ..io.logs import load_log
-    from ..sim.predict import nrmse
-    from ..stages.scheduled import check_finite_scores
-
-    loaded = [load_log(p, min_samples=256) for p in logs]
     say = progress_printer()
-    if poles is None:
-        if validation:
-            val, fit_set = [load_log(p, min_samples=256) for p in validation], loaded
-        else:  # hold out the last log of each level for the order choice
-            by = {}
-            for lg in loaded:
-                by.setdefault(round(input_level(lg), 4), []).append(lg)
-            val = [g[-1] for g in by.values() if len(g) > 1]
-            fit_set = [lg for g in by.values() for lg in (g[:-1] if len(g) > 1 else g)]
-        try:
-            cands = tuple(int(x) for x in candidates.split(","))
-        except ValueError:
-            raise ConfigError(f"'{candidates}' is not a comma-separated list of orders", field="--candidates") from None
-        with np.errstate(all="ignore"):
-            (poles, e, _), table = select_level_scheduled(fit_set, val, cands, progress=say)
-        check_finite_scores({f"the held-out logs at order {poles}": e})
-        echo(f"order {poles} chosen: validation NRMSE " + ", ".join(f"{n}: {100 * v:.2f} %" for n, v, _ in table))
-    with np.errstate(all="ignore"):
-        model = fit_level_scheduled(loaded, poles, progress=say)
-        scores = {lg.name: nrmse(lg.y[(period_of(lg) or 0):], model.simulate(lg)[(period_of(lg) or 0):])
-                  for lg in loaded}
-    check_finite_scores(scores)
-    lg0 = loaded[0]
-    path = save_scheduled_model(output, model, lg0.input_names, lg0.output_names,
-                                {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")},
-                                {"logs": [str(p) for p in logs]})
-    echo(f"wrote {path}: {model.n_modes} modes ({model.info['moving_modes']} moving with the level), levels "
-         + ", ".join(f"{lv:.4g}" for lv in model.levels))
-    for lg in loaded:
-        echo(f"  {lg.name:<32} level {input_level(lg):.4g}  NRMSE {100 * scores[lg.name]:.2f} %")
+    if form == "per-input":
+        from ..stages.scheduled import identify_per_input_scheduled
+
+        cands = _int_list(candidates or "40,50,60,80", "--candidates")
+        res = identify_per_input_scheduled(logs, output, poles=poles, candidates=cands, validation=validation,
+                                           progress=say)
+        m = res.model
+        if res.table:
+            echo(f"order {res.poles} chosen: validation NRMSE "
+                 + ", ".join(f"{n}: {100 * v:.2f} %" for n, v, _ in res.table))
+        echo(f"wrote {res.path}: {m.n_modes} modes ({m.info['moving_modes']} moving with the level), levels "
+             + ", ".join(f"{lv:.4g}" for lv in m.levels))
+    elif form == "compact":
+        res = _scheduled_compact(logs, output, poles, candidates, validation, states, f_min, refine, slopes, say)
+    else:
+        raise ConfigError(f"'{form}' is not compact or per-input", field="--form")
+    for name, e in res.per_log.items():
+        echo(f"  {name:<32} NRMSE {100 * e:.2f} %")
 
 
 def _delay_option(text: str) -> float | str:
@@ -189,24 +168,33 @@ def _int_list(text: str, option: str) -> tuple:
         raise ConfigError(f"'{text}' is not a comma-separated list of integers", field=option) from None
 
 
-def _scheduled_compact(logs, output, poles, candidates, validation, states, f_min: float, refine: int = 0,
-                       slopes: bool = False) -> None:
+def _scheduled_compact(logs, output, poles, candidates, validation, states, f_min: str, refine: int, slopes: bool,
+                       say):
     from ..stages.scheduled import identify_compact_scheduled
 
-    cands = (poles,) if poles is not None else _int_list(candidates, "--candidates")
-    if poles is None and candidates == "40,50,60,80":
-        cands = (32, 40)  # the compact fit's own default candidates
+    cands = (poles,) if poles is not None else _int_list(candidates or "32,40", "--candidates")
+    cut = "auto" if f_min.strip().lower() == "auto" else _number(f_min, "--f-min")
     res = identify_compact_scheduled(logs, output, validation=validation, poles=cands,
-                                     states=_int_list(states, "--states"), f_min=f_min, refine=refine, slopes=slopes,
-                                     progress=progress_printer())
+                                     states=_int_list(states, "--states"), f_min=cut, refine=refine, slopes=slopes,
+                                     progress=say)
     m = res.model
     if res.table:
         echo("structure chosen on held-out logs: " + ", ".join(f"{n} poles/{s} states{' (' + t + ')' if t else ''}: "
                                                               f"{100 * e:.2f} %" for n, s, e, t in res.table))
     echo(f"wrote {res.path}: {m.n_states} states, {m.info['modes']} modes ({m.info['moving_modes']} moving with the "
-         "level), levels " + ", ".join(f"{lv:.4g}" for lv in m.levels))
-    for name, e in res.per_log.items():
-        echo(f"  {name:<32} NRMSE {100 * e:.2f} %")
+         "level), levels " + ", ".join(f"{lv:.4g}" for lv in m.levels) + f"; lines from {res.f_min:.3g} Hz"
+         + (f" ({res.f_min_choice.reason})" if res.f_min_choice else ""))
+    return res
+
+
+def _number(text: str, option: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        x = float("nan")
+    if not np.isfinite(x) or x < 0:
+        raise ConfigError(f"must be a frequency ≥ 0 Hz or auto, got {text!r}", field=option)
+    return x
 
 
 @app.command()

@@ -11,7 +11,7 @@ from .stage_io import artefact_path
 
 __all__ = ["SCHEDULED_OPTIONS", "MIMO_OPTIONS", "SIM_MIMO_OPTIONS"]
 
-SCHEDULED_OPTIONS = {"form": "str", "poles": "", "states": "", "f_min_hz": "float", "refine": "int",
+SCHEDULED_OPTIONS = {"form": "str", "poles": "", "states": "", "f_min_hz": "float | str", "refine": "int",
                      "level_slopes": "bool"}
 MIMO_OPTIONS = {"bandwidth_hz": "float | str", "min_hz": "float | None", "max_hz": "float | None", "steps": "int",
                 "peak_sensitivity": "float", "effort": "float", "rolloff": "float", "order": "int", "max_iter": "int"}
@@ -29,29 +29,26 @@ def _stage_identify_scheduled(recipe, st, done, out: Path, say, logs):
         from ..stages.scheduled import identify_compact_scheduled
 
         r = identify_compact_scheduled(logs, path, poles=o.get("poles"), states=o.get("states"),
-                                       f_min=float(o.get("f_min_hz", 0.0)), refine=int(o.get("refine", 0)),
-                                       slopes=bool(o.get("level_slopes", False)), progress=say)
+                                       f_min=o.get("f_min_hz", "auto"), refine=int(o.get("refine", 40)),
+                                       slopes=bool(o.get("level_slopes", True)), progress=say)
         m = r.model
         return [r.path.name], json_safe({"form": form, "states": m.n_states, "modes": m.info["modes"],
                                          "moving_modes": m.info["moving_modes"], "levels": list(m.levels),
                                          "structure_table": [list(x) for x in r.table], "per_log_nrmse": r.per_log,
-                                         "f_min_hz": float(o.get("f_min_hz", 0.0)),
+                                         "f_min_hz": r.f_min,
+                                         "f_min_reason": r.f_min_choice.reason if r.f_min_choice else "given",
                                          "pole_refinement": m.info.get("pole_refinement") or {}})
     if form == "per-input":
-        from ..identify.scheduled import fit_level_scheduled, save_scheduled_model
-        from ..identify.scheduled_compact import nrmse_periodic
+        from ..stages.scheduled import identify_per_input_scheduled
 
         poles = o.get("poles", 60)
         if not isinstance(poles, int) or isinstance(poles, bool) or poles < 2:
             raise ConfigError(f"poles must be an integer ≥ 2 for the per-input form, got {poles!r}",
                               field=f"stages.{st.name}.options.poles")
-        m = fit_level_scheduled(logs, poles, progress=say)
-        lg0 = logs[0]
-        p = save_scheduled_model(path, m, lg0.input_names, lg0.output_names,
-                                 {"t": "s", "u": "V", "y": lg0.units.get("y", "urad")})
-        return [Path(p).name], json_safe({"form": form, "states": m.at(m.levels[0]).nstates, "modes": m.n_modes,
-                                          "levels": list(m.levels),
-                                          "per_log_nrmse": {lg.name: nrmse_periodic(lg, m.simulate(lg)) for lg in logs}})
+        r = identify_per_input_scheduled(logs, path, poles=poles, progress=say)
+        m = r.model
+        return [r.path.name], json_safe({"form": form, "states": m.at(m.levels[0]).nstates, "modes": m.n_modes,
+                                         "levels": list(m.levels), "per_log_nrmse": r.per_log})
     raise ConfigError(f"form '{form}' is not compact or per-input", field=f"stages.{st.name}.options.form")
 
 
