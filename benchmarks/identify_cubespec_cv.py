@@ -1,6 +1,6 @@
 """CubeSpec: leave-one-realization-out cross-validation of `apt-identify scheduled` as a user runs it.
 
-Data: ../shared/data/cubespec-fsm (M. Floren, KU Leuven; Floren et al., ISMA-USD 2024; CC BY 4.0): 3 piezo
+Data: data/cubespec-fsm (M. Floren, KU Leuven; Floren et al., ISMA-USD 2024; CC BY 4.0): 3 piezo
 inputs, 3 outputs, multisines at 100, 200 and 300 mV, six realizations each.
 
 Fold r: the stage (``apt_design.stages.scheduled.identify_compact_scheduled``, the command's defaults unless
@@ -28,7 +28,7 @@ from apt_design.identify.scheduled_compact import nrmse_periodic
 from apt_design.io import load_log
 from apt_design.stages.scheduled import identify_compact_scheduled
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "cubespec-fsm"
+DATA = Path(__file__).resolve().parents[1] / "data" / "cubespec-fsm"  # the shipped copy, with its attribution
 AMPS = (100, 200, 300)
 LFR = {100: 6.37, 200: 4.84, 300: 4.19}
 
