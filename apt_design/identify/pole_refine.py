@@ -147,7 +147,8 @@ class ScheduleProblem:
 def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: float, *,
                     moving: np.ndarray | None = None, weights: Sequence[np.ndarray] | None = None,
                     max_nfev: int = 30, level_residues: bool = False, method: str = "lm",
-                    say: Callable[[str], None] | None = None, sigma_min: float | None = None) -> PoleFit:
+                    say: Callable[[str], None] | None = None, sigma_min: float | None = None,
+                    ftol: float = 1e-8) -> PoleFit:
     """Refine the pole schedule ``s0 + c·ℓ`` by output error on FRFs at several levels.
 
     With ``sigma_min``, every pole stays stable (σ ≤ −``sigma_min`` rad/s) at every level from the
@@ -174,6 +175,9 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
         Progress every third evaluation (about every 5 s at CubeSpec's size).
     sigma_min : float, optional
         Least damping (rad/s) of any pole (none: unconstrained).
+    ftol : float
+        The search stops once an iteration lowers the squared error by less than this fraction (MINPACK's
+        ``ftol``; 1e-3 is 0.05 % of the error).
 
     Examples
     --------
@@ -216,18 +220,21 @@ def refine_schedule(blocks: Sequence[tuple], s0: np.ndarray, c: np.ndarray, fs: 
     scale = np.where(damp, 1.0, np.maximum(np.abs(np.concatenate([s_lo, s_lo, s_hi, s_hi]))[free], 1.0))
     if not np.allclose(full(x0), theta0):
         r0 = pb.residual(full(x0))  # a start pole at σ > −σ_min moved onto the stable side
-    x, r = _search(pb, full, dfull, free, x0, scale, method, max_nfev, say, tot)
+    x, r = _search(pb, full, dfull, free, x0, scale, method, (max_nfev, ftol), say, tot)
     s0n, cn = _schedule_of(full(x), real, moving, pb.lo, pb.hi)
     return PoleFit(s0n, cn, float(np.linalg.norm(r) / tot), float(np.linalg.norm(r0) / tot), pb.n_eval)
 
 
-def _search(pb, full, dfull, free, x0, scale, method, max_nfev, say, tot):
+def _search(pb, full, dfull, free, x0, scale, method, limits, say, tot):
     """The search over the free parameters x (θ = full(x)): the refined x and its residual.
 
     With ``method="lm"`` MINPACK works on an equivalent problem of n + 1 rows, (J̃, r̃) with
     ‖J̃δ + r̃‖ = ‖Jδ + r‖ for every step δ (:func:`_compress`): its steps are those on the whole Jacobian,
     its own (unblocked) QR is of an (n + 1) × n matrix, and the tall factorization is LAPACK's blocked one.
+    ``limits`` is ``(max_nfev, ftol)``.
     """
+    max_nfev, ftol = limits
+
     def fun(x):
         r = pb.residual(full(x))
         if say and pb.n_eval % 3 == 0:
@@ -241,7 +248,7 @@ def _search(pb, full, dfull, free, x0, scale, method, max_nfev, say, tot):
             return J if np.all(d == 1.0) else J * d[None, :]
 
         sol = least_squares(fun, x0, jac=jac, method="lm" if method == "lm-full" else method, x_scale=scale,
-                            max_nfev=max_nfev)
+                            max_nfev=max_nfev, ftol=ftol)
         return sol.x, sol.fun
     last = {}
 
@@ -256,7 +263,7 @@ def _search(pb, full, dfull, free, x0, scale, method, max_nfev, say, tot):
         return last["c"]
 
     sol = least_squares(lambda x: compressed(x)[0], x0, jac=lambda x: compressed(x)[1], method="lm",
-                        x_scale=scale, max_nfev=max_nfev)
+                        x_scale=scale, max_nfev=max_nfev, ftol=ftol)
     compressed(sol.x)
     return sol.x, last["r"]
 

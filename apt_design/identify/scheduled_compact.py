@@ -133,6 +133,9 @@ def refined_schedule(frfs: dict, fs: float, n_poles: int, *, n_iter: int = 8, re
     return refine_existing(frfs, fs, sched, refine, slopes, say) if refine > 0 else (*sched, {})
 
 
+REFINE_FTOL = 1e-3  # the refinement stops once an iteration gains less than 0.05 % of the FRF error
+
+
 def refine_existing(frfs: dict, fs: float, schedule: tuple, refine: int, slopes: bool = False, say=None) -> tuple:
     """The output-error refinement of a schedule ``(s0, c, frozen, ref)`` on every level's FRF.
 
@@ -154,7 +157,7 @@ def refine_existing(frfs: dict, fs: float, schedule: tuple, refine: int, slopes:
             f"{rl.rel_error_after:.2%}{'' if start[0] is rl.s0 else ', not kept'}")
     say(f"refining {s0.size} modes' schedule by output error on {len(frfs)} levels (at most {refine} evaluations)")
     pf = refine_schedule(blocks, start[0], start[1], fs, moving=start[2], max_nfev=refine, level_residues=slopes,
-                         say=say)
+                         say=say, ftol=REFINE_FTOL)
     info = {"rel_error_start": rl.rel_error_before, "rel_error": pf.rel_error, "evaluations": pf.n_eval,
             "spare_hz": list(rl.spare_hz), "relocated_hz": list(rl.placed_hz) if start[0] is rl.s0 else []}
     if not pf.rel_error < rl.rel_error_before:
@@ -228,8 +231,8 @@ def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], pol
     """Structure (poles × state budget, and with ``refine`` > 0 the plain or the refined pole schedule) by
     the mean simulation NRMSE on ``validation`` logs the fit did not see.
 
-    The refinement, the costly step, runs once: on the pole schedule of the best plain structure, whose
-    refined schedule is then tried at every state budget.
+    With ``refine`` each pole count's schedule is refined (the refinement changes which pole count predicts
+    best) and tried at every state budget beside the plain ones.
 
     Returns ``(best, table)``: ``best`` is ``(n_poles, states, nrmse, model fitted on logs)``, ``table``
     one ``(n_poles, states, nrmse, note)`` row per candidate (note: "refined schedule", or why it failed).
@@ -248,8 +251,7 @@ def select_compact_scheduled(logs: Sequence[Log], validation: Sequence[Log], pol
             continue
         for ns in states:
             best = _try_structure(logs, validation, frfs, n, ns, plain[n], "", table, best, say, progress, kw)
-    if refine > 0 and best is not None:  # the best plain structure's poles, refined, at every state budget
-        n = best[0]
+    for n in plain if refine > 0 else ():  # each pole count's schedule refined, at every state budget
         try:
             sched = refine_existing(frfs, fs, plain[n], refine, kw.get("slopes", False), say)
         except (ConfigError, np.linalg.LinAlgError) as exc:
