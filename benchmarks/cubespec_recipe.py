@@ -6,8 +6,8 @@ independent harness, drives it and the exported JSON system (the discrete Ad, Bd
 simulated here in Python) with the same 2000 random error vectors, and prints the largest
 difference relative to the largest output; then the report's loop table.
 Data: data/cubespec-fsm (M. Floren, KU Leuven; Floren et al., ISMA-USD 2024; CC BY 4.0).
-Run: .venv/bin/python benchmarks/cubespec_recipe.py [--search]   (--search: without the recipe's bandwidth_hz,
-so that synth-mimo searches it)
+Run: .venv/bin/python benchmarks/cubespec_recipe.py [--bandwidth HZ]   (--bandwidth: the recipe with
+bandwidth_hz set, a single design instead of the search)
 """
 
 from __future__ import annotations
@@ -53,8 +53,9 @@ def main() -> None:
     t0 = time.perf_counter()
     c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     recipe = ROOT / "recipes" / "cubespec.yaml"
-    if "--search" in sys.argv[1:]:  # the recipe without its bandwidth: the stage searches it
-        text = recipe.read_text().replace("options: {bandwidth_hz: 45.0, ", "options: {")
+    if "--bandwidth" in sys.argv[1:]:  # the recipe with a bandwidth: one design instead of the search
+        bw = float(sys.argv[sys.argv.index("--bandwidth") + 1])
+        text = recipe.read_text().replace("options: {peak_sensitivity", f"options: {{bandwidth_hz: {bw}, peak_sensitivity")
         recipe = ROOT / "recipes" / f".cubespec_search_{out.name}.yaml"  # beside it: its log paths are relative
         recipe.write_text(text)
     try:

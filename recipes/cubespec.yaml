@@ -1,7 +1,7 @@
 # The CubeSpec fine steering mirror end to end, from its real measured logs (data/cubespec-fsm/, CC BY 4.0,
 # M. Floren, KU Leuven; Floren et al., ISMA-USD 2024): 3 piezo inputs (V), 3 displacement outputs (µm),
 # multisines at 100, 200 and 300 mV, six realizations each, sampled at the bench's 6.4 kHz.
-# identify (one compact model for every level, its structure chosen on realization 6 of each level)
+# identify (one compact model for every level with the command's defaults, its structure chosen on realization 6 of each level)
 # -> a 3x3 robust controller (mu with the levels' spread as an input uncertainty per actuator)
 # -> exported MIMO C header (NAME_step_vec) and JSON
 # -> the digital loop on the identified model at every level and on an independent per-input model
@@ -20,11 +20,10 @@ stages:
            ../data/cubespec-fsm/train_300mV_r1.npz, ../data/cubespec-fsm/train_300mV_r2.npz,
            ../data/cubespec-fsm/train_300mV_r3.npz, ../data/cubespec-fsm/train_300mV_r4.npz,
            ../data/cubespec-fsm/train_300mV_r5.npz, ../data/cubespec-fsm/train_300mV_r6.npz]
-    # FRF lines below 10 Hz left out: there realizations 1-5 disagree by a median 9.5-23 % (drift, start-up
-    # transient), against 1.8-6.2 % above (benchmarks/identify_cubespec.py), and a fit places spurious lightly damped modes on them.
-    # refine: the pole schedule refined by output error on every level's FRF (at most 40 evaluations), kept only where
-    # the held-out logs prefer it; level_slopes: the actuators' input factors (and D) affine in the level
-    options: {form: compact, states: [40, 60], f_min_hz: 10.0, refine: 40, level_slopes: true}
+    # the command's defaults: the compact model, its structure (32/40 poles x 40/60 states, plain or refined
+    # schedule) chosen on the last realization of each level, FRF lines below where the realizations disagree
+    # by more than 10 % left out (the cut chosen from the logs), the pole schedule refined by output error and
+    # the actuators' input factors affine in the level (docs/identify.md, "apt-identify scheduled")
   # an independent plant for the closed loop: the per-input scheduled form (180 states), fitted separately
   independent:
     kind: identify-scheduled
@@ -38,13 +37,13 @@ stages:
            ../data/cubespec-fsm/train_300mV_r3.npz, ../data/cubespec-fsm/train_300mV_r4.npz,
            ../data/cubespec-fsm/train_300mV_r5.npz, ../data/cubespec-fsm/train_300mV_r6.npz]
     options: {form: per-input, poles: 60}
-  # targets: 45 Hz bandwidth on every axis, peak sensitivity 2, decoupled by the 3x3 design (coupling in the report).
-  # Without bandwidth_hz the stage searches it (the largest whose verified design keeps 3 dB / 30 deg of multi-loop
-  # disk margin and mu < 1 at every level): here 88.9 Hz, mu 0.974, after 10 designs and 18.5 min (BENCHMARKS.md)
+  # targets: peak sensitivity 2, decoupled by the 3x3 design (coupling in the report); the bandwidth searched: the
+  # largest whose verified design keeps 3 dB / 30 deg of multi-loop disk margin and mu < 1 at every level (the
+  # trials and the trade curve in the report; bandwidth_hz: N designs at N Hz instead)
   controller:
     kind: synth-mimo
     model: identified
-    options: {bandwidth_hz: 45.0, peak_sensitivity: 2.0, effort: 0.05, rolloff: 5.0, order: 30, max_iter: 2}
+    options: {peak_sensitivity: 2.0, effort: 0.05, rolloff: 5.0, order: 30, max_iter: 2}
   header:
     kind: export
     artefact: controller

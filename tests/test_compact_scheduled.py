@@ -128,6 +128,7 @@ def test_compact_command_round_trip_and_predict(tmp_path):
                         "--states", "4,6", "--candidates", "4"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "structure chosen on held-out logs" in r.stdout and "4 poles/4 states" in r.stdout
+    assert "refined schedule" in r.stdout and "lines from" in r.stdout  # the defaults: refined, the cut chosen
     m, d = load_compact_scheduled(tmp_path / "m.json")
     assert d["schema"] == "apt-design/compact-scheduled-model/1" and m.n_states in (4, 6) and len(m.levels) == 3
     r = subprocess.run([str(exe / "apt-sim"), "predict", str(tmp_path / "m.json"), str(paths[-1]), "-o",
@@ -139,6 +140,30 @@ def test_compact_command_round_trip_and_predict(tmp_path):
                         "--states", "sixty"], capture_output=True, text=True)
     assert r.returncode == 2 and "--states" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x.json").exists()
+    for opts, field in ((["--f-min", "nan"], "--f-min"), (["--f-min", "-3"], "--f-min"), (["--f-min", "soon"], "--f-min"),
+                        (["--form", "modal"], "--form")):
+        r = subprocess.run([str(exe / "apt-identify"), "scheduled", *map(str, paths), "-o", str(tmp_path / "x.json"),
+                            *opts], capture_output=True, text=True)
+        assert r.returncode == 2 and field in r.stderr and len(r.stderr.strip().splitlines()) == 1, (opts, r.stderr)
+        assert not (tmp_path / "x.json").exists()
+
+
+def test_the_stage_records_the_cut_it_chose_and_takes_a_fixed_one():
+    import json
+
+    from apt_design.stages.scheduled import identify_compact_scheduled
+
+    logs, _ = _softening_mimo_logs()
+    flat = [lg for g in logs.values() for lg in g]
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        auto = identify_compact_scheduled(flat, Path(tmp) / "a.json", poles=4, states=4, refine=0)
+        fixed = identify_compact_scheduled(flat, Path(tmp) / "f.json", poles=4, states=4, refine=0, f_min=100.0)
+        prov = json.loads((Path(tmp) / "a.json").read_text())["provenance"]
+        assert prov["f_min_hz"] == auto.f_min and prov["f_min_reason"] == auto.f_min_choice.reason
+        assert fixed.f_min == 100.0 and fixed.f_min_choice is None
+        assert json.loads((Path(tmp) / "f.json").read_text())["provenance"]["f_min_reason"] == "given"
 
 
 def test_a_malformed_compact_model_file_is_one_line(tmp_path):

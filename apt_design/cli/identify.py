@@ -130,11 +130,15 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
     Example: apt-identify scheduled LOGS... -o scheduled.json
     """
     refuse_overwrite(output, *logs, *(validation or []))
+    if form not in ("compact", "per-input"):
+        raise ConfigError(f"'{form}' is not compact or per-input", field="--form")
+    cands = _int_list(candidates or ("32,40" if form == "compact" else "40,50,60,80"), "--candidates")
+    budgets = _int_list(states, "--states")
+    cut = "auto" if f_min.strip().lower() == "auto" else _number(f_min, "--f-min")
     say = progress_printer()
     if form == "per-input":
         from ..stages.scheduled import identify_per_input_scheduled
 
-        cands = _int_list(candidates or "40,50,60,80", "--candidates")
         res = identify_per_input_scheduled(logs, output, poles=poles, candidates=cands, validation=validation,
                                            progress=say)
         m = res.model
@@ -143,10 +147,9 @@ def scheduled(logs: List[Path] = typer.Argument(..., help="Periodic multisine lo
                  + ", ".join(f"{n}: {100 * v:.2f} %" for n, v, _ in res.table))
         echo(f"wrote {res.path}: {m.n_modes} modes ({m.info['moving_modes']} moving with the level), levels "
              + ", ".join(f"{lv:.4g}" for lv in m.levels))
-    elif form == "compact":
-        res = _scheduled_compact(logs, output, poles, candidates, validation, states, f_min, refine, slopes, say)
     else:
-        raise ConfigError(f"'{form}' is not compact or per-input", field="--form")
+        res = _scheduled_compact(logs, output, (poles,) if poles is not None else cands, validation, budgets, cut,
+                                 refine, slopes, say)
     for name, e in res.per_log.items():
         echo(f"  {name:<32} NRMSE {100 * e:.2f} %")
 
@@ -168,15 +171,11 @@ def _int_list(text: str, option: str) -> tuple:
         raise ConfigError(f"'{text}' is not a comma-separated list of integers", field=option) from None
 
 
-def _scheduled_compact(logs, output, poles, candidates, validation, states, f_min: str, refine: int, slopes: bool,
-                       say):
+def _scheduled_compact(logs, output, cands: tuple, validation, budgets: tuple, cut, refine: int, slopes: bool, say):
     from ..stages.scheduled import identify_compact_scheduled
 
-    cands = (poles,) if poles is not None else _int_list(candidates or "32,40", "--candidates")
-    cut = "auto" if f_min.strip().lower() == "auto" else _number(f_min, "--f-min")
-    res = identify_compact_scheduled(logs, output, validation=validation, poles=cands,
-                                     states=_int_list(states, "--states"), f_min=cut, refine=refine, slopes=slopes,
-                                     progress=say)
+    res = identify_compact_scheduled(logs, output, validation=validation, poles=cands, states=budgets, f_min=cut,
+                                     refine=refine, slopes=slopes, progress=say)
     m = res.model
     if res.table:
         echo("structure chosen on held-out logs: " + ", ".join(f"{n} poles/{s} states{' (' + t + ')' if t else ''}: "
