@@ -1,6 +1,6 @@
 """Identification on real measured data: the CubeSpec FSM (3 inputs, 3 outputs, CC BY 4.0).
 
-Data: ../shared/data/cubespec-fsm (M. Floren, KU Leuven; Floren et al., ISMA-USD 2024).
+Data: data/cubespec-fsm (M. Floren, KU Leuven; Floren et al., ISMA-USD 2024).
 Two kinds of one-model-for-all-amplitudes fits on realizations 1-5 of all three amplitudes:
 - linear: MIMO FRF from the 15 realizations, z-domain vector fitting with common poles,
   simulated with apt-sim predict;
@@ -46,7 +46,7 @@ from apt_design.io import load_log
 from apt_design.models import FSMModel
 from apt_design.sim import nrmse, predict
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "cubespec-fsm"
+DATA = Path(__file__).resolve().parents[1] / "data" / "cubespec-fsm"  # the shipped copy, with its attribution
 AMPS = (100, 200, 300)
 BASELINE_ONE_LINEAR = {100: 18.61, 200: 6.61, 300: 16.28}
 BASELINE_PER_AMPLITUDE = {100: 8.38, 200: 7.95, 300: 5.63}
