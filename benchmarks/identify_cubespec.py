@@ -282,7 +282,8 @@ def main() -> None:
             t0 = time.perf_counter()
             sys_, _ = continuous_from_vf(frf, n)
             t_fit = t_frf + time.perf_counter() - t0
-            m = FSMModel(sys_, (), ("u1", "u2", "u3"), ("y1", "y2", "y3"), {"t": "s", "u": "V", "y": "um"})
+            m = FSMModel(sys_, (), ("u1", "u2", "u3"), ("y1", "y2", "y3"), {"t": "s", "u": "V", "y": "um"},
+                         intersample=frf.intersample)  # the hold its FRF was the response of
             row = []
             for a in AMPS:
                 lg = test[a]
