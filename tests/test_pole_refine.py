@@ -189,8 +189,9 @@ def test_held_out_logs_choose_between_the_plain_and_the_refined_schedule(tmp_pat
         assert np.allclose(back.simulate(lg), res.model.simulate(lg), rtol=0, atol=1e-9 * np.abs(lg.y).max())
 
 
-def test_the_refinement_runs_once_on_the_best_plain_pole_count(tmp_path, monkeypatch):
-    """The structure choice refines one schedule, the best plain structure's, and tries it at every budget."""
+def test_every_pole_count_is_refined_once_and_tried_at_every_budget(tmp_path, monkeypatch):
+    """The structure choice refines each pole count's schedule once (the refinement changes which pole count
+    predicts best) and tries it at every state budget beside the plain fits."""
     import apt_design.identify.scheduled_compact as sc
     from apt_design.stages.scheduled import identify_compact_scheduled
 
@@ -202,8 +203,8 @@ def test_the_refinement_runs_once_on_the_best_plain_pole_count(tmp_path, monkeyp
     res = identify_compact_scheduled(flat, tmp_path / "m.json", poles=(4, 6), states=(4, 6), refine=10, slopes=True)
     plain = [r for r in res.table if r[3] == ""]
     refined = [r for r in res.table if r[3] == "refined schedule"]
-    assert len(plain) == 4 and len(calls) == 1
-    assert len(refined) == 2 and {r[0] for r in refined} == {min(plain, key=lambda r: r[2])[0]}
+    assert len(plain) == 4 and len(calls) == 2
+    assert len(refined) == 4 and sorted(r[0] for r in refined) == [4, 4, 6, 6]
 
 
 def test_sigma_min_keeps_every_pole_damped_at_every_level_between():
