@@ -55,22 +55,23 @@ def test_a_noise_free_factor_form_gives_its_delay_back(hold, samples):
     assert est.samples == pytest.approx(samples, abs=1e-4)
 
 
-def _paper_frf(delay_samples: float, scale: float = 1.0) -> FRF:
+def _paper_frf(delay_samples: float, scale: float = 1.0, reverse: bool = False) -> FRF:
     m = paper_sim_fsm()
     kw = dict(duration=1, amplitude=0.5, f0=1, f1=2000, noise=0.02, intersample="zoh", delay=delay_samples / FS)
     logs = [generate_fsm_log(m, "chirp", seed=1, **kw), generate_fsm_log(m, "multisine", periods=4, seed=2, **kw)]
-    frf = estimate_frf(prepare(logs).logs)
+    frf = estimate_frf(prepare(logs[::-1] if reverse else logs).logs)
     return FRF(frf.f, scale * frf.G, frf.weight / scale, frf.fs, intersample=frf.intersample)
 
 
 @SLOW
-def test_one_sample_later_is_one_sample_more_and_units_do_not_matter():
+def test_one_sample_later_is_one_sample_more_and_units_and_log_order_do_not_matter():
     # the same noise, the response one sample later (the generator's exact delay): the estimate moves by one
     # sample; the output in nrad instead of µrad moves it by nothing
     a, b = _estimate(_paper_frf(0.5)), _estimate(_paper_frf(1.5))
     assert b.samples - a.samples == pytest.approx(1.0, abs=0.03)
     assert abs(a.samples - 0.5) < 0.1
     assert _estimate(_paper_frf(0.5, scale=1e3)).samples == pytest.approx(a.samples, abs=1e-6)
+    assert _estimate(_paper_frf(0.5, reverse=True)).samples == pytest.approx(a.samples, abs=1e-3)  # the logs' order
 
 
 @SLOW
