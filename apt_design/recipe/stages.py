@@ -322,8 +322,9 @@ def _simulate(recipe, st, done, out):
             np.savez_compressed(fh, t=t, step_y=step.y, step_u=step.u, scan_e=scan.r - scan.y,
                                 point_e=point.r - point.y)
     arts = [p.name, f"{st.name}_runs.npz"]
+    said = "the 1.5-sample delay" + (f" and the model's {model.delay * 1e6:.3g} µs input delay" if model.delay else "")
     loop_figure(model.plant(), control.ss(K), LOOP_DELAY_SAMPLES / fs,
-                out / f"{st.name}_loop.png", title=f"{res['label']}: loop d·GL·K with the 1.5-sample delay")
+                out / f"{st.name}_loop.png", title=f"{res['label']}: loop d·GL·K with {said}")
     arts.append(f"{st.name}_loop.png")
     if inv is not None and plant.hysteresis:
         from ..report.robust_figures import compensation_figure
