@@ -69,12 +69,11 @@ def line_scatter(logs: Sequence[Log]) -> tuple[np.ndarray, np.ndarray]:
     --------
     >>> import numpy as np
     >>> from apt_design.io import make_log
-    >>> from apt_design.sim import excitation
-    >>> t = np.arange(4096) / 6400.0
-    >>> us = [excitation("multisine", t, 1.0, f0=5, f1=2500, periods=2, seed=k) for k in range(3)]
-    >>> logs = [make_log(t, u, np.convolve(u, [0.5, 0.3])[:t.size], meta={"period_samples": 2048}) for u in us]
+    >>> periods = [np.random.default_rng(k).standard_normal(1024) for k in range(3)]  # white, two periods each
+    >>> logs = [make_log(np.arange(2048) / 6400.0, np.tile(p, 2), 0.5 * np.tile(p, 2), meta={"period_samples": 1024})
+    ...         for p in periods]
     >>> f, rel = line_scatter(logs)
-    >>> bool(rel.max() < 1e-9)  # one linear response in every realization
+    >>> bool(rel.max() < 1e-9)  # one static gain in every realization
     True
     """
     logs = list(logs)
