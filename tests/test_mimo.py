@@ -126,8 +126,7 @@ def test_the_default_bandwidth_is_the_largest_the_search_verified_at_every_level
     from apt_design.stages.mimo import MARGIN_FLOOR, design_mimo_controller
 
     path, m = small_model
-    # a band whose scan fails at the top and passes at its second bandwidth (93.6 Hz, μ 0.966), then two
-    # bisections (126 and 109 Hz, μ 1.13 and 1.03): four designs, not the default band's eleven
+    # a band whose top fails μ: two bisections for μ < 1 from its bottom, then steps down to the margin floor
     r = design_mimo_controller(path, tmp_path / "k.json", order=8, max_iter=1, steps=2, min_hz=2.6, max_hz=170.0)
     f = r.figures
     trials = f["bandwidth_trials"]

@@ -13,6 +13,7 @@ is unstable or below the margins is refused there too, unless `allow_unstable` i
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -116,47 +117,67 @@ def _design_at(m, G0, others, bw: float, margin_floor, design: dict, progress):
     return _Trial(bw, problem is None, float(d.mu), float(gm), float(pm), problem or ""), d, loops
 
 
-SCAN_POINTS = 8
-"""Bandwidths of the search's first, top-down scan (log-spaced over the band)."""
+WALK_FACTOR, WALK_STEPS = 0.9, 6
+"""Below the largest bandwidth with μ < 1, the search steps down by this factor, at most this many times, for a
+design that also keeps the margin floor."""
 
 
 def _search(m, G0, others, band, steps: int, margin_floor, design: dict, progress):
     """The largest bandwidth in ``band`` whose verified design keeps the margin floor and μ < 1 at every level.
 
-    The margins need not fall monotonically with the bandwidth (a slow design can miss them at a resonance a
-    faster one damps), so the band is scanned from the top down at :data:`SCAN_POINTS` log-spaced bandwidths,
-    continued below the bottom by factors of 4 to fs/20000 when the band is the default one, until one
-    passes; then ``steps`` bisections in log between it and the scan's next bandwidth up."""
+    Robust performance falls with the bandwidth (μ grows with the performance it is asked for), the margins
+    need not (a design can miss them at a resonance a faster one damps): a scan of the margins is fooled by a
+    near miss between passing bandwidths. So the search bisects (in log, ``steps`` times) for the largest
+    bandwidth with μ < 1, the bottom continued by factors of 4 to fs/20000 when the band is the default one,
+    then steps down from it by :data:`WALK_FACTOR` (then by halves) until a design also keeps the margin floor."""
     lo, hi, floor = band
-    trials = []
+    trials, designs = [], {}
 
     def attempt(bw):
         t, d, loops = _design_at(m, G0, others, bw, margin_floor, design, None)
         trials.append(t)
+        designs[bw] = (bw, d, loops)
         if progress:
             progress(f"bandwidth {bw:.4g} Hz: " + (f"μ {t.mu:.3f}, worst disk margins {t.worst_gm_db:.2f} dB / "
                                                    f"{t.worst_pm_deg:.1f}°" if t.passed else f"refused ({t.reason})"))
-        return t.passed, d, loops
+        return t
 
-    scan = list(np.geomspace(hi, lo, SCAN_POINTS))
-    while scan[-1] / 4 >= floor * (1 - 1e-9):
-        scan.append(scan[-1] / 4)
-    best, fail = None, None
-    for bw in scan:
-        ok, d, loops = attempt(float(bw))
-        if ok:
-            best = (float(bw), d, loops)
+    def best():
+        ok = [t.bandwidth_hz for t in trials if t.passed]
+        return designs[max(ok)] if ok else None
+
+    if attempt(hi).passed:
+        return _kept(best(), trials)
+    good, bad = (hi, None) if trials[-1].mu < 1 else (None, hi)
+    if good is None:
+        bottom = lo
+        while attempt(bottom).mu >= 1:
+            if bottom / 4 < floor * (1 - 1e-9):
+                raise SynthesisError(f"no bandwidth from {bottom:.4g} to {hi:.4g} Hz keeps μ < 1 at every level "
+                                     f"({trials[-1].reason}): lower min_hz, raise peak_sensitivity or effort")
+            bad, bottom = bottom, bottom / 4
+        good = bottom
+        for _ in range(steps):
+            mid = float(np.sqrt(good * bad))
+            good, bad = (mid, bad) if attempt(mid).mu < 1 else (good, mid)
+    bw = good
+    for k in itertools.count():  # down by WALK_FACTOR, then (nothing kept yet) by halves to the bottom
+        kept = best()
+        if kept is not None and (kept[0] >= bw * (1 - 1e-12) or k >= WALK_STEPS):
             break
-        fail = float(bw)
-    if best is None:
-        raise SynthesisError(f"no bandwidth from {scan[-1]:.4g} to {hi:.4g} Hz keeps {margin_floor[0]:g} dB / "
+        bw *= WALK_FACTOR if k < WALK_STEPS else 0.5
+        if bw < floor * (1 - 1e-9):
+            break
+        attempt(bw)
+    if best() is None:
+        raise SynthesisError(f"no bandwidth from {bw:.4g} to {hi:.4g} Hz keeps {margin_floor[0]:g} dB / "
                              f"{margin_floor[1]:g}° and μ < 1 at every level ({trials[-1].reason}): lower min_hz, "
                              "raise peak_sensitivity or effort")
-    for _ in range(steps if fail is not None else 0):
-        mid = float(np.sqrt(best[0] * fail))
-        ok, d, loops = attempt(mid)
-        best, fail = ((mid, d, loops), fail) if ok else (best, mid)
-    return best[1], best[2], trials
+    return _kept(best(), trials)
+
+
+def _kept(chosen, trials):
+    return chosen[1], chosen[2], trials
 
 
 def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float | str = "auto", min_hz: float | None = None,
@@ -168,7 +189,7 @@ def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float | str = 
 
     ``bandwidth_hz="auto"`` (default) searches the largest bandwidth from ``min_hz`` to ``max_hz`` (default
     :data:`MIMO_BAND` of the control rate) whose verified design keeps ``margin_floor`` and μ < 1 on the model
-    at every level (:func:`_search`: a top-down scan, then bisection); the trials are in ``figures["bandwidth_trials"]`` and the trade-curve figure. A number
+    at every level (:func:`_search`: bisection for μ < 1, then steps down to the margin floor); the trials are in ``figures["bandwidth_trials"]`` and the trade-curve figure. A number
     designs at that bandwidth and refuses if it misses them.
 
     Examples
