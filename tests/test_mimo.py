@@ -193,3 +193,33 @@ def test_the_mimo_recipe_runs_end_to_end(recipe_run):
     res = json.loads((recipe_run / "manifest.json").read_text())
     assert res
     assert (recipe_run / "header.h").exists() and (recipe_run / "loops_steps.png").exists()
+
+
+def test_the_search_bisects_for_mu_then_steps_down_past_near_misses_of_the_margins(monkeypatch):
+    """The search's logic on a stand-in design: μ = bandwidth / 60 Hz (μ < 1 below 60 Hz) and margins below the
+    floor from 30 to 55 Hz (the shape of the CubeSpec trade curve). A top-down scan of the margins would stop at
+    the first near miss; the search finds the largest bandwidth with μ < 1, then steps down by WALK_FACTOR to the
+    largest bandwidth of its walk that keeps the floor, and never keeps a design that missed it."""
+    import apt_design.stages.mimo as sm
+
+    def stand_in(m, G0, others, bw, floor, design, progress):
+        mu, margins_ok = bw / 60.0, not 30.0 < bw < 55.0
+        passed = mu < 1 and margins_ok
+        gm, pm = (5.0, 40.0) if margins_ok else (2.0, 20.0)
+        return sm._Trial(bw, passed, mu, gm, pm, "" if passed else "missed"), ("design", bw), ("loops", bw)
+
+    monkeypatch.setattr(sm, "_design_at", stand_in)
+    d, loops, trials = sm._search(None, None, None, (12.8, 800.0, 0.32), 5, sm.MARGIN_FLOOR, {}, None)
+    kept = d[1]
+    assert loops == ("loops", kept) and kept <= 30.0
+    assert kept == max(t.bandwidth_hz for t in trials if t.passed)
+    top_mu = max(t.bandwidth_hz for t in trials if t.mu < 1)
+    assert 50.0 < top_mu < 60.0  # five bisections from 12.8-800 Hz close in on μ = 1
+    assert kept == pytest.approx(top_mu * sm.WALK_FACTOR ** round(np.log(kept / top_mu) / np.log(sm.WALK_FACTOR)))
+    # nothing with μ < 1 in the band: refused with the remedy
+    monkeypatch.setattr(sm, "_design_at", lambda m, G0, o, bw, f, d, p: (sm._Trial(bw, False, 2.0, 0, 0, "μ"), None,
+                                                                          None))
+    from apt_design.errors import SynthesisError
+
+    with pytest.raises(SynthesisError, match="lower min_hz"):
+        sm._search(None, None, None, (12.8, 800.0, 12.8), 5, sm.MARGIN_FLOOR, {}, None)
