@@ -175,3 +175,20 @@ def test_a_malformed_compact_model_file_is_one_line(tmp_path):
     (tmp_path / "m.json").write_text(json.dumps({"schema": "apt-design/compact-scheduled-model/1", "fs": 1.0}))
     with pytest.raises(ModelError, match="malformed compact scheduled model"):
         load_compact_scheduled(tmp_path / "m.json")
+
+
+def test_the_command_defaults_fit_a_mirror_that_is_not_cubespec():
+    # the defaults (poles 32/40 x states 40/60, refined, level slopes, the cut from the logs) on the generated
+    # two-mode 2x2 softening mirror: held-out realizations within 1 % at every level, no cut where the
+    # realizations agree
+    import tempfile
+
+    from apt_design.identify.scheduled_compact import nrmse_periodic
+    from apt_design.stages.scheduled import identify_compact_scheduled
+
+    logs, _ = _softening_mimo_logs()
+    with tempfile.TemporaryDirectory() as tmp:
+        r = identify_compact_scheduled([lg for g in logs.values() for lg in g[:3]], Path(tmp) / "m.json")
+    assert r.f_min == 0.0 and r.f_min_choice is not None
+    for g in logs.values():
+        assert nrmse_periodic(g[3], r.model.simulate(g[3])) < 0.01

@@ -70,8 +70,6 @@ def test_realizations_that_disagree_far_into_the_band_are_refused_with_the_remed
 def test_cubespec_cut_from_its_scatter_in_every_leave_one_out_set():
     # the real logs: below 5-9 Hz the realizations disagree by more than 10 % (drift, the start-up transient,
     # against 2-6 % in the band); the cut stays there whichever realization is left out
-    if not DATA.is_dir():
-        pytest.skip("CubeSpec data not shipped")
     logs = {(a, k): load_log(DATA / f"train_{a}mV_r{k}.npz") for a in (100, 200, 300) for k in range(1, 7)}
     cuts = [choose_f_min([lg for (a, k), lg in logs.items() if k != out]).f_min for out in range(1, 7)]
     assert all(4.0 < c < 10.0 for c in cuts), cuts

@@ -131,23 +131,21 @@ def _search(m, G0, others, band, steps: int, margin_floor, design: dict, progres
     bandwidth with μ < 1, the bottom continued by factors of 4 to fs/20000 when the band is the default one,
     then steps down from it by :data:`WALK_FACTOR` (then by halves) until a design also keeps the margin floor."""
     lo, hi, floor = band
-    trials, designs = [], {}
+    trials, kept = [], None  # kept: (bandwidth, design, loops) of the largest bandwidth that passed
 
     def attempt(bw):
+        nonlocal kept
         t, d, loops = _design_at(m, G0, others, bw, margin_floor, design, None)
         trials.append(t)
-        designs[bw] = (bw, d, loops)
+        if t.passed and (kept is None or bw > kept[0]):
+            kept = (bw, d, loops)
         if progress:
             progress(f"bandwidth {bw:.4g} Hz: " + (f"μ {t.mu:.3f}, worst disk margins {t.worst_gm_db:.2f} dB / "
                                                    f"{t.worst_pm_deg:.1f}°" if t.passed else f"refused ({t.reason})"))
         return t
 
-    def best():
-        ok = [t.bandwidth_hz for t in trials if t.passed]
-        return designs[max(ok)] if ok else None
-
     if attempt(hi).passed:
-        return _kept(best(), trials)
+        return kept[1], kept[2], trials
     good, bad = (hi, None) if trials[-1].mu < 1 else (None, hi)
     if good is None:
         bottom = lo
@@ -162,22 +160,17 @@ def _search(m, G0, others, band, steps: int, margin_floor, design: dict, progres
             good, bad = (mid, bad) if attempt(mid).mu < 1 else (good, mid)
     bw = good
     for k in itertools.count():  # down by WALK_FACTOR, then (nothing kept yet) by halves to the bottom
-        kept = best()
         if kept is not None and (kept[0] >= bw * (1 - 1e-12) or k >= WALK_STEPS):
             break
         bw *= WALK_FACTOR if k < WALK_STEPS else 0.5
         if bw < floor * (1 - 1e-9):
             break
         attempt(bw)
-    if best() is None:
+    if kept is None:
         raise SynthesisError(f"no bandwidth from {bw:.4g} to {hi:.4g} Hz keeps {margin_floor[0]:g} dB / "
                              f"{margin_floor[1]:g}° and μ < 1 at every level ({trials[-1].reason}): lower min_hz, "
                              "raise peak_sensitivity or effort")
-    return _kept(best(), trials)
-
-
-def _kept(chosen, trials):
-    return chosen[1], chosen[2], trials
+    return kept[1], kept[2], trials
 
 
 def design_mimo_controller(model_path, out_path, *, bandwidth_hz: float | str = "auto", min_hz: float | None = None,

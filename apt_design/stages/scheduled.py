@@ -53,6 +53,17 @@ def held_out_split(logs: Sequence) -> tuple[list, list]:
     return fit, val
 
 
+def _choice_split(loaded: list, validation) -> tuple[list, list]:
+    """(fit, held-out) logs of a structure or order choice: every log and the ``validation`` files when given,
+    else :func:`held_out_split`."""
+    fit_set, val = ((loaded, [load_log(p, min_samples=256) for p in validation]) if validation
+                    else held_out_split(loaded))
+    if not val:
+        raise ConfigError("choosing the structure needs held-out logs: give two or more logs per level or "
+                          "--validation", field="logs")
+    return fit_set, val
+
+
 def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=None, states=None,
                                f_min: float | str = "auto", refine: int = 40, slopes: bool = True,
                                progress: Callable[[str], None] | None = None) -> CompactIdentification:
@@ -89,13 +100,7 @@ def identify_compact_scheduled(log_paths, out_path, *, validation=None, poles=No
     cut = {"f_min": float(f_min), "f_min_choice": choice}
     table: tuple = ()
     if len(poles) * len(states) > 1:
-        if validation:
-            fit_set, val = loaded, [load_log(p, min_samples=256) for p in validation]
-        else:
-            fit_set, val = held_out_split(loaded)
-        if not val:
-            raise ConfigError("choosing the structure needs held-out logs: give two or more logs per level or "
-                              "--validation", field="logs")
+        fit_set, val = _choice_split(loaded, validation)
         (n_p, n_s, _, chosen), rows = select_compact_scheduled(fit_set, val, poles, states, progress=progress, f_min=f_min,
                                                        refine=refine, slopes=slopes)
         table = tuple(rows)
@@ -153,10 +158,7 @@ def identify_per_input_scheduled(log_paths, out_path, *, poles: int | None = Non
         raise ConfigError("no logs given", field="logs")
     table: tuple = ()
     if poles is None:
-        if validation:
-            fit_set, val = loaded, [load_log(p, min_samples=256) for p in validation]
-        else:
-            fit_set, val = held_out_split(loaded)
+        fit_set, val = _choice_split(loaded, validation)
         with np.errstate(all="ignore"):
             (poles, e, _), rows = select_level_scheduled(fit_set, val, tuple(candidates), progress=progress)
         check_finite_scores({f"the held-out logs at order {poles}": e})
